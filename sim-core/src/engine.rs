@@ -1,0 +1,278 @@
+//! The run loop: protocol schedule → delayed transmissions → receptions → deliveries.
+
+use crate::frame::{CarriedRx, Frame, FrameKind, Payload, RxRecord, TIMESTAMP_MASK, Timestamp40, TxTruth};
+use crate::node::{NodeId, World};
+use crate::protocol::Protocol;
+use crate::queue::EventQueue;
+use crate::radio::{Emission, Radio, TxNotBefore, TxPlan};
+use crate::time::{SimDuration, SimTime};
+use std::rc::Rc;
+
+/// Receives everything that happens in a run. All methods default to doing nothing.
+pub trait Observer {
+    /// A frame was emitted; `receptions` holds every other node's every antenna, in
+    /// (node, antenna) order, lost receptions included.
+    fn on_frame(&mut self, _frame: &Frame, _tx: &TxTruth, _receptions: &[RxRecord]) {}
+    /// A node's protocol got a frame on its reference antenna (what the node itself knows).
+    fn on_deliver(&mut self, _receiver: NodeId, _frame: &Frame, _rx_timestamp: Timestamp40) {}
+    /// Every frame of `period` has been emitted and delivered.
+    fn on_period_end(&mut self, _period: u64) {}
+}
+
+/// Does nothing (for benchmarks and dry runs).
+pub struct NullObserver;
+impl Observer for NullObserver {}
+
+/// Forwards to two observers in order.
+impl<A: Observer, B: Observer> Observer for (A, B) {
+    fn on_frame(&mut self, frame: &Frame, tx: &TxTruth, rx: &[RxRecord]) {
+        self.0.on_frame(frame, tx, rx);
+        self.1.on_frame(frame, tx, rx);
+    }
+    fn on_deliver(&mut self, receiver: NodeId, frame: &Frame, ts: Timestamp40) {
+        self.0.on_deliver(receiver, frame, ts);
+        self.1.on_deliver(receiver, frame, ts);
+    }
+    fn on_period_end(&mut self, period: u64) {
+        self.0.on_period_end(period);
+        self.1.on_period_end(period);
+    }
+}
+
+impl<O: Observer + ?Sized> Observer for &mut O {
+    fn on_frame(&mut self, frame: &Frame, tx: &TxTruth, rx: &[RxRecord]) {
+        (**self).on_frame(frame, tx, rx)
+    }
+    fn on_deliver(&mut self, receiver: NodeId, frame: &Frame, ts: Timestamp40) {
+        (**self).on_deliver(receiver, frame, ts)
+    }
+    fn on_period_end(&mut self, period: u64) {
+        (**self).on_period_end(period)
+    }
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RunStats {
+    pub events: u64,
+    pub frames: u64,
+    /// (frame, antenna) receptions computed by the radio, lost ones included.
+    pub receptions: u64,
+    pub end_time: SimTime,
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum SimError {
+    #[error(transparent)]
+    Protocol(#[from] crate::protocol::ProtocolError),
+    #[error("the radio put an arrival at {arrival} before its emission at {emission}")]
+    ArrivalBeforeEmission { arrival: SimTime, emission: SimTime },
+    #[error("the radio planned node {node}'s emission at {emission}, before now ({now})")]
+    EmissionInPast { node: NodeId, emission: SimTime, now: SimTime },
+    #[error("{periods} periods of {period_s} s overflow the simulation clock")]
+    TooLong { periods: u64, period_s: f64 },
+    #[error("node {node}: reference antenna {antenna} does not exist")]
+    BadReferenceAntenna { node: NodeId, antenna: usize },
+}
+
+enum Event {
+    PeriodStart(u64),
+    Transmit { period: u64, kind: FrameKind, sender: NodeId, plan: TxPlan },
+    Deliver { frame: Rc<Frame>, receiver: NodeId, rx_device_ticks: u64 },
+    RunEnd,
+}
+
+/// Per-node protocol memory.
+#[derive(Clone, Default)]
+struct NodeState {
+    /// SM-NR RX timestamps of this period and the previous one, by slot.
+    rx_current: Vec<Option<Timestamp40>>,
+    rx_previous: Vec<Option<Timestamp40>>,
+}
+
+/// DS-TWR exchange memory held by the initiator.
+#[derive(Clone, Copy, Default)]
+struct ExchangeState {
+    poll_tx: Option<Timestamp40>,
+    response_rx: Option<Timestamp40>,
+}
+
+/// Run `periods` periods of `protocol` over `world` through `radio`, reporting to `observer`.
+pub fn run(
+    world: &World,
+    radio: &mut dyn Radio,
+    protocol: &Protocol,
+    periods: u64,
+    observer: &mut dyn Observer,
+) -> Result<RunStats, SimError> {
+    let n = world.len();
+    protocol.validate(n)?;
+    for (node, nd) in world.nodes.iter().enumerate() {
+        if nd.reference_antenna >= nd.antennas_in_body.len() {
+            return Err(SimError::BadReferenceAntenna { node, antenna: nd.reference_antenna });
+        }
+    }
+    let period = protocol.period();
+    let total = i64::try_from(periods).ok().and_then(|p| period.checked_mul(p));
+    let end = total.and_then(|d| SimTime::ZERO.checked_add(d));
+    let Some(end) = end else {
+        return Err(SimError::TooLong { periods, period_s: period.as_secs_f64() });
+    };
+
+    let slots = n + 1;
+    let mut state = vec![NodeState { rx_current: vec![None; slots], rx_previous: vec![None; slots] }; n];
+    let mut exchanges = match protocol {
+        Protocol::DsTwr(d) => vec![ExchangeState::default(); d.pairs.len()],
+        Protocol::Smnr(_) => Vec::new(),
+    };
+    let mut queue: EventQueue<Event> = EventQueue::with_capacity(4 * n * n + 16);
+    let mut stats = RunStats::default();
+    let mut scratch: Vec<RxRecord> = Vec::with_capacity(n * 4);
+    let mut next_frame_id = 0u64;
+
+    let at = |p: u64| SimTime::ZERO + SimDuration::from_ps(period.as_ps() * p as i64);
+    if periods > 0 {
+        schedule(&mut queue, SimTime::ZERO, Event::PeriodStart(0));
+    }
+    schedule(&mut queue, end, Event::RunEnd);
+
+    while let Some((now, event)) = queue.pop() {
+        stats.events += 1;
+        match event {
+            Event::PeriodStart(p) => {
+                if p > 0 {
+                    for st in &mut state {
+                        std::mem::swap(&mut st.rx_current, &mut st.rx_previous);
+                        st.rx_current.fill(None);
+                    }
+                    observer.on_period_end(p - 1);
+                }
+                exchanges.fill(ExchangeState::default());
+                let start = at(p);
+                match protocol {
+                    Protocol::Smnr(s) => {
+                        for slot in 0..slots {
+                            let sender = if slot == n { 0 } else { slot };
+                            let t = start + SimDuration::from_ps(s.slot.as_ps() * slot as i64);
+                            let antenna = world.nodes[sender].reference_antenna;
+                            let plan = radio.plan_tx(sender, antenna, TxNotBefore::TrueTime(t));
+                            let kind = FrameKind::Smnr { slot: slot as u32 };
+                            schedule_tx(&mut queue, now, p, kind, sender, plan)?;
+                        }
+                    }
+                    Protocol::DsTwr(d) => {
+                        for (k, &(initiator, _)) in d.pairs.iter().enumerate() {
+                            let t = start + SimDuration::from_ps(d.exchange_spacing.as_ps() * k as i64);
+                            let antenna = world.nodes[initiator].reference_antenna;
+                            let plan = radio.plan_tx(initiator, antenna, TxNotBefore::TrueTime(t));
+                            let kind = FrameKind::Poll { exchange: k as u32 };
+                            schedule_tx(&mut queue, now, p, kind, initiator, plan)?;
+                        }
+                    }
+                }
+                if p + 1 < periods {
+                    schedule(&mut queue, at(p + 1), Event::PeriodStart(p + 1));
+                }
+            }
+            Event::Transmit { period: p, kind, sender, plan } => {
+                let tx_timestamp = plan.tx_device_ticks & TIMESTAMP_MASK;
+                let payload = match kind {
+                    FrameKind::Smnr { .. } => Payload::PreviousPeriodRx(
+                        state[sender]
+                            .rx_previous
+                            .iter()
+                            .enumerate()
+                            .filter_map(|(slot, ts)| ts.map(|rx_timestamp| CarriedRx { slot: slot as u32, rx_timestamp }))
+                            .collect(),
+                    ),
+                    FrameKind::Final { exchange } => {
+                        let ex = exchanges[exchange as usize];
+                        match (ex.poll_tx, ex.response_rx) {
+                            (Some(poll_tx), Some(response_rx)) => Payload::FinalTimestamps { poll_tx, response_rx },
+                            _ => Payload::None,
+                        }
+                    }
+                    FrameKind::Poll { exchange } => {
+                        exchanges[exchange as usize].poll_tx = Some(tx_timestamp);
+                        Payload::None
+                    }
+                    FrameKind::Response { .. } => Payload::None,
+                };
+                let frame = Rc::new(Frame { id: next_frame_id, period: p, kind, sender, tx_timestamp, payload });
+                next_frame_id += 1;
+                stats.frames += 1;
+                let antenna = world.nodes[sender].reference_antenna;
+                let tx = TxTruth { antenna, emission: plan.emission, antenna_in_world: world.antenna_in_world(sender, antenna, plan.emission) };
+                let emission = Emission { frame_id: frame.id, sender, tx };
+                scratch.clear();
+                for (receiver, node) in world.nodes.iter().enumerate() {
+                    if receiver == sender {
+                        continue;
+                    }
+                    for antenna in 0..node.antennas_in_body.len() {
+                        let rx = radio.receive(world, &emission, receiver, antenna);
+                        stats.receptions += 1;
+                        if rx.arrival < plan.emission {
+                            return Err(SimError::ArrivalBeforeEmission { arrival: rx.arrival, emission: plan.emission });
+                        }
+                        scratch.push(RxRecord {
+                            receiver,
+                            antenna,
+                            rx_timestamp: rx.rx_device_ticks.map(|t| t & TIMESTAMP_MASK),
+                            arrival: rx.arrival,
+                            antenna_in_world: node.antenna_in_world(antenna, rx.arrival),
+                        });
+                        if let (true, Some(rx_device_ticks)) = (antenna == node.reference_antenna, rx.rx_device_ticks) {
+                            let deliver = Event::Deliver { frame: Rc::clone(&frame), receiver, rx_device_ticks };
+                            schedule(&mut queue, rx.arrival, deliver);
+                        }
+                    }
+                }
+                observer.on_frame(&frame, &tx, &scratch);
+            }
+            Event::Deliver { frame, receiver, rx_device_ticks } => {
+                let rx_timestamp = rx_device_ticks & TIMESTAMP_MASK;
+                match (protocol, frame.kind) {
+                    (Protocol::Smnr(_), FrameKind::Smnr { slot }) => {
+                        state[receiver].rx_current[slot as usize] = Some(rx_timestamp);
+                    }
+                    (Protocol::DsTwr(d), FrameKind::Poll { exchange }) if d.pairs[exchange as usize].1 == receiver => {
+                        let not_before = TxNotBefore::AfterDeviceTicks { base_ticks: rx_device_ticks, delay: d.response_delay };
+                        let antenna = world.nodes[receiver].reference_antenna;
+                        let plan = radio.plan_tx(receiver, antenna, not_before);
+                        let kind = FrameKind::Response { exchange };
+                        schedule_tx(&mut queue, now, frame.period, kind, receiver, plan)?;
+                    }
+                    (Protocol::DsTwr(d), FrameKind::Response { exchange }) if d.pairs[exchange as usize].0 == receiver => {
+                        exchanges[exchange as usize].response_rx = Some(rx_timestamp);
+                        let not_before = TxNotBefore::AfterDeviceTicks { base_ticks: rx_device_ticks, delay: d.final_delay };
+                        let antenna = world.nodes[receiver].reference_antenna;
+                        let plan = radio.plan_tx(receiver, antenna, not_before);
+                        let kind = FrameKind::Final { exchange };
+                        schedule_tx(&mut queue, now, frame.period, kind, receiver, plan)?;
+                    }
+                    _ => {}
+                }
+                observer.on_deliver(receiver, &frame, rx_timestamp);
+            }
+            Event::RunEnd => {
+                if periods > 0 {
+                    observer.on_period_end(periods - 1);
+                }
+                stats.end_time = now;
+                break;
+            }
+        }
+    }
+    Ok(stats)
+}
+
+fn schedule(queue: &mut EventQueue<Event>, t: SimTime, e: Event) {
+    // Every caller schedules at or after `now` (checked where a radio supplies the time).
+    let _ = queue.schedule(t, e);
+}
+
+fn schedule_tx(queue: &mut EventQueue<Event>, now: SimTime, period: u64, kind: FrameKind, sender: NodeId, plan: TxPlan) -> Result<(), SimError> {
+    let emission = plan.emission;
+    let event = Event::Transmit { period, kind, sender, plan };
+    queue.schedule(emission, event).map(|_| ()).map_err(|_| SimError::EmissionInPast { node: sender, emission, now })
+}

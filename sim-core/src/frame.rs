@@ -1,0 +1,97 @@
+//! Frames: what goes on the air, and the truth recorded beside it.
+
+use crate::node::NodeId;
+use crate::time::SimTime;
+
+/// The 40-bit device timestamp as carried in a frame (low 40 bits of the device counter).
+pub type Timestamp40 = u64;
+pub const TIMESTAMP_MASK: u64 = (1 << 40) - 1;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum FrameKind {
+    /// SM-NR frame in `slot` (0..=N; slot N is node 0's closing frame).
+    Smnr { slot: u32 },
+    /// DS-TWR exchange `exchange` (index into the pair list) poll / response / final.
+    Poll { exchange: u32 },
+    Response { exchange: u32 },
+    Final { exchange: u32 },
+}
+
+impl FrameKind {
+    /// The slot (SM-NR) or exchange index (DS-TWR).
+    pub fn index(self) -> u32 {
+        match self {
+            FrameKind::Smnr { slot } => slot,
+            FrameKind::Poll { exchange } | FrameKind::Response { exchange } | FrameKind::Final { exchange } => exchange,
+        }
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            FrameKind::Smnr { .. } => "smnr",
+            FrameKind::Poll { .. } => "poll",
+            FrameKind::Response { .. } => "response",
+            FrameKind::Final { .. } => "final",
+        }
+    }
+}
+
+/// One RX timestamp a node made in the previous SM-NR period, carried in its frames.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CarriedRx {
+    pub slot: u32,
+    pub rx_timestamp: Timestamp40,
+}
+
+/// What a frame carries besides its header.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Payload {
+    None,
+    /// SM-NR: the sender's RX timestamps (reference antenna) of the previous period.
+    PreviousPeriodRx(Vec<CarriedRx>),
+    /// DS-TWR final: the initiator's poll TX and response RX timestamps.
+    FinalTimestamps { poll_tx: Timestamp40, response_rx: Timestamp40 },
+}
+
+/// A frame as it is on the air: everything a receiver can read.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Frame {
+    pub id: u64,
+    pub period: u64,
+    pub kind: FrameKind,
+    pub sender: NodeId,
+    /// Delayed-TX timestamp fixed before emission and written into the frame.
+    pub tx_timestamp: Timestamp40,
+    pub payload: Payload,
+}
+
+impl Frame {
+    /// Bytes this frame's timestamps occupy on air (5 bytes per 40-bit stamp, 1 per slot id).
+    pub fn timestamp_bytes(&self) -> usize {
+        5 + match &self.payload {
+            Payload::None => 0,
+            Payload::PreviousPeriodRx(v) => 6 * v.len(),
+            Payload::FinalTimestamps { .. } => 10,
+        }
+    }
+}
+
+/// The truth about one emission.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TxTruth {
+    pub antenna: usize,
+    /// True emission time at the transmit antenna.
+    pub emission: SimTime,
+    pub antenna_in_world: crate::geometry::Point,
+}
+
+/// One (frame, receiving antenna) outcome with its truth.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RxRecord {
+    pub receiver: NodeId,
+    pub antenna: usize,
+    /// `None` when the frame was lost on this antenna.
+    pub rx_timestamp: Option<Timestamp40>,
+    /// True arrival time at the antenna (also for lost frames).
+    pub arrival: SimTime,
+    pub antenna_in_world: crate::geometry::Point,
+}

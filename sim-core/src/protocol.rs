@@ -1,0 +1,124 @@
+//! Protocol schedules: when each node transmits, as events.
+
+use crate::node::NodeId;
+use crate::time::SimDuration;
+
+/// Signal-multiplexing network ranging: node n transmits in slot n (n = 0..N−1), node 0
+/// again in slot N; every node timestamps every frame it hears.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SmnrSchedule {
+    pub slot: SimDuration,
+    pub period: SimDuration,
+}
+
+/// Asymmetric double-sided two-way ranging between listed (initiator, responder) pairs, one
+/// exchange after another: poll, response after `response_delay`, final after
+/// `final_delay` (both in the node's own device time, as DW1000 delayed TX).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct DsTwrSchedule {
+    pub pairs: Vec<(NodeId, NodeId)>,
+    /// Start-to-start spacing of consecutive exchanges.
+    pub exchange_spacing: SimDuration,
+    pub response_delay: SimDuration,
+    pub final_delay: SimDuration,
+    pub period: SimDuration,
+}
+
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Protocol {
+    Smnr(SmnrSchedule),
+    DsTwr(DsTwrSchedule),
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ProtocolError {
+    #[error("SM-NR needs at least 2 nodes, got {0}")]
+    TooFewNodes(usize),
+    #[error("durations must be positive")]
+    NonPositive,
+    #[error("the {frames} frames of a period need {needed_s} s (frames × slot) but the period is {period_s} s")]
+    PeriodTooShort { frames: usize, needed_s: f64, period_s: f64 },
+    #[error("the period ({period_s} s) must be under 8.59 s (2^39 ticks) so the 40-bit counter unwraps unambiguously")]
+    PeriodTooLong { period_s: f64 },
+    #[error("pair {index} ({a}, {b}) names a node outside 0..{n} or a node with itself")]
+    BadPair { index: usize, a: NodeId, b: NodeId, n: usize },
+    #[error("an exchange needs response + final delays ({needed_s} s) plus margin within its spacing ({spacing_s} s)")]
+    ExchangeTooShort { needed_s: f64, spacing_s: f64 },
+    #[error("DS-TWR needs at least one pair")]
+    NoPairs,
+}
+
+/// Longest period whose intervals unwrap unambiguously: just under 2^39 ticks of 15.65 ps
+/// (8.603 s), rounded down to 8.59 s.
+const MAX_PERIOD_PS: i64 = 8_590_000_000_000;
+
+impl Protocol {
+    pub fn period(&self) -> SimDuration {
+        match self {
+            Protocol::Smnr(s) => s.period,
+            Protocol::DsTwr(d) => d.period,
+        }
+    }
+
+    pub fn validate(&self, n_nodes: usize) -> Result<(), ProtocolError> {
+        let period = self.period();
+        if period.as_ps() <= 0 {
+            return Err(ProtocolError::NonPositive);
+        }
+        if period.as_ps() >= MAX_PERIOD_PS {
+            return Err(ProtocolError::PeriodTooLong { period_s: period.as_secs_f64() });
+        }
+        match self {
+            Protocol::Smnr(s) => {
+                if n_nodes < 2 {
+                    return Err(ProtocolError::TooFewNodes(n_nodes));
+                }
+                if s.slot.as_ps() <= 0 {
+                    return Err(ProtocolError::NonPositive);
+                }
+                // N + 1 frames, and the last slot must end (all its receptions delivered)
+                // before the next period starts.
+                let frames = n_nodes + 1;
+                let needed = s.slot.as_ps() as i128 * frames as i128;
+                if needed > period.as_ps() as i128 {
+                    return Err(ProtocolError::PeriodTooShort {
+                        frames,
+                        needed_s: needed as f64 * 1e-12,
+                        period_s: period.as_secs_f64(),
+                    });
+                }
+            }
+            Protocol::DsTwr(d) => {
+                if d.pairs.is_empty() {
+                    return Err(ProtocolError::NoPairs);
+                }
+                for (index, &(a, b)) in d.pairs.iter().enumerate() {
+                    if a >= n_nodes || b >= n_nodes || a == b {
+                        return Err(ProtocolError::BadPair { index, a, b, n: n_nodes });
+                    }
+                }
+                if d.exchange_spacing.as_ps() <= 0 || d.response_delay.as_ps() <= 0 || d.final_delay.as_ps() <= 0 {
+                    return Err(ProtocolError::NonPositive);
+                }
+                // Delayed TX may round up by 512 ticks (8 ns) per reply and skews stretch the
+                // delays by ppm: 1 µs margin covers both with room.
+                let needed = d.response_delay.as_ps() + d.final_delay.as_ps() + 1_000_000;
+                if needed > d.exchange_spacing.as_ps() {
+                    return Err(ProtocolError::ExchangeTooShort {
+                        needed_s: needed as f64 * 1e-12,
+                        spacing_s: d.exchange_spacing.as_secs_f64(),
+                    });
+                }
+                let total = d.exchange_spacing.as_ps() as i128 * d.pairs.len() as i128;
+                if total > period.as_ps() as i128 {
+                    return Err(ProtocolError::PeriodTooShort {
+                        frames: 3 * d.pairs.len(),
+                        needed_s: total as f64 * 1e-12,
+                        period_s: period.as_secs_f64(),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+}

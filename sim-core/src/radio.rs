@@ -1,0 +1,58 @@
+//! The boundary between protocol timing (here) and physics (radio-model).
+//!
+//! sim-core asks a [`Radio`] two questions: when does a node's delayed transmission leave
+//! the antenna and what timestamp does it carry, and what does a given antenna make of a
+//! given emission. Clocks, antenna delays, propagation and detection all live behind it.
+
+use crate::frame::TxTruth;
+use crate::node::{NodeId, World};
+use crate::time::{SimDuration, SimTime};
+
+/// The earliest moment a delayed transmission may start.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TxNotBefore {
+    /// At or after a true time (a slot of the schedule).
+    TrueTime(SimTime),
+    /// `delay` (nominal device time) after an earlier device timestamp of the same node,
+    /// given as the unwrapped device counter (a DS-TWR reply).
+    AfterDeviceTicks { base_ticks: u64, delay: SimDuration },
+}
+
+/// A delayed transmission fixed in advance.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TxPlan {
+    /// Unwrapped device counter value the frame reports as its TX timestamp.
+    pub tx_device_ticks: u64,
+    /// True time the frame leaves the antenna.
+    pub emission: SimTime,
+}
+
+/// One antenna's reception of an emission.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Reception {
+    /// True arrival at the receiving antenna.
+    pub arrival: SimTime,
+    /// Unwrapped device counter of the RX timestamp, `None` if the frame was lost.
+    pub rx_device_ticks: Option<u64>,
+}
+
+/// The emission a receiver is asked about.
+#[derive(Clone, Copy, Debug)]
+pub struct Emission {
+    pub frame_id: u64,
+    pub sender: NodeId,
+    pub tx: TxTruth,
+}
+
+pub trait Radio {
+    /// Fix the delayed transmission of `node` from `antenna` not before `not_before`.
+    fn plan_tx(&mut self, node: NodeId, antenna: usize, not_before: TxNotBefore) -> TxPlan;
+
+    /// What antenna `antenna` of node `receiver` makes of `emission`.
+    fn receive(&mut self, world: &World, emission: &Emission, receiver: NodeId, antenna: usize) -> Reception;
+
+    /// Number of bits of the device counter as seen in frames (40 on the DW1000).
+    fn timestamp_bits(&self) -> u32 {
+        40
+    }
+}

@@ -1,0 +1,10 @@
+//! Time-of-flight estimators on timestamp tables. Pure functions: they know timestamps, not
+//! where the timestamps came from.
+//!
+//! A missing timestamp yields no estimate for every pair it affects, never a wrong one.
+
+pub mod ads_twr;
+pub mod smnr;
+
+pub use ads_twr::{DsTwrTimestamps, ads_twr_tof_s};
+pub use smnr::{PairTof, SmnrOptions, SmnrPeriod, smnr_pair_tof_s, smnr_tofs};

@@ -126,9 +126,10 @@ impl Clock {
         (total.max(0) as u64, frac - carry)
     }
 
-    /// The quantised timestamp `⌊D(t)⌋` (unwrapped).
+    /// The quantised timestamp: `D(t)` to the nearest tick (unwrapped).
     pub fn timestamp(&self, t: FineTime) -> u64 {
-        self.device_ticks(t).0
+        let (whole, frac) = self.device_ticks(t);
+        whole + u64::from(frac >= 0.5)
     }
 
     /// The true time at which the counter reads exactly `ticks` (unwrapped).
@@ -174,13 +175,13 @@ mod tests {
     }
 
     #[test]
-    fn quantisation_is_floor_of_the_counter() {
+    fn quantisation_is_to_the_nearest_tick() {
         let c = Clock::constant(0.0, 0, 0.0);
-        // One tick is 15.650040064 ps: 15 ps reads 0, 16 ps reads 1, 31.3 reads 2 only past 31.30008.
-        assert_eq!(c.timestamp(at(15)), 0);
-        assert_eq!(c.timestamp(at(16)), 1);
-        assert_eq!(c.timestamp(at(31)), 1);
-        assert_eq!(c.timestamp(at(32)), 2);
+        // One tick is 15.650040064 ps, so half ticks fall at 7.825 ps and 23.475 ps.
+        assert_eq!(c.timestamp(at(7)), 0);
+        assert_eq!(c.timestamp(at(8)), 1);
+        assert_eq!(c.timestamp(at(23)), 1);
+        assert_eq!(c.timestamp(at(24)), 2);
         // One second is exactly 63_897_600_000 ticks.
         assert_eq!(c.timestamp(at(1_000_000_000_000)), 63_897_600_000);
     }
@@ -199,9 +200,9 @@ mod tests {
         let before = c.timestamp(at(0)) % COUNTER_MODULUS;
         let after = c.timestamp(at(1_000)) % COUNTER_MODULUS; // 1 ns later: 63.9 ticks
         assert_eq!(before, COUNTER_MODULUS - 10);
-        assert_eq!(after, 53);
-        assert_eq!(wrapping_delta(after, before), 63);
-        assert_eq!(wrapping_delta(before, after), -63);
+        assert_eq!(after, 54);
+        assert_eq!(wrapping_delta(after, before), 64);
+        assert_eq!(wrapping_delta(before, after), -64);
         let wrap_s = COUNTER_MODULUS as f64 * TICK_S;
         assert!((wrap_s - 17.207).abs() < 1e-3);
     }

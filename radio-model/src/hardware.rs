@@ -66,7 +66,8 @@ impl ClockConfig {
         self.validate()?;
         let mut rng = streams.stream(&key!("clock", node));
         // Draw order is part of the stream contract: skew, offset, fraction, walk steps.
-        let skew_ppm = if self.skew_ppm_max > 0.0 { rng.random_range(-self.skew_ppm_max..=self.skew_ppm_max) } else { 0.0 };
+        let skew_ppm =
+            if self.skew_ppm_max > 0.0 { rng.random_range(-self.skew_ppm_max..=self.skew_ppm_max) } else { 0.0 };
         let offset: u64 = rng.random_range(0..COUNTER_MODULUS);
         let frac: f64 = rng.random();
         let (offset, frac) = if self.random_offset { (offset, frac) } else { (0, 0.0) };
@@ -76,7 +77,8 @@ impl ClockConfig {
         let step_ps = (self.skew_walk_step_s * 1e12).round() as i64;
         let steps = (horizon_s / self.skew_walk_step_s).ceil().max(0.0) as usize + 1;
         let sd = self.skew_walk_ppm_per_sqrt_s * self.skew_walk_step_s.sqrt();
-        let normal = Normal::new(0.0, sd).map_err(|_| HardwareError::BadWalk(self.skew_walk_ppm_per_sqrt_s, self.skew_walk_step_s))?;
+        let normal = Normal::new(0.0, sd)
+            .map_err(|_| HardwareError::BadWalk(self.skew_walk_ppm_per_sqrt_s, self.skew_walk_step_s))?;
         let mut skews = Vec::with_capacity(steps);
         let mut s = skew_ppm;
         for _ in 0..steps {

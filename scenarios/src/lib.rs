@@ -1,1 +1,16 @@
+#![doc = include_str!("../README.md")]
 
+pub mod build;
+pub mod load;
+pub mod observe;
+pub mod output;
+pub mod run;
+pub mod schema;
+pub mod summary;
+pub mod validate;
+
+pub use load::{Override, ScenarioError, load, parse};
+pub use output::{OutputError, run_to_dir};
+pub use run::{RunError, RunOutput, run_scenario};
+pub use schema::Scenario;
+pub use summary::Summary;

@@ -181,7 +181,9 @@ pub fn run(
                             .rx_previous
                             .iter()
                             .enumerate()
-                            .filter_map(|(slot, ts)| ts.map(|rx_timestamp| CarriedRx { slot: slot as u32, rx_timestamp }))
+                            .filter_map(|(slot, ts)| {
+                                ts.map(|rx_timestamp| CarriedRx { slot: slot as u32, rx_timestamp })
+                            })
                             .collect(),
                     ),
                     FrameKind::Final { exchange } => {
@@ -201,7 +203,11 @@ pub fn run(
                 next_frame_id += 1;
                 stats.frames += 1;
                 let antenna = world.nodes[sender].reference_antenna;
-                let tx = TxTruth { antenna, emission: plan.emission, antenna_in_world: world.antenna_in_world(sender, antenna, plan.emission) };
+                let tx = TxTruth {
+                    antenna,
+                    emission: plan.emission,
+                    antenna_in_world: world.antenna_in_world(sender, antenna, plan.emission),
+                };
                 let emission = Emission { frame_id: frame.id, sender, tx };
                 scratch.clear();
                 for (receiver, node) in world.nodes.iter().enumerate() {
@@ -212,7 +218,10 @@ pub fn run(
                         let rx = radio.receive(world, &emission, receiver, antenna);
                         stats.receptions += 1;
                         if rx.arrival < plan.emission {
-                            return Err(SimError::ArrivalBeforeEmission { arrival: rx.arrival, emission: plan.emission });
+                            return Err(SimError::ArrivalBeforeEmission {
+                                arrival: rx.arrival,
+                                emission: plan.emission,
+                            });
                         }
                         scratch.push(RxRecord {
                             receiver,
@@ -236,15 +245,19 @@ pub fn run(
                         state[receiver].rx_current[slot as usize] = Some(rx_timestamp);
                     }
                     (Protocol::DsTwr(d), FrameKind::Poll { exchange }) if d.pairs[exchange as usize].1 == receiver => {
-                        let not_before = TxNotBefore::AfterDeviceTicks { base_ticks: rx_device_ticks, delay: d.response_delay };
+                        let not_before =
+                            TxNotBefore::AfterDeviceTicks { base_ticks: rx_device_ticks, delay: d.response_delay };
                         let antenna = world.nodes[receiver].reference_antenna;
                         let plan = radio.plan_tx(receiver, antenna, not_before);
                         let kind = FrameKind::Response { exchange };
                         schedule_tx(&mut queue, now, frame.period, kind, receiver, plan)?;
                     }
-                    (Protocol::DsTwr(d), FrameKind::Response { exchange }) if d.pairs[exchange as usize].0 == receiver => {
+                    (Protocol::DsTwr(d), FrameKind::Response { exchange })
+                        if d.pairs[exchange as usize].0 == receiver =>
+                    {
                         exchanges[exchange as usize].response_rx = Some(rx_timestamp);
-                        let not_before = TxNotBefore::AfterDeviceTicks { base_ticks: rx_device_ticks, delay: d.final_delay };
+                        let not_before =
+                            TxNotBefore::AfterDeviceTicks { base_ticks: rx_device_ticks, delay: d.final_delay };
                         let antenna = world.nodes[receiver].reference_antenna;
                         let plan = radio.plan_tx(receiver, antenna, not_before);
                         let kind = FrameKind::Final { exchange };
@@ -271,7 +284,14 @@ fn schedule(queue: &mut EventQueue<Event>, t: SimTime, e: Event) {
     let _ = queue.schedule(t, e);
 }
 
-fn schedule_tx(queue: &mut EventQueue<Event>, now: SimTime, period: u64, kind: FrameKind, sender: NodeId, plan: TxPlan) -> Result<(), SimError> {
+fn schedule_tx(
+    queue: &mut EventQueue<Event>,
+    now: SimTime,
+    period: u64,
+    kind: FrameKind,
+    sender: NodeId,
+    plan: TxPlan,
+) -> Result<(), SimError> {
     let emission = plan.emission;
     let event = Event::Transmit { period, kind, sender, plan };
     queue.schedule(emission, event).map(|_| ()).map_err(|_| SimError::EmissionInPast { node: sender, emission, now })

@@ -10,11 +10,19 @@ pub const TIMESTAMP_MASK: u64 = (1 << 40) - 1;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum FrameKind {
     /// SM-NR frame in `slot` (0..=N; slot N is node 0's closing frame).
-    Smnr { slot: u32 },
+    Smnr {
+        slot: u32,
+    },
     /// DS-TWR exchange `exchange` (index into the pair list) poll / response / final.
-    Poll { exchange: u32 },
-    Response { exchange: u32 },
-    Final { exchange: u32 },
+    Poll {
+        exchange: u32,
+    },
+    Response {
+        exchange: u32,
+    },
+    Final {
+        exchange: u32,
+    },
 }
 
 impl FrameKind {
@@ -49,7 +57,10 @@ pub enum Payload {
     /// SM-NR: the sender's RX timestamps (reference antenna) of the previous period.
     PreviousPeriodRx(Vec<CarriedRx>),
     /// DS-TWR final: the initiator's poll TX and response RX timestamps.
-    FinalTimestamps { poll_tx: Timestamp40, response_rx: Timestamp40 },
+    FinalTimestamps {
+        poll_tx: Timestamp40,
+        response_rx: Timestamp40,
+    },
 }
 
 /// A frame as it is on the air: everything a receiver can read.

@@ -167,7 +167,10 @@ mod tests {
     #[test]
     fn bad_trajectories_are_rejected() {
         assert_eq!(Trajectory::waypoints(vec![Vec3::zeros()], 1.0, false), Err(TrajectoryError::TooFewPoints));
-        assert_eq!(Trajectory::waypoints(vec![Vec3::zeros(); 2], 1.0, false), Err(TrajectoryError::RepeatedPoint(0, 1)));
+        assert_eq!(
+            Trajectory::waypoints(vec![Vec3::zeros(); 2], 1.0, false),
+            Err(TrajectoryError::RepeatedPoint(0, 1))
+        );
         assert_eq!(Trajectory::circle(Vec3::zeros(), 1.0, -1.0, 0.0), Err(TrajectoryError::BadSpeed(-1.0)));
     }
 }

@@ -65,7 +65,14 @@ mod tests {
 
     #[test]
     fn missing_timestamp_gives_no_estimate() {
-        let ts = DsTwrTimestamps { poll_tx: Some(1), poll_rx: Some(2), response_tx: Some(3), response_rx: Some(4), final_tx: Some(5), final_rx: None };
+        let ts = DsTwrTimestamps {
+            poll_tx: Some(1),
+            poll_rx: Some(2),
+            response_tx: Some(3),
+            response_rx: Some(4),
+            final_tx: Some(5),
+            final_rx: None,
+        };
         assert_eq!(ads_twr_tof_s(&ts), None);
     }
 }

@@ -193,7 +193,7 @@ mod tests {
         p.stamps[2 * 3 + 1] = None;
         let got: Vec<_> = smnr_tofs(&p, SmnrOptions::default()).iter().map(|t| (t.i, t.j)).collect();
         assert_eq!(got, [(0, 1), (0, 2)]);
-        // Without node 0's first frame nobody has a skew: only skew-free... none at all.
+        // Without node 0's own TX stamp of slot 0 no skew can be estimated: no pair survives.
         let mut q = three_nodes();
         q.stamps[0] = None; // node 0's own TX stamp of slot 0
         assert!(smnr_tofs(&q, SmnrOptions::default()).is_empty());

@@ -1,0 +1,91 @@
+//! Writing a run's directory: everything goes to a hidden sibling first and is renamed into
+//! place at the end, so a failed run leaves no half-written output.
+
+use crate::load::{Override, ScenarioError, load};
+use crate::run::{RunError, run_scenario};
+use crate::summary::Summary;
+use std::fs;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    #[error(transparent)]
+    Run(#[from] RunError),
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{0}: exists and is not a catoa output directory (no summary.json); refusing to replace it")]
+    NotOurs(PathBuf),
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
+    move |source| OutputError::Io { path: path.to_path_buf(), source }
+}
+
+pub const NODES_HEADER: &str = "node,skew_ppm,offset_ticks,x_m,y_m,z_m";
+
+/// Load `scenario_file` with `overrides`, run it and write `out` (default
+/// results/<name>/): summary.json, scenario.toml (as run), nodes.csv and, unless switched
+/// off, trace.csv.
+pub fn run_to_dir(
+    scenario_file: &Path,
+    overrides: &[Override],
+    out: Option<&Path>,
+) -> Result<(PathBuf, Summary), OutputError> {
+    let scenario = load(scenario_file, overrides)?;
+    let dir = out.map_or_else(|| Path::new("results").join(&scenario.name), Path::to_path_buf);
+    if dir.exists() && !dir.join("summary.json").is_file() {
+        return Err(OutputError::NotOurs(dir));
+    }
+    let parent = dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let leaf = dir.file_name().map_or_else(|| "out".into(), |s| s.to_string_lossy().into_owned());
+    let staging = parent.join(format!(".{leaf}.partial-{}", std::process::id()));
+    let result = (|| {
+        fs::create_dir_all(&staging).map_err(io(&staging))?;
+        let trace_path = staging.join("trace.csv");
+        let mut trace_file = match scenario.output.trace {
+            true => Some(BufWriter::new(fs::File::create(&trace_path).map_err(io(&trace_path))?)),
+            false => None,
+        };
+        let output = run_scenario(&scenario, trace_file.as_mut().map(|w| w as &mut dyn Write), false)?;
+        if let Some(mut w) = trace_file {
+            w.flush().map_err(io(&trace_path))?;
+        }
+        let summary_path = staging.join("summary.json");
+        let mut json = serde_json::to_string_pretty(&output.summary).map_err(|e| io(&summary_path)(e.into()))?;
+        json.push('\n');
+        fs::write(&summary_path, json).map_err(io(&summary_path))?;
+        let scenario_path = staging.join("scenario.toml");
+        let resolved = toml::to_string(&scenario).map_err(|e| io(&scenario_path)(std::io::Error::other(e)))?;
+        fs::write(&scenario_path, resolved).map_err(io(&scenario_path))?;
+        let nodes_path = staging.join("nodes.csv");
+        let mut nodes = String::from(NODES_HEADER);
+        nodes.push('\n');
+        for (k, hw) in output.hardware.iter().enumerate() {
+            let p = output.world.reference_in_world(k, sim_core::SimTime::ZERO);
+            nodes.push_str(&format!(
+                "{k},{},{},{},{},{}\n",
+                hw.initial_skew_ppm,
+                hw.clock.offset_ticks(),
+                p.x,
+                p.y,
+                p.z
+            ));
+        }
+        fs::write(&nodes_path, nodes).map_err(io(&nodes_path))?;
+        if dir.exists() {
+            fs::remove_dir_all(&dir).map_err(io(&dir))?;
+        }
+        fs::rename(&staging, &dir).map_err(io(&dir))?;
+        Ok(output.summary)
+    })();
+    match result {
+        Ok(summary) => Ok((dir, summary)),
+        Err(e) => {
+            let _ = fs::remove_dir_all(&staging);
+            Err(e)
+        }
+    }
+}

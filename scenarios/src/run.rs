@@ -1,0 +1,130 @@
+//! Running one scenario: build, simulate, estimate, summarise.
+
+use crate::build;
+use crate::observe::RangeSample;
+use crate::observe::central::CentralRanging;
+use crate::observe::distributed::{DistributedSmnr, NodeEstimate};
+use crate::observe::trace_csv::TraceCsv;
+use crate::schema::{ProtocolSpec, Scenario};
+use crate::summary::{Summary, error_stats};
+use calib::ranging::SmnrOptions;
+use radio_model::{COUNTER_MODULUS, FineTime, IdealRadio, NodeHardware};
+use sim_core::{Frame, NodeId, Observer, RngStreams, RunStats, RxRecord, SimTime, TxTruth, World};
+use std::collections::BTreeMap;
+use std::io::Write;
+
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error("cannot build the scenario: {0}")]
+    Build(String),
+    #[error("simulation failed: {0}")]
+    Sim(#[from] sim_core::SimError),
+    #[error("writing the trace failed: {0}")]
+    Trace(#[from] std::io::Error),
+}
+
+/// What a run produced.
+pub struct RunOutput {
+    pub summary: Summary,
+    pub samples: Vec<RangeSample>,
+    /// Per-node estimates (distributed mode), when asked for.
+    pub distributed: Option<Vec<NodeEstimate>>,
+    pub world: World,
+    pub hardware: Vec<NodeHardware>,
+    pub stats: RunStats,
+}
+
+/// Fan one run's reports out to several observers, in order.
+struct Fanout<'a>(Vec<&'a mut dyn Observer>);
+
+impl Observer for Fanout<'_> {
+    fn on_frame(&mut self, frame: &Frame, tx: &TxTruth, rx: &[RxRecord]) {
+        self.0.iter_mut().for_each(|o| o.on_frame(frame, tx, rx));
+    }
+    fn on_deliver(&mut self, receiver: NodeId, frame: &Frame, ts: u64) {
+        self.0.iter_mut().for_each(|o| o.on_deliver(receiver, frame, ts));
+    }
+    fn on_period_end(&mut self, period: u64) {
+        self.0.iter_mut().for_each(|o| o.on_period_end(period));
+    }
+}
+
+pub fn smnr_options(s: &Scenario) -> SmnrOptions {
+    match s.protocol {
+        ProtocolSpec::Smnr { skew_compensation, .. } => SmnrOptions { skew_compensation },
+        ProtocolSpec::DsTwr { .. } => SmnrOptions::default(),
+    }
+}
+
+/// Run a validated scenario. `trace` receives trace.csv when given; `distributed` also runs
+/// the per-node SM-NR estimator.
+pub fn run_scenario(s: &Scenario, trace: Option<&mut dyn Write>, distributed: bool) -> Result<RunOutput, RunError> {
+    let streams = RngStreams::new(s.seed);
+    let protocol = build::protocol_of(&s.protocol).map_err(RunError::Build)?;
+    let world = build::world(s, &streams).map_err(RunError::Build)?;
+    let duration_s = protocol.period().as_secs_f64() * s.periods as f64;
+    let hardware = build::hardware(s, &streams, duration_s).map_err(RunError::Build)?;
+    let mut radio = IdealRadio::new(hardware);
+
+    let options = smnr_options(s);
+    let mut central = CentralRanging::new(&world, &protocol, options);
+    let mut trace_csv = trace.map(TraceCsv::new);
+    let mut per_node = (distributed && matches!(s.protocol, ProtocolSpec::Smnr { .. }))
+        .then(|| DistributedSmnr::new(world.len(), options));
+    let stats = {
+        let mut observers: Vec<&mut dyn Observer> = vec![&mut central];
+        if let Some(t) = trace_csv.as_mut() {
+            observers.push(t);
+        }
+        if let Some(d) = per_node.as_mut() {
+            observers.push(d);
+        }
+        sim_core::run(&world, &mut radio, &protocol, s.periods, &mut Fanout(observers))?
+    };
+    let trace_written = match trace_csv {
+        Some(t) => {
+            t.finish()?;
+            true
+        }
+        None => false,
+    };
+    let hardware = radio.hardware().to_vec();
+    let counter_wraps = hardware
+        .iter()
+        .map(|hw| {
+            let start = hw.clock.timestamp(FineTime::exact(SimTime::ZERO)) / COUNTER_MODULUS;
+            let end = hw.clock.timestamp(FineTime::exact(stats.end_time)) / COUNTER_MODULUS;
+            end - start
+        })
+        .sum();
+    let (rmse, mean, max) = error_stats(&central.samples);
+    let method = |v: f64| BTreeMap::from([("raw".to_string(), v)]);
+    let summary = Summary {
+        scenario: s.name.clone(),
+        seed: s.seed,
+        nodes: s.nodes.count,
+        periods: s.periods,
+        protocol: match s.protocol {
+            ProtocolSpec::Smnr { .. } => "smnr",
+            ProtocolSpec::DsTwr { .. } => "ds_twr",
+        },
+        rng: sim_core::rng::STREAM_DERIVATION,
+        frames: stats.frames,
+        receptions: stats.receptions,
+        range_estimates: central.samples.len() as u64,
+        missing_estimates: central.missing,
+        counter_wraps,
+        ranging_rmse_m: method(rmse),
+        ranging_mean_error_m: method(mean),
+        ranging_max_abs_error_m: method(max),
+        trace: trace_written.then(|| "trace.csv".to_string()),
+    };
+    Ok(RunOutput {
+        summary,
+        samples: central.samples,
+        distributed: per_node.map(|d| d.estimates),
+        world,
+        hardware,
+        stats,
+    })
+}

@@ -1,1 +1,10 @@
+//! The workspace's one integration-test binary.
 
+mod common;
+mod constants;
+mod determinism;
+mod distributed;
+mod ds_twr;
+mod ideal_smnr;
+mod motion;
+mod scenario_errors;

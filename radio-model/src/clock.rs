@@ -153,10 +153,10 @@ impl Clock {
     }
 }
 
-/// Signed difference `later − earlier` of two 40-bit timestamps, assuming |Δ| < 2^39 ticks.
+/// Signed difference `later − earlier` of two 40-bit timestamps, in (−2^39, 2^39] ticks.
 pub fn wrapping_delta(later: u64, earlier: u64) -> i64 {
     let d = later.wrapping_sub(earlier) & (COUNTER_MODULUS - 1);
-    if d >= COUNTER_MODULUS / 2 { d as i64 - COUNTER_MODULUS as i64 } else { d as i64 }
+    if d > COUNTER_MODULUS / 2 { d as i64 - COUNTER_MODULUS as i64 } else { d as i64 }
 }
 
 #[cfg(test)]

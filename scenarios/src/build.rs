@@ -1,6 +1,6 @@
 //! Scenario → simulator inputs: world, protocol, hardware.
 
-use crate::schema::{MotionSpec, PlacementSpec, ProtocolSpec, Scenario};
+use crate::schema::{MotionSpec, PlacementSpec, ProtocolKind, ProtocolSpec, Scenario};
 use radio_model::{ClockConfig, NodeHardware};
 use rand::RngExt;
 use sim_core::{
@@ -15,20 +15,16 @@ fn duration(s: f64, what: &str) -> Result<SimDuration, String> {
 
 /// The sim-core protocol for a protocol spec.
 pub fn protocol_of(spec: &ProtocolSpec) -> Result<Protocol, String> {
-    Ok(match spec {
-        ProtocolSpec::Smnr { rate_hz, slot_s, .. } => Protocol::Smnr(SmnrSchedule {
-            slot: duration(*slot_s, "slot_s")?,
-            period: duration(1.0 / rate_hz, "1 / rate_hz")?,
+    let period = duration(1.0 / spec.rate_hz, "1 / rate_hz")?;
+    Ok(match spec.kind {
+        ProtocolKind::Smnr => Protocol::Smnr(SmnrSchedule { slot: duration(spec.slot_s(), "slot_s")?, period }),
+        ProtocolKind::DsTwr => Protocol::DsTwr(DsTwrSchedule {
+            pairs: spec.pairs.iter().flatten().map(|p| (p[0], p[1])).collect(),
+            exchange_spacing: duration(spec.exchange_spacing_s(), "exchange_spacing_s")?,
+            response_delay: duration(spec.response_delay_s(), "response_delay_s")?,
+            final_delay: duration(spec.final_delay_s(), "final_delay_s")?,
+            period,
         }),
-        ProtocolSpec::DsTwr { rate_hz, pairs, exchange_spacing_s, response_delay_s, final_delay_s } => {
-            Protocol::DsTwr(DsTwrSchedule {
-                pairs: pairs.iter().map(|p| (p[0], p[1])).collect(),
-                exchange_spacing: duration(*exchange_spacing_s, "exchange_spacing_s")?,
-                response_delay: duration(*response_delay_s, "response_delay_s")?,
-                final_delay: duration(*final_delay_s, "final_delay_s")?,
-                period: duration(1.0 / rate_hz, "1 / rate_hz")?,
-            })
-        }
     })
 }
 

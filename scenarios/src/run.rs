@@ -5,7 +5,7 @@ use crate::observe::RangeSample;
 use crate::observe::central::CentralRanging;
 use crate::observe::distributed::{DistributedSmnr, NodeEstimate};
 use crate::observe::trace_csv::TraceCsv;
-use crate::schema::{ProtocolSpec, Scenario};
+use crate::schema::{ProtocolKind, Scenario};
 use crate::summary::{Summary, error_stats};
 use calib::ranging::SmnrOptions;
 use radio_model::{COUNTER_MODULUS, FineTime, IdealRadio, NodeHardware};
@@ -50,10 +50,7 @@ impl Observer for Fanout<'_> {
 }
 
 pub fn smnr_options(s: &Scenario) -> SmnrOptions {
-    match s.protocol {
-        ProtocolSpec::Smnr { skew_compensation, .. } => SmnrOptions { skew_compensation },
-        ProtocolSpec::DsTwr { .. } => SmnrOptions::default(),
-    }
+    SmnrOptions { skew_compensation: s.protocol.skew_compensation() }
 }
 
 /// Run a validated scenario. `trace` receives trace.csv when given; `distributed` also runs
@@ -69,8 +66,8 @@ pub fn run_scenario(s: &Scenario, trace: Option<&mut dyn Write>, distributed: bo
     let options = smnr_options(s);
     let mut central = CentralRanging::new(&world, &protocol, options);
     let mut trace_csv = trace.map(TraceCsv::new);
-    let mut per_node = (distributed && matches!(s.protocol, ProtocolSpec::Smnr { .. }))
-        .then(|| DistributedSmnr::new(world.len(), options));
+    let mut per_node =
+        (distributed && s.protocol.kind == ProtocolKind::Smnr).then(|| DistributedSmnr::new(world.len(), options));
     let stats = {
         let mut observers: Vec<&mut dyn Observer> = vec![&mut central];
         if let Some(t) = trace_csv.as_mut() {
@@ -104,9 +101,9 @@ pub fn run_scenario(s: &Scenario, trace: Option<&mut dyn Write>, distributed: bo
         seed: s.seed,
         nodes: s.nodes.count,
         periods: s.periods,
-        protocol: match s.protocol {
-            ProtocolSpec::Smnr { .. } => "smnr",
-            ProtocolSpec::DsTwr { .. } => "ds_twr",
+        protocol: match s.protocol.kind {
+            ProtocolKind::Smnr => "smnr",
+            ProtocolKind::DsTwr => "ds_twr",
         },
         rng: sim_core::rng::STREAM_DERIVATION,
         frames: stats.frames,

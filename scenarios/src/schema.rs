@@ -81,62 +81,106 @@ impl MotionSpec {
     }
 }
 
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ProtocolKind {
+    #[default]
+    Smnr,
+    DsTwr,
+}
+
+/// The ranging protocol. Keys that belong to the other protocol kind are rejected by
+/// validation, so a misplaced key never goes unnoticed.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum ProtocolSpec {
-    Smnr {
-        #[serde(default = "default_rate_hz")]
-        rate_hz: f64,
-        #[serde(default = "default_slot_s")]
-        slot_s: f64,
-        #[serde(default = "yes")]
-        skew_compensation: bool,
-    },
-    DsTwr {
-        #[serde(default = "default_rate_hz")]
-        rate_hz: f64,
-        /// (initiator, responder) node pairs.
-        pairs: Vec<[usize; 2]>,
-        #[serde(default = "default_exchange_spacing_s")]
-        exchange_spacing_s: f64,
-        #[serde(default = "default_response_delay_s")]
-        response_delay_s: f64,
-        #[serde(default = "default_final_delay_s")]
-        final_delay_s: f64,
-    },
+#[serde(deny_unknown_fields)]
+pub struct ProtocolSpec {
+    #[serde(default)]
+    pub kind: ProtocolKind,
+    /// Periods per second.
+    #[serde(default = "default_rate_hz")]
+    pub rate_hz: f64,
+    /// SM-NR: slot spacing, s (default 1e-3).
+    pub slot_s: Option<f64>,
+    /// SM-NR: estimate skews from node 0's two frames (default true).
+    pub skew_compensation: Option<bool>,
+    /// DS-TWR: (initiator, responder) pairs, required.
+    pub pairs: Option<Vec<[usize; 2]>>,
+    /// DS-TWR: start-to-start spacing of exchanges, s (default 3e-3).
+    pub exchange_spacing_s: Option<f64>,
+    /// DS-TWR: responder's reply delay, device time, s (default 0.5e-3).
+    pub response_delay_s: Option<f64>,
+    /// DS-TWR: initiator's delay before the final, device time, s (default 0.8e-3).
+    pub final_delay_s: Option<f64>,
 }
 
 impl Default for ProtocolSpec {
     fn default() -> Self {
-        ProtocolSpec::Smnr { rate_hz: default_rate_hz(), slot_s: default_slot_s(), skew_compensation: true }
+        ProtocolSpec {
+            kind: ProtocolKind::Smnr,
+            rate_hz: default_rate_hz(),
+            slot_s: None,
+            skew_compensation: None,
+            pairs: None,
+            exchange_spacing_s: None,
+            response_delay_s: None,
+            final_delay_s: None,
+        }
+    }
+}
+
+impl ProtocolSpec {
+    pub fn slot_s(&self) -> f64 {
+        self.slot_s.unwrap_or(1e-3)
+    }
+    pub fn skew_compensation(&self) -> bool {
+        self.skew_compensation.unwrap_or(true)
+    }
+    pub fn exchange_spacing_s(&self) -> f64 {
+        self.exchange_spacing_s.unwrap_or(3e-3)
+    }
+    pub fn response_delay_s(&self) -> f64 {
+        self.response_delay_s.unwrap_or(0.5e-3)
+    }
+    pub fn final_delay_s(&self) -> f64 {
+        self.final_delay_s.unwrap_or(0.8e-3)
+    }
+    /// The keys set that do not belong to `kind`.
+    pub fn foreign_keys(&self) -> Vec<&'static str> {
+        let smnr = [("slot_s", self.slot_s.is_some()), ("skew_compensation", self.skew_compensation.is_some())];
+        let twr = [
+            ("pairs", self.pairs.is_some()),
+            ("exchange_spacing_s", self.exchange_spacing_s.is_some()),
+            ("response_delay_s", self.response_delay_s.is_some()),
+            ("final_delay_s", self.final_delay_s.is_some()),
+        ];
+        let foreign: &[(&'static str, bool)] = match self.kind {
+            ProtocolKind::Smnr => &twr,
+            ProtocolKind::DsTwr => &smnr,
+        };
+        foreign.iter().filter(|(_, set)| *set).map(|(k, _)| *k).collect()
     }
 }
 
 fn default_rate_hz() -> f64 {
     10.0
 }
-fn default_slot_s() -> f64 {
-    1e-3
-}
-fn default_exchange_spacing_s() -> f64 {
-    3e-3
-}
-fn default_response_delay_s() -> f64 {
-    0.5e-3
-}
-fn default_final_delay_s() -> f64 {
-    0.8e-3
-}
 fn yes() -> bool {
     true
 }
 
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum RadioSpec {
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RadioKind {
     /// Geometric time of flight, no detection error, no loss.
     #[default]
     Ideal,
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RadioSpec {
+    #[serde(default)]
+    pub kind: RadioKind,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

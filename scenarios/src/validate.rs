@@ -2,7 +2,7 @@
 //! dotted key it is about, so the loader can point at its line.
 
 use crate::build::protocol_of;
-use crate::schema::{MotionSpec, PlacementSpec, ProtocolSpec, Scenario};
+use crate::schema::{MotionSpec, PlacementSpec, ProtocolKind, Scenario};
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct ValidationError {
@@ -108,18 +108,22 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
             }
         }
     }
-    let rate_hz = match &s.protocol {
-        ProtocolSpec::Smnr { rate_hz, slot_s, .. } => {
-            positive("protocol.slot_s", *slot_s, "s")?;
-            *rate_hz
+    let p = &s.protocol;
+    if let Some(key) = p.foreign_keys().first() {
+        return fail(format!("protocol.{key}"), format!("does not apply to protocol kind {:?}", p.kind));
+    }
+    match p.kind {
+        ProtocolKind::Smnr => positive("protocol.slot_s", p.slot_s(), "s")?,
+        ProtocolKind::DsTwr => {
+            if p.pairs.as_ref().is_none_or(Vec::is_empty) {
+                return fail("protocol.pairs", "DS-TWR needs at least one [initiator, responder] pair");
+            }
+            positive("protocol.exchange_spacing_s", p.exchange_spacing_s(), "s")?;
+            positive("protocol.response_delay_s", p.response_delay_s(), "s")?;
+            positive("protocol.final_delay_s", p.final_delay_s(), "s")?;
         }
-        ProtocolSpec::DsTwr { rate_hz, exchange_spacing_s, response_delay_s, final_delay_s, .. } => {
-            positive("protocol.exchange_spacing_s", *exchange_spacing_s, "s")?;
-            positive("protocol.response_delay_s", *response_delay_s, "s")?;
-            positive("protocol.final_delay_s", *final_delay_s, "s")?;
-            *rate_hz
-        }
-    };
+    }
+    let rate_hz = p.rate_hz;
     positive("protocol.rate_hz", rate_hz, "Hz")?;
     if s.periods as f64 / rate_hz > MAX_DURATION_S {
         return fail(

@@ -1,0 +1,77 @@
+//! Same scenario and seed → byte-identical outputs, whatever the thread count.
+
+use crate::common::{catoa, scenario_path, scratch_dir};
+use std::path::Path;
+
+fn run_cli(out: &Path, threads: &str, sets: &[&str]) {
+    let mut cmd = catoa();
+    cmd.arg("run")
+        .arg(scenario_path("scenarios/ideal-smnr.toml"))
+        .arg("--out")
+        .arg(out)
+        .env("RAYON_NUM_THREADS", threads);
+    for s in sets {
+        cmd.arg("--set").arg(s);
+    }
+    let run = cmd.output().unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+}
+
+fn same_files(a: &Path, b: &Path) {
+    for name in ["summary.json", "trace.csv", "nodes.csv", "scenario.toml"] {
+        let x = std::fs::read(a.join(name)).unwrap();
+        let y = std::fs::read(b.join(name)).unwrap();
+        assert!(x == y, "{name} differs between {a:?} and {b:?}");
+    }
+}
+
+#[test]
+fn same_seed_gives_identical_files_for_any_thread_count() {
+    let dir = scratch_dir("determinism");
+    let sets = ["periods=300"];
+    run_cli(&dir.join("a"), "1", &sets);
+    run_cli(&dir.join("b"), "2", &sets);
+    run_cli(&dir.join("c"), "2", &sets);
+    same_files(&dir.join("a"), &dir.join("b"));
+    same_files(&dir.join("b"), &dir.join("c"));
+    // And a different seed really changes the numbers.
+    run_cli(&dir.join("d"), "1", &["periods=300", "seed=2"]);
+    assert_ne!(std::fs::read(dir.join("a/trace.csv")).unwrap(), std::fs::read(dir.join("d/trace.csv")).unwrap());
+}
+
+#[test]
+fn rerunning_into_an_existing_output_replaces_it() {
+    let dir = scratch_dir("rerun");
+    run_cli(&dir.join("a"), "1", &["periods=20"]);
+    run_cli(&dir.join("a"), "1", &["periods=30", "output.trace=false"]);
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("a/summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["periods"], 30);
+    assert!(!dir.join("a/trace.csv").exists(), "the old trace must not survive");
+    // A directory that is not ours is never replaced.
+    std::fs::create_dir_all(dir.join("mine")).unwrap();
+    std::fs::write(dir.join("mine/notes.txt"), "keep").unwrap();
+    let run = catoa()
+        .arg("run")
+        .arg(scenario_path("scenarios/ideal-smnr.toml"))
+        .arg("--out")
+        .arg(dir.join("mine"))
+        .output()
+        .unwrap();
+    assert!(!run.status.success());
+    assert!(dir.join("mine/notes.txt").exists());
+}
+
+/// Adding a node leaves every other node's clock and placement as it was.
+#[test]
+fn adding_a_node_does_not_shift_other_streams() {
+    let a = crate::common::load("scenarios/ideal-smnr.toml", &["output.trace=false", "periods=2"]);
+    let b = crate::common::load("scenarios/ideal-smnr.toml", &["output.trace=false", "periods=2", "nodes.count=9"]);
+    let ra = scenarios::run_scenario(&a, None, false).unwrap();
+    let rb = scenarios::run_scenario(&b, None, false).unwrap();
+    for k in 0..8 {
+        assert_eq!(ra.hardware[k], rb.hardware[k], "node {k} hardware");
+        let t = sim_core::SimTime::ZERO;
+        assert_eq!(ra.world.reference_in_world(k, t), rb.world.reference_in_world(k, t), "node {k} position");
+    }
+}

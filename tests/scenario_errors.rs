@@ -1,0 +1,104 @@
+//! Bad input: one clear message naming the file and key (line and column where TOML gives
+//! them), a non-zero exit, and no output directory.
+
+use crate::common::{catoa, parse_str, scratch_dir};
+
+const GOOD: &str = r#"name = "t"
+periods = 3
+
+[nodes]
+count = 3
+placement = { kind = "random_box", min_m = [0.0, 0.0, 0.0], max_m = [5.0, 5.0, 1.0] }
+"#;
+
+fn message(text: &str, sets: &[&str]) -> String {
+    parse_str(text, sets).expect_err("should be rejected").to_string()
+}
+
+#[test]
+fn the_minimal_scenario_is_accepted_with_defaults() {
+    let s = parse_str(GOOD, &[]).unwrap();
+    assert_eq!(s.seed, 0);
+    assert!(s.output.trace);
+    assert_eq!(s.protocol, scenarios::schema::ProtocolSpec::default());
+}
+
+#[test]
+fn unknown_key_is_named_with_its_line() {
+    let text = GOOD.replace("count = 3", "count = 3\nnodez = 4");
+    let m = message(&text, &[]);
+    assert!(m.starts_with("inline.toml:6:1"), "{m}");
+    assert!(m.contains("nodes.nodez") && m.contains("unknown field"), "{m}");
+}
+
+#[test]
+fn wrong_type_is_named_with_its_line_and_column() {
+    let m = message(&GOOD.replace("periods = 3", "periods = \"three\""), &[]);
+    assert!(m.starts_with("inline.toml:2:1") && m.contains("`periods`"), "{m}");
+    assert!(m.contains("invalid type"), "{m}");
+}
+
+#[test]
+fn negative_node_count_is_rejected() {
+    let m = message(&GOOD.replace("count = 3", "count = -3"), &[]);
+    assert!(m.starts_with("inline.toml:5:1") && m.contains("`nodes.count`") && m.contains("-3"), "{m}");
+    let m = message(&GOOD.replace("count = 3", "count = 1"), &[]);
+    assert!(m.contains("`nodes.count`") && m.contains("between 2 and"), "{m}");
+}
+
+#[test]
+fn overrides_are_blamed_by_argument() {
+    let m = message(GOOD, &["nodes.count=-1"]);
+    assert!(m.starts_with("--set nodes.count=-1") && m.contains("`nodes.count`"), "{m}");
+    let m = message(GOOD, &["protocol.skew_compensaton=false"]);
+    assert!(m.contains("--set protocol.skew_compensaton=false") && m.contains("unknown field"), "{m}");
+    assert!(scenarios::Override::parse("periods").is_err());
+    assert!(scenarios::Override::parse("name=unquoted words").is_err());
+}
+
+#[test]
+fn semantic_errors_point_at_the_key() {
+    let text = GOOD.replace("max_m = [5.0, 5.0, 1.0]", "max_m = [5.0, -5.0, 1.0]");
+    let m = message(&text, &[]);
+    assert!(m.contains("`nodes.placement.max_m`") && m.contains("inline.toml:6:"), "{m}");
+    let m = message(GOOD, &["protocol.slot_s=0.05"]);
+    assert!(m.contains("`protocol`") && m.contains("period"), "{m}");
+}
+
+#[test]
+fn syntax_errors_give_line_and_column() {
+    let m = message("name = \"t\"\nperiods = = 3\n", &[]);
+    assert!(m.starts_with("inline.toml:2:"), "{m}");
+}
+
+#[test]
+fn cli_rejects_bad_input_without_writing_output() {
+    let dir = scratch_dir("cli_bad_input");
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, GOOD.replace("count = 3", "count = -3")).unwrap();
+    let out = dir.join("out");
+    for (file, sets) in [
+        (bad.clone(), vec![]),
+        (dir.join("missing.toml"), vec![]),
+        (bad.clone(), vec!["--set", "nodes.count=4", "--set", "periods=x"]),
+    ] {
+        let run = catoa().arg("run").arg(&file).arg("--out").arg(&out).args(&sets).output().unwrap();
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success(), "{file:?} {sets:?} succeeded");
+        assert_eq!(stderr.lines().count(), 1, "one message: {stderr}");
+        assert!(stderr.starts_with("error: "), "{stderr}");
+        assert!(!out.exists(), "output written for {file:?}");
+        let leftovers: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .flatten()
+            .filter(|e| e.file_name().to_string_lossy().contains("partial"))
+            .collect();
+        assert!(leftovers.is_empty(), "staging left behind");
+    }
+    let run = catoa().arg("run").arg(&bad).arg("--out").arg(&out).output().unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(stderr.contains("bad.toml:5:1") && stderr.contains("nodes.count"), "{stderr}");
+    let run = catoa().arg("run").arg(dir.join("missing.toml")).output().unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(stderr.contains("missing.toml") && stderr.contains("cannot read"), "{stderr}");
+}

@@ -7,7 +7,9 @@
 use calib::ranging::SmnrOptions;
 use radio_model::{ClockConfig, IdealRadio, NodeHardware};
 use scenarios::observe::central::CentralRanging;
-use sim_core::{Node, NullObserver, Observer, Protocol, RngStreams, SimDuration, SmnrSchedule, Trajectory, Vec3, World};
+use sim_core::{
+    Node, NullObserver, Observer, Protocol, RngStreams, SimDuration, SmnrSchedule, Trajectory, Vec3, World,
+};
 use std::time::Instant;
 
 fn setup(n: usize, periods: u64) -> (World, Protocol, Vec<NodeHardware>) {
@@ -21,7 +23,10 @@ fn setup(n: usize, periods: u64) -> (World, Protocol, Vec<NodeHardware>) {
         .collect();
     // 1 ms slots up to N = 64; shorter beyond so N + 1 slots fit in the 100 ms period.
     let slot_ps = (1_000_000_000i64).min(100_000_000_000 / (n as i64 + 1));
-    let protocol = Protocol::Smnr(SmnrSchedule { slot: SimDuration::from_ps(slot_ps), period: SimDuration::from_ps(100_000_000_000) });
+    let protocol = Protocol::Smnr(SmnrSchedule {
+        slot: SimDuration::from_ps(slot_ps),
+        period: SimDuration::from_ps(100_000_000_000),
+    });
     let cfg = ClockConfig::default();
     let hardware = (0..n)
         .map(|k| {
@@ -32,7 +37,14 @@ fn setup(n: usize, periods: u64) -> (World, Protocol, Vec<NodeHardware>) {
     (World::new(nodes), protocol, hardware)
 }
 
-fn time(n: usize, periods: u64, observer: &mut dyn Observer, world: &World, protocol: &Protocol, hw: &[NodeHardware]) -> (f64, sim_core::RunStats) {
+fn time(
+    n: usize,
+    periods: u64,
+    observer: &mut dyn Observer,
+    world: &World,
+    protocol: &Protocol,
+    hw: &[NodeHardware],
+) -> (f64, sim_core::RunStats) {
     let mut radio = IdealRadio::new(hw.to_vec());
     let start = Instant::now();
     let stats = sim_core::run(world, &mut radio, protocol, periods, observer).unwrap();
@@ -42,7 +54,10 @@ fn time(n: usize, periods: u64, observer: &mut dyn Observer, world: &World, prot
 }
 
 fn main() {
-    println!("{:>5} {:>9} {:>16} {:>20} {:>14} {:>22}", "N", "periods", "periods/s", "receptions/s", "events/s", "periods/s (+estimator)");
+    println!(
+        "{:>5} {:>9} {:>16} {:>20} {:>14} {:>22}",
+        "N", "periods", "periods/s", "receptions/s", "events/s", "periods/s (+estimator)"
+    );
     for (n, periods) in [(8usize, 20_000u64), (32, 2_000), (128, 150)] {
         let (world, protocol, hw) = setup(n, periods);
         let (secs, stats) = time(n, periods, &mut NullObserver, &world, &protocol, &hw);

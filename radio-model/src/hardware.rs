@@ -54,7 +54,8 @@ impl ClockConfig {
             return Err(HardwareError::BadSkew(self.skew_ppm_max));
         }
         let walk_ok = self.skew_walk_ppm_per_sqrt_s >= 0.0 && self.skew_walk_ppm_per_sqrt_s.is_finite();
-        if !walk_ok || !(self.skew_walk_step_s > 0.0 && self.skew_walk_step_s.is_finite()) {
+        let step_ok = self.skew_walk_step_s > 0.0 && self.skew_walk_step_s.is_finite();
+        if !(walk_ok && step_ok) {
             return Err(HardwareError::BadWalk(self.skew_walk_ppm_per_sqrt_s, self.skew_walk_step_s));
         }
         Ok(())

@@ -8,7 +8,7 @@ use std::time::Instant;
 
 /// Payload the size of the engine's events (~48 bytes).
 #[derive(Clone, Copy)]
-struct Payload([u64; 6]);
+struct Payload(#[allow(dead_code)] [u64; 6]);
 
 fn main() {
     println!("{:>12} {:>14} {:>12}", "queue depth", "events", "ns/event");

@@ -37,3 +37,32 @@ fn counter_wraps_within_a_period_are_unwrapped() {
     let worst = out.samples.iter().map(|s| s.error_m().abs()).fold(0.0, f64::max);
     assert!(worst < 0.01, "a wrap leaked into a range: worst error {worst} m");
 }
+
+/// A 24-hour run: picosecond time, the exact tick counter and the unwrap hold for a day
+/// (~5000 wraps of every counter). 1 Hz keeps it to 86 400 periods.
+#[test]
+fn a_day_long_run_stays_at_the_tick_level() {
+    let s = load("scenarios/ideal-smnr.toml", &["output.trace=false", "periods=86400", "protocol.rate_hz=1.0"]);
+    let out = run_scenario(&s, None, false).unwrap();
+    assert_eq!(out.stats.end_time.as_ps(), 86_400 * 1_000_000_000_000);
+    assert!(out.summary.counter_wraps > 8 * 5000, "{}", out.summary.counter_wraps);
+    let rmse = out.summary.ranging_rmse_m["raw"];
+    assert!(rmse < 0.005, "{rmse}");
+    let late: Vec<_> = out.samples.iter().filter(|s| s.period > 86_000).map(|s| s.error_m().abs()).collect();
+    assert!(late.iter().all(|e| *e < 0.01), "errors grow late in the day");
+}
+
+/// With the skew random walk on, each period's skew estimate follows the drifting clocks.
+#[test]
+fn skew_random_walk_is_tracked_period_by_period() {
+    let s = load("scenarios/ideal-smnr.toml", &["output.trace=false", "clocks.skew_walk_ppm_per_sqrt_s=0.5"]);
+    let out = run_scenario(&s, None, false).unwrap();
+    // Over 100 s the skews wander by ~5 ppm: the ranges must not notice.
+    let moved = out
+        .hardware
+        .iter()
+        .map(|h| (h.clock.skew_ppm_at(out.stats.end_time) - h.initial_skew_ppm).abs())
+        .fold(0.0, f64::max);
+    assert!(moved > 1.0, "the walk barely moved: {moved} ppm");
+    assert!(out.summary.ranging_rmse_m["raw"] < 0.005, "{}", out.summary.ranging_rmse_m["raw"]);
+}

@@ -58,3 +58,59 @@ impl Radio for IdealRadio {
         Reception { arrival: arrival.t, rx_device_ticks: Some(ticks) }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::clock::Clock;
+    use sim_core::{SimDuration, SimTime};
+
+    fn hw(skew_ppm: f64, offset: u64) -> NodeHardware {
+        NodeHardware::ideal(Clock::constant(skew_ppm, offset, 0.25), skew_ppm, 1)
+    }
+
+    #[test]
+    fn delayed_tx_has_low_9_bits_zero_and_leaves_after_its_slot() {
+        let h = hw(13.0, 987_654_321);
+        for ps in [0i64, 1_000_000_000, 123_456_789_012] {
+            let slot = SimTime::from_ps(ps);
+            let plan = plan_delayed_tx(&h, 0, TxNotBefore::TrueTime(slot));
+            assert_eq!(plan.tx_device_ticks & 0x1ff, 0);
+            assert!(plan.emission >= slot, "left before its slot");
+            // At most one 512-tick step (8.01 ns) late.
+            assert!(plan.emission.as_ps() - ps <= 8_013, "{} ps late", plan.emission.as_ps() - ps);
+            // The stamp is what the counter reads at emission (ideal radio: no antenna delay).
+            let read = h.clock.timestamp(FineTime::exact(plan.emission));
+            assert!(read.abs_diff(plan.tx_device_ticks) <= 1);
+        }
+    }
+
+    #[test]
+    fn reply_delay_is_counted_in_device_time_and_truncated() {
+        let h = hw(-20.0, 5);
+        let base = 1_000_000_000u64;
+        let plan = plan_delayed_tx(
+            &h,
+            0,
+            TxNotBefore::AfterDeviceTicks { base_ticks: base, delay: SimDuration::from_ps(500_000_000) },
+        );
+        // 0.5 ms = 31_948_800 ticks; base + that = 1_031_948_800, low 9 bits cleared.
+        assert_eq!(plan.tx_device_ticks, (1_031_948_800u64) & !0x1ff);
+    }
+
+    #[test]
+    fn antenna_delays_shift_emission_and_arrival_stamps() {
+        let mut h = hw(0.0, 0);
+        h.tx_delay_s = vec![100e-9];
+        h.rx_delay_s = vec![50e-9];
+        let slot = SimTime::from_ps(1_000_000_000);
+        let ideal = plan_delayed_tx(&hw(0.0, 0), 0, TxNotBefore::TrueTime(slot));
+        let delayed = plan_delayed_tx(&h, 0, TxNotBefore::TrueTime(slot));
+        assert_eq!(delayed.tx_device_ticks, ideal.tx_device_ticks, "the stamp does not see the true delay");
+        assert_eq!(delayed.emission.as_ps() - ideal.emission.as_ps(), 100_000);
+        let arrival = FineTime::exact(SimTime::from_ps(2_000_000_000));
+        let late = rx_timestamp(&h, 0, arrival) - rx_timestamp(&hw(0.0, 0), 0, arrival);
+        // 50 ns = 3194.88 ticks.
+        assert!((3194..=3196).contains(&late), "{late}");
+    }
+}

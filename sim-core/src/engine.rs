@@ -296,3 +296,144 @@ fn schedule_tx(
     let event = Event::Transmit { period, kind, sender, plan };
     queue.schedule(emission, event).map(|_| ()).map_err(|_| SimError::EmissionInPast { node: sender, emission, now })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::{Trajectory, Vec3};
+    use crate::node::Node;
+    use crate::protocol::{DsTwrSchedule, SmnrSchedule};
+    use crate::radio::Reception;
+
+    /// Device ticks = true picoseconds; 10 ns flight; drops the (receiver, frame id) pairs in `lose`.
+    struct MockRadio {
+        lose: Vec<(NodeId, u64)>,
+    }
+
+    impl Radio for MockRadio {
+        fn plan_tx(&mut self, _node: NodeId, _antenna: usize, not_before: TxNotBefore) -> TxPlan {
+            let ticks = match not_before {
+                TxNotBefore::TrueTime(t) => t.as_ps() as u64,
+                TxNotBefore::AfterDeviceTicks { base_ticks, delay } => base_ticks + delay.as_ps() as u64,
+            };
+            TxPlan { tx_device_ticks: ticks, emission: SimTime::from_ps(ticks as i64) }
+        }
+        fn receive(&mut self, _w: &World, e: &Emission, receiver: NodeId, _antenna: usize) -> Reception {
+            let arrival = e.tx.emission + SimDuration::from_ps(10_000);
+            let lost = self.lose.contains(&(receiver, e.frame_id));
+            Reception { arrival, rx_device_ticks: (!lost).then_some(arrival.as_ps() as u64) }
+        }
+    }
+
+    #[derive(Default)]
+    struct Log {
+        frames: Vec<(SimTime, u64, FrameKind, NodeId, Payload)>,
+        delivered: Vec<(NodeId, u64)>,
+        period_ends: Vec<u64>,
+    }
+
+    impl Observer for Log {
+        fn on_frame(&mut self, f: &Frame, tx: &TxTruth, _rx: &[RxRecord]) {
+            self.frames.push((tx.emission, f.period, f.kind, f.sender, f.payload.clone()));
+        }
+        fn on_deliver(&mut self, receiver: NodeId, f: &Frame, _ts: Timestamp40) {
+            self.delivered.push((receiver, f.id));
+        }
+        fn on_period_end(&mut self, p: u64) {
+            self.period_ends.push(p);
+        }
+    }
+
+    fn world(n: usize) -> World {
+        World::new(
+            (0..n).map(|k| Node::single_antenna(Trajectory::stationary(Vec3::new(k as f64, 0.0, 0.0)))).collect(),
+        )
+    }
+
+    const MS: i64 = 1_000_000_000;
+
+    #[test]
+    fn smnr_sends_n_plus_one_slots_and_carries_last_periods_stamps() {
+        let protocol =
+            Protocol::Smnr(SmnrSchedule { slot: SimDuration::from_ps(MS), period: SimDuration::from_ps(100 * MS) });
+        let mut log = Log::default();
+        let stats = run(&world(3), &mut MockRadio { lose: vec![] }, &protocol, 2, &mut log).unwrap();
+        assert_eq!(stats.frames, 8);
+        let senders: Vec<_> = log.frames.iter().map(|f| f.3).collect();
+        assert_eq!(senders, [0, 1, 2, 0, 0, 1, 2, 0]);
+        let times: Vec<_> = log.frames.iter().map(|f| f.0.as_ps() / MS).collect();
+        assert_eq!(times, [0, 1, 2, 3, 100, 101, 102, 103]);
+        // Period 0 frames carry nothing; node 1's period-1 frame carries its period-0 RX stamps
+        // of slots 0, 2, 3 (device ticks = arrival ps = emission + 10 ns).
+        assert_eq!(log.frames[1].4, Payload::PreviousPeriodRx(vec![]));
+        let carried = |slot: u32, ms: i64| crate::frame::CarriedRx { slot, rx_timestamp: (ms * MS + 10_000) as u64 };
+        assert_eq!(log.frames[5].4, Payload::PreviousPeriodRx(vec![carried(0, 0), carried(2, 2), carried(3, 3)]));
+        assert_eq!(log.period_ends, [0, 1]);
+        assert_eq!(log.delivered.len(), 8 * 2);
+    }
+
+    #[test]
+    fn a_lost_frame_is_neither_delivered_nor_carried() {
+        let protocol =
+            Protocol::Smnr(SmnrSchedule { slot: SimDuration::from_ps(MS), period: SimDuration::from_ps(100 * MS) });
+        let mut log = Log::default();
+        // Node 1 misses frame 2 (node 2's slot in period 0).
+        run(&world(3), &mut MockRadio { lose: vec![(1, 2)] }, &protocol, 2, &mut log).unwrap();
+        assert!(!log.delivered.contains(&(1, 2)));
+        let Payload::PreviousPeriodRx(carried) = &log.frames[5].4 else { panic!("payload") };
+        assert_eq!(carried.iter().map(|c| c.slot).collect::<Vec<_>>(), [0, 3]);
+    }
+
+    #[test]
+    fn ds_twr_replies_follow_receptions_with_their_delays() {
+        let protocol = Protocol::DsTwr(DsTwrSchedule {
+            pairs: vec![(0, 2)],
+            exchange_spacing: SimDuration::from_ps(5 * MS),
+            response_delay: SimDuration::from_ps(MS / 2),
+            final_delay: SimDuration::from_ps(MS),
+            period: SimDuration::from_ps(100 * MS),
+        });
+        let mut log = Log::default();
+        run(&world(3), &mut MockRadio { lose: vec![] }, &protocol, 1, &mut log).unwrap();
+        let kinds: Vec<_> = log.frames.iter().map(|f| (f.2, f.3, f.0.as_ps())).collect();
+        let poll = 0;
+        let response = poll + 10_000 + MS / 2;
+        let fin = response + 10_000 + MS;
+        assert_eq!(
+            kinds,
+            [
+                (FrameKind::Poll { exchange: 0 }, 0, poll),
+                (FrameKind::Response { exchange: 0 }, 2, response),
+                (FrameKind::Final { exchange: 0 }, 0, fin)
+            ]
+        );
+        assert_eq!(log.frames[2].4, Payload::FinalTimestamps { poll_tx: 0, response_rx: (response + 10_000) as u64 });
+    }
+
+    #[test]
+    fn a_lost_poll_ends_the_exchange() {
+        let protocol = Protocol::DsTwr(DsTwrSchedule {
+            pairs: vec![(0, 1)],
+            exchange_spacing: SimDuration::from_ps(5 * MS),
+            response_delay: SimDuration::from_ps(MS / 2),
+            final_delay: SimDuration::from_ps(MS),
+            period: SimDuration::from_ps(100 * MS),
+        });
+        let mut log = Log::default();
+        run(&world(2), &mut MockRadio { lose: vec![(1, 0)] }, &protocol, 1, &mut log).unwrap();
+        assert_eq!(log.frames.len(), 1);
+    }
+
+    #[test]
+    fn schedules_that_do_not_fit_are_refused() {
+        let protocol = Protocol::Smnr(SmnrSchedule {
+            slot: SimDuration::from_ps(30 * MS),
+            period: SimDuration::from_ps(100 * MS),
+        });
+        let err = run(&world(4), &mut MockRadio { lose: vec![] }, &protocol, 1, &mut Log::default()).unwrap_err();
+        assert!(
+            matches!(err, SimError::Protocol(crate::protocol::ProtocolError::PeriodTooShort { frames: 5, .. })),
+            "{err}"
+        );
+    }
+}

@@ -16,6 +16,9 @@ pub use rand_chacha::ChaCha12Rng as StreamRng;
 
 pub const STREAM_DERIVATION: &str = "catoa-rng-v1";
 
+#[cfg(test)]
+const SNAPSHOT_CLOCK_0_SEED_1: u64 = 16_965_569_898_054_006_882;
+
 /// A stable name of one random stream.
 #[derive(Clone, Debug, PartialEq, Eq, Hash)]
 pub struct StreamKey {
@@ -116,14 +119,18 @@ mod tests {
     }
 
     #[test]
-    fn derivation_is_pinned() {
-        // Pins catoa-rng-v1: a change here changes every simulated number and needs a new
-        // STREAM_DERIVATION version. The value was printed once from this implementation;
-        // FNV-1a and SplitMix64 themselves are checked against their published vectors below.
-        let seed = derive_seed(0, &StreamKey::new(""));
-        assert_eq!(seed.len(), 32);
+    fn hash_building_blocks_match_their_published_vectors() {
+        // FNV-1a 64 of "a" and the first SplitMix64 output from state 0 (reference values).
         assert_eq!(fnv1a(0xcbf2_9ce4_8422_2325, b"a"), 0xaf63_dc4c_8601_ec8c);
         let mut st = 0u64;
         assert_eq!(splitmix64(&mut st), 0xe220_a839_7b1d_cdaf);
+    }
+
+    #[test]
+    fn derivation_is_pinned() {
+        // A snapshot of catoa-rng-v1 (recorded when the contract was written): if it changes,
+        // every simulated number changes, so bump STREAM_DERIVATION and say so.
+        let first: u64 = RngStreams::new(1).stream(&key!("clock", 0)).random();
+        assert_eq!(first, SNAPSHOT_CLOCK_0_SEED_1);
     }
 }

@@ -52,7 +52,8 @@ fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            // Library errors already carry their causes in their messages: print once.
+            eprintln!("error: {e}");
             ExitCode::FAILURE
         }
     }

@@ -110,7 +110,11 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
     }
     let p = &s.protocol;
     if let Some(key) = p.foreign_keys().first() {
-        return fail(format!("protocol.{key}"), format!("does not apply to protocol kind {:?}", p.kind));
+        let kind = match p.kind {
+            ProtocolKind::Smnr => "smnr",
+            ProtocolKind::DsTwr => "ds_twr",
+        };
+        return fail(format!("protocol.{key}"), format!("does not apply to protocol kind \"{kind}\""));
     }
     match p.kind {
         ProtocolKind::Smnr => positive("protocol.slot_s", p.slot_s(), "s")?,

@@ -280,8 +280,10 @@ pub fn run(
 }
 
 fn schedule(queue: &mut EventQueue<Event>, t: SimTime, e: Event) {
-    // Every caller schedules at or after `now` (checked where a radio supplies the time).
-    let _ = queue.schedule(t, e);
+    // Every caller schedules at or after `now`: period starts lie ahead and arrivals were
+    // checked against their emission, which is `now`.
+    let scheduled = queue.schedule(t, e);
+    debug_assert!(scheduled.is_ok(), "engine scheduled into the past");
 }
 
 fn schedule_tx(

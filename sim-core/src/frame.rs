@@ -75,17 +75,6 @@ pub struct Frame {
     pub payload: Payload,
 }
 
-impl Frame {
-    /// Bytes this frame's timestamps occupy on air (5 bytes per 40-bit stamp, 1 per slot id).
-    pub fn timestamp_bytes(&self) -> usize {
-        5 + match &self.payload {
-            Payload::None => 0,
-            Payload::PreviousPeriodRx(v) => 6 * v.len(),
-            Payload::FinalTimestamps { .. } => 10,
-        }
-    }
-}
-
 /// The truth about one emission.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TxTruth {

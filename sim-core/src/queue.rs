@@ -84,7 +84,8 @@ impl<E> EventQueue<E> {
     }
 
     /// Cancel a scheduled event. Returns false if it already ran or was never scheduled here
-    /// (or was already cancelled).
+    /// (or was already cancelled). O(n) in the queue length, to tell a pending event from
+    /// one that already ran; `schedule` and `pop` stay O(log n).
     pub fn cancel(&mut self, id: EventId) -> bool {
         if id.0 >= self.next_seq || !self.heap.iter().any(|e| e.seq == id.0) {
             return false;

@@ -48,14 +48,15 @@ pub fn rx_timestamp(hw: &NodeHardware, antenna: usize, arrival: FineTime) -> u64
 }
 
 impl Radio for IdealRadio {
+    type Diagnostics = ();
     fn plan_tx(&mut self, node: NodeId, antenna: usize, not_before: TxNotBefore) -> TxPlan {
         plan_delayed_tx(&self.hardware[node], antenna, not_before)
     }
 
-    fn receive(&mut self, world: &World, emission: &Emission, receiver: NodeId, antenna: usize) -> Reception {
+    fn receive(&mut self, world: &World, emission: &Emission, receiver: NodeId, antenna: usize) -> Reception<()> {
         let arrival = arrival_time(world, emission, receiver, antenna);
         let ticks = rx_timestamp(&self.hardware[receiver], antenna, arrival);
-        Reception { arrival: arrival.t, rx_device_ticks: Some(ticks) }
+        Reception { arrival: arrival.t, rx_device_ticks: Some(ticks), diagnostics: () }
     }
 }
 

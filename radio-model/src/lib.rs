@@ -1,5 +1,6 @@
 #![doc = include_str!("../README.md")]
 
+pub mod channel;
 pub mod clock;
 pub mod hardware;
 pub mod ideal;

@@ -9,10 +9,10 @@ use crate::time::{SimDuration, SimTime};
 use std::rc::Rc;
 
 /// Receives everything that happens in a run. All methods default to doing nothing.
-pub trait Observer {
+pub trait Observer<D = ()> {
     /// A frame was emitted; `receptions` holds every other node's every antenna, in
     /// (node, antenna) order, lost receptions included.
-    fn on_frame(&mut self, _frame: &Frame, _tx: &TxTruth, _receptions: &[RxRecord]) {}
+    fn on_frame(&mut self, _frame: &Frame, _tx: &TxTruth, _receptions: &[RxRecord<D>]) {}
     /// A node's protocol got a frame on its reference antenna (what the node itself knows).
     fn on_deliver(&mut self, _receiver: NodeId, _frame: &Frame, _rx_timestamp: Timestamp40) {}
     /// Every frame of `period` has been emitted and delivered.
@@ -21,11 +21,11 @@ pub trait Observer {
 
 /// Does nothing (for benchmarks and dry runs).
 pub struct NullObserver;
-impl Observer for NullObserver {}
+impl<D> Observer<D> for NullObserver {}
 
 /// Forwards to two observers in order.
-impl<A: Observer, B: Observer> Observer for (A, B) {
-    fn on_frame(&mut self, frame: &Frame, tx: &TxTruth, rx: &[RxRecord]) {
+impl<D, A: Observer<D>, B: Observer<D>> Observer<D> for (A, B) {
+    fn on_frame(&mut self, frame: &Frame, tx: &TxTruth, rx: &[RxRecord<D>]) {
         self.0.on_frame(frame, tx, rx);
         self.1.on_frame(frame, tx, rx);
     }
@@ -39,8 +39,8 @@ impl<A: Observer, B: Observer> Observer for (A, B) {
     }
 }
 
-impl<O: Observer + ?Sized> Observer for &mut O {
-    fn on_frame(&mut self, frame: &Frame, tx: &TxTruth, rx: &[RxRecord]) {
+impl<D, O: Observer<D> + ?Sized> Observer<D> for &mut O {
+    fn on_frame(&mut self, frame: &Frame, tx: &TxTruth, rx: &[RxRecord<D>]) {
         (**self).on_frame(frame, tx, rx)
     }
     fn on_deliver(&mut self, receiver: NodeId, frame: &Frame, ts: Timestamp40) {
@@ -97,12 +97,12 @@ struct ExchangeState {
 }
 
 /// Run `periods` periods of `protocol` over `world` through `radio`, reporting to `observer`.
-pub fn run(
+pub fn run<R: Radio + ?Sized>(
     world: &World,
-    radio: &mut dyn Radio,
+    radio: &mut R,
     protocol: &Protocol,
     periods: u64,
-    observer: &mut dyn Observer,
+    observer: &mut dyn Observer<R::Diagnostics>,
 ) -> Result<RunStats, SimError> {
     let n = world.len();
     protocol.validate(n)?;
@@ -126,7 +126,9 @@ pub fn run(
     };
     let mut queue: EventQueue<Event> = EventQueue::with_capacity(4 * n * n + 16);
     let mut stats = RunStats::default();
-    let mut scratch: Vec<RxRecord> = Vec::with_capacity(n * 4);
+    let mut scratch: Vec<RxRecord<R::Diagnostics>> = Vec::with_capacity(n * 4);
+    // Frames each node has sent this period, for `Emission::sender_seq`.
+    let mut sent_this_period = vec![0u32; n];
     let mut next_frame_id = 0u64;
 
     let at = |p: u64| SimTime::ZERO + SimDuration::from_ps(period.as_ps() * p as i64);
@@ -147,6 +149,7 @@ pub fn run(
                     observer.on_period_end(p - 1);
                 }
                 exchanges.fill(ExchangeState::default());
+                sent_this_period.fill(0);
                 let start = at(p);
                 match protocol {
                     Protocol::Smnr(s) => {
@@ -208,7 +211,9 @@ pub fn run(
                     emission: plan.emission,
                     antenna_in_world: world.antenna_in_world(sender, antenna, plan.emission),
                 };
-                let emission = Emission { frame_id: frame.id, sender, tx };
+                let sender_seq = sent_this_period[sender];
+                sent_this_period[sender] += 1;
+                let emission = Emission { frame_id: frame.id, period: p, sender, sender_seq, tx };
                 scratch.clear();
                 for (receiver, node) in world.nodes.iter().enumerate() {
                     if receiver == sender {
@@ -216,6 +221,7 @@ pub fn run(
                     }
                     for antenna in 0..node.antennas_in_body.len() {
                         let rx = radio.receive(world, &emission, receiver, antenna);
+                        let rx_ticks = rx.rx_device_ticks;
                         stats.receptions += 1;
                         if rx.arrival < plan.emission {
                             return Err(SimError::ArrivalBeforeEmission {
@@ -229,8 +235,9 @@ pub fn run(
                             rx_timestamp: rx.rx_device_ticks.map(|t| t & TIMESTAMP_MASK),
                             arrival: rx.arrival,
                             antenna_in_world: node.antenna_in_world(antenna, rx.arrival),
+                            diagnostics: rx.diagnostics,
                         });
-                        if let (true, Some(rx_device_ticks)) = (antenna == node.reference_antenna, rx.rx_device_ticks) {
+                        if let (true, Some(rx_device_ticks)) = (antenna == node.reference_antenna, rx_ticks) {
                             let deliver = Event::Deliver { frame: Rc::clone(&frame), receiver, rx_device_ticks };
                             schedule(&mut queue, rx.arrival, deliver);
                         }
@@ -313,6 +320,7 @@ mod tests {
     }
 
     impl Radio for MockRadio {
+        type Diagnostics = ();
         fn plan_tx(&mut self, _node: NodeId, _antenna: usize, not_before: TxNotBefore) -> TxPlan {
             let ticks = match not_before {
                 TxNotBefore::TrueTime(t) => t.as_ps() as u64,
@@ -320,10 +328,10 @@ mod tests {
             };
             TxPlan { tx_device_ticks: ticks, emission: SimTime::from_ps(ticks as i64) }
         }
-        fn receive(&mut self, _w: &World, e: &Emission, receiver: NodeId, _antenna: usize) -> Reception {
+        fn receive(&mut self, _w: &World, e: &Emission, receiver: NodeId, _antenna: usize) -> Reception<()> {
             let arrival = e.tx.emission + SimDuration::from_ps(10_000);
             let lost = self.lose.contains(&(receiver, e.frame_id));
-            Reception { arrival, rx_device_ticks: (!lost).then_some(arrival.as_ps() as u64) }
+            Reception { arrival, rx_device_ticks: (!lost).then_some(arrival.as_ps() as u64), diagnostics: () }
         }
     }
 

@@ -84,9 +84,9 @@ pub struct TxTruth {
     pub antenna_in_world: crate::geometry::Point,
 }
 
-/// One (frame, receiving antenna) outcome with its truth.
+/// One (frame, receiving antenna) outcome with its truth and the radio's diagnostics.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct RxRecord {
+pub struct RxRecord<D = ()> {
     pub receiver: NodeId,
     pub antenna: usize,
     /// `None` when the frame was lost on this antenna.
@@ -94,4 +94,5 @@ pub struct RxRecord {
     /// True arrival time at the antenna (also for lost frames).
     pub arrival: SimTime,
     pub antenna_in_world: crate::geometry::Point,
+    pub diagnostics: D,
 }

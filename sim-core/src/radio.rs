@@ -27,29 +27,45 @@ pub struct TxPlan {
     pub emission: SimTime,
 }
 
-/// One antenna's reception of an emission.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Reception {
+/// One antenna's reception of an emission, with whatever the radio model reports beside
+/// the timestamp (`D`: receiver diagnostics and their truth; sim-core never looks inside).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reception<D> {
     /// True arrival at the receiving antenna.
     pub arrival: SimTime,
     /// Unwrapped device counter of the RX timestamp, `None` if the frame was lost.
     pub rx_device_ticks: Option<u64>,
+    pub diagnostics: D,
 }
 
 /// The emission a receiver is asked about.
 #[derive(Clone, Copy, Debug)]
 pub struct Emission {
     pub frame_id: u64,
+    pub period: u64,
     pub sender: NodeId,
+    /// This frame's index among the sender's frames of the period (SM-NR: node 0 sends 0
+    /// and 1). With `period` and `sender` it names the frame stably, whatever the node
+    /// count: radios key their per-frame random streams on it.
+    pub sender_seq: u32,
     pub tx: TxTruth,
 }
 
 pub trait Radio {
+    /// What the radio reports per reception besides the timestamp.
+    type Diagnostics: Clone;
+
     /// Fix the delayed transmission of `node` from `antenna` not before `not_before`.
     fn plan_tx(&mut self, node: NodeId, antenna: usize, not_before: TxNotBefore) -> TxPlan;
 
     /// What antenna `antenna` of node `receiver` makes of `emission`.
-    fn receive(&mut self, world: &World, emission: &Emission, receiver: NodeId, antenna: usize) -> Reception;
+    fn receive(
+        &mut self,
+        world: &World,
+        emission: &Emission,
+        receiver: NodeId,
+        antenna: usize,
+    ) -> Reception<Self::Diagnostics>;
 
     /// Number of bits of the device counter as seen in frames (40 on the DW1000).
     fn timestamp_bits(&self) -> u32 {

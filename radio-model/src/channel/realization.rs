@@ -215,7 +215,8 @@ mod tests {
             for ray in r.rays.iter().filter(|ray| ray.cluster == 0) {
                 let tau = ray.delay_ns - c.start_ns;
                 let power = ray.amplitude.norm_sqr() / c.omega;
-                if tau < 2.0 {
+                // The ray at τ = 0 is there in every cluster (not Poisson): leave it out.
+                if tau > 0.0 && tau < 2.0 {
                     early += power;
                 } else if (8.0..10.0).contains(&tau) {
                     later += power;

@@ -31,6 +31,8 @@ pub enum HardwareError {
     BadSkew(f64),
     #[error("skew random walk must be ≥ 0 ppm/√s with a positive step, got {0} ppm/√s, step {1} s")]
     BadWalk(f64, f64),
+    #[error("hardware spread values must be finite and ≥ 0")]
+    BadSpread,
 }
 
 /// A node's drawn hardware: what the simulator knows and the node does not.
@@ -46,6 +48,94 @@ pub struct NodeHardware {
     /// What the firmware adds to TX timestamps / subtracts from RX timestamps, ticks.
     pub tx_delay_configured_ticks: u64,
     pub rx_delay_configured_ticks: u64,
+    /// Receiver gain error per antenna, dB (shifts every level the antenna sees).
+    pub rx_gain_offset_db: Vec<f64>,
+    /// Leading-edge threshold multiplier error per antenna (added to the configured NTM).
+    pub ntm_offset: Vec<f64>,
+}
+
+/// The DW1000 firmware default antenna delay, per side: 16436 ticks ≈ 257.2 ns.
+pub const DEFAULT_ANTENNA_DELAY_TICKS: u64 = 16436;
+
+/// How much the hardware of different nodes differs: the truth calibration must recover.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HardwareSpread {
+    /// Mean true TX and RX antenna delay, s.
+    pub antenna_delay_mean_s: f64,
+    /// Std of each antenna's TX and RX delay around the mean, s.
+    pub antenna_delay_std_s: f64,
+    /// Std of each antenna's receiver gain error, dB.
+    pub rx_gain_std_db: f64,
+    /// Std of each antenna's NTM error (NTM units).
+    pub ntm_std: f64,
+    /// The delay the firmware is configured with, per side, ticks.
+    pub configured_delay_ticks: u64,
+}
+
+impl Default for HardwareSpread {
+    fn default() -> Self {
+        HardwareSpread {
+            antenna_delay_mean_s: 257e-9,
+            antenna_delay_std_s: 0.5e-9,
+            rx_gain_std_db: 1.0,
+            ntm_std: 0.5,
+            configured_delay_ticks: DEFAULT_ANTENNA_DELAY_TICKS,
+        }
+    }
+}
+
+impl HardwareSpread {
+    /// No spread: every antenna's true delays equal the configured ones, no gain or NTM error.
+    pub fn none() -> Self {
+        let cfg = DEFAULT_ANTENNA_DELAY_TICKS as f64 * crate::clock::TICK_S;
+        HardwareSpread {
+            antenna_delay_mean_s: cfg,
+            antenna_delay_std_s: 0.0,
+            rx_gain_std_db: 0.0,
+            ntm_std: 0.0,
+            configured_delay_ticks: DEFAULT_ANTENNA_DELAY_TICKS,
+        }
+    }
+
+    pub fn validate(&self) -> Result<(), HardwareError> {
+        let ok = |x: f64| x >= 0.0 && x.is_finite();
+        if !(ok(self.antenna_delay_mean_s)
+            && ok(self.antenna_delay_std_s)
+            && ok(self.rx_gain_std_db)
+            && ok(self.ntm_std))
+        {
+            return Err(HardwareError::BadSpread);
+        }
+        Ok(())
+    }
+
+    /// Draw node `node`'s hardware with `antennas` antennas from stream ("hardware", node),
+    /// around `clock`.
+    pub fn draw(
+        &self,
+        streams: &RngStreams,
+        node: usize,
+        antennas: usize,
+        clock: Clock,
+        initial_skew_ppm: f64,
+    ) -> Result<NodeHardware, HardwareError> {
+        self.validate()?;
+        let mut rng = streams.stream(&key!("hardware", node));
+        let normal = |rng: &mut sim_core::rng::StreamRng, mean: f64, sd: f64| -> f64 {
+            if sd == 0.0 { mean } else { Normal::new(mean, sd).map_or(mean, |d| d.sample(rng)) }
+        };
+        let mut hw = NodeHardware::ideal(clock, initial_skew_ppm, antennas);
+        hw.tx_delay_configured_ticks = self.configured_delay_ticks;
+        hw.rx_delay_configured_ticks = self.configured_delay_ticks;
+        // Draw order per antenna is part of the stream contract: tx, rx, gain, ntm.
+        for a in 0..antennas {
+            hw.tx_delay_s[a] = normal(&mut rng, self.antenna_delay_mean_s, self.antenna_delay_std_s);
+            hw.rx_delay_s[a] = normal(&mut rng, self.antenna_delay_mean_s, self.antenna_delay_std_s);
+            hw.rx_gain_offset_db[a] = normal(&mut rng, 0.0, self.rx_gain_std_db);
+            hw.ntm_offset[a] = normal(&mut rng, 0.0, self.ntm_std);
+        }
+        Ok(hw)
+    }
 }
 
 impl ClockConfig {
@@ -100,6 +190,8 @@ impl NodeHardware {
             rx_delay_s: vec![0.0; antennas],
             tx_delay_configured_ticks: 0,
             rx_delay_configured_ticks: 0,
+            rx_gain_offset_db: vec![0.0; antennas],
+            ntm_offset: vec![0.0; antennas],
         }
     }
 }
@@ -130,6 +222,23 @@ mod tests {
         // Uniform(±20): mean 0, variance 400/3 = 133.3; sampling sd of the mean 0.18.
         assert!(mean.abs() < 0.75, "mean {mean}");
         assert!((var - 133.33).abs() < 10.0, "variance {var}");
+    }
+
+    #[test]
+    fn spread_draws_have_the_configured_moments_and_none_is_exact() {
+        let streams = RngStreams::new(8);
+        let spread = HardwareSpread::default();
+        let clock = Clock::constant(0.0, 0, 0.0);
+        let delays: Vec<f64> =
+            (0..2000).flat_map(|n| spread.draw(&streams, n, 4, clock.clone(), 0.0).unwrap().rx_delay_s).collect();
+        let mean = delays.iter().sum::<f64>() / delays.len() as f64;
+        let sd = (delays.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / delays.len() as f64).sqrt();
+        assert!((mean - 257e-9).abs() < 0.03e-9, "{mean}");
+        assert!((sd - 0.5e-9).abs() < 0.03e-9, "{sd}");
+        let exact = HardwareSpread::none().draw(&streams, 3, 4, clock, 0.0).unwrap();
+        let cfg_s = DEFAULT_ANTENNA_DELAY_TICKS as f64 * crate::clock::TICK_S;
+        assert!(exact.tx_delay_s.iter().chain(&exact.rx_delay_s).all(|&d| d == cfg_s));
+        assert!(exact.rx_gain_offset_db.iter().chain(&exact.ntm_offset).all(|&x| x == 0.0));
     }
 
     #[test]

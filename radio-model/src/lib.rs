@@ -1,12 +1,16 @@
 #![doc = include_str!("../README.md")]
 
 pub mod channel;
+pub mod characterise;
 pub mod clock;
+pub mod dw1000;
 pub mod hardware;
 pub mod ideal;
 pub mod propagation;
+pub mod receiver;
 
 pub use clock::{COUNTER_BITS, COUNTER_MODULUS, Clock, FineTime, TICK_HZ, TICK_S, wrapping_delta};
-pub use hardware::{ClockConfig, HardwareError, NodeHardware};
+pub use dw1000::{AnyRadio, BiasModel, CirMode, Dw1000Config, Dw1000Radio, LinkStates, RxDiagnostics, RxTruth};
+pub use hardware::{ClockConfig, HardwareError, HardwareSpread, NodeHardware};
 pub use ideal::IdealRadio;
 pub use propagation::SPEED_OF_LIGHT_MPS;

@@ -128,6 +128,19 @@ impl Trajectory {
         }
     }
 
+    /// Path length travelled since t = 0, m (0 for a static body).
+    pub fn distance_travelled_m(&self, t: SimTime) -> f64 {
+        let secs = t.as_ps().max(0) as f64 / PS_PER_S as f64;
+        match self {
+            Trajectory::Static { .. } => 0.0,
+            Trajectory::Circle { speed_mps, .. } => speed_mps * secs,
+            Trajectory::Waypoints { speed_mps, looped, cumulative_m, .. } => {
+                let s = speed_mps * secs;
+                if *looped { s } else { s.min(*cumulative_m.last().unwrap_or(&0.0)) }
+            }
+        }
+    }
+
     pub fn position_in_world(&self, t: SimTime) -> Point {
         self.world_from_body(t) * Point::origin()
     }

@@ -170,7 +170,12 @@ impl ChannelParams {
         if !(0.0..=1.0).contains(&self.beta) {
             return Err(format!("beta must be in [0, 1], got {}", self.beta));
         }
-        for (k, v) in [("sigma_s_db", self.sigma_s_db), ("sigma_cluster_db", self.sigma_cluster_db), ("m0_hat_db", self.m0_hat_db), ("k_gamma", self.k_gamma)] {
+        for (k, v) in [
+            ("sigma_s_db", self.sigma_s_db),
+            ("sigma_cluster_db", self.sigma_cluster_db),
+            ("m0_hat_db", self.m0_hat_db),
+            ("k_gamma", self.k_gamma),
+        ] {
             if !(v >= 0.0 && v.is_finite()) {
                 return Err(format!("{k} must be ≥ 0, got {v}"));
             }

@@ -55,7 +55,7 @@ pub fn realize(params: &ChannelParams, rng: &mut impl Rng) -> Realization {
     let shadow = Normal::new(0.0, params.sigma_cluster_db).ok();
     let norm = params.ray_normalisation();
 
-    let mut gap = |d: &Option<Exp<f64>>, rng: &mut _| d.as_ref().map_or(f64::INFINITY, |e| e.sample(rng));
+    let gap = |d: &Option<Exp<f64>>, rng: &mut _| d.as_ref().map_or(f64::INFINITY, |e| e.sample(rng));
     let mut t_cluster = if params.first_cluster_delayed { gap(&cluster_gap, rng) } else { 0.0 };
     let mut rays = Vec::new();
     let mut clusters = Vec::with_capacity(l_count);
@@ -78,7 +78,9 @@ pub fn realize(params: &ChannelParams, rng: &mut impl Rng) -> Realization {
             let mean_power = match rise {
                 // eq. of the CM4 first cluster, normalised as the reference code does.
                 Some(r) => {
-                    omega * (1.0 - r.chi * (-tau / r.gamma_rise_ns).exp()) * (-tau / r.gamma1_ns).exp()
+                    omega
+                        * (1.0 - r.chi * (-tau / r.gamma_rise_ns).exp())
+                        * (-tau / r.gamma1_ns).exp()
                         * (r.gamma1_ns + r.gamma_rise_ns)
                         / (r.gamma1_ns * (r.gamma1_ns + r.gamma_rise_ns * (1.0 - r.chi)))
                         / norm
@@ -91,7 +93,11 @@ pub fn realize(params: &ChannelParams, rng: &mut impl Rng) -> Realization {
             };
             let power = Gamma::new(m, mean_power / m).map_or(mean_power, |g| g.sample(rng));
             let phase = rng.random_range(0.0..std::f64::consts::TAU);
-            rays.push(Ray { delay_ns: t_cluster + tau, amplitude: Complex64::from_polar(power.sqrt(), phase), cluster: l as u16 });
+            rays.push(Ray {
+                delay_ns: t_cluster + tau,
+                amplitude: Complex64::from_polar(power.sqrt(), phase),
+                cluster: l as u16,
+            });
             first = false;
             let d = if rng.random::<f64>() < params.beta { &ray_gap1 } else { &ray_gap2 };
             tau += gap(d, rng);

@@ -1,0 +1,113 @@
+//! Receiver characterisation: the ToA error of one LOS link swept over distance, averaged
+//! over channel realisations and noise, as APS011 measures its bias table.
+
+use crate::clock::Clock;
+use crate::dw1000::{Dw1000Config, Dw1000Radio};
+use crate::hardware::{HardwareSpread, NodeHardware};
+use crate::propagation::SPEED_OF_LIGHT_MPS;
+use sim_core::{Emission, Node, Radio, RngStreams, SimTime, Trajectory, TxTruth, Vec3, World};
+
+/// One row of results/radio/bias-vs-level.csv.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SweepPoint {
+    pub distance_m: f64,
+    /// Means over detected receptions of the register-derived levels, dBm.
+    pub rx_level_dbm: f64,
+    pub fp_level_dbm: f64,
+    /// Mean true received level (link budget), dBm.
+    pub true_level_dbm: f64,
+    pub toa_error_mean_m: f64,
+    pub toa_error_std_m: f64,
+    /// Share of receptions lost.
+    pub loss: f64,
+}
+
+/// Sweep `distances_m`, drawing `realizations` channels per distance and `frames` receptions
+/// per channel, with no hardware spread and no shadowing, so only the level moves.
+pub fn bias_sweep(
+    cfg: &Dw1000Config,
+    distances_m: &[f64],
+    realizations: u64,
+    frames: u64,
+    seed: u64,
+) -> Vec<SweepPoint> {
+    let mut cfg = cfg.clone();
+    cfg.los.sigma_s_db = 0.0;
+    let spread = HardwareSpread::none();
+    distances_m
+        .iter()
+        .map(|&d| {
+            let world = World::new(vec![
+                Node::single_antenna(Trajectory::stationary(Vec3::new(0.0, 0.0, 1.0))),
+                Node::single_antenna(Trajectory::stationary(Vec3::new(d, 0.0, 1.0))),
+            ]);
+            let (mut n, mut lost) = (0u64, 0u64);
+            let (mut sum, mut sum_sq, mut rx, mut fp, mut level) = (0.0, 0.0, 0.0, 0.0, 0.0);
+            for r in 0..realizations {
+                let streams = RngStreams::new(seed.wrapping_add(r));
+                let hardware: Vec<NodeHardware> = (0..2)
+                    // A skewed receiver clock: successive arrivals land at different sub-tap
+                    // phases, as they do between real nodes.
+                    .map(|k| spread.draw(&streams, k, 1, Clock::constant(7.3 * k as f64, 12_345 * k as u64, 0.0), 0.0))
+                    .collect::<Result<_, _>>()
+                    .unwrap_or_default();
+                let mut radio = Dw1000Radio::new(cfg.clone(), hardware, streams);
+                for f in 0..frames {
+                    // Frames 0.1 s apart: the sub-tap phase of the arrival moves between them.
+                    let emission = SimTime::from_ps(1_000_000_000 + 100_000_000_003 * f as i64);
+                    let tx = TxTruth { antenna: 0, emission, antenna_in_world: world.antenna_in_world(0, 0, emission) };
+                    let e = Emission { frame_id: f, period: f, sender: 0, sender_seq: 0, tx };
+                    let rec = radio.receive(&world, &e, 1, 0);
+                    let Some(diag) = rec.diagnostics else { continue };
+                    if rec.rx_device_ticks.is_none() {
+                        lost += 1;
+                        continue;
+                    }
+                    let err_m = (diag.truth.detection_bias_s + diag.truth.detection_noise_s) * SPEED_OF_LIGHT_MPS;
+                    let err_m = if err_m.is_finite() { err_m } else { continue };
+                    n += 1;
+                    sum += err_m;
+                    sum_sq += err_m * err_m;
+                    rx += diag.rx_level_dbm;
+                    fp += diag.fp_level_dbm;
+                    level += diag.truth.rx_power_dbm;
+                }
+            }
+            let k = n.max(1) as f64;
+            let mean = sum / k;
+            SweepPoint {
+                distance_m: d,
+                rx_level_dbm: rx / k,
+                fp_level_dbm: fp / k,
+                true_level_dbm: level / k,
+                toa_error_mean_m: mean,
+                toa_error_std_m: (sum_sq / k - mean * mean).max(0.0).sqrt(),
+                loss: lost as f64 / (n + lost).max(1) as f64,
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    #[ignore]
+    fn print_sweep() {
+        let cfg = Dw1000Config::default();
+        let d: Vec<f64> = [1.0, 2.0, 3.0, 5.0, 8.0, 12.0, 20.0, 30.0, 40.0, 50.0, 60.0].to_vec();
+        for p in bias_sweep(&cfg, &d, 50, 40, 1) {
+            println!(
+                "{:5.1} m  rx {:7.2}  fp {:7.2}  true {:7.2}  err {:7.3} ± {:6.3} m  loss {:.2}",
+                p.distance_m,
+                p.rx_level_dbm,
+                p.fp_level_dbm,
+                p.true_level_dbm,
+                p.toa_error_mean_m,
+                p.toa_error_std_m,
+                p.loss
+            );
+        }
+    }
+}

@@ -1,0 +1,516 @@
+//! The DW1000 radio: 802.15.4a channel per link, CIR accumulator, leading-edge detection,
+//! registers, frame loss. The timestamp error *emerges* from detecting the first path on the
+//! sampled, noisy CIR (`BiasModel::Lde`); APS011 and no-bias models are there to compare.
+
+use crate::channel::{ChannelParams, Ray, Realization, path_loss_db, realize};
+use crate::hardware::NodeHardware;
+use crate::ideal::plan_delayed_tx;
+use crate::propagation::{SPEED_OF_LIGHT_MPS, arrival_time};
+use crate::receiver::accumulator::{add_noise_and_quantise, render, saturate};
+use crate::receiver::{LdeParams, Prf, Pulse, Registers, TAP_S, aps011};
+use num_complex::Complex64;
+use rand::RngExt;
+use rand_distr::{Distribution, Gamma, StandardNormal};
+use serde::{Deserialize, Serialize};
+use sim_core::{Emission, NodeId, Radio, Reception, RngStreams, TxNotBefore, TxPlan, World, key};
+use std::collections::{HashMap, HashSet};
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BiasModel {
+    /// Timestamp from leading-edge detection on the CIR: the bias emerges.
+    #[default]
+    Lde,
+    /// APS011's table of range bias against true received level, plus CRLB noise.
+    Aps011,
+    /// No bias: truth plus CRLB noise at the first-path SNR.
+    None,
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CirMode {
+    /// All accumulator taps with noise.
+    #[default]
+    Full,
+    /// Noise only on a window around the first path; noise statistics and the rest of
+    /// CIR_PWR drawn from their exact distributions.
+    Window,
+}
+
+/// Which node pairs are NLOS.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LinkStates {
+    /// Each pair not listed is NLOS with this probability (stream ("los", a, b)).
+    pub nlos_probability: f64,
+    /// Pairs declared NLOS / LOS, either order.
+    pub nlos_pairs: HashSet<(NodeId, NodeId)>,
+    pub los_pairs: HashSet<(NodeId, NodeId)>,
+}
+
+/// Everything about the DW1000 radio that is the same for all nodes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Dw1000Config {
+    pub prf: Prf,
+    /// Preamble symbols accumulated (RXPACC).
+    pub rxpacc: u16,
+    pub cir: CirMode,
+    pub bias_model: BiasModel,
+    pub tx_power_dbm: f64,
+    /// Gain of each antenna (TX and RX), dBi.
+    pub antenna_gain_dbi: f64,
+    /// Noise per tap and preamble symbol on the RX-level scale, dBm.
+    pub noise_dbm: f64,
+    pub lde: LdeParams,
+    /// Probability that a detected frame is dropped anyway.
+    pub extra_loss_probability: f64,
+    /// A moving link re-draws its small-scale fading every this much path travelled, m.
+    pub coherence_distance_m: f64,
+    pub los: ChannelParams,
+    pub nlos: ChannelParams,
+    /// LOS links: the direct path carries this many dB more energy than all other rays
+    /// together (a Rician K-factor; 802.15.4a's LOS sets give the direct ray no special
+    /// weight, which leaves DW1000 first-path levels 7–10 dB under the RX level, the
+    /// chip's own NLOS signature). `None` keeps the set as drawn.
+    pub los_k_factor_db: Option<f64>,
+    pub links: LinkStates,
+    /// Level at which the chip's fixed first-path offset makes the LDE read true, dBm:
+    /// the detector's lead there is folded into the timestamp (as a manufacturer's
+    /// calibration would), so only the level-dependent part remains.
+    pub lde_reference_level_dbm: f64,
+    /// Half width of the pulse, s.
+    pub pulse_half_width_s: f64,
+}
+
+impl Default for Dw1000Config {
+    fn default() -> Self {
+        Dw1000Config {
+            prf: Prf::Mhz64,
+            rxpacc: 120,
+            cir: CirMode::Full,
+            bias_model: BiasModel::Lde,
+            tx_power_dbm: -14.3,
+            antenna_gain_dbi: 0.0,
+            noise_dbm: -108.0,
+            lde: LdeParams::default(),
+            extra_loss_probability: 0.0,
+            coherence_distance_m: 0.05,
+            los: hall_los(),
+            nlos: ChannelParams::CM4,
+            los_k_factor_db: Some(3.0),
+            links: LinkStates::default(),
+            lde_reference_level_dbm: -77.0,
+            pulse_half_width_s: 2e-9,
+        }
+    }
+}
+
+/// The default LOS set: CM3 multipath with free-space path loss at 3.9936 GHz (PL0 = 44.5 dB,
+/// n = 2), as in a large open hall; receive levels then span ≈ −59 to −95 dBm over 1–60 m.
+pub fn hall_los() -> ChannelParams {
+    ChannelParams { pl0_db: 44.5, n: 2.0, ..ChannelParams::CM3 }
+}
+
+/// The nominal tap of the true first path (the DW1000 reports ≈ 745–750).
+pub const FIRST_PATH_BASE_TAP: f64 = 745.0;
+/// Taps before the first path used for the noise estimate, and the gap kept before it.
+const NOISE_GUARD_TAPS: usize = 16;
+/// Window mode: noisy taps from first path − 16 to + 48.
+const WINDOW_BEFORE: usize = 16;
+const WINDOW_AFTER: usize = 48;
+/// CIR_PWR sums the taps from the detected first path − 3 to + 125.
+const POWER_BEFORE: usize = 3;
+const POWER_AFTER: usize = 125;
+/// Rays below this share of a link's energy are dropped when it is drawn.
+const RAY_FLOOR: f64 = 1e-6;
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct RxTruth {
+    pub los: bool,
+    /// True received level at the antenna (link budget, this antenna's gain error included), dBm.
+    pub rx_power_dbm: f64,
+    /// First-path SNR E_fp/σ² of the accumulated CIR, dB.
+    pub fp_snr_db: f64,
+    /// Parts of the RX timestamp error, s: antenna (true − configured RX delay), detection
+    /// bias (noise-free detection − true first path, incl. the chip's fixed offset),
+    /// detection noise (the rest); their sum is the error before tick quantisation.
+    pub antenna_delay_error_s: f64,
+    pub detection_bias_s: f64,
+    pub detection_noise_s: f64,
+}
+
+/// What the DW1000 reports for one reception, and its truth.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct RxDiagnostics {
+    /// `None` when the frame was lost.
+    pub registers: Option<Registers>,
+    pub rx_level_dbm: f64,
+    pub fp_level_dbm: f64,
+    pub truth: RxTruth,
+}
+
+struct Link {
+    los: bool,
+    shadowing_db: f64,
+    epoch: u64,
+    realization: Realization,
+    /// Prefix sums of ray energy, for CIR_PWR in window mode.
+    cumulative_energy: Vec<f64>,
+}
+
+pub struct Dw1000Radio {
+    cfg: Dw1000Config,
+    hardware: Vec<NodeHardware>,
+    streams: RngStreams,
+    pulse: Pulse,
+    links: HashMap<(NodeId, usize, NodeId, usize), Link>,
+    /// Scratch: the accumulator and its magnitudes, noisy and noise-free.
+    taps: Vec<Complex64>,
+    clean: Vec<Complex64>,
+    mag: Vec<f64>,
+    clean_mag: Vec<f64>,
+    /// Lead of the detector at the reference level, taps (see `lde_reference_level_dbm`).
+    reference_lead_taps: f64,
+}
+
+fn db_to_power(db: f64) -> f64 {
+    10f64.powf(db / 10.0)
+}
+
+impl Dw1000Radio {
+    pub fn new(cfg: Dw1000Config, hardware: Vec<NodeHardware>, streams: RngStreams) -> Self {
+        let pulse = Pulse::new(cfg.pulse_half_width_s);
+        let taps = cfg.prf.taps();
+        // A single unit-energy path at the reference level against the nominal threshold.
+        let a = cfg.prf.a_db();
+        let n = cfg.rxpacc as f64;
+        let peak = n * db_to_power(cfg.lde_reference_level_dbm + a).sqrt() * pulse.peak();
+        let sigma = n.sqrt() * db_to_power(cfg.noise_dbm + a).sqrt();
+        let reference_lead_taps = pulse.crossing_lead_taps(peak / (cfg.lde.ntm * sigma));
+        let zero = Complex64::new(0.0, 0.0);
+        Dw1000Radio {
+            cfg,
+            hardware,
+            streams,
+            pulse,
+            links: HashMap::new(),
+            taps: vec![zero; taps],
+            clean: vec![zero; taps],
+            mag: vec![0.0; taps],
+            clean_mag: vec![0.0; taps],
+            reference_lead_taps,
+        }
+    }
+
+    pub fn hardware(&self) -> &[NodeHardware] {
+        &self.hardware
+    }
+
+    pub fn config(&self) -> &Dw1000Config {
+        &self.cfg
+    }
+
+    fn is_los(&self, a: NodeId, b: NodeId) -> bool {
+        let pair = (a.min(b), a.max(b));
+        let rev = (pair.1, pair.0);
+        let links = &self.cfg.links;
+        if links.nlos_pairs.contains(&pair) || links.nlos_pairs.contains(&rev) {
+            return false;
+        }
+        if links.los_pairs.contains(&pair) || links.los_pairs.contains(&rev) {
+            return true;
+        }
+        if links.nlos_probability <= 0.0 {
+            return true;
+        }
+        let mut rng = self.streams.stream(&key!("los", pair.0, pair.1));
+        rng.random::<f64>() >= links.nlos_probability
+    }
+
+    /// The link between two antennas: reciprocal (one realisation for both directions),
+    /// re-drawn when a moving end has travelled another coherence distance.
+    fn link(&mut self, world: &World, tx: (NodeId, usize), rx: (NodeId, usize), t: sim_core::SimTime) -> &Link {
+        let (a, b) = if tx <= rx { (tx, rx) } else { (rx, tx) };
+        let travelled =
+            world.nodes[a.0].trajectory.distance_travelled_m(t) + world.nodes[b.0].trajectory.distance_travelled_m(t);
+        let epoch = (travelled / self.cfg.coherence_distance_m).floor() as u64;
+        let id = (a.0, a.1, b.0, b.1);
+        let stale = self.links.get(&id).is_none_or(|l| l.epoch != epoch);
+        if stale {
+            let los = match self.links.get(&id) {
+                Some(l) => l.los,
+                None => self.is_los(a.0, b.0),
+            };
+            let params = if los { self.cfg.los } else { self.cfg.nlos };
+            let shadowing_db = match self.links.get(&id) {
+                Some(l) => l.shadowing_db,
+                None => {
+                    let mut rng = self.streams.stream(&key!("shadowing", a.0, a.1, b.0, b.1));
+                    let z: f64 = StandardNormal.sample(&mut rng);
+                    z * params.sigma_s_db
+                }
+            };
+            let mut rng = self.streams.stream(&key!("multipath", a.0, a.1, b.0, b.1, epoch));
+            // Rays beyond the accumulator's end (≈ 270 ns after the first path) never show.
+            let max_delay_ns = (self.cfg.prf.taps() as f64 - FIRST_PATH_BASE_TAP) * TAP_S * 1e9;
+            let mut drawn = realize(&params, &mut rng);
+            if let (true, Some(k_db)) = (los, self.cfg.los_k_factor_db) {
+                // Rescale the direct ray (delay 0, drawn first) to K × the rest's energy.
+                if let Some(direct) = drawn.rays.iter_mut().find(|r| r.delay_ns == 0.0) {
+                    let rest = drawn.energy - direct.amplitude.norm_sqr();
+                    let want = db_to_power(k_db) * rest;
+                    let have = direct.amplitude.norm_sqr();
+                    if have > 0.0 {
+                        direct.amplitude *= (want / have).sqrt();
+                    }
+                    drawn.energy = rest + want;
+                }
+            }
+            let realization = drawn.normalise(RAY_FLOOR, max_delay_ns);
+            let mut cumulative_energy = Vec::with_capacity(realization.rays.len() + 1);
+            cumulative_energy.push(0.0);
+            for r in &realization.rays {
+                cumulative_energy.push(cumulative_energy.last().copied().unwrap_or(0.0) + r.amplitude.norm_sqr());
+            }
+            self.links.insert(id, Link { los, shadowing_db, epoch, realization, cumulative_energy });
+        }
+        &self.links[&id]
+    }
+}
+
+/// Energy of the rays whose first-path-relative tap lies in [lo, hi), from prefix sums.
+fn ray_energy_between(rays: &[Ray], cumulative: &[f64], lo_ns: f64, hi_ns: f64) -> f64 {
+    let i = rays.partition_point(|r| r.delay_ns < lo_ns);
+    let j = rays.partition_point(|r| r.delay_ns < hi_ns);
+    if j > i { cumulative[j] - cumulative[i] } else { 0.0 }
+}
+
+impl Radio for Dw1000Radio {
+    type Diagnostics = Option<RxDiagnostics>;
+
+    fn plan_tx(&mut self, node: NodeId, antenna: usize, not_before: TxNotBefore) -> TxPlan {
+        plan_delayed_tx(&self.hardware[node], antenna, not_before)
+    }
+
+    fn receive(
+        &mut self,
+        world: &World,
+        e: &Emission,
+        receiver: NodeId,
+        antenna: usize,
+    ) -> Reception<Option<RxDiagnostics>> {
+        let arrival = arrival_time(world, e, receiver, antenna);
+        let distance_m = (world.antenna_in_world(receiver, antenna, arrival.t) - e.tx.antenna_in_world).norm();
+        let (los, shadowing_db) = {
+            let link = self.link(world, (e.sender, e.tx.antenna), (receiver, antenna), arrival.t);
+            (link.los, link.shadowing_db)
+        };
+        let params = if los { self.cfg.los } else { self.cfg.nlos };
+        let hw = &self.hardware[receiver];
+        let a_db = self.cfg.prf.a_db();
+        let n = self.cfg.rxpacc as f64;
+        let rx_power_dbm = self.cfg.tx_power_dbm + 2.0 * self.cfg.antenna_gain_dbi
+            - path_loss_db(params.pl0_db, params.n, distance_m)
+            - shadowing_db
+            + hw.rx_gain_offset_db[antenna];
+        let amplitude = n * db_to_power(rx_power_dbm + a_db).sqrt();
+        let sigma_sym2 = db_to_power(self.cfg.noise_dbm + a_db);
+        let sigma = (n * sigma_sym2).sqrt();
+        let mut rng = self.streams.stream(&key!("rx", e.period, e.sender, e.sender_seq, receiver, antenna));
+
+        // Where the true first path falls on the receiver's tap grid (64 ticks per tap).
+        let rx_delay_ps = hw.rx_delay_s[antenna] * 1e12;
+        let at_stamp_unit = arrival.plus_ps(rx_delay_ps);
+        let (whole, frac) = hw.clock.device_ticks(at_stamp_unit);
+        let phase = ((whole % 64) as f64 + frac) / 64.0;
+        let fp_true = FIRST_PATH_BASE_TAP + phase;
+
+        let n_taps = self.taps.len();
+        let link = &self.links[&{
+            let (a, b) = if (e.sender, e.tx.antenna) <= (receiver, antenna) {
+                ((e.sender, e.tx.antenna), (receiver, antenna))
+            } else {
+                ((receiver, antenna), (e.sender, e.tx.antenna))
+            };
+            (a.0, a.1, b.0, b.1)
+        }];
+        let rays = &link.realization.rays;
+        let first_ray_taps = rays.first().map_or(0.0, |r| r.delay_ns / (TAP_S * 1e9));
+        let zero = Complex64::new(0.0, 0.0);
+        let (noisy, render_end) = match self.cfg.cir {
+            CirMode::Full => (0..n_taps, n_taps),
+            CirMode::Window => {
+                let w0 = ((fp_true + first_ray_taps).floor() as usize).saturating_sub(WINDOW_BEFORE).min(n_taps);
+                let w1 = (w0 + WINDOW_BEFORE + WINDOW_AFTER).min(n_taps);
+                (w0..w1, w1)
+            }
+        };
+        let render_start = noisy.start;
+        self.clean[render_start..render_end].fill(zero);
+        render(&mut self.clean, rays, &self.pulse, fp_true, amplitude, render_end);
+        for k in render_start..render_end {
+            self.clean[k] = saturate(self.clean[k]);
+            self.taps[k] = self.clean[k];
+        }
+        add_noise_and_quantise(&mut self.taps, noisy.clone(), sigma, &mut rng);
+        for k in render_start..render_end {
+            self.mag[k] = self.taps[k].norm();
+            self.clean_mag[k] = self.clean[k].norm();
+        }
+
+        // Noise statistics over the taps before the first path.
+        let noise_end = (FIRST_PATH_BASE_TAP as usize).saturating_sub(NOISE_GUARD_TAPS);
+        let (std_noise, max_noise) = match self.cfg.cir {
+            CirMode::Full => {
+                let w = &self.mag[..noise_end];
+                let var = w.iter().map(|m| m * m).sum::<f64>() / w.len() as f64;
+                (var.sqrt(), w.iter().copied().fold(0.0, f64::max))
+            }
+            CirMode::Window => {
+                // Σ|n|² over k taps is σ²·Gamma(k, 1); the max of k Rayleigh magnitudes has
+                // CDF (1 − e^{−x²/σ²})^k.
+                let k = noise_end as f64;
+                let g = Gamma::new(k, 1.0).map_or(k, |g| g.sample(&mut rng));
+                let u: f64 = rng.random::<f64>().max(f64::MIN_POSITIVE);
+                let max = sigma * (-(1.0 - u.powf(1.0 / k)).ln()).sqrt();
+                (sigma * (g / k).sqrt(), max)
+            }
+        };
+        let ntm = self.cfg.lde.ntm + hw.ntm_offset[antenna];
+        let lde = LdeParams { ntm, ..self.cfg.lde };
+        let threshold = lde.threshold(std_noise, max_noise);
+        let search = (noise_end.max(render_start))..render_end;
+        let detection = lde.detect(&self.mag, search.clone(), threshold);
+        let clean_detection = lde.detect(&self.clean_mag, search, threshold);
+
+        // First-path SNR: the direct ray's accumulated energy against the per-tap noise.
+        let fp_energy =
+            rays.first().filter(|r| r.delay_ns == 0.0).map_or(0.0, |r| r.amplitude.norm_sqr()) * amplitude * amplitude;
+        let fp_snr = fp_energy / (sigma * sigma);
+        let antenna_delay_error_s = hw.rx_delay_s[antenna] - hw.rx_delay_configured_ticks as f64 * crate::clock::TICK_S;
+        let lead_s = -self.reference_lead_taps * TAP_S;
+        let mut truth = RxTruth {
+            los,
+            rx_power_dbm,
+            fp_snr_db: 10.0 * fp_snr.log10(),
+            antenna_delay_error_s,
+            detection_bias_s: f64::NAN,
+            detection_noise_s: f64::NAN,
+        };
+
+        let lost_extra = self.cfg.extra_loss_probability > 0.0 && rng.random::<f64>() < self.cfg.extra_loss_probability;
+        let Some(det) = detection.filter(|_| !lost_extra) else {
+            let diag = RxDiagnostics { registers: None, rx_level_dbm: f64::NAN, fp_level_dbm: f64::NAN, truth };
+            return Reception { arrival: arrival.t, rx_device_ticks: None, diagnostics: Some(diag) };
+        };
+
+        let fp_index = (det.fp_index * 64.0).round().clamp(0.0, u16::MAX as f64) as u16;
+        let fp_reported = fp_index as f64 / 64.0;
+        let floor = fp_reported.floor() as usize;
+        let ampl = |k: usize| self.mag.get(k).copied().unwrap_or(0.0).round().min(u16::MAX as f64) as u16;
+        // CIR_PWR over the channel region after the detected first path.
+        let p0 = floor.saturating_sub(POWER_BEFORE);
+        let p1 = (floor + POWER_AFTER).min(n_taps);
+        let mut power: f64 = (p0.max(render_start)..p1.min(render_end)).map(|k| self.taps[k].norm_sqr()).sum();
+        if self.cfg.cir == CirMode::Window {
+            // Taps of the region outside the noisy window: channel energy (rays mapped to
+            // taps, incoherent sum) plus noise energy and the signal × noise cross term.
+            let tap_ns = TAP_S * 1e9;
+            let outside: Vec<(usize, usize)> = [(p0, p0.max(render_start).min(p1)), (p1.min(render_end).max(p0), p1)]
+                .into_iter()
+                .filter(|(a, b)| b > a)
+                .collect();
+            for (lo, hi) in outside {
+                let lo_ns = (lo as f64 - fp_true) * tap_ns;
+                let hi_ns = (hi as f64 - fp_true) * tap_ns;
+                let signal = ray_energy_between(rays, &link.cumulative_energy, lo_ns, hi_ns) * amplitude * amplitude;
+                let k = (hi - lo) as f64;
+                let noise = Gamma::new(k, 1.0).map_or(k, |g| g.sample(&mut rng)) * sigma * sigma;
+                let z: f64 = StandardNormal.sample(&mut rng);
+                power += (signal + noise + z * (2.0 * signal).sqrt() * sigma).max(0.0);
+            }
+        }
+        let registers = Registers {
+            fp_index,
+            fp_ampl1: ampl(floor + 3),
+            fp_ampl2: ampl(floor + 2),
+            fp_ampl3: ampl(floor + 1),
+            std_noise: std_noise.round().min(u16::MAX as f64) as u16,
+            max_noise: max_noise.round().min(u16::MAX as f64) as u16,
+            cir_pwr: (power / 131_072.0).round().min(u16::MAX as f64) as u16,
+            rxpacc: self.cfg.rxpacc,
+        };
+
+        let detected_error_s = (fp_reported - fp_true) * TAP_S + lead_s;
+        if let Some(c) = clean_detection {
+            truth.detection_bias_s = (c.fp_index - fp_true) * TAP_S + lead_s;
+            truth.detection_noise_s = detected_error_s - truth.detection_bias_s;
+        }
+        let crlb_s = 1.0 / (std::f64::consts::TAU * self.pulse.rms_bandwidth_hz() * (2.0 * fp_snr).sqrt());
+        let error_s = match self.cfg.bias_model {
+            BiasModel::Lde => detected_error_s,
+            BiasModel::Aps011 | BiasModel::None => {
+                let z: f64 = StandardNormal.sample(&mut rng);
+                let noise = if crlb_s.is_finite() { z * crlb_s } else { 0.0 };
+                let bias = match self.cfg.bias_model {
+                    BiasModel::Aps011 => aps011::range_bias_m(self.cfg.prf, rx_power_dbm) / SPEED_OF_LIGHT_MPS,
+                    _ => 0.0,
+                };
+                truth.detection_bias_s = bias;
+                truth.detection_noise_s = noise;
+                bias + noise
+            }
+        };
+        let stamp = self.hardware[receiver].clock.timestamp(at_stamp_unit.plus_ps(error_s * 1e12));
+        let rx_device_ticks = stamp.saturating_sub(self.hardware[receiver].rx_delay_configured_ticks);
+        let diag = RxDiagnostics {
+            registers: Some(registers),
+            rx_level_dbm: registers.rx_level_dbm(a_db),
+            fp_level_dbm: registers.fp_level_dbm(a_db),
+            truth,
+        };
+        Reception { arrival: arrival.t, rx_device_ticks: Some(rx_device_ticks), diagnostics: Some(diag) }
+    }
+}
+
+/// A radio that can be either model, so one run path serves both.
+pub enum AnyRadio {
+    Ideal(crate::ideal::IdealRadio),
+    Dw1000(Box<Dw1000Radio>),
+}
+
+impl AnyRadio {
+    pub fn hardware(&self) -> &[NodeHardware] {
+        match self {
+            AnyRadio::Ideal(r) => r.hardware(),
+            AnyRadio::Dw1000(r) => r.hardware(),
+        }
+    }
+}
+
+impl Radio for AnyRadio {
+    type Diagnostics = Option<RxDiagnostics>;
+
+    fn plan_tx(&mut self, node: NodeId, antenna: usize, not_before: TxNotBefore) -> TxPlan {
+        match self {
+            AnyRadio::Ideal(r) => r.plan_tx(node, antenna, not_before),
+            AnyRadio::Dw1000(r) => r.plan_tx(node, antenna, not_before),
+        }
+    }
+
+    fn receive(
+        &mut self,
+        world: &World,
+        e: &Emission,
+        receiver: NodeId,
+        antenna: usize,
+    ) -> Reception<Option<RxDiagnostics>> {
+        match self {
+            AnyRadio::Ideal(r) => {
+                let rx = r.receive(world, e, receiver, antenna);
+                Reception { arrival: rx.arrival, rx_device_ticks: rx.rx_device_ticks, diagnostics: None }
+            }
+            AnyRadio::Dw1000(r) => r.receive(world, e, receiver, antenna),
+        }
+    }
+}

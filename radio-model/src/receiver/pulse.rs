@@ -1,0 +1,119 @@
+//! The UWB pulse as it appears in the CIR accumulator, sampled at the 1.0016 ns tap.
+//!
+//! A raised-cosine-squared shape `cos²(π t / 2W)` for |t| < W with W = 2 ns: 2 ns full width
+//! at half maximum and a −10 dB bandwidth near 500 MHz, with a finite leading edge (a
+//! Gaussian's endless tail would make the leading-edge lead grow without bound with SNR).
+//! Scaled so a tap-sampled pulse has unit energy: Σ_k p(k − x)² ≈ 1 for any sub-tap offset.
+
+/// Accumulator tap spacing: exactly 64 timestamp ticks, 1/(998.4 MHz) ≈ 1.0016 ns.
+pub const TAP_S: f64 = 64.0 / crate::clock::TICK_HZ;
+
+#[derive(Clone, Debug)]
+pub struct Pulse {
+    /// Half width W in taps.
+    half_width_taps: f64,
+    /// Amplitude scale for unit sampled energy.
+    scale: f64,
+    /// p at `TABLE_STEPS` points per tap over [−W, W], for fast evaluation.
+    table: Vec<f64>,
+}
+
+const TABLE_STEPS: f64 = 256.0;
+
+impl Pulse {
+    pub fn new(half_width_s: f64) -> Self {
+        let w = half_width_s / TAP_S;
+        // ∫ cos⁴(πt/2W) dt over [−W, W] = 3W/4 (in taps): the energy per unit tap spacing.
+        let scale = (4.0 / (3.0 * w)).sqrt();
+        let n = (2.0 * w * TABLE_STEPS).ceil() as usize + 2;
+        let table = (0..n)
+            .map(|i| {
+                let t = i as f64 / TABLE_STEPS - w;
+                Self::shape(t, w) * scale
+            })
+            .collect();
+        Pulse { half_width_taps: w, scale, table }
+    }
+
+    fn shape(t: f64, w: f64) -> f64 {
+        if t.abs() >= w { 0.0 } else { (std::f64::consts::FRAC_PI_2 * t / w).cos().powi(2) }
+    }
+
+    /// Half width in taps (the pulse is zero beyond ±this).
+    pub fn half_width_taps(&self) -> f64 {
+        self.half_width_taps
+    }
+
+    /// Peak value (at t = 0).
+    pub fn peak(&self) -> f64 {
+        self.scale
+    }
+
+    /// p(t), t in taps from the pulse centre (table lookup, linear interpolation).
+    #[inline]
+    pub fn at(&self, t_taps: f64) -> f64 {
+        let x = (t_taps + self.half_width_taps) * TABLE_STEPS;
+        if !(0.0..(self.table.len() - 1) as f64).contains(&x) {
+            return 0.0;
+        }
+        let i = x as usize;
+        let f = x - i as f64;
+        self.table[i] + f * (self.table[i + 1] - self.table[i])
+    }
+
+    /// Exact p(t) (no table), for tests and reference computations.
+    pub fn exact(&self, t_taps: f64) -> f64 {
+        Self::shape(t_taps, self.half_width_taps) * self.scale
+    }
+
+    /// RMS bandwidth β of the pulse, Hz: β² = ∫|p'|² / (4π² ∫|p|²) = 1 / (12 W²).
+    pub fn rms_bandwidth_hz(&self) -> f64 {
+        1.0 / (12f64.sqrt() * self.half_width_taps * TAP_S)
+    }
+
+    /// Time (taps, ≤ 0) at which a single pulse of peak amplitude `ratio × threshold` first
+    /// crosses the threshold: `cos²(πt/2W) = 1/ratio`.
+    pub fn crossing_lead_taps(&self, ratio: f64) -> f64 {
+        if ratio <= 1.0 {
+            return 0.0;
+        }
+        -2.0 * self.half_width_taps / std::f64::consts::PI * (1.0 / ratio.sqrt()).acos()
+    }
+}
+
+impl Default for Pulse {
+    fn default() -> Self {
+        Pulse::new(2.0e-9)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sampled_energy_is_one_at_any_offset() {
+        let p = Pulse::default();
+        for k in 0..16 {
+            let x = k as f64 / 16.0;
+            let e: f64 = (-5..=5).map(|i| p.at(i as f64 - x).powi(2)).sum();
+            assert!((e - 1.0).abs() < 0.01, "offset {x}: {e}");
+        }
+    }
+
+    #[test]
+    fn two_ns_wide_at_half_maximum() {
+        let p = Pulse::default();
+        let half = p.exact(1e-9 / TAP_S) / p.peak();
+        assert!((half - 0.5).abs() < 1e-12);
+        assert!((p.at(0.37) - p.exact(0.37)).abs() < 1e-5 * p.peak());
+    }
+
+    #[test]
+    fn crossing_lead_inverts_the_shape() {
+        let p = Pulse::default();
+        let t = p.crossing_lead_taps(10.0);
+        assert!((p.exact(t) / p.peak() - 0.1).abs() < 1e-12);
+        assert!(t < 0.0);
+    }
+}

@@ -26,6 +26,31 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// Characterise the radio model.
+    Radio {
+        #[command(subcommand)]
+        command: RadioCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum RadioCommand {
+    /// ToA error against received level for one LOS link swept 1-60 m: writes
+    /// DIR/bias-vs-level.csv and DIR/bias-vs-level.png.
+    BiasSweep {
+        /// Output directory.
+        #[arg(long, default_value = "results/radio")]
+        out: PathBuf,
+        /// Take the radio configuration from this scenario (its radio must be "dw1000");
+        /// default: the DW1000 defaults.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Override scenario keys, as for `run` (needs --scenario).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -43,6 +68,28 @@ fn run(cli: Cli) -> Result<()> {
                 rmse,
                 dir.join("summary.json").display()
             );
+        }
+        Command::Radio { command: RadioCommand::BiasSweep { out, scenario, set, seed } } => {
+            let cfg = match scenario {
+                Some(file) => {
+                    let overrides = set.iter().map(|s| scenarios::Override::parse(s)).collect::<Result<Vec<_>, _>>()?;
+                    let s = scenarios::load(&file, &overrides)?;
+                    if s.radio.kind != scenarios::schema::RadioKind::Dw1000 {
+                        anyhow::bail!("{}: radio.kind must be \"dw1000\" for a bias sweep", file.display());
+                    }
+                    scenarios::build::dw1000_config(&s)
+                }
+                None if !set.is_empty() => anyhow::bail!("--set needs --scenario"),
+                None => radio_model::Dw1000Config::default(),
+            };
+            let points = scenarios::radio_report::write_bias_sweep(&out, &cfg, seed)?;
+            for p in &points {
+                println!(
+                    "{:5.1} m  RX level {:7.2} dBm  FP level {:7.2} dBm  ToA error {:+.3} ± {:.3} m",
+                    p.distance_m, p.rx_level_dbm, p.fp_level_dbm, p.toa_error_mean_m, p.toa_error_std_m
+                );
+            }
+            println!("-> {}", out.join("bias-vs-level.csv").display());
         }
     }
     Ok(())

@@ -76,7 +76,7 @@ impl Default for HardwareSpread {
     fn default() -> Self {
         HardwareSpread {
             antenna_delay_mean_s: 257e-9,
-            antenna_delay_std_s: 0.5e-9,
+            antenna_delay_std_s: 1.2e-9,
             rx_gain_std_db: 1.0,
             ntm_std: 0.5,
             configured_delay_ticks: DEFAULT_ANTENNA_DELAY_TICKS,
@@ -234,7 +234,7 @@ mod tests {
         let mean = delays.iter().sum::<f64>() / delays.len() as f64;
         let sd = (delays.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / delays.len() as f64).sqrt();
         assert!((mean - 257e-9).abs() < 0.03e-9, "{mean}");
-        assert!((sd - 0.5e-9).abs() < 0.03e-9, "{sd}");
+        assert!((sd - 1.2e-9).abs() < 0.05e-9, "{sd}");
         let exact = HardwareSpread::none().draw(&streams, 3, 4, clock, 0.0).unwrap();
         let cfg_s = DEFAULT_ANTENNA_DELAY_TICKS as f64 * crate::clock::TICK_S;
         assert!(exact.tx_delay_s.iter().chain(&exact.rx_delay_s).all(|&d| d == cfg_s));

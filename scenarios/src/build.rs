@@ -1,7 +1,11 @@
 //! Scenario → simulator inputs: world, protocol, hardware.
 
-use crate::schema::{MotionSpec, PlacementSpec, ProtocolKind, ProtocolSpec, Scenario};
-use radio_model::{ClockConfig, NodeHardware};
+use crate::schema::{MotionSpec, PlacementSpec, ProtocolKind, ProtocolSpec, RadioKind, Scenario};
+use radio_model::channel::ChannelParams;
+use radio_model::receiver::{LdeParams, Prf};
+use radio_model::{
+    AnyRadio, ClockConfig, Dw1000Config, Dw1000Radio, HardwareSpread, IdealRadio, LinkStates, NodeHardware,
+};
 use rand::RngExt;
 use sim_core::{
     DsTwrSchedule, Node, Point, Protocol, RngStreams, SimDuration, SmnrSchedule, Trajectory, Vec3, World, key,
@@ -37,6 +41,14 @@ pub fn placements(s: &Scenario, streams: &RngStreams) -> Vec<Vec3> {
     let n = s.nodes.count as usize;
     match &s.nodes.placement {
         PlacementSpec::Explicit { positions_m } => positions_m.iter().map(vec3).collect(),
+        PlacementSpec::Rectangle { width_m, height_m, z_m } => {
+            vec![
+                Vec3::new(0.0, 0.0, *z_m),
+                Vec3::new(*width_m, 0.0, *z_m),
+                Vec3::new(*width_m, *height_m, *z_m),
+                Vec3::new(0.0, *height_m, *z_m),
+            ]
+        }
         PlacementSpec::RandomBox { min_m, max_m } => (0..n)
             .map(|node| {
                 let mut rng = streams.stream(&key!("placement", node));
@@ -87,13 +99,75 @@ pub fn clock_config(s: &Scenario) -> ClockConfig {
     }
 }
 
-/// Each node's hardware for the ideal radio.
-pub fn hardware(s: &Scenario, streams: &RngStreams, duration_s: f64) -> Result<Vec<NodeHardware>, String> {
+/// The DW1000 configuration of a validated scenario (defaults for absent keys).
+pub fn dw1000_config(s: &Scenario) -> Dw1000Config {
+    let r = &s.radio;
+    let d = Dw1000Config::default();
+    let set = |name: Option<&str>, custom: Option<ChannelParams>, fallback: ChannelParams| match name {
+        Some("hall") => radio_model::dw1000::hall_los(),
+        Some("custom") => custom.unwrap_or(fallback),
+        Some(cm) => ChannelParams::preset(cm).unwrap_or(fallback),
+        None => fallback,
+    };
+    let c = r.channel.clone().unwrap_or_default();
+    let pairs = |v: &[[usize; 2]]| v.iter().map(|p| (p[0], p[1])).collect();
+    Dw1000Config {
+        prf: if r.prf_mhz == Some(16) { Prf::Mhz16 } else { Prf::Mhz64 },
+        rxpacc: r.rxpacc.unwrap_or(d.rxpacc),
+        cir: r.cir.unwrap_or(d.cir),
+        bias_model: r.bias_model.unwrap_or(d.bias_model),
+        tx_power_dbm: r.tx_power_dbm.unwrap_or(d.tx_power_dbm),
+        antenna_gain_dbi: r.antenna_gain_dbi.unwrap_or(d.antenna_gain_dbi),
+        noise_dbm: r.noise_dbm.unwrap_or(d.noise_dbm),
+        lde: LdeParams {
+            ntm: r.ntm.unwrap_or(d.lde.ntm),
+            pmult: r.pmult.unwrap_or(d.lde.pmult),
+            search_back_taps: r.search_back_taps.unwrap_or(d.lde.search_back_taps),
+        },
+        extra_loss_probability: r.extra_loss_probability.unwrap_or(d.extra_loss_probability),
+        coherence_distance_m: r.coherence_distance_m.unwrap_or(d.coherence_distance_m),
+        los: set(c.los.as_deref(), c.custom_los, d.los),
+        nlos: set(c.nlos.as_deref(), c.custom_nlos, d.nlos),
+        los_k_factor_db: r.los_k_factor_db.or(d.los_k_factor_db),
+        links: LinkStates {
+            nlos_probability: c.nlos_probability,
+            nlos_pairs: pairs(&c.nlos_pairs),
+            los_pairs: pairs(&c.los_pairs),
+        },
+        lde_reference_level_dbm: r.lde_reference_level_dbm.unwrap_or(d.lde_reference_level_dbm),
+        pulse_half_width_s: d.pulse_half_width_s,
+    }
+}
+
+pub fn hardware_spread(s: &Scenario) -> HardwareSpread {
+    let h = s.hardware.clone().unwrap_or_default();
+    if !h.spread {
+        return HardwareSpread { configured_delay_ticks: h.configured_delay_ticks, ..HardwareSpread::none() };
+    }
+    HardwareSpread {
+        antenna_delay_mean_s: h.antenna_delay_mean_s,
+        antenna_delay_std_s: h.antenna_delay_std_s,
+        rx_gain_std_db: h.rx_gain_std_db,
+        ntm_std: h.ntm_std,
+        configured_delay_ticks: h.configured_delay_ticks,
+    }
+}
+
+/// The radio of a validated scenario, with every node's hardware drawn from its streams.
+pub fn radio(s: &Scenario, streams: &RngStreams, duration_s: f64) -> Result<AnyRadio, String> {
     let cfg = clock_config(s);
-    (0..s.nodes.count as usize)
-        .map(|node| {
-            let (clock, skew) = cfg.draw(streams, node, duration_s).map_err(|e| e.to_string())?;
-            Ok(NodeHardware::ideal(clock, skew, s.nodes.antennas_m.len()))
-        })
-        .collect()
+    let antennas = s.nodes.antennas_m.len();
+    let spread = hardware_spread(s);
+    let mut hardware = Vec::with_capacity(s.nodes.count as usize);
+    for node in 0..s.nodes.count as usize {
+        let (clock, skew) = cfg.draw(streams, node, duration_s).map_err(|e| e.to_string())?;
+        hardware.push(match s.radio.kind {
+            RadioKind::Ideal => NodeHardware::ideal(clock, skew, antennas),
+            RadioKind::Dw1000 => spread.draw(streams, node, antennas, clock, skew).map_err(|e| e.to_string())?,
+        });
+    }
+    Ok(match s.radio.kind {
+        RadioKind::Ideal => AnyRadio::Ideal(IdealRadio::new(hardware)),
+        RadioKind::Dw1000 => AnyRadio::Dw1000(Box::new(Dw1000Radio::new(dw1000_config(s), hardware, *streams))),
+    })
 }

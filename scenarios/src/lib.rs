@@ -4,6 +4,8 @@ pub mod build;
 pub mod load;
 pub mod observe;
 pub mod output;
+pub mod plot;
+pub mod radio_report;
 pub mod run;
 pub mod schema;
 pub mod summary;

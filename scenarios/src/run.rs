@@ -1,14 +1,14 @@
 //! Running one scenario: build, simulate, estimate, summarise.
 
 use crate::build;
-use crate::observe::RangeSample;
 use crate::observe::central::CentralRanging;
 use crate::observe::distributed::{DistributedSmnr, NodeEstimate};
 use crate::observe::trace_csv::TraceCsv;
+use crate::observe::{Diag, RangeSample};
 use crate::schema::{ProtocolKind, Scenario};
 use crate::summary::{Summary, error_stats};
 use calib::ranging::SmnrOptions;
-use radio_model::{COUNTER_MODULUS, FineTime, IdealRadio, NodeHardware};
+use radio_model::{COUNTER_MODULUS, FineTime, NodeHardware};
 use sim_core::{Frame, NodeId, Observer, RngStreams, RunStats, RxRecord, SimTime, TxTruth, World};
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -35,10 +35,10 @@ pub struct RunOutput {
 }
 
 /// Fan one run's reports out to several observers, in order.
-struct Fanout<'a>(Vec<&'a mut dyn Observer>);
+struct Fanout<'a>(Vec<&'a mut dyn Observer<Diag>>);
 
-impl Observer for Fanout<'_> {
-    fn on_frame(&mut self, frame: &Frame, tx: &TxTruth, rx: &[RxRecord]) {
+impl Observer<Diag> for Fanout<'_> {
+    fn on_frame(&mut self, frame: &Frame, tx: &TxTruth, rx: &[RxRecord<Diag>]) {
         self.0.iter_mut().for_each(|o| o.on_frame(frame, tx, rx));
     }
     fn on_deliver(&mut self, receiver: NodeId, frame: &Frame, ts: u64) {
@@ -60,8 +60,7 @@ pub fn run_scenario(s: &Scenario, trace: Option<&mut dyn Write>, distributed: bo
     let protocol = build::protocol_of(&s.protocol).map_err(RunError::Build)?;
     let world = build::world(s, &streams).map_err(RunError::Build)?;
     let duration_s = protocol.period().as_secs_f64() * s.periods as f64;
-    let hardware = build::hardware(s, &streams, duration_s).map_err(RunError::Build)?;
-    let mut radio = IdealRadio::new(hardware);
+    let mut radio = build::radio(s, &streams, duration_s).map_err(RunError::Build)?;
 
     let options = smnr_options(s);
     let mut central = CentralRanging::new(&world, &protocol, options);
@@ -69,7 +68,7 @@ pub fn run_scenario(s: &Scenario, trace: Option<&mut dyn Write>, distributed: bo
     let mut per_node =
         (distributed && s.protocol.kind == ProtocolKind::Smnr).then(|| DistributedSmnr::new(world.len(), options));
     let stats = {
-        let mut observers: Vec<&mut dyn Observer> = vec![&mut central];
+        let mut observers: Vec<&mut dyn Observer<Diag>> = vec![&mut central];
         if let Some(t) = trace_csv.as_mut() {
             observers.push(t);
         }

@@ -16,6 +16,8 @@ pub struct Scenario {
     pub protocol: ProtocolSpec,
     #[serde(default)]
     pub radio: RadioSpec,
+    /// DW1000 radio only.
+    pub hardware: Option<HardwareSpec>,
     #[serde(default)]
     pub clocks: ClocksSpec,
     #[serde(default)]
@@ -46,6 +48,14 @@ fn default_antennas() -> Vec<[f64; 3]> {
 pub enum PlacementSpec {
     /// One position per node.
     Explicit { positions_m: Vec<[f64; 3]> },
+    /// Four nodes on the corners of a width × height rectangle at height z, counter-clockwise
+    /// from the origin (the paper's warm-start geometry).
+    Rectangle {
+        width_m: f64,
+        height_m: f64,
+        #[serde(default)]
+        z_m: f64,
+    },
     /// Uniform in an axis-aligned box, from stream ("placement", node).
     RandomBox { min_m: [f64; 3], max_m: [f64; 3] },
 }
@@ -174,13 +184,128 @@ pub enum RadioKind {
     /// Geometric time of flight, no detection error, no loss.
     #[default]
     Ideal,
+    /// DW1000: 802.15.4a channel, CIR accumulator, leading-edge detection, registers.
+    Dw1000,
 }
 
+/// The radio. Every key but `kind` belongs to the DW1000 model and is rejected for the
+/// ideal radio; absent keys take the defaults documented in scenarios/README.md.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RadioSpec {
     #[serde(default)]
     pub kind: RadioKind,
+    /// Pulse repetition frequency, MHz: 16 or 64.
+    pub prf_mhz: Option<u32>,
+    pub rxpacc: Option<u16>,
+    /// "full" | "window".
+    pub cir: Option<radio_model::CirMode>,
+    /// "lde" | "aps011" | "none".
+    pub bias_model: Option<radio_model::BiasModel>,
+    pub tx_power_dbm: Option<f64>,
+    pub antenna_gain_dbi: Option<f64>,
+    pub noise_dbm: Option<f64>,
+    pub ntm: Option<f64>,
+    pub pmult: Option<f64>,
+    pub search_back_taps: Option<usize>,
+    pub extra_loss_probability: Option<f64>,
+    pub coherence_distance_m: Option<f64>,
+    pub lde_reference_level_dbm: Option<f64>,
+    /// Rician K-factor of LOS links: direct-path energy over the rest, dB (default 3).
+    pub los_k_factor_db: Option<f64>,
+    pub channel: Option<ChannelSpec>,
+}
+
+impl RadioSpec {
+    /// DW1000 keys present (for rejecting them on the ideal radio).
+    pub fn dw1000_keys(&self) -> Vec<&'static str> {
+        let present = [
+            ("prf_mhz", self.prf_mhz.is_some()),
+            ("rxpacc", self.rxpacc.is_some()),
+            ("cir", self.cir.is_some()),
+            ("bias_model", self.bias_model.is_some()),
+            ("tx_power_dbm", self.tx_power_dbm.is_some()),
+            ("antenna_gain_dbi", self.antenna_gain_dbi.is_some()),
+            ("noise_dbm", self.noise_dbm.is_some()),
+            ("ntm", self.ntm.is_some()),
+            ("pmult", self.pmult.is_some()),
+            ("search_back_taps", self.search_back_taps.is_some()),
+            ("extra_loss_probability", self.extra_loss_probability.is_some()),
+            ("coherence_distance_m", self.coherence_distance_m.is_some()),
+            ("lde_reference_level_dbm", self.lde_reference_level_dbm.is_some()),
+            ("los_k_factor_db", self.los_k_factor_db.is_some()),
+            ("channel", self.channel.is_some()),
+        ];
+        present.iter().filter(|(_, p)| *p).map(|(k, _)| *k).collect()
+    }
+}
+
+/// Which channel parameter set LOS and NLOS links use, and which links are NLOS.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChannelSpec {
+    /// "hall" (CM3 multipath, free-space path loss; the default), "cm1".."cm4" or "custom".
+    pub los: Option<String>,
+    /// "cm4" (default), "cm1".."cm4" or "custom".
+    pub nlos: Option<String>,
+    /// The parameter sets named "custom" (every key of a set, see the README).
+    pub custom_los: Option<radio_model::channel::ChannelParams>,
+    pub custom_nlos: Option<radio_model::channel::ChannelParams>,
+    /// Each pair not listed below is NLOS with this probability.
+    #[serde(default)]
+    pub nlos_probability: f64,
+    #[serde(default)]
+    pub nlos_pairs: Vec<[usize; 2]>,
+    #[serde(default)]
+    pub los_pairs: Vec<[usize; 2]>,
+}
+
+/// Per-node hardware spread (DW1000 radio only).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HardwareSpec {
+    /// Switch all spread off: true delays = configured, no gain or NTM error.
+    #[serde(default = "yes")]
+    pub spread: bool,
+    #[serde(default = "default_delay_mean_s")]
+    pub antenna_delay_mean_s: f64,
+    #[serde(default = "default_delay_std_s")]
+    pub antenna_delay_std_s: f64,
+    #[serde(default = "default_gain_std_db")]
+    pub rx_gain_std_db: f64,
+    #[serde(default = "default_ntm_std")]
+    pub ntm_std: f64,
+    #[serde(default = "default_configured_ticks")]
+    pub configured_delay_ticks: u64,
+}
+
+fn default_delay_mean_s() -> f64 {
+    radio_model::HardwareSpread::default().antenna_delay_mean_s
+}
+fn default_delay_std_s() -> f64 {
+    radio_model::HardwareSpread::default().antenna_delay_std_s
+}
+fn default_gain_std_db() -> f64 {
+    radio_model::HardwareSpread::default().rx_gain_std_db
+}
+fn default_ntm_std() -> f64 {
+    radio_model::HardwareSpread::default().ntm_std
+}
+fn default_configured_ticks() -> u64 {
+    radio_model::HardwareSpread::default().configured_delay_ticks
+}
+
+impl Default for HardwareSpec {
+    fn default() -> Self {
+        HardwareSpec {
+            spread: true,
+            antenna_delay_mean_s: default_delay_mean_s(),
+            antenna_delay_std_s: default_delay_std_s(),
+            rx_gain_std_db: default_gain_std_db(),
+            ntm_std: default_ntm_std(),
+            configured_delay_ticks: default_configured_ticks(),
+        }
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -2,7 +2,7 @@
 //! dotted key it is about, so the loader can point at its line.
 
 use crate::build::protocol_of;
-use crate::schema::{MotionSpec, PlacementSpec, ProtocolKind, Scenario};
+use crate::schema::{MotionSpec, PlacementSpec, ProtocolKind, RadioKind, Scenario};
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct ValidationError {
@@ -63,6 +63,16 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
             }
             for (k, p) in positions_m.iter().enumerate() {
                 finite3(&format!("nodes.placement.positions_m[{k}]"), p)?;
+            }
+        }
+        PlacementSpec::Rectangle { width_m, height_m, z_m } => {
+            if n != 4 {
+                return fail("nodes.count", format!("a rectangle placement places 4 nodes, got {n}"));
+            }
+            positive("nodes.placement.width_m", *width_m, "m")?;
+            positive("nodes.placement.height_m", *height_m, "m")?;
+            if !z_m.is_finite() {
+                return fail("nodes.placement.z_m", "must be finite");
             }
         }
         PlacementSpec::RandomBox { min_m, max_m } => {
@@ -137,6 +147,7 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
     }
     let protocol = protocol_of(&s.protocol).map_err(|message| ValidationError { key: "protocol".into(), message })?;
     protocol.validate(n).map_err(|e| ValidationError { key: "protocol".into(), message: e.to_string() })?;
+    validate_radio(s)?;
     let c = &s.clocks;
     if !(0.0..1000.0).contains(&c.skew_ppm_max) {
         return fail("clocks.skew_ppm_max", format!("must be in [0, 1000) ppm, got {}", c.skew_ppm_max));
@@ -145,5 +156,107 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
         return fail("clocks.skew_walk_ppm_per_sqrt_s", "must be ≥ 0 and finite (0 turns the walk off)");
     }
     positive("clocks.skew_walk_step_s", c.skew_walk_step_s, "s")?;
+    Ok(())
+}
+
+fn validate_radio(s: &Scenario) -> Result<(), ValidationError> {
+    let r = &s.radio;
+    if r.kind == RadioKind::Ideal {
+        if let Some(key) = r.dw1000_keys().first() {
+            return fail(format!("radio.{key}"), "applies to radio kind \"dw1000\" only");
+        }
+        if s.hardware.is_some() {
+            return fail("hardware", "applies to radio kind \"dw1000\" only (the ideal radio has no hardware spread)");
+        }
+        return Ok(());
+    }
+    if let Some(prf) = r.prf_mhz {
+        if prf != 16 && prf != 64 {
+            return fail("radio.prf_mhz", format!("must be 16 or 64, got {prf}"));
+        }
+    }
+    if r.rxpacc.is_some_and(|n| !(8..=4096).contains(&n)) {
+        return fail("radio.rxpacc", "must be between 8 and 4096 preamble symbols");
+    }
+    for (key, v) in [
+        ("tx_power_dbm", r.tx_power_dbm),
+        ("antenna_gain_dbi", r.antenna_gain_dbi),
+        ("noise_dbm", r.noise_dbm),
+        ("lde_reference_level_dbm", r.lde_reference_level_dbm),
+        ("los_k_factor_db", r.los_k_factor_db),
+    ] {
+        if v.is_some_and(|x| !x.is_finite()) {
+            return fail(format!("radio.{key}"), "must be finite");
+        }
+    }
+    if let Some(x) = r.ntm {
+        positive("radio.ntm", x, "noise-std multiples")?;
+    }
+    if r.pmult.is_some_and(|x| !(x >= 0.0 && x.is_finite())) {
+        return fail("radio.pmult", "must be ≥ 0");
+    }
+    if r.search_back_taps.is_some_and(|k| k == 0 || k > 256) {
+        return fail("radio.search_back_taps", "must be between 1 and 256");
+    }
+    if r.extra_loss_probability.is_some_and(|p| !(0.0..=1.0).contains(&p)) {
+        return fail("radio.extra_loss_probability", "must be in [0, 1]");
+    }
+    if let Some(d) = r.coherence_distance_m {
+        positive("radio.coherence_distance_m", d, "m")?;
+    }
+    if let Some(c) = &r.channel {
+        for (key, name, custom) in [("los", &c.los, &c.custom_los), ("nlos", &c.nlos, &c.custom_nlos)] {
+            match name.as_deref() {
+                None | Some("hall" | "cm1" | "cm2" | "cm3" | "cm4") => {}
+                Some("custom") => match custom {
+                    None => {
+                        return fail(
+                            format!("radio.channel.{key}"),
+                            format!("\"custom\" needs radio.channel.custom_{key}"),
+                        );
+                    }
+                    Some(p) => p
+                        .check()
+                        .map_err(|m| ValidationError { key: format!("radio.channel.custom_{key}"), message: m })?,
+                },
+                Some(other) => {
+                    return fail(
+                        format!("radio.channel.{key}"),
+                        format!("unknown set \"{other}\": expected hall, cm1, cm2, cm3, cm4 or custom"),
+                    );
+                }
+            }
+            if name.as_deref() == Some("hall") && key == "nlos" {
+                return fail("radio.channel.nlos", "\"hall\" is a LOS set");
+            }
+        }
+        if !(0.0..=1.0).contains(&c.nlos_probability) {
+            return fail("radio.channel.nlos_probability", "must be in [0, 1]");
+        }
+        let n = s.nodes.count as usize;
+        for (key, pairs) in [("nlos_pairs", &c.nlos_pairs), ("los_pairs", &c.los_pairs)] {
+            if let Some(p) = pairs.iter().find(|p| p[0] >= n || p[1] >= n || p[0] == p[1]) {
+                return fail(
+                    format!("radio.channel.{key}"),
+                    format!("pair [{}, {}] is not two distinct nodes of 0..{n}", p[0], p[1]),
+                );
+            }
+        }
+    }
+    if let Some(h) = &s.hardware {
+        for (key, v) in [
+            ("antenna_delay_mean_s", h.antenna_delay_mean_s),
+            ("antenna_delay_std_s", h.antenna_delay_std_s),
+            ("rx_gain_std_db", h.rx_gain_std_db),
+            ("ntm_std", h.ntm_std),
+        ] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return fail(format!("hardware.{key}"), "must be finite and ≥ 0");
+            }
+        }
+        if h.antenna_delay_mean_s > 1e-6 {
+            return fail("hardware.antenna_delay_mean_s", "is in seconds: a DW1000 antenna delay is ≈ 257e-9");
+        }
+    }
     Ok(())
 }

@@ -1,7 +1,7 @@
 //! Central estimation on the trace: gather each period's timestamp table from the frames and
 //! receptions the run reports, then run calib's estimators on it.
 
-use super::{RangeSample, midpoint, true_range_m};
+use super::{Diag, RangeSample, midpoint, true_range_m};
 use calib::ranging::{DsTwrTimestamps, SmnrOptions, SmnrPeriod, ads_twr_tof_s, smnr_tofs};
 use sim_core::{Frame, FrameKind, Observer, Protocol, RxRecord, SimTime, TxTruth, World};
 
@@ -36,14 +36,14 @@ impl<'w> CentralRanging<'w> {
         }
     }
 
-    fn reference_rx(&self, receptions: &[RxRecord], node: usize) -> Option<u64> {
+    fn reference_rx(&self, receptions: &[RxRecord<Diag>], node: usize) -> Option<u64> {
         let reference = self.world.nodes[node].reference_antenna;
         receptions.iter().find(|r| r.receiver == node && r.antenna == reference).and_then(|r| r.rx_timestamp)
     }
 }
 
-impl Observer for CentralRanging<'_> {
-    fn on_frame(&mut self, frame: &Frame, tx: &TxTruth, receptions: &[RxRecord]) {
+impl Observer<Diag> for CentralRanging<'_> {
+    fn on_frame(&mut self, frame: &Frame, tx: &TxTruth, receptions: &[RxRecord<Diag>]) {
         match frame.kind {
             FrameKind::Smnr { slot } => {
                 let slot = slot as usize;

@@ -4,6 +4,7 @@
 //! p + 1's frames (which carry period p's RX timestamps) have arrived, so the last period of
 //! a run has no distributed estimate.
 
+use super::Diag;
 use calib::ranging::{SmnrOptions, SmnrPeriod, smnr_pair_tof_s};
 use sim_core::{Frame, FrameKind, NodeId, Observer, Payload, RxRecord, TxTruth};
 use std::collections::BTreeMap;
@@ -37,8 +38,8 @@ impl DistributedSmnr {
     }
 }
 
-impl Observer for DistributedSmnr {
-    fn on_frame(&mut self, frame: &Frame, _tx: &TxTruth, _rx: &[RxRecord]) {
+impl Observer<Diag> for DistributedSmnr {
+    fn on_frame(&mut self, frame: &Frame, _tx: &TxTruth, _rx: &[RxRecord<Diag>]) {
         // The sender knows the TX timestamp it programmed; nothing else is read here.
         if let FrameKind::Smnr { slot } = frame.kind {
             self.view(frame.sender, frame.period).set(slot as usize, frame.sender, frame.tx_timestamp);

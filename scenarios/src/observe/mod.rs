@@ -7,6 +7,10 @@ pub mod trace_csv;
 
 use sim_core::{SimTime, World};
 
+/// What every radio model reports per reception in this crate: DW1000 diagnostics, or
+/// nothing for the ideal radio.
+pub type Diag = Option<radio_model::RxDiagnostics>;
+
 /// One range estimate beside its truth.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RangeSample {

@@ -1,10 +1,13 @@
 //! trace.csv: one row per (frame, receiving antenna), documented in scenarios/README.md.
 
+use super::Diag;
 use sim_core::{Frame, Observer, RxRecord, TxTruth};
 use std::io::Write;
 
 pub const TRACE_HEADER: &str = "period,frame,kind,slot,tx_node,tx_antenna,tx_timestamp_ticks,tx_true_ps,tx_x_m,tx_y_m,tx_z_m,\
-rx_node,rx_antenna,rx_timestamp_ticks,rx_true_ps,rx_x_m,rx_y_m,rx_z_m";
+rx_node,rx_antenna,rx_timestamp_ticks,rx_true_ps,rx_x_m,rx_y_m,rx_z_m,\
+fp_index,fp_ampl1,fp_ampl2,fp_ampl3,std_noise,max_noise,cir_pwr,rxpacc,rx_level_dbm,fp_level_dbm,\
+los,rx_power_true_dbm,fp_snr_true_db,antenna_delay_error_s,detection_bias_s,detection_noise_s";
 
 /// Streams the trace to `out`. An I/O error stops writing and is kept for `finish`.
 pub struct TraceCsv<W: Write> {
@@ -28,7 +31,7 @@ impl<W: Write> TraceCsv<W> {
         Ok(self.out)
     }
 
-    fn row(&mut self, frame: &Frame, tx: &TxTruth, r: &RxRecord) -> std::io::Result<()> {
+    fn row(&mut self, frame: &Frame, tx: &TxTruth, r: &RxRecord<Diag>) -> std::io::Result<()> {
         let p = &tx.antenna_in_world;
         let q = &r.antenna_in_world;
         write!(
@@ -51,12 +54,46 @@ impl<W: Write> TraceCsv<W> {
         if let Some(ts) = r.rx_timestamp {
             write!(self.out, "{ts}")?;
         }
-        writeln!(self.out, ",{},{},{},{}", r.arrival.as_ps(), q.x, q.y, q.z)
+        write!(self.out, ",{},{},{},{}", r.arrival.as_ps(), q.x, q.y, q.z)?;
+        match &r.diagnostics {
+            None => writeln!(self.out, ",,,,,,,,,,,,,,,,"),
+            Some(d) => {
+                match &d.registers {
+                    Some(g) => write!(
+                        self.out,
+                        ",{},{},{},{},{},{},{},{},{},{}",
+                        g.fp_index,
+                        g.fp_ampl1,
+                        g.fp_ampl2,
+                        g.fp_ampl3,
+                        g.std_noise,
+                        g.max_noise,
+                        g.cir_pwr,
+                        g.rxpacc,
+                        d.rx_level_dbm,
+                        d.fp_level_dbm
+                    )?,
+                    None => write!(self.out, ",,,,,,,,,,")?,
+                }
+                let t = &d.truth;
+                let opt = |x: f64| if x.is_finite() { x.to_string() } else { String::new() };
+                writeln!(
+                    self.out,
+                    ",{},{},{},{},{},{}",
+                    u8::from(t.los),
+                    t.rx_power_dbm,
+                    t.fp_snr_db,
+                    t.antenna_delay_error_s,
+                    opt(t.detection_bias_s),
+                    opt(t.detection_noise_s)
+                )
+            }
+        }
     }
 }
 
-impl<W: Write> Observer for TraceCsv<W> {
-    fn on_frame(&mut self, frame: &Frame, tx: &TxTruth, receptions: &[RxRecord]) {
+impl<W: Write> Observer<Diag> for TraceCsv<W> {
+    fn on_frame(&mut self, frame: &Frame, tx: &TxTruth, receptions: &[RxRecord<Diag>]) {
         if self.error.is_some() {
             return;
         }

@@ -5,7 +5,7 @@
 //! estimator, and the frame receptions per second of the first.
 
 use calib::ranging::SmnrOptions;
-use radio_model::{ClockConfig, IdealRadio, NodeHardware};
+use radio_model::{AnyRadio, ClockConfig, IdealRadio, NodeHardware};
 use scenarios::observe::central::CentralRanging;
 use sim_core::{
     Node, NullObserver, Observer, Protocol, RngStreams, SimDuration, SmnrSchedule, Trajectory, Vec3, World,
@@ -40,12 +40,12 @@ fn setup(n: usize, periods: u64) -> (World, Protocol, Vec<NodeHardware>) {
 fn time(
     n: usize,
     periods: u64,
-    observer: &mut dyn Observer,
+    observer: &mut dyn Observer<scenarios::observe::Diag>,
     world: &World,
     protocol: &Protocol,
     hw: &[NodeHardware],
 ) -> (f64, sim_core::RunStats) {
-    let mut radio = IdealRadio::new(hw.to_vec());
+    let mut radio = AnyRadio::Ideal(IdealRadio::new(hw.to_vec()));
     let start = Instant::now();
     let stats = sim_core::run(world, &mut radio, protocol, periods, observer).unwrap();
     let secs = start.elapsed().as_secs_f64();

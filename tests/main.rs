@@ -7,4 +7,5 @@ mod distributed;
 mod ds_twr;
 mod ideal_smnr;
 mod motion;
+mod radio;
 mod scenario_errors;

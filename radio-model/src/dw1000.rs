@@ -6,7 +6,7 @@ use crate::channel::{ChannelParams, Ray, Realization, path_loss_db, realize};
 use crate::hardware::NodeHardware;
 use crate::ideal::plan_delayed_tx;
 use crate::propagation::{SPEED_OF_LIGHT_MPS, arrival_time};
-use crate::receiver::accumulator::{add_noise_and_quantise, render, saturate};
+use crate::receiver::accumulator::{add_noise_and_quantise, magnitude, render, saturate};
 use crate::receiver::{LdeParams, Prf, Pulse, Registers, TAP_S, aps011};
 use num_complex::Complex64;
 use rand::RngExt;
@@ -354,8 +354,8 @@ impl Radio for Dw1000Radio {
         }
         add_noise_and_quantise(&mut self.taps, noisy.clone(), sigma, &mut rng);
         for k in render_start..render_end {
-            self.mag[k] = self.taps[k].norm();
-            self.clean_mag[k] = self.clean[k].norm();
+            self.mag[k] = magnitude(self.taps[k]);
+            self.clean_mag[k] = magnitude(self.clean[k]);
         }
 
         // Noise statistics over the taps before the first path.

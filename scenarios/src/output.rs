@@ -25,10 +25,13 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
 }
 
 pub const NODES_HEADER: &str = "node,skew_ppm,offset_ticks,x_m,y_m,z_m";
+/// Per-antenna hardware truth: true delays (s), the firmware's configured delays (ticks),
+/// receiver gain error (dB), NTM error.
+pub const ANTENNAS_HEADER: &str = "node,antenna,tx_delay_s,rx_delay_s,tx_delay_configured_ticks,rx_delay_configured_ticks,rx_gain_offset_db,ntm_offset";
 
 /// Load `scenario_file` with `overrides`, run it and write `out` (default
-/// results/<name>/): summary.json, scenario.toml (as run), nodes.csv and, unless switched
-/// off, trace.csv.
+/// results/<name>/): summary.json, scenario.toml (as run), nodes.csv, antennas.csv and,
+/// unless switched off, trace.csv.
 pub fn run_to_dir(
     scenario_file: &Path,
     overrides: &[Override],
@@ -75,6 +78,23 @@ pub fn run_to_dir(
             ));
         }
         fs::write(&nodes_path, nodes).map_err(io(&nodes_path))?;
+        let antennas_path = staging.join("antennas.csv");
+        let mut antennas = String::from(ANTENNAS_HEADER);
+        antennas.push('\n');
+        for (k, hw) in output.hardware.iter().enumerate() {
+            for a in 0..hw.tx_delay_s.len() {
+                antennas.push_str(&format!(
+                    "{k},{a},{},{},{},{},{},{}\n",
+                    hw.tx_delay_s[a],
+                    hw.rx_delay_s[a],
+                    hw.tx_delay_configured_ticks,
+                    hw.rx_delay_configured_ticks,
+                    hw.rx_gain_offset_db[a],
+                    hw.ntm_offset[a]
+                ));
+            }
+        }
+        fs::write(&antennas_path, antennas).map_err(io(&antennas_path))?;
         if dir.exists() {
             fs::remove_dir_all(&dir).map_err(io(&dir))?;
         }

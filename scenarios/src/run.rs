@@ -5,7 +5,7 @@ use crate::observe::central::CentralRanging;
 use crate::observe::distributed::{DistributedSmnr, NodeEstimate};
 use crate::observe::trace_csv::TraceCsv;
 use crate::observe::{Diag, RangeSample};
-use crate::schema::{ProtocolKind, Scenario};
+use crate::schema::{ProtocolKind, RadioKind, Scenario};
 use crate::summary::{Summary, error_stats};
 use calib::ranging::SmnrOptions;
 use radio_model::{COUNTER_MODULUS, FineTime, NodeHardware};
@@ -104,9 +104,14 @@ pub fn run_scenario(s: &Scenario, trace: Option<&mut dyn Write>, distributed: bo
             ProtocolKind::Smnr => "smnr",
             ProtocolKind::DsTwr => "ds_twr",
         },
+        radio: match s.radio.kind {
+            RadioKind::Ideal => "ideal",
+            RadioKind::Dw1000 => "dw1000",
+        },
         rng: sim_core::rng::STREAM_DERIVATION,
         frames: stats.frames,
         receptions: stats.receptions,
+        lost_receptions: central.lost,
         range_estimates: central.samples.len() as u64,
         missing_estimates: central.missing,
         counter_wraps,

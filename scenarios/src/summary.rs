@@ -11,9 +11,12 @@ pub struct Summary {
     pub nodes: u32,
     pub periods: u64,
     pub protocol: &'static str,
+    pub radio: &'static str,
     pub rng: &'static str,
     pub frames: u64,
     pub receptions: u64,
+    /// Receptions lost on the receiver's reference antenna (the ones ranging uses).
+    pub lost_receptions: u64,
     pub range_estimates: u64,
     /// Pair-periods without an estimate (a missing frame).
     pub missing_estimates: u64,

@@ -170,10 +170,11 @@ fn validate_radio(s: &Scenario) -> Result<(), ValidationError> {
         }
         return Ok(());
     }
-    if let Some(prf) = r.prf_mhz {
-        if prf != 16 && prf != 64 {
-            return fail("radio.prf_mhz", format!("must be 16 or 64, got {prf}"));
-        }
+    if let Some(prf) = r.prf_mhz
+        && prf != 16
+        && prf != 64
+    {
+        return fail("radio.prf_mhz", format!("must be 16 or 64, got {prf}"));
     }
     if r.rxpacc.is_some_and(|n| !(8..=4096).contains(&n)) {
         return fail("radio.rxpacc", "must be between 8 and 4096 preamble symbols");

@@ -183,10 +183,10 @@ impl ChannelParams {
         if !(self.n > 0.0 && self.pl0_db.is_finite() && self.m0_db.is_finite()) {
             return Err("n must be positive and pl0_db, m0_db finite".into());
         }
-        if let Some(r) = self.first_cluster_rise {
-            if !(r.gamma_rise_ns > 0.0 && r.gamma1_ns > 0.0 && (0.0..1.0).contains(&r.chi)) {
-                return Err("first_cluster_rise needs positive decays and chi in [0, 1)".into());
-            }
+        if let Some(r) = self.first_cluster_rise
+            && !(r.gamma_rise_ns > 0.0 && r.gamma1_ns > 0.0 && (0.0..1.0).contains(&r.chi))
+        {
+            return Err("first_cluster_rise needs positive decays and chi in [0, 1)".into());
         }
         if self.first_ray_m.is_some_and(|m| m < 0.5) {
             return Err("first_ray_m must be ≥ 0.5 (Nakagami)".into());

@@ -20,19 +20,14 @@ pub const FULL_SCALE: f64 = 32767.0;
 /// `taps`, with the first path at fractional tap `first_path_tap` and amplitude `scale`.
 pub fn render(taps: &mut [Complex64], rays: &[Ray], pulse: &Pulse, first_path_tap: f64, scale: f64, end: usize) {
     let half = pulse.half_width_taps();
-    let tap_ns = super::pulse::TAP_S * 1e9;
+    let taps_per_ns = 1.0 / (super::pulse::TAP_S * 1e9);
     let end = end.min(taps.len());
     for ray in rays {
-        let centre = first_path_tap + ray.delay_ns / tap_ns;
+        let centre = first_path_tap + ray.delay_ns * taps_per_ns;
         if centre - half >= end as f64 {
             break; // rays are sorted by delay
         }
-        let a = ray.amplitude * scale;
-        let lo = (centre - half).ceil().max(0.0) as usize;
-        let hi = ((centre + half).floor() as usize).min(end.saturating_sub(1));
-        for (k, tap) in taps.iter_mut().enumerate().take(hi + 1).skip(lo) {
-            *tap += a * pulse.at(k as f64 - centre);
-        }
+        pulse.add_ray(taps, centre, ray.amplitude * scale, end);
     }
 }
 
@@ -46,10 +41,23 @@ pub fn add_noise_and_quantise(taps: &mut [Complex64], range: Range<usize>, sigma
     }
 }
 
+/// Round half away from zero by a truncating cast (libm's `round` is a call; this is one
+/// instruction, exact for the accumulator's range).
+#[inline]
+fn round(x: f64) -> f64 {
+    (x + 0.5f64.copysign(x)) as i64 as f64
+}
+
 /// Round to integers and clip each component to 16 bits.
 #[inline]
 pub fn quantise(z: Complex64) -> Complex64 {
-    Complex64::new(z.re.round().clamp(-FULL_SCALE - 1.0, FULL_SCALE), z.im.round().clamp(-FULL_SCALE - 1.0, FULL_SCALE))
+    Complex64::new(round(z.re).clamp(-FULL_SCALE - 1.0, FULL_SCALE), round(z.im).clamp(-FULL_SCALE - 1.0, FULL_SCALE))
+}
+
+/// |z| without `hypot`'s overflow guard (accumulator values are far from overflow).
+#[inline]
+pub fn magnitude(z: Complex64) -> f64 {
+    z.norm_sqr().sqrt()
 }
 
 /// Clip each component to 16 bits (signal-only taps: no rounding, which is noise-sized).

@@ -40,7 +40,8 @@ impl LdeParams {
         let search = search.start.min(mag.len())..search.end.min(mag.len());
         let (peak_tap, &peak) = mag[search.clone()].iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1))?;
         let peak_tap = peak_tap + search.start;
-        if !(peak >= threshold) {
+        // NaN magnitudes never detect.
+        if peak.is_nan() || peak < threshold {
             return None;
         }
         let from = peak_tap.saturating_sub(self.search_back_taps).max(search.start);

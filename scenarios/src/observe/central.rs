@@ -15,6 +15,8 @@ pub struct CentralRanging<'w> {
     pub samples: Vec<RangeSample>,
     /// Pair-periods for which no estimate could be made.
     pub missing: u64,
+    /// Receptions lost on the receiver's reference antenna.
+    pub lost: u64,
 }
 
 impl<'w> CentralRanging<'w> {
@@ -33,6 +35,7 @@ impl<'w> CentralRanging<'w> {
             pairs,
             samples: Vec::new(),
             missing: 0,
+            lost: 0,
         }
     }
 
@@ -44,6 +47,11 @@ impl<'w> CentralRanging<'w> {
 
 impl Observer<Diag> for CentralRanging<'_> {
     fn on_frame(&mut self, frame: &Frame, tx: &TxTruth, receptions: &[RxRecord<Diag>]) {
+        let world = self.world;
+        self.lost += receptions
+            .iter()
+            .filter(|r| r.rx_timestamp.is_none() && r.antenna == world.nodes[r.receiver].reference_antenna)
+            .count() as u64;
         match frame.kind {
             FrameKind::Smnr { slot } => {
                 let slot = slot as usize;

@@ -1,0 +1,342 @@
+//! The DW1000 radio model: bias from detection, APS011 and no-bias models, full and window
+//! CIRs, loss, fading, hardware spread, raw ranging at the paper's scale.
+
+use crate::common::{load, parse_str};
+use radio_model::characterise::bias_sweep;
+use radio_model::receiver::{Registers, aps011};
+use radio_model::{BiasModel, CirMode, Clock, Dw1000Config, Dw1000Radio, HardwareSpread, SPEED_OF_LIGHT_MPS};
+use scenarios::run_scenario;
+use sim_core::{Emission, Node, Radio, RngStreams, SimTime, Trajectory, TxTruth, Vec3, World};
+
+fn spearman(a: &[f64], b: &[f64]) -> f64 {
+    let rank = |v: &[f64]| {
+        let mut idx: Vec<usize> = (0..v.len()).collect();
+        idx.sort_by(|&i, &j| v[i].total_cmp(&v[j]));
+        let mut r = vec![0.0; v.len()];
+        for (k, &i) in idx.iter().enumerate() {
+            r[i] = k as f64;
+        }
+        r
+    };
+    let (ra, rb) = (rank(a), rank(b));
+    let n = a.len() as f64;
+    let d2: f64 = ra.iter().zip(&rb).map(|(x, y)| (x - y).powi(2)).sum();
+    1.0 - 6.0 * d2 / (n * (n * n - 1.0))
+}
+
+const DISTANCES: [f64; 9] = [1.0, 2.0, 4.0, 8.0, 15.0, 25.0, 35.0, 48.0, 60.0];
+
+/// Strong signals read early, weak ones late, and the swing over −61…−95 dBm is within a
+/// factor 2 of APS011's at 64 MHz PRF (−11.0 to +8.6 cm: 19.6 cm). Nothing in the model
+/// looks the bias up: it comes from where the threshold crosses the sampled pulse.
+#[test]
+fn lde_bias_emerges_with_an_aps011_like_span() {
+    let points = bias_sweep(&Dw1000Config::default(), &DISTANCES, 20, 20, 5);
+    let level: Vec<f64> = points.iter().map(|p| p.rx_level_dbm).collect();
+    let error: Vec<f64> = points.iter().map(|p| p.toa_error_mean_m).collect();
+    for p in &points {
+        println!(
+            "{:5.1} m {:7.2} dBm {:+.3} m ± {:.3}",
+            p.distance_m, p.rx_level_dbm, p.toa_error_mean_m, p.toa_error_std_m
+        );
+    }
+    assert!(spearman(&level, &error) < -0.9, "error must fall as the level rises");
+    let strongest = &points[0];
+    let weakest = points.last().unwrap();
+    assert!(strongest.toa_error_mean_m < -0.05, "strong reads early: {}", strongest.toa_error_mean_m);
+    assert!(weakest.toa_error_mean_m > 0.05, "weak reads late: {}", weakest.toa_error_mean_m);
+    assert!(weakest.rx_level_dbm < -92.0 && strongest.rx_level_dbm > -66.0, "the sweep spans the APS011 levels");
+    let span = weakest.toa_error_mean_m - strongest.toa_error_mean_m;
+    let aps = 0.086 - (-0.110);
+    assert!(span > aps / 2.0 && span < 2.0 * aps, "span {span} m vs APS011 {aps} m");
+}
+
+/// The APS011 model puts its table's bias on every timestamp (per true level).
+#[test]
+fn aps011_model_reproduces_its_table() {
+    let cfg = Dw1000Config { bias_model: BiasModel::Aps011, ..Dw1000Config::default() };
+    for p in bias_sweep(&cfg, &DISTANCES, 10, 20, 6) {
+        let table = aps011::range_bias_m(cfg.prf, p.true_level_dbm);
+        assert!(
+            (p.toa_error_mean_m - table).abs() < 0.003,
+            "{} dBm: {} vs table {table}",
+            p.true_level_dbm,
+            p.toa_error_mean_m
+        );
+    }
+}
+
+fn two_node_world(d: f64) -> World {
+    World::new(vec![
+        Node::single_antenna(Trajectory::stationary(Vec3::new(0.0, 0.0, 1.0))),
+        Node::single_antenna(Trajectory::stationary(Vec3::new(d, 0.0, 1.0))),
+    ])
+}
+
+/// Receive `frames` frames over a static link of `d` metres per realisation seed.
+fn receptions(cfg: &Dw1000Config, d: f64, seeds: std::ops::Range<u64>, frames: u64) -> Vec<radio_model::RxDiagnostics> {
+    let world = two_node_world(d);
+    let mut out = Vec::new();
+    for seed in seeds {
+        let streams = RngStreams::new(seed);
+        let hw = (0..2)
+            .map(|k| {
+                HardwareSpread::none().draw(&streams, k, 1, Clock::constant(3.1 * k as f64, 77, 0.0), 0.0).unwrap()
+            })
+            .collect();
+        let mut radio = Dw1000Radio::new(cfg.clone(), hw, streams);
+        for f in 0..frames {
+            let emission = SimTime::from_ps(1_000_000_000 + 100_000_000_000 * f as i64);
+            let tx = TxTruth { antenna: 0, emission, antenna_in_world: world.antenna_in_world(0, 0, emission) };
+            let e = Emission { frame_id: f, period: f, sender: 0, sender_seq: 0, tx };
+            if let Some(d) = radio.receive(&world, &e, 1, 0).diagnostics {
+                out.push(d);
+            }
+        }
+    }
+    out
+}
+
+/// With no spread and no bias model, the ToA error is the CRLB noise of the first-path SNR:
+/// σ = 1 / (2π β √(2 SNR)), β = 1/(√12 W) for the cos² pulse of half width W = 2 ns.
+#[test]
+fn no_bias_model_noise_matches_the_snr() {
+    let cfg = Dw1000Config { bias_model: BiasModel::None, ..Dw1000Config::default() };
+    let beta = 1.0 / (12f64.sqrt() * 2e-9);
+    for d in [3.0, 20.0, 60.0] {
+        let rx = receptions(&cfg, d, 0..20, 200);
+        let z: Vec<f64> = rx
+            .iter()
+            .filter(|r| r.registers.is_some())
+            .map(|r| {
+                let snr = 10f64.powf(r.truth.fp_snr_db / 10.0);
+                let sigma = 1.0 / (std::f64::consts::TAU * beta * (2.0 * snr).sqrt());
+                assert_eq!(r.truth.detection_bias_s, 0.0);
+                r.truth.detection_noise_s / sigma
+            })
+            .collect();
+        let n = z.len() as f64;
+        let mean = z.iter().sum::<f64>() / n;
+        let sd = (z.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
+        assert!(n > 3900.0, "{d} m: only {n} detections");
+        assert!((sd - 1.0).abs() < 0.05 && mean.abs() < 0.05, "{d} m: standardised error mean {mean}, sd {sd}");
+    }
+}
+
+/// Two-sample Kolmogorov–Smirnov statistic (ties, common in integer registers, are stepped
+/// over together so they do not inflate it).
+fn ks(a: &mut [f64], b: &mut [f64]) -> f64 {
+    a.sort_by(f64::total_cmp);
+    b.sort_by(f64::total_cmp);
+    let (mut i, mut j, mut d) = (0, 0, 0.0f64);
+    while i < a.len() && j < b.len() {
+        let v = a[i].min(b[j]);
+        while i < a.len() && a[i] == v {
+            i += 1;
+        }
+        while j < b.len() && b[j] == v {
+            j += 1;
+        }
+        d = d.max((i as f64 / a.len() as f64 - j as f64 / b.len() as f64).abs());
+    }
+    d
+}
+
+/// Reads one number out of a reception.
+type Field = dyn Fn(&radio_model::RxDiagnostics, &Registers) -> f64;
+
+/// The window fast path draws what it does not compute from the exact distributions, so
+/// ToA error and registers agree in distribution with the full accumulator on fixed links.
+#[test]
+fn full_and_window_cir_agree_in_distribution() {
+    let full = Dw1000Config { cir: CirMode::Full, ..Dw1000Config::default() };
+    let window = Dw1000Config { cir: CirMode::Window, ..Dw1000Config::default() };
+    for d in [3.0, 15.0, 45.0] {
+        let a = receptions(&full, d, 0..10, 300);
+        let b = receptions(&window, d, 0..10, 300);
+        let field = |v: &[radio_model::RxDiagnostics],
+                     f: &dyn Fn(&radio_model::RxDiagnostics, &Registers) -> f64|
+         -> Vec<f64> { v.iter().filter_map(|r| r.registers.map(|g| f(r, &g))).collect() };
+        let n = a.len().min(b.len()) as f64;
+        // 1 % KS critical value for two samples of n: 1.63 √(2/n).
+        let critical = 1.63 * (2.0 / n).sqrt();
+        let checks: [(&str, &Field); 7] = [
+            ("ToA error", &|r, _| r.truth.detection_bias_s + r.truth.detection_noise_s),
+            ("FP_INDEX", &|_, g| g.fp_index as f64),
+            ("FP_AMPL2", &|_, g| g.fp_ampl2 as f64),
+            ("STD_NOISE", &|_, g| g.std_noise as f64),
+            ("MAX_NOISE", &|_, g| g.max_noise as f64),
+            ("CIR_PWR", &|_, g| g.cir_pwr as f64),
+            ("RX level", &|r, _| r.rx_level_dbm),
+        ];
+        for (name, f) in checks {
+            let (mut x, mut y) = (field(&a, f), field(&b, f));
+            let stat = ks(&mut x, &mut y);
+            assert!(stat < critical, "{d} m {name}: KS {stat:.3} ≥ {critical:.3}");
+        }
+    }
+}
+
+/// Below sensitivity the LDE finds nothing and the frame is lost; the extra loss
+/// probability drops detected frames on top.
+#[test]
+fn frames_are_lost_below_sensitivity_and_by_probability() {
+    let far = receptions(&Dw1000Config::default(), 300.0, 0..5, 100);
+    assert!(far.iter().all(|r| r.registers.is_none()), "300 m (−108 dBm) must be below sensitivity");
+    let cfg = Dw1000Config { extra_loss_probability: 0.3, ..Dw1000Config::default() };
+    let near = receptions(&cfg, 5.0, 0..10, 200);
+    let lost = near.iter().filter(|r| r.registers.is_none()).count() as f64 / near.len() as f64;
+    // 2000 Bernoulli(0.3) draws: sd 0.010.
+    assert!((lost - 0.3).abs() < 0.04, "lost {lost}");
+}
+
+fn circling(coherence: f64) -> Vec<f64> {
+    // Node 1 circles node 0 at 6 m, 1 m/s: the distance never changes, only the fading can.
+    // NLOS (CM4): no dominant direct path, so the multipath decides the detection.
+    let text = format!(
+        r#"name = "circling"
+periods = 200
+[nodes]
+count = 2
+placement = {{ kind = "explicit", positions_m = [[0.0, 0.0, 1.0], [6.0, 0.0, 1.0]] }}
+[[nodes.motion]]
+node = 1
+kind = "circle"
+center_m = [0.0, 0.0, 1.0]
+radius_m = 6.0
+speed_mps = 1.0
+[radio]
+kind = "dw1000"
+coherence_distance_m = {coherence}
+channel = {{ nlos_pairs = [[0, 1]] }}
+[hardware]
+spread = false
+[output]
+trace = false
+"#
+    );
+    let s = parse_str(&text, &[]).unwrap();
+    let out = run_scenario(&s, None, false).unwrap();
+    out.samples.iter().map(|s| s.error_m()).collect()
+}
+
+/// A static link keeps its multipath (only noise changes); a moving link re-draws its
+/// small-scale fading every coherence distance.
+#[test]
+fn moving_links_redraw_fading_static_ones_keep_it() {
+    let sd = |v: &[f64]| {
+        let m = v.iter().sum::<f64>() / v.len() as f64;
+        (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len() as f64).sqrt()
+    };
+    let frozen = sd(&circling(1e9));
+    let fading = sd(&circling(0.05));
+    assert!(fading > 1.5 * frozen, "re-drawn fading {fading} vs frozen {frozen}");
+}
+
+/// The paper's warm-start geometry with the default spread: raw SM-NR RMSE 0.20–0.60 m
+/// (paper 0.38 m), pooled over 12 rectangle sizes and 5 hardware draws so that no single
+/// lucky network decides. The breakdown says what dominates.
+#[test]
+fn warm_start_raw_rmse_is_at_the_papers_scale() {
+    let (mut total, mut antenna, mut n) = (0.0, 0.0, 0usize);
+    for seed in 1..=5u64 {
+        for k in 1..=12 {
+            let w = 1.1 * k as f64;
+            let sets = [
+                format!("seed={seed}"),
+                format!("nodes.placement.width_m={w}"),
+                format!("nodes.placement.height_m={}", 0.75 * w),
+            ];
+            let sets: Vec<&str> = sets.iter().map(String::as_str).collect();
+            let s = load("tests/scenarios/warm-start-raw.toml", &sets);
+            let out = run_scenario(&s, None, false).unwrap();
+            let cfg_s = |t: u64| t as f64 * radio_model::TICK_S;
+            // Per node: (true − configured) TX + RX delay of the reference antenna.
+            let o: Vec<f64> = out
+                .hardware
+                .iter()
+                .map(|h| {
+                    h.tx_delay_s[0] - cfg_s(h.tx_delay_configured_ticks) + h.rx_delay_s[0]
+                        - cfg_s(h.rx_delay_configured_ticks)
+                })
+                .collect();
+            for smp in &out.samples {
+                total += smp.error_m().powi(2);
+                antenna += (0.5 * (o[smp.i] + o[smp.j]) * SPEED_OF_LIGHT_MPS).powi(2);
+                n += 1;
+            }
+        }
+    }
+    let rmse = (total / n as f64).sqrt();
+    let antenna_rmse = (antenna / n as f64).sqrt();
+    println!("warm-start raw RMSE {rmse:.3} m; antenna delays alone {antenna_rmse:.3} m");
+    assert!((0.20..=0.60).contains(&rmse), "{rmse}");
+}
+
+/// Collects every reception of a run.
+struct Collect(Vec<sim_core::RxRecord<scenarios::observe::Diag>>);
+impl sim_core::Observer<scenarios::observe::Diag> for Collect {
+    fn on_frame(&mut self, _f: &sim_core::Frame, _tx: &TxTruth, rx: &[sim_core::RxRecord<scenarios::observe::Diag>]) {
+        self.0.extend_from_slice(rx);
+    }
+}
+
+/// Registers are recorded on every antenna, and the truth's parts add up to the timestamp's
+/// actual error (to the tick quantisation).
+#[test]
+fn every_antenna_has_registers_and_the_error_parts_add_up() {
+    let s = load("tests/scenarios/warm-start-raw.toml", &["periods=5"]);
+    let streams = RngStreams::new(s.seed);
+    let world = scenarios::build::world(&s, &streams).unwrap();
+    let protocol = scenarios::build::protocol_of(&s.protocol).unwrap();
+    let mut radio = scenarios::build::radio(&s, &streams, 1.0).unwrap();
+    let mut seen = Collect(Vec::new());
+    sim_core::run(&world, &mut radio, &protocol, s.periods, &mut seen).unwrap();
+    let hardware = radio.hardware().to_vec();
+    assert_eq!(seen.0.len(), 5 * 5 * 3 * 4, "5 periods × 5 frames × 3 receivers × 4 antennas");
+    for r in &seen.0 {
+        let d = r.diagnostics.expect("the DW1000 radio reports diagnostics");
+        let g = d.registers.expect("every antenna hears every frame at these ranges");
+        assert!(g.rxpacc == 120 && g.std_noise > 0 && g.cir_pwr > 0);
+        let hw = &hardware[r.receiver];
+        let ts = r.rx_timestamp.unwrap();
+        let truth_ticks = hw.clock.device_ticks(radio_model::FineTime::exact(r.arrival));
+        let measured =
+            radio_model::wrapping_delta(ts + hw.rx_delay_configured_ticks, truth_ticks.0) as f64 - truth_ticks.1;
+        let t = d.truth;
+        let parts = (t.antenna_delay_error_s
+            + hw.rx_delay_configured_ticks as f64 * radio_model::TICK_S
+            + t.detection_bias_s
+            + t.detection_noise_s)
+            / radio_model::TICK_S;
+        // ±½ tick of quantisation, ±1 ps of the trace's whole-ps arrival (0.06 tick).
+        assert!(
+            (measured - parts).abs() < 0.6,
+            "node {} antenna {}: {measured} vs {parts} ticks",
+            r.receiver,
+            r.antenna
+        );
+    }
+}
+
+/// Same seed, same DW1000 run, for any thread count (the CLI, trace included).
+#[test]
+fn dw1000_runs_are_deterministic() {
+    let dir = crate::common::scratch_dir("dw1000_determinism");
+    for (name, threads) in [("a", "1"), ("b", "2")] {
+        let run = crate::common::catoa()
+            .arg("run")
+            .arg(crate::common::scenario_path("tests/scenarios/warm-start-raw.toml"))
+            .args(["--out", dir.join(name).to_str().unwrap(), "--set", "output.trace=true", "--set", "periods=30"])
+            .env("RAYON_NUM_THREADS", threads)
+            .output()
+            .unwrap();
+        assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    }
+    for f in ["summary.json", "trace.csv", "antennas.csv"] {
+        assert!(
+            std::fs::read(dir.join("a").join(f)).unwrap() == std::fs::read(dir.join("b").join(f)).unwrap(),
+            "{f} differs"
+        );
+    }
+}

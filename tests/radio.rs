@@ -230,6 +230,7 @@ fn moving_links_redraw_fading_static_ones_keep_it() {
     };
     let frozen = sd(&circling(1e9));
     let fading = sd(&circling(0.05));
+    println!("NLOS link circling at constant range: error sd {fading:.4} m re-drawn every 5 cm, {frozen:.4} m frozen");
     assert!(fading > 1.5 * frozen, "re-drawn fading {fading} vs frozen {frozen}");
 }
 

@@ -76,14 +76,14 @@ impl<W: Write> TraceCsv<W> {
                     None => write!(self.out, ",,,,,,,,,,")?,
                 }
                 let t = &d.truth;
-                let opt = |x: f64| if x.is_finite() { x.to_string() } else { String::new() };
+                let opt = |x: f64| if x.is_finite() { format!("{x:e}") } else { String::new() };
                 writeln!(
                     self.out,
                     ",{},{},{},{},{},{}",
                     u8::from(t.los),
                     t.rx_power_dbm,
                     t.fp_snr_db,
-                    t.antenna_delay_error_s,
+                    opt(t.antenna_delay_error_s),
                     opt(t.detection_bias_s),
                     opt(t.detection_noise_s)
                 )

@@ -1,4 +1,5 @@
 #![doc = include_str!("../README.md")]
 
 pub mod dw1000;
+pub mod gp;
 pub mod ranging;

@@ -1,0 +1,164 @@
+//! The heteroscedastic ToA-error model ζ(P) = b(P) + v(P), v ~ N(0, exp g(P)) (eqs. 6–7),
+//! its two variational bounds and its predictive distribution.
+//!
+//! Per-ToA bound (eq. 12), sample n received by node k(n) with known error w_n:
+//!   Σ_n [ log N(w_n | μ_b + o_k, r_n) − σ²_g/4 − σ²_b/(2 r_n) ] − KL_b − KL_g,
+//!   r_n = exp(μ_g − σ²_g/2).
+//! Pairwise bound (eq. 8), pair p = (i, j) with ToA a received at i and c received at j:
+//!   Σ_p [ log N(ε_p | (μ_b,a + o_i + μ_b,c + o_j)/2, (r_a + r_c)/4)
+//!         − (σ²_g,a + σ²_g,c)/4 − (σ²_b,a/r_a + σ²_b,c/r_c)/2 ] − KL_b − KL_g.
+//! Predictive (eq. 10): ζ ~ N(μ_b, σ²_b + exp(μ_g + σ²_g/2)).
+
+use super::GpError;
+use super::svgp::{Svgp, SvgpGrad};
+use faer::{Mat, MatRef};
+use serde::{Deserialize, Serialize};
+
+const LN_2PI: f64 = 1.837_877_066_409_345_5;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HeteroSvgp {
+    /// The mean (bias) GP b.
+    pub b: Svgp,
+    /// The log-variance GP g (its `mean0` is μ0).
+    pub g: Svgp,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct HeteroGrad {
+    pub b: SvgpGrad,
+    pub g: SvgpGrad,
+    pub o: Vec<f64>,
+}
+
+/// Predictive moments at a set of inputs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Predictive {
+    pub mean_b: Vec<f64>,
+    pub var_b: Vec<f64>,
+    pub mean_g: Vec<f64>,
+    pub var_g: Vec<f64>,
+    /// σ²_b + exp(μ_g + σ²_g/2): the variance of ζ.
+    pub var_zeta: Vec<f64>,
+}
+
+/// The per-ToA training set: features (N × D), known ToA errors, receiving node.
+pub struct ToaData<'a> {
+    pub x: MatRef<'a, f64>,
+    pub w: &'a [f64],
+    pub node: &'a [usize],
+}
+
+/// The pairwise training set: features of the two ToAs of each pair, the ToF error ε (s),
+/// and the two nodes.
+pub struct PairData<'a> {
+    pub xa: MatRef<'a, f64>,
+    pub xc: MatRef<'a, f64>,
+    pub eps: &'a [f64],
+    pub i: &'a [usize],
+    pub j: &'a [usize],
+}
+
+impl HeteroSvgp {
+    pub fn dim(&self) -> usize {
+        self.b.dim()
+    }
+
+    fn zero_grad(&self, nodes: usize) -> HeteroGrad {
+        HeteroGrad {
+            b: SvgpGrad::zeros(self.b.inducing(), self.dim()),
+            g: SvgpGrad::zeros(self.g.inducing(), self.dim()),
+            o: vec![0.0; nodes],
+        }
+    }
+
+    fn check(&self, x: MatRef<'_, f64>) -> Result<(), GpError> {
+        if x.ncols() != self.dim() {
+            return Err(GpError::Dimension { expected: self.dim(), got: x.ncols() });
+        }
+        Ok(())
+    }
+
+    /// Eq. (12) and its gradient. `weight` multiplies the data term (N_total / N_batch for
+    /// minibatches; 1 for full batch).
+    pub fn toa_bound(&self, o: &[f64], data: &ToaData<'_>, weight: f64) -> Result<(f64, HeteroGrad), GpError> {
+        self.check(data.x)?;
+        let fb = self.b.marginals(data.x)?;
+        let fg = self.g.marginals(data.x)?;
+        let n = data.w.len();
+        let mut grad = self.zero_grad(o.len());
+        let (mut dmb, mut dvb, mut dmg, mut dvg) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let mut value = 0.0;
+        for k in 0..n {
+            let r = (fg.mean[k] - 0.5 * fg.var[k]).exp();
+            let e = data.w[k] - fb.mean[k] - o[data.node[k]];
+            let q = e * e + fb.var[k];
+            value += -0.5 * (LN_2PI + r.ln()) - q / (2.0 * r) - 0.25 * fg.var[k];
+            dmb[k] = weight * e / r;
+            grad.o[data.node[k]] += weight * e / r;
+            dvb[k] = -weight / (2.0 * r);
+            // ∂/∂ log r = −½ + q/(2r); log r = μ_g − σ²_g/2.
+            let dlogr = -0.5 + q / (2.0 * r);
+            dmg[k] = weight * dlogr;
+            dvg[k] = weight * (-0.5 * dlogr - 0.25);
+        }
+        let value = weight * value - fb.kl - fg.kl;
+        self.b.backward(data.x, &fb, &dmb, &dvb, -1.0, &mut grad.b);
+        self.g.backward(data.x, &fg, &dmg, &dvg, -1.0, &mut grad.g);
+        Ok((value, grad))
+    }
+
+    /// Eq. (8) and its gradient (with data-term `weight` as for `toa_bound`).
+    pub fn pair_bound(&self, o: &[f64], data: &PairData<'_>, weight: f64) -> Result<(f64, HeteroGrad), GpError> {
+        self.check(data.xa)?;
+        self.check(data.xc)?;
+        let p = data.eps.len();
+        // Both ToAs of every pair through one set of marginals (KL counted once).
+        let x = Mat::from_fn(2 * p, self.dim(), |r, d| if r < p { data.xa[(r, d)] } else { data.xc[(r - p, d)] });
+        let fb = self.b.marginals(x.as_ref())?;
+        let fg = self.g.marginals(x.as_ref())?;
+        let mut grad = self.zero_grad(o.len());
+        let (mut dmb, mut dvb, mut dmg, mut dvg) =
+            (vec![0.0; 2 * p], vec![0.0; 2 * p], vec![0.0; 2 * p], vec![0.0; 2 * p]);
+        let mut value = 0.0;
+        for k in 0..p {
+            let (a, c) = (k, k + p);
+            let ra = (fg.mean[a] - 0.5 * fg.var[a]).exp();
+            let rc = (fg.mean[c] - 0.5 * fg.var[c]).exp();
+            let mean = 0.5 * (fb.mean[a] + o[data.i[k]] + fb.mean[c] + o[data.j[k]]);
+            let v = 0.25 * (ra + rc);
+            let e = data.eps[k] - mean;
+            value += -0.5 * (LN_2PI + v.ln())
+                - e * e / (2.0 * v)
+                - 0.25 * (fg.var[a] + fg.var[c])
+                - 0.5 * (fb.var[a] / ra + fb.var[c] / rc);
+            let dmean = e / v;
+            dmb[a] = weight * 0.5 * dmean;
+            dmb[c] = weight * 0.5 * dmean;
+            grad.o[data.i[k]] += weight * 0.5 * dmean;
+            grad.o[data.j[k]] += weight * 0.5 * dmean;
+            dvb[a] = -weight * 0.5 / ra;
+            dvb[c] = -weight * 0.5 / rc;
+            let dv = -0.5 / v + e * e / (2.0 * v * v);
+            for (idx, r, vb) in [(a, ra, fb.var[a]), (c, rc, fb.var[c])] {
+                let dr = 0.25 * dv + 0.5 * vb / (r * r);
+                dmg[idx] = weight * r * dr;
+                dvg[idx] = weight * (-0.5 * r * dr - 0.25);
+            }
+        }
+        let value = weight * value - fb.kl - fg.kl;
+        self.b.backward(x.as_ref(), &fb, &dmb, &dvb, -1.0, &mut grad.b);
+        self.g.backward(x.as_ref(), &fg, &dmg, &dvg, -1.0, &mut grad.g);
+        Ok((value, grad))
+    }
+
+    /// Eq. (10) at the rows of `x`.
+    pub fn predictive(&self, x: MatRef<'_, f64>) -> Result<Predictive, GpError> {
+        self.check(x)?;
+        let fb = self.b.marginals(x)?;
+        let fg = self.g.marginals(x)?;
+        let var_zeta =
+            fb.var.iter().zip(fg.mean.iter().zip(&fg.var)).map(|(vb, (mg, vg))| vb + (mg + 0.5 * vg).exp()).collect();
+        Ok(Predictive { mean_b: fb.mean, var_b: fb.var, mean_g: fg.mean, var_g: fg.var, var_zeta })
+    }
+}

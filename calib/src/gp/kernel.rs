@@ -1,0 +1,97 @@
+//! The ARD squared-exponential kernel `k(x, x') = σ² exp(−½ Σ_d (x_d − x'_d)² / ℓ_d²)` and the
+//! back-propagation of a gradient on a kernel matrix to σ², ℓ and the inputs.
+
+use super::PAR;
+use faer::linalg::matmul::matmul;
+use faer::{Accum, Mat, MatRef};
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ArdRbf {
+    pub variance: f64,
+    pub lengthscales: Vec<f64>,
+}
+
+/// Gradient of a scalar with respect to the kernel's parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct KernelGrad {
+    pub variance: f64,
+    pub lengthscales: Vec<f64>,
+}
+
+impl KernelGrad {
+    pub fn zeros(dim: usize) -> Self {
+        KernelGrad { variance: 0.0, lengthscales: vec![0.0; dim] }
+    }
+}
+
+/// Rows of `x` divided by the lengthscales.
+fn scaled(x: MatRef<'_, f64>, ls: &[f64]) -> Mat<f64> {
+    Mat::from_fn(x.nrows(), x.ncols(), |i, d| x[(i, d)] / ls[d])
+}
+
+impl ArdRbf {
+    pub fn dim(&self) -> usize {
+        self.lengthscales.len()
+    }
+
+    /// K(a, b): rows of `a` (n × D) against rows of `b` (m × D).
+    pub fn cross(&self, a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
+        let sa = scaled(a, &self.lengthscales);
+        let sb = scaled(b, &self.lengthscales);
+        let na: Vec<f64> = (0..sa.nrows()).map(|i| (0..sa.ncols()).map(|d| sa[(i, d)].powi(2)).sum()).collect();
+        let nb: Vec<f64> = (0..sb.nrows()).map(|j| (0..sb.ncols()).map(|d| sb[(j, d)].powi(2)).sum()).collect();
+        let mut k = Mat::<f64>::zeros(a.nrows(), b.nrows());
+        // ‖a − b‖² = ‖a‖² + ‖b‖² − 2 a·b: one matrix product instead of n·m·D differences.
+        matmul(k.as_mut(), Accum::Replace, sa.as_ref(), sb.as_ref().transpose(), -2.0, PAR);
+        let v = self.variance;
+        for j in 0..k.ncols() {
+            let col = k.col_mut(j);
+            for (i, x) in col.iter_mut().enumerate() {
+                let d2 = (*x + na[i] + nb[j]).max(0.0);
+                *x = v * (-0.5 * d2).exp();
+            }
+        }
+        k
+    }
+
+    /// Accumulate into `grad`, `grad_a` the gradient of F through K = k(a, b), given
+    /// `w = ∂F/∂K ∘ K` (elementwise). `b` is held fixed (the data); with `symmetric`, b = a and
+    /// `w` is symmetric, so a enters through both arguments.
+    pub fn backward(
+        &self,
+        a: MatRef<'_, f64>,
+        b: MatRef<'_, f64>,
+        w: MatRef<'_, f64>,
+        symmetric: bool,
+        grad: &mut KernelGrad,
+        grad_a: &mut Mat<f64>,
+    ) {
+        let (n, dim) = (a.nrows(), a.ncols());
+        let total: f64 = (0..w.ncols()).map(|j| w.col(j).iter().sum::<f64>()).sum();
+        // ∂k/∂σ² = k/σ².
+        grad.variance += total / self.variance;
+        let rows: Vec<f64> = (0..n).map(|i| w.row(i).iter().sum()).collect();
+        let cols: Vec<f64> = (0..w.ncols()).map(|j| w.col(j).iter().sum()).collect();
+        let mut wb = Mat::<f64>::zeros(n, dim);
+        matmul(wb.as_mut(), Accum::Replace, w, b, 1.0, PAR);
+        let factor = if symmetric { 2.0 } else { 1.0 };
+        for d in 0..dim {
+            let l = self.lengthscales[d];
+            // Σ_ij w_ij (a_id − b_jd)² = Σ_i a_id² r_i − 2 Σ_i a_id (wb)_id + Σ_j b_jd² c_j.
+            let mut sq = 0.0;
+            for i in 0..n {
+                sq += a[(i, d)].powi(2) * rows[i] - 2.0 * a[(i, d)] * wb[(i, d)];
+            }
+            for (j, c) in cols.iter().enumerate() {
+                sq += b[(j, d)].powi(2) * c;
+            }
+            // ∂k/∂ℓ_d = k (a_d − b_d)² / ℓ_d³.
+            grad.lengthscales[d] += sq / l.powi(3);
+            // ∂k/∂a_id = −k (a_id − b_jd) / ℓ_d².
+            for i in 0..n {
+                grad_a[(i, d)] -= factor * (a[(i, d)] * rows[i] - wb[(i, d)]) / (l * l);
+            }
+        }
+    }
+}

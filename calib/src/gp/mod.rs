@@ -1,0 +1,44 @@
+//! Gaussian-process machinery: the ARD kernel, whitened SVGPs, the heteroscedastic model.
+
+pub mod hetero;
+pub mod kernel;
+pub mod svgp;
+
+use faer::Par;
+
+/// Parallelism of the dense algebra: always split in two, so results do not depend on the
+/// size of the rayon pool (the split, not the pool, fixes the summation order).
+pub const PAR: Par = Par::Rayon(match std::num::NonZeroUsize::new(2) {
+    Some(n) => n,
+    None => unreachable!(),
+});
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum GpError {
+    #[error(
+        "Cholesky of K_mm ({inducing} inducing points) failed even with jitter {jitter:e}: inducing points coincide or the lengthscales collapsed"
+    )]
+    Cholesky { inducing: usize, jitter: f64 },
+    #[error("input has {got} features, the model expects {expected}")]
+    Dimension { expected: usize, got: usize },
+}
+
+/// faer matrices as nested row arrays in JSON.
+pub mod serde_mat {
+    use faer::Mat;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(m: &Mat<f64>, s: S) -> Result<S::Ok, S::Error> {
+        let rows: Vec<Vec<f64>> = (0..m.nrows()).map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect()).collect();
+        rows.serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Mat<f64>, D::Error> {
+        let rows = Vec::<Vec<f64>>::deserialize(d)?;
+        let ncols = rows.first().map_or(0, Vec::len);
+        if rows.iter().any(|r| r.len() != ncols) {
+            return Err(serde::de::Error::custom("matrix rows differ in length"));
+        }
+        Ok(Mat::from_fn(rows.len(), ncols, |i, j| rows[i][j]))
+    }
+}

@@ -10,7 +10,7 @@
 //! Predictive (eq. 10): ζ ~ N(μ_b, σ²_b + exp(μ_g + σ²_g/2)).
 
 use super::GpError;
-use super::svgp::{Svgp, SvgpGrad};
+use super::svgp::{Svgp, SvgpGrad, Workspace};
 use faer::{Mat, MatRef};
 use serde::{Deserialize, Serialize};
 
@@ -22,6 +22,13 @@ pub struct HeteroSvgp {
     pub b: Svgp,
     /// The log-variance GP g (its `mean0` is μ0).
     pub g: Svgp,
+}
+
+/// Buffers of both GPs, reused across bound evaluations.
+#[derive(Default)]
+pub struct BoundWorkspace {
+    b: Workspace,
+    g: Workspace,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -82,9 +89,20 @@ impl HeteroSvgp {
     /// Eq. (12) and its gradient. `weight` multiplies the data term (N_total / N_batch for
     /// minibatches; 1 for full batch).
     pub fn toa_bound(&self, o: &[f64], data: &ToaData<'_>, weight: f64) -> Result<(f64, HeteroGrad), GpError> {
+        self.toa_bound_with(o, data, weight, &mut BoundWorkspace::default())
+    }
+
+    /// `toa_bound` reusing `ws` (no large allocations in a training loop).
+    pub fn toa_bound_with(
+        &self,
+        o: &[f64],
+        data: &ToaData<'_>,
+        weight: f64,
+        ws: &mut BoundWorkspace,
+    ) -> Result<(f64, HeteroGrad), GpError> {
         self.check(data.x)?;
-        let fb = self.b.marginals(data.x)?;
-        let fg = self.g.marginals(data.x)?;
+        let mut fb = self.b.marginals_with(data.x, std::mem::take(&mut ws.b))?;
+        let mut fg = self.g.marginals_with(data.x, std::mem::take(&mut ws.g))?;
         let n = data.w.len();
         let mut grad = self.zero_grad(o.len());
         let (mut dmb, mut dvb, mut dmg, mut dvg) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
@@ -103,20 +121,33 @@ impl HeteroSvgp {
             dvg[k] = weight * (-0.5 * dlogr - 0.25);
         }
         let value = weight * value - fb.kl - fg.kl;
-        self.b.backward(data.x, &fb, &dmb, &dvb, -1.0, &mut grad.b);
-        self.g.backward(data.x, &fg, &dmg, &dvg, -1.0, &mut grad.g);
+        self.b.backward(data.x, &mut fb, &dmb, &dvb, -1.0, &mut grad.b);
+        self.g.backward(data.x, &mut fg, &dmg, &dvg, -1.0, &mut grad.g);
+        ws.b = fb.into_workspace();
+        ws.g = fg.into_workspace();
         Ok((value, grad))
     }
 
     /// Eq. (8) and its gradient (with data-term `weight` as for `toa_bound`).
     pub fn pair_bound(&self, o: &[f64], data: &PairData<'_>, weight: f64) -> Result<(f64, HeteroGrad), GpError> {
+        self.pair_bound_with(o, data, weight, &mut BoundWorkspace::default())
+    }
+
+    /// `pair_bound` reusing `ws`.
+    pub fn pair_bound_with(
+        &self,
+        o: &[f64],
+        data: &PairData<'_>,
+        weight: f64,
+        ws: &mut BoundWorkspace,
+    ) -> Result<(f64, HeteroGrad), GpError> {
         self.check(data.xa)?;
         self.check(data.xc)?;
         let p = data.eps.len();
         // Both ToAs of every pair through one set of marginals (KL counted once).
         let x = Mat::from_fn(2 * p, self.dim(), |r, d| if r < p { data.xa[(r, d)] } else { data.xc[(r - p, d)] });
-        let fb = self.b.marginals(x.as_ref())?;
-        let fg = self.g.marginals(x.as_ref())?;
+        let mut fb = self.b.marginals_with(x.as_ref(), std::mem::take(&mut ws.b))?;
+        let mut fg = self.g.marginals_with(x.as_ref(), std::mem::take(&mut ws.g))?;
         let mut grad = self.zero_grad(o.len());
         let (mut dmb, mut dvb, mut dmg, mut dvg) =
             (vec![0.0; 2 * p], vec![0.0; 2 * p], vec![0.0; 2 * p], vec![0.0; 2 * p]);
@@ -147,8 +178,10 @@ impl HeteroSvgp {
             }
         }
         let value = weight * value - fb.kl - fg.kl;
-        self.b.backward(x.as_ref(), &fb, &dmb, &dvb, -1.0, &mut grad.b);
-        self.g.backward(x.as_ref(), &fg, &dmg, &dvg, -1.0, &mut grad.g);
+        self.b.backward(x.as_ref(), &mut fb, &dmb, &dvb, -1.0, &mut grad.b);
+        self.g.backward(x.as_ref(), &mut fg, &dmg, &dvg, -1.0, &mut grad.g);
+        ws.b = fb.into_workspace();
+        ws.g = fg.into_workspace();
         Ok((value, grad))
     }
 

@@ -2,7 +2,7 @@
 //! back-propagation of a gradient on a kernel matrix to σ², ℓ and the inputs.
 
 use super::PAR;
-use faer::linalg::matmul::matmul;
+use super::linalg::matmul;
 use faer::{Accum, Mat, MatRef};
 use serde::{Deserialize, Serialize};
 
@@ -37,22 +37,27 @@ impl ArdRbf {
 
     /// K(a, b): rows of `a` (n × D) against rows of `b` (m × D).
     pub fn cross(&self, a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
+        let mut k = Mat::<f64>::zeros(a.nrows(), b.nrows());
+        self.cross_into(a, b, k.as_mut(), PAR);
+        k
+    }
+
+    /// K(a, b) written into `k` (n × m), with `par` for the product.
+    pub fn cross_into(&self, a: MatRef<'_, f64>, b: MatRef<'_, f64>, mut k: faer::MatMut<'_, f64>, par: faer::Par) {
         let sa = scaled(a, &self.lengthscales);
         let sb = scaled(b, &self.lengthscales);
         let na: Vec<f64> = (0..sa.nrows()).map(|i| (0..sa.ncols()).map(|d| sa[(i, d)].powi(2)).sum()).collect();
         let nb: Vec<f64> = (0..sb.nrows()).map(|j| (0..sb.ncols()).map(|d| sb[(j, d)].powi(2)).sum()).collect();
-        let mut k = Mat::<f64>::zeros(a.nrows(), b.nrows());
         // ‖a − b‖² = ‖a‖² + ‖b‖² − 2 a·b: one matrix product instead of n·m·D differences.
-        matmul(k.as_mut(), Accum::Replace, sa.as_ref(), sb.as_ref().transpose(), -2.0, PAR);
+        matmul(k.as_mut(), Accum::Replace, sa.as_ref(), sb.as_ref().transpose(), -2.0, par);
         let v = self.variance;
         for j in 0..k.ncols() {
-            let col = k.col_mut(j);
-            for (i, x) in col.iter_mut().enumerate() {
-                let d2 = (*x + na[i] + nb[j]).max(0.0);
+            let nbj = nb[j];
+            for (x, nai) in k.as_mut().col_mut(j).iter_mut().zip(&na) {
+                let d2 = (*x + nai + nbj).max(0.0);
                 *x = v * (-0.5 * d2).exp();
             }
         }
-        k
     }
 
     /// Accumulate into `grad`, `grad_a` the gradient of F through K = k(a, b), given
@@ -67,14 +72,34 @@ impl ArdRbf {
         grad: &mut KernelGrad,
         grad_a: &mut Mat<f64>,
     ) {
+        self.backward_with(a, b, w, symmetric, grad, grad_a, PAR)
+    }
+
+    /// `backward` with the parallelism of the product given.
+    #[allow(clippy::too_many_arguments)]
+    pub fn backward_with(
+        &self,
+        a: MatRef<'_, f64>,
+        b: MatRef<'_, f64>,
+        w: MatRef<'_, f64>,
+        symmetric: bool,
+        grad: &mut KernelGrad,
+        grad_a: &mut Mat<f64>,
+        par: faer::Par,
+    ) {
         let (n, dim) = (a.nrows(), a.ncols());
-        let total: f64 = (0..w.ncols()).map(|j| w.col(j).iter().sum::<f64>()).sum();
-        // ∂k/∂σ² = k/σ².
-        grad.variance += total / self.variance;
-        let rows: Vec<f64> = (0..n).map(|i| w.row(i).iter().sum()).collect();
+
+        let mut rows = vec![0.0; n];
+        for j in 0..w.ncols() {
+            for (r, x) in rows.iter_mut().zip(w.col(j).iter()) {
+                *r += x;
+            }
+        }
         let cols: Vec<f64> = (0..w.ncols()).map(|j| w.col(j).iter().sum()).collect();
         let mut wb = Mat::<f64>::zeros(n, dim);
-        matmul(wb.as_mut(), Accum::Replace, w, b, 1.0, PAR);
+        matmul(wb.as_mut(), Accum::Replace, w, b, 1.0, par);
+        // ∂k/∂σ² = k/σ².
+        grad.variance += cols.iter().sum::<f64>() / self.variance;
         let factor = if symmetric { 2.0 } else { 1.0 };
         for d in 0..dim {
             let l = self.lengthscales[d];
@@ -91,6 +116,25 @@ impl ArdRbf {
             // ∂k/∂a_id = −k (a_id − b_jd) / ℓ_d².
             for i in 0..n {
                 grad_a[(i, d)] -= factor * (a[(i, d)] * rows[i] - wb[(i, d)]) / (l * l);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cross_matches_the_definition() {
+        let k = ArdRbf { variance: 0.7, lengthscales: vec![0.5, 2.0] };
+        let a = Mat::from_fn(3, 2, |i, d| (i as f64) * 0.3 - d as f64 * 0.2);
+        let b = Mat::from_fn(4, 2, |i, d| (i as f64) * -0.25 + d as f64 * 0.1);
+        let got = k.cross(a.as_ref(), b.as_ref());
+        for i in 0..3 {
+            for j in 0..4 {
+                let d2: f64 = (0..2).map(|d| ((a[(i, d)] - b[(j, d)]) / k.lengthscales[d]).powi(2)).sum();
+                assert!((got[(i, j)] - 0.7 * (-0.5 * d2).exp()).abs() < 1e-14);
             }
         }
     }

@@ -2,6 +2,7 @@
 
 pub mod hetero;
 pub mod kernel;
+pub mod linalg;
 pub mod svgp;
 
 use faer::Par;

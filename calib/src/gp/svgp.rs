@@ -5,11 +5,11 @@
 //! (the oracle's docstring). `backward` turns ∂F/∂mean and ∂F/∂var into the gradient of every
 //! parameter by reverse-mode algebra, written out by hand.
 
+use super::GpError;
 use super::kernel::{ArdRbf, KernelGrad};
-use super::{GpError, PAR};
-use faer::linalg::matmul::matmul;
-use faer::linalg::triangular_solve::{solve_lower_triangular_in_place, solve_upper_triangular_in_place};
-use faer::{Accum, Col, Mat, MatRef, Side};
+use super::linalg::{clear_upper_simd_state, matmul, solve_lower_triangular_in_place, solve_upper_triangular_in_place};
+use faer::{Accum, Mat, MatRef, Par, Side};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Jitter added to K_mm, and how often it may grow tenfold when the factorisation fails.
@@ -53,6 +53,46 @@ impl SvgpGrad {
     }
 }
 
+/// Rows of X are processed in chunks of this many, in parallel; every chunk is computed
+/// sequentially and the chunk sums are added in chunk order, so results do not depend on
+/// the number of threads.
+pub const CHUNK: usize = 512;
+
+/// Per-chunk buffers, M × chunk each, kept between calls (no allocation in a training loop).
+struct Chunk {
+    kmx: Mat<f64>,
+    a: Mat<f64>,
+    sta: Mat<f64>,
+    tmp: Mat<f64>,
+}
+
+/// Reusable buffers for `marginals` and `backward`.
+#[derive(Default)]
+pub struct Workspace {
+    chunks: Vec<Chunk>,
+}
+
+impl Default for Chunk {
+    fn default() -> Self {
+        Chunk { kmx: Mat::zeros(0, 0), a: Mat::zeros(0, 0), sta: Mat::zeros(0, 0), tmp: Mat::zeros(0, 0) }
+    }
+}
+
+fn ensure(m: &mut Mat<f64>, rows: usize, cols: usize) {
+    if m.nrows() != rows || m.ncols() != cols {
+        *m = Mat::zeros(rows, cols);
+    }
+}
+
+/// What one chunk contributes to the gradient.
+struct ChunkGrad {
+    kernel: KernelGrad,
+    z: Mat<f64>,
+    m: Vec<f64>,
+    ds: Mat<f64>,
+    lbar: Mat<f64>,
+}
+
 /// Marginals at a set of inputs and what `backward` needs from the forward pass.
 pub struct Marginals {
     pub mean: Vec<f64>,
@@ -60,9 +100,15 @@ pub struct Marginals {
     pub kl: f64,
     l: Mat<f64>,
     kmm: Mat<f64>,
-    kmx: Mat<f64>,
-    a: Mat<f64>,
-    sta: Mat<f64>,
+    s: Mat<f64>,
+    ws: Workspace,
+}
+
+impl Marginals {
+    /// Give the buffers back for the next call.
+    pub fn into_workspace(self) -> Workspace {
+        self.ws
+    }
 }
 
 impl Svgp {
@@ -81,8 +127,12 @@ impl Svgp {
         let mut jitter = JITTER;
         for _ in 0..=JITTER_RETRIES {
             let shifted = Mat::from_fn(m, m, |i, j| kmm[(i, j)] + if i == j { jitter } else { 0.0 });
-            if let Ok(llt) = shifted.llt(Side::Lower) {
-                return Ok((llt.L().to_owned(), kmm));
+            let factor = shifted.llt(Side::Lower);
+            clear_upper_simd_state();
+            if let Ok(llt) = factor {
+                let l = llt.L().to_owned();
+                clear_upper_simd_state();
+                return Ok((l, kmm));
             }
             jitter *= 10.0;
         }
@@ -104,71 +154,138 @@ impl Svgp {
 
     /// Marginal means and variances at the rows of `x`.
     pub fn marginals(&self, x: MatRef<'_, f64>) -> Result<Marginals, GpError> {
+        self.marginals_with(x, Workspace::default())
+    }
+
+    /// `marginals` reusing `ws`'s buffers.
+    pub fn marginals_with(&self, x: MatRef<'_, f64>, mut ws: Workspace) -> Result<Marginals, GpError> {
         let (l, kmm) = self.cholesky()?;
-        let kmx = self.kernel.cross(self.z.as_ref(), x);
-        let mut a = kmx.clone();
-        solve_lower_triangular_in_place(l.as_ref(), a.as_mut(), PAR);
         let s = lower(self.s.as_ref());
-        let mut sta = Mat::<f64>::zeros(a.nrows(), a.ncols());
-        matmul(sta.as_mut(), Accum::Replace, s.transpose(), a.as_ref(), 1.0, PAR);
-        let n = x.nrows();
-        let mcol = Col::from_fn(self.m.len(), |i| self.m[i]);
+        let (n, mm) = (x.nrows(), self.inducing());
+        let chunks = n.div_ceil(CHUNK);
+        ws.chunks.resize_with(chunks, Chunk::default);
         let mut mean = vec![0.0; n];
         let mut var = vec![0.0; n];
-        for j in 0..n {
-            let ac = a.col(j);
-            let sc = sta.col(j);
-            mean[j] = ac.iter().zip(mcol.iter()).map(|(x, y)| x * y).sum::<f64>() + self.mean0;
-            var[j] =
-                self.kernel.variance - ac.iter().map(|x| x * x).sum::<f64>() + sc.iter().map(|x| x * x).sum::<f64>();
-        }
-        Ok(Marginals { mean, var, kl: self.kl(), l, kmm, kmx, a, sta })
+        let (l_ref, s_ref) = (l.as_ref(), s.as_ref());
+        ws.chunks.par_iter_mut().zip(mean.par_chunks_mut(CHUNK).zip(var.par_chunks_mut(CHUNK))).enumerate().for_each(
+            |(c, (ch, (mean, var)))| {
+                let rows = c * CHUNK..(c * CHUNK + CHUNK).min(n);
+                let xc = x.subrows(rows.start, rows.len());
+                let nc = rows.len();
+                ensure(&mut ch.kmx, mm, nc);
+                ensure(&mut ch.a, mm, nc);
+                ensure(&mut ch.sta, mm, nc);
+                self.kernel.cross_into(self.z.as_ref(), xc, ch.kmx.as_mut(), Par::Seq);
+                ch.a.copy_from(&ch.kmx);
+                clear_upper_simd_state();
+                solve_lower_triangular_in_place(l_ref, ch.a.as_mut(), Par::Seq);
+                matmul(ch.sta.as_mut(), Accum::Replace, s_ref.transpose(), ch.a.as_ref(), 1.0, Par::Seq);
+                for j in 0..nc {
+                    let ac = ch.a.col(j);
+                    mean[j] = ac.iter().zip(&self.m).map(|(x, y)| x * y).sum::<f64>() + self.mean0;
+                    var[j] = self.kernel.variance - ac.iter().map(|x| x * x).sum::<f64>()
+                        + ch.sta.col(j).iter().map(|x| x * x).sum::<f64>();
+                }
+            },
+        );
+        Ok(Marginals { mean, var, kl: self.kl(), l, kmm, s, ws })
     }
 
     /// Add to `grad` the gradient of F = Σ_n (dmean_n · mean_n + dvar_n · var_n) + dkl · KL,
-    /// i.e. back-propagate upstream derivatives through `marginals(x)`.
+    /// i.e. back-propagate upstream derivatives through `marginals(x)`. Uses (and clobbers)
+    /// the forward pass's buffers.
     pub fn backward(
         &self,
         x: MatRef<'_, f64>,
-        fwd: &Marginals,
+        fwd: &mut Marginals,
         dmean: &[f64],
         dvar: &[f64],
         dkl: f64,
         grad: &mut SvgpGrad,
     ) {
-        let (mm, n) = (fwd.a.nrows(), fwd.a.ncols());
-        let s = lower(self.s.as_ref());
-        // Direct terms.
+        let (mm, n, dim) = (self.inducing(), x.nrows(), self.dim());
+        let (l, s) = (fwd.l.as_ref(), fwd.s.as_ref());
         grad.mean0 += dmean.iter().sum::<f64>();
         grad.kernel.variance += dvar.iter().sum::<f64>();
-        // ∂F/∂m = A dmean;  ∂F/∂S = 2 A diag(dvar) (SᵀA)ᵀ.
-        let mut a_dv = fwd.a.clone();
-        for j in 0..n {
-            let scale = dvar[j];
-            a_dv.col_mut(j).iter_mut().for_each(|v| *v *= scale);
-        }
-        for i in 0..mm {
-            grad.m[i] += fwd.a.row(i).iter().zip(dmean).map(|(a, d)| a * d).sum::<f64>();
-        }
+        let parts: Vec<ChunkGrad> = fwd
+            .ws
+            .chunks
+            .par_iter_mut()
+            .enumerate()
+            .map(|(c, ch)| {
+                let rows = c * CHUNK..(c * CHUNK + CHUNK).min(n);
+                let (dm, dv) = (&dmean[rows.clone()], &dvar[rows.clone()]);
+                let xc = x.subrows(rows.start, rows.len());
+                let nc = rows.len();
+                let mut out = ChunkGrad {
+                    kernel: KernelGrad::zeros(dim),
+                    z: Mat::zeros(mm, dim),
+                    m: vec![0.0; mm],
+                    ds: Mat::zeros(mm, mm),
+                    lbar: Mat::zeros(mm, mm),
+                };
+                // ∂F/∂m = A dmean.
+                for j in 0..nc {
+                    for (g, a) in out.m.iter_mut().zip(ch.a.col(j).iter()) {
+                        *g += a * dm[j];
+                    }
+                }
+                // tmp = A diag(dvar);  ∂F/∂S = 2 tmp (SᵀA)ᵀ.
+                ensure(&mut ch.tmp, mm, nc);
+                for j in 0..nc {
+                    for (t, a) in ch.tmp.col_mut(j).iter_mut().zip(ch.a.col(j).iter()) {
+                        *t = a * dv[j];
+                    }
+                }
+                matmul(out.ds.as_mut(), Accum::Replace, ch.tmp.as_ref(), ch.sta.as_ref().transpose(), 2.0, Par::Seq);
+                // Ā = m dmeanᵀ − 2 A dv + 2 S (SᵀA dv)   (in tmp; SᵀA scaled in place).
+                for j in 0..nc {
+                    for (i, t) in ch.tmp.col_mut(j).iter_mut().enumerate() {
+                        *t = self.m[i] * dm[j] - 2.0 * *t;
+                    }
+                    ch.sta.col_mut(j).iter_mut().for_each(|v| *v *= dv[j]);
+                }
+                matmul(ch.tmp.as_mut(), Accum::Add, s, ch.sta.as_ref(), 2.0, Par::Seq);
+                // A = L⁻¹ K_mx:  K̄_mx = L⁻ᵀ Ā;  L̄ = −K̄_mx Aᵀ.
+                solve_upper_triangular_in_place(l.transpose(), ch.tmp.as_mut(), Par::Seq);
+                matmul(out.lbar.as_mut(), Accum::Replace, ch.tmp.as_ref(), ch.a.as_ref().transpose(), -1.0, Par::Seq);
+                // W = K̄_mx ∘ K_mx drives the kernel parameters and Z (X held fixed).
+                for j in 0..nc {
+                    for (t, k) in ch.tmp.col_mut(j).iter_mut().zip(ch.kmx.col(j).iter()) {
+                        *t *= k;
+                    }
+                }
+                self.kernel.backward_with(
+                    self.z.as_ref(),
+                    xc,
+                    ch.tmp.as_ref(),
+                    false,
+                    &mut out.kernel,
+                    &mut out.z,
+                    Par::Seq,
+                );
+                out
+            })
+            .collect();
         let mut ds = Mat::<f64>::zeros(mm, mm);
-        matmul(ds.as_mut(), Accum::Replace, a_dv.as_ref(), fwd.sta.as_ref().transpose(), 2.0, PAR);
-        // ∂F/∂A = m dmeanᵀ + 2 (S Sᵀ − I) A diag(dvar) = m dmeanᵀ + 2 S (Sᵀ A dv) − 2 A dv.
-        let mut sta_dv = fwd.sta.clone();
-        for j in 0..n {
-            let scale = dvar[j];
-            sta_dv.col_mut(j).iter_mut().for_each(|v| *v *= scale);
-        }
-        let mut abar = Mat::<f64>::from_fn(mm, n, |i, j| self.m[i] * dmean[j] - 2.0 * a_dv[(i, j)]);
-        matmul(abar.as_mut(), Accum::Add, s.as_ref(), sta_dv.as_ref(), 2.0, PAR);
-        // A = L⁻¹ K_mx:  ∂F/∂K_mx = L⁻ᵀ Ā,  ∂F/∂L = −(L⁻ᵀ Ā) Aᵀ (lower part).
-        let mut kbar_x = abar;
-        solve_upper_triangular_in_place(fwd.l.as_ref().transpose(), kbar_x.as_mut(), PAR);
         let mut lbar = Mat::<f64>::zeros(mm, mm);
-        matmul(lbar.as_mut(), Accum::Replace, kbar_x.as_ref(), fwd.a.as_ref().transpose(), -1.0, PAR);
+        for part in &parts {
+            for i in 0..mm {
+                grad.m[i] += part.m[i];
+            }
+            ds += &part.ds;
+            lbar += &part.lbar;
+            grad.z += &part.z;
+            clear_upper_simd_state();
+            grad.kernel.variance += part.kernel.variance;
+            for d in 0..dim {
+                grad.kernel.lengthscales[d] += part.kernel.lengthscales[d];
+            }
+        }
         // Cholesky back-propagation (Murray 2016): P = Φ(Lᵀ L̄), K̄ = L⁻ᵀ P L⁻¹, symmetrised;
         // Φ keeps the lower triangle and halves the diagonal.
         let mut p = Mat::<f64>::zeros(mm, mm);
-        matmul(p.as_mut(), Accum::Replace, fwd.l.as_ref().transpose(), lower(lbar.as_ref()).as_ref(), 1.0, PAR);
+        matmul(p.as_mut(), Accum::Replace, l.transpose(), lower(lbar.as_ref()).as_ref(), 1.0, Par::Seq);
         for j in 0..mm {
             for i in 0..mm {
                 if i < j {
@@ -178,17 +295,19 @@ impl Svgp {
                 }
             }
         }
-        // K̄ = L⁻ᵀ P L⁻¹: solve Lᵀ Y = P, then K̄ᵀ = L⁻ᵀ Yᵀ.
-        solve_upper_triangular_in_place(fwd.l.as_ref().transpose(), p.as_mut(), PAR);
+        solve_upper_triangular_in_place(l.transpose(), p.as_mut(), Par::Seq);
         let mut yt = p.transpose().to_owned();
-        solve_upper_triangular_in_place(fwd.l.as_ref().transpose(), yt.as_mut(), PAR);
-        // yt = (L⁻ᵀ P L⁻¹)ᵀ; symmetrise.
-        let kbar_mm = Mat::from_fn(mm, mm, |i, j| 0.5 * (yt[(i, j)] + yt[(j, i)]));
-        // Kernel parameters and Z through K_mx (x fixed) and K_mm (Z on both sides).
-        let wx = Mat::from_fn(mm, n, |i, j| kbar_x[(i, j)] * fwd.kmx[(i, j)]);
-        self.kernel.backward(self.z.as_ref(), x, wx.as_ref(), false, &mut grad.kernel, &mut grad.z);
-        let wm = Mat::from_fn(mm, mm, |i, j| kbar_mm[(i, j)] * fwd.kmm[(i, j)]);
-        self.kernel.backward(self.z.as_ref(), self.z.as_ref(), wm.as_ref(), true, &mut grad.kernel, &mut grad.z);
+        solve_upper_triangular_in_place(l.transpose(), yt.as_mut(), Par::Seq);
+        let wm = Mat::from_fn(mm, mm, |i, j| 0.5 * (yt[(i, j)] + yt[(j, i)]) * fwd.kmm[(i, j)]);
+        self.kernel.backward_with(
+            self.z.as_ref(),
+            self.z.as_ref(),
+            wm.as_ref(),
+            true,
+            &mut grad.kernel,
+            &mut grad.z,
+            Par::Seq,
+        );
         // KL: ∂/∂m = m, ∂/∂S_ij = S_ij − δ_ij / S_ii (lower triangle).
         for i in 0..mm {
             grad.m[i] += dkl * self.m[i];

@@ -1,4 +1,6 @@
 #![doc = include_str!("../README.md")]
+// Index loops mirror the formulas (A_in, S_ij) more plainly than zipped iterators.
+#![allow(clippy::needless_range_loop)]
 
 pub mod dw1000;
 pub mod gp;

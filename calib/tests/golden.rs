@@ -47,7 +47,9 @@ struct Checker {
 impl Checker {
     fn value(&mut self, what: &str, got: f64, want: f64) {
         self.checked += 1;
-        if !((got - want).abs() <= 1e-8 * want.abs().max(1e-300)) {
+        // Written so that a NaN fails.
+        let ok = (got - want).abs() <= 1e-8 * want.abs().max(1e-300);
+        if !ok {
             self.failures.push(format!("{}: {what}: {got:e} vs {want:e}", self.file));
         }
     }

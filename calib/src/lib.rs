@@ -3,5 +3,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod dw1000;
+pub mod features;
 pub mod gp;
+pub mod model;
 pub mod ranging;

@@ -1,0 +1,135 @@
+//! Features from DW1000 diagnostics (eqs. 4–5), per antenna, concatenated across antennas,
+//! and the standardisation fitted on training data.
+
+use serde::{Deserialize, Serialize};
+
+/// The registers a feature needs from one antenna's reception.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AntennaRegisters {
+    /// CIR_PWR.
+    pub cir_pwr: f64,
+    /// RXPACC (preamble symbols accumulated).
+    pub rxpacc: f64,
+    /// FP_AMPL2.
+    pub fp_ampl2: f64,
+    /// STD_NOISE.
+    pub std_noise: f64,
+}
+
+/// Pulse repetition frequency: sets the constant A of eq. (4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Prf {
+    Mhz16,
+    Mhz64,
+}
+
+impl Prf {
+    pub fn a_db(self) -> f64 {
+        match self {
+            Prf::Mhz16 => 113.77,
+            Prf::Mhz64 => 121.74,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum FeatureError {
+    #[error("antenna {antenna}: {field} = {value} cannot be used (must be positive and finite)")]
+    BadRegister { antenna: usize, field: &'static str, value: f64 },
+    #[error("expected {expected} antennas, got {got}")]
+    Antennas { expected: usize, got: usize },
+}
+
+/// P_R = 10 log10(C · 2^17 / N²) − A (eq. 4) and P_F = 10 log10(F2² / σ²) (eq. 5), dB.
+pub fn antenna_features(r: &AntennaRegisters, prf: Prf, antenna: usize) -> Result<[f64; 2], FeatureError> {
+    for (field, value) in
+        [("CIR_PWR", r.cir_pwr), ("RXPACC", r.rxpacc), ("FP_AMPL2", r.fp_ampl2), ("STD_NOISE", r.std_noise)]
+    {
+        if !(value > 0.0 && value.is_finite()) {
+            return Err(FeatureError::BadRegister { antenna, field, value });
+        }
+    }
+    let p_r = 10.0 * (r.cir_pwr * 131_072.0 / (r.rxpacc * r.rxpacc)).log10() - prf.a_db();
+    let p_f = 20.0 * (r.fp_ampl2 / r.std_noise).log10();
+    Ok([p_r, p_f])
+}
+
+/// The feature vector of one received frame: [P_R, P_F] of antenna 0, then antenna 1, …,
+/// written into `out` (length 2 × antennas) without allocating.
+pub fn frame_features(antennas: &[AntennaRegisters], prf: Prf, out: &mut [f64]) -> Result<(), FeatureError> {
+    if out.len() != 2 * antennas.len() {
+        return Err(FeatureError::Antennas { expected: out.len() / 2, got: antennas.len() });
+    }
+    for (k, r) in antennas.iter().enumerate() {
+        let f = antenna_features(r, prf, k)?;
+        out[2 * k] = f[0];
+        out[2 * k + 1] = f[1];
+    }
+    Ok(())
+}
+
+/// Per-feature affine standardisation x' = (x − mean) / std, fitted on training data.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Standardizer {
+    pub mean: Vec<f64>,
+    pub std: Vec<f64>,
+}
+
+impl Standardizer {
+    /// Fit on rows (each of the same length). A constant feature gets std 1.
+    pub fn fit(rows: &[&[f64]]) -> Self {
+        let d = rows.first().map_or(0, |r| r.len());
+        let n = rows.len().max(1) as f64;
+        let mean: Vec<f64> = (0..d).map(|k| rows.iter().map(|r| r[k]).sum::<f64>() / n).collect();
+        let std = (0..d)
+            .map(|k| {
+                let v = rows.iter().map(|r| (r[k] - mean[k]).powi(2)).sum::<f64>() / n;
+                if v > 0.0 { v.sqrt() } else { 1.0 }
+            })
+            .collect();
+        Standardizer { mean, std }
+    }
+
+    pub fn dim(&self) -> usize {
+        self.mean.len()
+    }
+
+    /// Standardise `x` in place.
+    #[inline]
+    pub fn apply(&self, x: &mut [f64]) {
+        for ((v, m), s) in x.iter_mut().zip(&self.mean).zip(&self.std) {
+            *v = (*v - m) / s;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn features_by_hand() {
+        let r = AntennaRegisters { cir_pwr: 10_000.0, rxpacc: 120.0, fp_ampl2: 4000.0, std_noise: 40.0 };
+        let [p_r, p_f] = antenna_features(&r, Prf::Mhz64, 0).unwrap();
+        assert!((p_r - (-72.1485)).abs() < 1e-3);
+        assert!((p_f - 40.0).abs() < 1e-12);
+        let bad = AntennaRegisters { std_noise: 0.0, ..r };
+        assert!(matches!(
+            antenna_features(&bad, Prf::Mhz64, 2),
+            Err(FeatureError::BadRegister { antenna: 2, field: "STD_NOISE", .. })
+        ));
+        let mut out = [0.0; 4];
+        frame_features(&[r, r], Prf::Mhz64, &mut out).unwrap();
+        assert_eq!(out[2], out[0]);
+    }
+
+    #[test]
+    fn standardisation_centres_and_scales() {
+        let rows: Vec<Vec<f64>> = vec![vec![1.0, 5.0], vec![3.0, 5.0]];
+        let refs: Vec<&[f64]> = rows.iter().map(Vec::as_slice).collect();
+        let s = Standardizer::fit(&refs);
+        let mut x = [3.0, 5.0];
+        s.apply(&mut x);
+        assert_eq!(x, [1.0, 0.0]);
+    }
+}

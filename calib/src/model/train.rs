@@ -1,0 +1,409 @@
+//! Fitting the model: per-ToA (eq. 12) or warm-start pairwise (eq. 8), Adam over every GP
+//! parameter and the per-node offsets, full batch or minibatch.
+
+use super::adam::{AdamConfig, Progress, maximise};
+use super::init::kmeans_pp;
+use super::params::{KernelKind, Layout, pack, pack_gradient, unpack};
+use super::trained::{MODEL_FORMAT, MODEL_FORMAT_VERSION, TrainedModel, TrainingSummary};
+use crate::features::Standardizer;
+use crate::gp::GpError;
+use crate::gp::hetero::{BoundWorkspace, HeteroSvgp, PairData, ToaData};
+use crate::gp::kernel::ArdRbf;
+use crate::gp::svgp::Svgp;
+use faer::Mat;
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha12Rng;
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelConfig {
+    /// Inducing points of b and of g.
+    pub inducing_b: usize,
+    pub inducing_g: usize,
+    pub kernel: KernelKind,
+    pub adam: AdamConfig,
+    /// Minibatch size; `None` for full batch.
+    pub batch_size: Option<usize>,
+    pub seed: u64,
+    /// Time unit of the targets inside the model, s.
+    pub unit_s: f64,
+    /// Constant noise (g reduced to its mean μ0): the homoscedastic comparison.
+    pub homoscedastic: bool,
+}
+
+impl Default for ModelConfig {
+    fn default() -> Self {
+        ModelConfig {
+            inducing_b: 32,
+            inducing_g: 16,
+            kernel: KernelKind::Ard,
+            adam: AdamConfig::default(),
+            batch_size: None,
+            seed: 0,
+            unit_s: 1e-9,
+            homoscedastic: false,
+        }
+    }
+}
+
+/// ToAs with known errors (per-ToA objective).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ToaSet {
+    /// Raw features per ToA (2 × antennas each).
+    pub features: Vec<Vec<f64>>,
+    /// Known ToA error, s.
+    pub error_s: Vec<f64>,
+    /// Receiving node (index into the offsets).
+    pub node: Vec<usize>,
+    pub nodes: usize,
+}
+
+/// Pairs with known ToF error ε = T̂ − d/c (warm start, positions known).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PairSet {
+    /// Features of the ToA received at node i (from j) and at node j (from i).
+    pub features_a: Vec<Vec<f64>>,
+    pub features_c: Vec<Vec<f64>>,
+    pub tof_error_s: Vec<f64>,
+    pub i: Vec<usize>,
+    pub j: Vec<usize>,
+    pub nodes: usize,
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum TrainError {
+    #[error("no training data")]
+    Empty,
+    #[error("{0}")]
+    Invalid(String),
+    #[error(transparent)]
+    Gp(#[from] GpError),
+}
+
+fn rows_mat(rows: &[Vec<f64>], s: &Standardizer) -> Mat<f64> {
+    Mat::from_fn(rows.len(), s.dim(), |i, d| (rows[i][d] - s.mean[d]) / s.std[d])
+}
+
+fn initial_gp(x: &[Vec<f64>], m: usize, kind: KernelKind, variance: f64, mean0: f64, rng: &mut ChaCha12Rng) -> Svgp {
+    let dim = x.first().map_or(0, Vec::len);
+    let m = m.min(x.len()).max(1);
+    // Standardised inputs: lengthscale √D keeps the kernel away from 0 between typical points.
+    let ls = (dim as f64).sqrt().max(1.0);
+    let variance = if kind == KernelKind::IsotropicUnit { 1.0 } else { variance };
+    Svgp {
+        kernel: ArdRbf { variance, lengthscales: vec![ls; dim] },
+        z: kmeans_pp(x, m, 10, rng),
+        m: vec![0.0; m],
+        s: Mat::from_fn(m, m, |i, j| if i == j { 1.0 } else { 0.0 }),
+        mean0,
+    }
+}
+
+fn check_rows(rows: &[Vec<f64>], what: &str) -> Result<usize, TrainError> {
+    let d = rows.first().map_or(0, Vec::len);
+    if d == 0 {
+        return Err(TrainError::Invalid(format!("{what}: empty feature vectors")));
+    }
+    if let Some((k, r)) = rows.iter().enumerate().find(|(_, r)| r.len() != d || r.iter().any(|v| !v.is_finite())) {
+        return Err(TrainError::Invalid(format!(
+            "{what}[{k}]: {} features (expected {d}) or a non-finite value",
+            r.len()
+        )));
+    }
+    Ok(d)
+}
+
+fn variance(v: &[f64]) -> f64 {
+    let n = v.len().max(1) as f64;
+    let m = v.iter().sum::<f64>() / n;
+    (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n).max(1e-12)
+}
+
+/// Shared body of both objectives: initialise, then Adam over the packed parameters.
+struct Fit<'a> {
+    cfg: &'a ModelConfig,
+    standardizer: Standardizer,
+    gp: HeteroSvgp,
+    o: Vec<f64>,
+    layout: Layout,
+}
+
+impl Fit<'_> {
+    fn new<'a>(cfg: &'a ModelConfig, inputs: &[Vec<f64>], targets: &[f64], nodes: usize) -> Fit<'a> {
+        let refs: Vec<&[f64]> = inputs.iter().map(Vec::as_slice).collect();
+        let standardizer = Standardizer::fit(&refs);
+        let standardised: Vec<Vec<f64>> = inputs
+            .iter()
+            .map(|r| {
+                let mut v = r.clone();
+                standardizer.apply(&mut v);
+                v
+            })
+            .collect();
+        let mut rng = ChaCha12Rng::seed_from_u64(cfg.seed);
+        let var_t = variance(targets);
+        let b = initial_gp(&standardised, cfg.inducing_b, cfg.kernel, var_t, 0.0, &mut rng);
+        let mut g = initial_gp(
+            &standardised,
+            if cfg.homoscedastic { 1 } else { cfg.inducing_g },
+            cfg.kernel,
+            1.0,
+            var_t.ln(),
+            &mut rng,
+        );
+        if cfg.homoscedastic {
+            // A GP with (almost) no variance: g ≡ μ0.
+            g.kernel.variance = 1e-10;
+        }
+        Fit {
+            cfg,
+            standardizer,
+            gp: HeteroSvgp { b, g },
+            o: vec![0.0; nodes],
+            layout: Layout { kernel: cfg.kernel, learn_o: true },
+        }
+    }
+
+    fn run(
+        mut self,
+        mut bound: impl FnMut(&HeteroSvgp, &[f64], usize) -> Result<(f64, crate::gp::hetero::HeteroGrad), GpError>,
+        objective: &str,
+        samples: usize,
+        mut progress: impl FnMut(Progress),
+    ) -> Result<TrainedModel, TrainError> {
+        let homo = self.cfg.homoscedastic;
+        let mut x = pack(&self.gp, &self.o, self.layout);
+        let g_start = pack_range_of_g(&self.gp, self.layout);
+        let mut model = self.gp.clone();
+        let mut o = self.o.clone();
+        let summary = maximise(
+            &mut x,
+            &self.cfg.adam,
+            |v, it| {
+                unpack(&mut model, &mut o, self.layout, v);
+                if homo {
+                    model.g.kernel.variance = 1e-10;
+                }
+                let (value, grad) = bound(&model, &o, it)?;
+                let mut packed = pack_gradient(&model, &grad, self.layout);
+                if homo {
+                    // Only μ0 of g moves.
+                    let (lo, hi) = g_start;
+                    packed[lo..hi - 1].iter_mut().for_each(|g| *g = 0.0);
+                }
+                Ok::<_, GpError>((value, packed))
+            },
+            &mut progress,
+        )?;
+        unpack(&mut self.gp, &mut self.o, self.layout, &x);
+        if homo {
+            self.gp.g.kernel.variance = 1e-10;
+        }
+        Ok(TrainedModel {
+            format: MODEL_FORMAT.to_string(),
+            format_version: MODEL_FORMAT_VERSION,
+            kernel: self.cfg.kernel,
+            standardizer: self.standardizer,
+            unit_s: self.cfg.unit_s,
+            node_offsets_s: self.o.iter().map(|v| v * self.cfg.unit_s).collect(),
+            gp: self.gp,
+            summary: TrainingSummary {
+                objective: objective.to_string(),
+                samples,
+                nodes: self.o.len(),
+                optimisation: summary,
+            },
+        })
+    }
+}
+
+/// The packed index range of g's parameters (μ0 last).
+fn pack_range_of_g(gp: &HeteroSvgp, layout: Layout) -> (usize, usize) {
+    let b_len =
+        pack(&HeteroSvgp { b: gp.b.clone(), g: gp.b.clone() }, &[], Layout { learn_o: false, ..layout }).len() / 2;
+    let g_len = pack(gp, &[], Layout { learn_o: false, ..layout }).len() - b_len;
+    (b_len, b_len + g_len)
+}
+
+/// Indices of minibatch `it` (a fresh seeded shuffle each epoch), or all.
+fn batch(n: usize, size: Option<usize>, seed: u64, it: usize) -> Vec<usize> {
+    let Some(b) = size.filter(|&b| b < n) else { return (0..n).collect() };
+    let per_epoch = n.div_ceil(b);
+    let epoch = it / per_epoch;
+    let mut order: Vec<usize> = (0..n).collect();
+    order.shuffle(&mut ChaCha12Rng::seed_from_u64(seed ^ (epoch as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)));
+    let k = it % per_epoch;
+    order[k * b..((k + 1) * b).min(n)].to_vec()
+}
+
+/// Fit on ToAs with known errors (eq. 12).
+pub fn train_toa(cfg: &ModelConfig, set: &ToaSet, progress: impl FnMut(Progress)) -> Result<TrainedModel, TrainError> {
+    let n = set.error_s.len();
+    if n == 0 {
+        return Err(TrainError::Empty);
+    }
+    if set.features.len() != n || set.node.len() != n {
+        return Err(TrainError::Invalid("features, errors and nodes differ in length".into()));
+    }
+    if let Some(k) = set.node.iter().position(|&v| v >= set.nodes) {
+        return Err(TrainError::Invalid(format!("node[{k}] = {} is not below nodes = {}", set.node[k], set.nodes)));
+    }
+    check_rows(&set.features, "features")?;
+    let w: Vec<f64> = set.error_s.iter().map(|e| e / cfg.unit_s).collect();
+    let fit = Fit::new(cfg, &set.features, &w, set.nodes);
+    let x = rows_mat(&set.features, &fit.standardizer);
+    let mut ws = BoundWorkspace::default();
+    let (batch_size, seed) = (cfg.batch_size, cfg.seed);
+    fit.run(
+        move |model, o, it| {
+            let idx = batch(n, batch_size, seed, it);
+            let weight = n as f64 / idx.len() as f64;
+            if idx.len() == n {
+                return model.toa_bound_with(o, &ToaData { x: x.as_ref(), w: &w, node: &set.node }, 1.0, &mut ws);
+            }
+            let xb = Mat::from_fn(idx.len(), x.ncols(), |r, d| x[(idx[r], d)]);
+            let wb: Vec<f64> = idx.iter().map(|&k| w[k]).collect();
+            let nb: Vec<usize> = idx.iter().map(|&k| set.node[k]).collect();
+            model.toa_bound_with(o, &ToaData { x: xb.as_ref(), w: &wb, node: &nb }, weight, &mut ws)
+        },
+        "toa",
+        n,
+        progress,
+    )
+}
+
+/// Warm start: fit on pairs with known ToF error (eq. 8), learning o with the GPs.
+pub fn train_pairwise(
+    cfg: &ModelConfig,
+    set: &PairSet,
+    progress: impl FnMut(Progress),
+) -> Result<TrainedModel, TrainError> {
+    let n = set.tof_error_s.len();
+    if n == 0 {
+        return Err(TrainError::Empty);
+    }
+    if set.features_a.len() != n || set.features_c.len() != n || set.i.len() != n || set.j.len() != n {
+        return Err(TrainError::Invalid("pair features, errors and node lists differ in length".into()));
+    }
+    if let Some(k) = (0..n).find(|&k| set.i[k] >= set.nodes || set.j[k] >= set.nodes || set.i[k] == set.j[k]) {
+        return Err(TrainError::Invalid(format!(
+            "pair {k}: ({}, {}) is not two distinct nodes below {}",
+            set.i[k], set.j[k], set.nodes
+        )));
+    }
+    let da = check_rows(&set.features_a, "features_a")?;
+    let dc = check_rows(&set.features_c, "features_c")?;
+    if da != dc {
+        return Err(TrainError::Invalid(format!("features_a have {da} features, features_c {dc}")));
+    }
+    let eps: Vec<f64> = set.tof_error_s.iter().map(|e| e / cfg.unit_s).collect();
+    let all: Vec<Vec<f64>> = set.features_a.iter().chain(&set.features_c).cloned().collect();
+    // ε carries half of each ToA error: scale the target spread accordingly for the priors.
+    let doubled: Vec<f64> = eps.iter().map(|e| 2.0 * e).collect();
+    let fit = Fit::new(cfg, &all, &doubled, set.nodes);
+    let xa = rows_mat(&set.features_a, &fit.standardizer);
+    let xc = rows_mat(&set.features_c, &fit.standardizer);
+    let mut ws = BoundWorkspace::default();
+    let (batch_size, seed) = (cfg.batch_size, cfg.seed);
+    fit.run(
+        move |model, o, it| {
+            let idx = batch(n, batch_size, seed, it);
+            if idx.len() == n {
+                let data = PairData { xa: xa.as_ref(), xc: xc.as_ref(), eps: &eps, i: &set.i, j: &set.j };
+                return model.pair_bound_with(o, &data, 1.0, &mut ws);
+            }
+            let weight = n as f64 / idx.len() as f64;
+            let pick = |m: &Mat<f64>| Mat::from_fn(idx.len(), m.ncols(), |r, d| m[(idx[r], d)]);
+            let (xab, xcb) = (pick(&xa), pick(&xc));
+            let eb: Vec<f64> = idx.iter().map(|&k| eps[k]).collect();
+            let ib: Vec<usize> = idx.iter().map(|&k| set.i[k]).collect();
+            let jb: Vec<usize> = idx.iter().map(|&k| set.j[k]).collect();
+            let data = PairData { xa: xab.as_ref(), xc: xcb.as_ref(), eps: &eb, i: &ib, j: &jb };
+            model.pair_bound_with(o, &data, weight, &mut ws)
+        },
+        "pairwise",
+        n,
+        progress,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::RngExt;
+    use rand_distr::{Distribution, StandardNormal};
+
+    /// Synthetic ToA errors with a known bias b(x) and noise σ(x) (ns).
+    fn synthetic(n: usize, dim: usize, seed: u64, b: impl Fn(&[f64]) -> f64, s: impl Fn(&[f64]) -> f64) -> ToaSet {
+        let mut rng = ChaCha12Rng::seed_from_u64(seed);
+        let features: Vec<Vec<f64>> = (0..n).map(|_| (0..dim).map(|_| rng.random_range(-2.0..2.0)).collect()).collect();
+        let error_s = features
+            .iter()
+            .map(|x| {
+                let z: f64 = StandardNormal.sample(&mut rng);
+                (b(x) + s(x) * z) * 1e-9
+            })
+            .collect();
+        ToaSet { features, error_s, node: vec![0; n], nodes: 1 }
+    }
+
+    fn nll(model: &TrainedModel, set: &ToaSet) -> f64 {
+        let p = model.predict(&set.features).unwrap();
+        let o = model.node_offsets_s[0];
+        p.iter()
+            .zip(&set.error_s)
+            .map(|(p, w)| 0.5 * ((std::f64::consts::TAU * p.var_s2).ln() + (w - p.mean_s - o).powi(2) / p.var_s2))
+            .sum::<f64>()
+            / set.error_s.len() as f64
+    }
+
+    fn recovery(dim: usize, n: usize) -> (f64, f64, f64, f64) {
+        let b = |x: &[f64]| 0.3 * (1.5 * x[0]).sin() + 0.1 * x[dim.min(2) - 1];
+        let s = |x: &[f64]| 0.03 + 0.12 * (1.0 + (x[0] * 0.8).tanh());
+        let train = synthetic(n, dim, 1, b, s);
+        let test = synthetic(2000, dim, 2, b, s);
+        let cfg = ModelConfig {
+            inducing_b: 24,
+            inducing_g: 12,
+            adam: AdamConfig { learning_rate: 0.02, max_iterations: 1500, ..AdamConfig::default() },
+            ..ModelConfig::default()
+        };
+        let hetero = train_toa(&cfg, &train, |_| {}).unwrap();
+        let homo = train_toa(&ModelConfig { homoscedastic: true, ..cfg.clone() }, &train, |_| {}).unwrap();
+        let p = hetero.predict(&test.features).unwrap();
+        let o = hetero.node_offsets_s[0];
+        let (mut eb, mut es) = (0.0, 0.0);
+        for (x, p) in test.features.iter().zip(&p) {
+            eb += ((p.mean_s + o) * 1e9 - b(x)).powi(2);
+            let noise = (p.var_s2 - p.bias_var_s2).max(0.0).sqrt() * 1e9;
+            es += (noise - s(x)).powi(2);
+        }
+        let k = test.features.len() as f64;
+        ((eb / k).sqrt(), (es / k).sqrt(), nll(&hetero, &test), nll(&homo, &test))
+    }
+
+    #[test]
+    fn recovers_a_known_bias_and_noise_in_1d() {
+        let (bias_rmse, noise_rmse, hetero, homo) = recovery(1, 1500);
+        println!(
+            "1-D: bias RMSE {bias_rmse:.4} ns, noise RMSE {noise_rmse:.4} ns, test NLL hetero {hetero:.3} homo {homo:.3}"
+        );
+        // Bias spans ±0.4 ns and noise 0.03–0.27 ns.
+        assert!(bias_rmse < 0.03, "{bias_rmse}");
+        assert!(noise_rmse < 0.03, "{noise_rmse}");
+        assert!(hetero < homo, "heteroscedastic must beat homoscedastic: {hetero} vs {homo}");
+    }
+
+    #[test]
+    fn recovers_a_known_bias_and_noise_in_8d() {
+        let (bias_rmse, noise_rmse, hetero, homo) = recovery(8, 3000);
+        println!(
+            "8-D: bias RMSE {bias_rmse:.4} ns, noise RMSE {noise_rmse:.4} ns, test NLL hetero {hetero:.3} homo {homo:.3}"
+        );
+        assert!(bias_rmse < 0.05, "{bias_rmse}");
+        assert!(noise_rmse < 0.05, "{noise_rmse}");
+        assert!(hetero < homo, "{hetero} vs {homo}");
+    }
+}

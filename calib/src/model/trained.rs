@@ -1,0 +1,148 @@
+//! A trained model: the GP pair in standardised feature space, the standardisation, the
+//! per-node offsets of the training nodes, and a training summary. Serialised as JSON with a
+//! format version.
+
+use super::adam::OptimisationSummary;
+use super::params::KernelKind;
+use crate::features::Standardizer;
+use crate::gp::GpError;
+use crate::gp::hetero::HeteroSvgp;
+use faer::Mat;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+pub const MODEL_FORMAT: &str = "catoa-toa-error-model";
+pub const MODEL_FORMAT_VERSION: u32 = 1;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrainingSummary {
+    /// "toa" (eq. 12) or "pairwise" (eq. 8).
+    pub objective: String,
+    pub samples: usize,
+    pub nodes: usize,
+    pub optimisation: OptimisationSummary,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrainedModel {
+    pub format: String,
+    pub format_version: u32,
+    pub kernel: KernelKind,
+    pub standardizer: Standardizer,
+    /// The model's internal time unit, s (targets are divided by it before training).
+    pub unit_s: f64,
+    /// b and g over standardised features, in `unit_s`.
+    pub gp: HeteroSvgp,
+    /// Offsets o of the training nodes, s.
+    pub node_offsets_s: Vec<f64>,
+    pub summary: TrainingSummary,
+}
+
+/// ζ's predictive moments at one input (eq. 10), seconds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ZetaPrediction {
+    /// μ_b.
+    pub mean_s: f64,
+    /// σ²_b + exp(μ_g + σ²_g/2).
+    pub var_s2: f64,
+    /// σ²_b alone (the model's uncertainty about the bias).
+    pub bias_var_s2: f64,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    #[error("{path}: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("not a catoa model: {0}")]
+    Json(#[from] serde_json::Error),
+    #[error("model format \"{found}\" is not \"{MODEL_FORMAT}\"")]
+    Format { found: String },
+    #[error("model format version {found} is not supported (this build reads version {MODEL_FORMAT_VERSION})")]
+    Version { found: u32 },
+    #[error("inconsistent model: {0}")]
+    Inconsistent(String),
+    #[error(transparent)]
+    Gp(#[from] GpError),
+}
+
+impl TrainedModel {
+    /// Number of raw features (2 × antennas).
+    pub fn dim(&self) -> usize {
+        self.standardizer.dim()
+    }
+
+    /// Standardised copies of raw feature rows, as a matrix.
+    pub fn standardise(&self, rows: &[Vec<f64>]) -> Result<Mat<f64>, GpError> {
+        if let Some(r) = rows.iter().find(|r| r.len() != self.dim()) {
+            return Err(GpError::Dimension { expected: self.dim(), got: r.len() });
+        }
+        Ok(Mat::from_fn(rows.len(), self.dim(), |i, d| {
+            (rows[i][d] - self.standardizer.mean[d]) / self.standardizer.std[d]
+        }))
+    }
+
+    /// ζ's moments at raw feature rows.
+    pub fn predict(&self, rows: &[Vec<f64>]) -> Result<Vec<ZetaPrediction>, GpError> {
+        let x = self.standardise(rows)?;
+        let p = self.gp.predictive(x.as_ref())?;
+        let u = self.unit_s;
+        Ok((0..rows.len())
+            .map(|k| ZetaPrediction {
+                mean_s: p.mean_b[k] * u,
+                var_s2: p.var_zeta[k] * u * u,
+                bias_var_s2: p.var_b[k] * u * u,
+            })
+            .collect())
+    }
+
+    pub fn to_json(&self) -> String {
+        // Plain data: serialisation cannot fail.
+        serde_json::to_string_pretty(self).unwrap_or_default()
+    }
+
+    /// Parse and check a model: format, version, and that every part has the dimensions the
+    /// standardisation says.
+    pub fn from_json(text: &str) -> Result<Self, ModelError> {
+        let head: serde_json::Value = serde_json::from_str(text)?;
+        let found = head.get("format").and_then(|v| v.as_str()).unwrap_or("").to_string();
+        if found != MODEL_FORMAT {
+            return Err(ModelError::Format { found });
+        }
+        let version = head.get("format_version").and_then(|v| v.as_u64()).unwrap_or(0) as u32;
+        if version != MODEL_FORMAT_VERSION {
+            return Err(ModelError::Version { found: version });
+        }
+        let model: TrainedModel = serde_json::from_value(head)?;
+        let d = model.standardizer.dim();
+        let bad = |what: &str| Err(ModelError::Inconsistent(what.to_string()));
+        if model.standardizer.std.len() != d || model.standardizer.std.iter().any(|s| !(*s > 0.0)) {
+            return bad("standardisation mean and std differ in length or a std is not positive");
+        }
+        for (name, gp) in [("b", &model.gp.b), ("g", &model.gp.g)] {
+            let m = gp.z.nrows();
+            if gp.z.ncols() != d || gp.kernel.lengthscales.len() != d {
+                return Err(ModelError::Inconsistent(format!(
+                    "{name}: inducing inputs or lengthscales are not {d}-dimensional"
+                )));
+            }
+            if gp.m.len() != m || gp.s.nrows() != m || gp.s.ncols() != m {
+                return Err(ModelError::Inconsistent(format!("{name}: q(v) does not match {m} inducing points")));
+            }
+        }
+        if !(model.unit_s > 0.0) {
+            return bad("unit_s must be positive");
+        }
+        Ok(model)
+    }
+
+    pub fn save(&self, path: &Path) -> Result<(), ModelError> {
+        std::fs::write(path, self.to_json())
+            .map_err(|source| ModelError::Io { path: path.display().to_string(), source })
+    }
+
+    pub fn load(path: &Path) -> Result<Self, ModelError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ModelError::Io { path: path.display().to_string(), source })?;
+        Self::from_json(&text)
+    }
+}

@@ -2,6 +2,7 @@
 // Index loops mirror the formulas (A_in, S_ij) more plainly than zipped iterators.
 #![allow(clippy::needless_range_loop)]
 
+pub mod calibrator;
 pub mod dw1000;
 pub mod features;
 pub mod gp;

@@ -146,3 +146,54 @@ impl TrainedModel {
         Self::from_json(&text)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{AdamConfig, ModelConfig, ToaSet, train_toa};
+
+    fn model() -> TrainedModel {
+        let features: Vec<Vec<f64>> =
+            (0..200).map(|k| vec![(k as f64 * 0.37).sin(), (k as f64 * 0.11).cos()]).collect();
+        let error_s = features.iter().map(|x| 0.1e-9 * x[0]).collect();
+        let cfg = ModelConfig {
+            inducing_b: 8,
+            inducing_g: 4,
+            adam: AdamConfig { max_iterations: 60, ..AdamConfig::default() },
+            ..ModelConfig::default()
+        };
+        train_toa(&cfg, &ToaSet { features, error_s, node: vec![0; 200], nodes: 1 }, |_| {}).unwrap()
+    }
+
+    #[test]
+    fn save_load_gives_bit_identical_predictions() {
+        let m = model();
+        let back = TrainedModel::from_json(&m.to_json()).unwrap();
+        let rows: Vec<Vec<f64>> = (0..15).map(|k| vec![0.1 * k as f64 - 0.7, 0.05 * k as f64]).collect();
+        let (a, b) = (m.predict(&rows).unwrap(), back.predict(&rows).unwrap());
+        for (p, q) in a.iter().zip(&b) {
+            assert_eq!(p.mean_s.to_bits(), q.mean_s.to_bits());
+            assert_eq!(p.var_s2.to_bits(), q.var_s2.to_bits());
+        }
+        assert_eq!(back, m);
+    }
+
+    #[test]
+    fn other_versions_formats_and_dimensions_are_refused() {
+        let m = model();
+        let mut v: serde_json::Value = serde_json::from_str(&m.to_json()).unwrap();
+        v["format_version"] = serde_json::json!(2);
+        assert!(matches!(TrainedModel::from_json(&v.to_string()), Err(ModelError::Version { found: 2 })));
+        let mut v: serde_json::Value = serde_json::from_str(&m.to_json()).unwrap();
+        v["format"] = serde_json::json!("something-else");
+        assert!(matches!(TrainedModel::from_json(&v.to_string()), Err(ModelError::Format { .. })));
+        let mut v: serde_json::Value = serde_json::from_str(&m.to_json()).unwrap();
+        v["standardizer"]["mean"] = serde_json::json!([0.0, 0.0, 0.0]);
+        v["standardizer"]["std"] = serde_json::json!([1.0, 1.0, 1.0]);
+        let err = TrainedModel::from_json(&v.to_string()).unwrap_err().to_string();
+        assert!(err.contains("3-dimensional"), "{err}");
+        assert!(matches!(TrainedModel::from_json("{not json"), Err(ModelError::Json(_))));
+        // A wrong feature count at prediction time is an error, not a panic.
+        assert!(m.predict(&[vec![1.0, 2.0, 3.0]]).is_err());
+    }
+}

@@ -166,7 +166,7 @@ impl OnNodeCalibrator {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::model::{AdamConfig, ModelConfig, ToaSet, train_toa};
 

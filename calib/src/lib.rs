@@ -3,6 +3,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod calibrator;
+pub mod cold_start;
 pub mod dw1000;
 pub mod features;
 pub mod gp;

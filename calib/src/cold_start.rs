@@ -423,11 +423,11 @@ mod tests {
         let m =
             ColdMeasurement { i: 0, j: 1, tof_s: 1e-8, features_a: vec![-70.0, 30.0], features_c: vec![-70.0, 30.0] };
         assert_eq!(
-            cold_start(&model, 3, &[m.clone()], &ColdStartConfig::default()).unwrap_err(),
+            cold_start(&model, 3, std::slice::from_ref(&m), &ColdStartConfig::default()).unwrap_err(),
             ColdStartError::Nodes(3)
         );
         assert_eq!(
-            cold_start(&model, 4, &[m.clone()], &ColdStartConfig::default()).unwrap_err(),
+            cold_start(&model, 4, std::slice::from_ref(&m), &ColdStartConfig::default()).unwrap_err(),
             ColdStartError::Unobserved(2)
         );
         let bad = ColdMeasurement { j: 0, ..m };

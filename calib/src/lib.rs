@@ -1,6 +1,8 @@
 #![doc = include_str!("../README.md")]
 // Index loops mirror the formulas (A_in, S_ij) more plainly than zipped iterators.
 #![allow(clippy::needless_range_loop)]
+// `!(x > 0.0)` is how a check also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod calibrator;
 pub mod cold_start;

@@ -68,7 +68,7 @@ pub fn maximise<E>(
             x[k] += cfg.learning_rate * (m[k] / b1t) / ((v[k] / b2t).sqrt() + cfg.epsilon);
         }
         let w = cfg.window;
-        if w > 0 && history.len() >= 2 * w && history.len() % w == 0 {
+        if w > 0 && history.len() >= 2 * w && history.len().is_multiple_of(w) {
             let recent: f64 = history[history.len() - w..].iter().sum::<f64>() / w as f64;
             let before: f64 = history[history.len() - 2 * w..history.len() - w].iter().sum::<f64>() / w as f64;
             if recent - before < cfg.tolerance * recent.abs().max(1.0) {

@@ -22,9 +22,28 @@ struct Precomputed {
     z: Vec<f64>,
     variance: f64,
     alpha: Vec<f64>,
-    /// Row-major M × M.
+    /// Upper triangle of B, rows packed (row i holds columns i..M), off-diagonal doubled:
+    /// kᵀBk = Σ_i k_i Σ_{j ≥ i} B'_ij k_j.
     b: Vec<f64>,
+    /// Start of each packed row in `b`.
+    row_start: Vec<usize>,
     mean0: f64,
+}
+
+/// Dot product with eight independent accumulators (the sum's dependency chain, not the
+/// multiplies, is what limits a scalar loop).
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..8 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let tail: f64 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
+    (acc[0] + acc[4]) + (acc[1] + acc[5]) + (acc[2] + acc[6]) + (acc[3] + acc[7]) + tail
 }
 
 impl Precomputed {
@@ -44,10 +63,13 @@ impl Precomputed {
         solve_upper_triangular_in_place(l.as_ref().transpose(), c.as_mut(), Par::Seq);
         let mut bt = c.transpose().to_owned();
         solve_upper_triangular_in_place(l.as_ref().transpose(), bt.as_mut(), Par::Seq);
-        let mut b = Vec::with_capacity(m * m);
+        let mut b = Vec::with_capacity(m * (m + 1) / 2);
+        let mut row_start = Vec::with_capacity(m);
         for i in 0..m {
-            for j in 0..m {
-                b.push(0.5 * (bt[(i, j)] + bt[(j, i)]));
+            row_start.push(b.len());
+            for j in i..m {
+                let sym = 0.5 * (bt[(i, j)] + bt[(j, i)]);
+                b.push(if i == j { sym } else { 2.0 * sym });
             }
         }
         let mut z = Vec::with_capacity(m * dim);
@@ -63,6 +85,7 @@ impl Precomputed {
             variance: gp.kernel.variance,
             alpha: (0..m).map(|i| alpha[(i, 0)]).collect(),
             b,
+            row_start,
             mean0: gp.mean0,
         })
     }
@@ -76,11 +99,11 @@ impl Precomputed {
             let d2: f64 = zi.iter().zip(x).map(|(a, b)| (a - b) * (a - b)).sum();
             *ki = self.variance * (-0.5 * d2).exp();
         }
-        let mean = k.iter().zip(&self.alpha).map(|(a, b)| a * b).sum::<f64>() + self.mean0;
+        let mean = dot(k, &self.alpha) + self.mean0;
         let mut quad = 0.0;
-        for (i, ki) in k.iter().enumerate() {
-            let row = &self.b[i * self.m..(i + 1) * self.m];
-            quad += ki * row.iter().zip(k.iter()).map(|(a, b)| a * b).sum::<f64>();
+        for i in 0..self.m {
+            let row = &self.b[self.row_start[i]..self.row_start[i] + (self.m - i)];
+            quad += k[i] * dot(row, &k[i..]);
         }
         (mean, self.variance + quad)
     }

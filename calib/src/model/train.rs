@@ -407,3 +407,130 @@ mod tests {
         assert!(hetero < homo, "{hetero} vs {homo}");
     }
 }
+
+#[cfg(test)]
+mod determinism {
+    use super::*;
+
+    fn run(threads: usize, batch: Option<usize>) -> TrainedModel {
+        let features: Vec<Vec<f64>> =
+            (0..2500).map(|k| vec![(k as f64 * 0.013).sin() * 2.0, (k as f64 * 0.007).cos()]).collect();
+        let error_s = features
+            .iter()
+            .enumerate()
+            .map(|(k, x)| (0.2 * x[0] + 0.05 * ((k * 7919 % 101) as f64 / 50.0 - 1.0)) * 1e-9)
+            .collect();
+        let node = (0..2500).map(|k| k % 4).collect();
+        let set = ToaSet { features, error_s, node, nodes: 4 };
+        let cfg = ModelConfig {
+            inducing_b: 10,
+            inducing_g: 5,
+            batch_size: batch,
+            adam: AdamConfig { max_iterations: 40, ..AdamConfig::default() },
+            ..ModelConfig::default()
+        };
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| train_toa(&cfg, &set, |_| {}).unwrap())
+    }
+
+    /// Same data and seed → the same model bit for bit, whatever the thread count, full
+    /// batch or minibatch (2500 rows span several parallel chunks).
+    #[test]
+    fn training_is_deterministic_across_thread_counts() {
+        for batch in [None, Some(700)] {
+            let a = run(1, batch);
+            let b = run(2, batch);
+            let c = run(3, batch);
+            assert_eq!(a.to_json(), b.to_json(), "batch {batch:?}");
+            assert_eq!(b.to_json(), c.to_json(), "batch {batch:?}");
+        }
+    }
+
+    #[test]
+    fn a_degenerate_kernel_is_a_typed_error_not_a_panic() {
+        use crate::gp::svgp::Svgp;
+        let gp = Svgp {
+            kernel: ArdRbf { variance: f64::NAN, lengthscales: vec![1.0] },
+            z: Mat::from_fn(3, 1, |i, _| i as f64),
+            m: vec![0.0; 3],
+            s: Mat::from_fn(3, 3, |i, j| if i == j { 1.0 } else { 0.0 }),
+            mean0: 0.0,
+        };
+        assert!(matches!(gp.cholesky(), Err(GpError::Cholesky { inducing: 3, .. })));
+        // Coincident inducing points are rescued by the jitter.
+        let twins =
+            Svgp { kernel: ArdRbf { variance: 1.0, lengthscales: vec![1.0] }, z: Mat::from_fn(3, 1, |_, _| 0.5), ..gp };
+        assert!(twins.cholesky().is_ok());
+    }
+
+    #[test]
+    fn bad_training_sets_are_refused() {
+        let cfg = ModelConfig::default();
+        assert_eq!(train_toa(&cfg, &ToaSet::default(), |_| {}).unwrap_err(), TrainError::Empty);
+        let set =
+            ToaSet { features: vec![vec![1.0], vec![f64::NAN]], error_s: vec![0.0, 0.0], node: vec![0, 0], nodes: 1 };
+        assert!(matches!(train_toa(&cfg, &set, |_| {}), Err(TrainError::Invalid(_))));
+        let set = ToaSet { features: vec![vec![1.0]], error_s: vec![0.0], node: vec![3], nodes: 1 };
+        assert!(matches!(train_toa(&cfg, &set, |_| {}), Err(TrainError::Invalid(_))));
+    }
+}
+
+#[cfg(test)]
+mod warm_start {
+    use super::*;
+    use rand::RngExt;
+    use rand_distr::{Distribution, StandardNormal};
+
+    /// Pairs ε = ½(b(P_a) + o_i + b(P_c) + o_j) + noise: the pairwise bound recovers the
+    /// per-pair correction ΔT and the differences between the o's (their common part trades
+    /// with the mean of b, which the prior keeps near zero).
+    #[test]
+    fn pairwise_training_recovers_offsets_and_bias() {
+        let mut rng = ChaCha12Rng::seed_from_u64(8);
+        let nodes = 4;
+        let o_ns = [0.3, -0.2, 0.5, -0.4];
+        let b = |x: &[f64]| 0.25 * (x[0] / 6.0).sin();
+        let mut set = PairSet { nodes, ..PairSet::default() };
+        for _ in 0..300 {
+            for i in 0..nodes {
+                for j in i + 1..nodes {
+                    let fa = vec![rng.random_range(-95.0..-60.0)];
+                    let fc = vec![fa[0] + rng.random_range(-2.0..2.0)];
+                    let n: f64 = StandardNormal.sample(&mut rng);
+                    let eps = 0.5 * (b(&fa) + o_ns[i] + b(&fc) + o_ns[j]) + 0.03 * n;
+                    set.features_a.push(fa);
+                    set.features_c.push(fc);
+                    set.tof_error_s.push(eps * 1e-9);
+                    set.i.push(i);
+                    set.j.push(j);
+                }
+            }
+        }
+        let cfg = ModelConfig {
+            inducing_b: 16,
+            inducing_g: 8,
+            adam: AdamConfig { max_iterations: 1500, learning_rate: 0.02, ..AdamConfig::default() },
+            ..ModelConfig::default()
+        };
+        let model = train_pairwise(&cfg, &set, |_| {}).unwrap();
+        let o_fit: Vec<f64> = model.node_offsets_s.iter().map(|o| o * 1e9).collect();
+        for i in 1..nodes {
+            let want = o_ns[i] - o_ns[0];
+            let got = o_fit[i] - o_fit[0];
+            assert!((got - want).abs() < 0.02, "o_{i} − o_0: {got} vs {want}");
+        }
+        // The correction ΔT of a pair, as calibration applies it, against the truth.
+        let mut sq = 0.0;
+        let probe: Vec<f64> = (0..50).map(|k| -94.0 + 0.65 * k as f64).collect();
+        let rows: Vec<Vec<f64>> = probe.iter().map(|&p| vec![p]).collect();
+        let zeta = model.predict(&rows).unwrap();
+        for (p, z) in probe.iter().zip(&zeta) {
+            let fitted = 0.5 * (2.0 * z.mean_s * 1e9 + o_fit[0] + o_fit[1]);
+            let truth = 0.5 * (2.0 * b(&[*p]) + o_ns[0] + o_ns[1]);
+            sq += (fitted - truth).powi(2);
+        }
+        let rmse = (sq / probe.len() as f64).sqrt();
+        println!("warm start: ΔT RMSE {:.4} ns over the level range", rmse);
+        assert!(rmse < 0.02, "{rmse} ns");
+    }
+}

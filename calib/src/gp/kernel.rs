@@ -38,12 +38,12 @@ impl ArdRbf {
     /// K(a, b): rows of `a` (n × D) against rows of `b` (m × D).
     pub fn cross(&self, a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
         let mut k = Mat::<f64>::zeros(a.nrows(), b.nrows());
-        self.cross_into(a, b, k.as_mut(), PAR);
+        self.cross_into(a, b, &mut k, PAR);
         k
     }
 
     /// K(a, b) written into `k` (n × m), with `par` for the product.
-    pub fn cross_into(&self, a: MatRef<'_, f64>, b: MatRef<'_, f64>, mut k: faer::MatMut<'_, f64>, par: faer::Par) {
+    pub fn cross_into(&self, a: MatRef<'_, f64>, b: MatRef<'_, f64>, k: &mut Mat<f64>, par: faer::Par) {
         let sa = scaled(a, &self.lengthscales);
         let sb = scaled(b, &self.lengthscales);
         let na: Vec<f64> = (0..sa.nrows()).map(|i| (0..sa.ncols()).map(|d| sa[(i, d)].powi(2)).sum()).collect();
@@ -53,7 +53,8 @@ impl ArdRbf {
         let v = self.variance;
         for j in 0..k.ncols() {
             let nbj = nb[j];
-            for (x, nai) in k.as_mut().col_mut(j).iter_mut().zip(&na) {
+            // Plain slices: faer's element iterators do not inline into this loop.
+            for (x, nai) in k.col_as_slice_mut(j).iter_mut().zip(&na) {
                 let d2 = (*x + nai + nbj).max(0.0);
                 *x = v * (-0.5 * d2).exp();
             }
@@ -90,12 +91,16 @@ impl ArdRbf {
         let (n, dim) = (a.nrows(), a.ncols());
 
         let mut rows = vec![0.0; n];
+        let mut cols = vec![0.0; w.ncols()];
         for j in 0..w.ncols() {
-            for (r, x) in rows.iter_mut().zip(w.col(j).iter()) {
-                *r += x;
+            let mut c = 0.0;
+            for i in 0..n {
+                let x = w[(i, j)];
+                rows[i] += x;
+                c += x;
             }
+            cols[j] = c;
         }
-        let cols: Vec<f64> = (0..w.ncols()).map(|j| w.col(j).iter().sum()).collect();
         let mut wb = Mat::<f64>::zeros(n, dim);
         matmul(wb.as_mut(), Accum::Replace, w, b, 1.0, par);
         // ∂k/∂σ² = k/σ².

@@ -42,3 +42,33 @@ pub fn solve_upper_triangular_in_place(u: MatRef<'_, f64>, rhs: MatMut<'_, f64>,
     faer::linalg::triangular_solve::solve_upper_triangular_in_place(u, rhs, par);
     clear_upper_simd_state();
 }
+
+pub use faer::linalg::matmul::triangular::BlockStructure;
+
+/// `matmul` where some operands are triangular (and only part of `dst` is wanted).
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub fn matmul_tri(
+    dst: MatMut<'_, f64>,
+    dst_structure: BlockStructure,
+    accum: Accum,
+    lhs: MatRef<'_, f64>,
+    lhs_structure: BlockStructure,
+    rhs: MatRef<'_, f64>,
+    rhs_structure: BlockStructure,
+    alpha: f64,
+    par: Par,
+) {
+    faer::linalg::matmul::triangular::matmul(
+        dst,
+        dst_structure,
+        accum,
+        lhs,
+        lhs_structure,
+        rhs,
+        rhs_structure,
+        alpha,
+        par,
+    );
+    clear_upper_simd_state();
+}

@@ -7,7 +7,11 @@
 
 use super::GpError;
 use super::kernel::{ArdRbf, KernelGrad};
-use super::linalg::{clear_upper_simd_state, matmul, solve_lower_triangular_in_place, solve_upper_triangular_in_place};
+use super::linalg::{
+    BlockStructure, clear_upper_simd_state, matmul, matmul_tri, solve_lower_triangular_in_place,
+    solve_upper_triangular_in_place,
+};
+use BlockStructure::{Rectangular as Rect, TriangularLower as Lower, TriangularUpper as Upper};
 use faer::{Accum, Mat, MatRef, Par, Side};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -175,16 +179,26 @@ impl Svgp {
                 ensure(&mut ch.kmx, mm, nc);
                 ensure(&mut ch.a, mm, nc);
                 ensure(&mut ch.sta, mm, nc);
-                self.kernel.cross_into(self.z.as_ref(), xc, ch.kmx.as_mut(), Par::Seq);
+                self.kernel.cross_into(self.z.as_ref(), xc, &mut ch.kmx, Par::Seq);
                 ch.a.copy_from(&ch.kmx);
                 clear_upper_simd_state();
                 solve_lower_triangular_in_place(l_ref, ch.a.as_mut(), Par::Seq);
-                matmul(ch.sta.as_mut(), Accum::Replace, s_ref.transpose(), ch.a.as_ref(), 1.0, Par::Seq);
+                // Sᵀ is upper triangular: half the work of a dense product.
+                matmul_tri(
+                    ch.sta.as_mut(),
+                    Rect,
+                    Accum::Replace,
+                    s_ref.transpose(),
+                    Upper,
+                    ch.a.as_ref(),
+                    Rect,
+                    1.0,
+                    Par::Seq,
+                );
                 for j in 0..nc {
-                    let ac = ch.a.col(j);
-                    mean[j] = ac.iter().zip(&self.m).map(|(x, y)| x * y).sum::<f64>() + self.mean0;
-                    var[j] = self.kernel.variance - ac.iter().map(|x| x * x).sum::<f64>()
-                        + ch.sta.col(j).iter().map(|x| x * x).sum::<f64>();
+                    let (ac, sc) = (ch.a.col_as_slice(j), ch.sta.col_as_slice(j));
+                    mean[j] = dot(ac, &self.m) + self.mean0;
+                    var[j] = self.kernel.variance - dot(ac, ac) + dot(sc, sc);
                 }
             },
         );
@@ -226,32 +240,57 @@ impl Svgp {
                 };
                 // ∂F/∂m = A dmean.
                 for j in 0..nc {
-                    for (g, a) in out.m.iter_mut().zip(ch.a.col(j).iter()) {
-                        *g += a * dm[j];
+                    let d = dm[j];
+                    for (g, a) in out.m.iter_mut().zip(ch.a.col_as_slice(j)) {
+                        *g += a * d;
                     }
                 }
-                // tmp = A diag(dvar);  ∂F/∂S = 2 tmp (SᵀA)ᵀ.
+                // tmp = A diag(dvar);  ∂F/∂S = 2 tmp (SᵀA)ᵀ = 2 G S with G = A diag(dvar) Aᵀ
+                // symmetric: only its lower half is computed here (S is applied once, later).
                 ensure(&mut ch.tmp, mm, nc);
                 for j in 0..nc {
-                    for (t, a) in ch.tmp.col_mut(j).iter_mut().zip(ch.a.col(j).iter()) {
-                        *t = a * dv[j];
+                    let d = dv[j];
+                    for (t, a) in ch.tmp.col_as_slice_mut(j).iter_mut().zip(ch.a.col_as_slice(j)) {
+                        *t = a * d;
                     }
                 }
-                matmul(out.ds.as_mut(), Accum::Replace, ch.tmp.as_ref(), ch.sta.as_ref().transpose(), 2.0, Par::Seq);
+                matmul_tri(
+                    out.ds.as_mut(),
+                    Lower,
+                    Accum::Replace,
+                    ch.tmp.as_ref(),
+                    Rect,
+                    ch.a.as_ref().transpose(),
+                    Rect,
+                    1.0,
+                    Par::Seq,
+                );
                 // Ā = m dmeanᵀ − 2 A dv + 2 S (SᵀA dv)   (in tmp; SᵀA scaled in place).
                 for j in 0..nc {
-                    for (i, t) in ch.tmp.col_mut(j).iter_mut().enumerate() {
-                        *t = self.m[i] * dm[j] - 2.0 * *t;
+                    let (d, e) = (dm[j], dv[j]);
+                    for (t, m) in ch.tmp.col_as_slice_mut(j).iter_mut().zip(&self.m) {
+                        *t = m * d - 2.0 * *t;
                     }
-                    ch.sta.col_mut(j).iter_mut().for_each(|v| *v *= dv[j]);
+                    ch.sta.col_as_slice_mut(j).iter_mut().for_each(|v| *v *= e);
                 }
-                matmul(ch.tmp.as_mut(), Accum::Add, s, ch.sta.as_ref(), 2.0, Par::Seq);
+                matmul_tri(ch.tmp.as_mut(), Rect, Accum::Add, s, Lower, ch.sta.as_ref(), Rect, 2.0, Par::Seq);
                 // A = L⁻¹ K_mx:  K̄_mx = L⁻ᵀ Ā;  L̄ = −K̄_mx Aᵀ.
                 solve_upper_triangular_in_place(l.transpose(), ch.tmp.as_mut(), Par::Seq);
-                matmul(out.lbar.as_mut(), Accum::Replace, ch.tmp.as_ref(), ch.a.as_ref().transpose(), -1.0, Par::Seq);
+                // Only the lower triangle of L̄ matters (L is lower triangular).
+                matmul_tri(
+                    out.lbar.as_mut(),
+                    Lower,
+                    Accum::Replace,
+                    ch.tmp.as_ref(),
+                    Rect,
+                    ch.a.as_ref().transpose(),
+                    Rect,
+                    -1.0,
+                    Par::Seq,
+                );
                 // W = K̄_mx ∘ K_mx drives the kernel parameters and Z (X held fixed).
                 for j in 0..nc {
-                    for (t, k) in ch.tmp.col_mut(j).iter_mut().zip(ch.kmx.col(j).iter()) {
+                    for (t, k) in ch.tmp.col_as_slice_mut(j).iter_mut().zip(ch.kmx.col_as_slice(j)) {
                         *t *= k;
                     }
                 }
@@ -267,13 +306,13 @@ impl Svgp {
                 out
             })
             .collect();
-        let mut ds = Mat::<f64>::zeros(mm, mm);
+        let mut gsum = Mat::<f64>::zeros(mm, mm);
         let mut lbar = Mat::<f64>::zeros(mm, mm);
         for part in &parts {
             for i in 0..mm {
                 grad.m[i] += part.m[i];
             }
-            ds += &part.ds;
+            gsum += &part.ds;
             lbar += &part.lbar;
             grad.z += &part.z;
             clear_upper_simd_state();
@@ -282,6 +321,10 @@ impl Svgp {
                 grad.kernel.lengthscales[d] += part.kernel.lengthscales[d];
             }
         }
+        // ∂F/∂S = 2 G S, G symmetric from its lower half.
+        let g_full = Mat::from_fn(mm, mm, |i, j| if i >= j { gsum[(i, j)] } else { gsum[(j, i)] });
+        let mut ds = Mat::<f64>::zeros(mm, mm);
+        matmul(ds.as_mut(), Accum::Replace, g_full.as_ref(), s, 2.0, Par::Seq);
         // Cholesky back-propagation (Murray 2016): P = Φ(Lᵀ L̄), K̄ = L⁻ᵀ P L⁻¹, symmetrised;
         // Φ keeps the lower triangle and halves the diagonal.
         let mut p = Mat::<f64>::zeros(mm, mm);
@@ -317,6 +360,20 @@ impl Svgp {
             }
         }
     }
+}
+
+/// Dot product with four independent accumulators.
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    (acc[0] + acc[2]) + (acc[1] + acc[3]) + tail
 }
 
 /// The lower triangle of `x` (the upper part of S is not a parameter).

@@ -6,8 +6,8 @@
 
 use crate::gp::GpError;
 use crate::gp::linalg::clear_upper_simd_state;
+use crate::lm::{LmConfig, minimise};
 use crate::model::TrainedModel;
-use faer::linalg::solvers::Solve;
 use faer::{Mat, Side};
 use serde::{Deserialize, Serialize};
 
@@ -69,8 +69,6 @@ pub enum ColdStartError {
     Unobserved(usize),
     #[error(transparent)]
     Gp(#[from] GpError),
-    #[error("the normal equations could not be solved")]
-    Singular,
 }
 
 /// The fixed part of each residual: what ζ says and how sure it is, in metres.
@@ -209,7 +207,10 @@ pub fn cold_start(
     let start = classical_mds(nodes, &raw, dim);
     let mut x: Vec<f64> = start.iter().flatten().copied().collect();
     x.extend(std::iter::repeat_n(0.0, nodes));
-    let (iterations, cost, converged) = levenberg_marquardt(&p, &mut x, nodes, dim, cfg)?;
+    let lm = LmConfig { max_iterations: cfg.max_iterations, tolerance: cfg.tolerance };
+    let free = vec![true; x.len()];
+    let s = minimise(&mut x, &free, &lm, |x, jac| residuals(&p, x, nodes, dim, jac));
+    let (iterations, cost, converged) = (s.iterations, s.cost, s.converged);
     let r = residuals(&p, &x, nodes, dim, None);
     let residuals_m = r.iter().zip(&p.sigma_m).map(|(r, s)| r * s).collect();
     let off = nodes * dim;
@@ -222,63 +223,6 @@ pub fn cold_start(
         cost,
         converged,
     })
-}
-
-fn levenberg_marquardt(
-    p: &Prepared,
-    x: &mut [f64],
-    nodes: usize,
-    dim: usize,
-    cfg: &ColdStartConfig,
-) -> Result<(usize, f64, bool), ColdStartError> {
-    let n_par = x.len();
-    let m = p.i.len();
-    let mut jac = Mat::<f64>::zeros(m, n_par);
-    let cost = |r: &[f64]| 0.5 * r.iter().map(|v| v * v).sum::<f64>();
-    let mut r = residuals(p, x, nodes, dim, Some(&mut jac));
-    let mut c0 = cost(&r);
-    let mut lambda = 1e-3;
-    for it in 0..cfg.max_iterations {
-        // Normal equations (JᵀJ + λ diag(JᵀJ) + ε I) δ = −Jᵀ r.
-        let jtj = jac.transpose() * &jac;
-        clear_upper_simd_state();
-        let jtr: Vec<f64> = (0..n_par).map(|c| (0..m).map(|k| jac[(k, c)] * r[k]).sum()).collect();
-        let mut improved = false;
-        for _ in 0..30 {
-            let a =
-                Mat::from_fn(n_par, n_par, |i, j| jtj[(i, j)] + if i == j { lambda * jtj[(i, i)] + 1e-9 } else { 0.0 });
-            let llt = a.llt(Side::Lower);
-            clear_upper_simd_state();
-            let Ok(llt) = llt else {
-                lambda *= 10.0;
-                continue;
-            };
-            let rhs = Mat::from_fn(n_par, 1, |i, _| -jtr[i]);
-            let delta = llt.solve(&rhs);
-            clear_upper_simd_state();
-            let trial: Vec<f64> = (0..n_par).map(|i| x[i] + delta[(i, 0)]).collect();
-            let rt = residuals(p, &trial, nodes, dim, None);
-            let ct = cost(&rt);
-            if ct < c0 {
-                x.copy_from_slice(&trial);
-                let rel = (c0 - ct) / c0.max(1e-300);
-                r = residuals(p, x, nodes, dim, Some(&mut jac));
-                c0 = ct;
-                lambda = (lambda / 3.0).max(1e-12);
-                improved = true;
-                if rel < cfg.tolerance {
-                    return Ok((it + 1, c0, true));
-                }
-                break;
-            }
-            lambda *= 2.0;
-        }
-        if !improved {
-            // No step lowers the cost: at a minimum to machine precision.
-            return Ok((it + 1, c0, true));
-        }
-    }
-    Ok((cfg.max_iterations, c0, false))
 }
 
 #[cfg(test)]

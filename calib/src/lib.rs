@@ -9,5 +9,8 @@ pub mod cold_start;
 pub mod dw1000;
 pub mod features;
 pub mod gp;
+pub mod lm;
+pub mod localization;
+pub mod metrics;
 pub mod model;
 pub mod ranging;

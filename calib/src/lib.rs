@@ -4,6 +4,7 @@
 // `!(x > 0.0)` is how a check also rejects NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod baselines;
 pub mod calibrator;
 pub mod cold_start;
 pub mod dw1000;
@@ -14,3 +15,4 @@ pub mod localization;
 pub mod metrics;
 pub mod model;
 pub mod ranging;
+pub mod spline;

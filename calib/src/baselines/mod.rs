@@ -1,0 +1,62 @@
+//! Calibration methods behind one interface: fit on training pairs, correct test pairs.
+//!
+//! A method corrects a pair's raw range (c × the ToF estimate) and, where it has one, gives a
+//! variance. `raw` does nothing; `shalaby2023` is the paper's baseline; `per_pair` is the
+//! O(N²) family the paper argues against; `catoa` is the shared ζ plus one o per node;
+//! `oracle` reads the truth (through its own interface) and leaves only the noise.
+
+pub mod catoa;
+pub mod oracle;
+pub mod per_pair;
+pub mod raw;
+pub mod shalaby2023;
+
+/// One SM-NR (or TWR) pair measurement: node i received a frame from j (ToA "a") and j one
+/// from i (ToA "c").
+#[derive(Clone, Debug, PartialEq)]
+pub struct PairMeasurement {
+    pub i: usize,
+    pub j: usize,
+    /// c × the uncalibrated ToF estimate, m.
+    pub raw_range_m: f64,
+    /// Model features of the two ToAs (P_R, P_F per antenna).
+    pub features_a: Vec<f64>,
+    pub features_c: Vec<f64>,
+    /// First-path power of the two ToAs (FP level), dBm.
+    pub fp_power_a_dbm: f64,
+    pub fp_power_c_dbm: f64,
+    /// Received level of the two ToAs (RX level), dBm.
+    pub rx_level_a_dbm: f64,
+    pub rx_level_c_dbm: f64,
+    /// Reference distance for training (warm start); NaN where unknown.
+    pub true_range_m: f64,
+}
+
+/// A corrected range.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Corrected {
+    pub range_m: f64,
+    /// Variance of the corrected range, m², for methods that have one.
+    pub variance_m2: Option<f64>,
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum FitError {
+    #[error("{method}: {message}")]
+    Data { method: &'static str, message: String },
+}
+
+/// A fitted calibration method.
+pub trait Calibration: Send + Sync {
+    fn name(&self) -> &'static str;
+    /// The corrected range, or `None` when the method cannot serve this pair (e.g. a pair or
+    /// node it never saw in training).
+    fn correct(&self, m: &PairMeasurement) -> Option<Corrected>;
+    /// Number of fitted parameters (for the scaling comparison).
+    fn parameters(&self) -> usize;
+}
+
+/// Correct every measurement; `None` where the method has no answer.
+pub fn correct_all(method: &dyn Calibration, data: &[PairMeasurement]) -> Vec<Option<Corrected>> {
+    data.iter().map(|m| method.correct(m)).collect()
+}

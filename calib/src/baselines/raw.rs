@@ -1,0 +1,17 @@
+//! No calibration: the raw range.
+
+use super::{Calibration, Corrected, PairMeasurement};
+
+pub struct Raw;
+
+impl Calibration for Raw {
+    fn name(&self) -> &'static str {
+        "raw"
+    }
+    fn correct(&self, m: &PairMeasurement) -> Option<Corrected> {
+        Some(Corrected { range_m: m.raw_range_m, variance_m2: None })
+    }
+    fn parameters(&self) -> usize {
+        0
+    }
+}

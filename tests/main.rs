@@ -1,5 +1,6 @@
 //! The workspace's one integration-test binary.
 
+mod baselines;
 mod common;
 mod constants;
 mod determinism;

@@ -3,6 +3,7 @@
 pub mod build;
 pub mod load;
 pub mod observe;
+pub mod oracle;
 pub mod output;
 pub mod plot;
 pub mod radio_report;

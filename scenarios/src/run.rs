@@ -63,7 +63,8 @@ pub fn run_scenario(s: &Scenario, trace: Option<&mut dyn Write>, distributed: bo
     let mut radio = build::radio(s, &streams, duration_s).map_err(RunError::Build)?;
 
     let options = smnr_options(s);
-    let mut central = CentralRanging::new(&world, &protocol, options);
+    let prf = if s.radio.prf_mhz == Some(16) { calib::features::Prf::Mhz16 } else { calib::features::Prf::Mhz64 };
+    let mut central = CentralRanging::with_prf(&world, &protocol, options, prf);
     let mut trace_csv = trace.map(TraceCsv::new);
     let mut per_node =
         (distributed && s.protocol.kind == ProtocolKind::Smnr).then(|| DistributedSmnr::new(world.len(), options));

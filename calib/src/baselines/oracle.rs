@@ -1,9 +1,8 @@
-//! The practical floor. For each static link the oracle subtracts the mean of that link's
-//! true error over the test periods (antenna delays + its systematic detection bias), so
-//! only the noise is left. It reads truth through `OracleTruth`, which only the simulator
-//! implements; the other methods cannot reach it. For moving links the "mean over the test
-//! periods" is replaced by the truth's own systematic part per frame (antenna delay error +
-//! noise-free detection bias), which is the same quantity for a static link.
+//! The practical floor: subtract each measurement's systematic error, leaving only the noise.
+//! It reads truth through `OracleTruth`, which only the simulator implements (scenarios:
+//! `TestMeanTruth` — each static link's mean error over the test periods — and
+//! `SystematicTruth` for moving links — each frame's antenna-delay and noise-free detection
+//! errors); the other methods cannot reach it.
 
 use super::{Calibration, Corrected, PairMeasurement};
 

@@ -1,12 +1,20 @@
 //! Central estimation on the trace: gather each period's timestamp table from the frames and
 //! receptions the run reports, then run calib's estimators on it.
 
-use super::{Diag, RangeSample, midpoint, true_range_m};
+use super::{Diag, PairDiagnostics, RangeSample, midpoint, true_range_m};
+use calib::features::{AntennaRegisters, Prf, frame_features};
 use calib::ranging::{DsTwrTimestamps, SmnrOptions, SmnrPeriod, ads_twr_tof_s, smnr_tofs};
 use sim_core::{Frame, FrameKind, Observer, Protocol, RxRecord, SimTime, TxTruth, World};
 
+/// One antenna's diagnostics of one SM-NR reception.
+type AntennaDiag = Option<radio_model::RxDiagnostics>;
+
 pub struct CentralRanging<'w> {
     world: &'w World,
+    /// Sets the constant A of the RX-level feature.
+    prf: Prf,
+    /// This period's diagnostics: [slot][node] → per antenna.
+    diag: Vec<Vec<Vec<AntennaDiag>>>,
     options: SmnrOptions,
     pairs: Vec<(usize, usize)>,
     smnr: SmnrPeriod,
@@ -21,12 +29,19 @@ pub struct CentralRanging<'w> {
 
 impl<'w> CentralRanging<'w> {
     pub fn new(world: &'w World, protocol: &Protocol, options: SmnrOptions) -> Self {
+        Self::with_prf(world, protocol, options, Prf::Mhz64)
+    }
+
+    pub fn with_prf(world: &'w World, protocol: &Protocol, options: SmnrOptions, prf: Prf) -> Self {
         let n = world.len();
         let pairs = match protocol {
             Protocol::DsTwr(d) => d.pairs.clone(),
             Protocol::Smnr(_) => Vec::new(),
         };
+        let antennas = world.nodes.iter().map(|nd| nd.antennas_in_body.len()).max().unwrap_or(1);
         CentralRanging {
+            prf,
+            diag: vec![vec![vec![None; antennas]; n]; n + 1],
             world,
             options,
             smnr: SmnrPeriod::new(n),
@@ -37,6 +52,44 @@ impl<'w> CentralRanging<'w> {
             missing: 0,
             lost: 0,
         }
+    }
+
+    /// Features of node `rx`'s reception of slot `slot` over all its antennas, and its
+    /// reference antenna's levels and truth.
+    fn toa(&self, slot: usize, rx: usize) -> Option<(Vec<f64>, f64, f64, radio_model::RxTruth)> {
+        let node = &self.world.nodes[rx];
+        let per_antenna = &self.diag[slot][rx][..node.antennas_in_body.len()];
+        let mut features = vec![0.0; 2 * per_antenna.len()];
+        let regs: Option<Vec<AntennaRegisters>> = per_antenna
+            .iter()
+            .map(|d| {
+                let g = d.as_ref()?.registers?;
+                Some(AntennaRegisters {
+                    cir_pwr: g.cir_pwr as f64,
+                    rxpacc: g.rxpacc as f64,
+                    fp_ampl2: g.fp_ampl2 as f64,
+                    std_noise: g.std_noise as f64,
+                })
+            })
+            .collect();
+        frame_features(&regs?, self.prf, &mut features).ok()?;
+        let reference = per_antenna[node.reference_antenna].as_ref()?;
+        Some((features, reference.fp_level_dbm, reference.rx_level_dbm, reference.truth))
+    }
+
+    fn pair_diagnostics(&self, i: usize, j: usize) -> Option<PairDiagnostics> {
+        let (features_a, fp_power_a_dbm, rx_level_a_dbm, truth_a) = self.toa(j, i)?;
+        let (features_c, fp_power_c_dbm, rx_level_c_dbm, truth_c) = self.toa(i, j)?;
+        Some(PairDiagnostics {
+            features_a,
+            features_c,
+            fp_power_a_dbm,
+            fp_power_c_dbm,
+            rx_level_a_dbm,
+            rx_level_c_dbm,
+            truth_a,
+            truth_c,
+        })
     }
 
     fn reference_rx(&self, receptions: &[RxRecord<Diag>], node: usize) -> Option<u64> {
@@ -62,6 +115,9 @@ impl Observer<Diag> for CentralRanging<'_> {
                         (r.antenna == self.world.nodes[r.receiver].reference_antenna, r.rx_timestamp)
                     {
                         self.smnr.set(slot, r.receiver, ts);
+                    }
+                    if let Some(cell) = self.diag[slot][r.receiver].get_mut(r.antenna) {
+                        *cell = r.diagnostics;
                     }
                 }
             }
@@ -102,10 +158,24 @@ impl Observer<Diag> for CentralRanging<'_> {
                 };
                 let truth_time = midpoint(ei, ej);
                 let true_range_m = true_range_m(self.world, t.i, t.j, truth_time);
-                self.samples.push(RangeSample { period, i: t.i, j: t.j, tof_s: t.tof_s, true_range_m, truth_time });
+                let diagnostics = self.pair_diagnostics(t.i, t.j);
+                self.samples.push(RangeSample {
+                    period,
+                    i: t.i,
+                    j: t.j,
+                    tof_s: t.tof_s,
+                    true_range_m,
+                    truth_time,
+                    diagnostics,
+                });
             }
             self.smnr.clear();
             self.slot_emission.fill(None);
+            for per_slot in &mut self.diag {
+                for per_node in per_slot {
+                    per_node.fill(None);
+                }
+            }
         } else {
             for (k, &(a, b)) in self.pairs.iter().enumerate() {
                 let (ts, at) = std::mem::take(&mut self.exchanges[k]);
@@ -113,7 +183,15 @@ impl Observer<Diag> for CentralRanging<'_> {
                     (Some(tof_s), Some(truth_time)) => {
                         let true_range_m = true_range_m(self.world, a, b, truth_time);
                         let (i, j) = (a.min(b), a.max(b));
-                        self.samples.push(RangeSample { period, i, j, tof_s, true_range_m, truth_time });
+                        self.samples.push(RangeSample {
+                            period,
+                            i,
+                            j,
+                            tof_s,
+                            true_range_m,
+                            truth_time,
+                            diagnostics: None,
+                        });
                     }
                     _ => self.missing += 1,
                 }

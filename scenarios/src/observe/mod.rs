@@ -11,8 +11,23 @@ use sim_core::{SimTime, World};
 /// nothing for the ideal radio.
 pub type Diag = Option<radio_model::RxDiagnostics>;
 
+/// What the two ToAs of a pair estimate report (DW1000 radio only): model features
+/// (P_R, P_F per antenna of the receiving node), first-path power and RX level (reference
+/// antenna), and the truth of each reception.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PairDiagnostics {
+    pub features_a: Vec<f64>,
+    pub features_c: Vec<f64>,
+    pub fp_power_a_dbm: f64,
+    pub fp_power_c_dbm: f64,
+    pub rx_level_a_dbm: f64,
+    pub rx_level_c_dbm: f64,
+    pub truth_a: radio_model::RxTruth,
+    pub truth_c: radio_model::RxTruth,
+}
+
 /// One range estimate beside its truth.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct RangeSample {
     pub period: u64,
     pub i: usize,
@@ -22,9 +37,29 @@ pub struct RangeSample {
     pub true_range_m: f64,
     /// SM-NR: midpoint of the two nodes' emissions; DS-TWR: the response's emission.
     pub truth_time: SimTime,
+    /// ToA "a" is node i's reception of j's frame, "c" node j's of i's (SM-NR, DW1000 radio,
+    /// every antenna detected); `None` otherwise.
+    pub diagnostics: Option<PairDiagnostics>,
 }
 
 impl RangeSample {
+    /// The calib view of this sample (for fitting and applying calibration methods).
+    pub fn measurement(&self) -> Option<calib::baselines::PairMeasurement> {
+        let d = self.diagnostics.as_ref()?;
+        Some(calib::baselines::PairMeasurement {
+            i: self.i,
+            j: self.j,
+            raw_range_m: self.range_m(),
+            features_a: d.features_a.clone(),
+            features_c: d.features_c.clone(),
+            fp_power_a_dbm: d.fp_power_a_dbm,
+            fp_power_c_dbm: d.fp_power_c_dbm,
+            rx_level_a_dbm: d.rx_level_a_dbm,
+            rx_level_c_dbm: d.rx_level_c_dbm,
+            true_range_m: self.true_range_m,
+        })
+    }
+
     pub fn range_m(&self) -> f64 {
         self.tof_s * radio_model::SPEED_OF_LIGHT_MPS
     }

@@ -181,8 +181,9 @@ fn full_and_window_cir_agree_in_distribution() {
 /// probability drops detected frames on top.
 #[test]
 fn frames_are_lost_below_sensitivity_and_by_probability() {
-    let far = receptions(&Dw1000Config::default(), 300.0, 0..5, 100);
-    assert!(far.iter().all(|r| r.registers.is_none()), "300 m (−108 dBm) must be below sensitivity");
+    // 600 m: −114 dBm before shadowing (σ 1.9 dB), sensitivity ≈ −103 dBm.
+    let far = receptions(&Dw1000Config::default(), 600.0, 0..5, 100);
+    assert!(far.iter().all(|r| r.registers.is_none()), "600 m must be below sensitivity");
     let cfg = Dw1000Config { extra_loss_probability: 0.3, ..Dw1000Config::default() };
     let near = receptions(&cfg, 5.0, 0..10, 200);
     let lost = near.iter().filter(|r| r.registers.is_none()).count() as f64 / near.len() as f64;

@@ -2,7 +2,7 @@
 //! registers, frame loss. The timestamp error *emerges* from detecting the first path on the
 //! sampled, noisy CIR (`BiasModel::Lde`); APS011 and no-bias models are there to compare.
 
-use crate::channel::{ChannelParams, Ray, Realization, path_loss_db, realize};
+use crate::channel::{ChannelParams, Realization, path_loss_db, realize};
 use crate::hardware::NodeHardware;
 use crate::ideal::plan_delayed_tx;
 use crate::propagation::{SPEED_OF_LIGHT_MPS, arrival_time};
@@ -121,6 +121,8 @@ const WINDOW_AFTER: usize = 48;
 /// CIR_PWR sums the taps from the detected first path − 3 to + 125.
 const POWER_BEFORE: usize = 3;
 const POWER_AFTER: usize = 125;
+/// First-path position in a link's cached energy profile (window mode).
+const PROFILE_LEAD: usize = 8;
 /// Rays below this share of a link's energy are dropped when it is drawn.
 const RAY_FLOOR: f64 = 1e-6;
 
@@ -154,8 +156,10 @@ struct Link {
     shadowing_db: f64,
     epoch: u64,
     realization: Realization,
-    /// Prefix sums of ray energy, for CIR_PWR in window mode.
-    cumulative_energy: Vec<f64>,
+    /// Window mode: the noise-free CIR energy per tap at unit amplitude, first path at local
+    /// tap `PROFILE_LEAD` (coherent sum of the rays), for the part of CIR_PWR outside the
+    /// noisy window.
+    profile: Vec<f64>,
 }
 
 pub struct Dw1000Radio {
@@ -235,6 +239,19 @@ impl Dw1000Radio {
             world.nodes[a.0].trajectory.distance_travelled_m(t) + world.nodes[b.0].trajectory.distance_travelled_m(t);
         let epoch = (travelled / self.cfg.coherence_distance_m).floor() as u64;
         let id = (a.0, a.1, b.0, b.1);
+        // The link's place: both antennas' starting positions to the centimetre. The same
+        // placement keeps its channel from run to run; nodes put somewhere else (another
+        // rectangle of an experiment) get a new one, as moving real nodes would.
+        let place = {
+            let (pa, pb) = (
+                world.antenna_in_world(a.0, a.1, sim_core::SimTime::ZERO),
+                world.antenna_in_world(b.0, b.1, sim_core::SimTime::ZERO),
+            );
+            let cm = |v: f64| (v * 100.0).round() as i64 as u64;
+            [pa.x, pa.y, pa.z, pb.x, pb.y, pb.z]
+                .iter()
+                .fold(0xcbf2_9ce4_8422_2325u64, |h, &v| (h ^ cm(v)).wrapping_mul(0x0000_0100_0000_01b3))
+        };
         let stale = self.links.get(&id).is_none_or(|l| l.epoch != epoch);
         if stale {
             let los = match self.links.get(&id) {
@@ -245,12 +262,12 @@ impl Dw1000Radio {
             let shadowing_db = match self.links.get(&id) {
                 Some(l) => l.shadowing_db,
                 None => {
-                    let mut rng = self.streams.stream(&key!("shadowing", a.0, a.1, b.0, b.1));
+                    let mut rng = self.streams.stream(&key!("shadowing", a.0, a.1, b.0, b.1, place));
                     let z: f64 = StandardNormal.sample(&mut rng);
                     z * params.sigma_s_db
                 }
             };
-            let mut rng = self.streams.stream(&key!("multipath", a.0, a.1, b.0, b.1, epoch));
+            let mut rng = self.streams.stream(&key!("multipath", a.0, a.1, b.0, b.1, place, epoch));
             // Rays beyond the accumulator's end (≈ 270 ns after the first path) never show.
             let max_delay_ns = (self.cfg.prf.taps() as f64 - FIRST_PATH_BASE_TAP) * TAP_S * 1e9;
             let mut drawn = realize(&params, &mut rng);
@@ -267,22 +284,18 @@ impl Dw1000Radio {
                 }
             }
             let realization = drawn.normalise(RAY_FLOOR, max_delay_ns);
-            let mut cumulative_energy = Vec::with_capacity(realization.rays.len() + 1);
-            cumulative_energy.push(0.0);
-            for r in &realization.rays {
-                cumulative_energy.push(cumulative_energy.last().copied().unwrap_or(0.0) + r.amplitude.norm_sqr());
-            }
-            self.links.insert(id, Link { los, shadowing_db, epoch, realization, cumulative_energy });
+            let profile = if self.cfg.cir == CirMode::Window {
+                let len = PROFILE_LEAD + POWER_AFTER + 2 * WINDOW_AFTER;
+                let mut taps = vec![Complex64::new(0.0, 0.0); len];
+                render(&mut taps, &realization.rays, &self.pulse, PROFILE_LEAD as f64, 1.0, len);
+                taps.iter().map(|t| t.norm_sqr()).collect()
+            } else {
+                Vec::new()
+            };
+            self.links.insert(id, Link { los, shadowing_db, epoch, realization, profile });
         }
         &self.links[&id]
     }
-}
-
-/// Energy of the rays whose first-path-relative tap lies in [lo, hi), from prefix sums.
-fn ray_energy_between(rays: &[Ray], cumulative: &[f64], lo_ns: f64, hi_ns: f64) -> f64 {
-    let i = rays.partition_point(|r| r.delay_ns < lo_ns);
-    let j = rays.partition_point(|r| r.delay_ns < hi_ns);
-    if j > i { cumulative[j] - cumulative[i] } else { 0.0 }
 }
 
 impl Radio for Dw1000Radio {
@@ -413,17 +426,19 @@ impl Radio for Dw1000Radio {
         let p1 = (floor + POWER_AFTER).min(n_taps);
         let mut power: f64 = (p0.max(render_start)..p1.min(render_end)).map(|k| self.taps[k].norm_sqr()).sum();
         if self.cfg.cir == CirMode::Window {
-            // Taps of the region outside the noisy window: channel energy (rays mapped to
-            // taps, incoherent sum) plus noise energy and the signal × noise cross term.
-            let tap_ns = TAP_S * 1e9;
+            // Taps of the region outside the noisy window: the link's noise-free energy there
+            // (cached at one sub-tap phase; a band-limited tail's energy barely depends on
+            // it) plus the noise energy and the signal × noise cross term.
+            let base = fp_true.floor() as i64 - PROFILE_LEAD as i64;
             let outside: Vec<(usize, usize)> = [(p0, p0.max(render_start).min(p1)), (p1.min(render_end).max(p0), p1)]
                 .into_iter()
                 .filter(|(a, b)| b > a)
                 .collect();
             for (lo, hi) in outside {
-                let lo_ns = (lo as f64 - fp_true) * tap_ns;
-                let hi_ns = (hi as f64 - fp_true) * tap_ns;
-                let signal = ray_energy_between(rays, &link.cumulative_energy, lo_ns, hi_ns) * amplitude * amplitude;
+                let cached: f64 = (lo..hi)
+                    .filter_map(|k| usize::try_from(k as i64 - base).ok().and_then(|r| link.profile.get(r)))
+                    .sum();
+                let signal = cached * amplitude * amplitude;
                 let k = (hi - lo) as f64;
                 let noise = Gamma::new(k, 1.0).map_or(k, |g| g.sample(&mut rng)) * sigma * sigma;
                 let z: f64 = StandardNormal.sample(&mut rng);

@@ -93,7 +93,8 @@ struct ChunkGrad {
     kernel: KernelGrad,
     z: Mat<f64>,
     m: Vec<f64>,
-    ds: Mat<f64>,
+    /// Lower half of G = A diag(∂σ²) Aᵀ (∂F/∂S = 2 G S once summed).
+    g: Mat<f64>,
     lbar: Mat<f64>,
 }
 
@@ -255,7 +256,7 @@ impl Svgp {
                     }
                 }
                 matmul_tri(
-                    out.ds.as_mut(),
+                    out.g.as_mut(),
                     Lower,
                     Accum::Replace,
                     ch.tmp.as_ref(),
@@ -312,7 +313,7 @@ impl Svgp {
             for i in 0..mm {
                 grad.m[i] += part.m[i];
             }
-            gsum += &part.ds;
+            gsum += &part.g;
             lbar += &part.lbar;
             grad.z += &part.z;
             clear_upper_simd_state();

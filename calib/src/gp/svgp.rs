@@ -236,7 +236,7 @@ impl Svgp {
                     kernel: KernelGrad::zeros(dim),
                     z: Mat::zeros(mm, dim),
                     m: vec![0.0; mm],
-                    ds: Mat::zeros(mm, mm),
+                    g: Mat::zeros(mm, mm),
                     lbar: Mat::zeros(mm, mm),
                 };
                 // ∂F/∂m = A dmean.

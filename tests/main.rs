@@ -8,5 +8,6 @@ mod distributed;
 mod ds_twr;
 mod ideal_smnr;
 mod motion;
+mod paper;
 mod radio;
 mod scenario_errors;

@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 
 pub mod build;
+pub mod experiment;
 pub mod load;
 pub mod observe;
 pub mod oracle;

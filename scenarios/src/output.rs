@@ -11,6 +11,10 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum OutputError {
     #[error(transparent)]
+    Experiment(#[from] crate::experiment::ExperimentError),
+    #[error(transparent)]
+    Plot(#[from] crate::plot::PlotError),
+    #[error(transparent)]
     Scenario(#[from] ScenarioError),
     #[error(transparent)]
     Run(#[from] RunError),
@@ -47,6 +51,14 @@ pub fn run_to_dir(
     let staging = parent.join(format!(".{leaf}.partial-{}", std::process::id()));
     let result = (|| {
         fs::create_dir_all(&staging).map_err(io(&staging))?;
+        if scenario.experiment.is_some() {
+            let summary = write_experiment(&scenario, &staging)?;
+            if dir.exists() {
+                fs::remove_dir_all(&dir).map_err(io(&dir))?;
+            }
+            fs::rename(&staging, &dir).map_err(io(&dir))?;
+            return Ok(summary);
+        }
         let trace_path = staging.join("trace.csv");
         let mut trace_file = match scenario.output.trace {
             true => Some(BufWriter::new(fs::File::create(&trace_path).map_err(io(&trace_path))?)),
@@ -108,4 +120,93 @@ pub fn run_to_dir(
             Err(e)
         }
     }
+}
+
+const COLORS: [(u8, u8, u8); 5] = [(127, 127, 127), (214, 39, 40), (255, 127, 14), (31, 119, 180), (44, 160, 44)];
+
+/// Run a calibration experiment into `dir`: summary.json, scenario.toml, errors.csv,
+/// cdf.csv, model.json (when catoa ran), cdf.png and histogram.png (the paper's Fig. 7).
+fn write_experiment(scenario: &crate::Scenario, dir: &Path) -> Result<Summary, OutputError> {
+    use crate::plot::{Series, line_chart};
+    use plotters::style::RGBColor;
+    let res = crate::experiment::run_experiment(scenario, |_| {})?;
+    let sum = |f: &dyn Fn(&Summary) -> u64| res.runs.iter().map(f).sum::<u64>();
+    let first = res.runs.first().ok_or(crate::experiment::ExperimentError::NoData)?;
+    let per = |f: &dyn Fn(&calib::metrics::ErrorStats) -> f64| -> std::collections::BTreeMap<String, f64> {
+        res.methods.iter().map(|m| (m.name.clone(), f(&m.stats))).collect()
+    };
+    let summary = Summary {
+        scenario: scenario.name.clone(),
+        seed: scenario.seed,
+        nodes: scenario.nodes.count,
+        periods: scenario.periods,
+        protocol: first.protocol,
+        radio: first.radio,
+        rng: first.rng,
+        frames: sum(&|s| s.frames),
+        receptions: sum(&|s| s.receptions),
+        lost_receptions: sum(&|s| s.lost_receptions),
+        range_estimates: sum(&|s| s.range_estimates),
+        missing_estimates: sum(&|s| s.missing_estimates),
+        counter_wraps: sum(&|s| s.counter_wraps),
+        ranging_rmse_m: per(&|s| s.rmse),
+        ranging_mean_error_m: per(&|s| s.mean),
+        ranging_max_abs_error_m: per(&|s| s.abs_quantiles.last().map_or(f64::NAN, |q| q.1)),
+        trace: None,
+        experiment: Some(res.summary()),
+    };
+    let write = |name: &str, text: String| {
+        let path = dir.join(name);
+        fs::write(&path, text).map_err(io(&path))
+    };
+    let mut json = serde_json::to_string_pretty(&summary).map_err(|e| io(&dir.join("summary.json"))(e.into()))?;
+    json.push('\n');
+    write("summary.json", json)?;
+    write("scenario.toml", toml::to_string(scenario).map_err(|e| io(&dir.join("scenario.toml"))(std::io::Error::other(e)))?)?;
+    write("errors.csv", res.errors_csv())?;
+    write("cdf.csv", res.cdf_csv())?;
+    if let Some(model) = &res.model {
+        write("model.json", model.to_json())?;
+    }
+    let color = |k: usize| {
+        let (r, g, b) = COLORS[k % COLORS.len()];
+        RGBColor(r, g, b)
+    };
+    let cdf: Vec<Series<'_>> = res
+        .methods
+        .iter()
+        .enumerate()
+        .map(|(k, m)| {
+            let mut abs: Vec<f64> = m.errors_m.iter().map(|e| e.abs()).collect();
+            abs.sort_by(f64::total_cmp);
+            let points = (0..=100).map(|q| (calib::metrics::quantile_sorted(&abs, q as f64 / 100.0), q as f64 / 100.0)).collect();
+            Series { name: &m.name, points, band: Vec::new(), color: color(k), markers: false }
+        })
+        .collect();
+    line_chart(&dir.join("cdf.png"), &format!("{}: CDF of |ranging error|", scenario.name), "|error| (m)", "fraction of test pairs", &cdf)?;
+    // Histograms over the central 98 % of all errors, 60 bins, as densities.
+    let mut all: Vec<f64> = res.methods.iter().flat_map(|m| m.errors_m.iter().copied()).collect();
+    all.sort_by(f64::total_cmp);
+    let (lo, hi) = (calib::metrics::quantile_sorted(&all, 0.01), calib::metrics::quantile_sorted(&all, 0.99));
+    let bins = 60;
+    let width = ((hi - lo) / bins as f64).max(1e-9);
+    let hist: Vec<Series<'_>> = res
+        .methods
+        .iter()
+        .enumerate()
+        .map(|(k, m)| {
+            let mut counts = vec![0usize; bins];
+            for e in &m.errors_m {
+                let b = ((e - lo) / width).floor();
+                if b >= 0.0 && (b as usize) < bins {
+                    counts[b as usize] += 1;
+                }
+            }
+            let n = m.errors_m.len().max(1) as f64;
+            let points = counts.iter().enumerate().map(|(b, c)| (lo + (b as f64 + 0.5) * width, *c as f64 / n / width)).collect();
+            Series { name: &m.name, points, band: Vec::new(), color: color(k), markers: false }
+        })
+        .collect();
+    line_chart(&dir.join("histogram.png"), &format!("{}: ranging error", scenario.name), "error (m)", "density (1/m)", &hist)?;
+    Ok(summary)
 }

@@ -22,7 +22,85 @@ pub struct Scenario {
     pub clocks: ClocksSpec,
     #[serde(default)]
     pub output: OutputSpec,
+    /// Calibration experiment over the run(s): split, methods, model.
+    pub experiment: Option<ExperimentSpec>,
 }
+
+/// A calibration experiment: simulate every topology, pool the pair measurements, split them,
+/// fit the methods on the training part and score them on the rest.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentSpec {
+    /// "warm_start": positions known, a random train/test split of all pairs.
+    pub kind: ExperimentKind,
+    /// Share of the pair measurements used for training.
+    #[serde(default = "default_train_fraction")]
+    pub train_fraction: f64,
+    /// Seed of the split (independent of the simulation seed).
+    #[serde(default)]
+    pub split_seed: u64,
+    /// Any of "raw", "shalaby2023", "per-pair", "catoa", "oracle".
+    pub methods: Vec<String>,
+    #[serde(default)]
+    pub model: ModelSpec,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ExperimentKind {
+    WarmStart,
+}
+
+/// The CATOA model to train.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelSpec {
+    #[serde(default = "default_inducing_b")]
+    pub inducing_b: usize,
+    #[serde(default = "default_inducing_g")]
+    pub inducing_g: usize,
+    /// "ard" or "isotropic_unit" (the paper's kernel).
+    #[serde(default)]
+    pub kernel: calib::model::KernelKind,
+    #[serde(default = "default_iterations")]
+    pub iterations: usize,
+    #[serde(default = "default_learning_rate")]
+    pub learning_rate: f64,
+    /// Minibatch size; absent for full batch.
+    pub batch_size: Option<usize>,
+}
+
+fn default_train_fraction() -> f64 {
+    0.7
+}
+fn default_inducing_b() -> usize {
+    16
+}
+fn default_inducing_g() -> usize {
+    8
+}
+fn default_iterations() -> usize {
+    800
+}
+fn default_learning_rate() -> f64 {
+    0.02
+}
+
+impl Default for ModelSpec {
+    fn default() -> Self {
+        ModelSpec {
+            inducing_b: default_inducing_b(),
+            inducing_g: default_inducing_g(),
+            kernel: calib::model::KernelKind::Ard,
+            iterations: default_iterations(),
+            learning_rate: default_learning_rate(),
+            batch_size: None,
+        }
+    }
+}
+
+/// The calibration methods an experiment can run.
+pub const METHODS: [&str; 5] = ["raw", "shalaby2023", "per-pair", "catoa", "oracle"];
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -39,6 +117,10 @@ pub struct NodesSpec {
     pub motion: Vec<MotionSpec>,
 }
 
+fn default_aspect() -> f64 {
+    0.75
+}
+
 fn default_antennas() -> Vec<[f64; 3]> {
     vec![[0.0; 3]]
 }
@@ -48,6 +130,19 @@ fn default_antennas() -> Vec<[f64; 3]> {
 pub enum PlacementSpec {
     /// One position per node.
     Explicit { positions_m: Vec<[f64; 3]> },
+    /// A family of rectangles (the paper's warm-start geometry): for each k, four nodes on
+    /// the corners of a (k·base_m) × (aspect · k·base_m) rectangle at height z. Each k is one
+    /// topology, simulated for `periods` periods with the same nodes.
+    Rectangles {
+        base_m: f64,
+        k: Vec<u32>,
+        #[serde(default = "default_aspect")]
+        aspect: f64,
+        #[serde(default)]
+        z_m: f64,
+    },
+    /// Several explicit topologies (one position list each), simulated one after another.
+    Topologies { positions_m: Vec<Vec<[f64; 3]>> },
     /// Four nodes on the corners of a width × height rectangle at height z, counter-clockwise
     /// from the origin (the paper's warm-start geometry).
     Rectangle {

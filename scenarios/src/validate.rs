@@ -65,6 +65,32 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
                 finite3(&format!("nodes.placement.positions_m[{k}]"), p)?;
             }
         }
+        PlacementSpec::Rectangles { base_m, k, aspect, z_m } => {
+            if n != 4 {
+                return fail("nodes.count", format!("a rectangle family places 4 nodes, got {n}"));
+            }
+            positive("nodes.placement.base_m", *base_m, "m")?;
+            positive("nodes.placement.aspect", *aspect, "height / width")?;
+            if k.is_empty() || k.contains(&0) {
+                return fail("nodes.placement.k", "needs one or more positive multiples of base_m");
+            }
+            if !z_m.is_finite() {
+                return fail("nodes.placement.z_m", "must be finite");
+            }
+        }
+        PlacementSpec::Topologies { positions_m } => {
+            if positions_m.is_empty() {
+                return fail("nodes.placement.positions_m", "needs at least one topology");
+            }
+            for (t, list) in positions_m.iter().enumerate() {
+                if list.len() != n {
+                    return fail(format!("nodes.placement.positions_m[{t}]"), format!("has {} positions for {n} nodes", list.len()));
+                }
+                for (k, p) in list.iter().enumerate() {
+                    finite3(&format!("nodes.placement.positions_m[{t}][{k}]"), p)?;
+                }
+            }
+        }
         PlacementSpec::Rectangle { width_m, height_m, z_m } => {
             if n != 4 {
                 return fail("nodes.count", format!("a rectangle placement places 4 nodes, got {n}"));
@@ -148,6 +174,7 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
     let protocol = protocol_of(&s.protocol).map_err(|message| ValidationError { key: "protocol".into(), message })?;
     protocol.validate(n).map_err(|e| ValidationError { key: "protocol".into(), message: e.to_string() })?;
     validate_radio(s)?;
+    validate_experiment(s)?;
     let c = &s.clocks;
     if !(0.0..1000.0).contains(&c.skew_ppm_max) {
         return fail("clocks.skew_ppm_max", format!("must be in [0, 1000) ppm, got {}", c.skew_ppm_max));
@@ -258,6 +285,39 @@ fn validate_radio(s: &Scenario) -> Result<(), ValidationError> {
         if h.antenna_delay_mean_s > 1e-6 {
             return fail("hardware.antenna_delay_mean_s", "is in seconds: a DW1000 antenna delay is ≈ 257e-9");
         }
+    }
+    Ok(())
+}
+
+fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
+    let Some(e) = &s.experiment else { return Ok(()) };
+    if !(e.train_fraction > 0.0 && e.train_fraction < 1.0) {
+        return fail("experiment.train_fraction", format!("must be strictly between 0 and 1, got {}", e.train_fraction));
+    }
+    if e.methods.is_empty() {
+        return fail("experiment.methods", format!("name at least one of {:?}", crate::schema::METHODS));
+    }
+    for (k, m) in e.methods.iter().enumerate() {
+        if !crate::schema::METHODS.contains(&m.as_str()) {
+            return fail(format!("experiment.methods[{k}]"), format!("unknown method \"{m}\": expected one of {:?}", crate::schema::METHODS));
+        }
+    }
+    if s.radio.kind != RadioKind::Dw1000 {
+        return fail("radio.kind", "a calibration experiment needs the \"dw1000\" radio (its diagnostics are the model's features)");
+    }
+    if s.protocol.kind != ProtocolKind::Smnr {
+        return fail("protocol.kind", "calibration experiments use SM-NR");
+    }
+    let m = &e.model;
+    if m.inducing_b == 0 || m.inducing_g == 0 || m.inducing_b > 512 || m.inducing_g > 512 {
+        return fail("experiment.model", "inducing_b and inducing_g must be between 1 and 512");
+    }
+    if m.iterations == 0 {
+        return fail("experiment.model.iterations", "must be at least 1");
+    }
+    positive("experiment.model.learning_rate", m.learning_rate, "")?;
+    if m.batch_size == Some(0) {
+        return fail("experiment.model.batch_size", "must be at least 1 (or absent for full batch)");
     }
     Ok(())
 }

@@ -1,0 +1,39 @@
+//! RMSE regression tests on the shipped paper scenarios, at reduced sizes.
+
+use crate::common::load;
+use scenarios::experiment::run_experiment;
+
+/// Warm start (scenarios/paper/warm-start.toml) at 150 instead of 1200 periods per rectangle,
+/// the default seed and three others. Bounds (the issue's):
+/// - raw 0.20–0.60 m: the paper's raw is 0.38 m; here it is set by 4 nodes' antenna-delay
+///   draws (1.2 ns spread per delay), 0.26–0.42 m over these seeds at full size;
+/// - catoa < 0.35 × raw and catoa < shalaby2023: the paper has 8.2 vs 38 and 11.8 cm;
+/// - catoa ≤ 1.5 × oracle (the goal is 1.15; full size gives 0.98–1.01).
+#[test]
+fn warm_start_orderings_hold_for_four_seeds() {
+    for seed in [2u64, 3, 4, 5] {
+        let s = load("scenarios/paper/warm-start.toml", &[&format!("seed={seed}"), "periods=150"]);
+        let res = run_experiment(&s, |_| {}).unwrap();
+        let rmse = |n: &str| res.methods.iter().find(|m| m.name == n).map(|m| m.stats.rmse).unwrap();
+        let (raw, shalaby, catoa, oracle) = (rmse("raw"), rmse("shalaby2023"), rmse("catoa"), rmse("oracle"));
+        println!("seed {seed}: raw {raw:.4} shalaby2023 {shalaby:.4} per-pair {:.4} catoa {catoa:.4} oracle {oracle:.4} (catoa/oracle {:.3})", rmse("per-pair"), catoa / oracle);
+        assert!((0.20..=0.60).contains(&raw), "seed {seed}: raw {raw}");
+        assert!(catoa < 0.35 * raw, "seed {seed}: catoa {catoa} vs raw {raw}");
+        assert!(catoa < shalaby, "seed {seed}: catoa {catoa} vs shalaby2023 {shalaby}");
+        assert!(catoa <= 1.5 * oracle, "seed {seed}: catoa {catoa} vs oracle {oracle}");
+    }
+}
+
+#[test]
+fn experiment_keys_are_checked() {
+    let bad = crate::common::parse_str(
+        &std::fs::read_to_string(crate::common::scenario_path("scenarios/paper/warm-start.toml")).unwrap(),
+        &["experiment.methods=[\"raw\", \"catoaa\"]"],
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(bad.contains("experiment.methods") && bad.contains("catoaa"), "{bad}");
+    let text = std::fs::read_to_string(crate::common::scenario_path("scenarios/paper/warm-start.toml")).unwrap().replace("train_fraction = 0.7", "train_fraction = 70");
+    let bad = crate::common::parse_str(&text, &[]).unwrap_err().to_string();
+    assert!(bad.contains("experiment.train_fraction") && bad.contains("inline.toml:"), "{bad}");
+}

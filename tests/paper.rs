@@ -16,7 +16,11 @@ fn warm_start_orderings_hold_for_four_seeds() {
         let res = run_experiment(&s, |_| {}).unwrap();
         let rmse = |n: &str| res.methods.iter().find(|m| m.name == n).map(|m| m.stats.rmse).unwrap();
         let (raw, shalaby, catoa, oracle) = (rmse("raw"), rmse("shalaby2023"), rmse("catoa"), rmse("oracle"));
-        println!("seed {seed}: raw {raw:.4} shalaby2023 {shalaby:.4} per-pair {:.4} catoa {catoa:.4} oracle {oracle:.4} (catoa/oracle {:.3})", rmse("per-pair"), catoa / oracle);
+        println!(
+            "seed {seed}: raw {raw:.4} shalaby2023 {shalaby:.4} per-pair {:.4} catoa {catoa:.4} oracle {oracle:.4} (catoa/oracle {:.3})",
+            rmse("per-pair"),
+            catoa / oracle
+        );
         assert!((0.20..=0.60).contains(&raw), "seed {seed}: raw {raw}");
         assert!(catoa < 0.35 * raw, "seed {seed}: catoa {catoa} vs raw {raw}");
         assert!(catoa < shalaby, "seed {seed}: catoa {catoa} vs shalaby2023 {shalaby}");
@@ -33,7 +37,9 @@ fn experiment_keys_are_checked() {
     .unwrap_err()
     .to_string();
     assert!(bad.contains("experiment.methods") && bad.contains("catoaa"), "{bad}");
-    let text = std::fs::read_to_string(crate::common::scenario_path("scenarios/paper/warm-start.toml")).unwrap().replace("train_fraction = 0.7", "train_fraction = 70");
+    let text = std::fs::read_to_string(crate::common::scenario_path("scenarios/paper/warm-start.toml"))
+        .unwrap()
+        .replace("train_fraction = 0.7", "train_fraction = 70");
     let bad = crate::common::parse_str(&text, &[]).unwrap_err().to_string();
     assert!(bad.contains("experiment.train_fraction") && bad.contains("inline.toml:"), "{bad}");
 }

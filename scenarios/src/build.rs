@@ -41,7 +41,9 @@ pub fn placements(s: &Scenario, streams: &RngStreams) -> Vec<Vec3> {
     let n = s.nodes.count as usize;
     match &s.nodes.placement {
         PlacementSpec::Explicit { positions_m } => positions_m.iter().map(vec3).collect(),
-        PlacementSpec::Rectangles { .. } | PlacementSpec::Topologies { .. } => topologies(s, streams).into_iter().next().unwrap_or_default(),
+        PlacementSpec::Rectangles { .. } | PlacementSpec::Topologies { .. } => {
+            topologies(s, streams).into_iter().next().unwrap_or_default()
+        }
         PlacementSpec::Rectangle { width_m, height_m, z_m } => {
             vec![
                 Vec3::new(0.0, 0.0, *z_m),
@@ -65,10 +67,16 @@ pub fn placements(s: &Scenario, streams: &RngStreams) -> Vec<Vec3> {
 
 /// Every topology of a scenario (one for the single placements).
 pub fn topologies(s: &Scenario, streams: &RngStreams) -> Vec<Vec<Vec3>> {
-    let corners = |w: f64, h: f64, z: f64| vec![Vec3::new(0.0, 0.0, z), Vec3::new(w, 0.0, z), Vec3::new(w, h, z), Vec3::new(0.0, h, z)];
+    let corners = |w: f64, h: f64, z: f64| {
+        vec![Vec3::new(0.0, 0.0, z), Vec3::new(w, 0.0, z), Vec3::new(w, h, z), Vec3::new(0.0, h, z)]
+    };
     match &s.nodes.placement {
-        PlacementSpec::Rectangles { base_m, k, aspect, z_m } => k.iter().map(|&k| corners(k as f64 * base_m, aspect * k as f64 * base_m, *z_m)).collect(),
-        PlacementSpec::Topologies { positions_m } => positions_m.iter().map(|list| list.iter().map(vec3).collect()).collect(),
+        PlacementSpec::Rectangles { base_m, k, aspect, z_m } => {
+            k.iter().map(|&k| corners(k as f64 * base_m, aspect * k as f64 * base_m, *z_m)).collect()
+        }
+        PlacementSpec::Topologies { positions_m } => {
+            positions_m.iter().map(|list| list.iter().map(vec3).collect()).collect()
+        }
         _ => vec![placements(s, streams)],
     }
 }

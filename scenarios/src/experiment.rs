@@ -94,8 +94,16 @@ fn score(method: &dyn Calibration, test: &[PairMeasurement]) -> MethodResult {
             None => skipped += 1,
         }
     }
-    let uncertainty = (!variances.is_empty() && variances.len() == errors.len()).then(|| uncertainty_stats(&errors, &variances));
-    MethodResult { name: method.name().to_string(), stats: error_stats(&errors), errors_m: errors, uncertainty, skipped, parameters: method.parameters() }
+    let uncertainty =
+        (!variances.is_empty() && variances.len() == errors.len()).then(|| uncertainty_stats(&errors, &variances));
+    MethodResult {
+        name: method.name().to_string(),
+        stats: error_stats(&errors),
+        errors_m: errors,
+        uncertainty,
+        skipped,
+        parameters: method.parameters(),
+    }
 }
 
 /// Run the experiment of a validated scenario that has one.
@@ -175,7 +183,13 @@ impl ExperimentResult {
             methods: self
                 .methods
                 .iter()
-                .map(|m| MethodSummary { name: m.name.clone(), stats: m.stats.clone(), uncertainty: m.uncertainty.clone(), skipped: m.skipped, parameters: m.parameters })
+                .map(|m| MethodSummary {
+                    name: m.name.clone(),
+                    stats: m.stats.clone(),
+                    uncertainty: m.uncertainty.clone(),
+                    skipped: m.skipped,
+                    parameters: m.parameters,
+                })
                 .collect(),
             catoa_over_oracle: rmse("catoa").zip(rmse("oracle")).map(|(c, o)| c / o),
         }
@@ -199,7 +213,12 @@ impl ExperimentResult {
             let mut abs: Vec<f64> = m.errors_m.iter().map(|e| e.abs()).collect();
             abs.sort_by(f64::total_cmp);
             for q in 1..100 {
-                out.push_str(&format!("{},{:.2},{}\n", m.name, q as f64 / 100.0, calib::metrics::quantile_sorted(&abs, q as f64 / 100.0)));
+                out.push_str(&format!(
+                    "{},{:.2},{}\n",
+                    m.name,
+                    q as f64 / 100.0,
+                    calib::metrics::quantile_sorted(&abs, q as f64 / 100.0)
+                ));
             }
         }
         out

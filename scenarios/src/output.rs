@@ -162,7 +162,10 @@ fn write_experiment(scenario: &crate::Scenario, dir: &Path) -> Result<Summary, O
     let mut json = serde_json::to_string_pretty(&summary).map_err(|e| io(&dir.join("summary.json"))(e.into()))?;
     json.push('\n');
     write("summary.json", json)?;
-    write("scenario.toml", toml::to_string(scenario).map_err(|e| io(&dir.join("scenario.toml"))(std::io::Error::other(e)))?)?;
+    write(
+        "scenario.toml",
+        toml::to_string(scenario).map_err(|e| io(&dir.join("scenario.toml"))(std::io::Error::other(e)))?,
+    )?;
     write("errors.csv", res.errors_csv())?;
     write("cdf.csv", res.cdf_csv())?;
     if let Some(model) = &res.model {
@@ -179,11 +182,19 @@ fn write_experiment(scenario: &crate::Scenario, dir: &Path) -> Result<Summary, O
         .map(|(k, m)| {
             let mut abs: Vec<f64> = m.errors_m.iter().map(|e| e.abs()).collect();
             abs.sort_by(f64::total_cmp);
-            let points = (0..=100).map(|q| (calib::metrics::quantile_sorted(&abs, q as f64 / 100.0), q as f64 / 100.0)).collect();
+            let points = (0..=100)
+                .map(|q| (calib::metrics::quantile_sorted(&abs, q as f64 / 100.0), q as f64 / 100.0))
+                .collect();
             Series { name: &m.name, points, band: Vec::new(), color: color(k), markers: false }
         })
         .collect();
-    line_chart(&dir.join("cdf.png"), &format!("{}: CDF of |ranging error|", scenario.name), "|error| (m)", "fraction of test pairs", &cdf)?;
+    line_chart(
+        &dir.join("cdf.png"),
+        &format!("{}: CDF of |ranging error|", scenario.name),
+        "|error| (m)",
+        "fraction of test pairs",
+        &cdf,
+    )?;
     // Histograms over the central 98 % of all errors, 60 bins, as densities.
     let mut all: Vec<f64> = res.methods.iter().flat_map(|m| m.errors_m.iter().copied()).collect();
     all.sort_by(f64::total_cmp);
@@ -203,10 +214,20 @@ fn write_experiment(scenario: &crate::Scenario, dir: &Path) -> Result<Summary, O
                 }
             }
             let n = m.errors_m.len().max(1) as f64;
-            let points = counts.iter().enumerate().map(|(b, c)| (lo + (b as f64 + 0.5) * width, *c as f64 / n / width)).collect();
+            let points = counts
+                .iter()
+                .enumerate()
+                .map(|(b, c)| (lo + (b as f64 + 0.5) * width, *c as f64 / n / width))
+                .collect();
             Series { name: &m.name, points, band: Vec::new(), color: color(k), markers: false }
         })
         .collect();
-    line_chart(&dir.join("histogram.png"), &format!("{}: ranging error", scenario.name), "error (m)", "density (1/m)", &hist)?;
+    line_chart(
+        &dir.join("histogram.png"),
+        &format!("{}: ranging error", scenario.name),
+        "error (m)",
+        "density (1/m)",
+        &hist,
+    )?;
     Ok(summary)
 }

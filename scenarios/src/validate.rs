@@ -84,7 +84,10 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
             }
             for (t, list) in positions_m.iter().enumerate() {
                 if list.len() != n {
-                    return fail(format!("nodes.placement.positions_m[{t}]"), format!("has {} positions for {n} nodes", list.len()));
+                    return fail(
+                        format!("nodes.placement.positions_m[{t}]"),
+                        format!("has {} positions for {n} nodes", list.len()),
+                    );
                 }
                 for (k, p) in list.iter().enumerate() {
                     finite3(&format!("nodes.placement.positions_m[{t}][{k}]"), p)?;
@@ -292,18 +295,27 @@ fn validate_radio(s: &Scenario) -> Result<(), ValidationError> {
 fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
     let Some(e) = &s.experiment else { return Ok(()) };
     if !(e.train_fraction > 0.0 && e.train_fraction < 1.0) {
-        return fail("experiment.train_fraction", format!("must be strictly between 0 and 1, got {}", e.train_fraction));
+        return fail(
+            "experiment.train_fraction",
+            format!("must be strictly between 0 and 1, got {}", e.train_fraction),
+        );
     }
     if e.methods.is_empty() {
         return fail("experiment.methods", format!("name at least one of {:?}", crate::schema::METHODS));
     }
     for (k, m) in e.methods.iter().enumerate() {
         if !crate::schema::METHODS.contains(&m.as_str()) {
-            return fail(format!("experiment.methods[{k}]"), format!("unknown method \"{m}\": expected one of {:?}", crate::schema::METHODS));
+            return fail(
+                format!("experiment.methods[{k}]"),
+                format!("unknown method \"{m}\": expected one of {:?}", crate::schema::METHODS),
+            );
         }
     }
     if s.radio.kind != RadioKind::Dw1000 {
-        return fail("radio.kind", "a calibration experiment needs the \"dw1000\" radio (its diagnostics are the model's features)");
+        return fail(
+            "radio.kind",
+            "a calibration experiment needs the \"dw1000\" radio (its diagnostics are the model's features)",
+        );
     }
     if s.protocol.kind != ProtocolKind::Smnr {
         return fail("protocol.kind", "calibration experiments use SM-NR");

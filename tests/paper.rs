@@ -13,7 +13,7 @@ use scenarios::experiment::run_experiment;
 fn warm_start_orderings_hold_for_four_seeds() {
     for seed in [2u64, 3, 4, 5] {
         let s = load("scenarios/paper/warm-start.toml", &[&format!("seed={seed}"), "periods=150"]);
-        let res = run_experiment(&s, |_| {}).unwrap();
+        let res = run_experiment(&s, &crate::common::scenario_path("scenarios/paper"), |_| {}).unwrap();
         let rmse = |n: &str| res.methods.iter().find(|m| m.name == n).map(|m| m.stats.rmse).unwrap();
         let (raw, shalaby, catoa, oracle) = (rmse("raw"), rmse("shalaby2023"), rmse("catoa"), rmse("oracle"));
         println!(

@@ -87,15 +87,22 @@ fn determinant(m: &Mat<f64>, d: usize) -> f64 {
     }
 }
 
-/// RMS position error after aligning `estimated` to `truth` rigidly (anchor-free evaluation).
+/// RMS position error after aligning `estimated` to `truth` (anchor-free evaluation). Ranges
+/// fix a layout only up to rotation, translation *and reflection*, so the better of the
+/// proper alignment and the alignment of the mirror image counts.
 pub fn aligned_rmse(estimated: &[Vec<f64>], truth: &[Vec<f64>]) -> Result<f64, LocalizationError> {
-    let t = kabsch(estimated, truth)?;
-    let sq: f64 = estimated
-        .iter()
-        .zip(truth)
-        .map(|(e, q)| t.apply(e).iter().zip(q).map(|(a, b)| (a - b).powi(2)).sum::<f64>())
-        .sum();
-    Ok((sq / truth.len() as f64).sqrt())
+    let rmse = |est: &[Vec<f64>]| -> Result<f64, LocalizationError> {
+        let t = kabsch(est, truth)?;
+        let sq: f64 = est
+            .iter()
+            .zip(truth)
+            .map(|(e, q)| t.apply(e).iter().zip(q).map(|(a, b)| (a - b).powi(2)).sum::<f64>())
+            .sum();
+        Ok((sq / truth.len() as f64).sqrt())
+    };
+    let mirrored: Vec<Vec<f64>> =
+        estimated.iter().map(|p| p.iter().enumerate().map(|(k, v)| if k == 0 { -v } else { *v }).collect()).collect();
+    Ok(rmse(estimated)?.min(rmse(&mirrored)?))
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -260,6 +267,14 @@ mod tests {
         for (p, q) in loc.positions_m.iter().zip(&truth) {
             assert!(p.iter().zip(q).all(|(a, b)| (a - b).abs() < 1e-8), "{p:?} vs {q:?}");
         }
+    }
+
+    #[test]
+    fn a_mirrored_solution_counts_as_exact() {
+        let truth = layout(6, 2, 4);
+        let mirrored: Vec<Vec<f64>> = truth.iter().map(|p| vec![-p[0] + 3.0, p[1] - 1.0]).collect();
+        let e = aligned_rmse(&mirrored, &truth).unwrap();
+        assert!(e < 1e-12, "{e}");
     }
 
     #[test]

@@ -28,6 +28,12 @@ pub enum ExperimentError {
     Fit(#[from] FitError),
     #[error("training the CATOA model failed: {0}")]
     Train(#[from] TrainError),
+    #[error("warm-start scenario: {0}")]
+    WarmScenario(#[from] crate::load::ScenarioError),
+    #[error("{0}")]
+    Setup(String),
+    #[error("cold start failed: {0}")]
+    ColdStart(#[from] calib::cold_start::ColdStartError),
 }
 
 /// One method's test errors and their statistics.
@@ -53,6 +59,11 @@ pub struct ExperimentResult {
     pub model: Option<TrainedModel>,
     /// The summary of each topology's simulation.
     pub runs: Vec<crate::summary::Summary>,
+    /// The fitted shalaby2023 (a cold start inherits its bias spline).
+    pub shalaby: Option<Shalaby2023>,
+    /// Mean localization RMSE per method (cold start), m.
+    pub localization: Vec<(String, f64)>,
+    pub kind: &'static str,
 }
 
 fn model_config(e: &ExperimentSpec, seed: u64) -> ModelConfig {
@@ -106,9 +117,17 @@ fn score(method: &dyn Calibration, test: &[PairMeasurement]) -> MethodResult {
     }
 }
 
-/// Run the experiment of a validated scenario that has one.
-pub fn run_experiment(s: &Scenario, mut progress: impl FnMut(&str)) -> Result<ExperimentResult, ExperimentError> {
+/// Run the experiment of a validated scenario that has one; `base_dir` resolves the paths it
+/// names (its own directory).
+pub fn run_experiment(
+    s: &Scenario,
+    base_dir: &std::path::Path,
+    mut progress: impl FnMut(&str),
+) -> Result<ExperimentResult, ExperimentError> {
     let Some(e) = &s.experiment else { return Err(ExperimentError::NoData) };
+    if e.kind == crate::schema::ExperimentKind::ColdStart {
+        return cold_start(s, e, base_dir, &mut progress);
+    }
     let streams = RngStreams::new(s.seed);
     let topologies = build::topologies(s, &streams).len();
     let mut data = Vec::new();
@@ -129,11 +148,17 @@ pub fn run_experiment(s: &Scenario, mut progress: impl FnMut(&str)) -> Result<Ex
     let nodes = s.nodes.count as usize;
     let mut methods = Vec::new();
     let mut model = None;
+    let mut shalaby_fit = None;
     for name in &e.methods {
         progress(&format!("fitting {name}"));
         let result = match name.as_str() {
             "raw" => score(&Raw, test),
-            "shalaby2023" => score(&Shalaby2023::fit(nodes, train)?, test),
+            "shalaby2023" => {
+                let fit = Shalaby2023::fit(nodes, train)?;
+                let r = score(&fit, test);
+                shalaby_fit = Some(fit);
+                r
+            }
             "per-pair" => score(&PerPair::fit(train)?, test),
             "oracle" => score(&Oracle { truth: TestMeanTruth::from_test(test) }, test),
             "catoa" => {
@@ -148,7 +173,17 @@ pub fn run_experiment(s: &Scenario, mut progress: impl FnMut(&str)) -> Result<Ex
         };
         methods.push(result);
     }
-    Ok(ExperimentResult { topologies, train_pairs: train.len(), test_pairs: test.len(), methods, model, runs })
+    Ok(ExperimentResult {
+        topologies,
+        train_pairs: train.len(),
+        test_pairs: test.len(),
+        methods,
+        model,
+        runs,
+        shalaby: shalaby_fit,
+        localization: Vec::new(),
+        kind: "warm_start",
+    })
 }
 
 /// What summary.json records of an experiment beside the per-method RMSE.
@@ -161,6 +196,9 @@ pub struct ExperimentSummary {
     pub methods: Vec<MethodSummary>,
     /// catoa's RMSE over the oracle's, when both ran.
     pub catoa_over_oracle: Option<f64>,
+    /// Cold start: mean localization RMSE per method over the test periods, m.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub localization_rmse_m: Vec<(String, f64)>,
 }
 
 #[derive(Clone, Debug, Serialize, PartialEq)]
@@ -176,7 +214,7 @@ impl ExperimentResult {
     pub fn summary(&self) -> ExperimentSummary {
         let rmse = |n: &str| self.methods.iter().find(|m| m.name == n).map(|m| m.stats.rmse);
         ExperimentSummary {
-            kind: "warm_start",
+            kind: self.kind,
             topologies: self.topologies,
             train_pairs: self.train_pairs,
             test_pairs: self.test_pairs,
@@ -192,6 +230,7 @@ impl ExperimentResult {
                 })
                 .collect(),
             catoa_over_oracle: rmse("catoa").zip(rmse("oracle")).map(|(c, o)| c / o),
+            localization_rmse_m: self.localization.clone(),
         }
     }
 
@@ -223,4 +262,141 @@ impl ExperimentResult {
         }
         out
     }
+}
+
+/// Cold start: new nodes (this scenario's own hardware draws), ζ and the shalaby2023 spline
+/// inherited from the warm-start scenario, o of the new nodes from the first
+/// `training_periods` periods of each topology by eq. (9), then `periods` test periods.
+fn cold_start(
+    s: &Scenario,
+    e: &ExperimentSpec,
+    base_dir: &std::path::Path,
+    progress: &mut dyn FnMut(&str),
+) -> Result<ExperimentResult, ExperimentError> {
+    use calib::cold_start::{ColdMeasurement, ColdStartConfig, cold_start as estimate};
+    use calib::localization::{RangeObservation, aligned_rmse, localize};
+    let warm_file = base_dir.join(e.warm_start.as_deref().unwrap_or_default());
+    let warm_s = crate::load::load(&warm_file, &[])?;
+    if warm_s.experiment.as_ref().map(|w| w.kind) != Some(crate::schema::ExperimentKind::WarmStart) {
+        return Err(ExperimentError::Setup(format!("{}: not a warm-start experiment", warm_file.display())));
+    }
+    progress("warm start");
+    let warm_dir = warm_file.parent().unwrap_or(std::path::Path::new("."));
+    let warm = run_experiment(&warm_s, warm_dir, &mut *progress)?;
+    let no_catoa = || ExperimentError::Setup(format!("{}: its methods must include catoa", warm_file.display()));
+    let model = warm.model.ok_or_else(no_catoa)?;
+    let spline = warm.shalaby;
+    let nodes = s.nodes.count as usize;
+    let streams = RngStreams::new(s.seed);
+    let topologies = build::topologies(s, &streams).len();
+    // Per method: errors, variances, skipped, parameters; localization sum and count.
+    let mut pooled: Vec<(String, Vec<f64>, Vec<f64>, usize, usize)> = Vec::new();
+    let mut loc: Vec<(String, f64, usize)> = Vec::new();
+    let (mut runs, mut train_pairs, mut test_pairs) = (Vec::new(), 0, 0);
+    for t in 0..topologies {
+        progress(&format!("cold start, topology {}/{topologies}", t + 1));
+        let Some(mut one) = build::with_topology(s, &streams, t) else { break };
+        one.periods = e.training_periods + s.periods;
+        let truth: Vec<Vec<f64>> = build::placements(&one, &streams).iter().map(|p| vec![p.x, p.y]).collect();
+        let out = run_scenario(&one, None, false)?;
+        runs.push(out.summary.clone());
+        let with: Vec<(u64, PairMeasurement)> =
+            out.samples.iter().filter_map(|smp| smp.measurement().map(|m| (smp.period, m))).collect();
+        let (train, test): (Vec<_>, Vec<_>) = with.into_iter().partition(|(p, _)| *p < e.training_periods);
+        train_pairs += train.len();
+        test_pairs += test.len();
+        let cold: Vec<ColdMeasurement> = train
+            .iter()
+            .map(|(_, m)| ColdMeasurement {
+                i: m.i,
+                j: m.j,
+                tof_s: m.raw_range_m / SPEED_OF_LIGHT_MPS,
+                features_a: m.features_a.clone(),
+                features_c: m.features_c.clone(),
+            })
+            .collect();
+        let offsets_s = if cold.is_empty() {
+            vec![0.0; nodes]
+        } else {
+            estimate(&model, nodes, &cold, &ColdStartConfig::default())?.offsets_s
+        };
+        let test_only: Vec<PairMeasurement> = test.iter().map(|(_, m)| m.clone()).collect();
+        let mut methods: Vec<Box<dyn Calibration>> = Vec::new();
+        for name in &e.methods {
+            match name.as_str() {
+                "raw" => methods.push(Box::new(Raw)),
+                "shalaby2023" => {
+                    let Some(sp) = &spline else {
+                        return Err(ExperimentError::Setup("the warm start must include shalaby2023".into()));
+                    };
+                    // Its delay model is a range bias ½(d_i + d_j); eq. (9)'s is c·½(o_i + o_j).
+                    methods.push(Box::new(sp.with_delays(offsets_s.iter().map(|o| o * SPEED_OF_LIGHT_MPS).collect())));
+                }
+                "catoa" => methods.push(Box::new(Catoa { model: model.clone(), offsets_s: offsets_s.clone() })),
+                "oracle" => methods.push(Box::new(Oracle { truth: TestMeanTruth::from_test(&test_only) })),
+                _ => {}
+            }
+        }
+        for method in &methods {
+            let r = score(method.as_ref(), &test_only);
+            let variances: Vec<f64> =
+                test_only.iter().filter_map(|m| method.correct(m).and_then(|c| c.variance_m2)).collect();
+            match pooled.iter_mut().find(|p| p.0 == r.name) {
+                Some(p) => {
+                    p.1.extend(r.errors_m);
+                    p.2.extend(variances);
+                    p.3 += r.skipped;
+                }
+                None => pooled.push((r.name, r.errors_m, variances, r.skipped, r.parameters)),
+            }
+            if e.localization {
+                let mut by_period: std::collections::BTreeMap<u64, Vec<RangeObservation>> =
+                    std::collections::BTreeMap::new();
+                for (p, m) in &test {
+                    if let Some(c) = method.correct(m) {
+                        by_period.entry(*p).or_default().push(RangeObservation {
+                            i: m.i,
+                            j: m.j,
+                            range_m: c.range_m,
+                            variance_m2: c.variance_m2,
+                        });
+                    }
+                }
+                let (mut sum, mut count) = (0.0, 0usize);
+                for obs in by_period.values() {
+                    let Ok(l) = localize(nodes, 2, obs, &[], &calib::lm::LmConfig::default()) else { continue };
+                    if let Ok(err) = aligned_rmse(&l.positions_m, &truth) {
+                        sum += err;
+                        count += 1;
+                    }
+                }
+                match loc.iter_mut().find(|l| l.0 == method.name()) {
+                    Some(l) => {
+                        l.1 += sum;
+                        l.2 += count;
+                    }
+                    None => loc.push((method.name().to_string(), sum, count)),
+                }
+            }
+        }
+    }
+    let methods = pooled
+        .into_iter()
+        .map(|(name, errors, variances, skipped, parameters)| {
+            let uncertainty = (!variances.is_empty() && variances.len() == errors.len())
+                .then(|| uncertainty_stats(&errors, &variances));
+            MethodResult { name, stats: error_stats(&errors), errors_m: errors, uncertainty, skipped, parameters }
+        })
+        .collect();
+    Ok(ExperimentResult {
+        topologies,
+        train_pairs,
+        test_pairs,
+        methods,
+        model: Some(model),
+        runs,
+        shalaby: spline,
+        localization: loc.into_iter().map(|(n, s, c)| (n, s / c.max(1) as f64)).collect(),
+        kind: "cold_start",
+    })
 }

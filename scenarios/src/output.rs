@@ -52,7 +52,8 @@ pub fn run_to_dir(
     let result = (|| {
         fs::create_dir_all(&staging).map_err(io(&staging))?;
         if scenario.experiment.is_some() {
-            let summary = write_experiment(&scenario, &staging)?;
+            let base = scenario_file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+            let summary = write_experiment(&scenario, base, &staging)?;
             if dir.exists() {
                 fs::remove_dir_all(&dir).map_err(io(&dir))?;
             }
@@ -126,10 +127,10 @@ const COLORS: [(u8, u8, u8); 5] = [(127, 127, 127), (214, 39, 40), (255, 127, 14
 
 /// Run a calibration experiment into `dir`: summary.json, scenario.toml, errors.csv,
 /// cdf.csv, model.json (when catoa ran), cdf.png and histogram.png (the paper's Fig. 7).
-fn write_experiment(scenario: &crate::Scenario, dir: &Path) -> Result<Summary, OutputError> {
+fn write_experiment(scenario: &crate::Scenario, base: &Path, dir: &Path) -> Result<Summary, OutputError> {
     use crate::plot::{Series, line_chart};
     use plotters::style::RGBColor;
-    let res = crate::experiment::run_experiment(scenario, |_| {})?;
+    let res = crate::experiment::run_experiment(scenario, base, |_| {})?;
     let sum = |f: &dyn Fn(&Summary) -> u64| res.runs.iter().map(f).sum::<u64>();
     let first = res.runs.first().ok_or(crate::experiment::ExperimentError::NoData)?;
     let per = |f: &dyn Fn(&calib::metrics::ErrorStats) -> f64| -> std::collections::BTreeMap<String, f64> {
@@ -153,6 +154,7 @@ fn write_experiment(scenario: &crate::Scenario, dir: &Path) -> Result<Summary, O
         ranging_mean_error_m: per(&|s| s.mean),
         ranging_max_abs_error_m: per(&|s| s.abs_quantiles.last().map_or(f64::NAN, |q| q.1)),
         trace: None,
+        localization_rmse_m: res.localization.iter().cloned().collect(),
         experiment: Some(res.summary()),
     };
     let write = |name: &str, text: String| {

@@ -43,12 +43,28 @@ pub struct ExperimentSpec {
     pub methods: Vec<String>,
     #[serde(default)]
     pub model: ModelSpec,
+    /// Cold start: the warm-start scenario whose model (ζ) and shalaby2023 spline the new
+    /// nodes inherit, relative to this file.
+    pub warm_start: Option<String>,
+    /// Cold start: periods at the start of each topology used to estimate the new nodes'
+    /// o (eq. 9); the following `periods` are the test.
+    #[serde(default = "default_training_periods")]
+    pub training_periods: u64,
+    /// Cold start: localize every test period with each method's ranges (2-D).
+    #[serde(default = "yes")]
+    pub localization: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ExperimentKind {
     WarmStart,
+    /// New nodes, ζ inherited, positions unknown: o from the first `training_periods`.
+    ColdStart,
+}
+
+fn default_training_periods() -> u64 {
+    20
 }
 
 /// The CATOA model to train.

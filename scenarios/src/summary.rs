@@ -28,6 +28,9 @@ pub struct Summary {
     pub ranging_max_abs_error_m: BTreeMap<String, f64>,
     /// File name of the trace in the output directory, if written.
     pub trace: Option<String>,
+    /// Where localization ran (cold start): mean localization RMSE per method, m.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub localization_rmse_m: BTreeMap<String, f64>,
     /// Calibration experiments only.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub experiment: Option<crate::experiment::ExperimentSummary>,

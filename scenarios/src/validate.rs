@@ -294,6 +294,20 @@ fn validate_radio(s: &Scenario) -> Result<(), ValidationError> {
 
 fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
     let Some(e) = &s.experiment else { return Ok(()) };
+    if e.kind == crate::schema::ExperimentKind::ColdStart {
+        if e.warm_start.is_none() {
+            return fail("experiment.warm_start", "a cold start names the warm-start scenario it inherits ζ from");
+        }
+        if let Some(k) = e.methods.iter().position(|m| m == "per-pair") {
+            return fail(
+                format!("experiment.methods[{k}]"),
+                "per-pair has no model for new nodes (it needs known ranges on every pair)",
+            );
+        }
+        if s.nodes.count < 4 {
+            return fail("nodes.count", "a cold start needs at least 4 nodes");
+        }
+    }
     if !(e.train_fraction > 0.0 && e.train_fraction < 1.0) {
         return fail(
             "experiment.train_fraction",

@@ -23,6 +23,7 @@ fn x_of(m: &PairMeasurement) -> f64 {
     0.5 * (lifted(m.fp_power_a_dbm) + lifted(m.fp_power_c_dbm))
 }
 
+#[derive(Clone, Debug)]
 pub struct Shalaby2023 {
     /// Combined delay per node, m of range.
     pub delays_m: Vec<f64>,

@@ -264,6 +264,15 @@ impl ExperimentResult {
     }
 }
 
+/// One method's test results pooled over topologies.
+struct Pooled {
+    name: String,
+    errors: Vec<f64>,
+    variances: Vec<f64>,
+    skipped: usize,
+    parameters: usize,
+}
+
 /// Cold start: new nodes (this scenario's own hardware draws), ζ and the shalaby2023 spline
 /// inherited from the warm-start scenario, o of the new nodes from the first
 /// `training_periods` periods of each topology by eq. (9), then `periods` test periods.
@@ -289,8 +298,8 @@ fn cold_start(
     let nodes = s.nodes.count as usize;
     let streams = RngStreams::new(s.seed);
     let topologies = build::topologies(s, &streams).len();
-    // Per method: errors, variances, skipped, parameters; localization sum and count.
-    let mut pooled: Vec<(String, Vec<f64>, Vec<f64>, usize, usize)> = Vec::new();
+    // Per method over all topologies; localization as (name, sum, count).
+    let mut pooled: Vec<Pooled> = Vec::new();
     let mut loc: Vec<(String, f64, usize)> = Vec::new();
     let (mut runs, mut train_pairs, mut test_pairs) = (Vec::new(), 0, 0);
     for t in 0..topologies {
@@ -341,13 +350,19 @@ fn cold_start(
             let r = score(method.as_ref(), &test_only);
             let variances: Vec<f64> =
                 test_only.iter().filter_map(|m| method.correct(m).and_then(|c| c.variance_m2)).collect();
-            match pooled.iter_mut().find(|p| p.0 == r.name) {
+            match pooled.iter_mut().find(|p| p.name == r.name) {
                 Some(p) => {
-                    p.1.extend(r.errors_m);
-                    p.2.extend(variances);
-                    p.3 += r.skipped;
+                    p.errors.extend(r.errors_m);
+                    p.variances.extend(variances);
+                    p.skipped += r.skipped;
                 }
-                None => pooled.push((r.name, r.errors_m, variances, r.skipped, r.parameters)),
+                None => pooled.push(Pooled {
+                    name: r.name,
+                    errors: r.errors_m,
+                    variances,
+                    skipped: r.skipped,
+                    parameters: r.parameters,
+                }),
             }
             if e.localization {
                 let mut by_period: std::collections::BTreeMap<u64, Vec<RangeObservation>> =
@@ -382,10 +397,18 @@ fn cold_start(
     }
     let methods = pooled
         .into_iter()
-        .map(|(name, errors, variances, skipped, parameters)| {
-            let uncertainty = (!variances.is_empty() && variances.len() == errors.len())
-                .then(|| uncertainty_stats(&errors, &variances));
-            MethodResult { name, stats: error_stats(&errors), errors_m: errors, uncertainty, skipped, parameters }
+        .map(|p| {
+            let uncertainty = (!p.variances.is_empty() && p.variances.len() == p.errors.len())
+                .then(|| uncertainty_stats(&p.errors, &p.variances));
+            let stats = error_stats(&p.errors);
+            MethodResult {
+                name: p.name,
+                stats,
+                errors_m: p.errors,
+                uncertainty,
+                skipped: p.skipped,
+                parameters: p.parameters,
+            }
         })
         .collect();
     Ok(ExperimentResult {

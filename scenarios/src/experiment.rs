@@ -285,7 +285,8 @@ fn cold_start(
     use calib::cold_start::{ColdMeasurement, ColdStartConfig, cold_start as estimate};
     use calib::localization::{RangeObservation, aligned_rmse, localize};
     let warm_file = base_dir.join(e.warm_start.as_deref().unwrap_or_default());
-    let warm_s = crate::load::load(&warm_file, &[])?;
+    let overrides = e.warm_start_set.iter().map(|a| crate::load::Override::parse(a)).collect::<Result<Vec<_>, _>>()?;
+    let warm_s = crate::load::load(&warm_file, &overrides)?;
     if warm_s.experiment.as_ref().map(|w| w.kind) != Some(crate::schema::ExperimentKind::WarmStart) {
         return Err(ExperimentError::Setup(format!("{}: not a warm-start experiment", warm_file.display())));
     }

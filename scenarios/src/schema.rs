@@ -46,6 +46,10 @@ pub struct ExperimentSpec {
     /// Cold start: the warm-start scenario whose model (ζ) and shalaby2023 spline the new
     /// nodes inherit, relative to this file.
     pub warm_start: Option<String>,
+    /// Cold start: `--set`-style overrides applied to the warm-start scenario (e.g.
+    /// `["periods=150"]` for a quicker run).
+    #[serde(default)]
+    pub warm_start_set: Vec<String>,
     /// Cold start: periods at the start of each topology used to estimate the new nodes'
     /// o (eq. 9); the following `periods` are the test.
     #[serde(default = "default_training_periods")]

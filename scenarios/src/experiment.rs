@@ -64,6 +64,15 @@ pub struct ExperimentResult {
     /// Mean localization RMSE per method (cold start), m.
     pub localization: Vec<(String, f64)>,
     pub kind: &'static str,
+    /// Training-periods experiments: cold-start RMSE per method against the count.
+    pub curve: Option<Curve>,
+}
+
+/// summary.json's `curve`: ranging RMSE per method against the number of training periods.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Curve {
+    pub training_periods: Vec<u64>,
+    pub ranging_rmse_m: std::collections::BTreeMap<String, Vec<f64>>,
 }
 
 fn model_config(e: &ExperimentSpec, seed: u64) -> ModelConfig {
@@ -183,6 +192,7 @@ pub fn run_experiment(
         shalaby: shalaby_fit,
         localization: Vec::new(),
         kind: "warm_start",
+        curve: None,
     })
 }
 
@@ -282,8 +292,33 @@ fn cold_start(
     base_dir: &std::path::Path,
     progress: &mut dyn FnMut(&str),
 ) -> Result<ExperimentResult, ExperimentError> {
-    use calib::cold_start::{ColdMeasurement, ColdStartConfig, cold_start as estimate};
-    use calib::localization::{RangeObservation, aligned_rmse, localize};
+    let (model, spline) = inherit(e, base_dir, progress)?;
+    if let Some(counts) = &e.training_periods_curve {
+        // One warm start; every count trains on the `count` periods just before the same
+        // test periods, so the curve differs only in the training data.
+        let end = counts.iter().copied().max().unwrap_or(0).max(e.training_periods);
+        let mut curve = Curve { training_periods: counts.clone(), ranging_rmse_m: std::collections::BTreeMap::new() };
+        for &c in counts {
+            progress(&format!("training periods {c}"));
+            let r = cold_start_with(s, e, &model, &spline, c, end, false, progress)?;
+            for m in &r.methods {
+                curve.ranging_rmse_m.entry(m.name.clone()).or_default().push(m.stats.rmse);
+            }
+        }
+        let mut main = cold_start_with(s, e, &model, &spline, e.training_periods, end, e.localization, progress)?;
+        main.curve = Some(curve);
+        main.kind = "training_periods";
+        return Ok(main);
+    }
+    cold_start_with(s, e, &model, &spline, e.training_periods, e.training_periods, e.localization, progress)
+}
+
+/// ζ and the shalaby2023 fit of the warm-start scenario a cold start names.
+fn inherit(
+    e: &ExperimentSpec,
+    base_dir: &std::path::Path,
+    progress: &mut dyn FnMut(&str),
+) -> Result<(TrainedModel, Option<Shalaby2023>), ExperimentError> {
     let warm_file = base_dir.join(e.warm_start.as_deref().unwrap_or_default());
     let overrides = e.warm_start_set.iter().map(|a| crate::load::Override::parse(a)).collect::<Result<Vec<_>, _>>()?;
     let warm_s = crate::load::load(&warm_file, &overrides)?;
@@ -294,8 +329,24 @@ fn cold_start(
     let warm_dir = warm_file.parent().unwrap_or(std::path::Path::new("."));
     let warm = run_experiment(&warm_s, warm_dir, &mut *progress)?;
     let no_catoa = || ExperimentError::Setup(format!("{}: its methods must include catoa", warm_file.display()));
-    let model = warm.model.ok_or_else(no_catoa)?;
-    let spline = warm.shalaby;
+    Ok((warm.model.ok_or_else(no_catoa)?, warm.shalaby))
+}
+
+/// Cold start with o from the `count` periods before `end` of each topology, tested on the
+/// `periods` after `end`.
+#[allow(clippy::too_many_arguments)]
+fn cold_start_with(
+    s: &Scenario,
+    e: &ExperimentSpec,
+    model: &TrainedModel,
+    spline: &Option<Shalaby2023>,
+    count: u64,
+    end: u64,
+    localization: bool,
+    progress: &mut dyn FnMut(&str),
+) -> Result<ExperimentResult, ExperimentError> {
+    use calib::cold_start::{ColdMeasurement, ColdStartConfig, cold_start as estimate};
+    use calib::localization::{RangeObservation, aligned_rmse, localize};
     let nodes = s.nodes.count as usize;
     let streams = RngStreams::new(s.seed);
     let topologies = build::topologies(s, &streams).len();
@@ -306,13 +357,14 @@ fn cold_start(
     for t in 0..topologies {
         progress(&format!("cold start, topology {}/{topologies}", t + 1));
         let Some(mut one) = build::with_topology(s, &streams, t) else { break };
-        one.periods = e.training_periods + s.periods;
+        one.periods = end + s.periods;
         let truth: Vec<Vec<f64>> = build::placements(&one, &streams).iter().map(|p| vec![p.x, p.y]).collect();
         let out = run_scenario(&one, None, false)?;
         runs.push(out.summary.clone());
         let with: Vec<(u64, PairMeasurement)> =
             out.samples.iter().filter_map(|smp| smp.measurement().map(|m| (smp.period, m))).collect();
-        let (train, test): (Vec<_>, Vec<_>) = with.into_iter().partition(|(p, _)| *p < e.training_periods);
+        let (train, test): (Vec<_>, Vec<_>) = with.into_iter().partition(|(p, _)| *p < end);
+        let train: Vec<_> = train.into_iter().filter(|(p, _)| *p + count >= end).collect();
         train_pairs += train.len();
         test_pairs += test.len();
         let cold: Vec<ColdMeasurement> = train
@@ -328,7 +380,7 @@ fn cold_start(
         let offsets_s = if cold.is_empty() {
             vec![0.0; nodes]
         } else {
-            estimate(&model, nodes, &cold, &ColdStartConfig::default())?.offsets_s
+            estimate(model, nodes, &cold, &ColdStartConfig::default())?.offsets_s
         };
         let test_only: Vec<PairMeasurement> = test.iter().map(|(_, m)| m.clone()).collect();
         let mut methods: Vec<Box<dyn Calibration>> = Vec::new();
@@ -365,7 +417,7 @@ fn cold_start(
                     parameters: r.parameters,
                 }),
             }
-            if e.localization {
+            if localization {
                 let mut by_period: std::collections::BTreeMap<u64, Vec<RangeObservation>> =
                     std::collections::BTreeMap::new();
                 for (p, m) in &test {
@@ -417,10 +469,11 @@ fn cold_start(
         train_pairs,
         test_pairs,
         methods,
-        model: Some(model),
+        model: Some(model.clone()),
         runs,
-        shalaby: spline,
+        shalaby: spline.clone(),
         localization: loc.into_iter().map(|(n, s, c)| (n, s / c.max(1) as f64)).collect(),
         kind: "cold_start",
+        curve: None,
     })
 }

@@ -155,6 +155,7 @@ fn write_experiment(scenario: &crate::Scenario, base: &Path, dir: &Path) -> Resu
         ranging_max_abs_error_m: per(&|s| s.abs_quantiles.last().map_or(f64::NAN, |q| q.1)),
         trace: None,
         localization_rmse_m: res.localization.iter().cloned().collect(),
+        curve: res.curve.clone(),
         experiment: Some(res.summary()),
     };
     let write = |name: &str, text: String| {

@@ -121,6 +121,7 @@ pub fn run_scenario(s: &Scenario, trace: Option<&mut dyn Write>, distributed: bo
         ranging_max_abs_error_m: method(max),
         trace: trace_written.then(|| "trace.csv".to_string()),
         localization_rmse_m: BTreeMap::new(),
+        curve: None,
         experiment: None,
     };
     Ok(RunOutput {

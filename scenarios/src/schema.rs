@@ -54,6 +54,9 @@ pub struct ExperimentSpec {
     /// o (eq. 9); the following `periods` are the test.
     #[serde(default = "default_training_periods")]
     pub training_periods: u64,
+    /// Training-periods experiment (a cold start): also evaluate o estimated from each of
+    /// these numbers of periods (the paper's Fig. 9), reported as summary.json's `curve`.
+    pub training_periods_curve: Option<Vec<u64>>,
     /// Cold start: localize every test period with each method's ranges (2-D).
     #[serde(default = "yes")]
     pub localization: bool,

@@ -31,6 +31,9 @@ pub struct Summary {
     /// Where localization ran (cold start): mean localization RMSE per method, m.
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     pub localization_rmse_m: BTreeMap<String, f64>,
+    /// Training-periods experiments: `{"training_periods": [...], "ranging_rmse_m": {"<method>": [...]}}`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub curve: Option<crate::experiment::Curve>,
     /// Calibration experiments only.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub experiment: Option<crate::experiment::ExperimentSummary>,

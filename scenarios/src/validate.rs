@@ -308,6 +308,14 @@ fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
             return fail("nodes.count", "a cold start needs at least 4 nodes");
         }
     }
+    if let Some(curve) = &e.training_periods_curve {
+        if e.kind != crate::schema::ExperimentKind::ColdStart {
+            return fail("experiment.training_periods_curve", "applies to cold-start experiments only");
+        }
+        if curve.is_empty() || curve.iter().any(|&c| c > 100_000) {
+            return fail("experiment.training_periods_curve", "needs one or more counts of at most 100000 periods");
+        }
+    }
     if !(e.train_fraction > 0.0 && e.train_fraction < 1.0) {
         return fail(
             "experiment.train_fraction",

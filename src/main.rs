@@ -25,6 +25,33 @@ enum Command {
         /// `--set protocol.skew_compensation=false` or `--set name="other"`. Repeatable.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Also score this saved CATOA model (from `catoa train`)…
+        #[arg(long, requires = "offsets")]
+        model: Option<PathBuf>,
+        /// …with these node offsets (from `catoa calibrate`).
+        #[arg(long, requires = "model")]
+        offsets: Option<PathBuf>,
+    },
+    /// Warm start: run a warm-start experiment scenario and write its CATOA model.
+    Train {
+        scenario: PathBuf,
+        /// Model file to write.
+        #[arg(long, default_value = "model.json")]
+        out: PathBuf,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Cold start: simulate a scenario's new nodes and estimate their offsets (and positions)
+    /// with a saved model (eq. 9).
+    Calibrate {
+        /// Model file from `catoa train`.
+        model: PathBuf,
+        scenario: PathBuf,
+        /// Offsets file to write.
+        #[arg(long, default_value = "offsets.json")]
+        out: PathBuf,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
     },
     /// Characterise the radio model.
     Radio {
@@ -55,9 +82,15 @@ enum RadioCommand {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Run { scenario, out, set } => {
+        Command::Run { scenario, out, set, model, offsets } => {
             let overrides = set.iter().map(|s| scenarios::Override::parse(s)).collect::<Result<Vec<_>, _>>()?;
-            let (dir, summary) = scenarios::run_to_dir(&scenario, &overrides, out.as_deref())?;
+            let catoa = match (model, offsets) {
+                (Some(m), Some(o)) => {
+                    Some((calib::model::TrainedModel::load(&m)?, scenarios::tools::OffsetsFile::load(&o)?.offsets_s))
+                }
+                _ => None,
+            };
+            let (dir, summary) = scenarios::run_to_dir_with(&scenario, &overrides, out.as_deref(), catoa)?;
             let rmse = summary.ranging_rmse_m.get("raw").copied().unwrap_or(f64::NAN);
             println!(
                 "{}: {} nodes, {} periods, {} range estimates, raw ranging RMSE {:.4} m -> {}",
@@ -67,6 +100,28 @@ fn run(cli: Cli) -> Result<()> {
                 summary.range_estimates,
                 rmse,
                 dir.join("summary.json").display()
+            );
+        }
+        Command::Train { scenario, out, set } => {
+            let overrides = set.iter().map(|s| scenarios::Override::parse(s)).collect::<Result<Vec<_>, _>>()?;
+            let model = scenarios::tools::train(&scenario, &overrides, &out)?;
+            println!(
+                "trained on {} pairs of {} nodes ({} Adam steps) -> {}",
+                model.summary.samples,
+                model.summary.nodes,
+                model.summary.optimisation.iterations,
+                out.display()
+            );
+        }
+        Command::Calibrate { model, scenario, out, set } => {
+            let overrides = set.iter().map(|s| scenarios::Override::parse(s)).collect::<Result<Vec<_>, _>>()?;
+            let o = scenarios::tools::calibrate(&model, &scenario, &overrides, &out)?;
+            let ns: Vec<String> = o.offsets_s.iter().map(|v| format!("{:.3}", v * 1e9)).collect();
+            println!(
+                "offsets (ns): [{}], fit residual {:.3} m RMS -> {}",
+                ns.join(", "),
+                o.residual_rms_m,
+                out.display()
             );
         }
         Command::Radio { command: RadioCommand::BiasSweep { out, scenario, set, seed } } => {

@@ -11,3 +11,4 @@ mod motion;
 mod paper;
 mod radio;
 mod scenario_errors;
+mod tools;

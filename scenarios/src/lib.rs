@@ -11,10 +11,11 @@ pub mod radio_report;
 pub mod run;
 pub mod schema;
 pub mod summary;
+pub mod tools;
 pub mod validate;
 
 pub use load::{Override, ScenarioError, load, parse};
-pub use output::{OutputError, run_to_dir};
+pub use output::{OutputError, run_to_dir, run_to_dir_with};
 pub use run::{RunError, RunOutput, run_scenario};
 pub use schema::Scenario;
 pub use summary::Summary;

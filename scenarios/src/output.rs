@@ -41,6 +41,17 @@ pub fn run_to_dir(
     overrides: &[Override],
     out: Option<&Path>,
 ) -> Result<(PathBuf, Summary), OutputError> {
+    run_to_dir_with(scenario_file, overrides, out, None)
+}
+
+/// `run_to_dir`, optionally also scoring a saved CATOA model with the nodes' offsets (s):
+/// summary.json then gains the method "catoa".
+pub fn run_to_dir_with(
+    scenario_file: &Path,
+    overrides: &[Override],
+    out: Option<&Path>,
+    catoa: Option<(calib::model::TrainedModel, Vec<f64>)>,
+) -> Result<(PathBuf, Summary), OutputError> {
     let scenario = load(scenario_file, overrides)?;
     let dir = out.map_or_else(|| Path::new("results").join(&scenario.name), Path::to_path_buf);
     if dir.exists() && !dir.join("summary.json").is_file() {
@@ -65,7 +76,24 @@ pub fn run_to_dir(
             true => Some(BufWriter::new(fs::File::create(&trace_path).map_err(io(&trace_path))?)),
             false => None,
         };
-        let output = run_scenario(&scenario, trace_file.as_mut().map(|w| w as &mut dyn Write), false)?;
+        let mut output = run_scenario(&scenario, trace_file.as_mut().map(|w| w as &mut dyn Write), false)?;
+        if let Some((model, offsets_s)) = &catoa {
+            use calib::baselines::Calibration;
+            let method = calib::baselines::catoa::Catoa { model: model.clone(), offsets_s: offsets_s.clone() };
+            let errors: Vec<f64> = output
+                .samples
+                .iter()
+                .filter_map(|s| s.measurement())
+                .filter_map(|m| method.correct(&m).map(|c| c.range_m - m.true_range_m))
+                .collect();
+            let st = calib::metrics::error_stats(&errors);
+            output.summary.ranging_rmse_m.insert("catoa".into(), st.rmse);
+            output.summary.ranging_mean_error_m.insert("catoa".into(), st.mean);
+            output
+                .summary
+                .ranging_max_abs_error_m
+                .insert("catoa".into(), errors.iter().map(|e| e.abs()).fold(f64::NAN, f64::max));
+        }
         if let Some(mut w) = trace_file {
             w.flush().map_err(io(&trace_path))?;
         }

@@ -1,0 +1,140 @@
+//! `catoa train` and `catoa calibrate`: the warm-start model to a file, and a cold start of
+//! new nodes with a saved model to an offsets file.
+
+use crate::experiment::{ExperimentError, run_experiment};
+use crate::load::{Override, ScenarioError, load};
+use crate::run::{RunError, run_scenario};
+use calib::cold_start::{ColdMeasurement, ColdStartConfig, ColdStartError, SPEED_OF_LIGHT_MPS, cold_start};
+use calib::model::{ModelError, TrainedModel};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum ToolError {
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    #[error(transparent)]
+    Experiment(#[from] ExperimentError),
+    #[error(transparent)]
+    Run(#[from] RunError),
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    #[error(transparent)]
+    ColdStart(#[from] ColdStartError),
+    #[error("{0}")]
+    Usage(String),
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+}
+
+/// A cold start's result as written by `catoa calibrate` and read by `catoa run --offsets`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OffsetsFile {
+    pub format: String,
+    pub format_version: u32,
+    /// o per node, s.
+    pub offsets_s: Vec<f64>,
+    /// Estimated positions (arbitrary frame), m.
+    pub positions_m: Vec<Vec<f64>>,
+    pub iterations: usize,
+    pub converged: bool,
+    /// RMS of the range residuals of the fit, m.
+    pub residual_rms_m: f64,
+}
+
+pub const OFFSETS_FORMAT: &str = "catoa-offsets";
+
+impl OffsetsFile {
+    pub fn load(path: &Path) -> Result<Self, ToolError> {
+        let text =
+            std::fs::read_to_string(path).map_err(|source| ToolError::Io { path: path.to_path_buf(), source })?;
+        let o: OffsetsFile = serde_json::from_str(&text)
+            .map_err(|e| ToolError::Usage(format!("{}: not an offsets file: {e}", path.display())))?;
+        if o.format != OFFSETS_FORMAT || o.format_version != 1 {
+            return Err(ToolError::Usage(format!(
+                "{}: format {} v{} is not {OFFSETS_FORMAT} v1",
+                path.display(),
+                o.format,
+                o.format_version
+            )));
+        }
+        Ok(o)
+    }
+}
+
+/// Run a warm-start experiment scenario and write its CATOA model to `out`.
+pub fn train(scenario_file: &Path, overrides: &[Override], out: &Path) -> Result<TrainedModel, ToolError> {
+    let s = load(scenario_file, overrides)?;
+    let is_warm = s
+        .experiment
+        .as_ref()
+        .is_some_and(|e| e.kind == crate::schema::ExperimentKind::WarmStart && e.methods.iter().any(|m| m == "catoa"));
+    if !is_warm {
+        return Err(ToolError::Usage(format!(
+            "{}: `train` needs a warm-start experiment whose methods include \"catoa\"",
+            scenario_file.display()
+        )));
+    }
+    let base = scenario_file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let res = run_experiment(&s, base, |_| {})?;
+    let model = res.model.ok_or_else(|| ToolError::Usage("no model was trained".into()))?;
+    model.save(out)?;
+    Ok(model)
+}
+
+/// Simulate the scenario's (new) nodes and estimate their o and positions with a saved model.
+pub fn calibrate(
+    model_file: &Path,
+    scenario_file: &Path,
+    overrides: &[Override],
+    out: &Path,
+) -> Result<OffsetsFile, ToolError> {
+    let model = TrainedModel::load(model_file)?;
+    let s = load(scenario_file, overrides)?;
+    if s.experiment.is_some() {
+        return Err(ToolError::Usage(format!(
+            "{}: `calibrate` takes a plain scenario (no [experiment])",
+            scenario_file.display()
+        )));
+    }
+    if s.radio.kind != crate::schema::RadioKind::Dw1000 || s.protocol.kind != crate::schema::ProtocolKind::Smnr {
+        return Err(ToolError::Usage(format!(
+            "{}: `calibrate` needs the \"dw1000\" radio (its diagnostics are the model's features) and SM-NR",
+            scenario_file.display()
+        )));
+    }
+    let run = run_scenario(&s, None, false)?;
+    let data: Vec<ColdMeasurement> = run
+        .samples
+        .iter()
+        .filter_map(|smp| smp.measurement())
+        .map(|m| ColdMeasurement {
+            i: m.i,
+            j: m.j,
+            tof_s: m.raw_range_m / SPEED_OF_LIGHT_MPS,
+            features_a: m.features_a,
+            features_c: m.features_c,
+        })
+        .collect();
+    if data.first().is_some_and(|d| d.features_a.len() != model.dim()) {
+        return Err(ToolError::Usage(format!(
+            "the model takes {} features, the scenario's nodes give {}",
+            model.dim(),
+            data[0].features_a.len()
+        )));
+    }
+    let r = cold_start(&model, s.nodes.count as usize, &data, &ColdStartConfig::default())?;
+    let rms = (r.residuals_m.iter().map(|x| x * x).sum::<f64>() / r.residuals_m.len().max(1) as f64).sqrt();
+    let file = OffsetsFile {
+        format: OFFSETS_FORMAT.into(),
+        format_version: 1,
+        offsets_s: r.offsets_s,
+        positions_m: r.positions_m,
+        iterations: r.iterations,
+        converged: r.converged,
+        residual_rms_m: rms,
+    };
+    let json = serde_json::to_string_pretty(&file).unwrap_or_default();
+    std::fs::write(out, json).map_err(|source| ToolError::Io { path: out.to_path_buf(), source })?;
+    Ok(file)
+}

@@ -1,0 +1,71 @@
+//! `catoa train` → `catoa calibrate` → `catoa run --model --offsets`, end to end.
+
+use crate::common::{catoa, scenario_path, scratch_dir};
+
+#[test]
+fn train_calibrate_and_run_with_a_saved_model() {
+    let dir = scratch_dir("tools");
+    let model = dir.join("model.json");
+    let offsets = dir.join("offsets.json");
+    let run = catoa()
+        .args([
+            "train",
+            scenario_path("scenarios/paper/warm-start.toml").to_str().unwrap(),
+            "--set",
+            "periods=100",
+            "--out",
+        ])
+        .arg(&model)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    // New nodes: the first cold-start topology, 20 periods to estimate o.
+    let scenario = dir.join("new.toml");
+    std::fs::write(
+        &scenario,
+        r#"name = "new"
+seed = 101
+periods = 20
+[nodes]
+count = 8
+antennas_m = [[0.1, 0.1, 0.0], [-0.1, 0.1, 0.0], [-0.1, -0.1, 0.0], [0.1, -0.1, 0.0]]
+placement = { kind = "explicit", positions_m = [[0.0, 0.0, 1.0], [6.0, 0.0, 1.0], [12.0, 0.0, 1.0], [12.0, 6.0, 1.0], [12.0, 12.0, 1.0], [6.0, 12.0, 1.0], [0.0, 12.0, 1.0], [0.0, 6.0, 1.0]] }
+[radio]
+kind = "dw1000"
+cir = "window"
+[output]
+trace = false
+"#,
+    )
+    .unwrap();
+    let run = catoa().arg("calibrate").arg(&model).arg(&scenario).arg("--out").arg(&offsets).output().unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let out = dir.join("run");
+    let run = catoa()
+        .arg("run")
+        .arg(&scenario)
+        .args(["--set", "periods=100", "--model"])
+        .arg(&model)
+        .arg("--offsets")
+        .arg(&offsets)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let (raw, cal) =
+        (summary["ranging_rmse_m"]["raw"].as_f64().unwrap(), summary["ranging_rmse_m"]["catoa"].as_f64().unwrap());
+    // The raw error is the new nodes' antenna delays (tens of cm); calibrated, a few cm.
+    assert!(cal < 0.5 * raw, "catoa {cal} vs raw {raw}");
+    // A scenario the model cannot read is refused with a reason.
+    let run = catoa()
+        .arg("calibrate")
+        .arg(&model)
+        .arg(scenario_path("scenarios/ideal-smnr.toml"))
+        .arg("--out")
+        .arg(dir.join("x.json"))
+        .output()
+        .unwrap();
+    assert!(!run.status.success() && String::from_utf8_lossy(&run.stderr).contains("dw1000"));
+}

@@ -7,4 +7,4 @@ pub mod ads_twr;
 pub mod smnr;
 
 pub use ads_twr::{DsTwrTimestamps, ads_twr_tof_s};
-pub use smnr::{PairTof, SmnrOptions, SmnrPeriod, smnr_pair_tof_s, smnr_tofs};
+pub use smnr::{PairTof, SmnrOptions, SmnrPeriod, SmnrPeriodF64, StampTable, smnr_pair_tof_s, smnr_tofs};

@@ -73,19 +73,76 @@ pub struct PairTof {
     pub tof_s: f64,
 }
 
+/// What the estimator needs of a timestamp table: the node count and the unwrapped
+/// difference, in ticks, of two stamps (slot, node).
+pub trait StampTable {
+    fn nodes(&self) -> usize;
+    fn delta(&self, later: (usize, usize), earlier: (usize, usize)) -> Option<f64>;
+}
+
+impl StampTable for SmnrPeriod {
+    fn nodes(&self) -> usize {
+        self.nodes
+    }
+    fn delta(&self, later: (usize, usize), earlier: (usize, usize)) -> Option<f64> {
+        Some(wrapping_delta(self.get(later.0, later.1)?, self.get(earlier.0, earlier.1)?) as f64)
+    }
+}
+
+/// A table of fractional timestamps (ticks modulo 2^40): calibrated RX stamps beside raw TX
+/// stamps, as nodes share them after on-node calibration.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SmnrPeriodF64 {
+    nodes: usize,
+    stamps: Vec<Option<f64>>,
+}
+
+impl SmnrPeriodF64 {
+    pub fn new(nodes: usize) -> Self {
+        SmnrPeriodF64 { nodes, stamps: vec![None; nodes * (nodes + 1)] }
+    }
+    pub fn set(&mut self, slot: usize, node: usize, ticks: f64) -> bool {
+        if slot > self.nodes || node >= self.nodes {
+            return false;
+        }
+        self.stamps[slot * self.nodes + node] = Some(ticks);
+        true
+    }
+    pub fn get(&self, slot: usize, node: usize) -> Option<f64> {
+        if slot > self.nodes || node >= self.nodes {
+            return None;
+        }
+        self.stamps[slot * self.nodes + node]
+    }
+    pub fn clear(&mut self) {
+        self.stamps.fill(None);
+    }
+}
+
+impl StampTable for SmnrPeriodF64 {
+    fn nodes(&self) -> usize {
+        self.nodes
+    }
+    fn delta(&self, later: (usize, usize), earlier: (usize, usize)) -> Option<f64> {
+        let m = crate::dw1000::COUNTER_MODULUS as f64;
+        let d = (self.get(later.0, later.1)? - self.get(earlier.0, earlier.1)?).rem_euclid(m);
+        Some(if d > m / 2.0 { d - m } else { d })
+    }
+}
+
 /// α_m, or `None` when a frame it needs is missing.
-fn skew_ratio(p: &SmnrPeriod, m: usize, opts: SmnrOptions) -> Option<f64> {
+fn skew_ratio<T: StampTable + ?Sized>(p: &T, m: usize, opts: SmnrOptions) -> Option<f64> {
     if !opts.skew_compensation || m == 0 {
         return Some(1.0);
     }
     let n = p.nodes();
-    let own = wrapping_delta(p.get(n, m)?, p.get(0, m)?);
-    let reference = wrapping_delta(p.get(n, 0)?, p.get(0, 0)?);
-    (reference != 0).then(|| own as f64 / reference as f64)
+    let own = p.delta((n, m), (0, m))?;
+    let reference = p.delta((n, 0), (0, 0))?;
+    (reference != 0.0).then(|| own / reference)
 }
 
 /// T̂_ij in seconds for one pair (any order of i, j), or `None` if a timestamp is missing.
-pub fn smnr_pair_tof_s(p: &SmnrPeriod, i: usize, j: usize, opts: SmnrOptions) -> Option<f64> {
+pub fn smnr_pair_tof_s<T: StampTable + ?Sized>(p: &T, i: usize, j: usize, opts: SmnrOptions) -> Option<f64> {
     let n = p.nodes();
     if i == j || i >= n || j >= n {
         return None;
@@ -94,13 +151,13 @@ pub fn smnr_pair_tof_s(p: &SmnrPeriod, i: usize, j: usize, opts: SmnrOptions) ->
     let alpha_i = skew_ratio(p, i, opts)?;
     let alpha_j = skew_ratio(p, j, opts)?;
     // Slot of node m's frame is m.
-    let round_i = wrapping_delta(p.get(j, i)?, p.get(i, i)?) as f64;
-    let reply_j = wrapping_delta(p.get(j, j)?, p.get(i, j)?) as f64;
+    let round_i = p.delta((j, i), (i, i))?;
+    let reply_j = p.delta((j, j), (i, j))?;
     Some(0.5 * (round_i / alpha_i - reply_j / alpha_j) * TICK_S)
 }
 
 /// Every pair i < j with an estimate, in (i, j) order.
-pub fn smnr_tofs(p: &SmnrPeriod, opts: SmnrOptions) -> Vec<PairTof> {
+pub fn smnr_tofs<T: StampTable + ?Sized>(p: &T, opts: SmnrOptions) -> Vec<PairTof> {
     let n = p.nodes();
     let mut out = Vec::with_capacity(n * n.saturating_sub(1) / 2);
     for i in 0..n {
@@ -197,6 +254,26 @@ mod tests {
         let mut q = three_nodes();
         q.stamps[0] = None; // node 0's own TX stamp of slot 0
         assert!(smnr_tofs(&q, SmnrOptions::default()).is_empty());
+    }
+
+    #[test]
+    fn fractional_table_gives_the_integer_tables_ranges_and_unwraps() {
+        let p = three_nodes();
+        let mut f = SmnrPeriodF64::new(3);
+        for slot in 0..=3 {
+            for m in 0..3 {
+                f.set(slot, m, p.get(slot, m).unwrap() as f64);
+            }
+        }
+        for (a, b) in smnr_tofs(&p, SmnrOptions::default()).iter().zip(smnr_tofs(&f, SmnrOptions::default())) {
+            assert_eq!(a.tof_s.to_bits(), b.tof_s.to_bits());
+        }
+        // Shifting one RX stamp by a quarter tick moves that pair's range by an eighth tick.
+        let before = smnr_pair_tof_s(&f, 1, 2, SmnrOptions::default()).unwrap();
+        f.set(2, 1, (p.get(2, 1).unwrap() as f64 + 0.25).rem_euclid(COUNTER_MODULUS as f64));
+        let after = smnr_pair_tof_s(&f, 1, 2, SmnrOptions::default()).unwrap();
+        let k1 = 1.0 + 2f64.powi(-16);
+        assert!(((after - before) / TICK_S - 0.125 / k1).abs() < 1e-9, "{}", (after - before) / TICK_S);
     }
 
     #[test]

@@ -8,6 +8,7 @@ mod distributed;
 mod ds_twr;
 mod ideal_smnr;
 mod motion;
+mod on_node;
 mod paper;
 mod radio;
 mod scenario_errors;

@@ -93,6 +93,14 @@ pub fn run_to_dir_with(
                 .summary
                 .ranging_max_abs_error_m
                 .insert("catoa".into(), errors.iter().map(|e| e.abs()).fold(f64::NAN, f64::max));
+            let (cal, central) = crate::observe::calibrated::bytes_per_node_per_period(
+                scenario.nodes.count as usize,
+                scenario.nodes.antennas_m.len(),
+            );
+            output.summary.bytes_per_node_per_period = Some(std::collections::BTreeMap::from([
+                ("catoa".to_string(), cal),
+                ("centralised".to_string(), central),
+            ]));
         }
         if let Some(mut w) = trace_file {
             w.flush().map_err(io(&trace_path))?;
@@ -183,6 +191,7 @@ fn write_experiment(scenario: &crate::Scenario, base: &Path, dir: &Path) -> Resu
         ranging_max_abs_error_m: per(&|s| s.abs_quantiles.last().map_or(f64::NAN, |q| q.1)),
         trace: None,
         localization_rmse_m: res.localization.iter().cloned().collect(),
+        bytes_per_node_per_period: None,
         curve: res.curve.clone(),
         experiment: Some(res.summary()),
     };

@@ -56,6 +56,17 @@ pub fn smnr_options(s: &Scenario) -> SmnrOptions {
 /// Run a validated scenario. `trace` receives trace.csv when given; `distributed` also runs
 /// the per-node SM-NR estimator.
 pub fn run_scenario(s: &Scenario, trace: Option<&mut dyn Write>, distributed: bool) -> Result<RunOutput, RunError> {
+    run_scenario_with(s, trace, distributed, None)
+}
+
+/// `run_scenario` with one more observer (built on the same world: `build::world` with the
+/// scenario's streams gives an identical one).
+pub fn run_scenario_with(
+    s: &Scenario,
+    trace: Option<&mut dyn Write>,
+    distributed: bool,
+    extra: Option<&mut dyn Observer<Diag>>,
+) -> Result<RunOutput, RunError> {
     let streams = RngStreams::new(s.seed);
     let protocol = build::protocol_of(&s.protocol).map_err(RunError::Build)?;
     let world = build::world(s, &streams).map_err(RunError::Build)?;
@@ -75,6 +86,9 @@ pub fn run_scenario(s: &Scenario, trace: Option<&mut dyn Write>, distributed: bo
         }
         if let Some(d) = per_node.as_mut() {
             observers.push(d);
+        }
+        if let Some(x) = extra {
+            observers.push(x);
         }
         sim_core::run(&world, &mut radio, &protocol, s.periods, &mut Fanout(observers))?
     };
@@ -121,6 +135,7 @@ pub fn run_scenario(s: &Scenario, trace: Option<&mut dyn Write>, distributed: bo
         ranging_max_abs_error_m: method(max),
         trace: trace_written.then(|| "trace.csv".to_string()),
         localization_rmse_m: BTreeMap::new(),
+        bytes_per_node_per_period: None,
         curve: None,
         experiment: None,
     };

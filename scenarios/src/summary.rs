@@ -31,6 +31,10 @@ pub struct Summary {
     /// Where localization ran (cold start): mean localization RMSE per method, m.
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     pub localization_rmse_m: BTreeMap<String, f64>,
+    /// With a model (`catoa run --model --offsets`): timestamp bytes each node broadcasts per
+    /// SM-NR period, `{"catoa": calibrated stamps, "centralised": raw stamps + diagnostics}`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bytes_per_node_per_period: Option<BTreeMap<String, f64>>,
     /// Training-periods experiments: `{"training_periods": [...], "ranging_rmse_m": {"<method>": [...]}}`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub curve: Option<crate::experiment::Curve>,

@@ -51,17 +51,7 @@ fn oracle_beats_raw_per_pair_and_shalaby2023() {
     let shalaby = Shalaby2023::fit(4, train).unwrap();
     let per_pair = PerPair::fit(train).unwrap();
     let oracle = Oracle { truth: TestMeanTruth::from_test(test) };
-    let set = PairSet {
-        features_a: train.iter().map(|m| m.features_a.clone()).collect(),
-        features_c: train.iter().map(|m| m.features_c.clone()).collect(),
-        tof_error_s: train
-            .iter()
-            .map(|m| (m.raw_range_m - m.true_range_m) / calib::cold_start::SPEED_OF_LIGHT_MPS)
-            .collect(),
-        i: train.iter().map(|m| m.i).collect(),
-        j: train.iter().map(|m| m.j).collect(),
-        nodes: 4,
-    };
+    let set = scenarios::experiment::pair_set(train, 4);
     let cfg = ModelConfig {
         inducing_b: 16,
         inducing_g: 8,

@@ -5,7 +5,7 @@ use crate::common::load;
 use calib::baselines::Calibration;
 use calib::calibrator::OnNodeCalibrator;
 use calib::features::Prf;
-use calib::model::{AdamConfig, ModelConfig, PairSet, train_pairwise};
+use calib::model::{AdamConfig, ModelConfig, train_pairwise};
 use scenarios::observe::calibrated::{CalibratedSmnr, bytes_per_node_per_period};
 use scenarios::run_scenario_with;
 use std::collections::HashMap;
@@ -19,17 +19,7 @@ fn on_node_calibration_equals_offline_calibration_of_the_trace() {
     );
     let out = scenarios::run_scenario(&train, None, false).unwrap();
     let m: Vec<_> = out.samples.iter().filter_map(|s| s.measurement()).collect();
-    let set = PairSet {
-        features_a: m.iter().map(|x| x.features_a.clone()).collect(),
-        features_c: m.iter().map(|x| x.features_c.clone()).collect(),
-        tof_error_s: m
-            .iter()
-            .map(|x| (x.raw_range_m - x.true_range_m) / calib::cold_start::SPEED_OF_LIGHT_MPS)
-            .collect(),
-        i: m.iter().map(|x| x.i).collect(),
-        j: m.iter().map(|x| x.j).collect(),
-        nodes: 4,
-    };
+    let set = scenarios::experiment::pair_set(&m, 4);
     let cfg = ModelConfig {
         inducing_b: 12,
         inducing_g: 6,

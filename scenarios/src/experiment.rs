@@ -88,7 +88,8 @@ fn model_config(e: &ExperimentSpec, seed: u64) -> ModelConfig {
     }
 }
 
-fn pair_set(train: &[PairMeasurement], nodes: usize) -> PairSet {
+/// The warm-start training set of pair measurements with known ranges.
+pub fn pair_set(train: &[PairMeasurement], nodes: usize) -> PairSet {
     PairSet {
         features_a: train.iter().map(|m| m.features_a.clone()).collect(),
         features_c: train.iter().map(|m| m.features_c.clone()).collect(),

@@ -4,8 +4,8 @@
 //! calibrated stamps it received. Beside it, the same correction applied offline to the
 //! trace (all receptions at once). Both run the same SM-NR estimator on fractional ticks.
 
-use super::Diag;
 use super::distributed::NodeEstimate;
+use super::{Diag, antenna_registers};
 use calib::calibrator::OnNodeCalibrator;
 use calib::features::{AntennaRegisters, Prf, frame_features};
 use calib::ranging::{SmnrOptions, SmnrPeriodF64, smnr_pair_tof_s, smnr_tofs};
@@ -54,18 +54,7 @@ impl<'w> CalibratedSmnr<'w> {
     fn calibrate(&self, r: NodeId, receptions: &[RxRecord<Diag>]) -> Option<f64> {
         let node = &self.world.nodes[r];
         let mine: Vec<&RxRecord<Diag>> = receptions.iter().filter(|x| x.receiver == r).collect();
-        let regs: Option<Vec<AntennaRegisters>> = mine
-            .iter()
-            .map(|x| {
-                let g = x.diagnostics.as_ref()?.registers?;
-                Some(AntennaRegisters {
-                    cir_pwr: g.cir_pwr as f64,
-                    rxpacc: g.rxpacc as f64,
-                    fp_ampl2: g.fp_ampl2 as f64,
-                    std_noise: g.std_noise as f64,
-                })
-            })
-            .collect();
+        let regs: Option<Vec<AntennaRegisters>> = mine.iter().map(|x| antenna_registers(&x.diagnostics)).collect();
         let regs = regs?;
         let mut features = vec![0.0; 2 * regs.len()];
         frame_features(&regs, self.prf, &mut features).ok()?;

@@ -60,18 +60,7 @@ impl<'w> CentralRanging<'w> {
         let node = &self.world.nodes[rx];
         let per_antenna = &self.diag[slot][rx][..node.antennas_in_body.len()];
         let mut features = vec![0.0; 2 * per_antenna.len()];
-        let regs: Option<Vec<AntennaRegisters>> = per_antenna
-            .iter()
-            .map(|d| {
-                let g = d.as_ref()?.registers?;
-                Some(AntennaRegisters {
-                    cir_pwr: g.cir_pwr as f64,
-                    rxpacc: g.rxpacc as f64,
-                    fp_ampl2: g.fp_ampl2 as f64,
-                    std_noise: g.std_noise as f64,
-                })
-            })
-            .collect();
+        let regs: Option<Vec<AntennaRegisters>> = per_antenna.iter().map(super::antenna_registers).collect();
         frame_features(&regs?, self.prf, &mut features).ok()?;
         let reference = per_antenna[node.reference_antenna].as_ref()?;
         Some((features, reference.fp_level_dbm, reference.rx_level_dbm, reference.truth))

@@ -12,6 +12,18 @@ use sim_core::{SimTime, World};
 /// nothing for the ideal radio.
 pub type Diag = Option<radio_model::RxDiagnostics>;
 
+/// The registers calib's features need, from one antenna's reception (`None` if it lost
+/// the frame or the radio reports no diagnostics).
+pub fn antenna_registers(d: &Diag) -> Option<calib::features::AntennaRegisters> {
+    let g = d.as_ref()?.registers?;
+    Some(calib::features::AntennaRegisters {
+        cir_pwr: g.cir_pwr as f64,
+        rxpacc: g.rxpacc as f64,
+        fp_ampl2: g.fp_ampl2 as f64,
+        std_noise: g.std_noise as f64,
+    })
+}
+
 /// What the two ToAs of a pair estimate report (DW1000 radio only): model features
 /// (P_R, P_F per antenna of the receiving node), first-path power and RX level (reference
 /// antenna), and the truth of each reception.

@@ -13,18 +13,24 @@
 
 use crate::dw1000::{TICK_S, wrapping_delta};
 
-/// The timestamps of one SM-NR period: `slots = N + 1` frames × `N` nodes, 40-bit values.
+/// The timestamps of one SM-NR period: `slots = N + 1` frames × `N` nodes, of type `T`.
 /// A node's view (distributed mode) is the same table with only what it knows filled in.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct SmnrPeriod {
+#[derive(Clone, Debug, PartialEq)]
+pub struct StampGrid<T> {
     nodes: usize,
-    stamps: Vec<Option<u64>>,
+    stamps: Vec<Option<T>>,
 }
 
-impl SmnrPeriod {
+/// The 40-bit integer timestamps of one period, as frames carry them.
+pub type SmnrPeriod = StampGrid<u64>;
+/// Fractional ticks (modulo 2^40): calibrated RX stamps beside raw TX stamps, as nodes share
+/// them after on-node calibration.
+pub type SmnrPeriodF64 = StampGrid<f64>;
+
+impl<T: Copy> StampGrid<T> {
     /// An empty table for `nodes` nodes (N + 1 slots).
     pub fn new(nodes: usize) -> Self {
-        SmnrPeriod { nodes, stamps: vec![None; nodes * (nodes + 1)] }
+        StampGrid { nodes, stamps: vec![None; nodes * (nodes + 1)] }
     }
     pub fn nodes(&self) -> usize {
         self.nodes
@@ -35,14 +41,14 @@ impl SmnrPeriod {
     }
     /// Record node `node`'s timestamp of the frame in `slot` (its TX timestamp if it sent it).
     /// Out-of-range indices are ignored and reported as false.
-    pub fn set(&mut self, slot: usize, node: usize, timestamp: u64) -> bool {
+    pub fn set(&mut self, slot: usize, node: usize, timestamp: T) -> bool {
         if slot > self.nodes || node >= self.nodes {
             return false;
         }
         self.stamps[slot * self.nodes + node] = Some(timestamp);
         true
     }
-    pub fn get(&self, slot: usize, node: usize) -> Option<u64> {
+    pub fn get(&self, slot: usize, node: usize) -> Option<T> {
         if slot > self.nodes || node >= self.nodes {
             return None;
         }
@@ -86,36 +92,6 @@ impl StampTable for SmnrPeriod {
     }
     fn delta(&self, later: (usize, usize), earlier: (usize, usize)) -> Option<f64> {
         Some(wrapping_delta(self.get(later.0, later.1)?, self.get(earlier.0, earlier.1)?) as f64)
-    }
-}
-
-/// A table of fractional timestamps (ticks modulo 2^40): calibrated RX stamps beside raw TX
-/// stamps, as nodes share them after on-node calibration.
-#[derive(Clone, Debug, PartialEq)]
-pub struct SmnrPeriodF64 {
-    nodes: usize,
-    stamps: Vec<Option<f64>>,
-}
-
-impl SmnrPeriodF64 {
-    pub fn new(nodes: usize) -> Self {
-        SmnrPeriodF64 { nodes, stamps: vec![None; nodes * (nodes + 1)] }
-    }
-    pub fn set(&mut self, slot: usize, node: usize, ticks: f64) -> bool {
-        if slot > self.nodes || node >= self.nodes {
-            return false;
-        }
-        self.stamps[slot * self.nodes + node] = Some(ticks);
-        true
-    }
-    pub fn get(&self, slot: usize, node: usize) -> Option<f64> {
-        if slot > self.nodes || node >= self.nodes {
-            return None;
-        }
-        self.stamps[slot * self.nodes + node]
-    }
-    pub fn clear(&mut self) {
-        self.stamps.fill(None);
     }
 }
 

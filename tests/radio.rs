@@ -4,9 +4,9 @@
 use crate::common::{load, parse_str};
 use radio_model::characterise::bias_sweep;
 use radio_model::receiver::{Registers, aps011};
-use radio_model::{BiasModel, CirMode, Clock, Dw1000Config, Dw1000Radio, HardwareSpread, SPEED_OF_LIGHT_MPS};
+use radio_model::{BiasModel, CirMode, Dw1000Config, SPEED_OF_LIGHT_MPS};
 use scenarios::run_scenario;
-use sim_core::{Emission, Node, Radio, RngStreams, SimTime, Trajectory, TxTruth, Vec3, World};
+use sim_core::{RngStreams, TxTruth};
 
 fn spearman(a: &[f64], b: &[f64]) -> f64 {
     let rank = |v: &[f64]| {
@@ -66,35 +66,9 @@ fn aps011_model_reproduces_its_table() {
     }
 }
 
-fn two_node_world(d: f64) -> World {
-    World::new(vec![
-        Node::single_antenna(Trajectory::stationary(Vec3::new(0.0, 0.0, 1.0))),
-        Node::single_antenna(Trajectory::stationary(Vec3::new(d, 0.0, 1.0))),
-    ])
-}
-
-/// Receive `frames` frames over a static link of `d` metres per realisation seed.
+/// Every reception of `frames` frames over a static link of `d` metres per realisation seed.
 fn receptions(cfg: &Dw1000Config, d: f64, seeds: std::ops::Range<u64>, frames: u64) -> Vec<radio_model::RxDiagnostics> {
-    let world = two_node_world(d);
-    let mut out = Vec::new();
-    for seed in seeds {
-        let streams = RngStreams::new(seed);
-        let hw = (0..2)
-            .map(|k| {
-                HardwareSpread::none().draw(&streams, k, 1, Clock::constant(3.1 * k as f64, 77, 0.0), 0.0).unwrap()
-            })
-            .collect();
-        let mut radio = Dw1000Radio::new(cfg.clone(), hw, streams);
-        for f in 0..frames {
-            let emission = SimTime::from_ps(1_000_000_000 + 100_000_000_000 * f as i64);
-            let tx = TxTruth { antenna: 0, emission, antenna_in_world: world.antenna_in_world(0, 0, emission) };
-            let e = Emission { frame_id: f, period: f, sender: 0, sender_seq: 0, tx };
-            if let Some(d) = radio.receive(&world, &e, 1, 0).diagnostics {
-                out.push(d);
-            }
-        }
-    }
-    out
+    radio_model::characterise::static_link_receptions(cfg, d, seeds, frames)
 }
 
 /// With no spread and no bias model, the ToA error is the CRLB noise of the first-path SNR:

@@ -25,7 +25,10 @@ enum Command {
         /// `--set protocol.skew_compensation=false` or `--set name="other"`. Repeatable.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
-        /// Also score this saved CATOA model (from `catoa train`)…
+        /// Run the distributed mode with on-node calibration: every simulated node corrects
+        /// its own receptions with this saved CATOA model (from `catoa train`) before sharing
+        /// its stamps; summary.json gains "catoa" (the nodes' own estimates) and the bytes
+        /// each node broadcasts per period…
         #[arg(long, requires = "offsets")]
         model: Option<PathBuf>,
         /// …with these node offsets (from `catoa calibrate`).

@@ -58,6 +58,28 @@ trace = false
         (summary["ranging_rmse_m"]["raw"].as_f64().unwrap(), summary["ranging_rmse_m"]["catoa"].as_f64().unwrap());
     // The raw error is the new nodes' antenna delays (tens of cm); calibrated, a few cm.
     assert!(cal < 0.5 * raw, "catoa {cal} vs raw {raw}");
+    // The catoa figure is the nodes' own estimates from stamps they calibrated on board: both
+    // ends of every pair, so twice the raw estimates, and the broadcast cost beside it.
+    assert!(summary["bytes_per_node_per_period"]["catoa"].as_f64().unwrap() > 0.0);
+    // Offsets for another number of nodes are refused before anything runs.
+    let mut short: serde_json::Value = serde_json::from_slice(&std::fs::read(&offsets).unwrap()).unwrap();
+    short["offsets_s"].as_array_mut().unwrap().truncate(3);
+    let short_path = dir.join("short.json");
+    std::fs::write(&short_path, short.to_string()).unwrap();
+    let run = catoa()
+        .arg("run")
+        .arg(&scenario)
+        .args(["--model"])
+        .arg(&model)
+        .arg("--offsets")
+        .arg(&short_path)
+        .arg("--out")
+        .arg(dir.join("short-run"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success() && stderr.contains("3 offsets") && stderr.contains("8 nodes"), "{stderr}");
+    assert!(!dir.join("short-run").exists(), "nothing half-written");
     // A scenario the model cannot read is refused with a reason.
     let run = catoa()
         .arg("calibrate")

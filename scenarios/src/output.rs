@@ -20,6 +20,8 @@ pub enum OutputError {
     Run(#[from] RunError),
     #[error("{path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
+    #[error("the model cannot calibrate this scenario: {0}")]
+    Model(String),
     #[error("{0}: exists and is not a catoa output directory (no summary.json); refusing to replace it")]
     NotOurs(PathBuf),
 }
@@ -76,32 +78,30 @@ pub fn run_to_dir_with(
             true => Some(BufWriter::new(fs::File::create(&trace_path).map_err(io(&trace_path))?)),
             false => None,
         };
-        let mut output = run_scenario(&scenario, trace_file.as_mut().map(|w| w as &mut dyn Write), false)?;
-        if let Some((model, offsets_s)) = &catoa {
-            use calib::baselines::Calibration;
-            let method = calib::baselines::catoa::Catoa { model: model.clone(), offsets_s: offsets_s.clone() };
-            let errors: Vec<f64> = output
-                .samples
-                .iter()
-                .filter_map(|s| s.measurement())
-                .filter_map(|m| method.correct(&m).map(|c| c.range_m - m.true_range_m))
-                .collect();
-            let st = calib::metrics::error_stats(&errors);
-            output.summary.ranging_rmse_m.insert("catoa".into(), st.rmse);
-            output.summary.ranging_mean_error_m.insert("catoa".into(), st.mean);
-            output
-                .summary
-                .ranging_max_abs_error_m
-                .insert("catoa".into(), errors.iter().map(|e| e.abs()).fold(f64::NAN, f64::max));
-            let (cal, central) = crate::observe::calibrated::bytes_per_node_per_period(
-                scenario.nodes.count as usize,
-                scenario.nodes.antennas_m.len(),
-            );
-            output.summary.bytes_per_node_per_period = Some(std::collections::BTreeMap::from([
-                ("catoa".to_string(), cal),
-                ("centralised".to_string(), central),
-            ]));
-        }
+        let trace = trace_file.as_mut().map(|w| w as &mut dyn Write);
+        let output = match &catoa {
+            None => run_scenario(&scenario, trace, false)?,
+            Some((model, offsets_s)) => {
+                let (output, errors) = run_calibrated_on_nodes(&scenario, trace, model, offsets_s)?;
+                let st = calib::metrics::error_stats(&errors);
+                let mut output = output;
+                output.summary.ranging_rmse_m.insert("catoa".into(), st.rmse);
+                output.summary.ranging_mean_error_m.insert("catoa".into(), st.mean);
+                output
+                    .summary
+                    .ranging_max_abs_error_m
+                    .insert("catoa".into(), errors.iter().map(|e| e.abs()).fold(f64::NAN, f64::max));
+                let (cal, central) = crate::observe::calibrated::bytes_per_node_per_period(
+                    scenario.nodes.count as usize,
+                    scenario.nodes.antennas_m.len(),
+                );
+                output.summary.bytes_per_node_per_period = Some(std::collections::BTreeMap::from([
+                    ("catoa".to_string(), cal),
+                    ("centralised".to_string(), central),
+                ]));
+                output
+            }
+        };
         if let Some(mut w) = trace_file {
             w.flush().map_err(io(&trace_path))?;
         }
@@ -157,6 +157,59 @@ pub fn run_to_dir_with(
             Err(e)
         }
     }
+}
+
+/// Run `scenario` in the distributed mode with on-node calibration (the paper's Fig. 4): each
+/// simulated node applies the on-node calibrator with its own offset to the frames it
+/// receives, before sharing its stamps. Returns the run and the range errors (m) of every
+/// node's own estimates, each scored against the pair's true range at that period.
+fn run_calibrated_on_nodes(
+    scenario: &crate::Scenario,
+    trace: Option<&mut dyn Write>,
+    model: &calib::model::TrainedModel,
+    offsets_s: &[f64],
+) -> Result<(crate::RunOutput, Vec<f64>), OutputError> {
+    use crate::schema::{ProtocolKind, RadioKind};
+    let nodes = scenario.nodes.count as usize;
+    if scenario.protocol.kind != ProtocolKind::Smnr || scenario.radio.kind != RadioKind::Dw1000 {
+        return Err(OutputError::Model(
+            "on-node calibration needs protocol.kind = \"smnr\" and radio.kind = \"dw1000\"".into(),
+        ));
+    }
+    if offsets_s.len() != nodes {
+        return Err(OutputError::Model(format!(
+            "the offsets file has {} offsets, the scenario {nodes} nodes",
+            offsets_s.len()
+        )));
+    }
+    let features = 2 * scenario.nodes.antennas_m.len();
+    if model.dim() != features {
+        return Err(OutputError::Model(format!(
+            "the model takes {} features, this scenario's nodes give {features} ({} antennas)",
+            model.dim(),
+            scenario.nodes.antennas_m.len()
+        )));
+    }
+    let calibrators = offsets_s
+        .iter()
+        .map(|&o| calib::calibrator::OnNodeCalibrator::new(model, o))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| OutputError::Model(e.to_string()))?;
+    let streams = sim_core::RngStreams::new(scenario.seed);
+    let world = crate::build::world(scenario, &streams).map_err(|e| OutputError::Run(RunError::Build(e)))?;
+    let prf =
+        if scenario.radio.prf_mhz == Some(16) { calib::features::Prf::Mhz16 } else { calib::features::Prf::Mhz64 };
+    let mut on_nodes =
+        crate::observe::calibrated::CalibratedSmnr::new(&world, prf, crate::run::smnr_options(scenario), calibrators);
+    let output = crate::run::run_scenario_with(scenario, trace, false, Some(&mut on_nodes))?;
+    let truth: std::collections::HashMap<(u64, usize, usize), f64> =
+        output.samples.iter().map(|s| ((s.period, s.i, s.j), s.true_range_m)).collect();
+    let errors = on_nodes
+        .per_node
+        .iter()
+        .filter_map(|e| truth.get(&(e.period, e.i, e.j)).map(|t| e.tof_s * calib::cold_start::SPEED_OF_LIGHT_MPS - t))
+        .collect();
+    Ok((output, errors))
 }
 
 const COLORS: [(u8, u8, u8); 5] = [(127, 127, 127), (214, 39, 40), (255, 127, 14), (31, 119, 180), (44, 160, 44)];

@@ -56,6 +56,19 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// Run a scenario over a grid of key values × seeds (in parallel) and write
+    /// DIR/rows.csv, rows.json (one row per run), aggregate.csv and aggregate.json (mean and
+    /// 95 % interval per grid point and method).
+    Sweep {
+        /// The sweep TOML file (see scenarios/README.md, "Sweeps").
+        sweep: PathBuf,
+        /// Output directory [default: results/sweeps/<sweep name>/].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override a scenario key for every run (after the sweep's own `[set]`). Repeatable.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
     /// Characterise the radio model.
     Radio {
         #[command(subcommand)]
@@ -126,6 +139,52 @@ fn run(cli: Cli) -> Result<()> {
                 o.residual_rms_m,
                 out.display()
             );
+        }
+        Command::Sweep { sweep, out, set } => {
+            let overrides = set.iter().map(|s| scenarios::Override::parse(s)).collect::<Result<Vec<_>, _>>()?;
+            let sweep = scenarios::sweep::load_sweep(&sweep, &overrides)?;
+            let points = sweep.runs.last().map_or(0, |r| r.point + 1);
+            eprintln!(
+                "{}: {} runs ({} grid points × {} seeds) of {}",
+                sweep.name,
+                sweep.runs.len(),
+                points,
+                sweep.seeds.len(),
+                sweep.scenario_file.display()
+            );
+            // Drawn only on a terminal (indicatif hides itself otherwise).
+            let bar = indicatif::ProgressBar::new(sweep.runs.len() as u64);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} runs, {elapsed} elapsed, ETA {eta}")
+                    .map_err(|e| anyhow::anyhow!("progress template: {e}"))?,
+            );
+            let rows = scenarios::sweep::run_sweep(&sweep, &|done, _| bar.set_position(done as u64));
+            bar.finish_and_clear();
+            let rows = rows?;
+            let dir = scenarios::sweep::write_sweep(&sweep, &rows, out.as_deref())?;
+            for p in scenarios::sweep::aggregate_points(&rows) {
+                let at: Vec<String> = p.values.iter().map(|(k, v)| format!("{k}={v}")).collect();
+                let cells: Vec<String> = p
+                    .metrics
+                    .iter()
+                    .filter(|(m, _)| m.starts_with("ranging_rmse_m."))
+                    .map(|(m, a)| {
+                        format!(
+                            "{} {:.4} [{:.4}, {:.4}]",
+                            &m["ranging_rmse_m.".len()..],
+                            a.mean,
+                            a.ci95_low,
+                            a.ci95_high
+                        )
+                    })
+                    .collect();
+                println!(
+                    "{}: ranging RMSE m {}",
+                    if at.is_empty() { "all".into() } else { at.join(" ") },
+                    cells.join(", ")
+                );
+            }
+            println!("-> {}", dir.join("aggregate.csv").display());
         }
         Command::Radio { command: RadioCommand::BiasSweep { out, scenario, set, seed } } => {
             let cfg = match scenario {

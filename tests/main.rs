@@ -12,4 +12,5 @@ mod on_node;
 mod paper;
 mod radio;
 mod scenario_errors;
+mod sweep;
 mod tools;

@@ -16,14 +16,15 @@ pub enum ScenarioError {
     Syntax { file: PathBuf, line: usize, column: usize, message: String },
     #[error("{location}: key `{key}`: {message}")]
     Invalid { location: String, key: String, message: String },
-    #[error("--set {arg}: {message}")]
-    BadOverride { arg: String, message: String },
+    #[error("{origin}: {message}")]
+    BadOverride { origin: String, message: String },
 }
 
 /// One `--set key.path=value` override, value in TOML syntax.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Override {
-    pub arg: String,
+    /// Where the override came from, as errors name it: `--set ARG`, or a sweep file's line.
+    pub origin: String,
     pub path: Vec<String>,
     pub value: toml::Value,
 }
@@ -31,7 +32,8 @@ pub struct Override {
 impl Override {
     /// Parse `key.path=value`. Strings need TOML quotes: `name="x"`.
     pub fn parse(arg: &str) -> Result<Self, ScenarioError> {
-        let bad = |message: &str| ScenarioError::BadOverride { arg: arg.to_string(), message: message.to_string() };
+        let bad =
+            |message: &str| ScenarioError::BadOverride { origin: format!("--set {arg}"), message: message.to_string() };
         let (key, raw) = arg.split_once('=').ok_or_else(|| bad("expected key.path=value"))?;
         let path: Vec<String> = key.trim().split('.').map(|s| s.trim().to_string()).collect();
         if path.iter().any(String::is_empty) {
@@ -41,7 +43,16 @@ impl Override {
             .parse()
             .map_err(|_| bad(&format!("`{raw}` is not a TOML value (strings need quotes, e.g. name=\"x\")")))?;
         let value = doc.get("v").cloned().ok_or_else(|| bad("missing value"))?;
-        Ok(Override { arg: arg.to_string(), path, value })
+        Ok(Override { origin: format!("--set {arg}"), path, value })
+    }
+
+    /// An override of the dotted key `path` from elsewhere (a sweep file); `origin` names it.
+    pub fn at(origin: String, path: &str, value: toml::Value) -> Result<Self, ScenarioError> {
+        let segments: Vec<String> = path.split('.').map(|s| s.trim().to_string()).collect();
+        if segments.iter().any(String::is_empty) {
+            return Err(ScenarioError::BadOverride { origin, message: format!("`{path}`: empty key segment") });
+        }
+        Ok(Override { origin, path: segments, value })
     }
 
     fn apply(&self, root: &mut toml::Table) -> Result<(), ScenarioError> {
@@ -50,7 +61,7 @@ impl Override {
         if let toml::Value::Table(t) = doc {
             *root = t;
         }
-        result.map_err(|message| ScenarioError::BadOverride { arg: self.arg.clone(), message })
+        result.map_err(|message| ScenarioError::BadOverride { origin: self.origin.clone(), message })
     }
 }
 
@@ -141,8 +152,28 @@ pub fn load(file: &Path, overrides: &[Override]) -> Result<Scenario, ScenarioErr
     parse(&text, file, overrides)
 }
 
-/// Parse scenario text; `file` names it in errors.
-pub fn parse(text: &str, file: &Path, overrides: &[Override]) -> Result<Scenario, ScenarioError> {
+/// `file:line:column` of the key at dotted `key` (a serde_path_to_error path) in `text`.
+pub(crate) fn location_of(text: &str, spanned: &DeTable<'_>, file: &Path, key: &str) -> String {
+    location_of_segments(text, spanned, file, &path_segments(key))
+}
+
+/// `file:line:column` of the key at TOML key `segments` (each one table key, dots and all).
+pub(crate) fn location_of_segments(text: &str, spanned: &DeTable<'_>, file: &Path, segments: &[String]) -> String {
+    match locate(spanned, segments) {
+        Some((span, exact)) => {
+            let at = line_col(text, span.start);
+            let note = if exact { "" } else { " (in this table; the key itself is absent)" };
+            format!("{}:{}:{}{note}", file.display(), at.line, at.column)
+        }
+        None => format!("{} (key absent, default used)", file.display()),
+    }
+}
+
+/// Parse TOML text twice: with spans (for error locations) and as a plain table.
+pub(crate) fn parse_toml<'t>(
+    text: &'t str,
+    file: &Path,
+) -> Result<(toml::Spanned<DeTable<'t>>, toml::Table), ScenarioError> {
     let spanned = DeTable::parse(text).map_err(|e| {
         let at = line_col(text, e.span().map_or(0, |s| s.start));
         ScenarioError::Syntax {
@@ -152,12 +183,18 @@ pub fn parse(text: &str, file: &Path, overrides: &[Override]) -> Result<Scenario
             message: e.message().to_string(),
         }
     })?;
-    let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| ScenarioError::Syntax {
+    let table: toml::Table = text.parse().map_err(|e: toml::de::Error| ScenarioError::Syntax {
         file: file.to_path_buf(),
         line: 1,
         column: 1,
         message: e.message().to_string(),
     })?;
+    Ok((spanned, table))
+}
+
+/// Parse scenario text; `file` names it in errors.
+pub fn parse(text: &str, file: &Path, overrides: &[Override]) -> Result<Scenario, ScenarioError> {
+    let (spanned, mut table) = parse_toml(text, file)?;
     for o in overrides {
         o.apply(&mut table)?;
     }
@@ -166,17 +203,13 @@ pub fn parse(text: &str, file: &Path, overrides: &[Override]) -> Result<Scenario
         // The last override that wrote at or above this key is responsible for it.
         if let Some(o) = overrides.iter().rev().find(|o| segments.starts_with(&o.path) || o.path.starts_with(&segments))
         {
-            return ScenarioError::Invalid { location: format!("--set {}", o.arg), key: key.to_string(), message };
+            return ScenarioError::Invalid { location: o.origin.clone(), key: key.to_string(), message };
         }
-        let location = match locate(spanned.get_ref(), &segments) {
-            Some((span, exact)) => {
-                let at = line_col(text, span.start);
-                let note = if exact { "" } else { " (in this table; the key itself is absent)" };
-                format!("{}:{}:{}{note}", file.display(), at.line, at.column)
-            }
-            None => format!("{} (key absent, default used)", file.display()),
-        };
-        ScenarioError::Invalid { location, key: key.to_string(), message }
+        ScenarioError::Invalid {
+            location: location_of(text, spanned.get_ref(), file, key),
+            key: key.to_string(),
+            message,
+        }
     };
     let scenario: Scenario = serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
         let key = e.path().to_string();

@@ -220,34 +220,7 @@ fn write_experiment(scenario: &crate::Scenario, base: &Path, dir: &Path) -> Resu
     use crate::plot::{Series, line_chart};
     use plotters::style::RGBColor;
     let res = crate::experiment::run_experiment(scenario, base, |_| {})?;
-    let sum = |f: &dyn Fn(&Summary) -> u64| res.runs.iter().map(f).sum::<u64>();
-    let first = res.runs.first().ok_or(crate::experiment::ExperimentError::NoData)?;
-    let per = |f: &dyn Fn(&calib::metrics::ErrorStats) -> f64| -> std::collections::BTreeMap<String, f64> {
-        res.methods.iter().map(|m| (m.name.clone(), f(&m.stats))).collect()
-    };
-    let summary = Summary {
-        scenario: scenario.name.clone(),
-        seed: scenario.seed,
-        nodes: scenario.nodes.count,
-        periods: scenario.periods,
-        protocol: first.protocol,
-        radio: first.radio,
-        rng: first.rng,
-        frames: sum(&|s| s.frames),
-        receptions: sum(&|s| s.receptions),
-        lost_receptions: sum(&|s| s.lost_receptions),
-        range_estimates: sum(&|s| s.range_estimates),
-        missing_estimates: sum(&|s| s.missing_estimates),
-        counter_wraps: sum(&|s| s.counter_wraps),
-        ranging_rmse_m: per(&|s| s.rmse),
-        ranging_mean_error_m: per(&|s| s.mean),
-        ranging_max_abs_error_m: per(&|s| s.abs_quantiles.last().map_or(f64::NAN, |q| q.1)),
-        trace: None,
-        localization_rmse_m: res.localization.iter().cloned().collect(),
-        bytes_per_node_per_period: None,
-        curve: res.curve.clone(),
-        experiment: Some(res.summary()),
-    };
+    let summary = experiment_summary(scenario, &res)?;
     let write = |name: &str, text: String| {
         let path = dir.join(name);
         fs::write(&path, text).map_err(io(&path))
@@ -323,4 +296,48 @@ fn write_experiment(scenario: &crate::Scenario, base: &Path, dir: &Path) -> Resu
         &hist,
     )?;
     Ok(summary)
+}
+
+/// The summary of a validated scenario's run, written nowhere: a calibration experiment when
+/// it has one (paths resolved against `base`, its directory), else a plain run. What
+/// `catoa sweep` records per run; equal to the summary.json `catoa run` writes.
+pub fn run_summary(scenario: &crate::Scenario, base: &Path) -> Result<Summary, OutputError> {
+    match scenario.experiment {
+        Some(_) => experiment_summary(scenario, &crate::experiment::run_experiment(scenario, base, |_| {})?),
+        None => Ok(run_scenario(scenario, None, false)?.summary),
+    }
+}
+
+fn experiment_summary(
+    scenario: &crate::Scenario,
+    res: &crate::experiment::ExperimentResult,
+) -> Result<Summary, OutputError> {
+    let sum = |f: &dyn Fn(&Summary) -> u64| res.runs.iter().map(f).sum::<u64>();
+    let first = res.runs.first().ok_or(crate::experiment::ExperimentError::NoData)?;
+    let per = |f: &dyn Fn(&calib::metrics::ErrorStats) -> f64| -> std::collections::BTreeMap<String, f64> {
+        res.methods.iter().map(|m| (m.name.clone(), f(&m.stats))).collect()
+    };
+    Ok(Summary {
+        scenario: scenario.name.clone(),
+        seed: scenario.seed,
+        nodes: scenario.nodes.count,
+        periods: scenario.periods,
+        protocol: first.protocol,
+        radio: first.radio,
+        rng: first.rng,
+        frames: sum(&|s| s.frames),
+        receptions: sum(&|s| s.receptions),
+        lost_receptions: sum(&|s| s.lost_receptions),
+        range_estimates: sum(&|s| s.range_estimates),
+        missing_estimates: sum(&|s| s.missing_estimates),
+        counter_wraps: sum(&|s| s.counter_wraps),
+        ranging_rmse_m: per(&|s| s.rmse),
+        ranging_mean_error_m: per(&|s| s.mean),
+        ranging_max_abs_error_m: per(&|s| s.abs_quantiles.last().map_or(f64::NAN, |q| q.1)),
+        trace: None,
+        localization_rmse_m: res.localization.iter().cloned().collect(),
+        bytes_per_node_per_period: None,
+        curve: res.curve.clone(),
+        experiment: Some(res.summary()),
+    })
 }

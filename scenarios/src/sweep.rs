@@ -1,0 +1,464 @@
+//! Sweeps: one scenario run over a grid of key values × Monte Carlo seeds, in parallel, with
+//! one row per run and an aggregate (mean and 95 % interval per method) per grid point.
+//!
+//! Every run is an independent scenario (its own seed, its own streams), so the rows do not
+//! depend on how rayon schedules them; they are collected in expansion order.
+
+use crate::load::{Override, ScenarioError, location_of, location_of_segments, parse_toml};
+use crate::output::{OutputError, run_summary};
+use crate::schema::Scenario;
+use crate::summary::Summary;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    #[error("run {run} ({point}): {source}")]
+    Run { run: usize, point: String, source: Box<OutputError> },
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{0}: exists and is not a catoa sweep directory (no aggregate.json); refusing to replace it")]
+    NotOurs(PathBuf),
+}
+
+/// The sweep file as written.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SweepFile {
+    name: String,
+    /// The scenario to sweep, relative to the sweep file.
+    scenario: PathBuf,
+    seeds: Seeds,
+    /// Fixed overrides for every run: dotted keys (or nested tables) → values.
+    #[serde(default)]
+    set: toml::Table,
+    /// The grid: dotted keys (or nested tables) → arrays of values; runs are the product.
+    #[serde(default)]
+    grid: toml::Table,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(untagged)]
+enum Seeds {
+    List(Vec<u64>),
+    Range(SeedRange),
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SeedRange {
+    first: u64,
+    count: u64,
+}
+
+/// One run of a sweep: its grid point, seed and the scenario as it will run.
+#[derive(Clone, Debug)]
+pub struct SweepRun {
+    pub index: usize,
+    /// Index of the grid point (runs with the same point differ only in seed).
+    pub point: usize,
+    /// (dotted key, value) of the grid point, in the sweep file's key order.
+    pub values: Vec<(String, toml::Value)>,
+    pub seed: u64,
+    pub scenario: Scenario,
+}
+
+/// A sweep ready to run: every run's scenario loaded and validated.
+#[derive(Clone, Debug)]
+pub struct Sweep {
+    pub name: String,
+    pub file: PathBuf,
+    pub scenario_file: PathBuf,
+    pub keys: Vec<String>,
+    pub seeds: Vec<u64>,
+    pub runs: Vec<SweepRun>,
+    pub text: String,
+}
+
+/// One flattened entry of `[set]` or `[grid]`.
+struct Entry {
+    /// The dotted scenario key.
+    key: String,
+    value: toml::Value,
+    /// The TOML keys that lead to it in the sweep file (a quoted key may hold dots).
+    segments: Vec<String>,
+}
+
+/// Flatten a table of dotted keys / nested tables.
+fn flatten(table: &toml::Table, prefix: &[String], out: &mut Vec<Entry>) {
+    for (k, v) in table {
+        let mut segments = prefix.to_vec();
+        segments.push(k.clone());
+        match v {
+            toml::Value::Table(t) => flatten(t, &segments, out),
+            other => out.push(Entry { key: segments[1..].join("."), value: other.clone(), segments }),
+        }
+    }
+}
+
+/// Read a sweep file and load every run's scenario (so a bad key or value fails before any
+/// run starts). `overrides` (from `--set`) apply to every run, after the file's `[set]`.
+pub fn load_sweep(file: &Path, overrides: &[Override]) -> Result<Sweep, ScenarioError> {
+    let text = fs::read_to_string(file).map_err(|source| ScenarioError::Io { file: file.to_path_buf(), source })?;
+    let (spanned, table) = parse_toml(&text, file)?;
+    let invalid = |key: &str, message: String| ScenarioError::Invalid {
+        location: location_of(&text, spanned.get_ref(), file, key),
+        key: key.to_string(),
+        message,
+    };
+    let sweep: SweepFile = serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+        let message = match e.path().to_string().as_str() {
+            "seeds" => "expected a list of seeds, e.g. [1, 2, 3], or { first = 1, count = 10 }".to_string(),
+            _ => e.inner().message().to_string(),
+        };
+        invalid(&e.path().to_string(), message)
+    })?;
+    if sweep.name.is_empty() || sweep.name.contains(['/', '\\']) {
+        return Err(invalid("name", "must be a non-empty name without path separators".into()));
+    }
+    let seeds: Vec<u64> = match &sweep.seeds {
+        Seeds::List(v) => v.clone(),
+        Seeds::Range(r) => (0..r.count).map(|k| r.first.saturating_add(k)).collect(),
+    };
+    if seeds.is_empty() {
+        return Err(invalid("seeds", "at least one seed".into()));
+    }
+    if let Some(dup) = seeds.iter().enumerate().find(|(k, s)| seeds[..*k].contains(s)) {
+        return Err(invalid("seeds", format!("seed {} is listed twice", dup.1)));
+    }
+    let base = file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let scenario_file = base.join(&sweep.scenario);
+    let origin = |segments: &[String]| location_of_segments(&text, spanned.get_ref(), file, segments);
+    let invalid_at = |e: &Entry, message: &str| ScenarioError::Invalid {
+        location: origin(&e.segments),
+        key: e.segments.join("."),
+        message: message.to_string(),
+    };
+
+    let mut fixed = Vec::new();
+    flatten(&sweep.set, &["set".to_string()], &mut fixed);
+    let mut grid = Vec::new();
+    flatten(&sweep.grid, &["grid".to_string()], &mut grid);
+    let mut fixed_overrides = Vec::new();
+    for e in &fixed {
+        if e.key == "seed" {
+            return Err(invalid_at(e, "seeds come from `seeds`"));
+        }
+        let at = format!("{}: set `{}` = {}", origin(&e.segments), e.key, e.value);
+        fixed_overrides.push(Override::at(at, &e.key, e.value.clone())?);
+    }
+    let mut axes: Vec<(String, String, Vec<toml::Value>)> = Vec::new();
+    for e in grid {
+        if e.key == "seed" {
+            return Err(invalid_at(&e, "seeds come from `seeds`, not the grid"));
+        }
+        let toml::Value::Array(values) = &e.value else {
+            return Err(invalid_at(&e, "a grid key takes an array of values"));
+        };
+        if values.is_empty() {
+            return Err(invalid_at(&e, "an empty list of values gives no runs"));
+        }
+        axes.push((e.key.clone(), origin(&e.segments), values.clone()));
+    }
+
+    // The grid's product, last key fastest, then seeds innermost.
+    let points: usize = axes.iter().map(|a| a.2.len()).product();
+    let mut runs = Vec::with_capacity(points * seeds.len());
+    for point in 0..points {
+        let mut rest = point;
+        let mut values = Vec::with_capacity(axes.len());
+        let mut point_overrides = fixed_overrides.clone();
+        for (key, at, vals) in axes.iter().rev() {
+            let v = vals[rest % vals.len()].clone();
+            rest /= vals.len();
+            point_overrides.push(Override::at(format!("{at}: grid `{key}` = {v}"), key, v.clone())?);
+            values.push((key.clone(), v));
+        }
+        values.reverse();
+        point_overrides.extend_from_slice(overrides);
+        for &seed in &seeds {
+            let mut all = point_overrides.clone();
+            all.push(Override::at(
+                format!("{}: seed {seed}", origin(&["seeds".to_string()])),
+                "seed",
+                toml::Value::Integer(seed as i64),
+            )?);
+            let scenario = crate::load::load(&scenario_file, &all)?;
+            runs.push(SweepRun { index: runs.len(), point, values: values.clone(), seed, scenario });
+        }
+    }
+    Ok(Sweep {
+        name: sweep.name,
+        file: file.to_path_buf(),
+        scenario_file,
+        keys: axes.into_iter().map(|a| a.0).collect(),
+        seeds,
+        runs,
+        text,
+    })
+}
+
+/// One run's result.
+#[derive(Clone, Debug, Serialize)]
+pub struct SweepRow {
+    pub run: usize,
+    pub point: usize,
+    pub seed: u64,
+    /// The grid point: dotted key → value.
+    pub values: BTreeMap<String, toml::Value>,
+    pub summary: Summary,
+}
+
+/// Mean and two-sided 95 % Student-t interval of one metric over a grid point's seeds.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Aggregate {
+    pub n: usize,
+    pub mean: f64,
+    /// Sample standard deviation (n − 1); NaN for n = 1.
+    pub std: f64,
+    pub ci95_low: f64,
+    pub ci95_high: f64,
+}
+
+/// Aggregate of finite values (NaN fields when there are none; the interval is NaN for one).
+pub fn aggregate(values: &[f64]) -> Aggregate {
+    let v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    let n = v.len();
+    if n == 0 {
+        return Aggregate { n, mean: f64::NAN, std: f64::NAN, ci95_low: f64::NAN, ci95_high: f64::NAN };
+    }
+    let mean = v.iter().sum::<f64>() / n as f64;
+    if n == 1 {
+        return Aggregate { n, mean, std: f64::NAN, ci95_low: f64::NAN, ci95_high: f64::NAN };
+    }
+    let std = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt();
+    let half = student_t_975(n - 1) * std / (n as f64).sqrt();
+    Aggregate { n, mean, std, ci95_low: mean - half, ci95_high: mean + half }
+}
+
+/// The 0.975 quantile of Student's t with `df` degrees of freedom: exact table to 30, then
+/// the Cornish–Fisher expansion around z = 1.959964 (error < 1e-5 for df > 30).
+pub fn student_t_975(df: usize) -> f64 {
+    const TABLE: [f64; 30] = [
+        12.706205, 4.302653, 3.182446, 2.776445, 2.570582, 2.446912, 2.364624, 2.306004, 2.262157, 2.228139, 2.200985,
+        2.178813, 2.160369, 2.144787, 2.131450, 2.119905, 2.109816, 2.100922, 2.093024, 2.085963, 2.079614, 2.073873,
+        2.068658, 2.063899, 2.059539, 2.055529, 2.051831, 2.048407, 2.045230, 2.042272,
+    ];
+    if (1..=30).contains(&df) {
+        return TABLE[df - 1];
+    }
+    let z = 1.959_963_984_540_054_f64;
+    let n = df.max(1) as f64;
+    let g1 = (z.powi(3) + z) / 4.0;
+    let g2 = (5.0 * z.powi(5) + 16.0 * z.powi(3) + 3.0 * z) / 96.0;
+    let g3 = (3.0 * z.powi(7) + 19.0 * z.powi(5) + 17.0 * z.powi(3) - 15.0 * z) / 384.0;
+    z + g1 / n + g2 / n.powi(2) + g3 / n.powi(3)
+}
+
+/// The metrics a row reports: `ranging_rmse_m.<method>` and `localization_rmse_m.<method>`.
+fn metrics(s: &Summary) -> Vec<(String, f64)> {
+    let mut out: Vec<(String, f64)> =
+        s.ranging_rmse_m.iter().map(|(m, v)| (format!("ranging_rmse_m.{m}"), *v)).collect();
+    out.extend(s.localization_rmse_m.iter().map(|(m, v)| (format!("localization_rmse_m.{m}"), *v)));
+    out
+}
+
+/// Run every run of `sweep` on rayon's pool; `progress(done, total)` after each run.
+pub fn run_sweep(sweep: &Sweep, progress: &(dyn Fn(usize, usize) + Sync)) -> Result<Vec<SweepRow>, SweepError> {
+    let base = sweep.scenario_file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let done = AtomicUsize::new(0);
+    let total = sweep.runs.len();
+    sweep
+        .runs
+        .par_iter()
+        .map(|r| {
+            let summary = run_summary(&r.scenario, base).map_err(|e| SweepError::Run {
+                run: r.index,
+                point: describe(&r.values, r.seed),
+                source: Box::new(e),
+            })?;
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+            Ok(SweepRow {
+                run: r.index,
+                point: r.point,
+                seed: r.seed,
+                values: r.values.iter().cloned().collect(),
+                summary,
+            })
+        })
+        .collect()
+}
+
+fn describe(values: &[(String, toml::Value)], seed: u64) -> String {
+    let mut parts: Vec<String> = values.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+    parts.push(format!("seed = {seed}"));
+    parts.join(", ")
+}
+
+/// A CSV field: TOML values as written, quoted when they hold a comma or quote.
+fn csv_field(v: &toml::Value) -> String {
+    let s = match v {
+        toml::Value::String(s) => s.clone(),
+        other => other.to_string(),
+    };
+    if s.contains([',', '"', '\n']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s }
+}
+
+/// The aggregate per grid point and metric, in row order.
+#[derive(Clone, Debug, Serialize)]
+pub struct PointAggregate {
+    pub point: usize,
+    pub values: BTreeMap<String, toml::Value>,
+    pub seeds: Vec<u64>,
+    pub metrics: BTreeMap<String, Aggregate>,
+}
+
+pub fn aggregate_points(rows: &[SweepRow]) -> Vec<PointAggregate> {
+    let mut points: Vec<PointAggregate> = Vec::new();
+    let mut samples: Vec<BTreeMap<String, Vec<f64>>> = Vec::new();
+    for r in rows {
+        if points.last().is_none_or(|p| p.point != r.point) {
+            points.push(PointAggregate {
+                point: r.point,
+                values: r.values.clone(),
+                seeds: Vec::new(),
+                metrics: BTreeMap::new(),
+            });
+            samples.push(BTreeMap::new());
+        }
+        let (p, s) = (points.last_mut().expect("pushed above"), samples.last_mut().expect("pushed above"));
+        p.seeds.push(r.seed);
+        for (m, v) in metrics(&r.summary) {
+            s.entry(m).or_default().push(v);
+        }
+    }
+    for (p, s) in points.iter_mut().zip(&samples) {
+        p.metrics = s.iter().map(|(m, v)| (m.clone(), aggregate(v))).collect();
+    }
+    points
+}
+
+/// Write OUT (default results/sweeps/<name>/): rows.csv, rows.json, aggregate.csv,
+/// aggregate.json and sweep.toml (the file as given). Staged and renamed into place.
+pub fn write_sweep(sweep: &Sweep, rows: &[SweepRow], out: Option<&Path>) -> Result<PathBuf, SweepError> {
+    let dir = out.map_or_else(|| Path::new("results").join("sweeps").join(&sweep.name), Path::to_path_buf);
+    if dir.exists() && !dir.join("aggregate.json").is_file() {
+        return Err(SweepError::NotOurs(dir));
+    }
+    let parent = dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let leaf = dir.file_name().map_or_else(|| "sweep".into(), |s| s.to_string_lossy().into_owned());
+    let staging = parent.join(format!(".{leaf}.partial-{}", std::process::id()));
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| SweepError::Io { path, source }
+    };
+    let result = (|| {
+        fs::create_dir_all(&staging).map_err(io(&staging))?;
+        let write = |name: &str, text: String| {
+            let path = staging.join(name);
+            fs::write(&path, text).map_err(io(&path))
+        };
+        let json = |name: &str, text: serde_json::Result<String>| {
+            write(name, text.map_err(|e| io(&staging.join(name))(std::io::Error::other(e)))? + "\n")
+        };
+        let mut columns: Vec<String> = Vec::new();
+        for r in rows {
+            for (m, _) in metrics(&r.summary) {
+                if !columns.contains(&m) {
+                    columns.push(m);
+                }
+            }
+        }
+        columns.sort();
+        let mut csv = String::from("run,point,seed");
+        for k in &sweep.keys {
+            csv.push(',');
+            csv.push_str(k);
+        }
+        for c in &columns {
+            csv.push(',');
+            csv.push_str(c);
+        }
+        csv.push('\n');
+        for r in rows {
+            csv.push_str(&format!("{},{},{}", r.run, r.point, r.seed));
+            for k in &sweep.keys {
+                csv.push(',');
+                csv.push_str(&r.values.get(k).map(csv_field).unwrap_or_default());
+            }
+            let m: BTreeMap<String, f64> = metrics(&r.summary).into_iter().collect();
+            for c in &columns {
+                csv.push(',');
+                if let Some(v) = m.get(c) {
+                    csv.push_str(&v.to_string());
+                }
+            }
+            csv.push('\n');
+        }
+        write("rows.csv", csv)?;
+        json("rows.json", serde_json::to_string_pretty(rows))?;
+        let points = aggregate_points(rows);
+        let mut agg = String::from("point");
+        for k in &sweep.keys {
+            agg.push(',');
+            agg.push_str(k);
+        }
+        agg.push_str(",metric,n,mean,std,ci95_low,ci95_high\n");
+        for p in &points {
+            for (m, a) in &p.metrics {
+                agg.push_str(&p.point.to_string());
+                for k in &sweep.keys {
+                    agg.push(',');
+                    agg.push_str(&p.values.get(k).map(csv_field).unwrap_or_default());
+                }
+                agg.push_str(&format!(",{m},{},{},{},{},{}\n", a.n, a.mean, a.std, a.ci95_low, a.ci95_high));
+            }
+        }
+        write("aggregate.csv", agg)?;
+        json("aggregate.json", serde_json::to_string_pretty(&points))?;
+        write("sweep.toml", sweep.text.clone())?;
+        if dir.exists() {
+            fs::remove_dir_all(&dir).map_err(io(&dir))?;
+        }
+        fs::rename(&staging, &dir).map_err(io(&dir))
+    })();
+    match result {
+        Ok(()) => Ok(dir),
+        Err(e) => {
+            let _ = fs::remove_dir_all(&staging);
+            Err(e)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn t_quantiles_match_published_tables() {
+        // Published two-sided 95 % critical values (e.g. NIST/SEMATECH e-Handbook, table 1.3.6.7.2).
+        for (df, t) in
+            [(1, 12.706), (2, 4.303), (4, 2.776), (10, 2.228), (30, 2.042), (40, 2.021), (60, 2.000), (120, 1.980)]
+        {
+            assert!((student_t_975(df) - t).abs() < 1.5e-3, "df {df}: {} vs {t}", student_t_975(df));
+        }
+        assert!((student_t_975(100_000) - 1.95996).abs() < 1e-4);
+    }
+
+    #[test]
+    fn aggregate_of_known_values() {
+        // 1, 2, 3: mean 2, s = 1, half-width t(2)·1/√3 = 4.302653/1.7320508.
+        let a = aggregate(&[1.0, 2.0, 3.0, f64::NAN]);
+        assert_eq!(a.n, 3);
+        assert!((a.mean - 2.0).abs() < 1e-15 && (a.std - 1.0).abs() < 1e-15);
+        assert!((a.ci95_high - (2.0 + 2.484138)).abs() < 1e-5, "{a:?}");
+        assert!(aggregate(&[5.0]).ci95_low.is_nan());
+    }
+}

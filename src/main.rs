@@ -69,10 +69,32 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// Real measurement logs.
+    Dataset {
+        #[command(subcommand)]
+        command: DatasetCommand,
+    },
     /// Characterise the radio model.
     Radio {
         #[command(subcommand)]
         command: RadioCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum DatasetCommand {
+    /// Grouped K-fold cross-validation (grouped by anchor height) of raw, constant,
+    /// shalaby2023 and catoa on a directory of the outdoor static UWB dataset's layout
+    /// (`height_<cm>cm/<m>m.csv`, directly or one level down): writes OUT/summary.json,
+    /// folds.csv, predictions.csv and error-vs-level.png.
+    Eval {
+        dir: PathBuf,
+        /// Output directory.
+        #[arg(long, default_value = "results/real-data/los")]
+        out: PathBuf,
+        /// Number of folds (at most the number of anchor heights).
+        #[arg(long, default_value_t = 5)]
+        folds: usize,
     },
 }
 
@@ -185,6 +207,28 @@ fn run(cli: Cli) -> Result<()> {
                 );
             }
             println!("-> {}", dir.join("aggregate.csv").display());
+        }
+        Command::Dataset { command: DatasetCommand::Eval { dir, out, folds } } => {
+            let s = scenarios::real_data::eval_to_dir(&dir, &out, folds, |line| eprintln!("{line}"))?;
+            let skipped: usize = s.skipped.values().sum();
+            println!(
+                "{}: {} rows read, {} imported, {} skipped {:?}, {} files ({} empty)",
+                s.dataset,
+                s.import.rows_read,
+                s.rows,
+                skipped,
+                s.skipped,
+                s.import.files,
+                s.import.empty_files.len()
+            );
+            for (m, rmse) in &s.ranging_rmse_m {
+                let extra = match (s.nll.get(m), s.coverage_95.get(m)) {
+                    (Some(n), Some(c)) => format!(", NLL {n:.3}, 95 % coverage {:.3}", c),
+                    _ => String::new(),
+                };
+                println!("  {m:12} ranging RMSE {rmse:.4} m{extra}");
+            }
+            println!("-> {}", out.join("summary.json").display());
         }
         Command::Radio { command: RadioCommand::BiasSweep { out, scenario, set, seed } } => {
             let cfg = match scenario {

@@ -11,6 +11,7 @@ mod motion;
 mod on_node;
 mod paper;
 mod radio;
+mod real_data;
 mod scenario_errors;
 mod sweep;
 mod tools;

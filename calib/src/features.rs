@@ -49,9 +49,20 @@ pub fn antenna_features(r: &AntennaRegisters, prf: Prf, antenna: usize) -> Resul
             return Err(FeatureError::BadRegister { antenna, field, value });
         }
     }
-    let p_r = 10.0 * (r.cir_pwr * 131_072.0 / (r.rxpacc * r.rxpacc)).log10() - prf.a_db();
+    let p_r = rx_level_dbm(r.cir_pwr, r.rxpacc, prf);
     let p_f = 20.0 * (r.fp_ampl2 / r.std_noise).log10();
     Ok([p_r, p_f])
+}
+
+/// Received level from CIR_PWR and RXPACC, dBm (the DW1000 user manual §4.7.2; it is P_R).
+pub fn rx_level_dbm(cir_pwr: f64, rxpacc: f64, prf: Prf) -> f64 {
+    10.0 * (cir_pwr * 131_072.0 / (rxpacc * rxpacc)).log10() - prf.a_db()
+}
+
+/// First-path level from FP_AMPL1..3 and RXPACC, dBm (user manual §4.7.1).
+pub fn fp_level_dbm(fp_ampl: [f64; 3], rxpacc: f64, prf: Prf) -> f64 {
+    let power: f64 = fp_ampl.iter().map(|a| a * a).sum();
+    10.0 * (power / (rxpacc * rxpacc)).log10() - prf.a_db()
 }
 
 /// The feature vector of one received frame: [P_R, P_F] of antenna 0, then antenna 1, …,

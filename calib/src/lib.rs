@@ -7,6 +7,7 @@
 pub mod baselines;
 pub mod calibrator;
 pub mod cold_start;
+pub mod dataset;
 pub mod dw1000;
 pub mod features;
 pub mod gp;

@@ -8,6 +8,7 @@ pub mod oracle;
 pub mod output;
 pub mod plot;
 pub mod radio_report;
+pub mod real_data;
 pub mod run;
 pub mod schema;
 pub mod summary;

@@ -101,6 +101,27 @@ impl Shalaby2023 {
         let pairs: Vec<(usize, usize, f64)> =
             usable.iter().map(|m| (m.i, m.j, m.raw_range_m - m.true_range_m)).collect();
         let delays_m = robust_delays(nodes, &pairs);
+        Self::fit_curves(delays_m, &usable)
+    }
+
+    /// One link (a tag and an anchor, as in single-link logs): per-node delays cannot be told
+    /// from the spline's constant, so the delays are zero and the bias spline takes it all.
+    pub fn fit_single_link(train: &[PairMeasurement]) -> Result<Shalaby2023, FitError> {
+        let nodes = train.iter().map(|m| m.i.max(m.j) + 1).max().unwrap_or(0);
+        if let Some(m) = train.iter().find(|m| (m.i, m.j) != (train[0].i, train[0].j)) {
+            return Err(FitError::Data {
+                method: "shalaby2023",
+                message: format!("single-link fit given pairs ({}, {}) and ({}, {})", train[0].i, train[0].j, m.i, m.j),
+            });
+        }
+        let usable: Vec<&PairMeasurement> =
+            train.iter().filter(|m| (m.raw_range_m - m.true_range_m).is_finite()).collect();
+        Self::fit_curves(vec![0.0; nodes], &usable)
+    }
+
+    /// Steps 2 and 3 after the delays.
+    fn fit_curves(delays_m: Vec<f64>, usable: &[&PairMeasurement]) -> Result<Shalaby2023, FitError> {
+        let err = |message: String| FitError::Data { method: "shalaby2023", message };
         // Step 2: bias left after the delays against the lifted power.
         let mut pts: Vec<(f64, f64)> = usable
             .iter()

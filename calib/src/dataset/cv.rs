@@ -1,0 +1,222 @@
+//! Grouped K-fold cross-validation of the calibration methods on single-link logs: the groups
+//! are the anchor heights, so no height is in both a fold's training and test rows.
+//!
+//! Methods: `raw` (the device's range), `constant` (one offset: the training rows' mean
+//! error, with their variance), `shalaby2023` (spline against the lifted first-path power,
+//! rolling-std σ; `Shalaby2023::fit_single_link`), `catoa` (the heteroscedastic SVGP on
+//! [P_R, P_F], trained with the pair bound, eq. 8, on the tag–anchor pair).
+
+use super::outdoor::OutdoorRow;
+use crate::baselines::catoa::Catoa;
+use crate::baselines::shalaby2023::Shalaby2023;
+use crate::baselines::{Calibration, Corrected, FitError, PairMeasurement};
+use crate::metrics::{error_stats, uncertainty_stats};
+use crate::model::{ModelConfig, PairSet, TrainError, train_pairwise};
+use serde::Serialize;
+
+pub const METHODS: [&str; 4] = ["raw", "constant", "shalaby2023", "catoa"];
+
+#[derive(Debug, thiserror::Error)]
+pub enum CvError {
+    #[error("{folds} folds need at least {folds} anchor heights; the data has {groups}")]
+    TooFewGroups { folds: usize, groups: usize },
+    #[error("at least 2 folds, got {0}")]
+    Folds(usize),
+    #[error("fold {fold}: {source}")]
+    Fit { fold: usize, source: FitError },
+    #[error("fold {fold}: training the CATOA model failed: {source}")]
+    Train { fold: usize, source: TrainError },
+    #[error("fold {fold}: {method} could not correct test row {file}:{line}")]
+    Uncorrected { fold: usize, method: &'static str, file: String, line: usize },
+}
+
+/// One offset (and the residual variance) from the training rows.
+pub struct Constant {
+    pub offset_m: f64,
+    pub variance_m2: f64,
+}
+
+impl Constant {
+    pub fn fit(train: &[PairMeasurement]) -> Constant {
+        let e: Vec<f64> = train.iter().map(|m| m.raw_range_m - m.true_range_m).collect();
+        let n = e.len().max(1) as f64;
+        let offset_m = e.iter().sum::<f64>() / n;
+        let variance_m2 = e.iter().map(|x| (x - offset_m).powi(2)).sum::<f64>() / n;
+        Constant { offset_m, variance_m2 }
+    }
+}
+
+impl Calibration for Constant {
+    fn name(&self) -> &'static str {
+        "constant"
+    }
+    fn correct(&self, m: &PairMeasurement) -> Option<Corrected> {
+        Some(Corrected { range_m: m.raw_range_m - self.offset_m, variance_m2: Some(self.variance_m2) })
+    }
+    fn parameters(&self) -> usize {
+        2
+    }
+}
+
+/// One test row's result under one method.
+#[derive(Clone, Debug, Serialize)]
+pub struct Prediction {
+    /// Index into the rows given to `grouped_cv`.
+    pub row: usize,
+    pub fold: usize,
+    pub method: &'static str,
+    /// The correction subtracted from the device range, m (its fitted bias).
+    pub correction_m: f64,
+    /// Predicted σ of the corrected range, m (methods with a variance).
+    pub sigma_m: Option<f64>,
+    /// Corrected − true range, m.
+    pub error_m: f64,
+}
+
+/// Per fold and method, or pooled over folds.
+#[derive(Clone, Debug, Serialize)]
+pub struct Score {
+    pub method: &'static str,
+    pub rows: usize,
+    pub rmse_m: f64,
+    pub mean_error_m: f64,
+    pub nll: Option<f64>,
+    pub coverage_95: Option<f64>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Fold {
+    pub fold: usize,
+    pub test_heights_m: Vec<f64>,
+    pub train_rows: usize,
+    pub test_rows: usize,
+    pub scores: Vec<Score>,
+}
+
+#[derive(Clone, Debug)]
+pub struct CvResult {
+    pub folds: Vec<Fold>,
+    /// Over every row (each is tested once).
+    pub pooled: Vec<Score>,
+    pub predictions: Vec<Prediction>,
+}
+
+/// The CATOA settings for two features and a few ten thousand rows.
+pub fn default_model_config() -> ModelConfig {
+    ModelConfig {
+        inducing_b: 16,
+        inducing_g: 8,
+        adam: crate::model::AdamConfig { max_iterations: 800, learning_rate: 0.02, ..Default::default() },
+        batch_size: Some(4096),
+        ..ModelConfig::default()
+    }
+}
+
+/// Fold of each distinct anchor height: heights sorted, the k-th to fold k mod `folds`.
+pub fn fold_of_heights(rows: &[OutdoorRow], folds: usize) -> Result<Vec<(f64, usize)>, CvError> {
+    if folds < 2 {
+        return Err(CvError::Folds(folds));
+    }
+    let mut heights: Vec<f64> = rows.iter().map(|r| r.anchor_height_m).collect();
+    heights.sort_by(f64::total_cmp);
+    heights.dedup();
+    if heights.len() < folds {
+        return Err(CvError::TooFewGroups { folds, groups: heights.len() });
+    }
+    Ok(heights.into_iter().enumerate().map(|(k, h)| (h, k % folds)).collect())
+}
+
+fn score(method: &'static str, preds: &[&Prediction]) -> Score {
+    let errors: Vec<f64> = preds.iter().map(|p| p.error_m).collect();
+    let st = error_stats(&errors);
+    let variances: Option<Vec<f64>> = preds.iter().map(|p| p.sigma_m.map(|s| s * s)).collect();
+    let u = variances.filter(|v| !v.is_empty()).map(|v| uncertainty_stats(&errors, &v));
+    Score {
+        method,
+        rows: errors.len(),
+        rmse_m: st.rmse,
+        mean_error_m: st.mean,
+        nll: u.as_ref().map(|u| u.nll),
+        coverage_95: u.as_ref().map(|u| u.coverage_95),
+    }
+}
+
+/// Run the grouped cross-validation; `progress` gets a line per step.
+pub fn grouped_cv(
+    rows: &[OutdoorRow],
+    folds: usize,
+    model: &ModelConfig,
+    mut progress: impl FnMut(&str),
+) -> Result<CvResult, CvError> {
+    let assignment = fold_of_heights(rows, folds)?;
+    let fold_of = |h: f64| assignment.iter().find(|(x, _)| *x == h).map_or(0, |a| a.1);
+    let data: Vec<PairMeasurement> = rows.iter().map(OutdoorRow::measurement).collect();
+    let mut out = CvResult { folds: Vec::new(), pooled: Vec::new(), predictions: Vec::new() };
+    for fold in 0..folds {
+        let (mut train, mut test) = (Vec::new(), Vec::new());
+        for (k, r) in rows.iter().enumerate() {
+            if fold_of(r.anchor_height_m) == fold { test.push(k) } else { train.push(k) }
+        }
+        let train_m: Vec<PairMeasurement> = train.iter().map(|&k| data[k].clone()).collect();
+        progress(&format!("fold {}/{folds}: {} training rows, {} test rows", fold + 1, train.len(), test.len()));
+        let mut methods: Vec<Box<dyn Calibration>> = Vec::new();
+        for name in METHODS {
+            methods.push(match name {
+                "raw" => Box::new(crate::baselines::raw::Raw),
+                "constant" => Box::new(Constant::fit(&train_m)),
+                "shalaby2023" => {
+                    Box::new(Shalaby2023::fit_single_link(&train_m).map_err(|source| CvError::Fit { fold, source })?)
+                }
+                _ => {
+                    progress(&format!("fold {}/{folds}: training catoa", fold + 1));
+                    let set = PairSet {
+                        features_a: train_m.iter().map(|m| m.features_a.clone()).collect(),
+                        features_c: train_m.iter().map(|m| m.features_c.clone()).collect(),
+                        tof_error_s: train_m
+                            .iter()
+                            .map(|m| (m.raw_range_m - m.true_range_m) / crate::cold_start::SPEED_OF_LIGHT_MPS)
+                            .collect(),
+                        i: train_m.iter().map(|m| m.i).collect(),
+                        j: train_m.iter().map(|m| m.j).collect(),
+                        nodes: 2,
+                    };
+                    let trained =
+                        train_pairwise(model, &set, |_| {}).map_err(|source| CvError::Train { fold, source })?;
+                    Box::new(Catoa { offsets_s: trained.node_offsets_s.clone(), model: trained })
+                }
+            });
+        }
+        let start = out.predictions.len();
+        for method in &methods {
+            for &k in &test {
+                let m = &data[k];
+                let c = method.correct(m).ok_or_else(|| CvError::Uncorrected {
+                    fold,
+                    method: method.name(),
+                    file: rows[k].file.clone(),
+                    line: rows[k].line,
+                })?;
+                out.predictions.push(Prediction {
+                    row: k,
+                    fold,
+                    method: method.name(),
+                    correction_m: m.raw_range_m - c.range_m,
+                    sigma_m: c.variance_m2.map(f64::sqrt),
+                    error_m: c.range_m - m.true_range_m,
+                });
+            }
+        }
+        let mine = &out.predictions[start..];
+        let scores = METHODS
+            .iter()
+            .map(|&name| score(name, &mine.iter().filter(|p| p.method == name).collect::<Vec<_>>()))
+            .collect();
+        let test_heights_m = assignment.iter().filter(|a| a.1 == fold).map(|a| a.0).collect();
+        out.folds.push(Fold { fold, test_heights_m, train_rows: train.len(), test_rows: test.len(), scores });
+    }
+    out.pooled = METHODS
+        .iter()
+        .map(|&name| score(name, &out.predictions.iter().filter(|p| p.method == name).collect::<Vec<_>>()))
+        .collect();
+    Ok(out)
+}

@@ -1,0 +1,211 @@
+//! `catoa dataset eval`: import a directory of real single-link logs (calib::dataset), run
+//! the grouped cross-validation and write OUT: summary.json, folds.csv, predictions.csv and
+//! error-vs-level.png.
+
+use crate::plot::{PlotError, Series, line_chart};
+use calib::dataset::cv::{CvError, CvResult, METHODS, grouped_cv};
+use calib::dataset::outdoor::{DatasetError, ImportReport, OutdoorRow, import_dir};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum RealDataError {
+    #[error(transparent)]
+    Dataset(#[from] DatasetError),
+    #[error(transparent)]
+    Cv(#[from] CvError),
+    #[error(transparent)]
+    Plot(#[from] PlotError),
+    #[error("{0}: no row could be imported (see the skipped counts: {1})")]
+    NoRows(PathBuf, String),
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{0}: exists and is not a catoa dataset-eval directory (no summary.json); refusing to replace it")]
+    NotOurs(PathBuf),
+}
+
+/// summary.json of a dataset evaluation.
+#[derive(Clone, Debug, Serialize)]
+pub struct DatasetSummary {
+    pub dataset: String,
+    pub folds: usize,
+    pub grouped_by: &'static str,
+    /// Rows imported (used).
+    pub rows: usize,
+    /// Skipped rows by reason.
+    pub skipped: BTreeMap<String, usize>,
+    pub import: ImportReport,
+    pub ranging_rmse_m: BTreeMap<String, f64>,
+    pub ranging_mean_error_m: BTreeMap<String, f64>,
+    /// Methods with a variance only.
+    pub nll: BTreeMap<String, f64>,
+    pub coverage_95: BTreeMap<String, f64>,
+}
+
+const COLORS: [(u8, u8, u8); 4] = [(127, 127, 127), (148, 103, 189), (255, 127, 14), (31, 119, 180)];
+
+/// Evaluate `dir` into `out` (staged, renamed into place). Returns the summary.
+pub fn eval_to_dir(
+    dir: &Path,
+    out: &Path,
+    folds: usize,
+    progress: impl FnMut(&str),
+) -> Result<DatasetSummary, RealDataError> {
+    if out.exists() && !out.join("summary.json").is_file() {
+        return Err(RealDataError::NotOurs(out.to_path_buf()));
+    }
+    let (rows, report) = import_dir(dir)?;
+    if rows.is_empty() {
+        return Err(RealDataError::NoRows(dir.to_path_buf(), format!("{:?}", report.skipped)));
+    }
+    let cv = grouped_cv(&rows, folds, &calib::dataset::cv::default_model_config(), progress)?;
+    let pick = |f: &dyn Fn(&calib::dataset::cv::Score) -> Option<f64>| -> BTreeMap<String, f64> {
+        cv.pooled.iter().filter_map(|s| f(s).map(|v| (s.method.to_string(), v))).collect()
+    };
+    let summary = DatasetSummary {
+        dataset: dir.display().to_string(),
+        folds,
+        grouped_by: "anchor_height_m",
+        rows: rows.len(),
+        skipped: report.skipped.clone(),
+        import: report,
+        ranging_rmse_m: pick(&|s| Some(s.rmse_m)),
+        ranging_mean_error_m: pick(&|s| Some(s.mean_error_m)),
+        nll: pick(&|s| s.nll),
+        coverage_95: pick(&|s| s.coverage_95),
+    };
+    let parent = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let leaf = out.file_name().map_or_else(|| "out".into(), |s| s.to_string_lossy().into_owned());
+    let staging = parent.join(format!(".{leaf}.partial-{}", std::process::id()));
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| RealDataError::Io { path, source }
+    };
+    let result = (|| {
+        fs::create_dir_all(&staging).map_err(io(&staging))?;
+        let write = |name: &str, text: String| {
+            let path = staging.join(name);
+            fs::write(&path, text).map_err(io(&path))
+        };
+        let json = serde_json::to_string_pretty(&summary).map_err(|e| io(&staging)(std::io::Error::other(e)))?;
+        write("summary.json", json + "\n")?;
+        write("folds.csv", folds_csv(&cv))?;
+        write("predictions.csv", predictions_csv(&rows, &cv))?;
+        plot_error_vs_level(&staging.join("error-vs-level.png"), &rows, &cv)?;
+        if out.exists() {
+            fs::remove_dir_all(out).map_err(io(out))?;
+        }
+        fs::rename(&staging, out).map_err(io(out))
+    })();
+    if let Err(e) = result {
+        let _ = fs::remove_dir_all(&staging);
+        return Err(e);
+    }
+    Ok(summary)
+}
+
+fn opt(v: Option<f64>) -> String {
+    v.map(|x| x.to_string()).unwrap_or_default()
+}
+
+fn folds_csv(cv: &CvResult) -> String {
+    let mut s = String::from("fold,test_heights_m,train_rows,test_rows,method,rmse_m,mean_error_m,nll,coverage_95\n");
+    for f in &cv.folds {
+        let heights: Vec<String> = f.test_heights_m.iter().map(|h| h.to_string()).collect();
+        for sc in &f.scores {
+            s.push_str(&format!(
+                "{},{},{},{},{},{},{},{},{}\n",
+                f.fold,
+                heights.join(" "),
+                f.train_rows,
+                f.test_rows,
+                sc.method,
+                sc.rmse_m,
+                sc.mean_error_m,
+                opt(sc.nll),
+                opt(sc.coverage_95)
+            ));
+        }
+    }
+    s
+}
+
+fn predictions_csv(rows: &[OutdoorRow], cv: &CvResult) -> String {
+    let mut s = String::from(
+        "file,line,fold,anchor_height_m,true_range_m,device_range_m,rx_level_dbm,fp_level_dbm,p_r_db,p_f_db,method,correction_m,sigma_m,error_m\n",
+    );
+    for p in &cv.predictions {
+        let r = &rows[p.row];
+        s.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            r.file,
+            r.line,
+            p.fold,
+            r.anchor_height_m,
+            r.true_range_m,
+            r.device_range_m,
+            r.rx_level_dbm,
+            r.fp_level_dbm,
+            r.features[0],
+            r.features[1],
+            p.method,
+            p.correction_m,
+            opt(p.sigma_m),
+            p.error_m
+        ));
+    }
+    s
+}
+
+/// Raw error against the received level in 1 dB bins (mean per bin, markers), and each
+/// method's fitted bias (the mean correction of the test rows in the bin) with ±1.96 σ.
+fn plot_error_vs_level(path: &Path, rows: &[OutdoorRow], cv: &CvResult) -> Result<(), PlotError> {
+    use plotters::style::RGBColor;
+    let bin = |level: f64| level.floor() as i64;
+    let mut raw: BTreeMap<i64, (f64, usize)> = BTreeMap::new();
+    for r in rows {
+        let e = raw.entry(bin(r.rx_level_dbm)).or_default();
+        e.0 += r.error_m();
+        e.1 += 1;
+    }
+    // Bins with too few rows make noisy points; keep bins of 20 or more.
+    let keep = |n: usize| n >= 20;
+    let mut series = vec![Series {
+        name: "raw error (bin mean)",
+        points: raw.iter().filter(|(_, v)| keep(v.1)).map(|(b, v)| (*b as f64 + 0.5, v.0 / v.1 as f64)).collect(),
+        band: Vec::new(),
+        color: RGBColor(0, 0, 0),
+        markers: true,
+    }];
+    for (k, &method) in METHODS.iter().enumerate().skip(1) {
+        let mut acc: BTreeMap<i64, (f64, f64, usize)> = BTreeMap::new();
+        for p in cv.predictions.iter().filter(|p| p.method == method) {
+            let e = acc.entry(bin(rows[p.row].rx_level_dbm)).or_default();
+            e.0 += p.correction_m;
+            e.1 += p.sigma_m.unwrap_or(0.0);
+            e.2 += 1;
+        }
+        let pts: Vec<(f64, f64, f64)> = acc
+            .iter()
+            .filter(|(_, v)| keep(v.2))
+            .map(|(b, v)| (*b as f64 + 0.5, v.0 / v.2 as f64, v.1 / v.2 as f64))
+            .collect();
+        let (r, g, b) = COLORS[k % COLORS.len()];
+        series.push(Series {
+            name: method,
+            points: pts.iter().map(|p| (p.0, p.1)).collect(),
+            band: pts.iter().map(|p| (p.0, p.1 - 1.96 * p.2, p.1 + 1.96 * p.2)).collect(),
+            color: RGBColor(r, g, b),
+            markers: false,
+        });
+    }
+    line_chart(
+        path,
+        "real DW1000 logs: ranging error and fitted bias against received level (grouped CV)",
+        "received level (dBm)",
+        "error / fitted bias (m), band ±1.96 σ",
+        &series,
+    )
+}

@@ -1,0 +1,141 @@
+//! Real DW1000 logs (calib::dataset): the importer on a checked-in fixture cut from the
+//! outdoor static dataset, and the methods' grouped cross-validation on the whole LOS data.
+
+use crate::common::{catoa, scenario_path, scratch_dir};
+use calib::dataset::outdoor::import_dir;
+use std::path::PathBuf;
+
+fn fixture() -> PathBuf {
+    scenario_path("tests/fixtures/uwb-outdoor-static")
+}
+
+#[test]
+fn importer_counts_the_fixture_rows_by_reason_and_file() {
+    let (rows, report) = import_dir(&fixture()).unwrap();
+    // Counted by hand outside the importer (tests/fixtures/uwb-outdoor-static/README.md).
+    assert_eq!(report.files, 7);
+    assert_eq!(report.rows_read, 161);
+    assert_eq!(report.rows_imported, 135);
+    assert_eq!(rows.len(), 135);
+    assert_eq!(report.skipped.get("field_count"), Some(&24), "{:?}", report.skipped);
+    assert_eq!(report.skipped.get("empty_field"), Some(&1));
+    assert_eq!(report.skipped.get("not_a_number"), Some(&1));
+    assert_eq!(report.skipped.len(), 3);
+    assert_eq!(report.skipped_by_file["LOS/height_50.0cm/56m.csv"]["not_a_number"], 1);
+    assert_eq!(report.skipped_by_file["LOS/height_150.0cm/56m.csv"]["empty_field"], 1);
+    assert_eq!(report.skipped_by_file["LOS/height_200.0cm/60m.csv"]["field_count"], 6);
+    assert_eq!(report.empty_files, ["LOS/height_137.5cm/50m.csv"]);
+    // The glued row is the only one of its file's 16 that is missing.
+    let glued: Vec<usize> = rows.iter().filter(|r| r.file == "LOS/height_50.0cm/56m.csv").map(|r| r.line).collect();
+    assert_eq!(glued.len(), 15);
+    assert!(!glued.contains(&10));
+}
+
+#[test]
+fn features_of_a_known_row() {
+    let (rows, _) = import_dir(&fixture()).unwrap();
+    // height_50.0cm/10m.csv line 2: CIR_PWR 6491, RXPACC 230, FP_AMPL2 15276, STD_NOISE 52,
+    // Distance 10.168694, RSSI(dBm) −79.68 as logged by the device.
+    let r = rows.iter().find(|r| r.file == "LOS/height_50.0cm/10m.csv" && r.line == 2).unwrap();
+    assert_eq!(r.device_range_m, 10.168694);
+    // Truth: tag at 1.00 m, anchor at 0.50 m, 10 m apart: √(100 + 0.25).
+    assert!((r.true_range_m - 10.012_492_197_250_394).abs() < 1e-12);
+    // P_R (eq. 4) is what the chip's own RSSI formula logged, to its 0.01 dB rounding.
+    assert!((r.features[0] - r.logged_rssi_dbm).abs() < 0.005, "{} vs {}", r.features[0], r.logged_rssi_dbm);
+    // P_F (eq. 5) = 20 log10(15276 / 52), by hand 49.36013 dB.
+    assert!((r.features[1] - 49.360_126).abs() < 1e-5);
+    // Both ToAs of the pair get these features (the reciprocal-channel assumption).
+    let m = r.measurement();
+    assert_eq!(m.features_a, m.features_c);
+    assert_eq!((m.i, m.j), (0, 1));
+}
+
+#[test]
+fn dataset_eval_writes_its_outputs_and_refuses_other_layouts() {
+    let dir = scratch_dir("real-data");
+    let out = dir.join("eval");
+    let run =
+        catoa().args(["dataset", "eval"]).arg(fixture()).args(["--folds", "3", "--out"]).arg(&out).output().unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["rows"], 135);
+    assert_eq!(s["skipped"]["field_count"], 24);
+    for m in ["raw", "constant", "shalaby2023", "catoa"] {
+        assert!(s["ranging_rmse_m"][m].as_f64().unwrap() > 0.0, "{m}");
+    }
+    assert!(s["nll"].get("raw").is_none() && s["coverage_95"].get("raw").is_none(), "raw has no variance");
+    for m in ["constant", "shalaby2023", "catoa"] {
+        let c = s["coverage_95"][m].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&c) && s["nll"][m].as_f64().unwrap().is_finite(), "{m}");
+    }
+    let folds = std::fs::read_to_string(out.join("folds.csv")).unwrap();
+    assert_eq!(folds.lines().count(), 1 + 3 * 4, "3 folds × 4 methods");
+    // Grouped: no anchor height is in two folds' test sets.
+    let heights: Vec<&str> = folds.lines().skip(1).step_by(4).map(|l| l.split(',').nth(1).unwrap()).collect();
+    assert_eq!(heights, ["0.5", "1", "2"]);
+    assert!(std::fs::metadata(out.join("error-vs-level.png")).unwrap().len() > 10_000);
+
+    // A directory of another layout fails, naming it, and writes nothing.
+    let bad_out = dir.join("bad");
+    let run = catoa()
+        .args(["dataset", "eval"])
+        .arg(scenario_path("tests/scenarios"))
+        .arg("--out")
+        .arg(&bad_out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        !run.status.success() && stderr.contains("tests/scenarios") && stderr.contains("not the outdoor-static layout"),
+        "{stderr}"
+    );
+    assert!(!bad_out.exists());
+    // More folds than anchor heights is refused with the counts.
+    let run = catoa()
+        .args(["dataset", "eval"])
+        .arg(fixture())
+        .args(["--folds", "4", "--out"])
+        .arg(&bad_out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success() && stderr.contains("4 folds") && stderr.contains("has 3"), "{stderr}");
+}
+
+/// The LOS half of the outdoor static dataset, as shipped beside the repository
+/// (`../shared/data/uwb-outdoor-static`, or `$CATOA_REAL_DATA`).
+fn real_data() -> PathBuf {
+    std::env::var_os("CATOA_REAL_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| scenario_path("../shared/data/uwb-outdoor-static"))
+}
+
+#[test]
+fn real_los_logs_order_the_methods_catoa_shalaby_constant_raw() {
+    let dir = real_data();
+    assert!(dir.is_dir(), "{}: the real dataset is needed (set CATOA_REAL_DATA)", dir.display());
+    let (rows, report) = import_dir(&dir).unwrap();
+    // The import report of the whole directory, against an independent count (Python csv
+    // over every file: 36 719 data lines, of which 2 304 are the files' summary lines).
+    assert_eq!((report.files, report.rows_read, rows.len()), (390, 36_719, 34_413));
+    assert_eq!(report.skipped.get("field_count"), Some(&2304));
+    assert_eq!(report.skipped.get("empty_field"), Some(&1));
+    assert_eq!(report.skipped.get("not_a_number"), Some(&1));
+    assert_eq!(report.empty_files.len(), 4);
+    let cv = calib::dataset::cv::grouped_cv(&rows, 5, &calib::dataset::cv::default_model_config(), |_| {}).unwrap();
+    let get = |m: &str| cv.pooled.iter().find(|s| s.method == m).unwrap();
+    let (raw, constant, shalaby, cat) = (get("raw"), get("constant"), get("shalaby2023"), get("catoa"));
+    println!(
+        "grouped 5-fold CV RMSE: raw {:.4}, constant {:.4}, shalaby2023 {:.4}, catoa {:.4} m; catoa 95 % coverage {:.3}",
+        raw.rmse_m,
+        constant.rmse_m,
+        shalaby.rmse_m,
+        cat.rmse_m,
+        cat.coverage_95.unwrap()
+    );
+    // The issue's orderings; no margin is added or removed.
+    assert!(cat.rmse_m < shalaby.rmse_m && shalaby.rmse_m < constant.rmse_m && constant.rmse_m < raw.rmse_m);
+    // A calibrated 95 % interval should hold 95 % of held-out errors; the issue allows 0.90–0.98.
+    let c = cat.coverage_95.unwrap();
+    assert!((0.90..=0.98).contains(&c), "catoa coverage {c}");
+}

@@ -34,6 +34,14 @@ enum Command {
         /// …with these node offsets (from `catoa calibrate`).
         #[arg(long, requires = "model")]
         offsets: Option<PathBuf>,
+        /// Stream the run to rerun while it advances: `save=PATH.rrd`, `spawn` (starts the
+        /// `rerun` viewer) or `connect[=URL]`. Needs a build with `--features rerun`.
+        #[arg(long, value_name = "SINK")]
+        rerun: Option<String>,
+        /// With --rerun: also log the CIR of the link TX,RX (node ids; receiver's reference
+        /// antenna) with the detected and true first path.
+        #[arg(long = "rerun-cir", value_name = "TX,RX", requires = "rerun")]
+        rerun_cir: Option<String>,
     },
     /// Warm start: run a warm-start experiment scenario and write its CATOA model.
     Train {
@@ -120,7 +128,7 @@ enum RadioCommand {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Run { scenario, out, set, model, offsets } => {
+        Command::Run { scenario, out, set, model, offsets, rerun, rerun_cir } => {
             let overrides = set.iter().map(|s| scenarios::Override::parse(s)).collect::<Result<Vec<_>, _>>()?;
             let catoa = match (model, offsets) {
                 (Some(m), Some(o)) => {
@@ -128,7 +136,10 @@ fn run(cli: Cli) -> Result<()> {
                 }
                 _ => None,
             };
-            let (dir, summary) = scenarios::run_to_dir_with(&scenario, &overrides, out.as_deref(), catoa)?;
+            let (dir, summary) = match rerun {
+                None => scenarios::run_to_dir_with(&scenario, &overrides, out.as_deref(), catoa)?,
+                Some(sink) => watch::run(&scenario, &overrides, out.as_deref(), catoa, &sink, rerun_cir.as_deref())?,
+            };
             let rmse = summary.ranging_rmse_m.get("raw").copied().unwrap_or(f64::NAN);
             println!(
                 "{}: {} nodes, {} periods, {} range estimates, raw ranging RMSE {:.4} m -> {}",
@@ -254,6 +265,71 @@ fn run(cli: Cli) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// `catoa run --rerun`: the run with the rerun logger beside it.
+#[cfg(feature = "rerun")]
+mod watch {
+    use anyhow::Result;
+    use std::path::{Path, PathBuf};
+
+    pub fn run(
+        scenario_file: &Path,
+        overrides: &[scenarios::Override],
+        out: Option<&Path>,
+        catoa: Option<(calib::model::TrainedModel, Vec<f64>)>,
+        sink: &str,
+        cir: Option<&str>,
+    ) -> Result<(PathBuf, scenarios::Summary)> {
+        let sink: viz::logger::Sink = sink.parse()?;
+        let s = scenarios::load(scenario_file, overrides)?;
+        let streams = sim_core::RngStreams::new(s.seed);
+        let world = scenarios::build::world(&s, &streams).map_err(anyhow::Error::msg)?;
+        let protocol = scenarios::build::protocol_of(&s.protocol).map_err(anyhow::Error::msg)?;
+        let probe = match cir {
+            Some(link) => {
+                let (tx, rx) = viz::logger::parse_link(link, world.len())?;
+                Some(radio_model::CirProbe::new(tx, rx, world.nodes[rx].reference_antenna))
+            }
+            None => None,
+        };
+        let prf = if s.radio.prf_mhz == Some(16) { calib::features::Prf::Mhz16 } else { calib::features::Prf::Mhz64 };
+        let central = scenarios::observe::central::CentralRanging::with_prf(
+            &world,
+            &protocol,
+            scenarios::run::smnr_options(&s),
+            prf,
+        );
+        let method =
+            catoa.as_ref().map(|(m, o)| calib::baselines::catoa::Catoa { model: m.clone(), offsets_s: o.clone() });
+        let rec = viz::logger::recording(&s.name, s.seed, &sink)?;
+        let text = toml::to_string(&s)?;
+        let mut logger =
+            viz::logger::RerunLogger::new(rec, &world, &protocol, central, s.periods, &text, method, probe.clone())?;
+        let result = scenarios::run_to_dir_observed(scenario_file, overrides, out, catoa, Some(&mut logger), probe)?;
+        logger.finish()?;
+        Ok(result)
+    }
+}
+
+/// Without the `rerun` feature the flag is refused; the binary holds no rerun code.
+#[cfg(not(feature = "rerun"))]
+mod watch {
+    use anyhow::Result;
+    use std::path::{Path, PathBuf};
+
+    pub fn run(
+        _scenario_file: &Path,
+        _overrides: &[scenarios::Override],
+        _out: Option<&Path>,
+        _catoa: Option<(calib::model::TrainedModel, Vec<f64>)>,
+        _sink: &str,
+        _cir: Option<&str>,
+    ) -> Result<(PathBuf, scenarios::Summary)> {
+        anyhow::bail!(
+            "--rerun: this catoa was built without rerun support; rebuild with `cargo build --release --features rerun`"
+        )
+    }
 }
 
 fn main() -> ExitCode {

@@ -15,3 +15,5 @@ mod real_data;
 mod scenario_errors;
 mod sweep;
 mod tools;
+#[cfg(feature = "rerun")]
+mod viz;

@@ -91,3 +91,20 @@ trace = false
         .unwrap();
     assert!(!run.status.success() && String::from_utf8_lossy(&run.stderr).contains("dw1000"));
 }
+
+/// Built without `--features rerun`, the binary refuses `--rerun` and carries none of the
+/// rerun SDK (its crate names appear in every build that links it: panic locations, symbols).
+#[cfg(not(feature = "rerun"))]
+#[test]
+fn binary_without_the_feature_holds_no_rerun_code() {
+    let bytes = std::fs::read(env!("CARGO_BIN_EXE_catoa")).unwrap();
+    assert!(!bytes.windows(6).any(|w| w == b"re_sdk"), "re_sdk found in a build without the feature");
+    let out = catoa()
+        .arg("run")
+        .arg(scenario_path("tests/scenarios/viz-small.toml"))
+        .args(["--rerun", "spawn", "--out"])
+        .arg(scratch_dir("no-rerun").join("o"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("--features rerun"));
+}

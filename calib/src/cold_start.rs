@@ -67,6 +67,10 @@ pub enum ColdStartError {
     Measurement { index: usize, message: String },
     #[error("node {0} takes part in no measurement")]
     Unobserved(usize),
+    #[error(
+        "{pairs} measured pairs cannot fix {unknowns} unknowns ({nodes} nodes in {dim}-D: positions up to a rigid motion, plus one o each); eq. (9) needs more pairs than unknowns: at least 7 nodes in 2-D, 8 in 3-D, all pairs measured"
+    )]
+    Underdetermined { pairs: usize, unknowns: usize, nodes: usize, dim: usize },
     #[error(transparent)]
     Gp(#[from] GpError),
 }
@@ -203,6 +207,16 @@ pub fn cold_start(
         return Err(ColdStartError::Unobserved(k));
     }
     let dim = cfg.dim;
+    // Ranges fix positions only up to a rigid motion (dim(dim+1)/2 freedoms), and each node
+    // adds its o: with no more distinct pairs than that, every range fits exactly whatever
+    // the offsets (e.g. 6 nodes in 2-D: 15 pairs, 15 unknowns) and o is not determined.
+    let mut pairs: Vec<(usize, usize)> = data.iter().map(|d| (d.i.min(d.j), d.i.max(d.j))).collect();
+    pairs.sort_unstable();
+    pairs.dedup();
+    let unknowns = nodes * dim - dim * (dim + 1) / 2 + nodes;
+    if pairs.len() <= unknowns {
+        return Err(ColdStartError::Underdetermined { pairs: pairs.len(), unknowns, nodes, dim });
+    }
     let raw: Vec<(usize, usize, f64)> = data.iter().map(|d| (d.i, d.j, d.tof_s * SPEED_OF_LIGHT_MPS)).collect();
     let start = classical_mds(nodes, &raw, dim);
     let mut x: Vec<f64> = start.iter().flatten().copied().collect();
@@ -379,5 +393,38 @@ mod tests {
             cold_start(&model, 4, &[bad], &ColdStartConfig::default()),
             Err(ColdStartError::Measurement { index: 0, .. })
         ));
+    }
+
+    /// Regression: 6 nodes in 2-D gave −38 ns offsets with a 3 cm fit (15 pairs, 15 unknowns).
+    #[test]
+    fn too_few_pairs_for_positions_and_offsets_are_refused() {
+        let model = crate::calibrator::tests::small_model();
+        let all = |n: usize| -> Vec<ColdMeasurement> {
+            (0..n)
+                .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
+                .map(|(i, j)| ColdMeasurement {
+                    i,
+                    j,
+                    tof_s: 1e-8 * (1 + i + j) as f64,
+                    features_a: vec![-70.0, 30.0],
+                    features_c: vec![-70.0, 30.0],
+                })
+                .collect()
+        };
+        // 2-D: 3n − 3 unknowns against n(n − 1)/2 pairs; 3-D: 4n − 6.
+        for (nodes, dim, unknowns) in [(6, 2, 15), (7, 3, 22)] {
+            let cfg = ColdStartConfig { dim, ..ColdStartConfig::default() };
+            assert_eq!(
+                cold_start(&model, nodes, &all(nodes), &cfg).unwrap_err(),
+                ColdStartError::Underdetermined { pairs: nodes * (nodes - 1) / 2, unknowns, nodes, dim }
+            );
+        }
+        for (nodes, dim) in [(7, 2), (8, 3)] {
+            let cfg = ColdStartConfig { dim, ..ColdStartConfig::default() };
+            assert!(!matches!(
+                cold_start(&model, nodes, &all(nodes), &cfg),
+                Err(ColdStartError::Underdetermined { .. })
+            ));
+        }
     }
 }

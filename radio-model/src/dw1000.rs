@@ -175,6 +175,8 @@ pub struct Dw1000Radio {
     clean_mag: Vec<f64>,
     /// Lead of the detector at the reference level, taps (see `lde_reference_level_dbm`).
     reference_lead_taps: f64,
+    /// Captures of one link's CIR, when asked for.
+    cir_probe: Option<crate::cir_probe::CirProbe>,
 }
 
 fn db_to_power(db: f64) -> f64 {
@@ -203,11 +205,17 @@ impl Dw1000Radio {
             mag: vec![0.0; taps],
             clean_mag: vec![0.0; taps],
             reference_lead_taps,
+            cir_probe: None,
         }
     }
 
     pub fn hardware(&self) -> &[NodeHardware] {
         &self.hardware
+    }
+
+    /// Capture the CIR of every reception on the probe's link (read-only: results do not change).
+    pub fn set_cir_probe(&mut self, probe: Option<crate::cir_probe::CirProbe>) {
+        self.cir_probe = probe;
     }
 
     pub fn config(&self) -> &Dw1000Config {
@@ -395,6 +403,19 @@ impl Radio for Dw1000Radio {
         let search = (noise_end.max(render_start))..render_end;
         let detection = lde.detect(&self.mag, search.clone(), threshold);
         let clean_detection = lde.detect(&self.clean_mag, search, threshold);
+        if let Some(probe) = self.cir_probe.as_ref().filter(|p| p.matches(e.sender, receiver, antenna)) {
+            probe.push(crate::cir_probe::CapturedCir {
+                period: e.period,
+                tx: e.sender,
+                rx: receiver,
+                rx_antenna: antenna,
+                first_tap: render_start,
+                magnitude: self.mag[render_start..render_end].to_vec(),
+                detected_first_path_tap: detection.as_ref().map(|d| d.fp_index),
+                true_first_path_tap: fp_true,
+                threshold,
+            });
+        }
 
         // First-path SNR: the direct ray's accumulated energy against the per-tap noise.
         let fp_energy =

@@ -54,7 +54,23 @@ pub fn run_to_dir_with(
     out: Option<&Path>,
     catoa: Option<(calib::model::TrainedModel, Vec<f64>)>,
 ) -> Result<(PathBuf, Summary), OutputError> {
+    run_to_dir_observed(scenario_file, overrides, out, catoa, None, None)
+}
+
+/// `run_to_dir_with`, with one more observer of the run (e.g. a viewer's logger) and a CIR
+/// probe for the DW1000 radio. Neither changes a result. Experiments take neither.
+pub fn run_to_dir_observed(
+    scenario_file: &Path,
+    overrides: &[Override],
+    out: Option<&Path>,
+    catoa: Option<(calib::model::TrainedModel, Vec<f64>)>,
+    mut extra: Option<&mut dyn sim_core::Observer<crate::observe::Diag>>,
+    cir_probe: Option<radio_model::CirProbe>,
+) -> Result<(PathBuf, Summary), OutputError> {
     let scenario = load(scenario_file, overrides)?;
+    if scenario.experiment.is_some() && (extra.is_some() || cir_probe.is_some()) {
+        return Err(OutputError::Model("a calibration experiment cannot be watched; run a plain scenario".into()));
+    }
     let dir = out.map_or_else(|| Path::new("results").join(&scenario.name), Path::to_path_buf);
     if dir.exists() && !dir.join("summary.json").is_file() {
         return Err(OutputError::NotOurs(dir));
@@ -80,9 +96,10 @@ pub fn run_to_dir_with(
         };
         let trace = trace_file.as_mut().map(|w| w as &mut dyn Write);
         let output = match &catoa {
-            None => run_scenario(&scenario, trace, false)?,
+            None => crate::run::run_scenario_probed(&scenario, trace, false, extra.take(), cir_probe.clone())?,
             Some((model, offsets_s)) => {
-                let (output, errors) = run_calibrated_on_nodes(&scenario, trace, model, offsets_s)?;
+                let (output, errors) =
+                    run_calibrated_on_nodes(&scenario, trace, model, offsets_s, extra.take(), cir_probe.clone())?;
                 let st = calib::metrics::error_stats(&errors);
                 let mut output = output;
                 output.summary.ranging_rmse_m.insert("catoa".into(), st.rmse);
@@ -168,6 +185,8 @@ fn run_calibrated_on_nodes(
     trace: Option<&mut dyn Write>,
     model: &calib::model::TrainedModel,
     offsets_s: &[f64],
+    extra: Option<&mut dyn sim_core::Observer<crate::observe::Diag>>,
+    cir_probe: Option<radio_model::CirProbe>,
 ) -> Result<(crate::RunOutput, Vec<f64>), OutputError> {
     use crate::schema::{ProtocolKind, RadioKind};
     let nodes = scenario.nodes.count as usize;
@@ -201,7 +220,13 @@ fn run_calibrated_on_nodes(
         if scenario.radio.prf_mhz == Some(16) { calib::features::Prf::Mhz16 } else { calib::features::Prf::Mhz64 };
     let mut on_nodes =
         crate::observe::calibrated::CalibratedSmnr::new(&world, prf, crate::run::smnr_options(scenario), calibrators);
-    let output = crate::run::run_scenario_with(scenario, trace, false, Some(&mut on_nodes))?;
+    let output = match extra {
+        Some(x) => {
+            let mut both = (&mut on_nodes, x);
+            crate::run::run_scenario_probed(scenario, trace, false, Some(&mut both), cir_probe)?
+        }
+        None => crate::run::run_scenario_probed(scenario, trace, false, Some(&mut on_nodes), cir_probe)?,
+    };
     let truth: std::collections::HashMap<(u64, usize, usize), f64> =
         output.samples.iter().map(|s| ((s.period, s.i, s.j), s.true_range_m)).collect();
     let errors = on_nodes

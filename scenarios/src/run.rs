@@ -67,11 +67,26 @@ pub fn run_scenario_with(
     distributed: bool,
     extra: Option<&mut dyn Observer<Diag>>,
 ) -> Result<RunOutput, RunError> {
+    run_scenario_probed(s, trace, distributed, extra, None)
+}
+
+/// `run_scenario_with`, the DW1000 radio also copying one link's CIR into `cir_probe` (for
+/// visualisation; the probe reads, it never changes a result). Other radios ignore it.
+pub fn run_scenario_probed(
+    s: &Scenario,
+    trace: Option<&mut dyn Write>,
+    distributed: bool,
+    extra: Option<&mut dyn Observer<Diag>>,
+    cir_probe: Option<radio_model::CirProbe>,
+) -> Result<RunOutput, RunError> {
     let streams = RngStreams::new(s.seed);
     let protocol = build::protocol_of(&s.protocol).map_err(RunError::Build)?;
     let world = build::world(s, &streams).map_err(RunError::Build)?;
     let duration_s = protocol.period().as_secs_f64() * s.periods as f64;
     let mut radio = build::radio(s, &streams, duration_s).map_err(RunError::Build)?;
+    if let radio_model::AnyRadio::Dw1000(r) = &mut radio {
+        r.set_cir_probe(cir_probe);
+    }
 
     let options = smnr_options(s);
     let prf = if s.radio.prf_mhz == Some(16) { calib::features::Prf::Mhz16 } else { calib::features::Prf::Mhz64 };

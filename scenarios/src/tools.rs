@@ -103,6 +103,13 @@ pub fn calibrate(
             scenario_file.display()
         )));
     }
+    if let Some(m) = s.nodes.motion.first() {
+        return Err(ToolError::Usage(format!(
+            "{}: node {} moves; the cold start (eq. 9) estimates fixed positions, so calibrate on the nodes standing still (e.g. `--set nodes.motion=[]`: same seed, same hardware) and run the moving scenario with the offsets",
+            scenario_file.display(),
+            m.node()
+        )));
+    }
     let run = run_scenario(&s, None, false)?;
     let data: Vec<ColdMeasurement> = run
         .samples

@@ -1,5 +1,8 @@
 #![doc = include_str!("../README.md")]
 
+#[cfg(feature = "rerun")]
+pub mod logger;
+
 /// `world/nodes/<id>/truth`
 pub fn node_truth(node: usize) -> String {
     format!("world/nodes/{node}/truth")
@@ -8,6 +11,16 @@ pub fn node_truth(node: usize) -> String {
 /// `world/nodes/<id>/estimate/<method>`
 pub fn node_estimate(node: usize, method: &str) -> String {
     format!("world/nodes/{node}/estimate/{method}")
+}
+
+/// `world/nodes/<id>/trajectory`
+pub fn node_trajectory(node: usize) -> String {
+    format!("world/nodes/{node}/trajectory")
+}
+
+/// `metrics/range_sigma/<method>/<i>-<j>` with i < j: the method's predicted σ, m.
+pub fn range_sigma(method: &str, a: usize, b: usize) -> String {
+    format!("metrics/range_sigma/{method}/{}-{}", a.min(b), a.max(b))
 }
 
 /// `world/ranges/<i>-<j>` with i < j whatever the argument order.

@@ -207,9 +207,12 @@ impl<'w> RerunLogger<'w> {
                 &LineStrips2D::new([[[x0, th], [x1, th]]]).with_colors([Color::from_rgb(127, 127, 127)]),
             )
             .map_err(rr)?;
+        // |CIR| at a fractional tap, interpolated as the detector does.
         let at = |tap: f64| {
-            let k = (tap.round() as usize).saturating_sub(c.first_tap);
-            c.magnitude.get(k).copied().unwrap_or(0.0) as f32
+            let x = tap - c.first_tap as f64;
+            let k = x.floor().max(0.0) as usize;
+            let (a, b) = (c.magnitude.get(k).copied().unwrap_or(0.0), c.magnitude.get(k + 1).copied().unwrap_or(0.0));
+            (a + (b - a) * (x - k as f64).clamp(0.0, 1.0)) as f32
         };
         let mut points = vec![[c.true_first_path_tap as f32, at(c.true_first_path_tap)]];
         let mut labels = vec!["true first path".to_string()];

@@ -11,6 +11,7 @@ pub mod radio_report;
 pub mod real_data;
 pub mod run;
 pub mod schema;
+pub mod staged;
 pub mod summary;
 pub mod sweep;
 pub mod tools;

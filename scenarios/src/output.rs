@@ -75,105 +75,90 @@ pub fn run_to_dir_observed(
     if dir.exists() && !dir.join("summary.json").is_file() {
         return Err(OutputError::NotOurs(dir));
     }
-    let parent = dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let leaf = dir.file_name().map_or_else(|| "out".into(), |s| s.to_string_lossy().into_owned());
-    let staging = parent.join(format!(".{leaf}.partial-{}", std::process::id()));
-    let result = (|| {
-        fs::create_dir_all(&staging).map_err(io(&staging))?;
-        if scenario.experiment.is_some() {
-            let base = scenario_file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-            let summary = write_experiment(&scenario, base, &staging)?;
-            if dir.exists() {
-                fs::remove_dir_all(&dir).map_err(io(&dir))?;
+    let summary = crate::staged::write_dir(
+        &dir,
+        |staging| {
+            if scenario.experiment.is_some() {
+                let base = scenario_file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+                return write_experiment(&scenario, base, staging);
             }
-            fs::rename(&staging, &dir).map_err(io(&dir))?;
-            return Ok(summary);
-        }
-        let trace_path = staging.join("trace.csv");
-        let mut trace_file = match scenario.output.trace {
-            true => Some(BufWriter::new(fs::File::create(&trace_path).map_err(io(&trace_path))?)),
-            false => None,
-        };
-        let trace = trace_file.as_mut().map(|w| w as &mut dyn Write);
-        let output = match &catoa {
-            None => crate::run::run_scenario_probed(&scenario, trace, false, extra.take(), cir_probe.clone())?,
-            Some((model, offsets_s)) => {
-                let (output, errors) =
-                    run_calibrated_on_nodes(&scenario, trace, model, offsets_s, extra.take(), cir_probe.clone())?;
-                let st = calib::metrics::error_stats(&errors);
-                let mut output = output;
-                output.summary.ranging_rmse_m.insert("catoa".into(), st.rmse);
-                output.summary.ranging_mean_error_m.insert("catoa".into(), st.mean);
-                output
-                    .summary
-                    .ranging_max_abs_error_m
-                    .insert("catoa".into(), errors.iter().map(|e| e.abs()).fold(f64::NAN, f64::max));
-                let (cal, central) = crate::observe::calibrated::bytes_per_node_per_period(
-                    scenario.nodes.count as usize,
-                    scenario.nodes.antennas_m.len(),
-                );
-                output.summary.bytes_per_node_per_period = Some(std::collections::BTreeMap::from([
-                    ("catoa".to_string(), cal),
-                    ("centralised".to_string(), central),
-                ]));
-                output
+            let trace_path = staging.join("trace.csv");
+            let mut trace_file = match scenario.output.trace {
+                true => Some(BufWriter::new(fs::File::create(&trace_path).map_err(io(&trace_path))?)),
+                false => None,
+            };
+            let trace = trace_file.as_mut().map(|w| w as &mut dyn Write);
+            let output = match &catoa {
+                None => crate::run::run_scenario_probed(&scenario, trace, false, extra.take(), cir_probe.clone())?,
+                Some((model, offsets_s)) => {
+                    let (output, errors) =
+                        run_calibrated_on_nodes(&scenario, trace, model, offsets_s, extra.take(), cir_probe.clone())?;
+                    let st = calib::metrics::error_stats(&errors);
+                    let mut output = output;
+                    output.summary.ranging_rmse_m.insert("catoa".into(), st.rmse);
+                    output.summary.ranging_mean_error_m.insert("catoa".into(), st.mean);
+                    output
+                        .summary
+                        .ranging_max_abs_error_m
+                        .insert("catoa".into(), errors.iter().map(|e| e.abs()).fold(f64::NAN, f64::max));
+                    let (cal, central) = crate::observe::calibrated::bytes_per_node_per_period(
+                        scenario.nodes.count as usize,
+                        scenario.nodes.antennas_m.len(),
+                    );
+                    output.summary.bytes_per_node_per_period = Some(std::collections::BTreeMap::from([
+                        ("catoa".to_string(), cal),
+                        ("centralised".to_string(), central),
+                    ]));
+                    output
+                }
+            };
+            if let Some(mut w) = trace_file {
+                w.flush().map_err(io(&trace_path))?;
             }
-        };
-        if let Some(mut w) = trace_file {
-            w.flush().map_err(io(&trace_path))?;
-        }
-        let summary_path = staging.join("summary.json");
-        let mut json = serde_json::to_string_pretty(&output.summary).map_err(|e| io(&summary_path)(e.into()))?;
-        json.push('\n');
-        fs::write(&summary_path, json).map_err(io(&summary_path))?;
-        let scenario_path = staging.join("scenario.toml");
-        let resolved = toml::to_string(&scenario).map_err(|e| io(&scenario_path)(std::io::Error::other(e)))?;
-        fs::write(&scenario_path, resolved).map_err(io(&scenario_path))?;
-        let nodes_path = staging.join("nodes.csv");
-        let mut nodes = String::from(NODES_HEADER);
-        nodes.push('\n');
-        for (k, hw) in output.hardware.iter().enumerate() {
-            let p = output.world.reference_in_world(k, sim_core::SimTime::ZERO);
-            nodes.push_str(&format!(
-                "{k},{},{},{},{},{}\n",
-                hw.initial_skew_ppm,
-                hw.clock.offset_ticks(),
-                p.x,
-                p.y,
-                p.z
-            ));
-        }
-        fs::write(&nodes_path, nodes).map_err(io(&nodes_path))?;
-        let antennas_path = staging.join("antennas.csv");
-        let mut antennas = String::from(ANTENNAS_HEADER);
-        antennas.push('\n');
-        for (k, hw) in output.hardware.iter().enumerate() {
-            for a in 0..hw.tx_delay_s.len() {
-                antennas.push_str(&format!(
-                    "{k},{a},{},{},{},{},{},{}\n",
-                    hw.tx_delay_s[a],
-                    hw.rx_delay_s[a],
-                    hw.tx_delay_configured_ticks,
-                    hw.rx_delay_configured_ticks,
-                    hw.rx_gain_offset_db[a],
-                    hw.ntm_offset[a]
+            let summary_path = staging.join("summary.json");
+            let mut json = serde_json::to_string_pretty(&output.summary).map_err(|e| io(&summary_path)(e.into()))?;
+            json.push('\n');
+            fs::write(&summary_path, json).map_err(io(&summary_path))?;
+            let scenario_path = staging.join("scenario.toml");
+            let resolved = toml::to_string(&scenario).map_err(|e| io(&scenario_path)(std::io::Error::other(e)))?;
+            fs::write(&scenario_path, resolved).map_err(io(&scenario_path))?;
+            let nodes_path = staging.join("nodes.csv");
+            let mut nodes = String::from(NODES_HEADER);
+            nodes.push('\n');
+            for (k, hw) in output.hardware.iter().enumerate() {
+                let p = output.world.reference_in_world(k, sim_core::SimTime::ZERO);
+                nodes.push_str(&format!(
+                    "{k},{},{},{},{},{}\n",
+                    hw.initial_skew_ppm,
+                    hw.clock.offset_ticks(),
+                    p.x,
+                    p.y,
+                    p.z
                 ));
             }
-        }
-        fs::write(&antennas_path, antennas).map_err(io(&antennas_path))?;
-        if dir.exists() {
-            fs::remove_dir_all(&dir).map_err(io(&dir))?;
-        }
-        fs::rename(&staging, &dir).map_err(io(&dir))?;
-        Ok(output.summary)
-    })();
-    match result {
-        Ok(summary) => Ok((dir, summary)),
-        Err(e) => {
-            let _ = fs::remove_dir_all(&staging);
-            Err(e)
-        }
-    }
+            fs::write(&nodes_path, nodes).map_err(io(&nodes_path))?;
+            let antennas_path = staging.join("antennas.csv");
+            let mut antennas = String::from(ANTENNAS_HEADER);
+            antennas.push('\n');
+            for (k, hw) in output.hardware.iter().enumerate() {
+                for a in 0..hw.tx_delay_s.len() {
+                    antennas.push_str(&format!(
+                        "{k},{a},{},{},{},{},{},{}\n",
+                        hw.tx_delay_s[a],
+                        hw.rx_delay_s[a],
+                        hw.tx_delay_configured_ticks,
+                        hw.rx_delay_configured_ticks,
+                        hw.rx_gain_offset_db[a],
+                        hw.ntm_offset[a]
+                    ));
+                }
+            }
+            fs::write(&antennas_path, antennas).map_err(io(&antennas_path))?;
+            Ok(output.summary)
+        },
+        |path, source| OutputError::Io { path, source },
+    )?;
+    Ok((dir, summary))
 }
 
 /// Run `scenario` in the distributed mode with on-node calibration (the paper's Fig. 4): each

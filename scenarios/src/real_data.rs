@@ -76,33 +76,26 @@ pub fn eval_to_dir(
         nll: pick(&|s| s.nll),
         coverage_95: pick(&|s| s.coverage_95),
     };
-    let parent = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let leaf = out.file_name().map_or_else(|| "out".into(), |s| s.to_string_lossy().into_owned());
-    let staging = parent.join(format!(".{leaf}.partial-{}", std::process::id()));
     let io = |path: &Path| {
         let path = path.to_path_buf();
         move |source| RealDataError::Io { path, source }
     };
-    let result = (|| {
-        fs::create_dir_all(&staging).map_err(io(&staging))?;
-        let write = |name: &str, text: String| {
-            let path = staging.join(name);
-            fs::write(&path, text).map_err(io(&path))
-        };
-        let json = serde_json::to_string_pretty(&summary).map_err(|e| io(&staging)(std::io::Error::other(e)))?;
-        write("summary.json", json + "\n")?;
-        write("folds.csv", folds_csv(&cv))?;
-        write("predictions.csv", predictions_csv(&rows, &cv))?;
-        plot_error_vs_level(&staging.join("error-vs-level.png"), &rows, &cv)?;
-        if out.exists() {
-            fs::remove_dir_all(out).map_err(io(out))?;
-        }
-        fs::rename(&staging, out).map_err(io(out))
-    })();
-    if let Err(e) = result {
-        let _ = fs::remove_dir_all(&staging);
-        return Err(e);
-    }
+    crate::staged::write_dir(
+        out,
+        |staging| {
+            let write = |name: &str, text: String| {
+                let path = staging.join(name);
+                fs::write(&path, text).map_err(io(&path))
+            };
+            let json = serde_json::to_string_pretty(&summary).map_err(|e| io(staging)(std::io::Error::other(e)))?;
+            write("summary.json", json + "\n")?;
+            write("folds.csv", folds_csv(&cv))?;
+            write("predictions.csv", predictions_csv(&rows, &cv))?;
+            plot_error_vs_level(&staging.join("error-vs-level.png"), &rows, &cv)?;
+            Ok(())
+        },
+        |path, source| RealDataError::Io { path, source },
+    )?;
     Ok(summary)
 }
 

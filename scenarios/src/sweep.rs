@@ -351,90 +351,80 @@ pub fn write_sweep(sweep: &Sweep, rows: &[SweepRow], out: Option<&Path>) -> Resu
     if dir.exists() && !dir.join("aggregate.json").is_file() {
         return Err(SweepError::NotOurs(dir));
     }
-    let parent = dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let leaf = dir.file_name().map_or_else(|| "sweep".into(), |s| s.to_string_lossy().into_owned());
-    let staging = parent.join(format!(".{leaf}.partial-{}", std::process::id()));
     let io = |path: &Path| {
         let path = path.to_path_buf();
         move |source| SweepError::Io { path, source }
     };
-    let result = (|| {
-        fs::create_dir_all(&staging).map_err(io(&staging))?;
-        let write = |name: &str, text: String| {
-            let path = staging.join(name);
-            fs::write(&path, text).map_err(io(&path))
-        };
-        let json = |name: &str, text: serde_json::Result<String>| {
-            write(name, text.map_err(|e| io(&staging.join(name))(std::io::Error::other(e)))? + "\n")
-        };
-        let mut columns: Vec<String> = Vec::new();
-        for r in rows {
-            for (m, _) in metrics(&r.summary) {
-                if !columns.contains(&m) {
-                    columns.push(m);
+    crate::staged::write_dir(
+        &dir,
+        |staging| {
+            let write = |name: &str, text: String| {
+                let path = staging.join(name);
+                fs::write(&path, text).map_err(io(&path))
+            };
+            let json = |name: &str, text: serde_json::Result<String>| {
+                write(name, text.map_err(|e| io(&staging.join(name))(std::io::Error::other(e)))? + "\n")
+            };
+            let mut columns: Vec<String> = Vec::new();
+            for r in rows {
+                for (m, _) in metrics(&r.summary) {
+                    if !columns.contains(&m) {
+                        columns.push(m);
+                    }
                 }
             }
-        }
-        columns.sort();
-        let mut csv = String::from("run,point,seed");
-        for k in &sweep.keys {
-            csv.push(',');
-            csv.push_str(k);
-        }
-        for c in &columns {
-            csv.push(',');
-            csv.push_str(c);
-        }
-        csv.push('\n');
-        for r in rows {
-            csv.push_str(&format!("{},{},{}", r.run, r.point, r.seed));
+            columns.sort();
+            let mut csv = String::from("run,point,seed");
             for k in &sweep.keys {
                 csv.push(',');
-                csv.push_str(&r.values.get(k).map(csv_field).unwrap_or_default());
+                csv.push_str(k);
             }
-            let m: BTreeMap<String, f64> = metrics(&r.summary).into_iter().collect();
             for c in &columns {
                 csv.push(',');
-                if let Some(v) = m.get(c) {
-                    csv.push_str(&v.to_string());
-                }
+                csv.push_str(c);
             }
             csv.push('\n');
-        }
-        write("rows.csv", csv)?;
-        json("rows.json", serde_json::to_string_pretty(rows))?;
-        let points = aggregate_points(rows);
-        let mut agg = String::from("point");
-        for k in &sweep.keys {
-            agg.push(',');
-            agg.push_str(k);
-        }
-        agg.push_str(",metric,n,mean,std,ci95_low,ci95_high\n");
-        for p in &points {
-            for (m, a) in &p.metrics {
-                agg.push_str(&p.point.to_string());
+            for r in rows {
+                csv.push_str(&format!("{},{},{}", r.run, r.point, r.seed));
                 for k in &sweep.keys {
-                    agg.push(',');
-                    agg.push_str(&p.values.get(k).map(csv_field).unwrap_or_default());
+                    csv.push(',');
+                    csv.push_str(&r.values.get(k).map(csv_field).unwrap_or_default());
                 }
-                agg.push_str(&format!(",{m},{},{},{},{},{}\n", a.n, a.mean, a.std, a.ci95_low, a.ci95_high));
+                let m: BTreeMap<String, f64> = metrics(&r.summary).into_iter().collect();
+                for c in &columns {
+                    csv.push(',');
+                    if let Some(v) = m.get(c) {
+                        csv.push_str(&v.to_string());
+                    }
+                }
+                csv.push('\n');
             }
-        }
-        write("aggregate.csv", agg)?;
-        json("aggregate.json", serde_json::to_string_pretty(&points))?;
-        write("sweep.toml", sweep.text.clone())?;
-        if dir.exists() {
-            fs::remove_dir_all(&dir).map_err(io(&dir))?;
-        }
-        fs::rename(&staging, &dir).map_err(io(&dir))
-    })();
-    match result {
-        Ok(()) => Ok(dir),
-        Err(e) => {
-            let _ = fs::remove_dir_all(&staging);
-            Err(e)
-        }
-    }
+            write("rows.csv", csv)?;
+            json("rows.json", serde_json::to_string_pretty(rows))?;
+            let points = aggregate_points(rows);
+            let mut agg = String::from("point");
+            for k in &sweep.keys {
+                agg.push(',');
+                agg.push_str(k);
+            }
+            agg.push_str(",metric,n,mean,std,ci95_low,ci95_high\n");
+            for p in &points {
+                for (m, a) in &p.metrics {
+                    agg.push_str(&p.point.to_string());
+                    for k in &sweep.keys {
+                        agg.push(',');
+                        agg.push_str(&p.values.get(k).map(csv_field).unwrap_or_default());
+                    }
+                    agg.push_str(&format!(",{m},{},{},{},{},{}\n", a.n, a.mean, a.std, a.ci95_low, a.ci95_high));
+                }
+            }
+            write("aggregate.csv", agg)?;
+            json("aggregate.json", serde_json::to_string_pretty(&points))?;
+            write("sweep.toml", sweep.text.clone())
+        },
+        |path, source| SweepError::Io { path, source },
+    )?;
+    Ok(dir)
 }
 
 #[cfg(test)]

@@ -55,6 +55,11 @@ pub struct ColdStartResult {
     pub iterations: usize,
     pub cost: f64,
     pub converged: bool,
+    /// Standard error of each o, s: from the fit's Jacobian with one residual per pair (each
+    /// pair's mean), scaled by the residual variance left over pairs − unknowns degrees of
+    /// freedom. Per-pair means because a link's own bias does not average out over periods.
+    /// `None` when no degree of freedom is left.
+    pub offsets_std_s: Option<Vec<f64>>,
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -184,6 +189,55 @@ pub fn classical_mds(nodes: usize, pairs: &[(usize, usize, f64)], dim: usize) ->
     out
 }
 
+/// Standard errors of o at the solution `x` (see `ColdStartResult::offsets_std_s`): the
+/// Gauss–Newton covariance s²·(JᵀJ)⁺ of the pair-mean problem, the pseudo-inverse dropping
+/// the rigid-motion directions (which leave every o unchanged).
+fn offset_standard_errors(
+    p: &Prepared,
+    x: &[f64],
+    nodes: usize,
+    dim: usize,
+    pairs: &[(usize, usize)],
+    unknowns: usize,
+) -> Option<Vec<f64>> {
+    let dof = pairs.len().checked_sub(unknowns).filter(|&d| d > 0)?;
+    // Each pair's mean target (metres); the Jacobian rows are the unweighted ones.
+    let mut sum = vec![0.0; pairs.len()];
+    let mut count = vec![0usize; pairs.len()];
+    for k in 0..p.i.len() {
+        let key = (p.i[k].min(p.j[k]), p.i[k].max(p.j[k]));
+        let at = pairs.binary_search(&key).ok()?;
+        sum[at] += p.target_m[k];
+        count[at] += 1;
+    }
+    let mean = Prepared {
+        i: pairs.iter().map(|q| q.0).collect(),
+        j: pairs.iter().map(|q| q.1).collect(),
+        target_m: sum.iter().zip(&count).map(|(s, c)| s / *c as f64).collect(),
+        sigma_m: vec![1.0; pairs.len()],
+    };
+    let n = x.len();
+    let mut jac = Mat::<f64>::zeros(pairs.len(), n);
+    let r = residuals(&mean, x, nodes, dim, Some(&mut jac));
+    let s2 = r.iter().map(|v| v * v).sum::<f64>() / dof as f64;
+    let jtj = jac.transpose() * &jac;
+    clear_upper_simd_state();
+    let eig = jtj.self_adjoint_eigen(Side::Lower);
+    clear_upper_simd_state();
+    let eig = eig.ok()?;
+    let (vals, vecs) = (eig.S(), eig.U());
+    let largest = (0..n).map(|k| vals[k]).fold(0.0, f64::max);
+    let off = nodes * dim;
+    let std = (0..nodes)
+        .map(|o| {
+            let var: f64 =
+                (0..n).filter(|&k| vals[k] > 1e-9 * largest).map(|k| vecs[(off + o, k)].powi(2) / vals[k]).sum();
+            (s2 * var).sqrt() / SPEED_OF_LIGHT_MPS
+        })
+        .collect();
+    Some(std)
+}
+
 /// Cold start `nodes` new nodes from raw ToF estimates between them.
 pub fn cold_start(
     model: &TrainedModel,
@@ -228,7 +282,9 @@ pub fn cold_start(
     let r = residuals(&p, &x, nodes, dim, None);
     let residuals_m = r.iter().zip(&p.sigma_m).map(|(r, s)| r * s).collect();
     let off = nodes * dim;
+    let offsets_std_s = offset_standard_errors(&p, &x, nodes, dim, &pairs, unknowns);
     Ok(ColdStartResult {
+        offsets_std_s,
         offsets_s: x[off..].iter().map(|o| o / SPEED_OF_LIGHT_MPS).collect(),
         positions_m: (0..nodes).map(|i| x[i * dim..(i + 1) * dim].to_vec()).collect(),
         residuals: r,
@@ -373,6 +429,65 @@ mod tests {
         );
         assert!(worst <= 0.01, "worst c·o error {worst} m");
         assert!(res.converged);
+    }
+
+    /// The o standard errors against Monte Carlo: a ring of 8 nodes on a 12 m square (corners
+    /// and edge midpoints), each link with its own static bias N(0, 3 cm) and 1 mm of frame
+    /// noise, 300 draws. The empirical spread of each o about its truth matches the predicted
+    /// standard error, and the corners' o is several times less certain than the midpoints'
+    /// (a corner sees every other node within 90°: moving it outwards mimics a larger o).
+    #[test]
+    fn offset_standard_errors_match_monte_carlo_and_show_the_corner_weakness() {
+        let model = true_zeta();
+        let nodes = 8;
+        let pos: [[f64; 2]; 8] =
+            [[0.0, 0.0], [6.0, 0.0], [12.0, 0.0], [12.0, 6.0], [12.0, 12.0], [6.0, 12.0], [0.0, 12.0], [0.0, 6.0]];
+        let o_true: Vec<f64> = (0..nodes).map(|k| (k as f64 - 3.5) * 0.3e-9).collect();
+        let mut rng = rand_chacha::ChaCha12Rng::seed_from_u64(5);
+        let draws = 300;
+        let (mut err2, mut predicted) = (vec![0.0; nodes], vec![0.0; nodes]);
+        for _ in 0..draws {
+            let mut data = Vec::new();
+            let bias: Vec<f64> =
+                (0..nodes * nodes).map(|_| 0.03 * Distribution::<f64>::sample(&StandardNormal, &mut rng)).collect();
+            for _period in 0..5 {
+                for i in 0..nodes {
+                    for j in i + 1..nodes {
+                        let d: f64 = ((pos[i][0] - pos[j][0]).powi(2) + (pos[i][1] - pos[j][1]).powi(2)).sqrt();
+                        let f = vec![-60.0 - 20.0 * d.log10(), 35.0];
+                        let z = model.predict(std::slice::from_ref(&f)).unwrap()[0];
+                        let noise: f64 = 0.001 * Distribution::<f64>::sample(&StandardNormal, &mut rng);
+                        let range = d + bias[i * nodes + j] + noise;
+                        data.push(ColdMeasurement {
+                            i,
+                            j,
+                            tof_s: range / SPEED_OF_LIGHT_MPS + z.mean_s + 0.5 * (o_true[i] + o_true[j]),
+                            features_a: f.clone(),
+                            features_c: f,
+                        });
+                    }
+                }
+            }
+            let res = cold_start(&model, nodes, &data, &ColdStartConfig::default()).unwrap();
+            let std = res.offsets_std_s.unwrap();
+            for k in 0..nodes {
+                err2[k] += (res.offsets_s[k] - o_true[k]).powi(2);
+                predicted[k] += std[k];
+            }
+        }
+        let empirical: Vec<f64> = err2.iter().map(|e| (e / draws as f64).sqrt()).collect();
+        let predicted: Vec<f64> = predicted.iter().map(|p| p / draws as f64).collect();
+        println!("o error sd (ns): empirical {:?}", empirical.iter().map(|v| v * 1e9).collect::<Vec<_>>());
+        println!("o error sd (ns): predicted {:?}", predicted.iter().map(|v| v * 1e9).collect::<Vec<_>>());
+        for k in 0..nodes {
+            let ratio = empirical[k] / predicted[k];
+            // 300 draws: the sd of an sd estimate is ~4 %; the s² of 7 degrees of freedom is
+            // unbiased but its square root is ~4 % low on average.
+            assert!((0.8..1.25).contains(&ratio), "node {k}: empirical/predicted {ratio}");
+        }
+        let corners = (empirical[0] + empirical[2] + empirical[4] + empirical[6]) / 4.0;
+        let edges = (empirical[1] + empirical[3] + empirical[5] + empirical[7]) / 4.0;
+        assert!(corners > 2.5 * edges, "corners {corners:e} vs edges {edges:e}");
     }
 
     #[test]

@@ -66,6 +66,10 @@ pub struct ExperimentResult {
     pub kind: &'static str,
     /// Training-periods experiments: cold-start RMSE per method against the count.
     pub curve: Option<Curve>,
+    /// Cold start: per topology, the standard error of each new node's o from eq. (9), s.
+    pub offsets_std_s: Vec<Vec<f64>>,
+    /// Cold start: ranging RMSE per method and topology, m.
+    pub topology_rmse_m: std::collections::BTreeMap<String, Vec<f64>>,
 }
 
 /// summary.json's `curve`: ranging RMSE per method against the number of training periods.
@@ -194,6 +198,8 @@ pub fn run_experiment(
         localization: Vec::new(),
         kind: "warm_start",
         curve: None,
+        offsets_std_s: Vec::new(),
+        topology_rmse_m: Default::default(),
     })
 }
 
@@ -210,6 +216,13 @@ pub struct ExperimentSummary {
     /// Cold start: mean localization RMSE per method over the test periods, m.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub localization_rmse_m: Vec<(String, f64)>,
+    /// Cold start: per topology, each new node's o standard error from the eq. (9) fit, ns
+    /// (how well the geometry pins it: nodes on the hull's corners are the weak ones).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub offsets_std_ns: Vec<Vec<f64>>,
+    /// Cold start: ranging RMSE per method and topology, m.
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub topology_rmse_m: std::collections::BTreeMap<String, Vec<f64>>,
 }
 
 #[derive(Clone, Debug, Serialize, PartialEq)]
@@ -242,6 +255,8 @@ impl ExperimentResult {
                 .collect(),
             catoa_over_oracle: rmse("catoa").zip(rmse("oracle")).map(|(c, o)| c / o),
             localization_rmse_m: self.localization.clone(),
+            offsets_std_ns: self.offsets_std_s.iter().map(|t| t.iter().map(|s| s * 1e9).collect()).collect(),
+            topology_rmse_m: self.topology_rmse_m.clone(),
         }
     }
 
@@ -355,6 +370,8 @@ fn cold_start_with(
     let mut pooled: Vec<Pooled> = Vec::new();
     let mut loc: Vec<(String, f64, usize)> = Vec::new();
     let (mut runs, mut train_pairs, mut test_pairs) = (Vec::new(), 0, 0);
+    let mut offsets_std_s = Vec::new();
+    let mut topology_rmse_m: std::collections::BTreeMap<String, Vec<f64>> = Default::default();
     for t in 0..topologies {
         progress(&format!("cold start, topology {}/{topologies}", t + 1));
         let Some(mut one) = build::with_topology(s, &streams, t) else { break };
@@ -381,7 +398,9 @@ fn cold_start_with(
         let offsets_s = if cold.is_empty() {
             vec![0.0; nodes]
         } else {
-            estimate(model, nodes, &cold, &ColdStartConfig::default())?.offsets_s
+            let fit = estimate(model, nodes, &cold, &ColdStartConfig::default())?;
+            offsets_std_s.push(fit.offsets_std_s.unwrap_or_default());
+            fit.offsets_s
         };
         let test_only: Vec<PairMeasurement> = test.iter().map(|(_, m)| m.clone()).collect();
         let mut methods: Vec<Box<dyn Calibration>> = Vec::new();
@@ -402,6 +421,7 @@ fn cold_start_with(
         }
         for method in &methods {
             let r = score(method.as_ref(), &test_only);
+            topology_rmse_m.entry(r.name.clone()).or_default().push(r.stats.rmse);
             let variances: Vec<f64> =
                 test_only.iter().filter_map(|m| method.correct(m).and_then(|c| c.variance_m2)).collect();
             match pooled.iter_mut().find(|p| p.name == r.name) {
@@ -476,5 +496,7 @@ fn cold_start_with(
         localization: loc.into_iter().map(|(n, s, c)| (n, s / c.max(1) as f64)).collect(),
         kind: "cold_start",
         curve: None,
+        offsets_std_s,
+        topology_rmse_m,
     })
 }

@@ -34,6 +34,10 @@ pub struct OffsetsFile {
     pub format_version: u32,
     /// o per node, s.
     pub offsets_s: Vec<f64>,
+    /// Standard error of each o, s (see calib's `ColdStartResult::offsets_std_s`); absent
+    /// when the fit leaves no degree of freedom.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub offsets_std_s: Option<Vec<f64>>,
     /// Estimated positions (arbitrary frame), m.
     pub positions_m: Vec<Vec<f64>>,
     pub iterations: usize,
@@ -136,6 +140,7 @@ pub fn calibrate(
         format: OFFSETS_FORMAT.into(),
         format_version: 1,
         offsets_s: r.offsets_s,
+        offsets_std_s: r.offsets_std_s,
         positions_m: r.positions_m,
         iterations: r.iterations,
         converged: r.converged,

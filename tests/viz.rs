@@ -41,7 +41,7 @@ fn recording_reads_back_with_rerun_s_own_reader_and_changes_nothing() {
     let entities = got["entities"].as_object().unwrap();
     let s = load(SCENARIO, &[]);
     let periods = s.periods;
-    let mut expected = vec!["/scenario".to_string(), "/world/ranges".into()];
+    let mut expected = vec!["/scenario".to_string(), "/world".into(), "/world/ranges".into()];
     for k in 0..4 {
         expected.push(format!("/world/nodes/{k}/truth"));
         expected.push(format!("/world/nodes/{k}/trajectory"));

@@ -58,6 +58,11 @@ pub fn parse_link(s: &str, nodes: usize) -> Result<(NodeId, NodeId), VizError> {
     Ok((a, b))
 }
 
+/// The CIR view: taps before the true first path, taps in all, height of the peak.
+const CIR_BEFORE: usize = 16;
+const CIR_WINDOW: usize = 64;
+const CIR_HEIGHT: f64 = 32.0;
+
 fn rr(e: impl std::fmt::Display) -> VizError {
     VizError::Rerun(e.to_string())
 }
@@ -80,7 +85,8 @@ pub fn recording(name: &str, seed: u64, sink: &Sink) -> Result<RecordingStream, 
         .recording_id(format!("catoa-{name}-seed-{seed}"))
         .recording_name(format!("{name} (seed {seed})"))
         .send_properties(false)
-        .batcher_config(batching);
+        .batcher_config(batching)
+        .with_default_blueprint(layout());
     let rec = match sink {
         Sink::Save(path) => builder.save(path).map_err(rr)?,
         Sink::Spawn => builder.spawn().map_err(rr)?,
@@ -90,6 +96,25 @@ pub fn recording(name: &str, seed: u64, sink: &Sink) -> Result<RecordingStream, 
     rec.set_log_time_enabled(false);
     rec.set_log_tick_enabled(false);
     Ok(rec)
+}
+
+/// The viewer's default layout: the world in 3-D beside the scenario text, the per-pair
+/// errors and σ as time series, the CIR in 2-D.
+fn layout() -> rerun::blueprint::Blueprint {
+    use rerun::blueprint::{
+        Blueprint, Horizontal, Spatial2DView, Spatial3DView, TextDocumentView, TimeSeriesView, Vertical,
+    };
+    let left = Vertical::new([
+        Spatial3DView::new("world: truth, estimates, range graph").with_origin("/world").into(),
+        TextDocumentView::new("scenario").with_origin("/scenario").into(),
+    ])
+    .with_row_shares([3.0, 1.0]);
+    let right = Vertical::new([
+        TimeSeriesView::new("ranging error (m)").with_origin("/metrics/range_error").into(),
+        TimeSeriesView::new("predicted σ (m)").with_origin("/metrics/range_sigma").into(),
+        Spatial2DView::new("CIR around the first path").with_origin("/cir").into(),
+    ]);
+    Blueprint::new(Horizontal::new([left.into(), right.into()])).with_auto_views(false)
 }
 
 const TRUTH_RGB: (u8, u8, u8) = (230, 230, 230);
@@ -152,6 +177,8 @@ impl<'w> RerunLogger<'w> {
         let period = protocol.period();
         rec.log_static("scenario", &TextDocument::from_markdown(format!("```toml\n{scenario_toml}\n```")))
             .map_err(rr)?;
+        // The simulator's z is up.
+        rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP()).map_err(rr)?;
         let end = SimTime::ZERO
             .checked_add(period.checked_mul(periods as i64).unwrap_or(SimDuration::ZERO))
             .unwrap_or(SimTime::ZERO);
@@ -195,12 +222,17 @@ impl<'w> RerunLogger<'w> {
         self.rec.set_duration_secs("sim_time", t.as_secs_f64());
         self.rec.set_time_sequence("period", c.period as i64);
         let base = format!("cir/{}-{}", c.tx, c.rx);
-        let strip: Vec<[f32; 2]> =
-            c.magnitude.iter().enumerate().map(|(k, m)| [(c.first_tap + k) as f32, *m as f32]).collect();
+        // CIR_WINDOW taps around the true first path; magnitudes scaled so the window's peak
+        // is CIR_HEIGHT units high and drawn upwards (2-D views point y down).
+        let lo = (c.true_first_path_tap.floor() as usize).saturating_sub(CIR_BEFORE).max(c.first_tap);
+        let hi = (lo + CIR_WINDOW).min(c.first_tap + c.magnitude.len());
+        let window = &c.magnitude[lo - c.first_tap..hi - c.first_tap];
+        let peak = window.iter().copied().fold(c.threshold, f64::max).max(f64::MIN_POSITIVE);
+        let y = |m: f64| (-CIR_HEIGHT * m / peak) as f32;
+        let strip: Vec<[f32; 2]> = window.iter().enumerate().map(|(k, m)| [(lo + k) as f32, y(*m)]).collect();
         self.rec.log(format!("{base}/magnitude"), &LineStrips2D::new([strip])).map_err(rr)?;
-        let x0 = c.first_tap as f32;
-        let x1 = (c.first_tap + c.magnitude.len()) as f32;
-        let th = c.threshold as f32;
+        let (x0, x1) = (lo as f32, hi as f32);
+        let th = y(c.threshold);
         self.rec
             .log(
                 format!("{base}/threshold"),
@@ -212,7 +244,7 @@ impl<'w> RerunLogger<'w> {
             let x = tap - c.first_tap as f64;
             let k = x.floor().max(0.0) as usize;
             let (a, b) = (c.magnitude.get(k).copied().unwrap_or(0.0), c.magnitude.get(k + 1).copied().unwrap_or(0.0));
-            (a + (b - a) * (x - k as f64).clamp(0.0, 1.0)) as f32
+            y(a + (b - a) * (x - k as f64).clamp(0.0, 1.0))
         };
         let mut points = vec![[c.true_first_path_tap as f32, at(c.true_first_path_tap)]];
         let mut labels = vec!["true first path".to_string()];
@@ -300,7 +332,11 @@ impl<'w> RerunLogger<'w> {
         self.rec
             .log(
                 "world/ranges",
-                &LineStrips3D::new(strips).with_colors(colors).with_labels(labels).with_show_labels(false),
+                &LineStrips3D::new(strips)
+                    .with_colors(colors)
+                    .with_radii([0.01])
+                    .with_labels(labels)
+                    .with_show_labels(false),
             )
             .map_err(rr)
     }

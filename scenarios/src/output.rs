@@ -30,6 +30,55 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
     move |source| OutputError::Io { path: path.to_path_buf(), source }
 }
 
+/// antennas.csv: one row per (node, antenna) of the hardware truth.
+fn antennas_csv(hardware: &[radio_model::NodeHardware]) -> String {
+    let mut antennas = String::from(ANTENNAS_HEADER);
+    antennas.push('\n');
+    for (k, hw) in hardware.iter().enumerate() {
+        for a in 0..hw.tx_delay_s.len() {
+            antennas.push_str(&format!(
+                "{k},{a},{},{},{},{},{},{}\n",
+                hw.tx_delay_s[a],
+                hw.rx_delay_s[a],
+                hw.tx_delay_configured_ticks,
+                hw.rx_delay_configured_ticks,
+                hw.rx_gain_offset_db[a],
+                hw.ntm_offset[a]
+            ));
+        }
+    }
+    antennas
+}
+
+/// An experiment's nodes.csv: the same nodes in every topology, one row per (topology, node).
+pub const EXPERIMENT_NODES_HEADER: &str = "topology,node,skew_ppm,offset_ticks,x_m,y_m,z_m";
+
+/// nodes.csv and antennas.csv of an experiment's nodes (their hardware is drawn from the
+/// scenario's seed whatever the topology).
+fn experiment_truth(scenario: &crate::Scenario) -> Result<(String, String), OutputError> {
+    let streams = sim_core::RngStreams::new(scenario.seed);
+    let protocol = crate::build::protocol_of(&scenario.protocol).map_err(|e| OutputError::Run(RunError::Build(e)))?;
+    let duration_s = protocol.period().as_secs_f64() * scenario.periods as f64;
+    let radio =
+        crate::build::radio(scenario, &streams, duration_s).map_err(|e| OutputError::Run(RunError::Build(e)))?;
+    let hardware = radio.hardware();
+    let mut nodes = String::from(EXPERIMENT_NODES_HEADER);
+    nodes.push('\n');
+    for (t, positions) in crate::build::topologies(scenario, &streams).iter().enumerate() {
+        for (k, (hw, p)) in hardware.iter().zip(positions).enumerate() {
+            nodes.push_str(&format!(
+                "{t},{k},{},{},{},{},{}\n",
+                hw.initial_skew_ppm,
+                hw.clock.offset_ticks(),
+                p.x,
+                p.y,
+                p.z
+            ));
+        }
+    }
+    Ok((nodes, antennas_csv(hardware)))
+}
+
 pub const NODES_HEADER: &str = "node,skew_ppm,offset_ticks,x_m,y_m,z_m";
 /// Per-antenna hardware truth: true delays (s), the firmware's configured delays (ticks),
 /// receiver gain error (dB), NTM error.
@@ -138,21 +187,7 @@ pub fn run_to_dir_observed(
             }
             fs::write(&nodes_path, nodes).map_err(io(&nodes_path))?;
             let antennas_path = staging.join("antennas.csv");
-            let mut antennas = String::from(ANTENNAS_HEADER);
-            antennas.push('\n');
-            for (k, hw) in output.hardware.iter().enumerate() {
-                for a in 0..hw.tx_delay_s.len() {
-                    antennas.push_str(&format!(
-                        "{k},{a},{},{},{},{},{},{}\n",
-                        hw.tx_delay_s[a],
-                        hw.rx_delay_s[a],
-                        hw.tx_delay_configured_ticks,
-                        hw.rx_delay_configured_ticks,
-                        hw.rx_gain_offset_db[a],
-                        hw.ntm_offset[a]
-                    ));
-                }
-            }
+            let antennas = antennas_csv(&output.hardware);
             fs::write(&antennas_path, antennas).map_err(io(&antennas_path))?;
             Ok(output.summary)
         },
@@ -243,6 +278,9 @@ fn write_experiment(scenario: &crate::Scenario, base: &Path, dir: &Path) -> Resu
         toml::to_string(scenario).map_err(|e| io(&dir.join("scenario.toml"))(std::io::Error::other(e)))?,
     )?;
     write("errors.csv", res.errors_csv())?;
+    let (nodes, antennas) = experiment_truth(scenario)?;
+    write("nodes.csv", nodes)?;
+    write("antennas.csv", antennas)?;
     write("cdf.csv", res.cdf_csv())?;
     if let Some(model) = &res.model {
         write("model.json", model.to_json())?;

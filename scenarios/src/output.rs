@@ -64,8 +64,13 @@ fn experiment_truth(scenario: &crate::Scenario) -> Result<(String, String), Outp
     let hardware = radio.hardware();
     let mut nodes = String::from(EXPERIMENT_NODES_HEADER);
     nodes.push('\n');
-    for (t, positions) in crate::build::topologies(scenario, &streams).iter().enumerate() {
-        for (k, (hw, p)) in hardware.iter().zip(positions).enumerate() {
+    let build = |e: String| OutputError::Run(RunError::Build(e));
+    for t in 0..crate::build::topologies(scenario, &streams).len() {
+        let Some(one) = crate::build::with_topology(scenario, &streams, t) else { break };
+        let world = crate::build::world(&one, &streams).map_err(build)?;
+        for (k, hw) in hardware.iter().enumerate() {
+            // The reference antenna at t = 0, as in a plain run's nodes.csv.
+            let p = world.reference_in_world(k, sim_core::SimTime::ZERO);
             nodes.push_str(&format!(
                 "{t},{k},{},{},{},{},{}\n",
                 hw.initial_skew_ppm,

@@ -50,6 +50,12 @@ fn antennas_csv(hardware: &[radio_model::NodeHardware]) -> String {
     antennas
 }
 
+/// One nodes.csv row: the node's clock truth and its reference antenna at t = 0.
+fn node_row(k: usize, hw: &radio_model::NodeHardware, world: &sim_core::World) -> String {
+    let p = world.reference_in_world(k, sim_core::SimTime::ZERO);
+    format!("{k},{},{},{},{},{}\n", hw.initial_skew_ppm, hw.clock.offset_ticks(), p.x, p.y, p.z)
+}
+
 /// An experiment's nodes.csv: the same nodes in every topology, one row per (topology, node).
 pub const EXPERIMENT_NODES_HEADER: &str = "topology,node,skew_ppm,offset_ticks,x_m,y_m,z_m";
 
@@ -69,16 +75,7 @@ fn experiment_truth(scenario: &crate::Scenario) -> Result<(String, String), Outp
         let Some(one) = crate::build::with_topology(scenario, &streams, t) else { break };
         let world = crate::build::world(&one, &streams).map_err(build)?;
         for (k, hw) in hardware.iter().enumerate() {
-            // The reference antenna at t = 0, as in a plain run's nodes.csv.
-            let p = world.reference_in_world(k, sim_core::SimTime::ZERO);
-            nodes.push_str(&format!(
-                "{t},{k},{},{},{},{},{}\n",
-                hw.initial_skew_ppm,
-                hw.clock.offset_ticks(),
-                p.x,
-                p.y,
-                p.z
-            ));
+            nodes.push_str(&format!("{t},{}", node_row(k, hw, &world)));
         }
     }
     Ok((nodes, antennas_csv(hardware)))
@@ -180,15 +177,7 @@ pub fn run_to_dir_observed(
             let mut nodes = String::from(NODES_HEADER);
             nodes.push('\n');
             for (k, hw) in output.hardware.iter().enumerate() {
-                let p = output.world.reference_in_world(k, sim_core::SimTime::ZERO);
-                nodes.push_str(&format!(
-                    "{k},{},{},{},{},{}\n",
-                    hw.initial_skew_ppm,
-                    hw.clock.offset_ticks(),
-                    p.x,
-                    p.y,
-                    p.z
-                ));
+                nodes.push_str(&node_row(k, hw, &output.world));
             }
             fs::write(&nodes_path, nodes).map_err(io(&nodes_path))?;
             let antennas_path = staging.join("antennas.csv");

@@ -283,6 +283,13 @@ mod watch {
     ) -> Result<(PathBuf, scenarios::Summary)> {
         let sink: viz::logger::Sink = sink.parse()?;
         let s = scenarios::load(scenario_file, overrides)?;
+        if s.experiment.is_some() {
+            // Refused before the recording (and its file) exists.
+            anyhow::bail!(
+                "{}: a calibration experiment cannot be watched (--rerun); watch a plain scenario",
+                scenario_file.display()
+            );
+        }
         let streams = sim_core::RngStreams::new(s.seed);
         let world = scenarios::build::world(&s, &streams).map_err(anyhow::Error::msg)?;
         let protocol = scenarios::build::protocol_of(&s.protocol).map_err(anyhow::Error::msg)?;

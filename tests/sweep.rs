@@ -96,6 +96,12 @@ fn sweep_errors_name_the_file_line_and_key() {
     assert!(e.contains("bad.toml:3:1") && e.contains("list of seeds"), "{e}");
     let e = sweep_error(&dir, &format!("{head}seeds = [1]\n[grid]\nseed = [1, 2]\n"));
     assert!(e.contains("bad.toml:5:1") && e.contains("seeds"), "{e}");
+    // The seed set from the command line: the sweep owns the seeds.
+    let file = dir.join("ok.toml");
+    std::fs::write(&file, format!("{head}seeds = [1]\n")).unwrap();
+    let run = catoa().arg("sweep").arg(&file).args(["--set", "seed=3", "--out"]).arg(dir.join("o")).output().unwrap();
+    let e = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success() && e.contains("--set seed=3") && e.contains("seeds"), "{e}");
     // A scenario that does not exist.
     let e = sweep_error(&dir, "name = \"bad\"\nscenario = \"nowhere.toml\"\nseeds = [1]\n");
     assert!(e.contains("nowhere.toml"), "{e}");

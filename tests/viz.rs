@@ -65,15 +65,17 @@ fn recording_reads_back_with_rerun_s_own_reader_and_changes_nothing() {
         assert_eq!(info["rows"].as_u64().unwrap(), periods, "{path}");
         assert_eq!(info["timelines"], serde_json::json!(["period", "sim_time"]), "{path}");
     }
-    // Node 0's true positions are the simulator's ground truth at each period's start.
-    let world = scenarios::build::world(&s, &sim_core::RngStreams::new(s.seed)).unwrap();
+    // Node 0's true positions at each period's start, in closed form: the scenario drives it
+    // counter-clockwise round a 1 m circle about its placement (0, 0, 1) at 1 m/s from phase 0,
+    // so at period p (t = 0.1 p s) it is at (cos t, sin t, 1) (one antenna, at the body origin).
     let truth = got["truth0"].as_array().unwrap();
     assert_eq!(truth.len() as u64, periods);
     for (p, logged) in truth.iter().enumerate() {
-        let t = sim_core::SimTime::from_ps(p as i64 * 100_000_000_000);
-        let want = world.reference_in_world(0, t);
+        let t = 0.1 * p as f64;
+        let want = [t.cos(), t.sin(), 1.0];
         let xyz: Vec<f64> = logged.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
-        for (a, b) in xyz.iter().zip([want.x, want.y, want.z]) {
+        for (a, b) in xyz.iter().zip(want) {
+            // Points3D stores f32.
             assert!((a - b).abs() < 1e-6, "period {p}: logged {xyz:?}, truth {want:?}");
         }
     }
@@ -125,6 +127,7 @@ fn bad_rerun_arguments_are_refused() {
         .output()
         .unwrap();
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("experiment"));
+    assert!(!dir.join("e.rrd").exists() && !dir.join("e").exists(), "nothing written");
 }
 
 #[test]

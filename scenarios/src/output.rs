@@ -22,6 +22,8 @@ pub enum OutputError {
     Io { path: PathBuf, source: std::io::Error },
     #[error("the model cannot calibrate this scenario: {0}")]
     Model(String),
+    #[error("{0}")]
+    Unsupported(String),
     #[error("{0}: exists and is not a catoa output directory (no summary.json); refusing to replace it")]
     NotOurs(PathBuf),
 }
@@ -120,7 +122,10 @@ pub fn run_to_dir_observed(
 ) -> Result<(PathBuf, Summary), OutputError> {
     let scenario = load(scenario_file, overrides)?;
     if scenario.experiment.is_some() && (extra.is_some() || cir_probe.is_some()) {
-        return Err(OutputError::Model("a calibration experiment cannot be watched; run a plain scenario".into()));
+        return Err(OutputError::Unsupported(format!(
+            "{}: a calibration experiment cannot be watched (--rerun); watch a plain scenario",
+            scenario_file.display()
+        )));
     }
     let dir = out.map_or_else(|| Path::new("results").join(&scenario.name), Path::to_path_buf);
     if dir.exists() && !dir.join("summary.json").is_file() {
@@ -342,7 +347,8 @@ fn write_experiment(scenario: &crate::Scenario, base: &Path, dir: &Path) -> Resu
 
 /// The summary of a validated scenario's run, written nowhere: a calibration experiment when
 /// it has one (paths resolved against `base`, its directory), else a plain run. What
-/// `catoa sweep` records per run; equal to the summary.json `catoa run` writes.
+/// `catoa sweep` records per run; the summary.json `catoa run` writes, but for `trace`
+/// (no trace is written here).
 pub fn run_summary(scenario: &crate::Scenario, base: &Path) -> Result<Summary, OutputError> {
     match scenario.experiment {
         Some(_) => experiment_summary(scenario, &crate::experiment::run_experiment(scenario, base, |_| {})?),

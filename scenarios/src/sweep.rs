@@ -132,6 +132,12 @@ pub fn load_sweep(file: &Path, overrides: &[Override]) -> Result<Sweep, Scenario
     if let Some(dup) = seeds.iter().enumerate().find(|(k, s)| seeds[..*k].contains(s)) {
         return Err(invalid("seeds", format!("seed {} is listed twice", dup.1)));
     }
+    if let Some(o) = overrides.iter().find(|o| o.path == ["seed"]) {
+        return Err(ScenarioError::BadOverride {
+            origin: o.origin.clone(),
+            message: "a sweep takes its seeds from `seeds`".into(),
+        });
+    }
     let base = file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let scenario_file = base.join(&sweep.scenario);
     let origin = |segments: &[String]| location_of_segments(&text, spanned.get_ref(), file, segments);

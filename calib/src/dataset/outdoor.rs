@@ -165,8 +165,6 @@ pub enum DatasetError {
     NotTheLayout(PathBuf),
     #[error("{file}: header lacks the column `{column}` (is this the outdoor-static format?)")]
     MissingColumn { file: PathBuf, column: &'static str },
-    #[error("{0}: empty file (no header)")]
-    NoHeader(PathBuf),
 }
 
 /// `height_137.5cm` → 1.375 m.
@@ -255,7 +253,11 @@ pub fn parse_file(
 ) -> Result<Vec<OutdoorRow>, DatasetError> {
     report.files += 1;
     let mut lines = text.lines().enumerate().map(|(k, l)| (k + 1, l.trim_end_matches('\r')));
-    let Some((_, header)) = lines.next() else { return Err(DatasetError::NoHeader(path.to_path_buf())) };
+    let Some((_, header)) = lines.next() else {
+        // Not even a header: as empty as a header-only file.
+        report.empty_files.push(rel.to_string());
+        return Ok(Vec::new());
+    };
     let header: Vec<&str> = header.trim_start_matches('\u{feff}').split(',').map(str::trim).collect();
     let mut at = [0usize; COLUMNS.len()];
     for (k, column) in COLUMNS.iter().enumerate() {
@@ -265,6 +267,21 @@ pub fn parse_file(
             .ok_or(DatasetError::MissingColumn { file: path.to_path_buf(), column })?;
     }
     let col = |name: &str| at[COLUMNS.iter().position(|c| *c == name).expect("a listed column")];
+    // Where the fields the rows need sit in this file, looked up once.
+    let [ts, max_noise, distance, fp1, fp2, fp3, cir_pwr, rxpacc, std_noise, rssi, rssi_fp] = [
+        "timestamp",
+        "maxNoise",
+        "Distance",
+        "FirstPathAmp1",
+        "FirstPathAmp2",
+        "FirstPathAmp3",
+        "Max Growth CIR",
+        "Rx Preamble Count",
+        "Standard Noise",
+        "RSSI(dBm)",
+        "RSSI_fp(dBm)",
+    ]
+    .map(col);
     let true_range_m = (horizontal_m.powi(2) + (anchor_height_m - TAG_HEIGHT_M).powi(2)).sqrt();
     let mut rows = Vec::new();
     let mut data_lines = 0;
@@ -301,18 +318,13 @@ pub fn parse_file(
                 continue;
             }
         };
-        let get = |name: &str| v[col(name)];
-        let registers = AntennaRegisters {
-            cir_pwr: get("Max Growth CIR"),
-            rxpacc: get("Rx Preamble Count"),
-            fp_ampl2: get("FirstPathAmp2"),
-            std_noise: get("Standard Noise"),
-        };
+        let registers =
+            AntennaRegisters { cir_pwr: v[cir_pwr], rxpacc: v[rxpacc], fp_ampl2: v[fp2], std_noise: v[std_noise] };
         let Ok(features) = antenna_features(&registers, PRF, 0) else {
             report.skip(rel, SkipReason::BadRegister);
             continue;
         };
-        let fp = [get("FirstPathAmp1"), registers.fp_ampl2, get("FirstPathAmp3")];
+        let fp = [v[fp1], registers.fp_ampl2, v[fp3]];
         let fp_level = fp_level_dbm(fp, registers.rxpacc, PRF);
         if !fp_level.is_finite() {
             report.skip(rel, SkipReason::BadRegister);
@@ -321,19 +333,19 @@ pub fn parse_file(
         rows.push(OutdoorRow {
             file: rel.to_string(),
             line,
-            timestamp_s: get("timestamp"),
+            timestamp_s: v[ts],
             anchor_height_m,
             horizontal_m,
             true_range_m,
-            device_range_m: get("Distance"),
+            device_range_m: v[distance],
             registers,
             fp_ampl1: fp[0],
             fp_ampl3: fp[2],
-            max_noise: get("maxNoise"),
+            max_noise: v[max_noise],
             rx_level_dbm: rx_level_dbm(registers.cir_pwr, registers.rxpacc, PRF),
             fp_level_dbm: fp_level,
-            logged_rssi_dbm: get("RSSI(dBm)"),
-            logged_rssi_fp_dbm: get("RSSI_fp(dBm)"),
+            logged_rssi_dbm: v[rssi],
+            logged_rssi_fp_dbm: v[rssi_fp],
             features,
         });
     }
@@ -370,6 +382,13 @@ mod tests {
         // Truth: tag at 1.00 m, anchor at 0.50 m, 10 m apart horizontally.
         assert!((rows[0].true_range_m - (100.0f64 + 0.25).sqrt()).abs() < 1e-12);
         assert_eq!(rows[0].line, 2);
+    }
+
+    #[test]
+    fn a_zero_byte_file_is_listed_as_empty() {
+        let (rows, report) = parse("");
+        assert!(rows.is_empty());
+        assert_eq!((report.files, report.rows_read, report.empty_files.len()), (1, 0, 1));
     }
 
     #[test]

@@ -1,4 +1,5 @@
 //! The `catoa` command line.
+#![forbid(unsafe_code)]
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};

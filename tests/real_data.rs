@@ -102,12 +102,10 @@ fn dataset_eval_writes_its_outputs_and_refuses_other_layouts() {
     assert!(!run.status.success() && stderr.contains("4 folds") && stderr.contains("has 3"), "{stderr}");
 }
 
-/// The LOS half of the outdoor static dataset, as shipped beside the repository
-/// (`../shared/data/uwb-outdoor-static`, or `$CATOA_REAL_DATA`).
+/// The LOS half of the outdoor static dataset, as shipped in the repository
+/// (`data/uwb-outdoor-static`, or `$CATOA_REAL_DATA`).
 fn real_data() -> PathBuf {
-    std::env::var_os("CATOA_REAL_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| scenario_path("../shared/data/uwb-outdoor-static"))
+    std::env::var_os("CATOA_REAL_DATA").map(PathBuf::from).unwrap_or_else(|| scenario_path("data/uwb-outdoor-static"))
 }
 
 #[test]

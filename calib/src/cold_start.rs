@@ -5,10 +5,10 @@
 //! Levenberg–Marquardt. Internally in metres (times × c).
 
 use crate::gp::GpError;
-use crate::gp::linalg::clear_upper_simd_state;
+use crate::gp::linalg::{product, symmetric_eigen};
 use crate::lm::{LmConfig, minimise};
 use crate::model::TrainedModel;
-use faer::{Mat, Side};
+use faer::Mat;
 use serde::{Deserialize, Serialize};
 
 pub const SPEED_OF_LIGHT_MPS: f64 = 299_792_458.0;
@@ -172,11 +172,8 @@ pub fn classical_mds(nodes: usize, pairs: &[(usize, usize, f64)], dim: usize) ->
     let row: Vec<f64> = (0..nodes).map(|i| (0..nodes).map(|j| d2[(i, j)]).sum::<f64>() / n).collect();
     let all = row.iter().sum::<f64>() / n;
     let b = Mat::from_fn(nodes, nodes, |i, j| -0.5 * (d2[(i, j)] - row[i] - row[j] + all));
-    let eig = b.self_adjoint_eigen(Side::Lower);
-    clear_upper_simd_state();
     let mut out = vec![vec![0.0; dim]; nodes];
-    if let Ok(e) = eig {
-        let (vals, vecs) = (e.S(), e.U());
+    if let Some((vals, vecs)) = symmetric_eigen(b.as_ref()) {
         // Eigenvalues ascend: take the last `dim`.
         for d in 0..dim.min(nodes) {
             let col = nodes - 1 - d;
@@ -220,12 +217,8 @@ fn offset_standard_errors(
     let mut jac = Mat::<f64>::zeros(pairs.len(), n);
     let r = residuals(&mean, x, nodes, dim, Some(&mut jac));
     let s2 = r.iter().map(|v| v * v).sum::<f64>() / dof as f64;
-    let jtj = jac.transpose() * &jac;
-    clear_upper_simd_state();
-    let eig = jtj.self_adjoint_eigen(Side::Lower);
-    clear_upper_simd_state();
-    let eig = eig.ok()?;
-    let (vals, vecs) = (eig.S(), eig.U());
+    let jtj = product(jac.transpose(), jac.as_ref());
+    let (vals, vecs) = symmetric_eigen(jtj.as_ref())?;
     let largest = (0..n).map(|k| vals[k]).fold(0.0, f64::max);
     let off = nodes * dim;
     let std = (0..nodes)

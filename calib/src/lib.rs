@@ -1,4 +1,6 @@
 #![doc = include_str!("../README.md")]
+// Unsafe only in `gp::linalg` (one measured `vzeroupper`, see there).
+#![deny(unsafe_code)]
 // Index loops mirror the formulas (A_in, S_ij) more plainly than zipped iterators.
 #![allow(clippy::needless_range_loop)]
 // `!(x > 0.0)` is how a check also rejects NaN.

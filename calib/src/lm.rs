@@ -1,8 +1,7 @@
 //! Levenberg–Marquardt for small dense least-squares problems (cold start, localization).
 
-use crate::gp::linalg::clear_upper_simd_state;
-use faer::linalg::solvers::Solve;
-use faer::{Mat, Side};
+use crate::gp::linalg::{Cholesky, product};
+use faer::Mat;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LmConfig {
@@ -49,22 +48,18 @@ pub fn minimise(
                 }
             }
         }
-        let jtj = jac.transpose() * &jac;
-        clear_upper_simd_state();
+        let jtj = product(jac.transpose(), jac.as_ref());
         let jtr: Vec<f64> = (0..n).map(|c| (0..m).map(|k| jac[(k, c)] * r[k]).sum()).collect();
         let mut improved = false;
         for _ in 0..40 {
             // (JᵀJ + λ diag(JᵀJ) + ε I) δ = −Jᵀ r; held parameters get δ = 0.
             let a = Mat::from_fn(n, n, |i, j| if i == j { jtj[(i, i)] * (1.0 + lambda) + 1e-12 } else { jtj[(i, j)] });
-            let factor = a.llt(Side::Lower);
-            clear_upper_simd_state();
-            let Ok(llt) = factor else {
+            let Some(llt) = Cholesky::new(a.as_ref()) else {
                 lambda *= 10.0;
                 continue;
             };
             let rhs = Mat::from_fn(n, 1, |i, _| if free[i] { -jtr[i] } else { 0.0 });
-            let delta = llt.solve(&rhs);
-            clear_upper_simd_state();
+            let delta = llt.solve(rhs.as_ref());
             let trial: Vec<f64> = (0..n).map(|i| x[i] + if free[i] { delta[(i, 0)] } else { 0.0 }).collect();
             let ct = cost(&residuals(&trial, None));
             if ct < c0 {

@@ -3,7 +3,7 @@
 //! anchor-free evaluation after a rigid (Kabsch) alignment to the truth. 2-D and 3-D.
 
 use crate::cold_start::classical_mds;
-use crate::gp::linalg::clear_upper_simd_state;
+use crate::gp::linalg::{product, svd_uv};
 use crate::lm::{LmConfig, LmSummary, minimise};
 use faer::Mat;
 
@@ -59,17 +59,12 @@ pub fn kabsch(a: &[Vec<f64>], b: &[Vec<f64>]) -> Result<Rigid, LocalizationError
     let cb: Vec<f64> = (0..d).map(|k| b.iter().map(|p| p[k]).sum::<f64>() / n).collect();
     // H = Σ (a − ā)(b − b̄)ᵀ = U Σ Vᵀ; R = V diag(1, …, det(V Uᵀ)) Uᵀ.
     let h = Mat::from_fn(d, d, |r, c| a.iter().zip(b).map(|(p, q)| (p[r] - ca[r]) * (q[c] - cb[c])).sum::<f64>());
-    let svd = h.svd();
-    clear_upper_simd_state();
-    let Ok(svd) = svd else { return Err(LocalizationError::Shapes) };
-    let (u, v) = (svd.U(), svd.V());
-    let vut = v * u.transpose();
-    clear_upper_simd_state();
+    let Some((u, v)) = svd_uv(h.as_ref()) else { return Err(LocalizationError::Shapes) };
+    let vut = product(v.as_ref(), u.transpose());
     let det = determinant(&vut, d);
     let mut fix = Mat::<f64>::identity(d, d);
     fix[(d - 1, d - 1)] = if det < 0.0 { -1.0 } else { 1.0 };
-    let r = v * &fix * u.transpose();
-    clear_upper_simd_state();
+    let r = product(product(v.as_ref(), fix.as_ref()).as_ref(), u.transpose());
     let rotation: Vec<Vec<f64>> = (0..d).map(|i| (0..d).map(|j| r[(i, j)]).collect()).collect();
     let translation = (0..d).map(|i| cb[i] - (0..d).map(|j| rotation[i][j] * ca[j]).sum::<f64>()).collect();
     Ok(Rigid { rotation, translation })

@@ -2,9 +2,8 @@
 //! equally spaced knots, a second-difference penalty, the smoothing chosen by generalised
 //! cross-validation. Evaluation outside the fitted range holds the end values.
 
-use crate::gp::linalg::clear_upper_simd_state;
-use faer::linalg::solvers::Solve;
-use faer::{Mat, Side};
+use crate::gp::linalg::Cholesky;
+use faer::Mat;
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Spline {
@@ -77,12 +76,11 @@ impl Spline {
         }
         let solve = |lambda: f64| -> Option<(Vec<f64>, f64)> {
             let a = Mat::from_fn(p, p, |i, j| btb[(i, j)] + lambda * dtd[(i, j)] + if i == j { 1e-10 } else { 0.0 });
-            let llt = a.llt(Side::Lower).ok()?;
+            let llt = Cholesky::new(a.as_ref())?;
             let rhs = Mat::from_fn(p, 1, |i, _| bty[i]);
-            let c = llt.solve(&rhs);
+            let c = llt.solve(rhs.as_ref());
             // Effective degrees of freedom tr((BᵀB + λDᵀD)⁻¹ BᵀB).
-            let h = llt.solve(&btb);
-            clear_upper_simd_state();
+            let h = llt.solve(btb.as_ref());
             Some(((0..p).map(|i| c[(i, 0)]).collect(), (0..p).map(|i| h[(i, i)]).sum()))
         };
         let mut best: Option<(f64, Vec<f64>)> = None;

@@ -1,6 +1,6 @@
 //! The SVGP bounds, every gradient entry and the predictive moments against the numpy +
-//! autograd oracle (../shared/oracles/svgp_golden.py). Directory: $CATOA_GOLDENS, default
-//! the repo's ../shared/oracles/svgp.
+//! autograd oracle (`tests/goldens/svgp_golden.py`). Goldens: every JSON in `tests/goldens/`
+//! (shipped), plus every JSON in each directory of `$CATOA_GOLDENS` (a path list, as `PATH`).
 
 use calib::gp::hetero::{HeteroSvgp, PairData, ToaData};
 use calib::gp::kernel::ArdRbf;
@@ -9,10 +9,25 @@ use faer::Mat;
 use serde_json::Value;
 use std::path::PathBuf;
 
-fn dir() -> PathBuf {
-    std::env::var_os("CATOA_GOLDENS")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/oracles/svgp"))
+/// The shipped goldens' directory first, then those `$CATOA_GOLDENS` adds.
+fn dirs() -> Vec<PathBuf> {
+    let mut dirs = vec![PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/goldens")];
+    if let Some(extra) = std::env::var_os("CATOA_GOLDENS") {
+        dirs.extend(std::env::split_paths(&extra).filter(|p| !p.as_os_str().is_empty()));
+    }
+    dirs
+}
+
+fn json_files(dir: &std::path::Path) -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .collect();
+    files.sort();
+    assert!(!files.is_empty(), "no golden JSON in {}", dir.display());
+    files
 }
 
 fn vec(v: &Value) -> Vec<f64> {
@@ -88,15 +103,7 @@ impl Checker {
 
 #[test]
 fn svgp_bounds_gradients_and_predictive_match_the_oracle() {
-    let dir = dir();
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
-        .flatten()
-        .map(|e| e.path())
-        .filter(|p| p.extension().is_some_and(|x| x == "json"))
-        .collect();
-    files.sort();
-    assert!(!files.is_empty(), "no golden JSON in {}", dir.display());
+    let files: Vec<PathBuf> = dirs().iter().flat_map(|d| json_files(d)).collect();
     let mut failures = Vec::new();
     let mut checked = 0;
     for path in &files {

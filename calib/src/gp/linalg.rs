@@ -1,4 +1,5 @@
-//! faer's dense kernels, each followed by `vzeroupper`.
+//! faer's dense kernels, each followed by `vzeroupper`. The rest of the crate calls faer only
+//! through these wrappers.
 //!
 //! faer's matrix kernels (the `gemm` crate, AVX-512 where available) can return with the
 //! upper halves of the vector registers dirty. Every legacy-SSE instruction after that —
@@ -6,20 +7,97 @@
 //! false-dependency penalty: measured 30× slower exponentials in the kernel loop
 //! (145 ns instead of 5 ns). Clearing the upper state after each faer call removes it.
 
-use faer::{Accum, MatMut, MatRef, Par};
+use faer::{Accum, Mat, MatMut, MatRef, Par};
 
-/// Clear the upper vector state (after any faer call outside these wrappers).
-#[inline]
-pub fn clear_upper_simd_state() {
+/// Clear the upper vector state. Every faer call in this crate goes through a wrapper in this
+/// module, which calls this after it; nothing else needs to.
+#[inline(never)]
+#[allow(unsafe_code)] // the crate's only unsafe: measured, see the module docs
+fn clear_upper_simd_state() {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: `vzeroupper` exists on every CPU with AVX (checked above); it only
-            // zeroes the upper halves of ymm/zmm registers, which hold no live values
-            // between our statements.
-            unsafe { std::arch::asm!("vzeroupper", options(nomem, nostack, preserves_flags)) }
+            // SAFETY: `vzeroupper` exists on every CPU with AVX (checked above). It zeroes the
+            // upper halves of ymm0–15 (and zmm0–15); `clobber_abi("C")` tells the compiler that
+            // every caller-saved vector register is overwritten, so no value it keeps in one
+            // survives the instruction. The function is never inlined, so the clobber sits at a
+            // call boundary where those registers are dead anyway. It touches no memory, stack
+            // or flags.
+            unsafe { std::arch::asm!("vzeroupper", clobber_abi("C"), options(nomem, nostack, preserves_flags)) }
         }
     }
+}
+
+/// A Cholesky factorisation `A = L Lᵀ`, whose solves clear the upper vector state.
+pub struct Cholesky(faer::linalg::solvers::Llt<f64>);
+
+impl Cholesky {
+    /// Factor a symmetric matrix (its lower triangle is read).
+    ///
+    /// Returns `None` if the matrix is not positive definite.
+    pub fn new(a: MatRef<'_, f64>) -> Option<Cholesky> {
+        let factor = a.llt(faer::Side::Lower);
+        clear_upper_simd_state();
+        factor.ok().map(Cholesky)
+    }
+
+    /// The lower-triangular factor L.
+    pub fn l(&self) -> Mat<f64> {
+        let l = self.0.L().to_owned();
+        clear_upper_simd_state();
+        l
+    }
+
+    /// A⁻¹ rhs.
+    pub fn solve(&self, rhs: MatRef<'_, f64>) -> Mat<f64> {
+        use faer::linalg::solvers::Solve;
+        let x = self.0.solve(rhs);
+        clear_upper_simd_state();
+        x
+    }
+}
+
+/// a · b, allocated.
+pub fn product(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
+    let p = a * b;
+    clear_upper_simd_state();
+    p
+}
+
+/// Eigenvalues (ascending) and eigenvectors (columns) of a symmetric matrix (lower triangle
+/// read).
+///
+/// Returns `None` if the decomposition does not converge.
+pub fn symmetric_eigen(a: MatRef<'_, f64>) -> Option<(Vec<f64>, Mat<f64>)> {
+    let eig = a.self_adjoint_eigen(faer::Side::Lower);
+    let out = eig.ok().map(|e| {
+        let values = (0..a.nrows()).map(|k| e.S()[k]).collect();
+        (values, e.U().to_owned())
+    });
+    clear_upper_simd_state();
+    out
+}
+
+/// The thin SVD a = U Σ Vᵀ, as (U, V).
+///
+/// Returns `None` if the decomposition does not converge.
+pub fn svd_uv(a: MatRef<'_, f64>) -> Option<(Mat<f64>, Mat<f64>)> {
+    let svd = a.svd();
+    let out = svd.ok().map(|s| (s.U().to_owned(), s.V().to_owned()));
+    clear_upper_simd_state();
+    out
+}
+
+/// dst ← src.
+pub fn copy(mut dst: MatMut<'_, f64>, src: MatRef<'_, f64>) {
+    dst.copy_from(src);
+    clear_upper_simd_state();
+}
+
+/// dst ← dst + src.
+pub fn add_assign(mut dst: MatMut<'_, f64>, src: MatRef<'_, f64>) {
+    dst += src;
+    clear_upper_simd_state();
 }
 
 /// dst = alpha · lhs · rhs (Replace) or dst += alpha · lhs · rhs (Add).

@@ -8,11 +8,11 @@
 use super::GpError;
 use super::kernel::{ArdRbf, KernelGrad};
 use super::linalg::{
-    BlockStructure, clear_upper_simd_state, matmul, matmul_tri, solve_lower_triangular_in_place,
+    BlockStructure, Cholesky, add_assign, copy, matmul, matmul_tri, solve_lower_triangular_in_place,
     solve_upper_triangular_in_place,
 };
 use BlockStructure::{Rectangular as Rect, TriangularLower as Lower, TriangularUpper as Upper};
-use faer::{Accum, Mat, MatRef, Par, Side};
+use faer::{Accum, Mat, MatRef, Par};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -132,12 +132,8 @@ impl Svgp {
         let mut jitter = JITTER;
         for _ in 0..=JITTER_RETRIES {
             let shifted = Mat::from_fn(m, m, |i, j| kmm[(i, j)] + if i == j { jitter } else { 0.0 });
-            let factor = shifted.llt(Side::Lower);
-            clear_upper_simd_state();
-            if let Ok(llt) = factor {
-                let l = llt.L().to_owned();
-                clear_upper_simd_state();
-                return Ok((l, kmm));
+            if let Some(llt) = Cholesky::new(shifted.as_ref()) {
+                return Ok((llt.l(), kmm));
             }
             jitter *= 10.0;
         }
@@ -181,8 +177,7 @@ impl Svgp {
                 ensure(&mut ch.a, mm, nc);
                 ensure(&mut ch.sta, mm, nc);
                 self.kernel.cross_into(self.z.as_ref(), xc, &mut ch.kmx, Par::Seq);
-                ch.a.copy_from(&ch.kmx);
-                clear_upper_simd_state();
+                copy(ch.a.as_mut(), ch.kmx.as_ref());
                 solve_lower_triangular_in_place(l_ref, ch.a.as_mut(), Par::Seq);
                 // Sᵀ is upper triangular: half the work of a dense product.
                 matmul_tri(
@@ -313,10 +308,9 @@ impl Svgp {
             for i in 0..mm {
                 grad.m[i] += part.m[i];
             }
-            gsum += &part.g;
-            lbar += &part.lbar;
-            grad.z += &part.z;
-            clear_upper_simd_state();
+            add_assign(gsum.as_mut(), part.g.as_ref());
+            add_assign(lbar.as_mut(), part.lbar.as_ref());
+            add_assign(grad.z.as_mut(), part.z.as_ref());
             grad.kernel.variance += part.kernel.variance;
             for d in 0..dim {
                 grad.kernel.lengthscales[d] += part.kernel.lengthscales[d];

@@ -64,6 +64,10 @@ enum Command {
         out: PathBuf,
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Refuse (and write nothing) when an offset lies far outside the warm-start
+        /// population or a link's residual is far above its σ; without it these are warnings.
+        #[arg(long)]
+        strict: bool,
     },
     /// Run a scenario over a grid of key values × seeds (in parallel) and write
     /// DIR/rows.csv, rows.json (one row per run), aggregate.csv and aggregate.json (mean and
@@ -163,16 +167,15 @@ fn run(cli: Cli) -> Result<()> {
                 out.display()
             );
         }
-        Command::Calibrate { model, scenario, out, set } => {
+        Command::Calibrate { model, scenario, out, set, strict } => {
             let overrides = set.iter().map(|s| scenarios::Override::parse(s)).collect::<Result<Vec<_>, _>>()?;
-            let o = scenarios::tools::calibrate(&model, &scenario, &overrides, &out)?;
-            let ns: Vec<String> = o.offsets_s.iter().map(|v| format!("{:.3}", v * 1e9)).collect();
-            println!(
-                "offsets (ns): [{}], fit residual {:.3} m RMS -> {}",
-                ns.join(", "),
-                o.residual_rms_m,
-                out.display()
-            );
+            let options = scenarios::tools::CalibrateOptions { strict, ..Default::default() };
+            let o = scenarios::tools::calibrate(&model, &scenario, &overrides, &out, &options)?;
+            print!("{}", scenarios::tools::calibrate_report(&o));
+            for c in &o.concerns {
+                eprintln!("warning: {c}");
+            }
+            println!("-> {}", out.display());
         }
         Command::Sweep { sweep, out, set } => {
             let overrides = set.iter().map(|s| scenarios::Override::parse(s)).collect::<Result<Vec<_>, _>>()?;

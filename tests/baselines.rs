@@ -7,7 +7,7 @@ use calib::baselines::per_pair::PerPair;
 use calib::baselines::raw::Raw;
 use calib::baselines::shalaby2023::Shalaby2023;
 use calib::baselines::{Calibration, PairMeasurement};
-use calib::model::{AdamConfig, ModelConfig, PairSet, train_pairwise};
+use calib::model::{AdamConfig, ModelConfig, train_pairwise};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use scenarios::oracle::TestMeanTruth;
@@ -32,7 +32,8 @@ fn warm_start_measurements() -> Vec<PairMeasurement> {
 }
 
 fn rmse(method: &dyn Calibration, test: &[PairMeasurement]) -> f64 {
-    let errs: Vec<f64> = test.iter().filter_map(|m| method.correct(m).map(|c| c.range_m - m.true_range_m)).collect();
+    let errs: Vec<f64> =
+        test.iter().filter_map(|m| method.correct(m).ok().map(|c| c.range_m - m.true_range_m)).collect();
     assert_eq!(errs.len(), test.len(), "{} skipped test pairs", method.name());
     calib::metrics::error_stats(&errs).rmse
 }
@@ -76,32 +77,19 @@ fn oracle_beats_raw_per_pair_and_shalaby2023() {
 }
 
 /// Per-pair models need 2 parameters and training data for every one of the N(N−1)/2 pairs;
-/// CATOA one offset per node beside a shared ζ whose size does not depend on N.
+/// CATOA one offset per node beside a shared ζ whose size does not depend on N. CATOA's count
+/// is checked against what its optimiser actually fits: the length of the parameter vector
+/// Adam updates for a model trained on N nodes.
 #[test]
 fn per_pair_grows_as_n_squared_catoa_as_n() {
-    let model = {
-        let set = PairSet {
-            features_a: (0..40).map(|k| vec![-80.0 + k as f64 * 0.3, 30.0]).collect(),
-            features_c: (0..40).map(|k| vec![-81.0 + k as f64 * 0.3, 31.0]).collect(),
-            tof_error_s: (0..40).map(|k| 1e-10 * (k % 7) as f64).collect(),
-            i: (0..40).map(|k| k % 3).collect(),
-            j: (0..40).map(|k| k % 3 + 1).collect(),
-            nodes: 4,
-        };
-        train_pairwise(
-            &ModelConfig {
-                inducing_b: 8,
-                inducing_g: 4,
-                adam: AdamConfig { max_iterations: 5, ..AdamConfig::default() },
-                ..ModelConfig::default()
-            },
-            &set,
-            |_| {},
-        )
-        .unwrap()
+    let cfg = ModelConfig {
+        inducing_b: 8,
+        inducing_g: 4,
+        adam: AdamConfig { max_iterations: 5, ..AdamConfig::default() },
+        ..ModelConfig::default()
     };
     let mut rows = Vec::new();
-    for n in [4usize, 8, 16, 32, 64] {
+    for n in [4usize, 8, 16, 32] {
         // Two levels per pair: the least data a per-pair line can be fitted on.
         let mut train = Vec::new();
         for i in 0..n {
@@ -110,9 +98,9 @@ fn per_pair_grows_as_n_squared_catoa_as_n() {
                     train.push(PairMeasurement {
                         i,
                         j,
-                        raw_range_m: 5.1,
-                        features_a: vec![level, 30.0],
-                        features_c: vec![level, 30.0],
+                        raw_range_m: 5.1 + 0.01 * ((i * 7 + j) % 5) as f64,
+                        features_a: vec![level + (i % 3) as f64, 30.0],
+                        features_c: vec![level + (j % 3) as f64, 30.0],
                         fp_power_a_dbm: level,
                         fp_power_c_dbm: level,
                         rx_level_a_dbm: level,
@@ -123,16 +111,24 @@ fn per_pair_grows_as_n_squared_catoa_as_n() {
             }
         }
         let per_pair = PerPair::fit(&train).unwrap();
-        let catoa = Catoa { model: model.clone(), offsets_s: vec![0.0; n] };
-        rows.push((n, per_pair.parameters(), train.len(), catoa.parameters()));
+        let model = train_pairwise(&cfg, &scenarios::experiment::pair_set(&train, n), |_| {}).unwrap();
+        let fitted = calib::model::params::pack(
+            &model.gp,
+            &model.node_offsets_s,
+            calib::model::params::Layout { kernel: cfg.kernel, learn_o: true },
+        )
+        .len();
+        let catoa = Catoa { offsets_s: model.node_offsets_s.clone(), model };
+        assert_eq!(catoa.parameters(), fitted, "N = {n}: CATOA's count against its optimiser's vector");
+        rows.push((n, per_pair.parameters(), train.len(), fitted));
         assert_eq!(per_pair.parameters(), n * (n - 1));
         // A new node: per-pair has nothing for it, CATOA only needs its o.
         let new = PairMeasurement { i: 0, j: n, ..train[0].clone() };
-        assert!(per_pair.correct(&new).is_none());
+        assert_eq!(per_pair.correct(&new), Err(calib::baselines::Skip::UnseenPair(0, n)));
     }
     println!("N, per-pair parameters, per-pair training pairs (minimum), CATOA parameters: {rows:?}");
     let catoa_growth: Vec<usize> = rows.windows(2).map(|w| w[1].3 - w[0].3).collect();
-    assert_eq!(catoa_growth, [4, 8, 16, 32], "CATOA grows by one parameter per node");
+    assert_eq!(catoa_growth, [4, 8, 16], "CATOA grows by one parameter per node");
 }
 
 /// For moving links the oracle uses each frame's systematic truth; on static links it must

@@ -1,6 +1,7 @@
 //! The workspace's one integration-test binary.
 
 mod baselines;
+mod cold_start_nlos;
 mod common;
 mod constants;
 mod determinism;

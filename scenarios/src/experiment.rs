@@ -34,6 +34,8 @@ pub enum ExperimentError {
     Setup(String),
     #[error("cold start failed: {0}")]
     ColdStart(#[from] calib::cold_start::ColdStartError),
+    #[error("{method}: no test period could be localized ({periods} failed)")]
+    Localization { method: String, periods: usize },
 }
 
 /// One method's test errors and their statistics.
@@ -47,6 +49,8 @@ pub struct MethodResult {
     pub uncertainty: Option<UncertaintyStats>,
     /// Test pairs the method could not correct.
     pub skipped: usize,
+    /// Those skips by reason (`calib::baselines::Skip::reason`).
+    pub skipped_by_reason: std::collections::BTreeMap<&'static str, usize>,
     pub parameters: usize,
 }
 
@@ -63,6 +67,8 @@ pub struct ExperimentResult {
     pub shalaby: Option<Shalaby2023>,
     /// Mean localization RMSE per method (cold start), m.
     pub localization: Vec<(String, f64)>,
+    /// Test periods whose localization failed, per method (cold start).
+    pub localization_failures: Vec<(String, usize)>,
     pub kind: &'static str,
     /// Training-periods experiments: cold-start RMSE per method against the count.
     pub curve: Option<Curve>,
@@ -108,15 +114,19 @@ fn score(method: &dyn Calibration, test: &[PairMeasurement]) -> MethodResult {
     let mut errors = Vec::with_capacity(test.len());
     let mut variances = Vec::new();
     let mut skipped = 0;
+    let mut skipped_by_reason = std::collections::BTreeMap::new();
     for m in test {
         match method.correct(m) {
-            Some(c) => {
+            Ok(c) => {
                 errors.push(c.range_m - m.true_range_m);
                 if let Some(v) = c.variance_m2 {
                     variances.push(v);
                 }
             }
-            None => skipped += 1,
+            Err(skip) => {
+                skipped += 1;
+                *skipped_by_reason.entry(skip.reason()).or_insert(0) += 1;
+            }
         }
     }
     let uncertainty =
@@ -127,6 +137,7 @@ fn score(method: &dyn Calibration, test: &[PairMeasurement]) -> MethodResult {
         errors_m: errors,
         uncertainty,
         skipped,
+        skipped_by_reason,
         parameters: method.parameters(),
     }
 }
@@ -196,6 +207,7 @@ pub fn run_experiment(
         runs,
         shalaby: shalaby_fit,
         localization: Vec::new(),
+        localization_failures: Vec::new(),
         kind: "warm_start",
         curve: None,
         offsets_std_s: Vec::new(),
@@ -216,6 +228,10 @@ pub struct ExperimentSummary {
     /// Cold start: mean localization RMSE per method over the test periods, m.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub localization_rmse_m: Vec<(String, f64)>,
+    /// Cold start: test periods whose localization failed (no solution or no alignment), per
+    /// method; the RMSE above is over the others.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub localization_failures: Vec<(String, usize)>,
     /// Cold start: per topology, each new node's o standard error from the eq. (9) fit, ns
     /// (how well the geometry pins it: nodes on the hull's corners are the weak ones).
     #[serde(skip_serializing_if = "Vec::is_empty")]
@@ -231,6 +247,8 @@ pub struct MethodSummary {
     pub stats: ErrorStats,
     pub uncertainty: Option<UncertaintyStats>,
     pub skipped: usize,
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub skipped_by_reason: std::collections::BTreeMap<&'static str, usize>,
     pub parameters: usize,
 }
 
@@ -250,11 +268,13 @@ impl ExperimentResult {
                     stats: m.stats.clone(),
                     uncertainty: m.uncertainty.clone(),
                     skipped: m.skipped,
+                    skipped_by_reason: m.skipped_by_reason.clone(),
                     parameters: m.parameters,
                 })
                 .collect(),
             catoa_over_oracle: rmse("catoa").zip(rmse("oracle")).map(|(c, o)| c / o),
             localization_rmse_m: self.localization.clone(),
+            localization_failures: self.localization_failures.clone(),
             offsets_std_ns: self.offsets_std_s.iter().map(|t| t.iter().map(|s| s * 1e9).collect()).collect(),
             topology_rmse_m: self.topology_rmse_m.clone(),
         }
@@ -296,6 +316,7 @@ struct Pooled {
     errors: Vec<f64>,
     variances: Vec<f64>,
     skipped: usize,
+    skipped_by_reason: std::collections::BTreeMap<&'static str, usize>,
     parameters: usize,
 }
 
@@ -366,9 +387,9 @@ fn cold_start_with(
     let nodes = s.nodes.count as usize;
     let streams = RngStreams::new(s.seed);
     let topologies = build::topologies(s, &streams).len();
-    // Per method over all topologies; localization as (name, sum, count).
+    // Per method over all topologies; localization as (name, sum, successes, failures).
     let mut pooled: Vec<Pooled> = Vec::new();
-    let mut loc: Vec<(String, f64, usize)> = Vec::new();
+    let mut loc: Vec<(String, f64, usize, usize)> = Vec::new();
     let (mut runs, mut train_pairs, mut test_pairs) = (Vec::new(), 0, 0);
     let mut offsets_std_s = Vec::new();
     let mut topology_rmse_m: std::collections::BTreeMap<String, Vec<f64>> = Default::default();
@@ -385,16 +406,7 @@ fn cold_start_with(
         let train: Vec<_> = train.into_iter().filter(|(p, _)| *p + count >= end).collect();
         train_pairs += train.len();
         test_pairs += test.len();
-        let cold: Vec<ColdMeasurement> = train
-            .iter()
-            .map(|(_, m)| ColdMeasurement {
-                i: m.i,
-                j: m.j,
-                tof_s: m.raw_range_m / SPEED_OF_LIGHT_MPS,
-                features_a: m.features_a.clone(),
-                features_c: m.features_c.clone(),
-            })
-            .collect();
+        let cold: Vec<ColdMeasurement> = train.iter().map(|(_, m)| ColdMeasurement::from(m)).collect();
         let offsets_s = if cold.is_empty() {
             vec![0.0; nodes]
         } else {
@@ -423,18 +435,22 @@ fn cold_start_with(
             let r = score(method.as_ref(), &test_only);
             topology_rmse_m.entry(r.name.clone()).or_default().push(r.stats.rmse);
             let variances: Vec<f64> =
-                test_only.iter().filter_map(|m| method.correct(m).and_then(|c| c.variance_m2)).collect();
+                test_only.iter().filter_map(|m| method.correct(m).ok().and_then(|c| c.variance_m2)).collect();
             match pooled.iter_mut().find(|p| p.name == r.name) {
                 Some(p) => {
                     p.errors.extend(r.errors_m);
                     p.variances.extend(variances);
                     p.skipped += r.skipped;
+                    for (k, v) in r.skipped_by_reason {
+                        *p.skipped_by_reason.entry(k).or_insert(0) += v;
+                    }
                 }
                 None => pooled.push(Pooled {
                     name: r.name,
                     errors: r.errors_m,
                     variances,
                     skipped: r.skipped,
+                    skipped_by_reason: r.skipped_by_reason,
                     parameters: r.parameters,
                 }),
             }
@@ -442,7 +458,7 @@ fn cold_start_with(
                 let mut by_period: std::collections::BTreeMap<u64, Vec<RangeObservation>> =
                     std::collections::BTreeMap::new();
                 for (p, m) in &test {
-                    if let Some(c) = method.correct(m) {
+                    if let Ok(c) = method.correct(m) {
                         by_period.entry(*p).or_default().push(RangeObservation {
                             i: m.i,
                             j: m.j,
@@ -451,23 +467,30 @@ fn cold_start_with(
                         });
                     }
                 }
-                let (mut sum, mut count) = (0.0, 0usize);
+                let (mut sum, mut count, mut failed) = (0.0, 0usize, 0usize);
                 for obs in by_period.values() {
-                    let Ok(l) = localize(nodes, 2, obs, &[], &calib::lm::LmConfig::default()) else { continue };
-                    if let Ok(err) = aligned_rmse(&l.positions_m, &truth) {
-                        sum += err;
-                        count += 1;
+                    let located = localize(nodes, 2, obs, &[], &calib::lm::LmConfig::default());
+                    match located.map(|l| aligned_rmse(&l.positions_m, &truth)) {
+                        Ok(Ok(err)) => {
+                            sum += err;
+                            count += 1;
+                        }
+                        _ => failed += 1,
                     }
                 }
                 match loc.iter_mut().find(|l| l.0 == method.name()) {
                     Some(l) => {
                         l.1 += sum;
                         l.2 += count;
+                        l.3 += failed;
                     }
-                    None => loc.push((method.name().to_string(), sum, count)),
+                    None => loc.push((method.name().to_string(), sum, count, failed)),
                 }
             }
         }
+    }
+    if let Some((name, _, _, failed)) = loc.iter().find(|l| l.2 == 0) {
+        return Err(ExperimentError::Localization { method: name.clone(), periods: *failed });
     }
     let methods = pooled
         .into_iter()
@@ -481,6 +504,7 @@ fn cold_start_with(
                 errors_m: p.errors,
                 uncertainty,
                 skipped: p.skipped,
+                skipped_by_reason: p.skipped_by_reason,
                 parameters: p.parameters,
             }
         })
@@ -493,7 +517,8 @@ fn cold_start_with(
         model: Some(model.clone()),
         runs,
         shalaby: spline.clone(),
-        localization: loc.into_iter().map(|(n, s, c)| (n, s / c.max(1) as f64)).collect(),
+        localization: loc.iter().map(|(n, s, c, _)| (n.clone(), s / *c as f64)).collect(),
+        localization_failures: loc.iter().map(|(n, _, _, f)| (n.clone(), *f)).collect(),
         kind: "cold_start",
         curve: None,
         offsets_std_s,

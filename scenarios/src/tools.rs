@@ -4,7 +4,9 @@
 use crate::experiment::{ExperimentError, run_experiment};
 use crate::load::{Override, ScenarioError, load};
 use crate::run::{RunError, run_scenario};
-use calib::cold_start::{ColdMeasurement, ColdStartConfig, ColdStartError, SPEED_OF_LIGHT_MPS, cold_start};
+use calib::cold_start::{
+    ColdMeasurement, ColdStartConfig, ColdStartError, Concern, LinkFit, ReviewConfig, cold_start, review,
+};
 use calib::model::{ModelError, TrainedModel};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -25,6 +27,12 @@ pub enum ToolError {
     Usage(String),
     #[error("{path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
+    #[error(
+        "--strict: the cold start raises {} concern(s), nothing written:\n  {}",
+        .0.len(),
+        .0.iter().map(|c| c.to_string()).collect::<Vec<_>>().join("\n  ")
+    )]
+    Concerns(Vec<Concern>),
 }
 
 /// A cold start's result as written by `catoa calibrate` and read by `catoa run --offsets`.
@@ -44,6 +52,29 @@ pub struct OffsetsFile {
     pub converged: bool,
     /// RMS of the range residuals of the fit, m.
     pub residual_rms_m: f64,
+    /// The dimension of the positions fitted.
+    #[serde(default)]
+    pub dim: usize,
+    /// Each pair's residual, σ, weight and NLOS flag.
+    #[serde(default)]
+    pub links: Vec<LinkFit>,
+    /// Pairs left out by the NLOS screen.
+    #[serde(default)]
+    pub nlos_pairs: usize,
+    /// What the quality gate found (`catoa calibrate --strict` refuses when any).
+    #[serde(default)]
+    pub concerns: Vec<Concern>,
+}
+
+/// How `calibrate` fits and judges.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CalibrateOptions {
+    /// The estimator's settings (robust by default).
+    pub cold_start: ColdStartConfig,
+    /// The quality gate's thresholds.
+    pub review: ReviewConfig,
+    /// Refuse, writing nothing, when the quality gate raises a concern.
+    pub strict: bool,
 }
 
 pub const OFFSETS_FORMAT: &str = "catoa-offsets";
@@ -92,6 +123,7 @@ pub fn calibrate(
     scenario_file: &Path,
     overrides: &[Override],
     out: &Path,
+    options: &CalibrateOptions,
 ) -> Result<OffsetsFile, ToolError> {
     let model = TrainedModel::load(model_file)?;
     let s = load(scenario_file, overrides)?;
@@ -115,18 +147,8 @@ pub fn calibrate(
         )));
     }
     let run = run_scenario(&s, None, false)?;
-    let data: Vec<ColdMeasurement> = run
-        .samples
-        .iter()
-        .filter_map(|smp| smp.measurement())
-        .map(|m| ColdMeasurement {
-            i: m.i,
-            j: m.j,
-            tof_s: m.raw_range_m / SPEED_OF_LIGHT_MPS,
-            features_a: m.features_a,
-            features_c: m.features_c,
-        })
-        .collect();
+    let data: Vec<ColdMeasurement> =
+        run.samples.iter().filter_map(|smp| smp.measurement()).map(|m| ColdMeasurement::from(&m)).collect();
     if data.first().is_some_and(|d| d.features_a.len() != model.dim()) {
         return Err(ToolError::Usage(format!(
             "the model takes {} features, the scenario's nodes give {}",
@@ -134,7 +156,11 @@ pub fn calibrate(
             data[0].features_a.len()
         )));
     }
-    let r = cold_start(&model, s.nodes.count as usize, &data, &ColdStartConfig::default())?;
+    let r = cold_start(&model, s.nodes.count as usize, &data, &options.cold_start)?;
+    let concerns = review(&r, &model, &options.review);
+    if options.strict && !concerns.is_empty() {
+        return Err(ToolError::Concerns(concerns));
+    }
     let rms = (r.residuals_m.iter().map(|x| x * x).sum::<f64>() / r.residuals_m.len().max(1) as f64).sqrt();
     let file = OffsetsFile {
         format: OFFSETS_FORMAT.into(),
@@ -145,8 +171,46 @@ pub fn calibrate(
         iterations: r.iterations,
         converged: r.converged,
         residual_rms_m: rms,
+        dim: r.dim,
+        links: r.links,
+        nlos_pairs: r.nlos_pairs,
+        concerns,
     };
     let json = serde_json::to_string_pretty(&file).unwrap_or_default();
     std::fs::write(out, json).map_err(|source| ToolError::Io { path: out.to_path_buf(), source })?;
     Ok(file)
+}
+
+/// What `catoa calibrate` prints: each o with its standard error, then each link's residual.
+pub fn calibrate_report(o: &OffsetsFile) -> String {
+    let mut out = format!(
+        "cold start in {}-D: fit residual {:.3} m RMS, {} iterations{}; {} of {} pairs left out as NLOS\n",
+        o.dim,
+        o.residual_rms_m,
+        o.iterations,
+        if o.converged { "" } else { " (not converged)" },
+        o.nlos_pairs,
+        o.links.len()
+    );
+    out.push_str("node  o (ns)   ± se (ns)\n");
+    for (k, v) in o.offsets_s.iter().enumerate() {
+        let se =
+            o.offsets_std_s.as_ref().and_then(|s| s.get(k)).map_or("–".to_string(), |s| format!("{:.3}", s * 1e9));
+        out.push_str(&format!("{k:>4}  {:>7.3}  {se:>9}\n", v * 1e9));
+    }
+    out.push_str("link   count  residual (m)  σ (m)   weight  level gap (dB)\n");
+    for l in &o.links {
+        let gap = l.level_gap_db.map_or("–".to_string(), |g| format!("{g:.1}"));
+        out.push_str(&format!(
+            "{:>2}–{:<2}  {:>5}  {:>+12.3}  {:>5.3}  {:>6.3}  {gap:>6}{}\n",
+            l.i,
+            l.j,
+            l.count,
+            l.residual_m,
+            l.sigma_m,
+            l.weight,
+            if l.nlos { "  NLOS, left out" } else { "" }
+        ));
+    }
+    out
 }

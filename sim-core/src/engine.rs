@@ -72,6 +72,8 @@ pub enum SimError {
     TooLong { periods: u64, period_s: f64 },
     #[error("node {node}: reference antenna {antenna} does not exist")]
     BadReferenceAntenna { node: NodeId, antenna: usize },
+    #[error("an event was scheduled at {at}, before now ({now})")]
+    ScheduledInPast { at: SimTime, now: SimTime },
 }
 
 enum Event {
@@ -133,9 +135,9 @@ pub fn run<R: Radio + ?Sized>(
 
     let at = |p: u64| SimTime::ZERO + SimDuration::from_ps(period.as_ps() * p as i64);
     if periods > 0 {
-        schedule(&mut queue, SimTime::ZERO, Event::PeriodStart(0));
+        schedule(&mut queue, SimTime::ZERO, Event::PeriodStart(0))?;
     }
-    schedule(&mut queue, end, Event::RunEnd);
+    schedule(&mut queue, end, Event::RunEnd)?;
 
     while let Some((now, event)) = queue.pop() {
         stats.events += 1;
@@ -173,7 +175,7 @@ pub fn run<R: Radio + ?Sized>(
                     }
                 }
                 if p + 1 < periods {
-                    schedule(&mut queue, at(p + 1), Event::PeriodStart(p + 1));
+                    schedule(&mut queue, at(p + 1), Event::PeriodStart(p + 1))?;
                 }
             }
             Event::Transmit { period: p, kind, sender, plan } => {
@@ -239,7 +241,7 @@ pub fn run<R: Radio + ?Sized>(
                         });
                         if let (true, Some(rx_device_ticks)) = (antenna == node.reference_antenna, rx_ticks) {
                             let deliver = Event::Deliver { frame: Rc::clone(&frame), receiver, rx_device_ticks };
-                            schedule(&mut queue, rx.arrival, deliver);
+                            schedule(&mut queue, rx.arrival, deliver)?;
                         }
                     }
                 }
@@ -286,11 +288,11 @@ pub fn run<R: Radio + ?Sized>(
     Ok(stats)
 }
 
-fn schedule(queue: &mut EventQueue<Event>, t: SimTime, e: Event) {
-    // Every caller schedules at or after `now`: period starts lie ahead and arrivals were
-    // checked against their emission, which is `now`.
-    let scheduled = queue.schedule(t, e);
-    debug_assert!(scheduled.is_ok(), "engine scheduled into the past");
+/// Every caller schedules at or after `now` (period starts lie ahead, arrivals were checked
+/// against their emission, which is `now`); a radio or protocol that breaks this is an error,
+/// not a silently dropped event.
+fn schedule(queue: &mut EventQueue<Event>, t: SimTime, e: Event) -> Result<(), SimError> {
+    queue.schedule(t, e).map(|_| ()).map_err(|p| SimError::ScheduledInPast { at: p.at, now: p.now })
 }
 
 fn schedule_tx(

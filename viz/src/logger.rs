@@ -293,7 +293,7 @@ impl<'w> RerunLogger<'w> {
             let corrected = samples
                 .iter()
                 .filter_map(|s| {
-                    let r = c.correct(&s.measurement()?)?;
+                    let r = c.correct(&s.measurement()?).ok()?;
                     Some(PairRange {
                         i: s.i,
                         j: s.j,

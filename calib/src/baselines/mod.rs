@@ -6,6 +6,7 @@
 //! `oracle` reads the truth (through its own interface) and leaves only the noise.
 
 pub mod catoa;
+pub mod constant;
 pub mod oracle;
 pub mod per_pair;
 pub mod raw;
@@ -46,17 +47,44 @@ pub enum FitError {
     Data { method: &'static str, message: String },
 }
 
-/// A fitted calibration method.
-pub trait Calibration: Send + Sync {
-    fn name(&self) -> &'static str;
-    /// The corrected range, or `None` when the method cannot serve this pair (e.g. a pair or
-    /// node it never saw in training).
-    fn correct(&self, m: &PairMeasurement) -> Option<Corrected>;
-    /// Number of fitted parameters (for the scaling comparison).
-    fn parameters(&self) -> usize;
+/// Why a method gives no corrected range for a pair. Callers count these by [`Skip::reason`].
+#[derive(Clone, Debug, thiserror::Error, PartialEq)]
+pub enum Skip {
+    /// A node the method has no parameters for.
+    #[error("node {0} is not one the method was fitted on")]
+    UnknownNode(usize),
+    /// A pair the method never saw in training (per-pair).
+    #[error("pair ({0}, {1}) was not in the training data")]
+    UnseenPair(usize, usize),
+    /// No truth for the pair (oracle).
+    #[error("no truth for pair ({0}, {1})")]
+    NoTruth(usize, usize),
+    /// The model could not be evaluated on the pair's features.
+    #[error(transparent)]
+    Model(#[from] crate::gp::GpError),
 }
 
-/// Correct every measurement; `None` where the method has no answer.
-pub fn correct_all(method: &dyn Calibration, data: &[PairMeasurement]) -> Vec<Option<Corrected>> {
-    data.iter().map(|m| method.correct(m)).collect()
+impl Skip {
+    /// A stable name for counting (summary.json's `skipped_by_reason`).
+    pub fn reason(&self) -> &'static str {
+        match self {
+            Skip::UnknownNode(_) => "unknown_node",
+            Skip::UnseenPair(..) => "unseen_pair",
+            Skip::NoTruth(..) => "no_truth",
+            Skip::Model(_) => "model_error",
+        }
+    }
+}
+
+/// A fitted calibration method.
+pub trait Calibration: Send + Sync {
+    /// The method's name in results.
+    fn name(&self) -> &'static str;
+    /// The corrected range.
+    ///
+    /// Returns an error (a [`Skip`]) when the method cannot serve this pair: a pair or node it
+    /// never saw in training, or a model that cannot be evaluated on its features.
+    fn correct(&self, m: &PairMeasurement) -> Result<Corrected, Skip>;
+    /// Number of fitted parameters (for the scaling comparison).
+    fn parameters(&self) -> usize;
 }

@@ -4,7 +4,7 @@
 //! `SystematicTruth` for moving links — each frame's antenna-delay and noise-free detection
 //! errors); the other methods cannot reach it.
 
-use super::{Calibration, Corrected, PairMeasurement};
+use super::{Calibration, Corrected, PairMeasurement, Skip};
 
 /// What only the simulator knows: the systematic (non-noise) part of a measurement's range
 /// error, m.
@@ -20,9 +20,9 @@ impl<T: OracleTruth> Calibration for Oracle<T> {
     fn name(&self) -> &'static str {
         "oracle"
     }
-    fn correct(&self, m: &PairMeasurement) -> Option<Corrected> {
-        let e = self.truth.systematic_error_m(m)?;
-        Some(Corrected { range_m: m.raw_range_m - e, variance_m2: None })
+    fn correct(&self, m: &PairMeasurement) -> Result<Corrected, Skip> {
+        let e = self.truth.systematic_error_m(m).ok_or(Skip::NoTruth(m.i, m.j))?;
+        Ok(Corrected { range_m: m.raw_range_m - e, variance_m2: None })
     }
     fn parameters(&self) -> usize {
         0

@@ -2,7 +2,7 @@
 //! mean RX level of the two ToAs. 2 parameters per pair: O(N²), training data needed for
 //! every pair, and nothing for a new node.
 
-use super::{Calibration, Corrected, FitError, PairMeasurement};
+use super::{Calibration, Corrected, FitError, PairMeasurement, Skip};
 use std::collections::BTreeMap;
 
 pub struct PerPair {
@@ -50,9 +50,9 @@ impl Calibration for PerPair {
     fn name(&self) -> &'static str {
         "per-pair"
     }
-    fn correct(&self, m: &PairMeasurement) -> Option<Corrected> {
-        let (a, b) = self.fits.get(&key(m))?;
-        Some(Corrected { range_m: m.raw_range_m - (a + b * level(m)), variance_m2: None })
+    fn correct(&self, m: &PairMeasurement) -> Result<Corrected, Skip> {
+        let (a, b) = self.fits.get(&key(m)).ok_or(Skip::UnseenPair(m.i, m.j))?;
+        Ok(Corrected { range_m: m.raw_range_m - (a + b * level(m)), variance_m2: None })
     }
     fn parameters(&self) -> usize {
         2 * self.fits.len()

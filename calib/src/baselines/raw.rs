@@ -1,6 +1,6 @@
 //! No calibration: the raw range.
 
-use super::{Calibration, Corrected, PairMeasurement};
+use super::{Calibration, Corrected, PairMeasurement, Skip};
 
 pub struct Raw;
 
@@ -8,8 +8,8 @@ impl Calibration for Raw {
     fn name(&self) -> &'static str {
         "raw"
     }
-    fn correct(&self, m: &PairMeasurement) -> Option<Corrected> {
-        Some(Corrected { range_m: m.raw_range_m, variance_m2: None })
+    fn correct(&self, m: &PairMeasurement) -> Result<Corrected, Skip> {
+        Ok(Corrected { range_m: m.raw_range_m, variance_m2: None })
     }
     fn parameters(&self) -> usize {
         0

@@ -7,7 +7,7 @@
 //!    dropped and the spline refitted;
 //! 3. σ(x): samples sorted by x, a rolling std over 25, smoothed by a spline.
 
-use super::{Calibration, Corrected, FitError, PairMeasurement};
+use super::{Calibration, Corrected, FitError, PairMeasurement, Skip};
 use crate::spline::Spline;
 
 const F_SCALE_M: f64 = 0.1;
@@ -167,11 +167,12 @@ impl Calibration for Shalaby2023 {
     fn name(&self) -> &'static str {
         "shalaby2023"
     }
-    fn correct(&self, m: &PairMeasurement) -> Option<Corrected> {
-        let (di, dj) = (self.delays_m.get(m.i)?, self.delays_m.get(m.j)?);
+    fn correct(&self, m: &PairMeasurement) -> Result<Corrected, Skip> {
+        let di = self.delays_m.get(m.i).ok_or(Skip::UnknownNode(m.i))?;
+        let dj = self.delays_m.get(m.j).ok_or(Skip::UnknownNode(m.j))?;
         let x = x_of(m).min(X_MAX);
         let variance_m2 = self.sigma.as_ref().map(|s| s.eval(x).max(1e-4).powi(2));
-        Some(Corrected { range_m: m.raw_range_m - 0.5 * (di + dj) - self.bias.eval(x), variance_m2 })
+        Ok(Corrected { range_m: m.raw_range_m - 0.5 * (di + dj) - self.bias.eval(x), variance_m2 })
     }
     fn parameters(&self) -> usize {
         self.delays_m.len() + 2 * 18

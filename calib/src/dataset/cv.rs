@@ -8,8 +8,9 @@
 
 use super::outdoor::OutdoorRow;
 use crate::baselines::catoa::Catoa;
+use crate::baselines::constant::Constant;
 use crate::baselines::shalaby2023::Shalaby2023;
-use crate::baselines::{Calibration, Corrected, FitError, PairMeasurement};
+use crate::baselines::{Calibration, FitError, PairMeasurement, Skip};
 use crate::metrics::{error_stats, uncertainty_stats};
 use crate::model::{ModelConfig, PairSet, TrainError, train_pairwise};
 use serde::Serialize;
@@ -26,36 +27,8 @@ pub enum CvError {
     Fit { fold: usize, source: FitError },
     #[error("fold {fold}: training the CATOA model failed: {source}")]
     Train { fold: usize, source: TrainError },
-    #[error("fold {fold}: {method} could not correct test row {file}:{line}")]
-    Uncorrected { fold: usize, method: &'static str, file: String, line: usize },
-}
-
-/// One offset (and the residual variance) from the training rows.
-pub struct Constant {
-    pub offset_m: f64,
-    pub variance_m2: f64,
-}
-
-impl Constant {
-    pub fn fit(train: &[PairMeasurement]) -> Constant {
-        let e: Vec<f64> = train.iter().map(|m| m.raw_range_m - m.true_range_m).collect();
-        let n = e.len().max(1) as f64;
-        let offset_m = e.iter().sum::<f64>() / n;
-        let variance_m2 = e.iter().map(|x| (x - offset_m).powi(2)).sum::<f64>() / n;
-        Constant { offset_m, variance_m2 }
-    }
-}
-
-impl Calibration for Constant {
-    fn name(&self) -> &'static str {
-        "constant"
-    }
-    fn correct(&self, m: &PairMeasurement) -> Option<Corrected> {
-        Some(Corrected { range_m: m.raw_range_m - self.offset_m, variance_m2: Some(self.variance_m2) })
-    }
-    fn parameters(&self) -> usize {
-        2
-    }
+    #[error("fold {fold}: {method} could not correct test row {file}:{line}: {skip}")]
+    Uncorrected { fold: usize, method: &'static str, file: String, line: usize, skip: Skip },
 }
 
 /// One test row's result under one method.
@@ -190,11 +163,12 @@ pub fn grouped_cv(
         for method in &methods {
             for &k in &test {
                 let m = &data[k];
-                let c = method.correct(m).ok_or_else(|| CvError::Uncorrected {
+                let c = method.correct(m).map_err(|skip| CvError::Uncorrected {
                     fold,
                     method: method.name(),
                     file: rows[k].file.clone(),
                     line: rows[k].line,
+                    skip,
                 })?;
                 out.predictions.push(Prediction {
                     row: k,

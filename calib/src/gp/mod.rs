@@ -14,7 +14,7 @@ pub const PAR: Par = Par::Rayon(match std::num::NonZeroUsize::new(2) {
     None => unreachable!(),
 });
 
-#[derive(Debug, thiserror::Error, PartialEq)]
+#[derive(Clone, Debug, thiserror::Error, PartialEq)]
 pub enum GpError {
     #[error(
         "Cholesky of K_mm ({inducing} inducing points) failed even with jitter {jitter:e}: inducing points coincide or the lengthscales collapsed"

@@ -1,0 +1,31 @@
+//! One constant: the mean offset of the training pairs, with their residual variance.
+
+use super::{Calibration, Corrected, PairMeasurement, Skip};
+
+/// One offset (and the residual variance) from the training rows.
+pub struct Constant {
+    pub offset_m: f64,
+    pub variance_m2: f64,
+}
+
+impl Constant {
+    pub fn fit(train: &[PairMeasurement]) -> Constant {
+        let e: Vec<f64> = train.iter().map(|m| m.raw_range_m - m.true_range_m).collect();
+        let n = e.len().max(1) as f64;
+        let offset_m = e.iter().sum::<f64>() / n;
+        let variance_m2 = e.iter().map(|x| (x - offset_m).powi(2)).sum::<f64>() / n;
+        Constant { offset_m, variance_m2 }
+    }
+}
+
+impl Calibration for Constant {
+    fn name(&self) -> &'static str {
+        "constant"
+    }
+    fn correct(&self, m: &PairMeasurement) -> Result<Corrected, Skip> {
+        Ok(Corrected { range_m: m.raw_range_m - self.offset_m, variance_m2: Some(self.variance_m2) })
+    }
+    fn parameters(&self) -> usize {
+        2
+    }
+}

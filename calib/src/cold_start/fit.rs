@@ -1,0 +1,369 @@
+//! The pair table, the (reweighted) Levenberg–Marquardt fit and its standard errors.
+
+use super::{ColdMeasurement, ColdStartConfig, ColdStartError, ColdStartResult, LinkFit, Loss, SPEED_OF_LIGHT_MPS};
+use crate::gp::linalg::{product, symmetric_eigen};
+use crate::lm::{LmConfig, minimise};
+use crate::model::TrainedModel;
+use faer::Mat;
+
+/// Per measurement, what ζ says, in metres.
+pub(super) struct PerMeasurement {
+    /// c · (T̂ − (μ_a + μ_c)/2).
+    pub target_m: Vec<f64>,
+    /// c² · (σ²_a + σ²_c)/4 less the bias part: the noise, which averages over periods.
+    pub noise_var_m2: Vec<f64>,
+    /// c² · (σ²_b,a + σ²_b,c)/4: ζ's uncertainty about the bias, which does not.
+    pub bias_var_m2: Vec<f64>,
+    /// The pair (i < j) of each measurement, as an index into the pair table.
+    pub pair: Vec<usize>,
+}
+
+pub(super) fn prepare(
+    model: &TrainedModel,
+    nodes: usize,
+    data: &[ColdMeasurement],
+) -> Result<PerMeasurement, ColdStartError> {
+    for (index, d) in data.iter().enumerate() {
+        if d.i >= nodes || d.j >= nodes || d.i == d.j {
+            return Err(ColdStartError::Measurement {
+                index,
+                message: format!("({}, {}) is not two distinct nodes below {nodes}", d.i, d.j),
+            });
+        }
+        if !d.tof_s.is_finite() {
+            return Err(ColdStartError::Measurement { index, message: "ToF is not finite".into() });
+        }
+        if d.level_gap_db.is_some_and(|g| !g.is_finite()) {
+            return Err(ColdStartError::Measurement { index, message: "level gap is not finite".into() });
+        }
+    }
+    let rows: Vec<Vec<f64>> = data.iter().flat_map(|d| [d.features_a.clone(), d.features_c.clone()]).collect();
+    let z = model.predict(&rows)?;
+    let c = SPEED_OF_LIGHT_MPS;
+    let mut p = PerMeasurement {
+        target_m: Vec::with_capacity(data.len()),
+        noise_var_m2: Vec::with_capacity(data.len()),
+        bias_var_m2: Vec::with_capacity(data.len()),
+        pair: Vec::with_capacity(data.len()),
+    };
+    let mut keys: Vec<(usize, usize)> = data.iter().map(|d| (d.i.min(d.j), d.i.max(d.j))).collect();
+    keys.sort_unstable();
+    keys.dedup();
+    for (k, d) in data.iter().enumerate() {
+        let (a, b) = (z[2 * k], z[2 * k + 1]);
+        p.target_m.push(c * (d.tof_s - 0.5 * (a.mean_s + b.mean_s)));
+        let bias = 0.25 * (a.bias_var_s2 + b.bias_var_s2);
+        let total = 0.25 * (a.var_s2 + b.var_s2);
+        p.bias_var_m2.push(c * c * bias);
+        p.noise_var_m2.push(c * c * (total - bias).max(0.0));
+        let key = (d.i.min(d.j), d.i.max(d.j));
+        p.pair.push(keys.binary_search(&key).unwrap_or_default());
+    }
+    Ok(p)
+}
+
+/// One row per distinct pair: its periods pooled.
+pub(super) struct PairTable {
+    pub i: Vec<usize>,
+    pub j: Vec<usize>,
+    pub count: Vec<usize>,
+    /// Mean ζ-corrected range, m.
+    pub target_m: Vec<f64>,
+    /// Mean raw range (for the MDS start), m.
+    pub raw_m: Vec<f64>,
+    pub sigma_m: Vec<f64>,
+    pub gap_db: Vec<Option<f64>>,
+    /// Over the NLOS threshold.
+    pub flagged: Vec<bool>,
+}
+
+impl PairTable {
+    pub fn new(per: &PerMeasurement, data: &[ColdMeasurement], cfg: &ColdStartConfig) -> PairTable {
+        let pairs = per.pair.iter().copied().max().map_or(0, |m| m + 1);
+        let mut t = PairTable {
+            i: vec![0; pairs],
+            j: vec![0; pairs],
+            count: vec![0; pairs],
+            target_m: vec![0.0; pairs],
+            raw_m: vec![0.0; pairs],
+            sigma_m: vec![0.0; pairs],
+            gap_db: vec![None; pairs],
+            flagged: vec![false; pairs],
+        };
+        let (mut noise, mut bias) = (vec![0.0; pairs], vec![0.0; pairs]);
+        let (mut gap, mut gaps) = (vec![0.0; pairs], vec![0usize; pairs]);
+        for (k, d) in data.iter().enumerate() {
+            let p = per.pair[k];
+            t.i[p] = d.i.min(d.j);
+            t.j[p] = d.i.max(d.j);
+            t.count[p] += 1;
+            t.target_m[p] += per.target_m[k];
+            t.raw_m[p] += d.tof_s * SPEED_OF_LIGHT_MPS;
+            noise[p] += per.noise_var_m2[k];
+            bias[p] += per.bias_var_m2[k];
+            if let Some(g) = d.level_gap_db {
+                gap[p] += g;
+                gaps[p] += 1;
+            }
+        }
+        for p in 0..pairs {
+            let n = t.count[p] as f64;
+            t.target_m[p] /= n;
+            t.raw_m[p] /= n;
+            // Noise averages over the n periods; ζ's bias uncertainty and the link's own bias
+            // are the same every period and do not (docs/cold-start.md).
+            let var = noise[p] / n / n + bias[p] / n + cfg.link_sigma_m * cfg.link_sigma_m;
+            t.sigma_m[p] = var.sqrt().max(cfg.sigma_floor_m);
+            t.gap_db[p] = (gaps[p] > 0).then(|| gap[p] / gaps[p] as f64);
+            t.flagged[p] = match (cfg.nlos_gap_db, t.gap_db[p]) {
+                (Some(limit), Some(g)) => g > limit,
+                _ => false,
+            };
+        }
+        t
+    }
+
+    pub fn len(&self) -> usize {
+        self.i.len()
+    }
+}
+
+/// The prior on every o (MAP): N(mean, sigma²), in metres (c · o).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct Prior {
+    pub mean_m: f64,
+    pub sigma_m: f64,
+}
+
+impl Prior {
+    /// From the warm-start nodes' offsets, `scale` × their spread; `None` with fewer than three
+    /// (no spread to speak of).
+    pub fn from_population(offsets_s: &[f64], scale: f64) -> Option<Prior> {
+        if offsets_s.len() < 3 || !(scale > 0.0) {
+            return None;
+        }
+        let n = offsets_s.len() as f64;
+        let mean = offsets_s.iter().sum::<f64>() / n;
+        let sd = (offsets_s.iter().map(|o| (o - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        (sd > 0.0).then(|| Prior { mean_m: mean * SPEED_OF_LIGHT_MPS, sigma_m: scale * sd * SPEED_OF_LIGHT_MPS })
+    }
+}
+
+/// Residuals and, optionally, their Jacobian (columns: the positions node-major, then o in
+/// metres). Rows: per pair √w·(‖p_i − p_j‖ + (o_i + o_j)/2 − t̄)/σ, then with a prior one row
+/// (o_n − μ)/σ_o per node.
+pub(super) fn residuals(
+    t: &PairTable,
+    weights: &[f64],
+    prior: Option<Prior>,
+    x: &[f64],
+    nodes: usize,
+    dim: usize,
+    jac: Option<&mut Mat<f64>>,
+) -> Vec<f64> {
+    let off = nodes * dim;
+    let mut r = Vec::with_capacity(t.len() + nodes);
+    let mut jac = jac;
+    for k in 0..t.len() {
+        let (i, j) = (t.i[k], t.j[k]);
+        let diff: Vec<f64> = (0..dim).map(|d| x[i * dim + d] - x[j * dim + d]).collect();
+        let dist = diff.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let s = t.sigma_m[k] / weights[k].sqrt();
+        if !s.is_finite() {
+            r.push(0.0);
+            if let Some(jm) = jac.as_deref_mut() {
+                for c in [i * dim, j * dim].into_iter().flat_map(|b| b..b + dim).chain([off + i, off + j]) {
+                    jm[(k, c)] = 0.0;
+                }
+            }
+            continue;
+        }
+        r.push((dist + 0.5 * (x[off + i] + x[off + j]) - t.target_m[k]) / s);
+        if let Some(jm) = jac.as_deref_mut() {
+            for d in 0..dim {
+                let u = if dist > 0.0 { diff[d] / dist } else { 0.0 };
+                jm[(k, i * dim + d)] = u / s;
+                jm[(k, j * dim + d)] = -u / s;
+            }
+            jm[(k, off + i)] = 0.5 / s;
+            jm[(k, off + j)] = 0.5 / s;
+        }
+    }
+    if let Some(p) = prior {
+        for n in 0..nodes {
+            r.push((x[off + n] - p.mean_m) / p.sigma_m);
+            if let Some(jm) = jac.as_deref_mut() {
+                jm[(t.len() + n, off + n)] = 1.0 / p.sigma_m;
+            }
+        }
+    }
+    r
+}
+
+/// Rows of the residual vector.
+pub(super) fn rows(t: &PairTable, prior: Option<Prior>, nodes: usize) -> usize {
+    t.len() + if prior.is_some() { nodes } else { 0 }
+}
+
+/// The normalised residual (fitted − target)/σ of every pair, weights aside.
+fn normalised(t: &PairTable, x: &[f64], nodes: usize, dim: usize) -> Vec<f64> {
+    residuals(t, &vec![1.0; t.len()], None, x, nodes, dim, None)
+}
+
+/// A finished fit in one dimension.
+pub(super) struct Fit {
+    pub x: Vec<f64>,
+    pub prior: Option<Prior>,
+    pub dim: usize,
+    pub weights: Vec<f64>,
+    pub iterations: usize,
+    pub cost: f64,
+    pub converged: bool,
+    pub nlos_pairs: usize,
+    pub nlos_kept: usize,
+}
+
+/// Fit positions in `dim` dimensions and the offsets: least squares from the MDS start, then
+/// iteratively reweighted by the robust loss.
+pub(super) fn fit(t: &PairTable, prior: Option<Prior>, nodes: usize, dim: usize, cfg: &ColdStartConfig) -> Fit {
+    let raw: Vec<(usize, usize, f64)> = (0..t.len()).map(|k| (t.i[k], t.j[k], t.raw_m[k])).collect();
+    let mut x: Vec<f64> = super::classical_mds(nodes, &raw, dim).into_iter().flatten().collect();
+    x.extend(std::iter::repeat_n(0.0, nodes));
+    // The NLOS screen leaves flagged pairs out only where the rest still determine the fit.
+    let flagged = t.flagged.iter().filter(|f| **f).count();
+    let mut covered = vec![false; nodes];
+    for k in (0..t.len()).filter(|&k| !t.flagged[k]) {
+        covered[t.i[k]] = true;
+        covered[t.j[k]] = true;
+    }
+    // Without a prior the pairs must fix positions and offsets; with one, the positions alone.
+    let needed = if prior.is_some() { super::unknowns(nodes, dim) - nodes } else { super::unknowns(nodes, dim) };
+    let screen = flagged > 0 && t.len() - flagged > needed && covered.iter().all(|c| *c);
+    let base: Vec<f64> = t.flagged.iter().map(|f| if screen && *f { 0.0 } else { 1.0 }).collect();
+    let lm = LmConfig { max_iterations: cfg.max_iterations, tolerance: cfg.tolerance };
+    let free = vec![true; x.len()];
+    let mut weights = base.clone();
+    let mut iterations = 0;
+    let mut summary = minimise(&mut x, &free, &lm, |x, jac| residuals(t, &weights, prior, x, nodes, dim, jac));
+    iterations += summary.iterations;
+    if cfg.loss != Loss::Squared {
+        for _ in 0..cfg.robust_iterations {
+            let u = normalised(t, &x, nodes, dim);
+            // A robust scale, never below the model's own σ: with few degrees of freedom the
+            // fit shrinks the residuals and their spread alone would under-state it.
+            let mut abs: Vec<f64> = (0..t.len()).filter(|&k| base[k] > 0.0).map(|k| u[k].abs()).collect();
+            abs.sort_by(f64::total_cmp);
+            let scale = (1.4826 * crate::metrics::quantile_sorted(&abs, 0.5)).max(1.0);
+            let next: Vec<f64> = (0..t.len()).map(|k| base[k] * robust_weight(cfg, u[k] / scale)).collect();
+            let change = next.iter().zip(&weights).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            weights = next;
+            summary = minimise(&mut x, &free, &lm, |x, jac| residuals(t, &weights, prior, x, nodes, dim, jac));
+            iterations += summary.iterations;
+            if change < 1e-4 {
+                break;
+            }
+        }
+    }
+    Fit {
+        x,
+        prior,
+        dim,
+        weights,
+        iterations,
+        cost: summary.cost,
+        converged: summary.converged,
+        nlos_pairs: if screen { flagged } else { 0 },
+        nlos_kept: if screen { 0 } else { flagged },
+    }
+}
+
+/// IRLS weight ψ(u)/u of the loss at a scaled residual u.
+fn robust_weight(cfg: &ColdStartConfig, u: f64) -> f64 {
+    let k = cfg.loss_scale;
+    match cfg.loss {
+        Loss::Squared => 1.0,
+        Loss::Huber => {
+            if u.abs() <= k {
+                1.0
+            } else {
+                k / u.abs()
+            }
+        }
+        Loss::Cauchy => 1.0 / (1.0 + (u / k).powi(2)),
+    }
+}
+
+impl Fit {
+    pub fn used_pairs(&self) -> usize {
+        self.weights.iter().filter(|w| **w > 0.0).count()
+    }
+
+    /// Bayesian information criterion of this fit, its residuals weighted by `weights` (the
+    /// same for both dimensions, so the two are compared on the same pairs).
+    pub fn bic(&self, t: &PairTable, weights: &[f64]) -> f64 {
+        let nodes = self.x.len() / (self.dim + 1);
+        let u = normalised(t, &self.x, nodes, self.dim);
+        let m: f64 = weights.iter().sum();
+        let rss: f64 = u.iter().zip(weights).map(|(r, w)| w * r * r).sum::<f64>().max(f64::MIN_POSITIVE);
+        m * (rss / m).ln() + super::unknowns(nodes, self.dim) as f64 * m.ln()
+    }
+
+    pub fn into_result(self, per: &PerMeasurement, t: &PairTable, nodes: usize) -> ColdStartResult {
+        let dim = self.dim;
+        let off = nodes * dim;
+        let u = normalised(t, &self.x, nodes, dim);
+        let fitted: Vec<f64> = (0..t.len()).map(|k| t.target_m[k] + u[k] * t.sigma_m[k]).collect();
+        let residuals_m: Vec<f64> = (0..per.pair.len()).map(|k| fitted[per.pair[k]] - per.target_m[k]).collect();
+        let residuals = residuals_m.iter().zip(&per.pair).map(|(r, p)| r / t.sigma_m[*p]).collect();
+        let links = (0..t.len())
+            .map(|k| LinkFit {
+                i: t.i[k],
+                j: t.j[k],
+                count: t.count[k],
+                residual_m: u[k] * t.sigma_m[k],
+                sigma_m: t.sigma_m[k],
+                weight: self.weights[k],
+                level_gap_db: t.gap_db[k],
+                nlos: t.flagged[k] && self.weights[k] == 0.0,
+            })
+            .collect();
+        ColdStartResult {
+            offsets_std_s: standard_errors(t, &self, nodes),
+            offsets_s: self.x[off..].iter().map(|o| o / SPEED_OF_LIGHT_MPS).collect(),
+            positions_m: (0..nodes).map(|i| self.x[i * dim..(i + 1) * dim].to_vec()).collect(),
+            dim,
+            residuals,
+            residuals_m,
+            links,
+            nlos_pairs: self.nlos_pairs,
+            nlos_kept: self.nlos_kept,
+            iterations: self.iterations,
+            cost: self.cost,
+            converged: self.converged,
+        }
+    }
+}
+
+/// Standard errors of o at the fit (see `ColdStartResult::offsets_std_s`).
+fn standard_errors(t: &PairTable, f: &Fit, nodes: usize) -> Option<Vec<f64>> {
+    let used = f.used_pairs();
+    let n = f.x.len();
+    let priors = if f.prior.is_some() { nodes } else { 0 };
+    let dof = (used + priors).checked_sub(super::unknowns(nodes, f.dim)).filter(|&d| d > 0)?;
+    let mut jac = Mat::<f64>::zeros(rows(t, f.prior, nodes), n);
+    let r = residuals(t, &f.weights, f.prior, &f.x, nodes, f.dim, Some(&mut jac));
+    let s2 = r.iter().map(|v| v * v).sum::<f64>() / dof as f64;
+    let jtj = product(jac.transpose(), jac.as_ref());
+    let (vals, vecs) = symmetric_eigen(jtj.as_ref())?;
+    let largest = vals.iter().copied().fold(0.0, f64::max);
+    let off = nodes * f.dim;
+    Some(
+        (0..nodes)
+            .map(|o| {
+                let var: f64 =
+                    (0..n).filter(|&k| vals[k] > 1e-9 * largest).map(|k| vecs[(off + o, k)].powi(2) / vals[k]).sum();
+                (s2 * var).sqrt() / SPEED_OF_LIGHT_MPS
+            })
+            .collect(),
+    )
+}

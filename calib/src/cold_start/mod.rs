@@ -1,0 +1,317 @@
+//! Cold start (eq. 9): new nodes, ζ inherited from a trained model, positions unknown but
+//! fixed. Find positions p and offsets o that minimise
+//! Σ_{pairs} ρ([‖p_i − p_j‖ + c·(o_i + o_j)/2 − t̄_ij] / σ_ij), where t̄_ij is the pair's
+//! ζ-corrected range c·(T̂_ij − (μ_b(P_a) + μ_b(P_c))/2) averaged over its periods.
+//!
+//! Eq. (9) as printed is the least-squares case (ρ(u) = u²) over every measurement. Real
+//! links break its assumptions in two ways, and the default handles both
+//! (`docs/cold-start.md` derives each step):
+//! - a link's own bias does not average over periods (its multipath is static), so the
+//!   periods of a pair are pooled into one residual whose variance is
+//!   σ²_ij = σ̄²_noise/n + σ̄²_b + σ²_link: ζ's noise averages, ζ's bias uncertainty and the
+//!   link's own bias do not;
+//! - NLOS links are late by decimetres to metres. They are screened by the DW1000's
+//!   RX-minus-first-path level gap where the data has it (a wide gap means the direct path
+//!   is weak), and what escapes the screen is down-weighted by a robust loss (Cauchy by
+//!   default) in iteratively reweighted least squares.
+//!
+//! Positions are fitted in 2-D, 3-D, or (`Dimension::Auto`) in both with the lower BIC.
+//! Internally everything is in metres (times × c); Levenberg–Marquardt from a classical-MDS
+//! start with o = 0.
+
+mod fit;
+mod mds;
+mod review;
+
+pub use mds::classical_mds;
+pub use review::{Concern, ReviewConfig, review};
+
+use crate::gp::GpError;
+use crate::model::TrainedModel;
+use serde::{Deserialize, Serialize};
+
+/// The speed of light in vacuum, m/s.
+pub const SPEED_OF_LIGHT_MPS: f64 = 299_792_458.0;
+
+/// One raw ToF estimate between two new nodes with the features of its two ToAs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ColdMeasurement {
+    /// The two nodes.
+    pub i: usize,
+    /// The other node.
+    pub j: usize,
+    /// The uncalibrated ToF estimate T̂_ij, s.
+    pub tof_s: f64,
+    /// Features of the ToA node i received (from j).
+    pub features_a: Vec<f64>,
+    /// Features of the ToA node j received (from i).
+    pub features_c: Vec<f64>,
+    /// Received level minus first-path level of the two ToAs, averaged, dB (the DW1000's NLOS
+    /// indicator); `None` when the log has no levels.
+    pub level_gap_db: Option<f64>,
+}
+
+impl From<&crate::baselines::PairMeasurement> for ColdMeasurement {
+    fn from(m: &crate::baselines::PairMeasurement) -> Self {
+        let gap = 0.5 * ((m.rx_level_a_dbm - m.fp_power_a_dbm) + (m.rx_level_c_dbm - m.fp_power_c_dbm));
+        ColdMeasurement {
+            i: m.i,
+            j: m.j,
+            tof_s: m.raw_range_m / SPEED_OF_LIGHT_MPS,
+            features_a: m.features_a.clone(),
+            features_c: m.features_c.clone(),
+            level_gap_db: gap.is_finite().then_some(gap),
+        }
+    }
+}
+
+/// How the residuals are weighted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Loss {
+    /// Least squares: eq. (9) as printed.
+    Squared,
+    /// Huber: quadratic within `loss_scale` standard deviations, linear beyond.
+    Huber,
+    /// Cauchy (Lorentzian): redescending, an outlier's weight falls as 1/u².
+    Cauchy,
+}
+
+/// Which positions the fit estimates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Dimension {
+    /// Positions in a plane.
+    Two,
+    /// Positions in space.
+    Three,
+    /// Both, where 3-D is determined, keeping the one with the lower BIC.
+    Auto,
+}
+
+impl Dimension {
+    /// 2 or 3 for a fixed dimension.
+    pub fn fixed(d: usize) -> Option<Dimension> {
+        match d {
+            2 => Some(Dimension::Two),
+            3 => Some(Dimension::Three),
+            _ => None,
+        }
+    }
+}
+
+/// Settings of the cold start. The default is the robust fit; [`ColdStartConfig::eq9`] is
+/// eq. (9) as printed (pooled per pair, which leaves its minimiser unchanged).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ColdStartConfig {
+    /// Positions in 2-D, 3-D or whichever fits better.
+    pub dim: Dimension,
+    /// Levenberg–Marquardt iterations per solve.
+    pub max_iterations: usize,
+    /// Stop when the cost improves by less than this fraction.
+    pub tolerance: f64,
+    /// Lower bound on a pair's σ, m: keeps a confident model from giving one pair all the
+    /// weight.
+    pub sigma_floor_m: f64,
+    /// Standard deviation of a link's own bias, the part that ζ cannot predict and periods do
+    /// not average, m.
+    pub link_sigma_m: f64,
+    /// The loss on the normalised pair residuals.
+    pub loss: Loss,
+    /// The loss's scale, in units of the normalised residual (Huber's 1.345 and Cauchy's 2.385
+    /// give 95 % efficiency on Gaussian residuals).
+    pub loss_scale: f64,
+    /// Iterations of reweighting (robust losses only).
+    pub robust_iterations: usize,
+    /// Pairs whose mean RX-minus-first-path level gap exceeds this are taken as NLOS and left
+    /// out of the fit, dB (`None`: no screen). 6 dB is the DW1000's LOS/NLOS boundary
+    /// (`docs/cold-start.md`).
+    pub nlos_gap_db: Option<f64>,
+    /// A prior on every o from the warm-start nodes' offsets: N(their mean, (this × their
+    /// spread)²), which makes the estimate MAP and keeps an ill-determined node's o near the
+    /// population instead of trading it against its position (`None`: maximum likelihood).
+    /// Needs a model trained on at least three nodes; otherwise no prior is used.
+    pub offset_prior_scale: Option<f64>,
+}
+
+impl Default for ColdStartConfig {
+    fn default() -> Self {
+        ColdStartConfig {
+            dim: Dimension::Two,
+            max_iterations: 200,
+            tolerance: 1e-12,
+            sigma_floor_m: 0.01,
+            link_sigma_m: 0.03,
+            loss: Loss::Cauchy,
+            loss_scale: 2.385,
+            robust_iterations: 20,
+            nlos_gap_db: Some(6.0),
+            offset_prior_scale: Some(1.0),
+        }
+    }
+}
+
+impl ColdStartConfig {
+    /// Eq. (9) as printed: least squares, no link term, no NLOS screen, no prior, 2-D.
+    pub fn eq9() -> Self {
+        ColdStartConfig {
+            link_sigma_m: 0.0,
+            loss: Loss::Squared,
+            nlos_gap_db: None,
+            offset_prior_scale: None,
+            ..ColdStartConfig::default()
+        }
+    }
+}
+
+/// One pair's part in the fit.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LinkFit {
+    /// The pair (i < j).
+    pub i: usize,
+    /// The other node.
+    pub j: usize,
+    /// Measurements pooled.
+    pub count: usize,
+    /// Fitted range minus the pair's ζ-corrected mean range, m.
+    pub residual_m: f64,
+    /// The pair's σ (ζ's variance and the link term), m.
+    pub sigma_m: f64,
+    /// Its final weight in the fit, 0 to 1 (0: left out).
+    pub weight: f64,
+    /// Mean RX-minus-first-path level gap, dB, where known.
+    pub level_gap_db: Option<f64>,
+    /// Left out by the NLOS screen.
+    pub nlos: bool,
+}
+
+/// A cold start's estimate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ColdStartResult {
+    /// o per node, s.
+    pub offsets_s: Vec<f64>,
+    /// Positions in an arbitrary frame (fix it with anchors or an alignment), m.
+    pub positions_m: Vec<Vec<f64>>,
+    /// The dimension fitted (2 or 3).
+    pub dim: usize,
+    /// Per measurement, after the fit: the residual over the pair's σ, and in metres.
+    pub residuals: Vec<f64>,
+    /// Per measurement: fitted minus ζ-corrected range, m.
+    pub residuals_m: Vec<f64>,
+    /// Per pair.
+    pub links: Vec<LinkFit>,
+    /// Pairs left out by the NLOS screen.
+    pub nlos_pairs: usize,
+    /// Flagged pairs kept in because leaving them out would leave positions and offsets
+    /// undetermined (the robust loss still down-weights them).
+    pub nlos_kept: usize,
+    /// Levenberg–Marquardt iterations, summed over the reweighting.
+    pub iterations: usize,
+    /// ½ Σ w r² at the end.
+    pub cost: f64,
+    /// Whether the last solve converged.
+    pub converged: bool,
+    /// Standard error of each o, s: the Gauss–Newton covariance s²(JᵀWJ)⁺ of the pair fit
+    /// (the pseudo-inverse drops the rigid-motion directions, which leave every o unchanged),
+    /// s² from the weighted residuals over pairs − unknowns degrees of freedom. `None` when no
+    /// degree of freedom is left.
+    pub offsets_std_s: Option<Vec<f64>>,
+}
+
+/// Why a cold start cannot be made.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ColdStartError {
+    /// Node count out of range.
+    #[error("cold start needs 4 to 256 nodes, got {0}")]
+    Nodes(usize),
+    /// A measurement is malformed.
+    #[error("measurement {index}: {message}")]
+    Measurement {
+        /// Its index in the input.
+        index: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// A node has no measurement.
+    #[error("node {0} takes part in no measurement")]
+    Unobserved(usize),
+    /// Too few distinct pairs.
+    #[error(
+        "{pairs} measured pairs cannot fix {unknowns} unknowns ({nodes} nodes in {dim}-D: positions up to a rigid motion, plus one o each); eq. (9) needs more pairs than unknowns: at least 7 nodes in 2-D, 8 in 3-D, all pairs measured"
+    )]
+    Underdetermined {
+        /// Distinct pairs measured.
+        pairs: usize,
+        /// Positions (less a rigid motion) and offsets.
+        unknowns: usize,
+        /// Nodes.
+        nodes: usize,
+        /// Dimension.
+        dim: usize,
+    },
+    /// ζ could not be evaluated.
+    #[error(transparent)]
+    Gp(#[from] GpError),
+}
+
+/// Unknowns of a fit: positions up to a rigid motion, plus one o per node.
+pub fn unknowns(nodes: usize, dim: usize) -> usize {
+    nodes * dim - dim * (dim + 1) / 2 + nodes
+}
+
+/// Estimate the new nodes' o and positions (eq. 9, robust by default: see the module docs).
+///
+/// Returns an error if a measurement names a node outside `0..nodes` or has a non-finite ToF,
+/// a node has no measurement, there are no more distinct pairs than unknowns, or ζ cannot be
+/// evaluated on the features.
+pub fn cold_start(
+    model: &TrainedModel,
+    nodes: usize,
+    data: &[ColdMeasurement],
+    cfg: &ColdStartConfig,
+) -> Result<ColdStartResult, ColdStartError> {
+    if !(4..=256).contains(&nodes) {
+        return Err(ColdStartError::Nodes(nodes));
+    }
+    let per = fit::prepare(model, nodes, data)?;
+    let mut seen = vec![false; nodes];
+    for d in data {
+        seen[d.i] = true;
+        seen[d.j] = true;
+    }
+    if let Some(k) = seen.iter().position(|s| !s) {
+        return Err(ColdStartError::Unobserved(k));
+    }
+    let table = fit::PairTable::new(&per, data, cfg);
+    let first = match cfg.dim {
+        Dimension::Three => 3,
+        Dimension::Two | Dimension::Auto => 2,
+    };
+    // Ranges fix positions only up to a rigid motion, and each node adds its o: with no more
+    // distinct pairs than that, every range fits exactly whatever the offsets (e.g. 6 nodes in
+    // 2-D: 15 pairs, 15 unknowns) and o is not determined.
+    if table.len() <= unknowns(nodes, first) {
+        return Err(ColdStartError::Underdetermined {
+            pairs: table.len(),
+            unknowns: unknowns(nodes, first),
+            nodes,
+            dim: first,
+        });
+    }
+    let prior = cfg.offset_prior_scale.and_then(|k| fit::Prior::from_population(&model.node_offsets_s, k));
+    let mut best = fit::fit(&table, prior, nodes, first, cfg);
+    if cfg.dim == Dimension::Auto {
+        // 3-D only where it keeps at least two degrees of freedom on the pairs in use.
+        if best.used_pairs() > unknowns(nodes, 3) + 1 {
+            let space = fit::fit(&table, prior, nodes, 3, cfg);
+            if space.bic(&table, &best.weights) < best.bic(&table, &best.weights) {
+                best = space;
+            }
+        }
+    }
+    Ok(best.into_result(&per, &table, nodes))
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,92 @@
+//! A quality gate on a finished cold start: offsets far outside the warm-start population,
+//! and links whose residual ζ's σ cannot explain.
+
+use super::ColdStartResult;
+use crate::model::TrainedModel;
+use serde::{Deserialize, Serialize};
+
+/// Thresholds of [`review`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ReviewConfig {
+    /// An offset is suspect when it lies more than this many combined standard deviations
+    /// (the population's spread and the offset's standard error) from the training nodes' mean.
+    pub offset_sigmas: f64,
+    /// A link is suspect when its residual exceeds this many of its σ (NLOS-screened links
+    /// are reported by the fit, not here).
+    pub residual_sigmas: f64,
+}
+
+impl Default for ReviewConfig {
+    fn default() -> Self {
+        // Four σ: under Gaussian errors about one link in 16 000 passes it by chance.
+        ReviewConfig { offset_sigmas: 4.0, residual_sigmas: 4.0 }
+    }
+}
+
+/// Something a user should look at before trusting the offsets.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Concern {
+    /// An offset far from the warm-start nodes' offsets.
+    Offset {
+        /// The node.
+        node: usize,
+        /// Its offset, ns.
+        offset_ns: f64,
+        /// The training nodes' mean offset, ns.
+        population_mean_ns: f64,
+        /// How many combined standard deviations away.
+        sigmas: f64,
+    },
+    /// A link the fit does not explain.
+    Link {
+        /// The pair.
+        i: usize,
+        /// The other node.
+        j: usize,
+        /// Fitted minus ζ-corrected range, m.
+        residual_m: f64,
+        /// The residual over the link's σ.
+        sigmas: f64,
+    },
+}
+
+impl std::fmt::Display for Concern {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Concern::Offset { node, offset_ns, population_mean_ns, sigmas } => write!(
+                f,
+                "node {node}: o = {offset_ns:.3} ns lies {sigmas:.1} σ from the warm-start nodes' mean {population_mean_ns:.3} ns"
+            ),
+            Concern::Link { i, j, residual_m, sigmas } => write!(
+                f,
+                "link {i}–{j}: residual {residual_m:+.3} m is {sigmas:.1} σ (NLOS the level gap did not show, or a faulty link)"
+            ),
+        }
+    }
+}
+
+/// The concerns a cold start raises against the model it used.
+pub fn review(result: &ColdStartResult, model: &TrainedModel, cfg: &ReviewConfig) -> Vec<Concern> {
+    let mut out = Vec::new();
+    let pop = &model.node_offsets_s;
+    if pop.len() >= 2 {
+        let mean = pop.iter().sum::<f64>() / pop.len() as f64;
+        let var = pop.iter().map(|o| (o - mean).powi(2)).sum::<f64>() / (pop.len() - 1) as f64;
+        for (node, o) in result.offsets_s.iter().enumerate() {
+            let se = result.offsets_std_s.as_ref().and_then(|s| s.get(node)).copied().unwrap_or(0.0);
+            let spread = (var + se * se).sqrt();
+            let sigmas = (o - mean).abs() / spread;
+            if spread > 0.0 && sigmas > cfg.offset_sigmas {
+                out.push(Concern::Offset { node, offset_ns: o * 1e9, population_mean_ns: mean * 1e9, sigmas });
+            }
+        }
+    }
+    for l in result.links.iter().filter(|l| !l.nlos) {
+        let sigmas = l.residual_m.abs() / l.sigma_m;
+        if sigmas > cfg.residual_sigmas {
+            out.push(Concern::Link { i: l.i, j: l.j, residual_m: l.residual_m, sigmas });
+        }
+    }
+    out
+}

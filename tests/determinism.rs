@@ -39,6 +39,37 @@ fn same_seed_gives_identical_files_for_any_thread_count() {
     assert_ne!(std::fs::read(dir.join("a/trace.csv")).unwrap(), std::fs::read(dir.join("d/trace.csv")).unwrap());
 }
 
+/// A warm-start experiment trains CATOA on rayon (the SVGP bound is summed over row chunks
+/// in parallel): at 1, 2 and 3 threads every file it writes is byte-identical.
+#[test]
+fn experiment_outputs_are_identical_at_one_two_and_three_threads() {
+    let dir = scratch_dir("determinism-experiment");
+    for threads in ["1", "2", "3"] {
+        let run = catoa()
+            .arg("run")
+            .arg(scenario_path("scenarios/paper/warm-start.toml"))
+            .args(["--set", "periods=60", "--out"])
+            .arg(dir.join(threads))
+            .env("RAYON_NUM_THREADS", threads)
+            .output()
+            .unwrap();
+        assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    }
+    let mut names: Vec<_> = std::fs::read_dir(dir.join("1")).unwrap().map(|e| e.unwrap().file_name()).collect();
+    names.sort();
+    assert!(names.iter().any(|n| n == "model.json"), "the trained model is among the outputs: {names:?}");
+    for other in ["2", "3"] {
+        let mut theirs: Vec<_> = std::fs::read_dir(dir.join(other)).unwrap().map(|e| e.unwrap().file_name()).collect();
+        theirs.sort();
+        assert_eq!(names, theirs);
+        for name in &names {
+            let (a, b) =
+                (std::fs::read(dir.join("1").join(name)).unwrap(), std::fs::read(dir.join(other).join(name)).unwrap());
+            assert!(a == b, "{name:?} differs between 1 and {other} threads");
+        }
+    }
+}
+
 #[test]
 fn rerunning_into_an_existing_output_replaces_it() {
     let dir = scratch_dir("rerun");

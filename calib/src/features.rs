@@ -129,9 +129,16 @@ mod tests {
             antenna_features(&bad, Prf::Mhz64, 2),
             Err(FeatureError::BadRegister { antenna: 2, field: "STD_NOISE", .. })
         ));
+        // Two antennas land in order: [P_R, P_F] of the first, then of the second. The second
+        // by hand: 10 log10(20 000 · 2¹⁷ / 200²) − 121.74 = 10 log10(65 536) − 121.74, and
+        // 20 log10(3000 / 60).
+        let r2 = AntennaRegisters { cir_pwr: 20_000.0, rxpacc: 200.0, fp_ampl2: 3000.0, std_noise: 60.0 };
         let mut out = [0.0; 4];
-        frame_features(&[r, r], Prf::Mhz64, &mut out).unwrap();
-        assert_eq!(out[2], out[0]);
+        frame_features(&[r, r2], Prf::Mhz64, &mut out).unwrap();
+        let want = [-72.1485, 40.0, 10.0 * 65_536f64.log10() - 121.74, 20.0 * 50f64.log10()];
+        for (k, (got, want)) in out.iter().zip(want).enumerate() {
+            assert!((got - want).abs() < 1e-3, "feature {k}: {got} vs {want}");
+        }
     }
 
     #[test]

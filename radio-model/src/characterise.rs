@@ -102,27 +102,3 @@ pub fn bias_sweep(
         })
         .collect()
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    #[ignore]
-    fn print_sweep() {
-        let cfg = Dw1000Config::default();
-        let d: Vec<f64> = [1.0, 2.0, 3.0, 5.0, 8.0, 12.0, 20.0, 30.0, 40.0, 50.0, 60.0].to_vec();
-        for p in bias_sweep(&cfg, &d, 50, 40, 1) {
-            println!(
-                "{:5.1} m  rx {:7.2}  fp {:7.2}  true {:7.2}  err {:7.3} ± {:6.3} m  loss {:.2}",
-                p.distance_m,
-                p.rx_level_dbm,
-                p.fp_level_dbm,
-                p.true_level_dbm,
-                p.toa_error_mean_m,
-                p.toa_error_std_m,
-                p.loss
-            );
-        }
-    }
-}

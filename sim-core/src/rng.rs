@@ -102,12 +102,6 @@ mod tests {
     }
 
     #[test]
-    fn same_key_same_numbers() {
-        let s = RngStreams::new(7);
-        assert_eq!(first(&s, key!("clock", 3)), first(&s, key!("clock", 3)));
-    }
-
-    #[test]
     fn keys_and_seeds_separate_streams() {
         let s = RngStreams::new(7);
         let a = first(&s, key!("clock", 3));

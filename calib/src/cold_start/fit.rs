@@ -145,7 +145,7 @@ impl Prior {
         let n = offsets_s.len() as f64;
         let mean = offsets_s.iter().sum::<f64>() / n;
         let sd = (offsets_s.iter().map(|o| (o - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
-        (sd > 0.0).then(|| Prior { mean_m: mean * SPEED_OF_LIGHT_MPS, sigma_m: scale * sd * SPEED_OF_LIGHT_MPS })
+        (sd > 0.0).then_some(Prior { mean_m: mean * SPEED_OF_LIGHT_MPS, sigma_m: scale * sd * SPEED_OF_LIGHT_MPS })
     }
 }
 

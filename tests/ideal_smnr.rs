@@ -5,7 +5,7 @@ use scenarios::run_scenario;
 
 /// Ideal radio: the error is tick quantisation (±½ tick uniform on two RX stamps and the
 /// skew ratio, ≈ 1 mm RMS) plus node 0's skew scaling ranges (≤ 20 ppm of 17 m = 0.35 mm).
-/// 5 mm is the bound; anything systematic (a wrong unwrap, a skew sign) is metres.
+/// 5 mm is five times that floor; anything systematic (a wrong unwrap, a skew sign) is metres.
 #[test]
 fn ideal_smnr_raw_rmse_is_at_the_tick_level_for_any_seed() {
     for seed in [1u64, 2, 3, 17, 12345] {
@@ -19,7 +19,7 @@ fn ideal_smnr_raw_rmse_is_at_the_tick_level_for_any_seed() {
 }
 
 /// Without skew compensation, ½ Δ (k_i − k_j) with Δ up to 7 ms and skews ±20 ppm is tens
-/// of metres; the bound 0.5 m is the issue's.
+/// of metres; 0.5 m is far above any compensated error and far below the uncompensated one.
 #[test]
 fn without_skew_compensation_ranging_fails_by_metres() {
     let s = load("scenarios/ideal-smnr.toml", &["protocol.skew_compensation=false", "output.trace=false"]);

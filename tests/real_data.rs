@@ -131,9 +131,10 @@ fn real_los_logs_order_the_methods_catoa_shalaby_constant_raw() {
         cat.rmse_m,
         cat.coverage_95.unwrap()
     );
-    // The issue's orderings; no margin is added or removed.
+    // The orderings the paper reports on its own hardware; no margin is added or removed.
     assert!(cat.rmse_m < shalaby.rmse_m && shalaby.rmse_m < constant.rmse_m && constant.rmse_m < raw.rmse_m);
-    // A calibrated 95 % interval should hold 95 % of held-out errors; the issue allows 0.90–0.98.
+    // A calibrated 95 % interval should hold 95 % of held-out errors; 0.90–0.98 allows for
+    // ~7 000 held-out rows that are correlated within a cell (96 exchanges of one link).
     let c = cat.coverage_95.unwrap();
     assert!((0.90..=0.98).contains(&c), "catoa coverage {c}");
 }

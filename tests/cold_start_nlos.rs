@@ -48,6 +48,23 @@ fn readme_steps_on_the_shipped_scenario_order_catoa_shalaby_raw() {
             .output()
             .unwrap();
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        // `--strict` refuses exactly when the gate raised a concern, and then writes nothing.
+        let concerns = scenarios::tools::OffsetsFile::load(&offsets).unwrap().concerns.len();
+        let strict_path = dir.join(format!("strict-{k}.json"));
+        let strict = catoa()
+            .arg("calibrate")
+            .arg(&model_path)
+            .arg(scenario_path("scenarios/dw1000-smnr.toml"))
+            .args(["--set", seed, "--set", nlos, "--strict", "--out"])
+            .arg(&strict_path)
+            .output()
+            .unwrap();
+        assert_eq!(strict.status.success(), concerns == 0, "{}", String::from_utf8_lossy(&strict.stderr));
+        assert_eq!(strict_path.exists(), concerns == 0);
+        if concerns > 0 {
+            let stderr = String::from_utf8_lossy(&strict.stderr);
+            assert!(stderr.contains(&format!("{concerns} concern(s), nothing written")), "{stderr}");
+        }
         let run_dir = dir.join(format!("run-{k}"));
         let out = catoa()
             .arg("run")

@@ -142,9 +142,7 @@ impl Prior {
         if offsets_s.len() < 3 || !(scale > 0.0) {
             return None;
         }
-        let n = offsets_s.len() as f64;
-        let mean = offsets_s.iter().sum::<f64>() / n;
-        let sd = (offsets_s.iter().map(|o| (o - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        let (mean, sd) = super::population(offsets_s)?;
         (sd > 0.0).then_some(Prior { mean_m: mean * SPEED_OF_LIGHT_MPS, sigma_m: scale * sd * SPEED_OF_LIGHT_MPS })
     }
 }

@@ -101,7 +101,8 @@ impl Dimension {
 }
 
 /// Settings of the cold start. The default is the robust fit; [`ColdStartConfig::eq9`] is
-/// eq. (9) as printed (pooled per pair, which leaves its minimiser unchanged).
+/// eq. (9)'s least squares without the link term, the NLOS screen or the prior (pooled per
+/// pair with ζ's bias variance not averaging: `docs/cold-start.md`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ColdStartConfig {
@@ -253,6 +254,18 @@ pub enum ColdStartError {
     /// ζ could not be evaluated.
     #[error(transparent)]
     Gp(#[from] GpError),
+}
+
+/// Mean and sample standard deviation of the warm-start nodes' offsets, s; `None` with fewer
+/// than two.
+pub fn population(offsets_s: &[f64]) -> Option<(f64, f64)> {
+    if offsets_s.len() < 2 {
+        return None;
+    }
+    let n = offsets_s.len() as f64;
+    let mean = offsets_s.iter().sum::<f64>() / n;
+    let var = offsets_s.iter().map(|o| (o - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    Some((mean, var.sqrt()))
 }
 
 /// Unknowns of a fit: positions up to a rigid motion, plus one o per node.

@@ -69,13 +69,10 @@ impl std::fmt::Display for Concern {
 /// The concerns a cold start raises against the model it used.
 pub fn review(result: &ColdStartResult, model: &TrainedModel, cfg: &ReviewConfig) -> Vec<Concern> {
     let mut out = Vec::new();
-    let pop = &model.node_offsets_s;
-    if pop.len() >= 2 {
-        let mean = pop.iter().sum::<f64>() / pop.len() as f64;
-        let var = pop.iter().map(|o| (o - mean).powi(2)).sum::<f64>() / (pop.len() - 1) as f64;
+    if let Some((mean, sd)) = super::population(&model.node_offsets_s) {
         for (node, o) in result.offsets_s.iter().enumerate() {
             let se = result.offsets_std_s.as_ref().and_then(|s| s.get(node)).copied().unwrap_or(0.0);
-            let spread = (var + se * se).sqrt();
+            let spread = (sd * sd + se * se).sqrt();
             let sigmas = (o - mean).abs() / spread;
             if spread > 0.0 && sigmas > cfg.offset_sigmas {
                 out.push(Concern::Offset { node, offset_ns: o * 1e9, population_mean_ns: mean * 1e9, sigmas });
@@ -89,4 +86,50 @@ pub fn review(result: &ColdStartResult, model: &TrainedModel, cfg: &ReviewConfig
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cold_start::LinkFit;
+
+    fn link(i: usize, j: usize, residual_m: f64, nlos: bool) -> LinkFit {
+        LinkFit { i, j, count: 10, residual_m, sigma_m: 0.03, weight: 1.0, level_gap_db: None, nlos }
+    }
+
+    /// Population −1, 0, +1 ns (mean 0, sd 1 ns): an o of 6 ns with a 0.1 ns standard error is
+    /// 6/√(1 + 0.01) = 5.97 σ out, one of 0.5 ns is not; a link 0.2 m off with σ 3 cm is
+    /// 6.7 σ, one 5 cm off is 1.7 σ, and a screened NLOS link is not judged here.
+    #[test]
+    fn flags_far_offsets_and_unexplained_links_only() {
+        let mut model = crate::calibrator::tests::small_model();
+        model.node_offsets_s = vec![-1e-9, 0.0, 1e-9];
+        let result = ColdStartResult {
+            offsets_s: vec![0.5e-9, 6e-9],
+            positions_m: vec![vec![0.0, 0.0], vec![1.0, 0.0]],
+            dim: 2,
+            residuals: Vec::new(),
+            residuals_m: Vec::new(),
+            links: vec![link(0, 1, 0.2, false), link(0, 2, 0.05, false), link(1, 2, -3.0, true)],
+            nlos_pairs: 1,
+            nlos_kept: 0,
+            iterations: 1,
+            cost: 0.0,
+            converged: true,
+            offsets_std_s: Some(vec![0.1e-9, 0.1e-9]),
+        };
+        let concerns = review(&result, &model, &ReviewConfig::default());
+        assert_eq!(concerns.len(), 2, "{concerns:?}");
+        match &concerns[0] {
+            Concern::Offset { node, sigmas, .. } => {
+                assert_eq!(*node, 1);
+                assert!((sigmas - 6.0 / 1.01f64.sqrt()).abs() < 1e-9, "{sigmas}");
+            }
+            other => panic!("{other:?}"),
+        }
+        match &concerns[1] {
+            Concern::Link { i: 0, j: 1, sigmas, .. } => assert!((sigmas - 0.2 / 0.03).abs() < 1e-9),
+            other => panic!("{other:?}"),
+        }
+    }
 }

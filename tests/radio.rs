@@ -211,10 +211,12 @@ fn moving_links_redraw_fading_static_ones_keep_it() {
 
 /// The paper's warm-start geometry with the default spread: raw SM-NR RMSE 0.20–0.60 m
 /// (paper 0.38 m), pooled over 12 rectangle sizes and 5 hardware draws so that no single
-/// lucky network decides. The breakdown says what dominates.
+/// lucky network decides. The breakdown: the reference antennas' delay errors (drawn with
+/// 1.2 ns σ per delay, ~36 cm of range each) dominate; what is left after removing them is the
+/// receiver's level-dependent detection bias (±17 cm over 1–60 m, results/radio) and noise.
 #[test]
 fn warm_start_raw_rmse_is_at_the_papers_scale() {
-    let (mut total, mut antenna, mut n) = (0.0, 0.0, 0usize);
+    let (mut total, mut antenna, mut rest, mut n) = (0.0, 0.0, 0.0, 0usize);
     for seed in 1..=5u64 {
         for k in 1..=12 {
             let w = 1.1 * k as f64;
@@ -237,16 +239,21 @@ fn warm_start_raw_rmse_is_at_the_papers_scale() {
                 })
                 .collect();
             for smp in &out.samples {
+                let delays_m = 0.5 * (o[smp.i] + o[smp.j]) * SPEED_OF_LIGHT_MPS;
                 total += smp.error_m().powi(2);
-                antenna += (0.5 * (o[smp.i] + o[smp.j]) * SPEED_OF_LIGHT_MPS).powi(2);
+                antenna += delays_m.powi(2);
+                rest += (smp.error_m() - delays_m).powi(2);
                 n += 1;
             }
         }
     }
     let rmse = (total / n as f64).sqrt();
     let antenna_rmse = (antenna / n as f64).sqrt();
-    println!("warm-start raw RMSE {rmse:.3} m; antenna delays alone {antenna_rmse:.3} m");
+    let rest_rmse = (rest / n as f64).sqrt();
+    println!("warm-start raw RMSE {rmse:.3} m; antenna delays alone {antenna_rmse:.3} m; the rest {rest_rmse:.3} m");
     assert!((0.20..=0.60).contains(&rmse), "{rmse}");
+    assert!(rest_rmse < 0.5 * antenna_rmse, "delays {antenna_rmse} m, the rest {rest_rmse} m");
+    assert!(rest_rmse < 0.2, "detection bias and noise {rest_rmse} m");
 }
 
 /// Collects every reception of a run.

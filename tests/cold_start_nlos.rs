@@ -15,8 +15,8 @@
 //! warm start's bias spline with the same cold-start delays, scored on the same run's pairs.
 
 use crate::common::{catoa, load, scenario_path, scratch_dir};
+use calib::SPEED_OF_LIGHT_MPS;
 use calib::baselines::Calibration;
-use calib::cold_start::SPEED_OF_LIGHT_MPS;
 
 #[test]
 fn readme_steps_on_the_shipped_scenario_order_catoa_shalaby_raw() {

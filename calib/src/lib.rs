@@ -6,6 +6,9 @@
 // `!(x > 0.0)` is how a check also rejects NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+/// The speed of light in vacuum, m/s.
+pub const SPEED_OF_LIGHT_MPS: f64 = 299_792_458.0;
+
 pub mod baselines;
 pub mod calibrator;
 pub mod cold_start;

@@ -12,6 +12,8 @@ pub struct ErrorStats {
     pub rmse: f64,
     pub mean: f64,
     pub std: f64,
+    /// The largest |error|.
+    pub max_abs: f64,
     /// (level, quantile of |error|) for `QUANTILES`.
     pub abs_quantiles: Vec<(f64, f64)>,
 }
@@ -39,6 +41,7 @@ pub fn error_stats(errors: &[f64]) -> ErrorStats {
             rmse: f64::NAN,
             mean: f64::NAN,
             std: f64::NAN,
+            max_abs: f64::NAN,
             abs_quantiles: QUANTILES.iter().map(|&q| (q, f64::NAN)).collect(),
         };
     }
@@ -53,6 +56,7 @@ pub fn error_stats(errors: &[f64]) -> ErrorStats {
         rmse,
         mean,
         std,
+        max_abs: abs[n - 1],
         abs_quantiles: QUANTILES.iter().map(|&q| (q, quantile_sorted(&abs, q))).collect(),
     }
 }

@@ -5,13 +5,14 @@ use crate::build;
 use crate::oracle::TestMeanTruth;
 use crate::run::{RunError, run_scenario};
 use crate::schema::{ExperimentSpec, Scenario};
+use crate::summary::{Curve, ExperimentSummary, MethodSummary};
+use calib::SPEED_OF_LIGHT_MPS;
 use calib::baselines::catoa::Catoa;
 use calib::baselines::oracle::Oracle;
 use calib::baselines::per_pair::PerPair;
 use calib::baselines::raw::Raw;
 use calib::baselines::shalaby2023::Shalaby2023;
 use calib::baselines::{Calibration, FitError, PairMeasurement};
-use calib::cold_start::SPEED_OF_LIGHT_MPS;
 use calib::metrics::{ErrorStats, UncertaintyStats, error_stats, uncertainty_stats};
 use calib::model::{AdamConfig, ModelConfig, PairSet, TrainError, TrainedModel, train_pairwise};
 use rand::seq::SliceRandom;
@@ -76,13 +77,6 @@ pub struct ExperimentResult {
     pub offsets_std_s: Vec<Vec<f64>>,
     /// Cold start: ranging RMSE per method and topology, m.
     pub topology_rmse_m: std::collections::BTreeMap<String, Vec<f64>>,
-}
-
-/// summary.json's `curve`: ranging RMSE per method against the number of training periods.
-#[derive(Clone, Debug, Serialize, PartialEq)]
-pub struct Curve {
-    pub training_periods: Vec<u64>,
-    pub ranging_rmse_m: std::collections::BTreeMap<String, Vec<f64>>,
 }
 
 fn model_config(e: &ExperimentSpec, seed: u64) -> ModelConfig {
@@ -213,43 +207,6 @@ pub fn run_experiment(
         offsets_std_s: Vec::new(),
         topology_rmse_m: Default::default(),
     })
-}
-
-/// What summary.json records of an experiment beside the per-method RMSE.
-#[derive(Clone, Debug, Serialize, PartialEq)]
-pub struct ExperimentSummary {
-    pub kind: &'static str,
-    pub topologies: usize,
-    pub train_pairs: usize,
-    pub test_pairs: usize,
-    pub methods: Vec<MethodSummary>,
-    /// catoa's RMSE over the oracle's, when both ran.
-    pub catoa_over_oracle: Option<f64>,
-    /// Cold start: mean localization RMSE per method over the test periods, m.
-    #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub localization_rmse_m: Vec<(String, f64)>,
-    /// Cold start: test periods whose localization failed (no solution or no alignment), per
-    /// method; the RMSE above is over the others.
-    #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub localization_failures: Vec<(String, usize)>,
-    /// Cold start: per topology, each new node's o standard error from the eq. (9) fit, ns
-    /// (how well the geometry pins it: nodes on the hull's corners are the weak ones).
-    #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub offsets_std_ns: Vec<Vec<f64>>,
-    /// Cold start: ranging RMSE per method and topology, m.
-    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
-    pub topology_rmse_m: std::collections::BTreeMap<String, Vec<f64>>,
-}
-
-#[derive(Clone, Debug, Serialize, PartialEq)]
-pub struct MethodSummary {
-    pub name: String,
-    pub stats: ErrorStats,
-    pub uncertainty: Option<UncertaintyStats>,
-    pub skipped: usize,
-    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
-    pub skipped_by_reason: std::collections::BTreeMap<&'static str, usize>,
-    pub parameters: usize,
 }
 
 impl ExperimentResult {

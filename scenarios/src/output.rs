@@ -153,10 +153,7 @@ pub fn run_to_dir_observed(
                     let mut output = output;
                     output.summary.ranging_rmse_m.insert("catoa".into(), st.rmse);
                     output.summary.ranging_mean_error_m.insert("catoa".into(), st.mean);
-                    output
-                        .summary
-                        .ranging_max_abs_error_m
-                        .insert("catoa".into(), errors.iter().map(|e| e.abs()).fold(f64::NAN, f64::max));
+                    output.summary.ranging_max_abs_error_m.insert("catoa".into(), st.max_abs);
                     let (cal, central) = crate::observe::calibrated::bytes_per_node_per_period(
                         scenario.nodes.count as usize,
                         scenario.nodes.antennas_m.len(),
@@ -251,7 +248,7 @@ fn run_calibrated_on_nodes(
     let errors = on_nodes
         .per_node
         .iter()
-        .filter_map(|e| truth.get(&(e.period, e.i, e.j)).map(|t| e.tof_s * calib::cold_start::SPEED_OF_LIGHT_MPS - t))
+        .filter_map(|e| truth.get(&(e.period, e.i, e.j)).map(|t| e.tof_s * calib::SPEED_OF_LIGHT_MPS - t))
         .collect();
     Ok((output, errors))
 }
@@ -381,7 +378,7 @@ fn experiment_summary(
         counter_wraps: sum(&|s| s.counter_wraps),
         ranging_rmse_m: per(&|s| s.rmse),
         ranging_mean_error_m: per(&|s| s.mean),
-        ranging_max_abs_error_m: per(&|s| s.abs_quantiles.last().map_or(f64::NAN, |q| q.1)),
+        ranging_max_abs_error_m: per(&|s| s.max_abs),
         trace: None,
         localization_rmse_m: res.localization.iter().cloned().collect(),
         bytes_per_node_per_period: None,

@@ -6,7 +6,7 @@ use crate::observe::distributed::{DistributedSmnr, NodeEstimate};
 use crate::observe::trace_csv::TraceCsv;
 use crate::observe::{Diag, RangeSample};
 use crate::schema::{ProtocolKind, RadioKind, Scenario};
-use crate::summary::{Summary, error_stats};
+use crate::summary::Summary;
 use calib::ranging::SmnrOptions;
 use radio_model::{COUNTER_MODULUS, FineTime, NodeHardware};
 use sim_core::{Frame, NodeId, Observer, RngStreams, RunStats, RxRecord, SimTime, TxTruth, World};
@@ -123,7 +123,9 @@ pub fn run_scenario_probed(
             end - start
         })
         .sum();
-    let (rmse, mean, max) = error_stats(&central.samples);
+    let errors: Vec<f64> = central.samples.iter().map(RangeSample::error_m).collect();
+    let error = calib::metrics::error_stats(&errors);
+    let (rmse, mean, max) = (error.rmse, error.mean, error.max_abs);
     let method = |v: f64| BTreeMap::from([("raw".to_string(), v)]);
     let summary = Summary {
         scenario: s.name.clone(),

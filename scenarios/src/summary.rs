@@ -1,6 +1,8 @@
-//! summary.json: the stable result keys of a run.
+//! summary.json: the stable result keys of a run and of an experiment. Plain data: this
+//! module imports nothing from the rest of the crate, so runs and experiments both depend on
+//! it and on nothing of each other's results.
 
-use crate::observe::RangeSample;
+use calib::metrics::{ErrorStats, UncertaintyStats};
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -37,21 +39,52 @@ pub struct Summary {
     pub bytes_per_node_per_period: Option<BTreeMap<String, f64>>,
     /// Training-periods experiments: `{"training_periods": [...], "ranging_rmse_m": {"<method>": [...]}}`.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub curve: Option<crate::experiment::Curve>,
+    pub curve: Option<Curve>,
     /// Calibration experiments only.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub experiment: Option<crate::experiment::ExperimentSummary>,
+    pub experiment: Option<ExperimentSummary>,
 }
 
-/// (rmse, mean, max |error|) of the samples' range errors; NaN for no samples.
-pub fn error_stats(samples: &[RangeSample]) -> (f64, f64, f64) {
-    if samples.is_empty() {
-        return (f64::NAN, f64::NAN, f64::NAN);
-    }
-    let n = samples.len() as f64;
-    let (sum, sum_sq, max) = samples
-        .iter()
-        .map(RangeSample::error_m)
-        .fold((0.0, 0.0, 0.0f64), |(s, q, m), e| (s + e, q + e * e, m.max(e.abs())));
-    ((sum_sq / n).sqrt(), sum / n, max)
+/// summary.json's `curve`: ranging RMSE per method against the number of training periods.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Curve {
+    pub training_periods: Vec<u64>,
+    pub ranging_rmse_m: std::collections::BTreeMap<String, Vec<f64>>,
+}
+
+/// What summary.json records of an experiment beside the per-method RMSE.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct ExperimentSummary {
+    pub kind: &'static str,
+    pub topologies: usize,
+    pub train_pairs: usize,
+    pub test_pairs: usize,
+    pub methods: Vec<MethodSummary>,
+    /// catoa's RMSE over the oracle's, when both ran.
+    pub catoa_over_oracle: Option<f64>,
+    /// Cold start: mean localization RMSE per method over the test periods, m.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub localization_rmse_m: Vec<(String, f64)>,
+    /// Cold start: test periods whose localization failed (no solution or no alignment), per
+    /// method; the RMSE above is over the others.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub localization_failures: Vec<(String, usize)>,
+    /// Cold start: per topology, each new node's o standard error from the eq. (9) fit, ns
+    /// (how well the geometry pins it: nodes on the hull's corners are the weak ones).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub offsets_std_ns: Vec<Vec<f64>>,
+    /// Cold start: ranging RMSE per method and topology, m.
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub topology_rmse_m: std::collections::BTreeMap<String, Vec<f64>>,
+}
+
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct MethodSummary {
+    pub name: String,
+    pub stats: ErrorStats,
+    pub uncertainty: Option<UncertaintyStats>,
+    pub skipped: usize,
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub skipped_by_reason: std::collections::BTreeMap<&'static str, usize>,
+    pub parameters: usize,
 }

@@ -2,7 +2,7 @@
 //! pair is c·ΔT = c·(μ_b(P_a) + μ_b(P_c) + o_i + o_j)/2 with variance c²(σ²_a + σ²_c)/4.
 
 use super::{Calibration, Corrected, PairMeasurement, Skip};
-use crate::cold_start::SPEED_OF_LIGHT_MPS;
+use crate::SPEED_OF_LIGHT_MPS;
 use crate::model::TrainedModel;
 
 pub struct Catoa {

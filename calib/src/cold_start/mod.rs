@@ -30,8 +30,7 @@ use crate::gp::GpError;
 use crate::model::TrainedModel;
 use serde::{Deserialize, Serialize};
 
-/// The speed of light in vacuum, m/s.
-pub const SPEED_OF_LIGHT_MPS: f64 = 299_792_458.0;
+pub use crate::SPEED_OF_LIGHT_MPS;
 
 /// One raw ToF estimate between two new nodes with the features of its two ToAs.
 #[derive(Clone, Debug, PartialEq)]

@@ -147,7 +147,7 @@ pub fn grouped_cv(
                         features_c: train_m.iter().map(|m| m.features_c.clone()).collect(),
                         tof_error_s: train_m
                             .iter()
-                            .map(|m| (m.raw_range_m - m.true_range_m) / crate::cold_start::SPEED_OF_LIGHT_MPS)
+                            .map(|m| (m.raw_range_m - m.true_range_m) / crate::SPEED_OF_LIGHT_MPS)
                             .collect(),
                         i: train_m.iter().map(|m| m.i).collect(),
                         j: train_m.iter().map(|m| m.j).collect(),

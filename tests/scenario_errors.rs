@@ -39,6 +39,19 @@ fn wrong_type_is_named_with_its_line_and_column() {
 }
 
 #[test]
+fn unknown_and_misplaced_methods_are_named_with_their_line() {
+    let text = format!(
+        "{GOOD}[radio]\nkind = \"dw1000\"\n[experiment]\nkind = \"warm_start\"\nmethods = [\"raw\", \"catao\"]\n"
+    );
+    let m = message(&text, &[]);
+    assert!(m.starts_with("inline.toml:11:"), "{m}");
+    assert!(m.contains("experiment.methods[1]") && m.contains("catao") && m.contains("`catoa`"), "{m}");
+    // A real-data method is a known name but not an experiment's.
+    let m = message(&text.replace("catao", "constant"), &[]);
+    assert!(m.contains("experiment.methods[1]") && m.contains("real-data cross-validation"), "{m}");
+}
+
+#[test]
 fn negative_node_count_is_rejected() {
     let m = message(&GOOD.replace("count = 3", "count = -3"), &[]);
     assert!(m.starts_with("inline.toml:5:1") && m.contains("`nodes.count`") && m.contains("-3"), "{m}");

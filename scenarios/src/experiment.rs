@@ -12,7 +12,7 @@ use calib::baselines::oracle::Oracle;
 use calib::baselines::per_pair::PerPair;
 use calib::baselines::raw::Raw;
 use calib::baselines::shalaby2023::Shalaby2023;
-use calib::baselines::{Calibration, FitError, PairMeasurement};
+use calib::baselines::{Calibration, FitError, Method, PairMeasurement};
 use calib::metrics::{ErrorStats, UncertaintyStats, error_stats, uncertainty_stats};
 use calib::model::{AdamConfig, ModelConfig, PairSet, TrainError, TrainedModel, train_pairwise};
 use rand::seq::SliceRandom;
@@ -168,27 +168,27 @@ pub fn run_experiment(
     let mut methods = Vec::new();
     let mut model = None;
     let mut shalaby_fit = None;
-    for name in &e.methods {
-        progress(&format!("fitting {name}"));
-        let result = match name.as_str() {
-            "raw" => score(&Raw, test),
-            "shalaby2023" => {
+    for method in &e.methods {
+        progress(&format!("fitting {method}"));
+        let result = match method {
+            Method::Raw => score(&Raw, test),
+            Method::Shalaby2023 => {
                 let fit = Shalaby2023::fit(nodes, train)?;
                 let r = score(&fit, test);
                 shalaby_fit = Some(fit);
                 r
             }
-            "per-pair" => score(&PerPair::fit(train)?, test),
-            "oracle" => score(&Oracle { truth: TestMeanTruth::from_test(test) }, test),
-            "catoa" => {
+            Method::PerPair => score(&PerPair::fit(train)?, test),
+            Method::Oracle => score(&Oracle { truth: TestMeanTruth::from_test(test) }, test),
+            Method::Catoa => {
                 let trained = train_pairwise(&model_config(e, s.seed), &pair_set(train, nodes), |_| {})?;
                 let catoa = Catoa { offsets_s: trained.node_offsets_s.clone(), model: trained };
                 let r = score(&catoa, test);
                 model = Some(catoa.model);
                 r
             }
-            // Validation admits only the names above.
-            _ => continue,
+            // Validation refuses it: real-data cross-validation only.
+            Method::Constant => continue,
         };
         methods.push(result);
     }
@@ -373,19 +373,20 @@ fn cold_start_with(
         };
         let test_only: Vec<PairMeasurement> = test.iter().map(|(_, m)| m.clone()).collect();
         let mut methods: Vec<Box<dyn Calibration>> = Vec::new();
-        for name in &e.methods {
-            match name.as_str() {
-                "raw" => methods.push(Box::new(Raw)),
-                "shalaby2023" => {
+        for method in &e.methods {
+            match method {
+                Method::Raw => methods.push(Box::new(Raw)),
+                Method::Shalaby2023 => {
                     let Some(sp) = &spline else {
                         return Err(ExperimentError::Setup("the warm start must include shalaby2023".into()));
                     };
                     // Its delay model is a range bias ½(d_i + d_j); eq. (9)'s is c·½(o_i + o_j).
                     methods.push(Box::new(sp.with_delays(offsets_s.iter().map(|o| o * SPEED_OF_LIGHT_MPS).collect())));
                 }
-                "catoa" => methods.push(Box::new(Catoa { model: model.clone(), offsets_s: offsets_s.clone() })),
-                "oracle" => methods.push(Box::new(Oracle { truth: TestMeanTruth::from_test(&test_only) })),
-                _ => {}
+                Method::Catoa => methods.push(Box::new(Catoa { model: model.clone(), offsets_s: offsets_s.clone() })),
+                Method::Oracle => methods.push(Box::new(Oracle { truth: TestMeanTruth::from_test(&test_only) })),
+                // Validation refuses both for a cold start.
+                Method::PerPair | Method::Constant => {}
             }
         }
         for method in &methods {

@@ -174,7 +174,7 @@ fn plot_error_vs_level(path: &Path, rows: &[OutdoorRow], cv: &CvResult) -> Resul
     }];
     for (k, &method) in METHODS.iter().enumerate().skip(1) {
         let mut acc: BTreeMap<i64, (f64, f64, usize)> = BTreeMap::new();
-        for p in cv.predictions.iter().filter(|p| p.method == method) {
+        for p in cv.predictions.iter().filter(|p| p.method == method.name()) {
             let e = acc.entry(bin(rows[p.row].rx_level_dbm)).or_default();
             e.0 += p.correction_m;
             e.1 += p.sigma_m.unwrap_or(0.0);
@@ -187,7 +187,7 @@ fn plot_error_vs_level(path: &Path, rows: &[OutdoorRow], cv: &CvResult) -> Resul
             .collect();
         let (r, g, b) = COLORS[k % COLORS.len()];
         series.push(Series {
-            name: method,
+            name: method.name(),
             points: pts.iter().map(|p| (p.0, p.1)).collect(),
             band: pts.iter().map(|p| (p.0, p.1 - 1.96 * p.2, p.1 + 1.96 * p.2)).collect(),
             color: RGBColor(r, g, b),

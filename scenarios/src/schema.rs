@@ -40,7 +40,7 @@ pub struct ExperimentSpec {
     #[serde(default)]
     pub split_seed: u64,
     /// Any of "raw", "shalaby2023", "per-pair", "catoa", "oracle".
-    pub methods: Vec<String>,
+    pub methods: Vec<Method>,
     #[serde(default)]
     pub model: ModelSpec,
     /// Cold start: the warm-start scenario whose model (ζ) and shalaby2023 spline the new
@@ -122,8 +122,10 @@ impl Default for ModelSpec {
     }
 }
 
+pub use calib::baselines::Method;
+
 /// The calibration methods an experiment can run.
-pub const METHODS: [&str; 5] = ["raw", "shalaby2023", "per-pair", "catoa", "oracle"];
+pub const METHODS: [Method; 5] = [Method::Raw, Method::Shalaby2023, Method::PerPair, Method::Catoa, Method::Oracle];
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

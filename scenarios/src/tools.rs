@@ -100,10 +100,9 @@ impl OffsetsFile {
 /// Run a warm-start experiment scenario and write its CATOA model to `out`.
 pub fn train(scenario_file: &Path, overrides: &[Override], out: &Path) -> Result<TrainedModel, ToolError> {
     let s = load(scenario_file, overrides)?;
-    let is_warm = s
-        .experiment
-        .as_ref()
-        .is_some_and(|e| e.kind == crate::schema::ExperimentKind::WarmStart && e.methods.iter().any(|m| m == "catoa"));
+    let is_warm = s.experiment.as_ref().is_some_and(|e| {
+        e.kind == crate::schema::ExperimentKind::WarmStart && e.methods.contains(&crate::schema::Method::Catoa)
+    });
     if !is_warm {
         return Err(ToolError::Usage(format!(
             "{}: `train` needs a warm-start experiment whose methods include \"catoa\"",

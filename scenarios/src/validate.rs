@@ -2,7 +2,7 @@
 //! dotted key it is about, so the loader can point at its line.
 
 use crate::build::protocol_of;
-use crate::schema::{MotionSpec, PlacementSpec, ProtocolKind, RadioKind, Scenario};
+use crate::schema::{Method, MotionSpec, PlacementSpec, ProtocolKind, RadioKind, Scenario};
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct ValidationError {
@@ -298,7 +298,7 @@ fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
         if e.warm_start.is_none() {
             return fail("experiment.warm_start", "a cold start names the warm-start scenario it inherits ζ from");
         }
-        if let Some(k) = e.methods.iter().position(|m| m == "per-pair") {
+        if let Some(k) = e.methods.iter().position(|m| *m == Method::PerPair) {
             return fail(
                 format!("experiment.methods[{k}]"),
                 "per-pair has no model for new nodes (it needs known ranges on every pair)",
@@ -322,14 +322,15 @@ fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
             format!("must be strictly between 0 and 1, got {}", e.train_fraction),
         );
     }
+    let names: Vec<&str> = crate::schema::METHODS.iter().map(|m| m.name()).collect();
     if e.methods.is_empty() {
-        return fail("experiment.methods", format!("name at least one of {:?}", crate::schema::METHODS));
+        return fail("experiment.methods", format!("name at least one of {names:?}"));
     }
     for (k, m) in e.methods.iter().enumerate() {
-        if !crate::schema::METHODS.contains(&m.as_str()) {
+        if !crate::schema::METHODS.contains(m) {
             return fail(
                 format!("experiment.methods[{k}]"),
-                format!("unknown method \"{m}\": expected one of {:?}", crate::schema::METHODS),
+                format!("\"{m}\" is for real-data cross-validation; an experiment takes one of {names:?}"),
             );
         }
     }

@@ -1,7 +1,7 @@
 //! CATOA: one shared ToA-error model ζ and one offset per node. The range correction of a
 //! pair is c·ΔT = c·(μ_b(P_a) + μ_b(P_c) + o_i + o_j)/2 with variance c²(σ²_a + σ²_c)/4.
 
-use super::{Calibration, Corrected, PairMeasurement, Skip};
+use super::{Calibration, Corrected, Method, PairMeasurement, Skip};
 use crate::SPEED_OF_LIGHT_MPS;
 use crate::model::TrainedModel;
 
@@ -12,8 +12,8 @@ pub struct Catoa {
 }
 
 impl Calibration for Catoa {
-    fn name(&self) -> &'static str {
-        "catoa"
+    fn method(&self) -> Method {
+        Method::Catoa
     }
     fn correct(&self, m: &PairMeasurement) -> Result<Corrected, Skip> {
         let oi = self.offsets_s.get(m.i).ok_or(Skip::UnknownNode(m.i))?;

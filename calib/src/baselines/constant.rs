@@ -1,6 +1,6 @@
 //! One constant: the mean offset of the training pairs, with their residual variance.
 
-use super::{Calibration, Corrected, PairMeasurement, Skip};
+use super::{Calibration, Corrected, Method, PairMeasurement, Skip};
 
 /// One offset (and the residual variance) from the training rows.
 pub struct Constant {
@@ -19,8 +19,8 @@ impl Constant {
 }
 
 impl Calibration for Constant {
-    fn name(&self) -> &'static str {
-        "constant"
+    fn method(&self) -> Method {
+        Method::Constant
     }
     fn correct(&self, m: &PairMeasurement) -> Result<Corrected, Skip> {
         Ok(Corrected { range_m: m.raw_range_m - self.offset_m, variance_m2: Some(self.variance_m2) })

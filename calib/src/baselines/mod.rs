@@ -12,6 +12,49 @@ pub mod per_pair;
 pub mod raw;
 pub mod shalaby2023;
 
+/// The calibration methods, by the names results and scenario files use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
+pub enum Method {
+    /// No calibration.
+    #[serde(rename = "raw")]
+    Raw,
+    /// One constant offset (real-data cross-validation).
+    #[serde(rename = "constant")]
+    Constant,
+    /// The paper's baseline: per-node delays and a level-bias spline.
+    #[serde(rename = "shalaby2023")]
+    Shalaby2023,
+    /// A line per pair: the O(N²) family.
+    #[serde(rename = "per-pair")]
+    PerPair,
+    /// The shared ζ and one o per node.
+    #[serde(rename = "catoa")]
+    Catoa,
+    /// The simulator's truth less the noise.
+    #[serde(rename = "oracle")]
+    Oracle,
+}
+
+impl Method {
+    /// The name in results and scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Raw => "raw",
+            Method::Constant => "constant",
+            Method::Shalaby2023 => "shalaby2023",
+            Method::PerPair => "per-pair",
+            Method::Catoa => "catoa",
+            Method::Oracle => "oracle",
+        }
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// One SM-NR (or TWR) pair measurement: node i received a frame from j (ToA "a") and j one
 /// from i (ToA "c").
 #[derive(Clone, Debug, PartialEq)]
@@ -44,7 +87,7 @@ pub struct Corrected {
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum FitError {
     #[error("{method}: {message}")]
-    Data { method: &'static str, message: String },
+    Data { method: Method, message: String },
 }
 
 /// Why a method gives no corrected range for a pair. Callers count these by [`Skip::reason`].
@@ -78,8 +121,12 @@ impl Skip {
 
 /// A fitted calibration method.
 pub trait Calibration: Send + Sync {
+    /// Which method this is.
+    fn method(&self) -> Method;
     /// The method's name in results.
-    fn name(&self) -> &'static str;
+    fn name(&self) -> &'static str {
+        self.method().name()
+    }
     /// The corrected range.
     ///
     /// Returns an error (a [`Skip`]) when the method cannot serve this pair: a pair or node it

@@ -4,7 +4,7 @@
 //! `SystematicTruth` for moving links — each frame's antenna-delay and noise-free detection
 //! errors); the other methods cannot reach it.
 
-use super::{Calibration, Corrected, PairMeasurement, Skip};
+use super::{Calibration, Corrected, Method, PairMeasurement, Skip};
 
 /// What only the simulator knows: the systematic (non-noise) part of a measurement's range
 /// error, m.
@@ -17,8 +17,8 @@ pub struct Oracle<T: OracleTruth> {
 }
 
 impl<T: OracleTruth> Calibration for Oracle<T> {
-    fn name(&self) -> &'static str {
-        "oracle"
+    fn method(&self) -> Method {
+        Method::Oracle
     }
     fn correct(&self, m: &PairMeasurement) -> Result<Corrected, Skip> {
         let e = self.truth.systematic_error_m(m).ok_or(Skip::NoTruth(m.i, m.j))?;

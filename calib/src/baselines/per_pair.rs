@@ -2,7 +2,7 @@
 //! mean RX level of the two ToAs. 2 parameters per pair: O(N²), training data needed for
 //! every pair, and nothing for a new node.
 
-use super::{Calibration, Corrected, FitError, PairMeasurement, Skip};
+use super::{Calibration, Corrected, FitError, Method, PairMeasurement, Skip};
 use std::collections::BTreeMap;
 
 pub struct PerPair {
@@ -28,7 +28,10 @@ impl PerPair {
             }
         }
         if groups.is_empty() {
-            return Err(FitError::Data { method: "per-pair", message: "no training pair with a known range".into() });
+            return Err(FitError::Data {
+                method: Method::PerPair,
+                message: "no training pair with a known range".into(),
+            });
         }
         let fits = groups
             .into_iter()
@@ -47,8 +50,8 @@ impl PerPair {
 }
 
 impl Calibration for PerPair {
-    fn name(&self) -> &'static str {
-        "per-pair"
+    fn method(&self) -> Method {
+        Method::PerPair
     }
     fn correct(&self, m: &PairMeasurement) -> Result<Corrected, Skip> {
         let (a, b) = self.fits.get(&key(m)).ok_or(Skip::UnseenPair(m.i, m.j))?;

@@ -1,12 +1,12 @@
 //! No calibration: the raw range.
 
-use super::{Calibration, Corrected, PairMeasurement, Skip};
+use super::{Calibration, Corrected, Method, PairMeasurement, Skip};
 
 pub struct Raw;
 
 impl Calibration for Raw {
-    fn name(&self) -> &'static str {
-        "raw"
+    fn method(&self) -> Method {
+        Method::Raw
     }
     fn correct(&self, m: &PairMeasurement) -> Result<Corrected, Skip> {
         Ok(Corrected { range_m: m.raw_range_m, variance_m2: None })

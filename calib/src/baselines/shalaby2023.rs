@@ -7,7 +7,7 @@
 //!    dropped and the spline refitted;
 //! 3. σ(x): samples sorted by x, a rolling std over 25, smoothed by a spline.
 
-use super::{Calibration, Corrected, FitError, PairMeasurement, Skip};
+use super::{Calibration, Corrected, FitError, Method, PairMeasurement, Skip};
 use crate::spline::Spline;
 
 const F_SCALE_M: f64 = 0.1;
@@ -90,7 +90,7 @@ fn solve_dense(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
 
 impl Shalaby2023 {
     pub fn fit(nodes: usize, train: &[PairMeasurement]) -> Result<Shalaby2023, FitError> {
-        let err = |message: String| FitError::Data { method: "shalaby2023", message };
+        let err = |message: String| FitError::Data { method: Method::Shalaby2023, message };
         if nodes < 3 {
             return Err(err(format!("needs at least 3 nodes, got {nodes}")));
         }
@@ -110,7 +110,7 @@ impl Shalaby2023 {
         let nodes = train.iter().map(|m| m.i.max(m.j) + 1).max().unwrap_or(0);
         if let Some(m) = train.iter().find(|m| (m.i, m.j) != (train[0].i, train[0].j)) {
             return Err(FitError::Data {
-                method: "shalaby2023",
+                method: Method::Shalaby2023,
                 message: format!("single-link fit given pairs ({}, {}) and ({}, {})", train[0].i, train[0].j, m.i, m.j),
             });
         }
@@ -121,7 +121,7 @@ impl Shalaby2023 {
 
     /// Steps 2 and 3 after the delays.
     fn fit_curves(delays_m: Vec<f64>, usable: &[&PairMeasurement]) -> Result<Shalaby2023, FitError> {
-        let err = |message: String| FitError::Data { method: "shalaby2023", message };
+        let err = |message: String| FitError::Data { method: Method::Shalaby2023, message };
         // Step 2: bias left after the delays against the lifted power.
         let mut pts: Vec<(f64, f64)> = usable
             .iter()
@@ -164,8 +164,8 @@ impl Shalaby2023 {
 }
 
 impl Calibration for Shalaby2023 {
-    fn name(&self) -> &'static str {
-        "shalaby2023"
+    fn method(&self) -> Method {
+        Method::Shalaby2023
     }
     fn correct(&self, m: &PairMeasurement) -> Result<Corrected, Skip> {
         let di = self.delays_m.get(m.i).ok_or(Skip::UnknownNode(m.i))?;

@@ -10,12 +10,13 @@ use super::outdoor::OutdoorRow;
 use crate::baselines::catoa::Catoa;
 use crate::baselines::constant::Constant;
 use crate::baselines::shalaby2023::Shalaby2023;
-use crate::baselines::{Calibration, FitError, PairMeasurement, Skip};
+use crate::baselines::{Calibration, FitError, Method, PairMeasurement, Skip};
 use crate::metrics::{error_stats, uncertainty_stats};
 use crate::model::{ModelConfig, PairSet, TrainError, train_pairwise};
 use serde::Serialize;
 
-pub const METHODS: [&str; 4] = ["raw", "constant", "shalaby2023", "catoa"];
+/// The methods a cross-validation scores, in this order.
+pub const METHODS: [Method; 4] = [Method::Raw, Method::Constant, Method::Shalaby2023, Method::Catoa];
 
 #[derive(Debug, thiserror::Error)]
 pub enum CvError {
@@ -133,14 +134,17 @@ pub fn grouped_cv(
         let train_m: Vec<PairMeasurement> = train.iter().map(|&k| data[k].clone()).collect();
         progress(&format!("fold {}/{folds}: {} training rows, {} test rows", fold + 1, train.len(), test.len()));
         let mut methods: Vec<Box<dyn Calibration>> = Vec::new();
-        for name in METHODS {
-            methods.push(match name {
-                "raw" => Box::new(crate::baselines::raw::Raw),
-                "constant" => Box::new(Constant::fit(&train_m)),
-                "shalaby2023" => {
+        for method in METHODS {
+            methods.push(match method {
+                Method::Raw => Box::new(crate::baselines::raw::Raw),
+                Method::Constant => Box::new(Constant::fit(&train_m)),
+                Method::Shalaby2023 => {
                     Box::new(Shalaby2023::fit_single_link(&train_m).map_err(|source| CvError::Fit { fold, source })?)
                 }
-                _ => {
+                // Not in METHODS: one link has no per-pair test data of its own, and the oracle
+                // needs the simulator's truth.
+                Method::PerPair | Method::Oracle => continue,
+                Method::Catoa => {
                     progress(&format!("fold {}/{folds}: training catoa", fold + 1));
                     let set = PairSet {
                         features_a: train_m.iter().map(|m| m.features_a.clone()).collect(),
@@ -183,14 +187,14 @@ pub fn grouped_cv(
         let mine = &out.predictions[start..];
         let scores = METHODS
             .iter()
-            .map(|&name| score(name, &mine.iter().filter(|p| p.method == name).collect::<Vec<_>>()))
+            .map(|m| score(m.name(), &mine.iter().filter(|p| p.method == m.name()).collect::<Vec<_>>()))
             .collect();
         let test_heights_m = assignment.iter().filter(|a| a.1 == fold).map(|a| a.0).collect();
         out.folds.push(Fold { fold, test_heights_m, train_rows: train.len(), test_rows: test.len(), scores });
     }
     out.pooled = METHODS
         .iter()
-        .map(|&name| score(name, &out.predictions.iter().filter(|p| p.method == name).collect::<Vec<_>>()))
+        .map(|m| score(m.name(), &out.predictions.iter().filter(|p| p.method == m.name()).collect::<Vec<_>>()))
         .collect();
     Ok(out)
 }

@@ -295,8 +295,8 @@ mod watch {
             );
         }
         let streams = sim_core::RngStreams::new(s.seed);
-        let world = scenarios::build::world(&s, &streams).map_err(anyhow::Error::msg)?;
-        let protocol = scenarios::build::protocol_of(&s.protocol).map_err(anyhow::Error::msg)?;
+        let world = scenarios::build::world(&s, &streams)?;
+        let protocol = scenarios::build::protocol_of(&s.protocol)?;
         let probe = match cir {
             Some(link) => {
                 let (tx, rx) = viz::logger::parse_link(link, world.len())?;
@@ -347,8 +347,8 @@ fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            // Library errors already carry their causes in their messages: print once.
-            eprintln!("error: {e}");
+            // Each error says what failed; its causes follow, each printed once (`{:#}`).
+            eprintln!("error: {e:#}");
             ExitCode::FAILURE
         }
     }

@@ -11,14 +11,43 @@ use sim_core::{
     DsTwrSchedule, Node, Point, Protocol, RngStreams, SimDuration, SmnrSchedule, Trajectory, Vec3, World, key,
 };
 
-fn duration(s: f64, what: &str) -> Result<SimDuration, String> {
-    SimDuration::from_secs_f64(s)
-        .filter(|d| d.as_ps() > 0)
-        .ok_or_else(|| format!("{what} = {s} s is not a usable duration"))
+/// Why a validated scenario still cannot be built into a simulation.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum BuildError {
+    /// A time that is zero, negative or beyond the simulation clock.
+    #[error("{what} = {seconds} s is not a usable duration")]
+    Duration {
+        /// Which setting.
+        what: &'static str,
+        /// Its value, s.
+        seconds: f64,
+    },
+    /// A node's motion cannot be followed.
+    #[error("node {node}: bad trajectory")]
+    Trajectory {
+        /// The node.
+        node: usize,
+        /// Why.
+        #[source]
+        source: sim_core::geometry::TrajectoryError,
+    },
+    /// A node's clock or hardware cannot be drawn.
+    #[error("node {node}: bad hardware")]
+    Hardware {
+        /// The node.
+        node: usize,
+        /// Why.
+        #[source]
+        source: radio_model::hardware::HardwareError,
+    },
+}
+
+fn duration(seconds: f64, what: &'static str) -> Result<SimDuration, BuildError> {
+    SimDuration::from_secs_f64(seconds).filter(|d| d.as_ps() > 0).ok_or(BuildError::Duration { what, seconds })
 }
 
 /// The sim-core protocol for a protocol spec.
-pub fn protocol_of(spec: &ProtocolSpec) -> Result<Protocol, String> {
+pub fn protocol_of(spec: &ProtocolSpec) -> Result<Protocol, BuildError> {
     let period = duration(1.0 / spec.rate_hz, "1 / rate_hz")?;
     Ok(match spec.kind {
         ProtocolKind::Smnr => Protocol::Smnr(SmnrSchedule { slot: duration(spec.slot_s(), "slot_s")?, period }),
@@ -90,7 +119,7 @@ pub fn with_topology(s: &Scenario, streams: &RngStreams, t: usize) -> Option<Sce
 }
 
 /// The world of a validated scenario.
-pub fn world(s: &Scenario, streams: &RngStreams) -> Result<World, String> {
+pub fn world(s: &Scenario, streams: &RngStreams) -> Result<World, BuildError> {
     let positions = placements(s, streams);
     let antennas: Vec<Point> = s.nodes.antennas_m.iter().map(|a| Point::from(vec3(a))).collect();
     let mut nodes: Vec<Node> = positions
@@ -112,7 +141,7 @@ pub fn world(s: &Scenario, streams: &RngStreams) -> Result<World, String> {
                 Trajectory::waypoints(points_m.iter().map(vec3).collect(), *speed_mps, *looped)
             }
         };
-        nodes[node].trajectory = trajectory.map_err(|e| format!("node {node}: {e}"))?;
+        nodes[node].trajectory = trajectory.map_err(|source| BuildError::Trajectory { node, source })?;
     }
     Ok(World::new(nodes))
 }
@@ -181,16 +210,17 @@ pub fn hardware_spread(s: &Scenario) -> HardwareSpread {
 }
 
 /// The radio of a validated scenario, with every node's hardware drawn from its streams.
-pub fn radio(s: &Scenario, streams: &RngStreams, duration_s: f64) -> Result<AnyRadio, String> {
+pub fn radio(s: &Scenario, streams: &RngStreams, duration_s: f64) -> Result<AnyRadio, BuildError> {
     let cfg = clock_config(s);
     let antennas = s.nodes.antennas_m.len();
     let spread = hardware_spread(s);
     let mut hardware = Vec::with_capacity(s.nodes.count as usize);
     for node in 0..s.nodes.count as usize {
-        let (clock, skew) = cfg.draw(streams, node, duration_s).map_err(|e| e.to_string())?;
+        let hardware_error = |source| BuildError::Hardware { node, source };
+        let (clock, skew) = cfg.draw(streams, node, duration_s).map_err(hardware_error)?;
         hardware.push(match s.radio.kind {
             RadioKind::Ideal => NodeHardware::ideal(clock, skew, antennas),
-            RadioKind::Dw1000 => spread.draw(streams, node, antennas, clock, skew).map_err(|e| e.to_string())?,
+            RadioKind::Dw1000 => spread.draw(streams, node, antennas, clock, skew).map_err(hardware_error)?,
         });
     }
     Ok(match s.radio.kind {

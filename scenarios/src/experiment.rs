@@ -27,13 +27,15 @@ pub enum ExperimentError {
     NoData,
     #[error(transparent)]
     Fit(#[from] FitError),
-    #[error("training the CATOA model failed: {0}")]
+    #[error("training the CATOA model failed")]
     Train(#[from] TrainError),
-    #[error("warm-start scenario: {0}")]
+    #[error("warm-start scenario")]
     WarmScenario(#[from] crate::load::ScenarioError),
-    #[error("{0}")]
-    Setup(String),
-    #[error("cold start failed: {0}")]
+    #[error("{0}: not a warm-start experiment")]
+    NotWarmStart(std::path::PathBuf),
+    #[error("the warm-start scenario's methods must include {0}")]
+    WarmStartLacks(Method),
+    #[error("cold start failed")]
     ColdStart(#[from] calib::cold_start::ColdStartError),
     #[error("{method}: no test period could be localized ({periods} failed)")]
     Localization { method: String, periods: usize },
@@ -317,13 +319,12 @@ fn inherit(
     let overrides = e.warm_start_set.iter().map(|a| crate::load::Override::parse(a)).collect::<Result<Vec<_>, _>>()?;
     let warm_s = crate::load::load(&warm_file, &overrides)?;
     if warm_s.experiment.as_ref().map(|w| w.kind) != Some(crate::schema::ExperimentKind::WarmStart) {
-        return Err(ExperimentError::Setup(format!("{}: not a warm-start experiment", warm_file.display())));
+        return Err(ExperimentError::NotWarmStart(warm_file));
     }
     progress("warm start");
     let warm_dir = warm_file.parent().unwrap_or(std::path::Path::new("."));
     let warm = run_experiment(&warm_s, warm_dir, &mut *progress)?;
-    let no_catoa = || ExperimentError::Setup(format!("{}: its methods must include catoa", warm_file.display()));
-    Ok((warm.model.ok_or_else(no_catoa)?, warm.shalaby))
+    Ok((warm.model.ok_or(ExperimentError::WarmStartLacks(Method::Catoa))?, warm.shalaby))
 }
 
 /// Cold start with o from the `count` periods before `end` of each topology, tested on the
@@ -378,7 +379,7 @@ fn cold_start_with(
                 Method::Raw => methods.push(Box::new(Raw)),
                 Method::Shalaby2023 => {
                     let Some(sp) = &spline else {
-                        return Err(ExperimentError::Setup("the warm start must include shalaby2023".into()));
+                        return Err(ExperimentError::WarmStartLacks(Method::Shalaby2023));
                     };
                     // Its delay model is a range bias ½(d_i + d_j); eq. (9)'s is c·½(o_i + o_j).
                     methods.push(Box::new(sp.with_delays(offsets_s.iter().map(|o| o * SPEED_OF_LIGHT_MPS).collect())));

@@ -10,7 +10,7 @@ use toml::de::{DeTable, DeValue};
 
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
-    #[error("{file}: cannot read scenario: {source}")]
+    #[error("{file}: cannot read scenario")]
     Io { file: PathBuf, source: std::io::Error },
     #[error("{file}:{line}:{column}: TOML syntax error: {message}")]
     Syntax { file: PathBuf, line: usize, column: usize, message: String },

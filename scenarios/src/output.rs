@@ -18,12 +18,18 @@ pub enum OutputError {
     Scenario(#[from] ScenarioError),
     #[error(transparent)]
     Run(#[from] RunError),
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io { path: PathBuf, source: std::io::Error },
-    #[error("the model cannot calibrate this scenario: {0}")]
-    Model(String),
-    #[error("{0}")]
-    Unsupported(String),
+    #[error("on-node calibration needs protocol.kind = \"smnr\" and radio.kind = \"dw1000\"")]
+    CalibrationNeedsSmnrDw1000,
+    #[error("the offsets file has {offsets} offsets, the scenario {nodes} nodes")]
+    OffsetCount { offsets: usize, nodes: usize },
+    #[error("the model takes {model} features, this scenario's nodes give {scenario} ({antennas} antennas)")]
+    FeatureCount { model: usize, scenario: usize, antennas: usize },
+    #[error("the model cannot run on a node")]
+    Calibrator(#[source] calib::model::ModelError),
+    #[error("{0}: a calibration experiment cannot be watched (--rerun); watch a plain scenario")]
+    WatchExperiment(PathBuf),
     #[error("{0}: exists and is not a catoa output directory (no summary.json); refusing to replace it")]
     NotOurs(PathBuf),
 }
@@ -72,7 +78,7 @@ fn experiment_truth(scenario: &crate::Scenario) -> Result<(String, String), Outp
     let hardware = radio.hardware();
     let mut nodes = String::from(EXPERIMENT_NODES_HEADER);
     nodes.push('\n');
-    let build = |e: String| OutputError::Run(RunError::Build(e));
+    let build = |e: crate::build::BuildError| OutputError::Run(RunError::Build(e));
     for t in 0..crate::build::topologies(scenario, &streams).len() {
         let Some(one) = crate::build::with_topology(scenario, &streams, t) else { break };
         let world = crate::build::world(&one, &streams).map_err(build)?;
@@ -122,10 +128,7 @@ pub fn run_to_dir_observed(
 ) -> Result<(PathBuf, Summary), OutputError> {
     let scenario = load(scenario_file, overrides)?;
     if scenario.experiment.is_some() && (extra.is_some() || cir_probe.is_some()) {
-        return Err(OutputError::Unsupported(format!(
-            "{}: a calibration experiment cannot be watched (--rerun); watch a plain scenario",
-            scenario_file.display()
-        )));
+        return Err(OutputError::WatchExperiment(scenario_file.to_path_buf()));
     }
     let dir = out.map_or_else(|| Path::new("results").join(&scenario.name), Path::to_path_buf);
     if dir.exists() && !dir.join("summary.json").is_file() {
@@ -207,29 +210,24 @@ fn run_calibrated_on_nodes(
     use crate::schema::{ProtocolKind, RadioKind};
     let nodes = scenario.nodes.count as usize;
     if scenario.protocol.kind != ProtocolKind::Smnr || scenario.radio.kind != RadioKind::Dw1000 {
-        return Err(OutputError::Model(
-            "on-node calibration needs protocol.kind = \"smnr\" and radio.kind = \"dw1000\"".into(),
-        ));
+        return Err(OutputError::CalibrationNeedsSmnrDw1000);
     }
     if offsets_s.len() != nodes {
-        return Err(OutputError::Model(format!(
-            "the offsets file has {} offsets, the scenario {nodes} nodes",
-            offsets_s.len()
-        )));
+        return Err(OutputError::OffsetCount { offsets: offsets_s.len(), nodes });
     }
     let features = 2 * scenario.nodes.antennas_m.len();
     if model.dim() != features {
-        return Err(OutputError::Model(format!(
-            "the model takes {} features, this scenario's nodes give {features} ({} antennas)",
-            model.dim(),
-            scenario.nodes.antennas_m.len()
-        )));
+        return Err(OutputError::FeatureCount {
+            model: model.dim(),
+            scenario: features,
+            antennas: scenario.nodes.antennas_m.len(),
+        });
     }
     let calibrators = offsets_s
         .iter()
         .map(|&o| calib::calibrator::OnNodeCalibrator::new(model, o))
         .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| OutputError::Model(e.to_string()))?;
+        .map_err(OutputError::Calibrator)?;
     let streams = sim_core::RngStreams::new(scenario.seed);
     let world = crate::build::world(scenario, &streams).map_err(|e| OutputError::Run(RunError::Build(e)))?;
     let prf =

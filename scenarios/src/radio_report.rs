@@ -13,7 +13,7 @@ pub const BIAS_HEADER: &str = "distance_m,rx_level_dbm,fp_level_dbm,toa_error_me
 
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error(transparent)]
     Plot(#[from] PlotError),

@@ -20,7 +20,7 @@ pub enum RealDataError {
     Plot(#[from] PlotError),
     #[error("{0}: no row could be imported (see the skipped counts: {1})")]
     NoRows(PathBuf, String),
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error("{0}: exists and is not a catoa dataset-eval directory (no summary.json); refusing to replace it")]
     NotOurs(PathBuf),

@@ -15,11 +15,11 @@ use std::io::Write;
 
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
-    #[error("cannot build the scenario: {0}")]
-    Build(String),
-    #[error("simulation failed: {0}")]
+    #[error("cannot build the scenario")]
+    Build(#[from] crate::build::BuildError),
+    #[error("simulation failed")]
     Sim(#[from] sim_core::SimError),
-    #[error("writing the trace failed: {0}")]
+    #[error("writing the trace failed")]
     Trace(#[from] std::io::Error),
 }
 
@@ -80,7 +80,7 @@ pub fn run_scenario_probed(
     cir_probe: Option<radio_model::CirProbe>,
 ) -> Result<RunOutput, RunError> {
     let streams = RngStreams::new(s.seed);
-    let protocol = build::protocol_of(&s.protocol).map_err(RunError::Build)?;
+    let protocol = build::protocol_of(&s.protocol)?;
     let world = build::world(s, &streams).map_err(RunError::Build)?;
     let duration_s = protocol.period().as_secs_f64() * s.periods as f64;
     let mut radio = build::radio(s, &streams, duration_s).map_err(RunError::Build)?;

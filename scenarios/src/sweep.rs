@@ -19,9 +19,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 pub enum SweepError {
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
-    #[error("run {run} ({point}): {source}")]
+    #[error("run {run} ({point})")]
     Run { run: usize, point: String, source: Box<OutputError> },
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error("{0}: exists and is not a catoa sweep directory (no aggregate.json); refusing to replace it")]
     NotOurs(PathBuf),

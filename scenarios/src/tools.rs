@@ -25,7 +25,7 @@ pub enum ToolError {
     ColdStart(#[from] ColdStartError),
     #[error("{0}")]
     Usage(String),
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error(
         "--strict: the cold start raises {} concern(s), nothing written:\n  {}",

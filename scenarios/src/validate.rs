@@ -174,7 +174,8 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
             format!("{} periods at {rate_hz} Hz exceed the longest run ({MAX_DURATION_S} s)", s.periods),
         );
     }
-    let protocol = protocol_of(&s.protocol).map_err(|message| ValidationError { key: "protocol".into(), message })?;
+    let protocol =
+        protocol_of(&s.protocol).map_err(|e| ValidationError { key: "protocol".into(), message: e.to_string() })?;
     protocol.validate(n).map_err(|e| ValidationError { key: "protocol".into(), message: e.to_string() })?;
     validate_radio(s)?;
     validate_experiment(s)?;

@@ -24,9 +24,9 @@ pub enum CvError {
     TooFewGroups { folds: usize, groups: usize },
     #[error("at least 2 folds, got {0}")]
     Folds(usize),
-    #[error("fold {fold}: {source}")]
+    #[error("fold {fold}")]
     Fit { fold: usize, source: FitError },
-    #[error("fold {fold}: training the CATOA model failed: {source}")]
+    #[error("fold {fold}: training the CATOA model failed")]
     Train { fold: usize, source: TrainError },
     #[error("fold {fold}: {method} could not correct test row {file}:{line}: {skip}")]
     Uncorrected { fold: usize, method: &'static str, file: String, line: usize, skip: Skip },

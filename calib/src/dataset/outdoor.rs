@@ -157,7 +157,7 @@ impl ImportReport {
 
 #[derive(Debug, thiserror::Error)]
 pub enum DatasetError {
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error(
         "{0}: not the outdoor-static layout: expected folders `height_<cm>cm/` holding `<m>m.csv` files (directly or one level down, e.g. LOS/)"

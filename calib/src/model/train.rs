@@ -76,8 +76,18 @@ pub struct PairSet {
 pub enum TrainError {
     #[error("no training data")]
     Empty,
-    #[error("{0}")]
-    Invalid(String),
+    #[error("{what}: empty feature vectors")]
+    EmptyFeatures { what: &'static str },
+    #[error("{what}[{index}]: {got} features (expected {expected}) or a non-finite value")]
+    BadRow { what: &'static str, index: usize, got: usize, expected: usize },
+    #[error("{0} differ in length")]
+    Lengths(&'static str),
+    #[error("node[{index}] = {node} is not below nodes = {nodes}")]
+    NodeOutOfRange { index: usize, node: usize, nodes: usize },
+    #[error("pair {index}: ({i}, {j}) is not two distinct nodes below {nodes}")]
+    BadPair { index: usize, i: usize, j: usize, nodes: usize },
+    #[error("features_a have {a} features, features_c {c}")]
+    FeatureCounts { a: usize, c: usize },
     #[error(transparent)]
     Gp(#[from] GpError),
 }
@@ -101,16 +111,13 @@ fn initial_gp(x: &[Vec<f64>], m: usize, kind: KernelKind, variance: f64, mean0: 
     }
 }
 
-fn check_rows(rows: &[Vec<f64>], what: &str) -> Result<usize, TrainError> {
+fn check_rows(rows: &[Vec<f64>], what: &'static str) -> Result<usize, TrainError> {
     let d = rows.first().map_or(0, Vec::len);
     if d == 0 {
-        return Err(TrainError::Invalid(format!("{what}: empty feature vectors")));
+        return Err(TrainError::EmptyFeatures { what });
     }
     if let Some((k, r)) = rows.iter().enumerate().find(|(_, r)| r.len() != d || r.iter().any(|v| !v.is_finite())) {
-        return Err(TrainError::Invalid(format!(
-            "{what}[{k}]: {} features (expected {d}) or a non-finite value",
-            r.len()
-        )));
+        return Err(TrainError::BadRow { what, index: k, got: r.len(), expected: d });
     }
     Ok(d)
 }
@@ -245,10 +252,10 @@ pub fn train_toa(cfg: &ModelConfig, set: &ToaSet, progress: impl FnMut(Progress)
         return Err(TrainError::Empty);
     }
     if set.features.len() != n || set.node.len() != n {
-        return Err(TrainError::Invalid("features, errors and nodes differ in length".into()));
+        return Err(TrainError::Lengths("features, errors and nodes"));
     }
     if let Some(k) = set.node.iter().position(|&v| v >= set.nodes) {
-        return Err(TrainError::Invalid(format!("node[{k}] = {} is not below nodes = {}", set.node[k], set.nodes)));
+        return Err(TrainError::NodeOutOfRange { index: k, node: set.node[k], nodes: set.nodes });
     }
     check_rows(&set.features, "features")?;
     let w: Vec<f64> = set.error_s.iter().map(|e| e / cfg.unit_s).collect();
@@ -285,18 +292,15 @@ pub fn train_pairwise(
         return Err(TrainError::Empty);
     }
     if set.features_a.len() != n || set.features_c.len() != n || set.i.len() != n || set.j.len() != n {
-        return Err(TrainError::Invalid("pair features, errors and node lists differ in length".into()));
+        return Err(TrainError::Lengths("pair features, errors and node lists"));
     }
     if let Some(k) = (0..n).find(|&k| set.i[k] >= set.nodes || set.j[k] >= set.nodes || set.i[k] == set.j[k]) {
-        return Err(TrainError::Invalid(format!(
-            "pair {k}: ({}, {}) is not two distinct nodes below {}",
-            set.i[k], set.j[k], set.nodes
-        )));
+        return Err(TrainError::BadPair { index: k, i: set.i[k], j: set.j[k], nodes: set.nodes });
     }
     let da = check_rows(&set.features_a, "features_a")?;
     let dc = check_rows(&set.features_c, "features_c")?;
     if da != dc {
-        return Err(TrainError::Invalid(format!("features_a have {da} features, features_c {dc}")));
+        return Err(TrainError::FeatureCounts { a: da, c: dc });
     }
     let eps: Vec<f64> = set.tof_error_s.iter().map(|e| e / cfg.unit_s).collect();
     let all: Vec<Vec<f64>> = set.features_a.iter().chain(&set.features_c).cloned().collect();
@@ -469,9 +473,15 @@ mod determinism {
         assert_eq!(train_toa(&cfg, &ToaSet::default(), |_| {}).unwrap_err(), TrainError::Empty);
         let set =
             ToaSet { features: vec![vec![1.0], vec![f64::NAN]], error_s: vec![0.0, 0.0], node: vec![0, 0], nodes: 1 };
-        assert!(matches!(train_toa(&cfg, &set, |_| {}), Err(TrainError::Invalid(_))));
+        assert_eq!(
+            train_toa(&cfg, &set, |_| {}).unwrap_err(),
+            TrainError::BadRow { what: "features", index: 1, got: 1, expected: 1 }
+        );
         let set = ToaSet { features: vec![vec![1.0]], error_s: vec![0.0], node: vec![3], nodes: 1 };
-        assert!(matches!(train_toa(&cfg, &set, |_| {}), Err(TrainError::Invalid(_))));
+        assert_eq!(
+            train_toa(&cfg, &set, |_| {}).unwrap_err(),
+            TrainError::NodeOutOfRange { index: 0, node: 3, nodes: 1 }
+        );
     }
 }
 

@@ -51,9 +51,9 @@ pub struct ZetaPrediction {
 
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io { path: String, source: std::io::Error },
-    #[error("not a catoa model: {0}")]
+    #[error("not a catoa model")]
     Json(#[from] serde_json::Error),
     #[error("model format \"{found}\" is not \"{MODEL_FORMAT}\"")]
     Format { found: String },

@@ -2,15 +2,16 @@
 //! registers, frame loss. The timestamp error *emerges* from detecting the first path on the
 //! sampled, noisy CIR (`BiasModel::Lde`); APS011 and no-bias models are there to compare.
 
-use crate::channel::{ChannelParams, Realization, path_loss_db, realize};
+mod receive;
+
+use crate::channel::{ChannelParams, Realization, realize};
 use crate::hardware::NodeHardware;
 use crate::ideal::plan_delayed_tx;
-use crate::propagation::{SPEED_OF_LIGHT_MPS, arrival_time};
-use crate::receiver::accumulator::{add_noise_and_quantise, magnitude, render, saturate};
-use crate::receiver::{LdeParams, Prf, Pulse, Registers, TAP_S, aps011};
+use crate::receiver::accumulator::render;
+use crate::receiver::{LdeParams, Prf, Pulse, Registers, TAP_S};
 use num_complex::Complex64;
 use rand::RngExt;
-use rand_distr::{Distribution, Gamma, StandardNormal};
+use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 use sim_core::{Emission, NodeId, Radio, Reception, RngStreams, TxNotBefore, TxPlan, World, key};
 use std::collections::{HashMap, HashSet};
@@ -320,192 +321,7 @@ impl Radio for Dw1000Radio {
         receiver: NodeId,
         antenna: usize,
     ) -> Reception<Option<RxDiagnostics>> {
-        let arrival = arrival_time(world, e, receiver, antenna);
-        let distance_m = (world.antenna_in_world(receiver, antenna, arrival.t) - e.tx.antenna_in_world).norm();
-        let (los, shadowing_db) = {
-            let link = self.link(world, (e.sender, e.tx.antenna), (receiver, antenna), arrival.t);
-            (link.los, link.shadowing_db)
-        };
-        let params = if los { self.cfg.los } else { self.cfg.nlos };
-        let hw = &self.hardware[receiver];
-        let a_db = self.cfg.prf.a_db();
-        let n = self.cfg.rxpacc as f64;
-        let rx_power_dbm = self.cfg.tx_power_dbm + 2.0 * self.cfg.antenna_gain_dbi
-            - path_loss_db(params.pl0_db, params.n, distance_m)
-            - shadowing_db
-            + hw.rx_gain_offset_db[antenna];
-        let amplitude = n * db_to_power(rx_power_dbm + a_db).sqrt();
-        let sigma_sym2 = db_to_power(self.cfg.noise_dbm + a_db);
-        let sigma = (n * sigma_sym2).sqrt();
-        let mut rng = self.streams.stream(&key!("rx", e.period, e.sender, e.sender_seq, receiver, antenna));
-
-        // Where the true first path falls on the receiver's tap grid (64 ticks per tap).
-        let rx_delay_ps = hw.rx_delay_s[antenna] * 1e12;
-        let at_stamp_unit = arrival.plus_ps(rx_delay_ps);
-        let (whole, frac) = hw.clock.device_ticks(at_stamp_unit);
-        let phase = ((whole % 64) as f64 + frac) / 64.0;
-        let fp_true = FIRST_PATH_BASE_TAP + phase;
-
-        let n_taps = self.taps.len();
-        let link = &self.links[&{
-            let (a, b) = if (e.sender, e.tx.antenna) <= (receiver, antenna) {
-                ((e.sender, e.tx.antenna), (receiver, antenna))
-            } else {
-                ((receiver, antenna), (e.sender, e.tx.antenna))
-            };
-            (a.0, a.1, b.0, b.1)
-        }];
-        let rays = &link.realization.rays;
-        let first_ray_taps = rays.first().map_or(0.0, |r| r.delay_ns / (TAP_S * 1e9));
-        let zero = Complex64::new(0.0, 0.0);
-        let (noisy, render_end) = match self.cfg.cir {
-            CirMode::Full => (0..n_taps, n_taps),
-            CirMode::Window => {
-                let w0 = ((fp_true + first_ray_taps).floor() as usize).saturating_sub(WINDOW_BEFORE).min(n_taps);
-                let w1 = (w0 + WINDOW_BEFORE + WINDOW_AFTER).min(n_taps);
-                (w0..w1, w1)
-            }
-        };
-        let render_start = noisy.start;
-        self.clean[render_start..render_end].fill(zero);
-        render(&mut self.clean, rays, &self.pulse, fp_true, amplitude, render_end);
-        for k in render_start..render_end {
-            self.clean[k] = saturate(self.clean[k]);
-            self.taps[k] = self.clean[k];
-        }
-        add_noise_and_quantise(&mut self.taps, noisy.clone(), sigma, &mut rng);
-        for k in render_start..render_end {
-            self.mag[k] = magnitude(self.taps[k]);
-            self.clean_mag[k] = magnitude(self.clean[k]);
-        }
-
-        // Noise statistics over the taps before the first path.
-        let noise_end = (FIRST_PATH_BASE_TAP as usize).saturating_sub(NOISE_GUARD_TAPS);
-        let (std_noise, max_noise) = match self.cfg.cir {
-            CirMode::Full => {
-                let w = &self.mag[..noise_end];
-                let var = w.iter().map(|m| m * m).sum::<f64>() / w.len() as f64;
-                (var.sqrt(), w.iter().copied().fold(0.0, f64::max))
-            }
-            CirMode::Window => {
-                // Σ|n|² over k taps is σ²·Gamma(k, 1); the max of k Rayleigh magnitudes has
-                // CDF (1 − e^{−x²/σ²})^k.
-                let k = noise_end as f64;
-                let g = Gamma::new(k, 1.0).map_or(k, |g| g.sample(&mut rng));
-                let u: f64 = rng.random::<f64>().max(f64::MIN_POSITIVE);
-                let max = sigma * (-(1.0 - u.powf(1.0 / k)).ln()).sqrt();
-                (sigma * (g / k).sqrt(), max)
-            }
-        };
-        let ntm = self.cfg.lde.ntm + hw.ntm_offset[antenna];
-        let lde = LdeParams { ntm, ..self.cfg.lde };
-        let threshold = lde.threshold(std_noise, max_noise);
-        let search = (noise_end.max(render_start))..render_end;
-        let detection = lde.detect(&self.mag, search.clone(), threshold);
-        let clean_detection = lde.detect(&self.clean_mag, search, threshold);
-        if let Some(probe) = self.cir_probe.as_ref().filter(|p| p.matches(e.sender, receiver, antenna)) {
-            probe.push(crate::cir_probe::CapturedCir {
-                period: e.period,
-                tx: e.sender,
-                rx: receiver,
-                rx_antenna: antenna,
-                first_tap: render_start,
-                magnitude: self.mag[render_start..render_end].to_vec(),
-                detected_first_path_tap: detection.as_ref().map(|d| d.fp_index),
-                true_first_path_tap: fp_true,
-                threshold,
-            });
-        }
-
-        // First-path SNR: the direct ray's accumulated energy against the per-tap noise.
-        let fp_energy =
-            rays.first().filter(|r| r.delay_ns == 0.0).map_or(0.0, |r| r.amplitude.norm_sqr()) * amplitude * amplitude;
-        let fp_snr = fp_energy / (sigma * sigma);
-        let antenna_delay_error_s = hw.rx_delay_s[antenna] - hw.rx_delay_configured_ticks as f64 * crate::clock::TICK_S;
-        let lead_s = -self.reference_lead_taps * TAP_S;
-        let mut truth = RxTruth {
-            los,
-            rx_power_dbm,
-            fp_snr_db: 10.0 * fp_snr.log10(),
-            antenna_delay_error_s,
-            detection_bias_s: f64::NAN,
-            detection_noise_s: f64::NAN,
-        };
-
-        let lost_extra = self.cfg.extra_loss_probability > 0.0 && rng.random::<f64>() < self.cfg.extra_loss_probability;
-        let Some(det) = detection.filter(|_| !lost_extra) else {
-            let diag = RxDiagnostics { registers: None, rx_level_dbm: f64::NAN, fp_level_dbm: f64::NAN, truth };
-            return Reception { arrival: arrival.t, rx_device_ticks: None, diagnostics: Some(diag) };
-        };
-
-        let fp_index = (det.fp_index * 64.0).round().clamp(0.0, u16::MAX as f64) as u16;
-        let fp_reported = fp_index as f64 / 64.0;
-        let floor = fp_reported.floor() as usize;
-        let ampl = |k: usize| self.mag.get(k).copied().unwrap_or(0.0).round().min(u16::MAX as f64) as u16;
-        // CIR_PWR over the channel region after the detected first path.
-        let p0 = floor.saturating_sub(POWER_BEFORE);
-        let p1 = (floor + POWER_AFTER).min(n_taps);
-        let mut power: f64 = (p0.max(render_start)..p1.min(render_end)).map(|k| self.taps[k].norm_sqr()).sum();
-        if self.cfg.cir == CirMode::Window {
-            // Taps of the region outside the noisy window: the link's noise-free energy there
-            // (cached at one sub-tap phase; a band-limited tail's energy barely depends on
-            // it) plus the noise energy and the signal × noise cross term.
-            let base = fp_true.floor() as i64 - PROFILE_LEAD as i64;
-            let outside: Vec<(usize, usize)> = [(p0, p0.max(render_start).min(p1)), (p1.min(render_end).max(p0), p1)]
-                .into_iter()
-                .filter(|(a, b)| b > a)
-                .collect();
-            for (lo, hi) in outside {
-                let cached: f64 = (lo..hi)
-                    .filter_map(|k| usize::try_from(k as i64 - base).ok().and_then(|r| link.profile.get(r)))
-                    .sum();
-                let signal = cached * amplitude * amplitude;
-                let k = (hi - lo) as f64;
-                let noise = Gamma::new(k, 1.0).map_or(k, |g| g.sample(&mut rng)) * sigma * sigma;
-                let z: f64 = StandardNormal.sample(&mut rng);
-                power += (signal + noise + z * (2.0 * signal).sqrt() * sigma).max(0.0);
-            }
-        }
-        let registers = Registers {
-            fp_index,
-            fp_ampl1: ampl(floor + 3),
-            fp_ampl2: ampl(floor + 2),
-            fp_ampl3: ampl(floor + 1),
-            std_noise: std_noise.round().min(u16::MAX as f64) as u16,
-            max_noise: max_noise.round().min(u16::MAX as f64) as u16,
-            cir_pwr: (power / 131_072.0).round().min(u16::MAX as f64) as u16,
-            rxpacc: self.cfg.rxpacc,
-        };
-
-        let detected_error_s = (fp_reported - fp_true) * TAP_S + lead_s;
-        if let Some(c) = clean_detection {
-            truth.detection_bias_s = (c.fp_index - fp_true) * TAP_S + lead_s;
-            truth.detection_noise_s = detected_error_s - truth.detection_bias_s;
-        }
-        let crlb_s = 1.0 / (std::f64::consts::TAU * self.pulse.rms_bandwidth_hz() * (2.0 * fp_snr).sqrt());
-        let error_s = match self.cfg.bias_model {
-            BiasModel::Lde => detected_error_s,
-            BiasModel::Aps011 | BiasModel::None => {
-                let z: f64 = StandardNormal.sample(&mut rng);
-                let noise = if crlb_s.is_finite() { z * crlb_s } else { 0.0 };
-                let bias = match self.cfg.bias_model {
-                    BiasModel::Aps011 => aps011::range_bias_m(self.cfg.prf, rx_power_dbm) / SPEED_OF_LIGHT_MPS,
-                    _ => 0.0,
-                };
-                truth.detection_bias_s = bias;
-                truth.detection_noise_s = noise;
-                bias + noise
-            }
-        };
-        let stamp = self.hardware[receiver].clock.timestamp(at_stamp_unit.plus_ps(error_s * 1e12));
-        let rx_device_ticks = stamp.saturating_sub(self.hardware[receiver].rx_delay_configured_ticks);
-        let diag = RxDiagnostics {
-            registers: Some(registers),
-            rx_level_dbm: registers.rx_level_dbm(a_db),
-            fp_level_dbm: registers.fp_level_dbm(a_db),
-            truth,
-        };
-        Reception { arrival: arrival.t, rx_device_ticks: Some(rx_device_ticks), diagnostics: Some(diag) }
+        self.reception(world, e, receiver, antenna)
     }
 }
 

@@ -1,0 +1,307 @@
+//! One reception, in the order the chip works: the link budget, the CIR accumulator, the
+//! noise statistics, leading-edge detection, the registers, the RX timestamp. Each stage draws
+//! from the reception's own stream in this order, which is part of the contract
+//! (`catoa-rng-v1`: same seed, same bytes).
+
+use super::{
+    Dw1000Radio, FIRST_PATH_BASE_TAP, NOISE_GUARD_TAPS, POWER_AFTER, POWER_BEFORE, PROFILE_LEAD, RxDiagnostics,
+    RxTruth, WINDOW_AFTER, WINDOW_BEFORE, db_to_power,
+};
+use crate::channel::path_loss_db;
+use crate::clock::FineTime;
+use crate::propagation::{SPEED_OF_LIGHT_MPS, arrival_time};
+use crate::receiver::accumulator::{add_noise_and_quantise, magnitude, render, saturate};
+use crate::receiver::lde::Detection;
+use crate::receiver::{LdeParams, Registers, TAP_S, aps011};
+use crate::{BiasModel, CirMode};
+use num_complex::Complex64;
+use rand::RngExt;
+use rand_distr::{Distribution, Gamma, StandardNormal};
+use sim_core::{Emission, NodeId, Reception, World, key};
+
+/// The reception's stream.
+type Rng = sim_core::rng::StreamRng;
+
+/// What arrives: level, accumulated amplitude, noise, and where the first path falls.
+struct Budget {
+    arrival: FineTime,
+    los: bool,
+    rx_power_dbm: f64,
+    /// Accumulated amplitude of a unit ray over RXPACC symbols.
+    amplitude: f64,
+    /// Accumulated noise per tap (σ of each complex component's magnitude scale).
+    sigma: f64,
+    /// The arrival at the antenna's RX delay: the instant the chip stamps.
+    at_stamp_unit: FineTime,
+    /// The true first path on the tap grid.
+    fp_true: f64,
+}
+
+/// The taps the accumulator rendered (all of them, or the window around the first path).
+struct Cir {
+    start: usize,
+    end: usize,
+}
+
+/// The link's key in `Dw1000Radio::links` (reciprocal: the lower antenna first).
+fn link_id(tx: (NodeId, usize), rx: (NodeId, usize)) -> (NodeId, usize, NodeId, usize) {
+    let (a, b) = if tx <= rx { (tx, rx) } else { (rx, tx) };
+    (a.0, a.1, b.0, b.1)
+}
+
+impl Dw1000Radio {
+    /// The whole reception of emission `e` on `receiver`'s `antenna`.
+    pub(super) fn reception(
+        &mut self,
+        world: &World,
+        e: &Emission,
+        receiver: NodeId,
+        antenna: usize,
+    ) -> Reception<Option<RxDiagnostics>> {
+        let budget = self.link_budget(world, e, receiver, antenna);
+        let mut rng = self.streams.stream(&key!("rx", e.period, e.sender, e.sender_seq, receiver, antenna));
+        let id = link_id((e.sender, e.tx.antenna), (receiver, antenna));
+        let cir = self.accumulate(id, &budget, &mut rng);
+        let (std_noise, max_noise) = self.noise_statistics(budget.sigma, &mut rng);
+        let (detection, clean_detection) = self.detect(e, receiver, antenna, &cir, std_noise, max_noise, &budget);
+        let hw = &self.hardware[receiver];
+        let rays = &self.links[&id].realization.rays;
+        // First-path SNR: the direct ray's accumulated energy against the per-tap noise.
+        let fp_energy = rays.first().filter(|r| r.delay_ns == 0.0).map_or(0.0, |r| r.amplitude.norm_sqr())
+            * budget.amplitude
+            * budget.amplitude;
+        let fp_snr = fp_energy / (budget.sigma * budget.sigma);
+        let mut truth = RxTruth {
+            los: budget.los,
+            rx_power_dbm: budget.rx_power_dbm,
+            fp_snr_db: 10.0 * fp_snr.log10(),
+            antenna_delay_error_s: hw.rx_delay_s[antenna] - hw.rx_delay_configured_ticks as f64 * crate::clock::TICK_S,
+            detection_bias_s: f64::NAN,
+            detection_noise_s: f64::NAN,
+        };
+        let lost_extra = self.cfg.extra_loss_probability > 0.0 && rng.random::<f64>() < self.cfg.extra_loss_probability;
+        let Some(det) = detection.filter(|_| !lost_extra) else {
+            let diag = RxDiagnostics { registers: None, rx_level_dbm: f64::NAN, fp_level_dbm: f64::NAN, truth };
+            return Reception { arrival: budget.arrival.t, rx_device_ticks: None, diagnostics: Some(diag) };
+        };
+        let registers = self.registers(id, &det, &cir, std_noise, max_noise, &budget, &mut rng);
+        let error_s = self.timestamp_error_s(&registers, clean_detection, fp_snr, &budget, &mut truth, &mut rng);
+        let hw = &self.hardware[receiver];
+        let stamp = hw.clock.timestamp(budget.at_stamp_unit.plus_ps(error_s * 1e12));
+        let a_db = self.cfg.prf.a_db();
+        let diag = RxDiagnostics {
+            registers: Some(registers),
+            rx_level_dbm: registers.rx_level_dbm(a_db),
+            fp_level_dbm: registers.fp_level_dbm(a_db),
+            truth,
+        };
+        Reception {
+            arrival: budget.arrival.t,
+            rx_device_ticks: Some(stamp.saturating_sub(hw.rx_delay_configured_ticks)),
+            diagnostics: Some(diag),
+        }
+    }
+
+    /// Path loss, shadowing and gains to the received level; the accumulated amplitude and
+    /// noise; where the first path lands on the receiver's tap grid (64 ticks per tap).
+    fn link_budget(&mut self, world: &World, e: &Emission, receiver: NodeId, antenna: usize) -> Budget {
+        let arrival = arrival_time(world, e, receiver, antenna);
+        let distance_m = (world.antenna_in_world(receiver, antenna, arrival.t) - e.tx.antenna_in_world).norm();
+        let (los, shadowing_db) = {
+            let link = self.link(world, (e.sender, e.tx.antenna), (receiver, antenna), arrival.t);
+            (link.los, link.shadowing_db)
+        };
+        let params = if los { self.cfg.los } else { self.cfg.nlos };
+        let hw = &self.hardware[receiver];
+        let a_db = self.cfg.prf.a_db();
+        let n = self.cfg.rxpacc as f64;
+        let rx_power_dbm = self.cfg.tx_power_dbm + 2.0 * self.cfg.antenna_gain_dbi
+            - path_loss_db(params.pl0_db, params.n, distance_m)
+            - shadowing_db
+            + hw.rx_gain_offset_db[antenna];
+        let amplitude = n * db_to_power(rx_power_dbm + a_db).sqrt();
+        let sigma = (n * db_to_power(self.cfg.noise_dbm + a_db)).sqrt();
+        let at_stamp_unit = arrival.plus_ps(hw.rx_delay_s[antenna] * 1e12);
+        let (whole, frac) = hw.clock.device_ticks(at_stamp_unit);
+        let fp_true = FIRST_PATH_BASE_TAP + ((whole % 64) as f64 + frac) / 64.0;
+        Budget { arrival, los, rx_power_dbm, amplitude, sigma, at_stamp_unit, fp_true }
+    }
+
+    /// Render the link's rays into the accumulator (saturating), add the accumulated noise and
+    /// quantise; keep the clean and noisy magnitudes.
+    fn accumulate(&mut self, id: (NodeId, usize, NodeId, usize), b: &Budget, rng: &mut Rng) -> Cir {
+        let n_taps = self.taps.len();
+        let rays = &self.links[&id].realization.rays;
+        let first_ray_taps = rays.first().map_or(0.0, |r| r.delay_ns / (TAP_S * 1e9));
+        let (noisy, end) = match self.cfg.cir {
+            CirMode::Full => (0..n_taps, n_taps),
+            CirMode::Window => {
+                let w0 = ((b.fp_true + first_ray_taps).floor() as usize).saturating_sub(WINDOW_BEFORE).min(n_taps);
+                let w1 = (w0 + WINDOW_BEFORE + WINDOW_AFTER).min(n_taps);
+                (w0..w1, w1)
+            }
+        };
+        let start = noisy.start;
+        self.clean[start..end].fill(Complex64::new(0.0, 0.0));
+        render(&mut self.clean, rays, &self.pulse, b.fp_true, b.amplitude, end);
+        for k in start..end {
+            self.clean[k] = saturate(self.clean[k]);
+            self.taps[k] = self.clean[k];
+        }
+        add_noise_and_quantise(&mut self.taps, noisy, b.sigma, rng);
+        for k in start..end {
+            self.mag[k] = magnitude(self.taps[k]);
+            self.clean_mag[k] = magnitude(self.clean[k]);
+        }
+        Cir { start, end }
+    }
+
+    /// STD_NOISE and MAX_NOISE over the taps before the first path: measured on the full CIR,
+    /// drawn from their exact distributions in window mode.
+    fn noise_statistics(&self, sigma: f64, rng: &mut Rng) -> (f64, f64) {
+        let noise_end = noise_end();
+        match self.cfg.cir {
+            CirMode::Full => {
+                let w = &self.mag[..noise_end];
+                let var = w.iter().map(|m| m * m).sum::<f64>() / w.len() as f64;
+                (var.sqrt(), w.iter().copied().fold(0.0, f64::max))
+            }
+            CirMode::Window => {
+                // Σ|n|² over k taps is σ²·Gamma(k, 1); the max of k Rayleigh magnitudes has
+                // CDF (1 − e^{−x²/σ²})^k.
+                let k = noise_end as f64;
+                let g = Gamma::new(k, 1.0).map_or(k, |g| g.sample(rng));
+                let u: f64 = rng.random::<f64>().max(f64::MIN_POSITIVE);
+                let max = sigma * (-(1.0 - u.powf(1.0 / k)).ln()).sqrt();
+                (sigma * (g / k).sqrt(), max)
+            }
+        }
+    }
+
+    /// Leading-edge detection on the noisy CIR, and on the clean one (for the truth's split
+    /// into bias and noise); the CIR probe sees the noisy one.
+    #[allow(clippy::too_many_arguments)]
+    fn detect(
+        &self,
+        e: &Emission,
+        receiver: NodeId,
+        antenna: usize,
+        cir: &Cir,
+        std_noise: f64,
+        max_noise: f64,
+        b: &Budget,
+    ) -> (Option<Detection>, Option<Detection>) {
+        let ntm = self.cfg.lde.ntm + self.hardware[receiver].ntm_offset[antenna];
+        let lde = LdeParams { ntm, ..self.cfg.lde };
+        let threshold = lde.threshold(std_noise, max_noise);
+        let search = (noise_end().max(cir.start))..cir.end;
+        let detection = lde.detect(&self.mag, search.clone(), threshold);
+        let clean_detection = lde.detect(&self.clean_mag, search, threshold);
+        if let Some(probe) = self.cir_probe.as_ref().filter(|p| p.matches(e.sender, receiver, antenna)) {
+            probe.push(crate::cir_probe::CapturedCir {
+                period: e.period,
+                tx: e.sender,
+                rx: receiver,
+                rx_antenna: antenna,
+                first_tap: cir.start,
+                magnitude: self.mag[cir.start..cir.end].to_vec(),
+                detected_first_path_tap: detection.as_ref().map(|d| d.fp_index),
+                true_first_path_tap: b.fp_true,
+                threshold,
+            });
+        }
+        (detection, clean_detection)
+    }
+
+    /// The diagnostic registers of a detected frame. CIR_PWR sums the channel region after the
+    /// detected first path; in window mode the part outside the noisy window is the link's
+    /// noise-free energy there plus drawn noise and cross terms.
+    #[allow(clippy::too_many_arguments)]
+    fn registers(
+        &self,
+        id: (NodeId, usize, NodeId, usize),
+        det: &Detection,
+        cir: &Cir,
+        std_noise: f64,
+        max_noise: f64,
+        b: &Budget,
+        rng: &mut Rng,
+    ) -> Registers {
+        let n_taps = self.taps.len();
+        let fp_index = (det.fp_index * 64.0).round().clamp(0.0, u16::MAX as f64) as u16;
+        let floor = (fp_index as f64 / 64.0).floor() as usize;
+        let ampl = |k: usize| self.mag.get(k).copied().unwrap_or(0.0).round().min(u16::MAX as f64) as u16;
+        let p0 = floor.saturating_sub(POWER_BEFORE);
+        let p1 = (floor + POWER_AFTER).min(n_taps);
+        let mut power: f64 = (p0.max(cir.start)..p1.min(cir.end)).map(|k| self.taps[k].norm_sqr()).sum();
+        if self.cfg.cir == CirMode::Window {
+            // The cached profile is at one sub-tap phase; a band-limited tail's energy barely
+            // depends on it.
+            let profile = &self.links[&id].profile;
+            let base = b.fp_true.floor() as i64 - PROFILE_LEAD as i64;
+            let outside: Vec<(usize, usize)> = [(p0, p0.max(cir.start).min(p1)), (p1.min(cir.end).max(p0), p1)]
+                .into_iter()
+                .filter(|(a, z)| z > a)
+                .collect();
+            for (lo, hi) in outside {
+                let cached: f64 =
+                    (lo..hi).filter_map(|k| usize::try_from(k as i64 - base).ok().and_then(|r| profile.get(r))).sum();
+                let signal = cached * b.amplitude * b.amplitude;
+                let k = (hi - lo) as f64;
+                let noise = Gamma::new(k, 1.0).map_or(k, |g| g.sample(rng)) * b.sigma * b.sigma;
+                let z: f64 = StandardNormal.sample(rng);
+                power += (signal + noise + z * (2.0 * signal).sqrt() * b.sigma).max(0.0);
+            }
+        }
+        Registers {
+            fp_index,
+            fp_ampl1: ampl(floor + 3),
+            fp_ampl2: ampl(floor + 2),
+            fp_ampl3: ampl(floor + 1),
+            std_noise: std_noise.round().min(u16::MAX as f64) as u16,
+            max_noise: max_noise.round().min(u16::MAX as f64) as u16,
+            cir_pwr: (power / 131_072.0).round().min(u16::MAX as f64) as u16,
+            rxpacc: self.cfg.rxpacc,
+        }
+    }
+
+    /// The timestamp's error against the true arrival, s: the reported FP_INDEX against the
+    /// true first path (less the chip's fixed lead) for the LDE model, or the APS011 / no bias
+    /// plus CRLB noise; the truth's bias and noise split filled in.
+    fn timestamp_error_s(
+        &self,
+        registers: &Registers,
+        clean_detection: Option<Detection>,
+        fp_snr: f64,
+        b: &Budget,
+        truth: &mut RxTruth,
+        rng: &mut Rng,
+    ) -> f64 {
+        let lead_s = -self.reference_lead_taps * TAP_S;
+        let detected_error_s = (registers.fp_index as f64 / 64.0 - b.fp_true) * TAP_S + lead_s;
+        if let Some(c) = clean_detection {
+            truth.detection_bias_s = (c.fp_index - b.fp_true) * TAP_S + lead_s;
+            truth.detection_noise_s = detected_error_s - truth.detection_bias_s;
+        }
+        let crlb_s = 1.0 / (std::f64::consts::TAU * self.pulse.rms_bandwidth_hz() * (2.0 * fp_snr).sqrt());
+        match self.cfg.bias_model {
+            BiasModel::Lde => detected_error_s,
+            BiasModel::Aps011 | BiasModel::None => {
+                let z: f64 = StandardNormal.sample(rng);
+                let noise = if crlb_s.is_finite() { z * crlb_s } else { 0.0 };
+                let bias = match self.cfg.bias_model {
+                    BiasModel::Aps011 => aps011::range_bias_m(self.cfg.prf, b.rx_power_dbm) / SPEED_OF_LIGHT_MPS,
+                    _ => 0.0,
+                };
+                truth.detection_bias_s = bias;
+                truth.detection_noise_s = noise;
+                bias + noise
+            }
+        }
+    }
+}
+
+/// The end of the taps before the first path that the noise statistics read.
+fn noise_end() -> usize {
+    (FIRST_PATH_BASE_TAP as usize).saturating_sub(NOISE_GUARD_TAPS)
+}

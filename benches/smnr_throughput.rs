@@ -61,7 +61,7 @@ fn main() {
     for (n, periods) in [(8usize, 20_000u64), (32, 2_000), (128, 150)] {
         let (world, protocol, hw) = setup(n, periods);
         let (secs, stats) = time(n, periods, &mut NullObserver, &world, &protocol, &hw);
-        let mut central = CentralRanging::new(&world, &protocol, SmnrOptions::default());
+        let mut central = CentralRanging::new(&world, &protocol, SmnrOptions::default(), calib::features::Prf::Mhz64);
         let (secs_est, _) = time(n, periods, &mut central, &world, &protocol, &hw);
         println!(
             "{n:>5} {periods:>9} {:>16.0} {:>20.3e} {:>14.3e} {:>22.0}",

@@ -24,8 +24,8 @@ enum Command {
         out: Option<PathBuf>,
         /// Override a scenario key by dotted path with a TOML value, e.g.
         /// `--set protocol.skew_compensation=false` or `--set name="other"`. Repeatable.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
+        #[arg(long = "set", value_name = "KEY=VALUE", value_parser = scenarios::Override::parse)]
+        set: Vec<scenarios::Override>,
         /// Run the distributed mode with on-node calibration: every simulated node corrects
         /// its own receptions with this saved CATOA model (from `catoa train`) before sharing
         /// its stamps; summary.json gains "catoa" (the nodes' own estimates) and the bytes
@@ -50,8 +50,8 @@ enum Command {
         /// Model file to write.
         #[arg(long, default_value = "model.json")]
         out: PathBuf,
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
+        #[arg(long = "set", value_name = "KEY=VALUE", value_parser = scenarios::Override::parse)]
+        set: Vec<scenarios::Override>,
     },
     /// Cold start: simulate a scenario's new nodes and estimate their offsets (and positions)
     /// with a saved model (eq. 9).
@@ -62,8 +62,8 @@ enum Command {
         /// Offsets file to write.
         #[arg(long, default_value = "offsets.json")]
         out: PathBuf,
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
+        #[arg(long = "set", value_name = "KEY=VALUE", value_parser = scenarios::Override::parse)]
+        set: Vec<scenarios::Override>,
         /// Refuse (and write nothing) when an offset lies far outside the warm-start
         /// population or a link's residual is far above its σ; without it these are warnings.
         #[arg(long)]
@@ -79,8 +79,8 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
         /// Override a scenario key for every run (after the sweep's own `[set]`). Repeatable.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
+        #[arg(long = "set", value_name = "KEY=VALUE", value_parser = scenarios::Override::parse)]
+        set: Vec<scenarios::Override>,
     },
     /// Real measurement logs.
     Dataset {
@@ -124,8 +124,8 @@ enum RadioCommand {
         #[arg(long)]
         scenario: Option<PathBuf>,
         /// Override scenario keys, as for `run` (needs --scenario).
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
+        #[arg(long = "set", value_name = "KEY=VALUE", value_parser = scenarios::Override::parse)]
+        set: Vec<scenarios::Override>,
         #[arg(long, default_value_t = 1)]
         seed: u64,
     },
@@ -134,7 +134,6 @@ enum RadioCommand {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Run { scenario, out, set, model, offsets, rerun, rerun_cir } => {
-            let overrides = set.iter().map(|s| scenarios::Override::parse(s)).collect::<Result<Vec<_>, _>>()?;
             let catoa = match (model, offsets) {
                 (Some(m), Some(o)) => {
                     Some((calib::model::TrainedModel::load(&m)?, scenarios::tools::OffsetsFile::load(&o)?.offsets_s))
@@ -142,8 +141,13 @@ fn run(cli: Cli) -> Result<()> {
                 _ => None,
             };
             let (dir, summary) = match rerun {
-                None => scenarios::run_to_dir_with(&scenario, &overrides, out.as_deref(), catoa)?,
-                Some(sink) => watch::run(&scenario, &overrides, out.as_deref(), catoa, &sink, rerun_cir.as_deref())?,
+                None => scenarios::run_to_dir(
+                    &scenario,
+                    &set,
+                    out.as_deref(),
+                    scenarios::DirOptions { catoa, ..Default::default() },
+                )?,
+                Some(sink) => watch::run(&scenario, &set, out.as_deref(), catoa, &sink, rerun_cir.as_deref())?,
             };
             let rmse = summary.ranging_rmse_m.get("raw").copied().unwrap_or(f64::NAN);
             println!(
@@ -157,8 +161,7 @@ fn run(cli: Cli) -> Result<()> {
             );
         }
         Command::Train { scenario, out, set } => {
-            let overrides = set.iter().map(|s| scenarios::Override::parse(s)).collect::<Result<Vec<_>, _>>()?;
-            let model = scenarios::tools::train(&scenario, &overrides, &out)?;
+            let model = scenarios::tools::train(&scenario, &set, &out)?;
             println!(
                 "trained on {} pairs of {} nodes ({} Adam steps) -> {}",
                 model.summary.samples,
@@ -168,9 +171,8 @@ fn run(cli: Cli) -> Result<()> {
             );
         }
         Command::Calibrate { model, scenario, out, set, strict } => {
-            let overrides = set.iter().map(|s| scenarios::Override::parse(s)).collect::<Result<Vec<_>, _>>()?;
             let options = scenarios::tools::CalibrateOptions { strict, ..Default::default() };
-            let o = scenarios::tools::calibrate(&model, &scenario, &overrides, &out, &options)?;
+            let o = scenarios::tools::calibrate(&model, &scenario, &set, &out, &options)?;
             print!("{}", scenarios::tools::calibrate_report(&o));
             for c in &o.concerns {
                 eprintln!("warning: {c}");
@@ -178,8 +180,7 @@ fn run(cli: Cli) -> Result<()> {
             println!("-> {}", out.display());
         }
         Command::Sweep { sweep, out, set } => {
-            let overrides = set.iter().map(|s| scenarios::Override::parse(s)).collect::<Result<Vec<_>, _>>()?;
-            let sweep = scenarios::sweep::load_sweep(&sweep, &overrides)?;
+            let sweep = scenarios::sweep::load_sweep(&sweep, &set)?;
             let points = sweep.runs.last().map_or(0, |r| r.point + 1);
             eprintln!(
                 "{}: {} runs ({} grid points × {} seeds) of {}",
@@ -248,8 +249,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Radio { command: RadioCommand::BiasSweep { out, scenario, set, seed } } => {
             let cfg = match scenario {
                 Some(file) => {
-                    let overrides = set.iter().map(|s| scenarios::Override::parse(s)).collect::<Result<Vec<_>, _>>()?;
-                    let s = scenarios::load(&file, &overrides)?;
+                    let s = scenarios::load(&file, &set)?;
                     if s.radio.kind != scenarios::schema::RadioKind::Dw1000 {
                         anyhow::bail!("{}: radio.kind must be \"dw1000\" for a bias sweep", file.display());
                     }
@@ -304,12 +304,11 @@ mod watch {
             }
             None => None,
         };
-        let prf = if s.radio.prf_mhz == Some(16) { calib::features::Prf::Mhz16 } else { calib::features::Prf::Mhz64 };
-        let central = scenarios::observe::central::CentralRanging::with_prf(
+        let central = scenarios::observe::central::CentralRanging::new(
             &world,
             &protocol,
             scenarios::run::smnr_options(&s),
-            prf,
+            scenarios::build::prf(&s),
         );
         let method =
             catoa.as_ref().map(|(m, o)| calib::baselines::catoa::Catoa { model: m.clone(), offsets_s: o.clone() });
@@ -317,7 +316,8 @@ mod watch {
         let text = toml::to_string(&s)?;
         let mut logger =
             viz::logger::RerunLogger::new(rec, &world, &protocol, central, s.periods, &text, method, probe.clone())?;
-        let result = scenarios::run_to_dir_observed(scenario_file, overrides, out, catoa, Some(&mut logger), probe)?;
+        let options = scenarios::DirOptions { catoa, observer: Some(&mut logger), cir_probe: probe };
+        let result = scenarios::run_to_dir(scenario_file, overrides, out, options)?;
         logger.finish()?;
         Ok(result)
     }
@@ -344,7 +344,19 @@ mod watch {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        // A bad `--set` is bad input like any other: one line naming the argument.
+        Err(e) if e.kind() == clap::error::ErrorKind::ValueValidation => {
+            match std::error::Error::source(&e) {
+                Some(cause) => eprintln!("error: {cause}"),
+                None => eprintln!("error: {}", e.render().to_string().lines().next().unwrap_or_default()),
+            }
+            return ExitCode::from(2);
+        }
+        Err(e) => e.exit(),
+    };
+    match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             // Each error says what failed; its causes follow, each printed once (`{:#}`).

@@ -25,7 +25,7 @@ fn warm_start_measurements() -> Vec<PairMeasurement> {
         ];
         let sets: Vec<&str> = sets.iter().map(String::as_str).collect();
         let s = load("tests/scenarios/warm-start-raw.toml", &sets);
-        let out = run_scenario(&s, None, false).unwrap();
+        let out = run_scenario(&s, scenarios::RunOptions::default()).unwrap();
         all.extend(out.samples.iter().filter_map(|s| s.measurement()));
     }
     all
@@ -140,7 +140,7 @@ fn per_frame_systematic_oracle_is_at_least_as_good_on_static_links() {
         "tests/scenarios/warm-start-raw.toml",
         &["periods=100", "nodes.placement.width_m=6.6", "nodes.placement.height_m=4.95"],
     );
-    let out = run_scenario(&s, None, false).unwrap();
+    let out = run_scenario(&s, scenarios::RunOptions::default()).unwrap();
     let test: Vec<PairMeasurement> = out.samples.iter().filter_map(|s| s.measurement()).collect();
     let per_frame =
         Oracle { truth: scenarios::oracle::SystematicTruth::from_run(&out.samples, &out.hardware, &out.world) };

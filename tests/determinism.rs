@@ -98,8 +98,8 @@ fn rerunning_into_an_existing_output_replaces_it() {
 fn adding_a_node_does_not_shift_other_streams() {
     let a = crate::common::load("scenarios/ideal-smnr.toml", &["output.trace=false", "periods=2"]);
     let b = crate::common::load("scenarios/ideal-smnr.toml", &["output.trace=false", "periods=2", "nodes.count=9"]);
-    let ra = scenarios::run_scenario(&a, None, false).unwrap();
-    let rb = scenarios::run_scenario(&b, None, false).unwrap();
+    let ra = scenarios::run_scenario(&a, scenarios::RunOptions::default()).unwrap();
+    let rb = scenarios::run_scenario(&b, scenarios::RunOptions::default()).unwrap();
     for k in 0..8 {
         assert_eq!(ra.hardware[k], rb.hardware[k], "node {k} hardware");
         let t = sim_core::SimTime::ZERO;

@@ -8,7 +8,7 @@ use std::collections::HashMap;
 #[test]
 fn per_node_estimates_equal_central_ones_bit_for_bit() {
     let s = load("scenarios/ideal-smnr.toml", &["output.trace=false", "periods=60"]);
-    let out = run_scenario(&s, None, true).unwrap();
+    let out = run_scenario(&s, scenarios::RunOptions { distributed: true, ..Default::default() }).unwrap();
     let central: HashMap<(u64, usize, usize), f64> =
         out.samples.iter().map(|s| ((s.period, s.i, s.j), s.tof_s)).collect();
     let per_node = out.distributed.unwrap();

@@ -6,7 +6,7 @@ use scenarios::run_scenario;
 #[test]
 fn ads_twr_cancels_skews_and_unequal_replies() {
     let s = load("scenarios/ideal-ds-twr.toml", &[]);
-    let out = run_scenario(&s, None, false).unwrap();
+    let out = run_scenario(&s, scenarios::RunOptions::default()).unwrap();
     assert_eq!(out.summary.range_estimates, 5 * 500);
     assert_eq!(out.summary.frames, 3 * 5 * 500);
     // Four quantised RX stamps enter the estimate (≈ 1–1.5 mm RMS); ADS-TWR's residual skew

@@ -10,7 +10,7 @@ use scenarios::run_scenario;
 fn ideal_smnr_raw_rmse_is_at_the_tick_level_for_any_seed() {
     for seed in [1u64, 2, 3, 17, 12345] {
         let s = load("scenarios/ideal-smnr.toml", &[&format!("seed={seed}"), "output.trace=false"]);
-        let out = run_scenario(&s, None, false).unwrap();
+        let out = run_scenario(&s, scenarios::RunOptions::default()).unwrap();
         let rmse = out.summary.ranging_rmse_m["raw"];
         assert_eq!(out.summary.range_estimates, 28 * 1000, "seed {seed}");
         assert!(rmse < 0.005, "seed {seed}: raw RMSE {rmse} m");
@@ -23,7 +23,7 @@ fn ideal_smnr_raw_rmse_is_at_the_tick_level_for_any_seed() {
 #[test]
 fn without_skew_compensation_ranging_fails_by_metres() {
     let s = load("scenarios/ideal-smnr.toml", &["protocol.skew_compensation=false", "output.trace=false"]);
-    let out = run_scenario(&s, None, false).unwrap();
+    let out = run_scenario(&s, scenarios::RunOptions::default()).unwrap();
     assert!(out.summary.ranging_rmse_m["raw"] > 0.5, "{}", out.summary.ranging_rmse_m["raw"]);
 }
 
@@ -31,7 +31,7 @@ fn without_skew_compensation_ranging_fails_by_metres() {
 #[test]
 fn counter_wraps_within_a_period_are_unwrapped() {
     let s = load("scenarios/ideal-smnr.toml", &["output.trace=false", "periods=200"]);
-    let out = run_scenario(&s, None, false).unwrap();
+    let out = run_scenario(&s, scenarios::RunOptions::default()).unwrap();
     // 20 s of run at ~17.2 s per wrap: each of 8 nodes wraps once or twice.
     assert!(out.summary.counter_wraps >= 8, "{}", out.summary.counter_wraps);
     let worst = out.samples.iter().map(|s| s.error_m().abs()).fold(0.0, f64::max);
@@ -43,7 +43,7 @@ fn counter_wraps_within_a_period_are_unwrapped() {
 #[test]
 fn a_day_long_run_stays_at_the_tick_level() {
     let s = load("scenarios/ideal-smnr.toml", &["output.trace=false", "periods=86400", "protocol.rate_hz=1.0"]);
-    let out = run_scenario(&s, None, false).unwrap();
+    let out = run_scenario(&s, scenarios::RunOptions::default()).unwrap();
     assert_eq!(out.stats.end_time.as_ps(), 86_400 * 1_000_000_000_000);
     assert!(out.summary.counter_wraps > 8 * 5000, "{}", out.summary.counter_wraps);
     let rmse = out.summary.ranging_rmse_m["raw"];
@@ -56,7 +56,7 @@ fn a_day_long_run_stays_at_the_tick_level() {
 #[test]
 fn skew_random_walk_is_tracked_period_by_period() {
     let s = load("scenarios/ideal-smnr.toml", &["output.trace=false", "clocks.skew_walk_ppm_per_sqrt_s=0.5"]);
-    let out = run_scenario(&s, None, false).unwrap();
+    let out = run_scenario(&s, scenarios::RunOptions::default()).unwrap();
     // Over 100 s the skews wander by ~5 ppm: the ranges must not notice.
     let moved = out
         .hardware

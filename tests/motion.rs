@@ -62,7 +62,7 @@ fn motion_error_matches_the_closed_form() {
 
 fn check_motion_closed_form(seed: u64) {
     let s = load("tests/scenarios/moving-smnr.toml", &[&format!("seed={seed}")]);
-    let out = run_scenario(&s, None, false).unwrap();
+    let out = run_scenario(&s, scenarios::RunOptions::default()).unwrap();
     let skew0 = out.hardware[0].initial_skew_ppm * 1e-6;
     let residual: Vec<f64> =
         out.samples.iter().map(|smp| smp.error_m() - predicted_error_m(&out.world, smp, 0.005, 0.1, skew0)).collect();

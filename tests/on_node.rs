@@ -8,7 +8,6 @@ use calib::calibrator::OnNodeCalibrator;
 use calib::features::Prf;
 use calib::model::{AdamConfig, ModelConfig, train_pairwise};
 use scenarios::observe::calibrated::{CalibratedSmnr, bytes_per_node_per_period};
-use scenarios::run_scenario_with;
 use std::collections::HashMap;
 
 #[test]
@@ -18,7 +17,7 @@ fn on_node_calibration_equals_offline_calibration_of_the_trace() {
         "tests/scenarios/warm-start-raw.toml",
         &["periods=80", "nodes.placement.width_m=6.6", "nodes.placement.height_m=4.95"],
     );
-    let out = scenarios::run_scenario(&train, None, false).unwrap();
+    let out = scenarios::run_scenario(&train, scenarios::RunOptions::default()).unwrap();
     let m: Vec<_> = out.samples.iter().filter_map(|s| s.measurement()).collect();
     let set = scenarios::experiment::pair_set(&m, 4);
     let cfg = ModelConfig {
@@ -39,7 +38,11 @@ fn on_node_calibration_equals_offline_calibration_of_the_trace() {
     let calibrators = model.node_offsets_s.iter().map(|&o| OnNodeCalibrator::new(&model, o).unwrap()).collect();
     let mut cal = CalibratedSmnr::new(&world, Prf::Mhz64, calib::ranging::SmnrOptions::default(), calibrators);
     let mut trace = Vec::new();
-    let run = run_scenario_with(&s, Some(&mut trace), false, Some(&mut cal)).unwrap();
+    let run = scenarios::run_scenario(
+        &s,
+        scenarios::RunOptions { trace: Some(&mut trace), observer: Some(&mut cal), ..Default::default() },
+    )
+    .unwrap();
     assert_eq!(cal.uncalibrated, 0);
     assert_eq!(cal.per_node.len(), 39 * 6 * 2, "39 closed periods × 6 pairs × both ends");
 

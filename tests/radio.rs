@@ -191,7 +191,7 @@ trace = false
 "#
     );
     let s = parse_str(&text, &[]).unwrap();
-    let out = run_scenario(&s, None, false).unwrap();
+    let out = run_scenario(&s, scenarios::RunOptions::default()).unwrap();
     out.samples.iter().map(|s| s.error_m()).collect()
 }
 
@@ -227,7 +227,7 @@ fn warm_start_raw_rmse_is_at_the_papers_scale() {
             ];
             let sets: Vec<&str> = sets.iter().map(String::as_str).collect();
             let s = load("tests/scenarios/warm-start-raw.toml", &sets);
-            let out = run_scenario(&s, None, false).unwrap();
+            let out = run_scenario(&s, scenarios::RunOptions::default()).unwrap();
             let cfg_s = |t: u64| t as f64 * radio_model::TICK_S;
             // Per node: (true − configured) TX + RX delay of the reference antenna.
             let o: Vec<f64> = out

@@ -40,7 +40,7 @@ fn sweep_rows_equal_single_runs_whatever_the_thread_count() {
                 &format!("seed={seed}"),
             ],
         );
-        let single = scenarios::run_scenario(&s, None, false).unwrap().summary;
+        let single = scenarios::run_scenario(&s, scenarios::RunOptions::default()).unwrap().summary;
         assert_eq!(r["summary"]["ranging_rmse_m"]["raw"].as_f64().unwrap(), single.ranging_rmse_m["raw"]);
     }
     // The aggregate: mean and the Student-t 95 % interval, t(0.975, 2) = 4.303 (published tables).

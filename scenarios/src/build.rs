@@ -11,6 +11,11 @@ use sim_core::{
     DsTwrSchedule, Node, Point, Protocol, RngStreams, SimDuration, SmnrSchedule, Trajectory, Vec3, World, key,
 };
 
+/// The receivers' PRF as calib's features know it.
+pub fn prf(s: &Scenario) -> calib::features::Prf {
+    if s.radio.prf_mhz == Some(16) { calib::features::Prf::Mhz16 } else { calib::features::Prf::Mhz64 }
+}
+
 /// Why a validated scenario still cannot be built into a simulation.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum BuildError {

@@ -3,7 +3,7 @@
 
 use crate::build;
 use crate::oracle::TestMeanTruth;
-use crate::run::{RunError, run_scenario};
+use crate::run::{RunError, RunOptions, run_scenario};
 use crate::schema::{ExperimentSpec, Scenario};
 use crate::summary::{Curve, ExperimentSummary, MethodSummary};
 use calib::SPEED_OF_LIGHT_MPS;
@@ -156,7 +156,7 @@ pub fn run_experiment(
     for t in 0..topologies {
         progress(&format!("simulating topology {}/{topologies}", t + 1));
         let Some(one) = build::with_topology(s, &streams, t) else { break };
-        let out = run_scenario(&one, None, false)?;
+        let out = run_scenario(&one, RunOptions::default())?;
         runs.push(out.summary.clone());
         data.extend(out.samples.iter().filter_map(|smp| smp.measurement()));
     }
@@ -288,7 +288,7 @@ fn cold_start(
     base_dir: &std::path::Path,
     progress: &mut dyn FnMut(&str),
 ) -> Result<ExperimentResult, ExperimentError> {
-    let (model, spline) = inherit(e, base_dir, progress)?;
+    let warm = inherit(e, base_dir, progress)?;
     if let Some(counts) = &e.training_periods_curve {
         // One warm start; every count trains on the `count` periods just before the same
         // test periods, so the curve differs only in the training data.
@@ -296,17 +296,34 @@ fn cold_start(
         let mut curve = Curve { training_periods: counts.clone(), ranging_rmse_m: std::collections::BTreeMap::new() };
         for &c in counts {
             progress(&format!("training periods {c}"));
-            let r = cold_start_with(s, e, &model, &spline, c, end, false, progress)?;
+            let r = cold_start_once(s, e, &warm, Window { training_periods: c, end, localization: false }, progress)?;
             for m in &r.methods {
                 curve.ranging_rmse_m.entry(m.name.clone()).or_default().push(m.stats.rmse);
             }
         }
-        let mut main = cold_start_with(s, e, &model, &spline, e.training_periods, end, e.localization, progress)?;
+        let window = Window { training_periods: e.training_periods, end, localization: e.localization };
+        let mut main = cold_start_once(s, e, &warm, window, progress)?;
         main.curve = Some(curve);
         main.kind = "training_periods";
         return Ok(main);
     }
-    cold_start_with(s, e, &model, &spline, e.training_periods, e.training_periods, e.localization, progress)
+    let window = Window { training_periods: e.training_periods, end: e.training_periods, localization: e.localization };
+    cold_start_once(s, e, &warm, window, progress)
+}
+
+/// What a cold start inherits from its warm start: ζ and the shalaby2023 fit.
+struct Inherited {
+    model: TrainedModel,
+    spline: Option<Shalaby2023>,
+}
+
+/// Periods `end − training_periods .. end` of each topology estimate o; the scenario's
+/// `periods` after `end` test.
+struct Window {
+    training_periods: u64,
+    end: u64,
+    /// Also localize every test period.
+    localization: bool,
 }
 
 /// ζ and the shalaby2023 fit of the warm-start scenario a cold start names.
@@ -314,7 +331,7 @@ fn inherit(
     e: &ExperimentSpec,
     base_dir: &std::path::Path,
     progress: &mut dyn FnMut(&str),
-) -> Result<(TrainedModel, Option<Shalaby2023>), ExperimentError> {
+) -> Result<Inherited, ExperimentError> {
     let warm_file = base_dir.join(e.warm_start.as_deref().unwrap_or_default());
     let overrides = e.warm_start_set.iter().map(|a| crate::load::Override::parse(a)).collect::<Result<Vec<_>, _>>()?;
     let warm_s = crate::load::load(&warm_file, &overrides)?;
@@ -324,22 +341,20 @@ fn inherit(
     progress("warm start");
     let warm_dir = warm_file.parent().unwrap_or(std::path::Path::new("."));
     let warm = run_experiment(&warm_s, warm_dir, &mut *progress)?;
-    Ok((warm.model.ok_or(ExperimentError::WarmStartLacks(Method::Catoa))?, warm.shalaby))
+    let model = warm.model.ok_or(ExperimentError::WarmStartLacks(Method::Catoa))?;
+    Ok(Inherited { model, spline: warm.shalaby })
 }
 
-/// Cold start with o from the `count` periods before `end` of each topology, tested on the
-/// `periods` after `end`.
-#[allow(clippy::too_many_arguments)]
-fn cold_start_with(
+/// One cold start of every topology over one window of periods.
+fn cold_start_once(
     s: &Scenario,
     e: &ExperimentSpec,
-    model: &TrainedModel,
-    spline: &Option<Shalaby2023>,
-    count: u64,
-    end: u64,
-    localization: bool,
+    warm: &Inherited,
+    window: Window,
     progress: &mut dyn FnMut(&str),
 ) -> Result<ExperimentResult, ExperimentError> {
+    let Window { training_periods: count, end, localization } = window;
+    let (model, spline) = (&warm.model, &warm.spline);
     use calib::cold_start::{ColdMeasurement, ColdStartConfig, cold_start as estimate};
     use calib::localization::{RangeObservation, aligned_rmse, localize};
     let nodes = s.nodes.count as usize;
@@ -356,7 +371,7 @@ fn cold_start_with(
         let Some(mut one) = build::with_topology(s, &streams, t) else { break };
         one.periods = end + s.periods;
         let truth: Vec<Vec<f64>> = build::placements(&one, &streams).iter().map(|p| vec![p.x, p.y]).collect();
-        let out = run_scenario(&one, None, false)?;
+        let out = run_scenario(&one, RunOptions::default())?;
         runs.push(out.summary.clone());
         let with: Vec<(u64, PairMeasurement)> =
             out.samples.iter().filter_map(|smp| smp.measurement().map(|m| (smp.period, m))).collect();

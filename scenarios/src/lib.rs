@@ -19,7 +19,7 @@ pub mod tools;
 pub mod validate;
 
 pub use load::{Override, ScenarioError, load, parse};
-pub use output::{OutputError, run_to_dir, run_to_dir_observed, run_to_dir_with};
-pub use run::{RunError, RunOutput, run_scenario, run_scenario_probed, run_scenario_with};
+pub use output::{DirOptions, OutputError, run_to_dir};
+pub use run::{RunError, RunOptions, RunOutput, run_scenario};
 pub use schema::Scenario;
 pub use summary::Summary;

@@ -2,7 +2,7 @@
 //! place at the end, so a failed run leaves no half-written output.
 
 use crate::load::{Override, ScenarioError, load};
-use crate::run::{RunError, run_scenario};
+use crate::run::{RunError, RunOptions, run_scenario};
 use crate::summary::Summary;
 use std::fs;
 use std::io::{BufWriter, Write};
@@ -94,38 +94,32 @@ pub const NODES_HEADER: &str = "node,skew_ppm,offset_ticks,x_m,y_m,z_m";
 /// receiver gain error (dB), NTM error.
 pub const ANTENNAS_HEADER: &str = "node,antenna,tx_delay_s,rx_delay_s,tx_delay_configured_ticks,rx_delay_configured_ticks,rx_gain_offset_db,ntm_offset";
 
-/// Load `scenario_file` with `overrides`, run it and write `out` (default
+/// What `run_to_dir` adds to a plain run.
+#[derive(Default)]
+pub struct DirOptions<'a> {
+    /// Run the distributed mode with on-node calibration: this saved CATOA model and the
+    /// nodes' offsets (s); summary.json then gains the method "catoa".
+    pub catoa: Option<(calib::model::TrainedModel, Vec<f64>)>,
+    /// One more observer of the run (e.g. a viewer's logger). Experiments take none.
+    pub observer: Option<&'a mut dyn sim_core::Observer<crate::observe::Diag>>,
+    /// A CIR probe for the DW1000 radio. Experiments take none.
+    pub cir_probe: Option<radio_model::CirProbe>,
+}
+
+/// Load `scenario_file` with `overrides`, run it (or its experiment) and write `out` (default
 /// results/<name>/): summary.json, scenario.toml (as run), nodes.csv, antennas.csv and,
-/// unless switched off, trace.csv.
+/// unless switched off, trace.csv. Nothing is written unless everything succeeds.
+///
+/// Returns an error if the scenario does not load, an experiment is given an observer or a
+/// probe, `out` exists and is not a catoa output directory, the run fails, or a file cannot
+/// be written.
 pub fn run_to_dir(
     scenario_file: &Path,
     overrides: &[Override],
     out: Option<&Path>,
+    options: DirOptions<'_>,
 ) -> Result<(PathBuf, Summary), OutputError> {
-    run_to_dir_with(scenario_file, overrides, out, None)
-}
-
-/// `run_to_dir`, optionally also scoring a saved CATOA model with the nodes' offsets (s):
-/// summary.json then gains the method "catoa".
-pub fn run_to_dir_with(
-    scenario_file: &Path,
-    overrides: &[Override],
-    out: Option<&Path>,
-    catoa: Option<(calib::model::TrainedModel, Vec<f64>)>,
-) -> Result<(PathBuf, Summary), OutputError> {
-    run_to_dir_observed(scenario_file, overrides, out, catoa, None, None)
-}
-
-/// `run_to_dir_with`, with one more observer of the run (e.g. a viewer's logger) and a CIR
-/// probe for the DW1000 radio. Neither changes a result. Experiments take neither.
-pub fn run_to_dir_observed(
-    scenario_file: &Path,
-    overrides: &[Override],
-    out: Option<&Path>,
-    catoa: Option<(calib::model::TrainedModel, Vec<f64>)>,
-    mut extra: Option<&mut dyn sim_core::Observer<crate::observe::Diag>>,
-    cir_probe: Option<radio_model::CirProbe>,
-) -> Result<(PathBuf, Summary), OutputError> {
+    let DirOptions { catoa, observer: mut extra, cir_probe } = options;
     let scenario = load(scenario_file, overrides)?;
     if scenario.experiment.is_some() && (extra.is_some() || cir_probe.is_some()) {
         return Err(OutputError::WatchExperiment(scenario_file.to_path_buf()));
@@ -148,7 +142,10 @@ pub fn run_to_dir_observed(
             };
             let trace = trace_file.as_mut().map(|w| w as &mut dyn Write);
             let output = match &catoa {
-                None => crate::run::run_scenario_probed(&scenario, trace, false, extra.take(), cir_probe.clone())?,
+                None => crate::run::run_scenario(
+                    &scenario,
+                    RunOptions { trace, observer: extra.take(), cir_probe: cir_probe.clone(), ..Default::default() },
+                )?,
                 Some((model, offsets_s)) => {
                     let (output, errors) =
                         run_calibrated_on_nodes(&scenario, trace, model, offsets_s, extra.take(), cir_probe.clone())?;
@@ -230,16 +227,21 @@ fn run_calibrated_on_nodes(
         .map_err(OutputError::Calibrator)?;
     let streams = sim_core::RngStreams::new(scenario.seed);
     let world = crate::build::world(scenario, &streams).map_err(|e| OutputError::Run(RunError::Build(e)))?;
-    let prf =
-        if scenario.radio.prf_mhz == Some(16) { calib::features::Prf::Mhz16 } else { calib::features::Prf::Mhz64 };
+    let prf = crate::build::prf(scenario);
     let mut on_nodes =
         crate::observe::calibrated::CalibratedSmnr::new(&world, prf, crate::run::smnr_options(scenario), calibrators);
     let output = match extra {
         Some(x) => {
             let mut both = (&mut on_nodes, x);
-            crate::run::run_scenario_probed(scenario, trace, false, Some(&mut both), cir_probe)?
+            crate::run::run_scenario(
+                scenario,
+                RunOptions { trace, observer: Some(&mut both), cir_probe, ..Default::default() },
+            )?
         }
-        None => crate::run::run_scenario_probed(scenario, trace, false, Some(&mut on_nodes), cir_probe)?,
+        None => crate::run::run_scenario(
+            scenario,
+            RunOptions { trace, observer: Some(&mut on_nodes), cir_probe, ..Default::default() },
+        )?,
     };
     let truth: std::collections::HashMap<(u64, usize, usize), f64> =
         output.samples.iter().map(|s| ((s.period, s.i, s.j), s.true_range_m)).collect();
@@ -347,7 +349,7 @@ fn write_experiment(scenario: &crate::Scenario, base: &Path, dir: &Path) -> Resu
 pub fn run_summary(scenario: &crate::Scenario, base: &Path) -> Result<Summary, OutputError> {
     match scenario.experiment {
         Some(_) => experiment_summary(scenario, &crate::experiment::run_experiment(scenario, base, |_| {})?),
-        None => Ok(run_scenario(scenario, None, false)?.summary),
+        None => Ok(run_scenario(scenario, RunOptions::default())?.summary),
     }
 }
 

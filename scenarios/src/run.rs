@@ -53,32 +53,26 @@ pub fn smnr_options(s: &Scenario) -> SmnrOptions {
     SmnrOptions { skew_compensation: s.protocol.skew_compensation() }
 }
 
-/// Run a validated scenario. `trace` receives trace.csv when given; `distributed` also runs
-/// the per-node SM-NR estimator.
-pub fn run_scenario(s: &Scenario, trace: Option<&mut dyn Write>, distributed: bool) -> Result<RunOutput, RunError> {
-    run_scenario_with(s, trace, distributed, None)
+/// What a run does beyond the central estimates. None of it changes a result.
+#[derive(Default)]
+pub struct RunOptions<'t, 'o> {
+    /// Receives trace.csv.
+    pub trace: Option<&'t mut dyn Write>,
+    /// Also run every node's own SM-NR estimator (`RunOutput::distributed`).
+    pub distributed: bool,
+    /// One more observer of the run (built on the same world: `build::world` with the
+    /// scenario's streams gives an identical one).
+    pub observer: Option<&'o mut dyn Observer<Diag>>,
+    /// The DW1000 radio copies one link's CIR here (for visualisation); other radios ignore it.
+    pub cir_probe: Option<radio_model::CirProbe>,
 }
 
-/// `run_scenario` with one more observer (built on the same world: `build::world` with the
-/// scenario's streams gives an identical one).
-pub fn run_scenario_with(
-    s: &Scenario,
-    trace: Option<&mut dyn Write>,
-    distributed: bool,
-    extra: Option<&mut dyn Observer<Diag>>,
-) -> Result<RunOutput, RunError> {
-    run_scenario_probed(s, trace, distributed, extra, None)
-}
-
-/// `run_scenario_with`, the DW1000 radio also copying one link's CIR into `cir_probe` (for
-/// visualisation; the probe reads, it never changes a result). Other radios ignore it.
-pub fn run_scenario_probed(
-    s: &Scenario,
-    trace: Option<&mut dyn Write>,
-    distributed: bool,
-    extra: Option<&mut dyn Observer<Diag>>,
-    cir_probe: Option<radio_model::CirProbe>,
-) -> Result<RunOutput, RunError> {
+/// Run a validated scenario.
+///
+/// Returns an error if the scenario cannot be built into a simulation, the simulation fails,
+/// or the trace cannot be written.
+pub fn run_scenario(s: &Scenario, options: RunOptions<'_, '_>) -> Result<RunOutput, RunError> {
+    let RunOptions { trace, distributed, observer: extra, cir_probe } = options;
     let streams = RngStreams::new(s.seed);
     let protocol = build::protocol_of(&s.protocol)?;
     let world = build::world(s, &streams).map_err(RunError::Build)?;
@@ -89,8 +83,7 @@ pub fn run_scenario_probed(
     }
 
     let options = smnr_options(s);
-    let prf = if s.radio.prf_mhz == Some(16) { calib::features::Prf::Mhz16 } else { calib::features::Prf::Mhz64 };
-    let mut central = CentralRanging::with_prf(&world, &protocol, options, prf);
+    let mut central = CentralRanging::new(&world, &protocol, options, build::prf(s));
     let mut trace_csv = trace.map(TraceCsv::new);
     let mut per_node =
         (distributed && s.protocol.kind == ProtocolKind::Smnr).then(|| DistributedSmnr::new(world.len(), options));

@@ -3,7 +3,7 @@
 
 use crate::experiment::{ExperimentError, run_experiment};
 use crate::load::{Override, ScenarioError, load};
-use crate::run::{RunError, run_scenario};
+use crate::run::{RunError, RunOptions, run_scenario};
 use calib::cold_start::{
     ColdMeasurement, ColdStartConfig, ColdStartError, Concern, LinkFit, ReviewConfig, cold_start, review,
 };
@@ -145,7 +145,7 @@ pub fn calibrate(
             m.node()
         )));
     }
-    let run = run_scenario(&s, None, false)?;
+    let run = run_scenario(&s, RunOptions::default())?;
     let data: Vec<ColdMeasurement> =
         run.samples.iter().filter_map(|smp| smp.measurement()).map(|m| ColdMeasurement::from(&m)).collect();
     if data.first().is_some_and(|d| d.features_a.len() != model.dim()) {

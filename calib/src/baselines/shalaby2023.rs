@@ -1,5 +1,5 @@
 //! The paper's baseline, Shalaby, Cossette, Forbes, Le Ny (ICRA 2023), adapted to SM-NR (the
-//! two ToAs of a pair play fpp1 and fpp2), uwb-facts §5:
+//! two ToAs of a pair play fpp1 and fpp2), docs/physics.md §5:
 //! 1. one combined delay per node by robust least squares (Cauchy loss, f_scale 0.1 m) of
 //!    the range bias ≈ (d_i + d_j)/2, from zeros;
 //! 2. a smoothing spline of the remaining bias against x = ½(f(fpp1) + f(fpp2)),

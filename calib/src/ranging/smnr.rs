@@ -1,4 +1,4 @@
-//! SM-NR: signal-multiplexing network ranging (uwb-facts §2).
+//! SM-NR: signal-multiplexing network ranging (docs/physics.md §2).
 //!
 //! In one period node n transmits in slot n (n = 0..N−1) and node 0 again in slot N. Every
 //! node timestamps every frame it hears, its own transmissions included (their TX

@@ -1,4 +1,4 @@
-//! IEEE 802.15.4a channel parameter sets (uwb-facts §4; the MATLAB reference code
+//! IEEE 802.15.4a channel parameter sets (docs/physics.md §4; the MATLAB reference code
 //! `uwb_sv_params_15_4a.m`). Rates in 1/ns, times in ns.
 
 use serde::{Deserialize, Serialize};

@@ -2,7 +2,7 @@
 //! RXPACC preamble symbols, plus complex Gaussian noise, rounded to integers and saturated to
 //! 16 bits per component.
 //!
-//! Scale: the RX-level formula `10 log10(Σ|a|² / N²) − A` (uwb-facts §3) fixes the units:
+//! Scale: the RX-level formula `10 log10(Σ|a|² / N²) − A` (docs/physics.md §3) fixes the units:
 //! a channel of received power P dBm has Σ_k |a_k|² = N² · 10^((P + A)/10) in the
 //! accumulator. Noise is specified per tap and symbol on the same scale.
 

@@ -1,5 +1,5 @@
 //! Leading-edge detection on CIR magnitudes, as the DW1000's LDE does it (the exact
-//! algorithm is undocumented; this is the published outline, uwb-facts §3):
+//! algorithm is undocumented; this is the published outline, docs/physics.md §3):
 //! threshold = max(NTM × STD_NOISE, PMULT × MAX_NOISE); the peak is the strongest tap; the
 //! first path is the earliest tap above threshold within `search_back_taps` before the peak;
 //! its index is refined by linear interpolation of the threshold crossing between that tap

@@ -28,11 +28,9 @@ pub struct CentralRanging<'w> {
 }
 
 impl<'w> CentralRanging<'w> {
-    pub fn new(world: &'w World, protocol: &Protocol, options: SmnrOptions) -> Self {
-        Self::with_prf(world, protocol, options, Prf::Mhz64)
-    }
-
-    pub fn with_prf(world: &'w World, protocol: &Protocol, options: SmnrOptions, prf: Prf) -> Self {
+    /// An estimator of `world`'s ranges under `protocol`; `prf` is the receivers' (their
+    /// diagnostics become features under it).
+    pub fn new(world: &'w World, protocol: &Protocol, options: SmnrOptions, prf: Prf) -> Self {
         let n = world.len();
         let pairs = match protocol {
             Protocol::DsTwr(d) => d.pairs.clone(),

@@ -13,6 +13,7 @@ use faer::{Accum, Mat, Par};
 
 /// Largest inducing set and feature count a calibrator takes (its stack buffers).
 pub const MAX_INDUCING: usize = 512;
+/// Most features a model may take for on-node use (the stack buffers' size).
 pub const MAX_FEATURES: usize = 64;
 
 struct Precomputed {
@@ -120,6 +121,8 @@ pub struct Calibrated {
     pub variance_s2: f64,
 }
 
+/// One node's calibrator (eq. 10): precomputed from a model and the node's o, no allocation
+/// per call.
 pub struct OnNodeCalibrator {
     mean: Vec<f64>,
     inv_std: Vec<f64>,
@@ -154,6 +157,7 @@ impl OnNodeCalibrator {
         })
     }
 
+    /// Features it expects.
     pub fn dim(&self) -> usize {
         self.mean.len()
     }

@@ -19,11 +19,14 @@ pub struct AntennaRegisters {
 /// Pulse repetition frequency: sets the constant A of eq. (4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Prf {
+    /// 16 MHz.
     Mhz16,
+    /// 64 MHz.
     Mhz64,
 }
 
 impl Prf {
+    /// The constant A of the level formulas, dB (docs/physics.md §3).
     pub fn a_db(self) -> f64 {
         match self {
             Prf::Mhz16 => 113.77,
@@ -33,11 +36,26 @@ impl Prf {
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
+/// Why registers give no features.
 pub enum FeatureError {
     #[error("antenna {antenna}: {field} = {value} cannot be used (must be positive and finite)")]
-    BadRegister { antenna: usize, field: &'static str, value: f64 },
+    /// A register the features need is not positive and finite.
+    BadRegister {
+        /// The antenna.
+        antenna: usize,
+        /// The register.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+    },
     #[error("expected {expected} antennas, got {got}")]
-    Antennas { expected: usize, got: usize },
+    /// The output has room for another number of antennas.
+    Antennas {
+        /// What was expected.
+        expected: usize,
+        /// What was given.
+        got: usize,
+    },
 }
 
 /// P_R = 10 log10(C · 2^17 / N²) − A (eq. 4) and P_F = 10 log10(F2² / σ²) (eq. 5), dB.
@@ -82,7 +100,9 @@ pub fn frame_features(antennas: &[AntennaRegisters], prf: Prf, out: &mut [f64]) 
 /// Per-feature affine standardisation x' = (x − mean) / std, fitted on training data.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Standardizer {
+    /// Per-feature mean.
     pub mean: Vec<f64>,
+    /// Per-feature standard deviation (1 for a constant feature).
     pub std: Vec<f64>,
 }
 
@@ -101,6 +121,7 @@ impl Standardizer {
         Standardizer { mean, std }
     }
 
+    /// Features.
     pub fn dim(&self) -> usize {
         self.mean.len()
     }

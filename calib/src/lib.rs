@@ -1,4 +1,5 @@
 #![doc = include_str!("../README.md")]
+#![warn(missing_docs)]
 // Unsafe only in `gp::linalg` (one measured `vzeroupper`, see there).
 #![deny(unsafe_code)]
 // Index loops mirror the formulas (A_in, S_ij) more plainly than zipped iterators.

@@ -4,7 +4,9 @@ use crate::gp::linalg::{Cholesky, product};
 use faer::Mat;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
+/// Levenberg–Marquardt settings.
 pub struct LmConfig {
+    /// Accepted steps at most.
     pub max_iterations: usize,
     /// Stop when a step lowers the cost by less than this fraction.
     pub tolerance: f64,
@@ -17,10 +19,13 @@ impl Default for LmConfig {
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
+/// How a minimisation ended.
 pub struct LmSummary {
+    /// Accepted steps.
     pub iterations: usize,
     /// ½ Σ r² at the end.
     pub cost: f64,
+    /// Whether it stopped on the tolerance (rather than the step limit or no progress).
     pub converged: bool,
 }
 

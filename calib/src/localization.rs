@@ -10,25 +10,40 @@ use faer::Mat;
 /// One range between two nodes, with an optional variance (weight 1/variance).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RangeObservation {
+    /// One end of the range.
     pub i: usize,
+    /// The other end.
     pub j: usize,
+    /// The range, m.
     pub range_m: f64,
+    /// Its variance, m²; `None` weighs it as 1.
     pub variance_m2: Option<f64>,
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
+/// Why a localization cannot be made.
 pub enum LocalizationError {
     #[error("dimension must be 2 or 3, got {0}")]
+    /// Not 2 or 3.
     Dim(usize),
     #[error("need at least {needed} nodes, got {got}")]
-    TooFewNodes { needed: usize, got: usize },
+    /// Too few nodes for the dimension.
+    TooFewNodes {
+        /// At least this many.
+        needed: usize,
+        /// What was given.
+        got: usize,
+    },
     #[error(
         "observation {0} names a node out of range, a node with itself, or has a non-finite range or non-positive variance"
     )]
+    /// An observation names a node out of range, or a non-finite range.
     BadObservation(usize),
     #[error("anchor {0} is out of range or has the wrong dimension")]
+    /// An anchor names a node out of range or has the wrong dimension.
     BadAnchor(usize),
     #[error("point sets differ in size or dimension")]
+    /// Point sets of different shapes, or an alignment that does not converge.
     Shapes,
 }
 
@@ -37,10 +52,12 @@ pub enum LocalizationError {
 pub struct Rigid {
     /// Row-major d × d.
     pub rotation: Vec<Vec<f64>>,
+    /// Translation, applied after the rotation.
     pub translation: Vec<f64>,
 }
 
 impl Rigid {
+    /// R·p + t.
     pub fn apply(&self, p: &[f64]) -> Vec<f64> {
         (0..p.len())
             .map(|r| (0..p.len()).map(|c| self.rotation[r][c] * p[c]).sum::<f64>() + self.translation[r])
@@ -101,10 +118,13 @@ pub fn aligned_rmse(estimated: &[Vec<f64>], truth: &[Vec<f64>]) -> Result<f64, L
 }
 
 #[derive(Clone, Debug, PartialEq)]
+/// Estimated positions and the fit.
 pub struct Localization {
+    /// Per node, m.
     pub positions_m: Vec<Vec<f64>>,
     /// Range residuals (estimated − observed), m.
     pub residuals_m: Vec<f64>,
+    /// The solver's report.
     pub summary: LmSummary,
 }
 

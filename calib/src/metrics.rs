@@ -7,10 +7,15 @@ use serde::Serialize;
 pub const QUANTILES: [f64; 5] = [0.5, 0.68, 0.9, 0.95, 0.99];
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
+/// Statistics of a set of range errors.
 pub struct ErrorStats {
+    /// How many.
     pub count: usize,
+    /// Root-mean-square, m.
     pub rmse: f64,
+    /// Mean (the bias), m.
     pub mean: f64,
+    /// Standard deviation about the mean, m.
     pub std: f64,
     /// The largest |error|.
     pub max_abs: f64,
@@ -62,11 +67,13 @@ pub fn error_stats(errors: &[f64]) -> ErrorStats {
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
+/// How well predicted variances match the errors.
 pub struct UncertaintyStats {
     /// Mean −log N(error | 0, variance).
     pub nll: f64,
     /// Share of errors within ±1σ (nominal 68.27 %) and ±1.96σ (nominal 95 %).
     pub coverage_68: f64,
+    /// Share within ±1.96 σ (nominal 95 %).
     pub coverage_95: f64,
 }
 

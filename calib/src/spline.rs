@@ -6,6 +6,7 @@ use crate::gp::linalg::Cholesky;
 use faer::Mat;
 
 #[derive(Clone, Debug, PartialEq)]
+/// A uniform cubic B-spline y(x) fitted by penalised least squares (GCV).
 pub struct Spline {
     lo: f64,
     hi: f64,
@@ -14,10 +15,13 @@ pub struct Spline {
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
+/// Why a spline cannot be fitted.
 pub enum SplineError {
     #[error("a spline needs at least 4 points with distinct x, got {0}")]
+    /// Too few distinct points.
     TooFew(usize),
     #[error("the penalised normal equations are singular")]
+    /// The system is singular for every penalty tried.
     Singular,
 }
 
@@ -35,6 +39,7 @@ impl Spline {
         (seg, u - seg as f64)
     }
 
+    /// y(x), held constant beyond the knots.
     pub fn eval(&self, x: f64) -> f64 {
         let (seg, t) = self.locate(x);
         basis(t).iter().enumerate().map(|(k, b)| b * self.coef[seg + k]).sum()

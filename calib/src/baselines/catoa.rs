@@ -5,7 +5,9 @@ use super::{Calibration, Corrected, Method, PairMeasurement, Skip};
 use crate::SPEED_OF_LIGHT_MPS;
 use crate::model::TrainedModel;
 
+/// CATOA: the shared ToA-error model ζ and one offset per node.
 pub struct Catoa {
+    /// The trained ζ.
     pub model: TrainedModel,
     /// o per node, s (from warm-start training or a cold start).
     pub offsets_s: Vec<f64>,

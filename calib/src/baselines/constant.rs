@@ -4,11 +4,14 @@ use super::{Calibration, Corrected, Method, PairMeasurement, Skip};
 
 /// One offset (and the residual variance) from the training rows.
 pub struct Constant {
+    /// The mean range error of the training pairs, m.
     pub offset_m: f64,
+    /// Their variance about it, m².
     pub variance_m2: f64,
 }
 
 impl Constant {
+    /// The mean offset and residual variance of `train`.
     pub fn fit(train: &[PairMeasurement]) -> Constant {
         let e: Vec<f64> = train.iter().map(|m| m.raw_range_m - m.true_range_m).collect();
         let n = e.len().max(1) as f64;

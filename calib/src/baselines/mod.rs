@@ -59,18 +59,23 @@ impl std::fmt::Display for Method {
 /// from i (ToA "c").
 #[derive(Clone, Debug, PartialEq)]
 pub struct PairMeasurement {
+    /// The node that received ToA "a".
     pub i: usize,
+    /// The node that received ToA "c".
     pub j: usize,
     /// c × the uncalibrated ToF estimate, m.
     pub raw_range_m: f64,
     /// Model features of the two ToAs (P_R, P_F per antenna).
     pub features_a: Vec<f64>,
+    /// Features of ToA "c".
     pub features_c: Vec<f64>,
     /// First-path power of the two ToAs (FP level), dBm.
     pub fp_power_a_dbm: f64,
+    /// First-path power of ToA "c", dBm.
     pub fp_power_c_dbm: f64,
     /// Received level of the two ToAs (RX level), dBm.
     pub rx_level_a_dbm: f64,
+    /// Received level of ToA "c", dBm.
     pub rx_level_c_dbm: f64,
     /// Reference distance for training (warm start); NaN where unknown.
     pub true_range_m: f64,
@@ -79,15 +84,23 @@ pub struct PairMeasurement {
 /// A corrected range.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Corrected {
+    /// The corrected range, m.
     pub range_m: f64,
     /// Variance of the corrected range, m², for methods that have one.
     pub variance_m2: Option<f64>,
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
+/// Why a method cannot be fitted.
 pub enum FitError {
     #[error("{method}: {message}")]
-    Data { method: Method, message: String },
+    /// The training data do not support the method.
+    Data {
+        /// The method.
+        method: Method,
+        /// What is wrong.
+        message: String,
+    },
 }
 
 /// Why a method gives no corrected range for a pair. Callers count these by [`Skip::reason`].

@@ -9,10 +9,13 @@ use super::{Calibration, Corrected, Method, PairMeasurement, Skip};
 /// What only the simulator knows: the systematic (non-noise) part of a measurement's range
 /// error, m.
 pub trait OracleTruth: Send + Sync {
+    /// The systematic error of `m`, m; `None` where the truth does not cover it.
     fn systematic_error_m(&self, m: &PairMeasurement) -> Option<f64>;
 }
 
+/// Removes the simulator's systematic error, leaving only the noise: the floor.
 pub struct Oracle<T: OracleTruth> {
+    /// Where the truth comes from.
     pub truth: T,
 }
 

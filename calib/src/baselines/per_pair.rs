@@ -5,6 +5,7 @@
 use super::{Calibration, Corrected, FitError, Method, PairMeasurement, Skip};
 use std::collections::BTreeMap;
 
+/// One line per pair (range error against the pair's mean level): the O(N²) family.
 pub struct PerPair {
     /// (i, j) with i < j → (a, b).
     fits: BTreeMap<(usize, usize), (f64, f64)>,
@@ -19,6 +20,9 @@ fn level(m: &PairMeasurement) -> f64 {
 }
 
 impl PerPair {
+    /// A line per pair in `train`.
+    ///
+    /// Returns an error if `train` has no pair with a known range.
     pub fn fit(train: &[PairMeasurement]) -> Result<PerPair, FitError> {
         let mut groups: BTreeMap<(usize, usize), Vec<(f64, f64)>> = BTreeMap::new();
         for m in train {

@@ -2,6 +2,7 @@
 
 use super::{Calibration, Corrected, Method, PairMeasurement, Skip};
 
+/// No calibration: the raw range.
 pub struct Raw;
 
 impl Calibration for Raw {

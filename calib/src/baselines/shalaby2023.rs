@@ -15,6 +15,7 @@ const OUTLIER_M: f64 = 0.3;
 const ROLLING: usize = 25;
 const X_MAX: f64 = 2.0;
 
+/// The lifted first-path power f(P) = 10^((P + 82)/10) (docs/physics.md §5).
 pub fn lifted(fpp_dbm: f64) -> f64 {
     10f64.powf((fpp_dbm + 82.0) / 10.0)
 }
@@ -24,10 +25,13 @@ fn x_of(m: &PairMeasurement) -> f64 {
 }
 
 #[derive(Clone, Debug)]
+/// The shalaby2023 baseline: per-node delays and a bias spline in lifted power.
 pub struct Shalaby2023 {
     /// Combined delay per node, m of range.
     pub delays_m: Vec<f64>,
+    /// Range bias against the pair's mean lifted power x, m.
     pub bias: Spline,
+    /// σ of the corrected range against x, m (when enough data).
     pub sigma: Option<Spline>,
 }
 
@@ -89,6 +93,9 @@ fn solve_dense(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
 }
 
 impl Shalaby2023 {
+    /// Fit delays and the bias spline on `train` (positions known).
+    ///
+    /// Returns an error if fewer than three nodes are measured or a spline cannot be fitted.
     pub fn fit(nodes: usize, train: &[PairMeasurement]) -> Result<Shalaby2023, FitError> {
         let err = |message: String| FitError::Data { method: Method::Shalaby2023, message };
         if nodes < 3 {

@@ -19,17 +19,49 @@ use serde::Serialize;
 pub const METHODS: [Method; 4] = [Method::Raw, Method::Constant, Method::Shalaby2023, Method::Catoa];
 
 #[derive(Debug, thiserror::Error)]
+/// Why a cross-validation cannot be run.
 pub enum CvError {
     #[error("{folds} folds need at least {folds} anchor heights; the data has {groups}")]
-    TooFewGroups { folds: usize, groups: usize },
+    /// Fewer anchor heights than folds.
+    TooFewGroups {
+        /// Folds asked for.
+        folds: usize,
+        /// Anchor heights in the data.
+        groups: usize,
+    },
     #[error("at least 2 folds, got {0}")]
+    /// Fewer than two folds.
     Folds(usize),
     #[error("fold {fold}")]
-    Fit { fold: usize, source: FitError },
+    /// A baseline could not be fitted on a fold.
+    Fit {
+        /// The fold.
+        fold: usize,
+        /// The cause.
+        source: FitError,
+    },
     #[error("fold {fold}: training the CATOA model failed")]
-    Train { fold: usize, source: TrainError },
+    /// CATOA could not be trained on a fold.
+    Train {
+        /// The fold.
+        fold: usize,
+        /// The cause.
+        source: TrainError,
+    },
     #[error("fold {fold}: {method} could not correct test row {file}:{line}: {skip}")]
-    Uncorrected { fold: usize, method: &'static str, file: String, line: usize, skip: Skip },
+    /// A method could not correct a test row.
+    Uncorrected {
+        /// The fold.
+        fold: usize,
+        /// The method.
+        method: &'static str,
+        /// The file.
+        file: String,
+        /// Its 1-based line.
+        line: usize,
+        /// Why it was skipped.
+        skip: Skip,
+    },
 }
 
 /// One test row's result under one method.
@@ -37,7 +69,9 @@ pub enum CvError {
 pub struct Prediction {
     /// Index into the rows given to `grouped_cv`.
     pub row: usize,
+    /// The fold the row was tested in.
     pub fold: usize,
+    /// The method.
     pub method: &'static str,
     /// The correction subtracted from the device range, m (its fitted bias).
     pub correction_m: f64,
@@ -50,28 +84,43 @@ pub struct Prediction {
 /// Per fold and method, or pooled over folds.
 #[derive(Clone, Debug, Serialize)]
 pub struct Score {
+    /// The method.
     pub method: &'static str,
+    /// Rows scored.
     pub rows: usize,
+    /// RMSE of the corrected ranges, m.
     pub rmse_m: f64,
+    /// Mean corrected − true range, m.
     pub mean_error_m: f64,
+    /// Mean Gaussian negative log-likelihood (methods with a variance).
     pub nll: Option<f64>,
+    /// Share of errors within ±1.96 σ (methods with a variance).
     pub coverage_95: Option<f64>,
 }
 
 #[derive(Clone, Debug, Serialize)]
+/// One fold: its test heights and the scores.
 pub struct Fold {
+    /// Its index.
     pub fold: usize,
+    /// The anchor heights held out, m.
     pub test_heights_m: Vec<f64>,
+    /// Training rows.
     pub train_rows: usize,
+    /// Test rows.
     pub test_rows: usize,
+    /// One score per method.
     pub scores: Vec<Score>,
 }
 
 #[derive(Clone, Debug)]
+/// A cross-validation's results.
 pub struct CvResult {
+    /// Per fold.
     pub folds: Vec<Fold>,
     /// Over every row (each is tested once).
     pub pooled: Vec<Score>,
+    /// Every test row under every method.
     pub predictions: Vec<Prediction>,
 }
 

@@ -54,30 +54,40 @@ pub const COLUMNS: [&str; 21] = [
 pub struct OutdoorRow {
     /// File, relative to the imported directory, and 1-based line.
     pub file: String,
+    /// Its 1-based line.
     pub line: usize,
+    /// The logger's timestamp, s.
     pub timestamp_s: f64,
+    /// Anchor height from the folder name, m.
     pub anchor_height_m: f64,
+    /// Horizontal distance from the file name, m.
     pub horizontal_m: f64,
     /// √(d_h² + (h_anchor − 1.00 m)²).
     pub true_range_m: f64,
     /// The device's own range (`Distance`), m.
     pub device_range_m: f64,
+    /// CIR_PWR, RXPACC, FP_AMPL2, STD_NOISE.
     pub registers: AntennaRegisters,
     /// FP_AMPL1 and FP_AMPL3 (FP_AMPL2 is in `registers`), MAX_NOISE.
     pub fp_ampl1: f64,
+    /// FP_AMPL3.
     pub fp_ampl3: f64,
+    /// MAX_NOISE.
     pub max_noise: f64,
     /// Levels from the registers by the user manual's formulas, dBm.
     pub rx_level_dbm: f64,
+    /// First-path level from the registers, dBm.
     pub fp_level_dbm: f64,
     /// The levels as logged, dBm.
     pub logged_rssi_dbm: f64,
+    /// RSSI_fp as logged, dBm.
     pub logged_rssi_fp_dbm: f64,
     /// [P_R, P_F] (eqs. 4–5), by the same function as simulated frames.
     pub features: [f64; 2],
 }
 
 impl OutdoorRow {
+    /// Device range − true range, m.
     pub fn error_m(&self) -> f64 {
         self.device_range_m - self.true_range_m
     }
@@ -116,6 +126,7 @@ pub enum SkipReason {
 }
 
 impl SkipReason {
+    /// The name in skip reports.
     pub fn as_str(self) -> &'static str {
         match self {
             SkipReason::FieldCount => "field_count",
@@ -130,11 +141,13 @@ impl SkipReason {
 /// What an import read and skipped.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct ImportReport {
+    /// CSV files read.
     pub files: usize,
     /// Files with a header and no data line.
     pub empty_files: Vec<String>,
     /// Data lines read (blank lines are not rows).
     pub rows_read: usize,
+    /// Rows that became `OutdoorRow`s.
     pub rows_imported: usize,
     /// Skipped rows by reason.
     pub skipped: BTreeMap<String, usize>,
@@ -150,21 +163,36 @@ impl ImportReport {
         *self.skipped_by_file.entry(file.into()).or_default().entry(reason.as_str().into()).or_default() += 1;
     }
 
+    /// Rows skipped, all reasons.
     pub fn skipped_total(&self) -> usize {
         self.skipped.values().sum()
     }
 }
 
 #[derive(Debug, thiserror::Error)]
+/// Why a directory cannot be imported.
 pub enum DatasetError {
     #[error("{path}")]
-    Io { path: PathBuf, source: std::io::Error },
+    /// A file or directory could not be read.
+    Io {
+        /// The path.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
     #[error(
         "{0}: not the outdoor-static layout: expected folders `height_<cm>cm/` holding `<m>m.csv` files (directly or one level down, e.g. LOS/)"
     )]
+    /// The directory is not in the dataset's layout.
     NotTheLayout(PathBuf),
     #[error("{file}: header lacks the column `{column}` (is this the outdoor-static format?)")]
-    MissingColumn { file: PathBuf, column: &'static str },
+    /// A file's header lacks a needed column.
+    MissingColumn {
+        /// The file.
+        file: PathBuf,
+        /// The missing column.
+        column: &'static str,
+    },
 }
 
 /// `height_137.5cm` → 1.375 m.

@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 const LN_2PI: f64 = 1.837_877_066_409_345_5;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// The heteroscedastic model: b for the mean of the ToA error, g for its log-variance.
 pub struct HeteroSvgp {
     /// The mean (bias) GP b.
     pub b: Svgp,
@@ -32,18 +33,26 @@ pub struct BoundWorkspace {
 }
 
 #[derive(Clone, Debug, PartialEq)]
+/// Gradients of a bound with respect to both GPs and the offsets.
 pub struct HeteroGrad {
+    /// With respect to b.
     pub b: SvgpGrad,
+    /// With respect to g.
     pub g: SvgpGrad,
+    /// With respect to each o.
     pub o: Vec<f64>,
 }
 
 /// Predictive moments at a set of inputs.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Predictive {
+    /// Mean of b.
     pub mean_b: Vec<f64>,
+    /// Variance of b.
     pub var_b: Vec<f64>,
+    /// Mean of g.
     pub mean_g: Vec<f64>,
+    /// Variance of g.
     pub var_g: Vec<f64>,
     /// σ²_b + exp(μ_g + σ²_g/2): the variance of ζ.
     pub var_zeta: Vec<f64>,
@@ -51,22 +60,31 @@ pub struct Predictive {
 
 /// The per-ToA training set: features (N × D), known ToA errors, receiving node.
 pub struct ToaData<'a> {
+    /// Standardised features.
     pub x: MatRef<'a, f64>,
+    /// Known ToA errors, in the model's unit.
     pub w: &'a [f64],
+    /// Receiving node of each.
     pub node: &'a [usize],
 }
 
 /// The pairwise training set: features of the two ToAs of each pair, the ToF error ε (s),
 /// and the two nodes.
 pub struct PairData<'a> {
+    /// Features of ToA "a" (received at i).
     pub xa: MatRef<'a, f64>,
+    /// Features of ToA "c" (received at j).
     pub xc: MatRef<'a, f64>,
+    /// ToF errors, in the model's unit.
     pub eps: &'a [f64],
+    /// First node of each pair.
     pub i: &'a [usize],
+    /// Second node of each pair.
     pub j: &'a [usize],
 }
 
 impl HeteroSvgp {
+    /// Features.
     pub fn dim(&self) -> usize {
         self.b.dim()
     }

@@ -7,19 +7,25 @@ use faer::{Accum, Mat, MatRef};
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// The ARD squared-exponential kernel σ²·exp(−½ Σ_d (x_d − x'_d)²/ℓ_d²).
 pub struct ArdRbf {
+    /// σ².
     pub variance: f64,
+    /// ℓ per dimension.
     pub lengthscales: Vec<f64>,
 }
 
 /// Gradient of a scalar with respect to the kernel's parameters.
 #[derive(Clone, Debug, PartialEq)]
 pub struct KernelGrad {
+    /// ∂/∂σ².
     pub variance: f64,
+    /// ∂/∂ℓ_d.
     pub lengthscales: Vec<f64>,
 }
 
 impl KernelGrad {
+    /// Zero gradients for `dim` dimensions.
     pub fn zeros(dim: usize) -> Self {
         KernelGrad { variance: 0.0, lengthscales: vec![0.0; dim] }
     }
@@ -31,6 +37,7 @@ fn scaled(x: MatRef<'_, f64>, ls: &[f64]) -> Mat<f64> {
 }
 
 impl ArdRbf {
+    /// Dimensions.
     pub fn dim(&self) -> usize {
         self.lengthscales.len()
     }

@@ -15,13 +15,26 @@ pub const PAR: Par = Par::Rayon(match std::num::NonZeroUsize::new(2) {
 });
 
 #[derive(Clone, Debug, thiserror::Error, PartialEq)]
+/// Why a GP computation fails.
 pub enum GpError {
     #[error(
         "Cholesky of K_mm ({inducing} inducing points) failed even with jitter {jitter:e}: inducing points coincide or the lengthscales collapsed"
     )]
-    Cholesky { inducing: usize, jitter: f64 },
+    /// K_mm is not positive definite even with the largest jitter.
+    Cholesky {
+        /// Inducing points.
+        inducing: usize,
+        /// The largest jitter tried.
+        jitter: f64,
+    },
     #[error("input has {got} features, the model expects {expected}")]
-    Dimension { expected: usize, got: usize },
+    /// Input rows of the wrong width.
+    Dimension {
+        /// What was expected.
+        expected: usize,
+        /// What was given.
+        got: usize,
+    },
 }
 
 /// faer matrices as nested row arrays in JSON.
@@ -29,11 +42,15 @@ pub mod serde_mat {
     use faer::Mat;
     use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
+    /// Write a matrix as rows.
     pub fn serialize<S: Serializer>(m: &Mat<f64>, s: S) -> Result<S::Ok, S::Error> {
         let rows: Vec<Vec<f64>> = (0..m.nrows()).map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect()).collect();
         rows.serialize(s)
     }
 
+    /// Read a matrix from rows.
+    ///
+    /// Returns an error if the rows differ in length.
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Mat<f64>, D::Error> {
         let rows = Vec::<Vec<f64>>::deserialize(d)?;
         let ncols = rows.first().map_or(0, Vec::len);

@@ -18,10 +18,13 @@ use serde::{Deserialize, Serialize};
 
 /// Jitter added to K_mm, and how often it may grow tenfold when the factorisation fails.
 pub const JITTER: f64 = 1e-6;
+/// How often the jitter may grow tenfold before `GpError::Cholesky`.
 pub const JITTER_RETRIES: usize = 5;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// A whitened sparse variational GP: u = L v, q(v) = N(m, S Sᵀ).
 pub struct Svgp {
+    /// Its kernel.
     pub kernel: ArdRbf,
     /// Inducing inputs, M × D.
     #[serde(with = "super::serde_mat")]
@@ -36,16 +39,22 @@ pub struct Svgp {
 }
 
 #[derive(Clone, Debug, PartialEq)]
+/// Gradients with respect to an SVGP's parameters.
 pub struct SvgpGrad {
+    /// Kernel parameters.
     pub kernel: KernelGrad,
+    /// Inducing inputs.
     pub z: Mat<f64>,
+    /// Variational mean.
     pub m: Vec<f64>,
     /// Lower triangle only.
     pub s: Mat<f64>,
+    /// Prior mean.
     pub mean0: f64,
 }
 
 impl SvgpGrad {
+    /// Zero gradients for `m` inducing points in `dim` dimensions.
     pub fn zeros(m: usize, dim: usize) -> Self {
         SvgpGrad {
             kernel: KernelGrad::zeros(dim),
@@ -100,8 +109,11 @@ struct ChunkGrad {
 
 /// Marginals at a set of inputs and what `backward` needs from the forward pass.
 pub struct Marginals {
+    /// Predictive mean per input.
     pub mean: Vec<f64>,
+    /// Predictive variance per input.
     pub var: Vec<f64>,
+    /// KL(q(v) ‖ p(v)).
     pub kl: f64,
     l: Mat<f64>,
     kmm: Mat<f64>,
@@ -117,10 +129,12 @@ impl Marginals {
 }
 
 impl Svgp {
+    /// Inducing points M.
     pub fn inducing(&self) -> usize {
         self.z.nrows()
     }
 
+    /// Input dimensions D.
     pub fn dim(&self) -> usize {
         self.z.ncols()
     }

@@ -4,15 +4,22 @@ use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// Adam's settings and the stopping rule.
 pub struct AdamConfig {
+    /// Step size.
     pub learning_rate: f64,
+    /// Decay of the first moment.
     pub beta1: f64,
+    /// Decay of the second moment.
     pub beta2: f64,
+    /// Added to the second moment's root.
     pub epsilon: f64,
+    /// Steps at most.
     pub max_iterations: usize,
     /// Stop when the mean bound over the last `window` iterations beats the window before it
     /// by less than `tolerance` × |bound|.
     pub window: usize,
+    /// See `window`.
     pub tolerance: f64,
 }
 
@@ -33,14 +40,20 @@ impl Default for AdamConfig {
 /// What the optimiser reports after each iteration.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Progress {
+    /// Steps so far.
     pub iteration: usize,
+    /// The bound at this step.
     pub bound: f64,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// How an optimisation ended.
 pub struct OptimisationSummary {
+    /// Steps taken.
     pub iterations: usize,
+    /// The last bound.
     pub final_bound: f64,
+    /// Whether the stopping rule (not the step limit) ended it.
     pub converged: bool,
 }
 

@@ -14,7 +14,9 @@ use serde::{Deserialize, Serialize};
 #[serde(rename_all = "snake_case")]
 pub enum KernelKind {
     #[default]
+    /// ARD: a variance and one lengthscale per input.
     Ard,
+    /// The paper's: unit variance, one lengthscale.
     IsotropicUnit,
 }
 
@@ -103,11 +105,13 @@ fn pack_grad(gp: &Svgp, g: &SvgpGrad, kind: KernelKind, with_mean0: bool, out: &
 /// Which parameters are free.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Layout {
+    /// The kernel's free parameters.
     pub kernel: KernelKind,
     /// Optimise the per-node offsets (warm start) or hold them (per-ToA data with known o).
     pub learn_o: bool,
 }
 
+/// The free parameters as one vector (what Adam updates).
 pub fn pack(model: &HeteroSvgp, o: &[f64], layout: Layout) -> Vec<f64> {
     let mut v = Vec::new();
     pack_gp(&model.b, layout.kernel, false, &mut v);
@@ -118,6 +122,7 @@ pub fn pack(model: &HeteroSvgp, o: &[f64], layout: Layout) -> Vec<f64> {
     v
 }
 
+/// Write `v` back into the model and offsets.
 pub fn unpack(model: &mut HeteroSvgp, o: &mut [f64], layout: Layout, v: &[f64]) {
     let mut k = 0;
     unpack_gp(&mut model.b, layout.kernel, false, v, &mut k);
@@ -127,6 +132,7 @@ pub fn unpack(model: &mut HeteroSvgp, o: &mut [f64], layout: Layout, v: &[f64]) 
     }
 }
 
+/// A gradient in `pack`'s order.
 pub fn pack_gradient(model: &HeteroSvgp, grad: &HeteroGrad, layout: Layout) -> Vec<f64> {
     let mut v = Vec::new();
     pack_grad(&model.b, &grad.b, layout.kernel, false, &mut v);

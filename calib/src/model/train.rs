@@ -18,14 +18,19 @@ use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// How ζ is trained.
 pub struct ModelConfig {
     /// Inducing points of b and of g.
     pub inducing_b: usize,
+    /// Inducing points of g (those of b are `inducing_b`).
     pub inducing_g: usize,
+    /// Kernel family.
     pub kernel: KernelKind,
+    /// Optimiser.
     pub adam: AdamConfig,
     /// Minibatch size; `None` for full batch.
     pub batch_size: Option<usize>,
+    /// Seed of the inducing-point initialisation and the minibatches.
     pub seed: u64,
     /// Time unit of the targets inside the model, s.
     pub unit_s: f64,
@@ -57,6 +62,7 @@ pub struct ToaSet {
     pub error_s: Vec<f64>,
     /// Receiving node (index into the offsets).
     pub node: Vec<usize>,
+    /// Nodes (offsets).
     pub nodes: usize,
 }
 
@@ -65,30 +71,77 @@ pub struct ToaSet {
 pub struct PairSet {
     /// Features of the ToA received at node i (from j) and at node j (from i).
     pub features_a: Vec<Vec<f64>>,
+    /// Features of the ToA received at node j (from i).
     pub features_c: Vec<Vec<f64>>,
+    /// ToF error T̂ − d/c per pair, s.
     pub tof_error_s: Vec<f64>,
+    /// First node of each pair.
     pub i: Vec<usize>,
+    /// Second node of each pair.
     pub j: Vec<usize>,
+    /// Nodes (offsets).
     pub nodes: usize,
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
+/// Why training fails.
 pub enum TrainError {
     #[error("no training data")]
+    /// No samples.
     Empty,
     #[error("{what}: empty feature vectors")]
-    EmptyFeatures { what: &'static str },
+    /// Feature vectors of length 0.
+    EmptyFeatures {
+        /// Which input.
+        what: &'static str,
+    },
     #[error("{what}[{index}]: {got} features (expected {expected}) or a non-finite value")]
-    BadRow { what: &'static str, index: usize, got: usize, expected: usize },
+    /// A feature row of another width, or with a non-finite value.
+    BadRow {
+        /// Which input.
+        what: &'static str,
+        /// The offending entry.
+        index: usize,
+        /// What was given.
+        got: usize,
+        /// What was expected.
+        expected: usize,
+    },
     #[error("{0} differ in length")]
+    /// Parallel lists of different lengths.
     Lengths(&'static str),
     #[error("node[{index}] = {node} is not below nodes = {nodes}")]
-    NodeOutOfRange { index: usize, node: usize, nodes: usize },
+    /// A node index beyond `nodes`.
+    NodeOutOfRange {
+        /// The offending entry.
+        index: usize,
+        /// The node.
+        node: usize,
+        /// Nodes in the set.
+        nodes: usize,
+    },
     #[error("pair {index}: ({i}, {j}) is not two distinct nodes below {nodes}")]
-    BadPair { index: usize, i: usize, j: usize, nodes: usize },
+    /// A pair that is not two distinct nodes below `nodes`.
+    BadPair {
+        /// The offending entry.
+        index: usize,
+        /// The first node.
+        i: usize,
+        /// The second node.
+        j: usize,
+        /// Nodes in the set.
+        nodes: usize,
+    },
     #[error("features_a have {a} features, features_c {c}")]
-    FeatureCounts { a: usize, c: usize },
+    /// The two ToAs' feature widths differ.
+    FeatureCounts {
+        /// Features per ToA "a".
+        a: usize,
+        /// Features per ToA "c".
+        c: usize,
+    },
     #[error(transparent)]
+    /// The GP could not be evaluated.
     Gp(#[from] GpError),
 }
 

@@ -11,23 +11,34 @@ use faer::Mat;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+/// The `format` of a model file.
 pub const MODEL_FORMAT: &str = "catoa-toa-error-model";
+/// The `format_version` this build reads and writes.
 pub const MODEL_FORMAT_VERSION: u32 = 1;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// How a model was trained.
 pub struct TrainingSummary {
     /// "toa" (eq. 12) or "pairwise" (eq. 8).
     pub objective: String,
+    /// Samples (ToAs or pairs).
     pub samples: usize,
+    /// Nodes whose offsets were fitted.
     pub nodes: usize,
+    /// The optimiser's report.
     pub optimisation: OptimisationSummary,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// A trained ζ with its standardisation and the training nodes' offsets (the model file).
 pub struct TrainedModel {
+    /// `MODEL_FORMAT`.
     pub format: String,
+    /// `MODEL_FORMAT_VERSION`.
     pub format_version: u32,
+    /// Kernel family.
     pub kernel: KernelKind,
+    /// Feature standardisation.
     pub standardizer: Standardizer,
     /// The model's internal time unit, s (targets are divided by it before training).
     pub unit_s: f64,
@@ -35,6 +46,7 @@ pub struct TrainedModel {
     pub gp: HeteroSvgp,
     /// Offsets o of the training nodes, s.
     pub node_offsets_s: Vec<f64>,
+    /// How it was trained.
     pub summary: TrainingSummary,
 }
 
@@ -50,18 +62,36 @@ pub struct ZetaPrediction {
 }
 
 #[derive(Debug, thiserror::Error)]
+/// Why a model cannot be read, written or used.
 pub enum ModelError {
     #[error("{path}")]
-    Io { path: String, source: std::io::Error },
+    /// The file could not be read or written.
+    Io {
+        /// The path.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
     #[error("not a catoa model")]
+    /// The file is not a model's JSON.
     Json(#[from] serde_json::Error),
     #[error("model format \"{found}\" is not \"{MODEL_FORMAT}\"")]
-    Format { found: String },
+    /// Another format.
+    Format {
+        /// What the file says.
+        found: String,
+    },
     #[error("model format version {found} is not supported (this build reads version {MODEL_FORMAT_VERSION})")]
-    Version { found: u32 },
+    /// Another format version.
+    Version {
+        /// What the file says.
+        found: u32,
+    },
     #[error("inconsistent model: {0}")]
+    /// The model's parts do not fit together.
     Inconsistent(String),
     #[error(transparent)]
+    /// The GP could not be evaluated.
     Gp(#[from] GpError),
 }
 
@@ -95,6 +125,7 @@ impl TrainedModel {
             .collect())
     }
 
+    /// The model as JSON (floats round-trip exactly).
     pub fn to_json(&self) -> String {
         // Plain data: serialisation cannot fail.
         serde_json::to_string_pretty(self).unwrap_or_default()
@@ -135,11 +166,18 @@ impl TrainedModel {
         Ok(model)
     }
 
+    /// Write the model file.
+    ///
+    /// Returns an error if the file cannot be written.
     pub fn save(&self, path: &Path) -> Result<(), ModelError> {
         std::fs::write(path, self.to_json())
             .map_err(|source| ModelError::Io { path: path.display().to_string(), source })
     }
 
+    /// Read a model file.
+    ///
+    /// Returns an error if it cannot be read, is not a model, has another format or version, or
+    /// its parts do not fit together.
     pub fn load(path: &Path) -> Result<Self, ModelError> {
         let text = std::fs::read_to_string(path)
             .map_err(|source| ModelError::Io { path: path.display().to_string(), source })?;

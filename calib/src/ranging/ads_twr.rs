@@ -7,11 +7,17 @@ use crate::dw1000::{TICK_S, wrapping_delta};
 /// The six timestamps of one exchange between initiator A and responder B (40-bit each).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct DsTwrTimestamps {
+    /// A's poll, sent.
     pub poll_tx: Option<u64>,
+    /// A's poll, received by B.
     pub poll_rx: Option<u64>,
+    /// B's response, sent.
     pub response_tx: Option<u64>,
+    /// B's response, received by A.
     pub response_rx: Option<u64>,
+    /// A's final, sent.
     pub final_tx: Option<u64>,
+    /// A's final, received by B.
     pub final_rx: Option<u64>,
 }
 

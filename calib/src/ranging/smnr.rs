@@ -32,6 +32,7 @@ impl<T: Copy> StampGrid<T> {
     pub fn new(nodes: usize) -> Self {
         StampGrid { nodes, stamps: vec![None; nodes * (nodes + 1)] }
     }
+    /// Nodes.
     pub fn nodes(&self) -> usize {
         self.nodes
     }
@@ -48,18 +49,21 @@ impl<T: Copy> StampGrid<T> {
         self.stamps[slot * self.nodes + node] = Some(timestamp);
         true
     }
+    /// Node `node`'s stamp of the frame in `slot`, if recorded.
     pub fn get(&self, slot: usize, node: usize) -> Option<T> {
         if slot > self.nodes || node >= self.nodes {
             return None;
         }
         self.stamps[slot * self.nodes + node]
     }
+    /// Forget every stamp.
     pub fn clear(&mut self) {
         self.stamps.fill(None);
     }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
+/// How SM-NR estimates.
 pub struct SmnrOptions {
     /// Estimate each node's skew from node 0's two frames (true) or take α = 1 (false).
     pub skew_compensation: bool,
@@ -74,15 +78,20 @@ impl Default for SmnrOptions {
 /// One pair's ToF estimate, i < j.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PairTof {
+    /// The lower node.
     pub i: usize,
+    /// The higher node.
     pub j: usize,
+    /// The ToF estimate, s.
     pub tof_s: f64,
 }
 
 /// What the estimator needs of a timestamp table: the node count and the unwrapped
 /// difference, in ticks, of two stamps (slot, node).
 pub trait StampTable {
+    /// Nodes.
     fn nodes(&self) -> usize;
+    /// Stamp `later` − stamp `earlier` in ticks, unwrapped; `None` if either is missing.
     fn delta(&self, later: (usize, usize), earlier: (usize, usize)) -> Option<f64>;
 }
 

@@ -52,28 +52,66 @@ impl<D, O: Observer<D> + ?Sized> Observer<D> for &mut O {
 }
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+/// What a run did.
 pub struct RunStats {
+    /// Events processed.
     pub events: u64,
+    /// Frames emitted.
     pub frames: u64,
     /// (frame, antenna) receptions computed by the radio, lost ones included.
     pub receptions: u64,
+    /// Simulated time at the end.
     pub end_time: SimTime,
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
+/// Why a simulation stops.
 pub enum SimError {
     #[error(transparent)]
+    /// The protocol does not fit the nodes.
     Protocol(#[from] crate::protocol::ProtocolError),
     #[error("the radio put an arrival at {arrival} before its emission at {emission}")]
-    ArrivalBeforeEmission { arrival: SimTime, emission: SimTime },
+    /// A radio returned an arrival before the emission.
+    ArrivalBeforeEmission {
+        /// True arrival.
+        arrival: SimTime,
+        /// True emission.
+        emission: SimTime,
+    },
     #[error("the radio planned node {node}'s emission at {emission}, before now ({now})")]
-    EmissionInPast { node: NodeId, emission: SimTime, now: SimTime },
+    /// A radio planned an emission in the past.
+    EmissionInPast {
+        /// The node.
+        node: NodeId,
+        /// True emission.
+        emission: SimTime,
+        /// The present.
+        now: SimTime,
+    },
     #[error("{periods} periods of {period_s} s overflow the simulation clock")]
-    TooLong { periods: u64, period_s: f64 },
+    /// The run would overflow the picosecond clock.
+    TooLong {
+        /// Periods asked for.
+        periods: u64,
+        /// The period, s.
+        period_s: f64,
+    },
     #[error("node {node}: reference antenna {antenna} does not exist")]
-    BadReferenceAntenna { node: NodeId, antenna: usize },
+    /// A node names an antenna it does not have.
+    BadReferenceAntenna {
+        /// The node.
+        node: NodeId,
+        /// The antenna.
+        antenna: usize,
+    },
     #[error("an event was scheduled at {at}, before now ({now})")]
-    ScheduledInPast { at: SimTime, now: SimTime },
+    /// An event was scheduled before the present.
+    ScheduledInPast {
+        /// When it was scheduled.
+        at: SimTime,
+        /// The present.
+        now: SimTime,
+    },
 }
 
 enum Event {

@@ -6,7 +6,9 @@
 use crate::time::{PS_PER_S, SimTime};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
+/// A vector in metres.
 pub type Vec3 = Vector3<f64>;
+/// A point in the world frame, metres.
 pub type Point = Point3<f64>;
 
 /// The pose of a body: `world_from_body * point_in_body = point_in_world`.
@@ -17,17 +19,24 @@ fn pose(position: Vec3, yaw_rad: f64) -> Pose {
 }
 
 #[derive(Clone, Debug, PartialEq)]
+/// How a node moves: `world_from_body` at any time.
 pub enum Trajectory {
+    /// Standing still.
     Static {
+        /// Position, m.
         position_m: Vec3,
+        /// Heading about z, rad.
         yaw_rad: f64,
     },
     /// Straight segments through `points_m` at constant `speed_mps`, yaw along the segment.
     /// After the last point the node stops there, or starts over from the first point
     /// (through the closing segment) when `looped`.
     Waypoints {
+        /// The points, m.
         points_m: Vec<Vec3>,
+        /// Speed along the path, m/s.
         speed_mps: f64,
+        /// Start over after the last point.
         looped: bool,
         /// Cumulative arc length at each point, metres (derived once in `waypoints`).
         cumulative_m: Vec<f64>,
@@ -35,30 +44,44 @@ pub enum Trajectory {
     /// A horizontal circle about `center_m`, counter-clockwise at `speed_mps`, starting at
     /// angle `phase_rad`; yaw along the tangent.
     Circle {
+        /// Centre, m.
         center_m: Vec3,
+        /// Radius, m.
         radius_m: f64,
+        /// Speed along the circle, m/s.
         speed_mps: f64,
+        /// Angle of the start on the circle, rad.
         phase_rad: f64,
     },
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
+/// Why a trajectory cannot be built.
 pub enum TrajectoryError {
     #[error("a waypoint trajectory needs at least two points")]
+    /// Fewer than two waypoints.
     TooFewPoints,
     #[error("speed must be positive and finite, got {0} m/s")]
+    /// A speed that is not positive and finite.
     BadSpeed(f64),
     #[error("radius must be positive and finite, got {0} m")]
+    /// A radius that is not positive and finite.
     BadRadius(f64),
     #[error("consecutive waypoints {0} and {1} coincide")]
+    /// Two consecutive waypoints coincide.
     RepeatedPoint(usize, usize),
 }
 
 impl Trajectory {
+    /// Standing at `position_m`, heading 0.
     pub fn stationary(position_m: Vec3) -> Self {
         Trajectory::Static { position_m, yaw_rad: 0.0 }
     }
 
+    /// Straight segments through `points_m`.
+    ///
+    /// Returns an error if there are fewer than two points, two consecutive points coincide, or
+    /// the speed is not positive and finite.
     pub fn waypoints(points_m: Vec<Vec3>, speed_mps: f64, looped: bool) -> Result<Self, TrajectoryError> {
         if points_m.len() < 2 {
             return Err(TrajectoryError::TooFewPoints);
@@ -81,6 +104,9 @@ impl Trajectory {
         Ok(Trajectory::Waypoints { points_m: path, speed_mps, looped, cumulative_m })
     }
 
+    /// A horizontal circle.
+    ///
+    /// Returns an error if the radius or the speed is not positive and finite.
     pub fn circle(center_m: Vec3, radius_m: f64, speed_mps: f64, phase_rad: f64) -> Result<Self, TrajectoryError> {
         if !(radius_m > 0.0 && radius_m.is_finite()) {
             return Err(TrajectoryError::BadRadius(radius_m));
@@ -141,6 +167,7 @@ impl Trajectory {
         }
     }
 
+    /// The body origin in the world at `t`.
     pub fn position_in_world(&self, t: SimTime) -> Point {
         self.world_from_body(t) * Point::origin()
     }

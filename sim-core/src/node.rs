@@ -7,11 +7,13 @@ use crate::time::SimTime;
 pub type NodeId = usize;
 
 #[derive(Clone, Debug, PartialEq)]
+/// One robot: antennas on a body that moves.
 pub struct Node {
     /// Antenna positions in the body frame, metres.
     pub antennas_in_body: Vec<Point>,
     /// The antenna whose timestamps the node's protocol uses (and transmits from).
     pub reference_antenna: usize,
+    /// How the body moves.
     pub trajectory: Trajectory,
 }
 
@@ -21,6 +23,7 @@ impl Node {
         Node { antennas_in_body: vec![Point::origin()], reference_antenna: 0, trajectory }
     }
 
+    /// Antenna `antenna` in the world at `t`.
     pub fn antenna_in_world(&self, antenna: usize, t: SimTime) -> Point {
         self.trajectory.world_from_body(t) * self.antennas_in_body[antenna]
     }
@@ -29,19 +32,24 @@ impl Node {
 /// All nodes of a run, indexed by `NodeId`.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct World {
+    /// The nodes, by id.
     pub nodes: Vec<Node>,
 }
 
 impl World {
+    /// A world of these nodes.
     pub fn new(nodes: Vec<Node>) -> Self {
         World { nodes }
     }
+    /// Nodes.
     pub fn len(&self) -> usize {
         self.nodes.len()
     }
+    /// No nodes.
     pub fn is_empty(&self) -> bool {
         self.nodes.is_empty()
     }
+    /// Antenna `antenna` of `node` in the world at `t`.
     pub fn antenna_in_world(&self, node: NodeId, antenna: usize, t: SimTime) -> Point {
         self.nodes[node].antenna_in_world(antenna, t)
     }

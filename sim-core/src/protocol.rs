@@ -7,7 +7,9 @@ use crate::time::SimDuration;
 /// again in slot N; every node timestamps every frame it hears.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct SmnrSchedule {
+    /// Slot spacing.
     pub slot: SimDuration,
+    /// Period (start to start).
     pub period: SimDuration,
 }
 
@@ -16,35 +18,74 @@ pub struct SmnrSchedule {
 /// `final_delay` (both in the node's own device time, as DW1000 delayed TX).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct DsTwrSchedule {
+    /// (initiator, responder) per exchange.
     pub pairs: Vec<(NodeId, NodeId)>,
     /// Start-to-start spacing of consecutive exchanges.
     pub exchange_spacing: SimDuration,
+    /// Poll to response, device time.
     pub response_delay: SimDuration,
+    /// Response to final, device time.
     pub final_delay: SimDuration,
+    /// Period (start to start).
     pub period: SimDuration,
 }
 
 #[derive(Clone, Debug, PartialEq, Eq)]
+/// A ranging protocol.
 pub enum Protocol {
+    /// Signal-multiplexing network ranging.
     Smnr(SmnrSchedule),
+    /// Asymmetric double-sided TWR.
     DsTwr(DsTwrSchedule),
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
+/// Why a protocol does not fit the nodes.
 pub enum ProtocolError {
     #[error("SM-NR needs at least 2 nodes, got {0}")]
+    /// SM-NR needs two nodes.
     TooFewNodes(usize),
     #[error("durations must be positive")]
+    /// A duration that is not positive.
     NonPositive,
     #[error("the {frames} frames of a period need {needed_s} s (frames × slot) but the period is {period_s} s")]
-    PeriodTooShort { frames: usize, needed_s: f64, period_s: f64 },
+    /// The frames of a period do not fit in it.
+    PeriodTooShort {
+        /// Frames per period.
+        frames: usize,
+        /// Time they need, s.
+        needed_s: f64,
+        /// The period, s.
+        period_s: f64,
+    },
     #[error("the period ({period_s} s) must be under 8.59 s (2^39 ticks) so the 40-bit counter unwraps unambiguously")]
-    PeriodTooLong { period_s: f64 },
+    /// The period does not fit the 40-bit counter's wrap.
+    PeriodTooLong {
+        /// The period, s.
+        period_s: f64,
+    },
     #[error("pair {index} ({a}, {b}) names a node outside 0..{n} or a node with itself")]
-    BadPair { index: usize, a: NodeId, b: NodeId, n: usize },
+    /// A pair names a node that does not exist, or a node twice.
+    BadPair {
+        /// The offending entry.
+        index: usize,
+        /// The initiator.
+        a: NodeId,
+        /// The responder.
+        b: NodeId,
+        /// Nodes.
+        n: usize,
+    },
     #[error("an exchange needs response + final delays ({needed_s} s) plus margin within its spacing ({spacing_s} s)")]
-    ExchangeTooShort { needed_s: f64, spacing_s: f64 },
+    /// An exchange does not fit its spacing.
+    ExchangeTooShort {
+        /// Time they need, s.
+        needed_s: f64,
+        /// The spacing, s.
+        spacing_s: f64,
+    },
     #[error("DS-TWR needs at least one pair")]
+    /// DS-TWR with no pair.
     NoPairs,
 }
 
@@ -53,6 +94,7 @@ pub enum ProtocolError {
 const MAX_PERIOD_PS: i64 = 8_590_000_000_000;
 
 impl Protocol {
+    /// The period.
     pub fn period(&self) -> SimDuration {
         match self {
             Protocol::Smnr(s) => s.period,
@@ -60,6 +102,10 @@ impl Protocol {
         }
     }
 
+    /// Check the protocol against `n_nodes`.
+    ///
+    /// Returns an error if it needs more nodes, a duration is not positive, its frames do not
+    /// fit its period, or a pair names a missing node.
     pub fn validate(&self, n_nodes: usize) -> Result<(), ProtocolError> {
         let period = self.period();
         if period.as_ps() <= 0 {

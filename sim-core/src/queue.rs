@@ -54,15 +54,19 @@ impl<E> Default for EventQueue<E> {
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
 #[error("event scheduled at {at} is before the current time {now}")]
 pub struct ScheduleInPast {
+    /// When it was asked for.
     pub at: SimTime,
+    /// The queue's present.
     pub now: SimTime,
 }
 
 impl<E> EventQueue<E> {
+    /// An empty queue at time zero.
     pub fn new() -> Self {
         EventQueue { heap: BinaryHeap::new(), next_seq: 0, cancelled: HashSet::new(), now: SimTime::ZERO }
     }
 
+    /// An empty queue with room for `n` events.
     pub fn with_capacity(n: usize) -> Self {
         EventQueue { heap: BinaryHeap::with_capacity(n), ..Self::new() }
     }
@@ -124,6 +128,7 @@ impl<E> EventQueue<E> {
         self.heap.len()
     }
 
+    /// No event pending.
     pub fn is_empty(&self) -> bool {
         self.heap.len() == self.cancelled.len()
     }

@@ -15,7 +15,12 @@ pub enum TxNotBefore {
     TrueTime(SimTime),
     /// `delay` (nominal device time) after an earlier device timestamp of the same node,
     /// given as the unwrapped device counter (a DS-TWR reply).
-    AfterDeviceTicks { base_ticks: u64, delay: SimDuration },
+    AfterDeviceTicks {
+        /// The earlier timestamp, unwrapped ticks.
+        base_ticks: u64,
+        /// The delay, in nominal device time.
+        delay: SimDuration,
+    },
 }
 
 /// A delayed transmission fixed in advance.
@@ -35,22 +40,28 @@ pub struct Reception<D> {
     pub arrival: SimTime,
     /// Unwrapped device counter of the RX timestamp, `None` if the frame was lost.
     pub rx_device_ticks: Option<u64>,
+    /// The radio's diagnostics.
     pub diagnostics: D,
 }
 
 /// The emission a receiver is asked about.
 #[derive(Clone, Copy, Debug)]
 pub struct Emission {
+    /// The frame.
     pub frame_id: u64,
+    /// Its period.
     pub period: u64,
+    /// Its sender.
     pub sender: NodeId,
     /// This frame's index among the sender's frames of the period (SM-NR: node 0 sends 0
     /// and 1). With `period` and `sender` it names the frame stably, whatever the node
     /// count: radios key their per-frame random streams on it.
     pub sender_seq: u32,
+    /// The truth about the emission.
     pub tx: TxTruth,
 }
 
+/// A physical layer: plans delayed transmissions and says what each antenna receives.
 pub trait Radio {
     /// What the radio reports per reception besides the timestamp.
     type Diagnostics: Clone;

@@ -14,6 +14,7 @@
 use rand::SeedableRng;
 pub use rand_chacha::ChaCha12Rng as StreamRng;
 
+/// The stream-derivation contract's name, recorded in every summary.
 pub const STREAM_DERIVATION: &str = "catoa-rng-v1";
 
 #[cfg(test)]
@@ -27,6 +28,7 @@ pub struct StreamKey {
 }
 
 impl StreamKey {
+    /// A key with only a label.
     pub fn new(label: &'static str) -> Self {
         StreamKey { label, ids: Vec::new() }
     }
@@ -80,9 +82,11 @@ pub struct RngStreams {
 }
 
 impl RngStreams {
+    /// The streams of one seed.
     pub fn new(seed: u64) -> Self {
         RngStreams { seed }
     }
+    /// The seed.
     pub fn seed(&self) -> u64 {
         self.seed
     }

@@ -16,15 +16,20 @@ pub struct SimTime(i64);
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct SimDuration(i64);
 
+/// Picoseconds per second.
 pub const PS_PER_S: i64 = 1_000_000_000_000;
 
 impl SimTime {
+    /// The start of a run.
     pub const ZERO: SimTime = SimTime(0);
+    /// The latest representable time.
     pub const MAX: SimTime = SimTime(i64::MAX);
 
+    /// From picoseconds.
     pub const fn from_ps(ps: i64) -> Self {
         SimTime(ps)
     }
+    /// In picoseconds.
     pub const fn as_ps(self) -> i64 {
         self.0
     }
@@ -38,26 +43,33 @@ impl SimTime {
         let ps = (s * PS_PER_S as f64).round();
         (ps.is_finite() && ps.abs() < i64::MAX as f64).then_some(SimTime(ps as i64))
     }
+    /// `self + d`, `None` on overflow.
     pub fn checked_add(self, d: SimDuration) -> Option<Self> {
         self.0.checked_add(d.0).map(SimTime)
     }
+    /// `self − d`, `None` on overflow.
     pub fn checked_sub(self, d: SimDuration) -> Option<Self> {
         self.0.checked_sub(d.0).map(SimTime)
     }
+    /// `self − earlier`, `None` on overflow.
     pub fn checked_since(self, earlier: SimTime) -> Option<SimDuration> {
         self.0.checked_sub(earlier.0).map(SimDuration)
     }
 }
 
 impl SimDuration {
+    /// No time.
     pub const ZERO: SimDuration = SimDuration(0);
 
+    /// From picoseconds.
     pub const fn from_ps(ps: i64) -> Self {
         SimDuration(ps)
     }
+    /// In picoseconds.
     pub const fn as_ps(self) -> i64 {
         self.0
     }
+    /// In seconds.
     pub fn as_secs_f64(self) -> f64 {
         self.0 as f64 / PS_PER_S as f64
     }
@@ -65,9 +77,11 @@ impl SimDuration {
     pub fn from_secs_f64(s: f64) -> Option<Self> {
         SimTime::from_secs_f64(s).map(|t| SimDuration(t.0))
     }
+    /// `k × self`, `None` on overflow.
     pub fn checked_mul(self, k: i64) -> Option<Self> {
         self.0.checked_mul(k).map(SimDuration)
     }
+    /// `self + other`, `None` on overflow.
     pub fn checked_add(self, other: SimDuration) -> Option<Self> {
         self.0.checked_add(other.0).map(SimDuration)
     }

@@ -10,13 +10,17 @@ use sim_core::{Emission, Node, Radio, RngStreams, SimTime, Trajectory, TxTruth, 
 /// One row of results/radio/bias-vs-level.csv.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SweepPoint {
+    /// Link length, m.
     pub distance_m: f64,
     /// Means over detected receptions of the register-derived levels, dBm.
     pub rx_level_dbm: f64,
+    /// Mean register-derived first-path level, dBm.
     pub fp_level_dbm: f64,
     /// Mean true received level (link budget), dBm.
     pub true_level_dbm: f64,
+    /// Mean ToA error, m.
     pub toa_error_mean_m: f64,
+    /// Standard deviation of the ToA error, m.
     pub toa_error_std_m: f64,
     /// Share of receptions lost.
     pub loss: f64,

@@ -8,9 +8,13 @@ use std::sync::{Arc, Mutex};
 /// One reception's CIR magnitudes and what the detector made of them.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CapturedCir {
+    /// The frame's period.
     pub period: u64,
+    /// Transmitting node.
     pub tx: NodeId,
+    /// Receiving node.
     pub rx: NodeId,
+    /// Receiving antenna.
     pub rx_antenna: usize,
     /// Index of `magnitude[0]` in the accumulator (window mode holds a part of it).
     pub first_tap: usize,
@@ -27,17 +31,22 @@ pub struct CapturedCir {
 /// Which link to capture, and the captures so far (shared with whoever reads them).
 #[derive(Clone, Debug)]
 pub struct CirProbe {
+    /// Transmitting node.
     pub tx: NodeId,
+    /// Receiving node.
     pub rx: NodeId,
+    /// Receiving antenna.
     pub rx_antenna: usize,
     captured: Arc<Mutex<Vec<CapturedCir>>>,
 }
 
 impl CirProbe {
+    /// A probe of the link tx → rx (that antenna), empty.
     pub fn new(tx: NodeId, rx: NodeId, rx_antenna: usize) -> Self {
         CirProbe { tx, rx, rx_antenna, captured: Arc::default() }
     }
 
+    /// Whether a reception is on the probed link.
     pub fn matches(&self, tx: NodeId, rx: NodeId, rx_antenna: usize) -> bool {
         (self.tx, self.rx, self.rx_antenna) == (tx, rx, rx_antenna)
     }

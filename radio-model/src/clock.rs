@@ -20,6 +20,7 @@ const TICKS_PER_PS_NUM: i128 = 4992;
 const TICKS_PER_PS_DEN: i128 = 78125;
 /// Counter width of timestamps in frames.
 pub const COUNTER_BITS: u32 = 40;
+/// The 40-bit counter's modulus.
 pub const COUNTER_MODULUS: u64 = 1 << COUNTER_BITS;
 /// Delayed TX ignores the low 9 bits of the programmed time (512 ticks ≈ 8.01 ns).
 pub const DELAYED_TX_MASK: u64 = !0x1ff;
@@ -52,15 +53,18 @@ pub struct Clock {
 /// light travel time is not a whole number of ps).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FineTime {
+    /// Whole picoseconds.
     pub t: SimTime,
     /// Extra picoseconds, may be negative or above 1.
     pub sub_ps: f64,
 }
 
 impl FineTime {
+    /// `t` with no fraction.
     pub fn exact(t: SimTime) -> Self {
         FineTime { t, sub_ps: 0.0 }
     }
+    /// `ps` later.
     pub fn plus_ps(self, ps: f64) -> Self {
         FineTime { t: self.t, sub_ps: self.sub_ps + ps }
     }
@@ -98,6 +102,7 @@ impl Clock {
         self.segment(t.as_ps()).skew * 1e6
     }
 
+    /// The counter at t = 0 (the boot offset), ticks.
     pub fn offset_ticks(&self) -> u64 {
         self.offset_ticks
     }

@@ -18,6 +18,7 @@ use std::collections::{HashMap, HashSet};
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+/// How the RX timestamp's error arises.
 pub enum BiasModel {
     /// Timestamp from leading-edge detection on the CIR: the bias emerges.
     #[default]
@@ -30,6 +31,7 @@ pub enum BiasModel {
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+/// How much of the CIR accumulator is simulated tap by tap.
 pub enum CirMode {
     /// All accumulator taps with noise.
     #[default]
@@ -46,34 +48,43 @@ pub struct LinkStates {
     pub nlos_probability: f64,
     /// Pairs declared NLOS / LOS, either order.
     pub nlos_pairs: HashSet<(NodeId, NodeId)>,
+    /// Pairs declared LOS, either order.
     pub los_pairs: HashSet<(NodeId, NodeId)>,
 }
 
 /// Everything about the DW1000 radio that is the same for all nodes.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Dw1000Config {
+    /// Pulse repetition frequency.
     pub prf: Prf,
     /// Preamble symbols accumulated (RXPACC).
     pub rxpacc: u16,
+    /// How much of the accumulator is simulated.
     pub cir: CirMode,
+    /// How the timestamp error arises.
     pub bias_model: BiasModel,
+    /// Transmit power, dBm.
     pub tx_power_dbm: f64,
     /// Gain of each antenna (TX and RX), dBi.
     pub antenna_gain_dbi: f64,
     /// Noise per tap and preamble symbol on the RX-level scale, dBm.
     pub noise_dbm: f64,
+    /// Leading-edge detection.
     pub lde: LdeParams,
     /// Probability that a detected frame is dropped anyway.
     pub extra_loss_probability: f64,
     /// A moving link re-draws its small-scale fading every this much path travelled, m.
     pub coherence_distance_m: f64,
+    /// Channel parameters of LOS links.
     pub los: ChannelParams,
+    /// Channel parameters of NLOS links.
     pub nlos: ChannelParams,
     /// LOS links: the direct path carries this many dB more energy than all other rays
     /// together (a Rician K-factor; 802.15.4a's LOS sets give the direct ray no special
     /// weight, which leaves DW1000 first-path levels 7–10 dB under the RX level, the
     /// chip's own NLOS signature). `None` keeps the set as drawn.
     pub los_k_factor_db: Option<f64>,
+    /// Which pairs are NLOS.
     pub links: LinkStates,
     /// Level at which the chip's fixed first-path offset makes the LDE read true, dBm:
     /// the detector's lead there is folded into the timestamp (as a manufacturer's
@@ -128,7 +139,9 @@ const PROFILE_LEAD: usize = 8;
 const RAY_FLOOR: f64 = 1e-6;
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+/// What only the simulator knows about one reception.
 pub struct RxTruth {
+    /// Whether the link is LOS.
     pub los: bool,
     /// True received level at the antenna (link budget, this antenna's gain error included), dBm.
     pub rx_power_dbm: f64,
@@ -138,7 +151,9 @@ pub struct RxTruth {
     /// bias (noise-free detection − true first path, incl. the chip's fixed offset),
     /// detection noise (the rest); their sum is the error before tick quantisation.
     pub antenna_delay_error_s: f64,
+    /// Detection bias, s (see above).
     pub detection_bias_s: f64,
+    /// Detection noise, s (see above).
     pub detection_noise_s: f64,
 }
 
@@ -147,8 +162,11 @@ pub struct RxTruth {
 pub struct RxDiagnostics {
     /// `None` when the frame was lost.
     pub registers: Option<Registers>,
+    /// Received level from the registers, dBm (NaN when lost).
     pub rx_level_dbm: f64,
+    /// First-path level from the registers, dBm (NaN when lost).
     pub fp_level_dbm: f64,
+    /// The truth.
     pub truth: RxTruth,
 }
 
@@ -163,6 +181,7 @@ struct Link {
     profile: Vec<f64>,
 }
 
+/// The DW1000 radio model (docs/physics.md §3–4).
 pub struct Dw1000Radio {
     cfg: Dw1000Config,
     hardware: Vec<NodeHardware>,
@@ -185,6 +204,7 @@ fn db_to_power(db: f64) -> f64 {
 }
 
 impl Dw1000Radio {
+    /// A radio of these nodes' hardware drawing from `streams`.
     pub fn new(cfg: Dw1000Config, hardware: Vec<NodeHardware>, streams: RngStreams) -> Self {
         let pulse = Pulse::new(cfg.pulse_half_width_s);
         let taps = cfg.prf.taps();
@@ -210,6 +230,7 @@ impl Dw1000Radio {
         }
     }
 
+    /// The nodes' hardware.
     pub fn hardware(&self) -> &[NodeHardware] {
         &self.hardware
     }
@@ -219,6 +240,7 @@ impl Dw1000Radio {
         self.cir_probe = probe;
     }
 
+    /// Its configuration.
     pub fn config(&self) -> &Dw1000Config {
         &self.cfg
     }
@@ -327,11 +349,14 @@ impl Radio for Dw1000Radio {
 
 /// A radio that can be either model, so one run path serves both.
 pub enum AnyRadio {
+    /// The ideal radio.
     Ideal(crate::ideal::IdealRadio),
+    /// The DW1000 model.
     Dw1000(Box<Dw1000Radio>),
 }
 
 impl AnyRadio {
+    /// The nodes' hardware.
     pub fn hardware(&self) -> &[NodeHardware] {
         match self {
             AnyRadio::Ideal(r) => r.hardware(),

@@ -26,18 +26,23 @@ impl Default for ClockConfig {
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
+/// Why hardware settings are refused.
 pub enum HardwareError {
     #[error("skew_ppm_max must be in [0, 1000), got {0}")]
+    /// A skew bound outside [0, 1000) ppm.
     BadSkew(f64),
     #[error("skew random walk must be ≥ 0 ppm/√s with a positive step, got {0} ppm/√s, step {1} s")]
+    /// A negative random walk or a non-positive step.
     BadWalk(f64, f64),
     #[error("hardware spread values must be finite and ≥ 0")]
+    /// A negative or non-finite spread.
     BadSpread,
 }
 
 /// A node's drawn hardware: what the simulator knows and the node does not.
 #[derive(Clone, Debug, PartialEq)]
 pub struct NodeHardware {
+    /// The node's clock.
     pub clock: Clock,
     /// Skew at t = 0, ppm (the whole story unless the random walk is on).
     pub initial_skew_ppm: f64,
@@ -47,6 +52,7 @@ pub struct NodeHardware {
     pub rx_delay_s: Vec<f64>,
     /// What the firmware adds to TX timestamps / subtracts from RX timestamps, ticks.
     pub tx_delay_configured_ticks: u64,
+    /// What the firmware subtracts from RX timestamps, ticks.
     pub rx_delay_configured_ticks: u64,
     /// Receiver gain error per antenna, dB (shifts every level the antenna sees).
     pub rx_gain_offset_db: Vec<f64>,
@@ -97,6 +103,9 @@ impl HardwareSpread {
         }
     }
 
+    /// Check the settings.
+    ///
+    /// Returns an error if the skew bound or the random walk is out of range.
     pub fn validate(&self) -> Result<(), HardwareError> {
         let ok = |x: f64| x >= 0.0 && x.is_finite();
         if !(ok(self.antenna_delay_mean_s)
@@ -139,6 +148,9 @@ impl HardwareSpread {
 }
 
 impl ClockConfig {
+    /// Check the settings.
+    ///
+    /// Returns an error if a spread is negative or not finite.
     pub fn validate(&self) -> Result<(), HardwareError> {
         if !(0.0..1000.0).contains(&self.skew_ppm_max) {
             return Err(HardwareError::BadSkew(self.skew_ppm_max));

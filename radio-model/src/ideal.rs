@@ -7,14 +7,17 @@ use crate::hardware::NodeHardware;
 use crate::propagation::arrival_time;
 use sim_core::{Emission, NodeId, Radio, Reception, TxNotBefore, TxPlan, World};
 
+/// A radio with no channel and no receiver error: only the clocks err.
 pub struct IdealRadio {
     hardware: Vec<NodeHardware>,
 }
 
 impl IdealRadio {
+    /// An ideal radio of these nodes' hardware.
     pub fn new(hardware: Vec<NodeHardware>) -> Self {
         IdealRadio { hardware }
     }
+    /// The nodes' hardware.
     pub fn hardware(&self) -> &[NodeHardware] {
         &self.hardware
     }

@@ -7,8 +7,11 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FirstClusterRise {
+    /// γ_rise, ns.
     pub gamma_rise_ns: f64,
+    /// γ1, ns.
     pub gamma1_ns: f64,
+    /// χ.
     pub chi: f64,
 }
 
@@ -28,17 +31,21 @@ pub struct ChannelParams {
     pub cluster_rate: f64,
     /// Ray arrival rates λ1, λ2 (1/ns) and the mixing probability β of λ1.
     pub lambda1: f64,
+    /// λ2, 1/ns.
     pub lambda2: f64,
+    /// β: the probability of λ1.
     pub beta: f64,
     /// Cluster decay Γ, ns.
     pub cluster_decay_ns: f64,
     /// Intra-cluster decay γ_l = k_γ T_l + γ0, ns.
     pub gamma0_ns: f64,
+    /// k_γ.
     pub k_gamma: f64,
     /// Cluster shadowing std σ_cl, dB.
     pub sigma_cluster_db: f64,
     /// Nakagami m-factor: log-normal, mean m0 and std m̂0 in dB (m = 10^(X/10)).
     pub m0_db: f64,
+    /// m̂0, dB.
     pub m0_hat_db: f64,
     /// A deterministic m for the first ray of each cluster (CM3: 3), if any.
     pub first_ray_m: Option<f64>,
@@ -132,6 +139,7 @@ impl ChannelParams {
         first_cluster_delayed: false,
     };
 
+    /// A named 802.15.4a set: "cm1" … "cm4"; `None` for any other name.
     pub fn preset(name: &str) -> Option<ChannelParams> {
         match name {
             "cm1" => Some(Self::CM1),

@@ -9,10 +9,13 @@ use rand::{Rng, RngExt};
 use rand_distr::{Distribution, Exp, Gamma, Normal, Poisson};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
+/// One multipath component.
 pub struct Ray {
     /// Delay after the geometric (direct-path) arrival, ns.
     pub delay_ns: f64,
+    /// Complex amplitude (energy-normalised realisation).
     pub amplitude: Complex64,
+    /// The cluster it belongs to.
     pub cluster: u16,
 }
 
@@ -23,13 +26,16 @@ pub struct Cluster {
     pub start_ns: f64,
     /// Ω_l: mean cluster energy, shadowing included, before normalisation.
     pub omega: f64,
+    /// Its intra-cluster decay γ_l, ns.
     pub gamma_ns: f64,
 }
 
 #[derive(Clone, Debug, PartialEq)]
+/// One drawn channel impulse response.
 pub struct Realization {
     /// Sorted by delay.
     pub rays: Vec<Ray>,
+    /// The clusters drawn.
     pub clusters: Vec<Cluster>,
     /// Σ|a|² of the rays as drawn (before `normalise`).
     pub energy: f64,

@@ -4,10 +4,13 @@
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+/// Pulse repetition frequency.
 pub enum Prf {
     #[serde(rename = "16")]
+    /// 16 MHz.
     Mhz16,
     #[serde(rename = "64")]
+    /// 64 MHz.
     Mhz64,
 }
 

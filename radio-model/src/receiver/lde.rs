@@ -8,11 +8,13 @@
 use std::ops::Range;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
+/// Leading-edge detection settings (docs/physics.md §3).
 pub struct LdeParams {
     /// Noise threshold multiplier.
     pub ntm: f64,
     /// Peak (max-noise) multiplier.
     pub pmult: f64,
+    /// How far back from the peak the first path is searched, taps.
     pub search_back_taps: usize,
 }
 
@@ -23,13 +25,16 @@ impl Default for LdeParams {
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
+/// What the detector found.
 pub struct Detection {
     /// First-path index in taps (interpolated, not yet fixed point).
     pub fp_index: f64,
+    /// The peak's tap.
     pub peak_tap: usize,
 }
 
 impl LdeParams {
+    /// The detection threshold: max(NTM × STD_NOISE, PMULT × MAX_NOISE).
     pub fn threshold(&self, std_noise: f64, max_noise: f64) -> f64 {
         (self.ntm * std_noise).max(self.pmult * max_noise)
     }

@@ -11,6 +11,7 @@ use num_complex::Complex64;
 pub const TAP_S: f64 = 64.0 / crate::clock::TICK_HZ;
 
 #[derive(Clone, Debug)]
+/// The received pulse shape, sampled on the tap grid.
 pub struct Pulse {
     /// Half width W in taps.
     half_width_taps: f64,
@@ -28,6 +29,7 @@ pub struct Pulse {
 const TABLE_STEPS: f64 = 256.0;
 
 impl Pulse {
+    /// A pulse of half width `half_width_s`.
     pub fn new(half_width_s: f64) -> Self {
         let w = half_width_s / TAP_S;
         // ∫ cos⁴(πt/2W) dt over [−W, W] = 3W/4 (in taps): the energy per unit tap spacing.

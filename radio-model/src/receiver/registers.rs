@@ -9,9 +9,13 @@ pub struct Registers {
     pub fp_index: u16,
     /// Magnitudes at ⌊FP_INDEX⌋ + 3, + 2, + 1.
     pub fp_ampl1: u16,
+    /// Magnitude at ⌊FP_INDEX⌋ + 2.
     pub fp_ampl2: u16,
+    /// Magnitude at ⌊FP_INDEX⌋ + 1.
     pub fp_ampl3: u16,
+    /// STD_NOISE.
     pub std_noise: u16,
+    /// MAX_NOISE.
     pub max_noise: u16,
     /// Σ|CIR|² over the channel region, scaled by 2^-17 (16-bit, saturating).
     pub cir_pwr: u16,
@@ -20,6 +24,7 @@ pub struct Registers {
 }
 
 impl Registers {
+    /// FP_INDEX in taps.
     pub fn fp_index_taps(&self) -> f64 {
         self.fp_index as f64 / 64.0
     }

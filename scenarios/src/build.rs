@@ -151,6 +151,7 @@ pub fn world(s: &Scenario, streams: &RngStreams) -> Result<World, BuildError> {
     Ok(World::new(nodes))
 }
 
+/// The clock settings of a scenario.
 pub fn clock_config(s: &Scenario) -> ClockConfig {
     ClockConfig {
         skew_ppm_max: s.clocks.skew_ppm_max,
@@ -200,6 +201,7 @@ pub fn dw1000_config(s: &Scenario) -> Dw1000Config {
     }
 }
 
+/// The hardware spread of a scenario (none when `hardware.spread` is false).
 pub fn hardware_spread(s: &Scenario) -> HardwareSpread {
     let h = s.hardware.clone().unwrap_or_default();
     if !h.spread {

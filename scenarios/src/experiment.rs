@@ -20,33 +20,51 @@ use serde::Serialize;
 use sim_core::RngStreams;
 
 #[derive(Debug, thiserror::Error)]
+/// Why an experiment cannot be run.
 pub enum ExperimentError {
     #[error(transparent)]
+    /// A topology's simulation failed.
     Run(#[from] RunError),
     #[error("no pair measurement with diagnostics: every frame was lost, or the radio is not the DW1000")]
+    /// No pair measurement.
     NoData,
     #[error(transparent)]
+    /// A baseline could not be fitted.
     Fit(#[from] FitError),
     #[error("training the CATOA model failed")]
+    /// CATOA could not be trained.
     Train(#[from] TrainError),
     #[error("warm-start scenario")]
+    /// The warm-start scenario does not load.
     WarmScenario(#[from] crate::load::ScenarioError),
     #[error("{0}: not a warm-start experiment")]
+    /// The named warm-start scenario is not a warm start.
     NotWarmStart(std::path::PathBuf),
     #[error("the warm-start scenario's methods must include {0}")]
+    /// The warm start lacks a method the cold start needs.
     WarmStartLacks(Method),
     #[error("cold start failed")]
+    /// The cold start (eq. 9) failed.
     ColdStart(#[from] calib::cold_start::ColdStartError),
     #[error("{method}: no test period could be localized ({periods} failed)")]
-    Localization { method: String, periods: usize },
+    /// No test period could be localized.
+    Localization {
+        /// The method.
+        method: String,
+        /// Test periods that failed.
+        periods: usize,
+    },
 }
 
 /// One method's test errors and their statistics.
 #[derive(Clone, Debug, Serialize)]
 pub struct MethodResult {
+    /// The method.
     pub name: String,
     #[serde(skip)]
+    /// Test errors (corrected − true), m.
     pub errors_m: Vec<f64>,
+    /// Their statistics.
     pub stats: ErrorStats,
     /// For methods with a variance.
     pub uncertainty: Option<UncertaintyStats>,
@@ -54,15 +72,22 @@ pub struct MethodResult {
     pub skipped: usize,
     /// Those skips by reason (`calib::baselines::Skip::reason`).
     pub skipped_by_reason: std::collections::BTreeMap<&'static str, usize>,
+    /// Fitted parameters.
     pub parameters: usize,
 }
 
 #[derive(Clone, Debug)]
+/// An experiment's results, before they are written.
 pub struct ExperimentResult {
+    /// Topologies simulated.
     pub topologies: usize,
+    /// Training pairs.
     pub train_pairs: usize,
+    /// Test pairs.
     pub test_pairs: usize,
+    /// Per method.
     pub methods: Vec<MethodResult>,
+    /// The trained CATOA model, when catoa ran.
     pub model: Option<TrainedModel>,
     /// The summary of each topology's simulation.
     pub runs: Vec<crate::summary::Summary>,
@@ -72,6 +97,7 @@ pub struct ExperimentResult {
     pub localization: Vec<(String, f64)>,
     /// Test periods whose localization failed, per method (cold start).
     pub localization_failures: Vec<(String, usize)>,
+    /// "warm_start", "cold_start" or "training_periods".
     pub kind: &'static str,
     /// Training-periods experiments: cold-start RMSE per method against the count.
     pub curve: Option<Curve>,
@@ -212,6 +238,7 @@ pub fn run_experiment(
 }
 
 impl ExperimentResult {
+    /// What summary.json records of it.
     pub fn summary(&self) -> ExperimentSummary {
         let rmse = |n: &str| self.methods.iter().find(|m| m.name == n).map(|m| m.stats.rmse);
         ExperimentSummary {

@@ -9,15 +9,46 @@ use std::path::{Path, PathBuf};
 use toml::de::{DeTable, DeValue};
 
 #[derive(Debug, thiserror::Error)]
+/// Why a scenario cannot be loaded: each names the file (or argument), line and key.
 pub enum ScenarioError {
     #[error("{file}: cannot read scenario")]
-    Io { file: PathBuf, source: std::io::Error },
+    /// The file cannot be read.
+    Io {
+        /// The file.
+        file: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
     #[error("{file}:{line}:{column}: TOML syntax error: {message}")]
-    Syntax { file: PathBuf, line: usize, column: usize, message: String },
+    /// Not TOML.
+    Syntax {
+        /// The file.
+        file: PathBuf,
+        /// Its 1-based line.
+        line: usize,
+        /// Its 1-based column.
+        column: usize,
+        /// What is wrong.
+        message: String,
+    },
     #[error("{location}: key `{key}`: {message}")]
-    Invalid { location: String, key: String, message: String },
+    /// A key with a wrong value or type.
+    Invalid {
+        /// File:line:column or `--set ARG`.
+        location: String,
+        /// The key.
+        key: String,
+        /// What is wrong.
+        message: String,
+    },
     #[error("{origin}: {message}")]
-    BadOverride { origin: String, message: String },
+    /// A `--set` that cannot be applied.
+    BadOverride {
+        /// Where it came from.
+        origin: String,
+        /// What is wrong.
+        message: String,
+    },
 }
 
 /// One `--set key.path=value` override, value in TOML syntax.
@@ -25,7 +56,9 @@ pub enum ScenarioError {
 pub struct Override {
     /// Where the override came from, as errors name it: `--set ARG`, or a sweep file's line.
     pub origin: String,
+    /// The dotted key, split.
     pub path: Vec<String>,
+    /// The value.
     pub value: toml::Value,
 }
 

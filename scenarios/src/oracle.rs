@@ -15,6 +15,7 @@ fn link(m: &PairMeasurement) -> (usize, usize, i64) {
     (m.i.min(m.j), m.i.max(m.j), (m.true_range_m * 1000.0).round() as i64)
 }
 
+/// The oracle's truth from the test pairs: each link's mean error over the test set.
 pub struct TestMeanTruth {
     means: BTreeMap<(usize, usize, i64), f64>,
 }

@@ -9,28 +9,57 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
+/// Why a run's output directory cannot be written.
 pub enum OutputError {
     #[error(transparent)]
+    /// The experiment failed.
     Experiment(#[from] crate::experiment::ExperimentError),
     #[error(transparent)]
+    /// A chart could not be drawn.
     Plot(#[from] crate::plot::PlotError),
     #[error(transparent)]
+    /// The scenario does not load.
     Scenario(#[from] ScenarioError),
     #[error(transparent)]
+    /// The run failed.
     Run(#[from] RunError),
     #[error("{path}")]
-    Io { path: PathBuf, source: std::io::Error },
+    /// A file could not be written.
+    Io {
+        /// The path.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
     #[error("on-node calibration needs protocol.kind = \"smnr\" and radio.kind = \"dw1000\"")]
+    /// On-node calibration of another protocol or radio.
     CalibrationNeedsSmnrDw1000,
     #[error("the offsets file has {offsets} offsets, the scenario {nodes} nodes")]
-    OffsetCount { offsets: usize, nodes: usize },
+    /// The offsets file and the scenario disagree on the node count.
+    OffsetCount {
+        /// Offsets in the file.
+        offsets: usize,
+        /// Nodes in the scenario.
+        nodes: usize,
+    },
     #[error("the model takes {model} features, this scenario's nodes give {scenario} ({antennas} antennas)")]
-    FeatureCount { model: usize, scenario: usize, antennas: usize },
+    /// The model and the scenario disagree on the features.
+    FeatureCount {
+        /// Features the model takes.
+        model: usize,
+        /// Features the scenario's nodes give.
+        scenario: usize,
+        /// Antennas per node.
+        antennas: usize,
+    },
     #[error("the model cannot run on a node")]
+    /// The model cannot be turned into on-node calibrators.
     Calibrator(#[source] calib::model::ModelError),
     #[error("{0}: a calibration experiment cannot be watched (--rerun); watch a plain scenario")]
+    /// Experiments cannot be watched.
     WatchExperiment(PathBuf),
     #[error("{0}: exists and is not a catoa output directory (no summary.json); refusing to replace it")]
+    /// The output path holds something else.
     NotOurs(PathBuf),
 }
 
@@ -89,6 +118,7 @@ fn experiment_truth(scenario: &crate::Scenario) -> Result<(String, String), Outp
     Ok((nodes, antennas_csv(hardware)))
 }
 
+/// nodes.csv's header.
 pub const NODES_HEADER: &str = "node,skew_ppm,offset_ticks,x_m,y_m,z_m";
 /// Per-antenna hardware truth: true delays (s), the firmware's configured delays (ticks),
 /// receiver gain error (dB), NTM error.

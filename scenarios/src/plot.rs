@@ -6,17 +6,23 @@ use std::sync::Once;
 
 #[derive(Debug, thiserror::Error)]
 #[error("{path}: cannot draw the chart: {message}")]
+/// A chart that could not be drawn.
 pub struct PlotError {
+    /// The file.
     pub path: String,
+    /// What went wrong.
     pub message: String,
 }
 
 /// One curve: points, an optional ±band around them, a colour.
 pub struct Series<'a> {
+    /// Legend label.
     pub name: &'a str,
+    /// (x, y).
     pub points: Vec<(f64, f64)>,
     /// (x, low, high) for a shaded band.
     pub band: Vec<(f64, f64, f64)>,
+    /// Colour.
     pub color: RGBColor,
     /// Draw markers at the points as well as the line.
     pub markers: bool,

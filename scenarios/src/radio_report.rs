@@ -9,13 +9,22 @@ use radio_model::receiver::aps011;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+/// bias-vs-level.csv's header.
 pub const BIAS_HEADER: &str = "distance_m,rx_level_dbm,fp_level_dbm,toa_error_mean_m,toa_error_std_m";
 
 #[derive(Debug, thiserror::Error)]
+/// Why the radio characterisation cannot be written.
 pub enum ReportError {
     #[error("{path}")]
-    Io { path: PathBuf, source: std::io::Error },
+    /// A file could not be written.
+    Io {
+        /// The path.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
     #[error(transparent)]
+    /// The chart could not be drawn.
     Plot(#[from] PlotError),
 }
 
@@ -24,6 +33,7 @@ pub fn sweep_distances() -> Vec<f64> {
     std::iter::once(1.0).chain((1..=30).map(|k| 2.0 * k as f64)).collect()
 }
 
+/// bias-vs-level.csv's rows.
 pub fn bias_csv(points: &[SweepPoint]) -> String {
     let mut s = format!("{BIAS_HEADER}\n");
     for p in points {

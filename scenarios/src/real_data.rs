@@ -11,36 +11,55 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
+/// Why a dataset evaluation cannot be written.
 pub enum RealDataError {
     #[error(transparent)]
+    /// The import failed.
     Dataset(#[from] DatasetError),
     #[error(transparent)]
+    /// The cross-validation failed.
     Cv(#[from] CvError),
     #[error(transparent)]
+    /// A chart could not be drawn.
     Plot(#[from] PlotError),
     #[error("{0}: no row could be imported (see the skipped counts: {1})")]
+    /// Every row was skipped.
     NoRows(PathBuf, String),
     #[error("{path}")]
-    Io { path: PathBuf, source: std::io::Error },
+    /// A file could not be written.
+    Io {
+        /// The path.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
     #[error("{0}: exists and is not a catoa dataset-eval directory (no summary.json); refusing to replace it")]
+    /// The output path holds something else.
     NotOurs(PathBuf),
 }
 
 /// summary.json of a dataset evaluation.
 #[derive(Clone, Debug, Serialize)]
 pub struct DatasetSummary {
+    /// The directory evaluated.
     pub dataset: String,
+    /// Folds.
     pub folds: usize,
+    /// What the folds group by.
     pub grouped_by: &'static str,
     /// Rows imported (used).
     pub rows: usize,
     /// Skipped rows by reason.
     pub skipped: BTreeMap<String, usize>,
+    /// The import report.
     pub import: ImportReport,
+    /// Per method, m.
     pub ranging_rmse_m: BTreeMap<String, f64>,
+    /// Per method, m.
     pub ranging_mean_error_m: BTreeMap<String, f64>,
     /// Methods with a variance only.
     pub nll: BTreeMap<String, f64>,
+    /// Methods with a variance only.
     pub coverage_95: BTreeMap<String, f64>,
 }
 

@@ -14,23 +14,32 @@ use std::collections::BTreeMap;
 use std::io::Write;
 
 #[derive(Debug, thiserror::Error)]
+/// Why a run fails.
 pub enum RunError {
     #[error("cannot build the scenario")]
+    /// The scenario cannot be built.
     Build(#[from] crate::build::BuildError),
     #[error("simulation failed")]
+    /// The simulation stopped.
     Sim(#[from] sim_core::SimError),
     #[error("writing the trace failed")]
+    /// trace.csv could not be written.
     Trace(#[from] std::io::Error),
 }
 
 /// What a run produced.
 pub struct RunOutput {
+    /// summary.json's content.
     pub summary: Summary,
+    /// Every central estimate with its truth.
     pub samples: Vec<RangeSample>,
     /// Per-node estimates (distributed mode), when asked for.
     pub distributed: Option<Vec<NodeEstimate>>,
+    /// The world simulated.
     pub world: World,
+    /// The nodes' drawn hardware.
     pub hardware: Vec<NodeHardware>,
+    /// The engine's counts.
     pub stats: RunStats,
 }
 
@@ -49,6 +58,7 @@ impl Observer<Diag> for Fanout<'_> {
     }
 }
 
+/// The SM-NR estimator's settings of a scenario.
 pub fn smnr_options(s: &Scenario) -> SmnrOptions {
     SmnrOptions { skew_compensation: s.protocol.skew_compensation() }
 }

@@ -5,22 +5,30 @@ use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// A scenario file (scenarios/README.md documents every key).
 pub struct Scenario {
     /// Used for the default output directory results/<name>/.
     pub name: String,
     #[serde(default)]
+    /// Seed of every random stream.
     pub seed: u64,
+    /// Periods to simulate (per topology).
     pub periods: u64,
+    /// The nodes.
     pub nodes: NodesSpec,
     #[serde(default)]
+    /// The ranging protocol.
     pub protocol: ProtocolSpec,
     #[serde(default)]
+    /// The radio.
     pub radio: RadioSpec,
     /// DW1000 radio only.
     pub hardware: Option<HardwareSpec>,
     #[serde(default)]
+    /// The clocks.
     pub clocks: ClocksSpec,
     #[serde(default)]
+    /// What to write.
     pub output: OutputSpec,
     /// Calibration experiment over the run(s): split, methods, model.
     pub experiment: Option<ExperimentSpec>,
@@ -42,6 +50,7 @@ pub struct ExperimentSpec {
     /// Any of "raw", "shalaby2023", "per-pair", "catoa", "oracle".
     pub methods: Vec<Method>,
     #[serde(default)]
+    /// The CATOA model.
     pub model: ModelSpec,
     /// Cold start: the warm-start scenario whose model (ζ) and shalaby2023 spline the new
     /// nodes inherit, relative to this file.
@@ -64,7 +73,9 @@ pub struct ExperimentSpec {
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+/// Which experiment.
 pub enum ExperimentKind {
+    /// Positions known: fit and score every method on a split of the pairs.
     WarmStart,
     /// New nodes, ζ inherited, positions unknown: o from the first `training_periods`.
     ColdStart,
@@ -79,15 +90,19 @@ fn default_training_periods() -> u64 {
 #[serde(deny_unknown_fields)]
 pub struct ModelSpec {
     #[serde(default = "default_inducing_b")]
+    /// Inducing points of b.
     pub inducing_b: usize,
     #[serde(default = "default_inducing_g")]
+    /// Inducing points of g.
     pub inducing_g: usize,
     /// "ard" or "isotropic_unit" (the paper's kernel).
     #[serde(default)]
     pub kernel: calib::model::KernelKind,
     #[serde(default = "default_iterations")]
+    /// Adam steps at most.
     pub iterations: usize,
     #[serde(default = "default_learning_rate")]
+    /// Adam's step size.
     pub learning_rate: f64,
     /// Minibatch size; absent for full batch.
     pub batch_size: Option<usize>,
@@ -129,13 +144,17 @@ pub const METHODS: [Method; 5] = [Method::Raw, Method::Shalaby2023, Method::PerP
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// The nodes.
 pub struct NodesSpec {
+    /// How many.
     pub count: u32,
     /// Antenna offsets in the body frame, metres.
     #[serde(default = "default_antennas")]
     pub antennas_m: Vec<[f64; 3]>,
     #[serde(default)]
+    /// The antenna whose stamps the protocol uses.
     pub reference_antenna: usize,
+    /// Where they stand.
     pub placement: PlacementSpec,
     /// Nodes that move; the others stay at their placement.
     #[serde(default)]
@@ -152,58 +171,87 @@ fn default_antennas() -> Vec<[f64; 3]> {
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+/// Where the nodes stand.
 pub enum PlacementSpec {
     /// One position per node.
-    Explicit { positions_m: Vec<[f64; 3]> },
+    Explicit {
+        /// Positions, m.
+        positions_m: Vec<[f64; 3]>,
+    },
     /// A family of rectangles (the paper's warm-start geometry): for each k, four nodes on
     /// the corners of a (k·base_m) × (aspect · k·base_m) rectangle at height z. Each k is one
     /// topology, simulated for `periods` periods with the same nodes.
     Rectangles {
+        /// k = 1 side, m.
         base_m: f64,
+        /// The sizes k.
         k: Vec<u32>,
         #[serde(default = "default_aspect")]
+        /// Height over width.
         aspect: f64,
         #[serde(default)]
+        /// Height of all nodes, m.
         z_m: f64,
     },
     /// Several explicit topologies (one position list each), simulated one after another.
-    Topologies { positions_m: Vec<Vec<[f64; 3]>> },
+    Topologies {
+        /// Positions, m.
+        positions_m: Vec<Vec<[f64; 3]>>,
+    },
     /// Four nodes on the corners of a width × height rectangle at height z, counter-clockwise
     /// from the origin (the paper's warm-start geometry).
     Rectangle {
+        /// Side along x, m.
         width_m: f64,
+        /// Side along y, m.
         height_m: f64,
         #[serde(default)]
+        /// Height of all nodes, m.
         z_m: f64,
     },
     /// Uniform in an axis-aligned box, from stream ("placement", node).
-    RandomBox { min_m: [f64; 3], max_m: [f64; 3] },
+    RandomBox {
+        /// Lower corner, m.
+        min_m: [f64; 3],
+        /// Upper corner, m.
+        max_m: [f64; 3],
+    },
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+/// How a node moves.
 pub enum MotionSpec {
     /// Horizontal circle, counter-clockwise, starting at angle `phase_rad` from +x.
     Circle {
+        /// The node.
         node: usize,
         /// Default: the node's placement.
         center_m: Option<[f64; 3]>,
+        /// Radius, m.
         radius_m: f64,
+        /// Speed, m/s.
         speed_mps: f64,
         #[serde(default)]
+        /// Start angle from +x, rad.
         phase_rad: f64,
     },
     /// Straight segments through the points at constant speed.
     Waypoints {
+        /// The node.
         node: usize,
+        /// The points, m.
         points_m: Vec<[f64; 3]>,
+        /// Speed, m/s.
         speed_mps: f64,
         #[serde(default)]
+        /// Start over after the last point.
         looped: bool,
     },
 }
 
 impl MotionSpec {
+    /// The node that moves.
     pub fn node(&self) -> usize {
         match self {
             MotionSpec::Circle { node, .. } | MotionSpec::Waypoints { node, .. } => *node,
@@ -213,9 +261,12 @@ impl MotionSpec {
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+/// Which protocol.
 pub enum ProtocolKind {
     #[default]
+    /// SM-NR.
     Smnr,
+    /// Asymmetric DS-TWR.
     DsTwr,
 }
 
@@ -225,6 +276,7 @@ pub enum ProtocolKind {
 #[serde(deny_unknown_fields)]
 pub struct ProtocolSpec {
     #[serde(default)]
+    /// Which protocol.
     pub kind: ProtocolKind,
     /// Periods per second.
     #[serde(default = "default_rate_hz")]
@@ -259,18 +311,23 @@ impl Default for ProtocolSpec {
 }
 
 impl ProtocolSpec {
+    /// SM-NR slot spacing, s.
     pub fn slot_s(&self) -> f64 {
         self.slot_s.unwrap_or(1e-3)
     }
+    /// Whether SM-NR compensates skews.
     pub fn skew_compensation(&self) -> bool {
         self.skew_compensation.unwrap_or(true)
     }
+    /// DS-TWR exchange spacing, s.
     pub fn exchange_spacing_s(&self) -> f64 {
         self.exchange_spacing_s.unwrap_or(3e-3)
     }
+    /// DS-TWR poll-to-response delay, s.
     pub fn response_delay_s(&self) -> f64 {
         self.response_delay_s.unwrap_or(0.5e-3)
     }
+    /// DS-TWR response-to-final delay, s.
     pub fn final_delay_s(&self) -> f64 {
         self.final_delay_s.unwrap_or(0.8e-3)
     }
@@ -300,6 +357,7 @@ fn yes() -> bool {
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+/// Which radio.
 pub enum RadioKind {
     /// Geometric time of flight, no detection error, no loss.
     #[default]
@@ -314,25 +372,37 @@ pub enum RadioKind {
 #[serde(deny_unknown_fields)]
 pub struct RadioSpec {
     #[serde(default)]
+    /// Which radio.
     pub kind: RadioKind,
     /// Pulse repetition frequency, MHz: 16 or 64.
     pub prf_mhz: Option<u32>,
+    /// Preamble symbols accumulated.
     pub rxpacc: Option<u16>,
     /// "full" | "window".
     pub cir: Option<radio_model::CirMode>,
     /// "lde" | "aps011" | "none".
     pub bias_model: Option<radio_model::BiasModel>,
+    /// Transmit power, dBm.
     pub tx_power_dbm: Option<f64>,
+    /// Antenna gain, dBi.
     pub antenna_gain_dbi: Option<f64>,
+    /// Noise per tap and symbol, dBm.
     pub noise_dbm: Option<f64>,
+    /// LDE noise threshold multiplier.
     pub ntm: Option<f64>,
+    /// LDE peak multiplier.
     pub pmult: Option<f64>,
+    /// LDE search back from the peak, taps.
     pub search_back_taps: Option<usize>,
+    /// Probability that a detected frame is dropped.
     pub extra_loss_probability: Option<f64>,
+    /// Re-draw moving links' fading every this far, m.
     pub coherence_distance_m: Option<f64>,
+    /// Level at which the detector reads true, dBm.
     pub lde_reference_level_dbm: Option<f64>,
     /// Rician K-factor of LOS links: direct-path energy over the rest, dB (default 3).
     pub los_k_factor_db: Option<f64>,
+    /// The channel sets and NLOS links.
     pub channel: Option<ChannelSpec>,
 }
 
@@ -370,13 +440,16 @@ pub struct ChannelSpec {
     pub nlos: Option<String>,
     /// The parameter sets named "custom" (every key of a set, see the README).
     pub custom_los: Option<radio_model::channel::ChannelParams>,
+    /// The NLOS set named "custom".
     pub custom_nlos: Option<radio_model::channel::ChannelParams>,
     /// Each pair not listed below is NLOS with this probability.
     #[serde(default)]
     pub nlos_probability: f64,
     #[serde(default)]
+    /// Pairs that are NLOS.
     pub nlos_pairs: Vec<[usize; 2]>,
     #[serde(default)]
+    /// Pairs that are LOS.
     pub los_pairs: Vec<[usize; 2]>,
 }
 
@@ -388,14 +461,19 @@ pub struct HardwareSpec {
     #[serde(default = "yes")]
     pub spread: bool,
     #[serde(default = "default_delay_mean_s")]
+    /// Mean true delay per side, s.
     pub antenna_delay_mean_s: f64,
     #[serde(default = "default_delay_std_s")]
+    /// Spread of the delays, s.
     pub antenna_delay_std_s: f64,
     #[serde(default = "default_gain_std_db")]
+    /// Receiver gain error spread, dB.
     pub rx_gain_std_db: f64,
     #[serde(default = "default_ntm_std")]
+    /// NTM spread.
     pub ntm_std: f64,
     #[serde(default = "default_configured_ticks")]
+    /// The delay the firmware assumes, ticks.
     pub configured_delay_ticks: u64,
 }
 
@@ -430,14 +508,19 @@ impl Default for HardwareSpec {
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// The nodes' clocks.
 pub struct ClocksSpec {
     #[serde(default = "default_skew_ppm_max")]
+    /// Skews uniform in ± this, ppm.
     pub skew_ppm_max: f64,
     #[serde(default = "yes")]
+    /// Random 40-bit boot offsets.
     pub random_offset: bool,
     #[serde(default)]
+    /// Skew random walk, ppm/√s.
     pub skew_walk_ppm_per_sqrt_s: f64,
     #[serde(default = "default_walk_step_s")]
+    /// Its step, s.
     pub skew_walk_step_s: f64,
 }
 
@@ -456,6 +539,7 @@ impl Default for ClocksSpec {
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// What a run writes.
 pub struct OutputSpec {
     /// Write trace.csv (one row per frame × receiving antenna).
     #[serde(default = "yes")]

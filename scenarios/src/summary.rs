@@ -7,18 +7,29 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 
 #[derive(Clone, Debug, Serialize, PartialEq)]
+/// summary.json of a run or an experiment.
 pub struct Summary {
+    /// The scenario's name.
     pub scenario: String,
+    /// Its seed.
     pub seed: u64,
+    /// Nodes.
     pub nodes: u32,
+    /// Periods.
     pub periods: u64,
+    /// "smnr" or "ds_twr".
     pub protocol: &'static str,
+    /// "ideal" or "dw1000".
     pub radio: &'static str,
+    /// The RNG contract (`catoa-rng-v1`).
     pub rng: &'static str,
+    /// Frames emitted.
     pub frames: u64,
+    /// Receptions (frames × receiving antennas).
     pub receptions: u64,
     /// Receptions lost on the receiver's reference antenna (the ones ranging uses).
     pub lost_receptions: u64,
+    /// Range estimates.
     pub range_estimates: u64,
     /// Pair-periods without an estimate (a missing frame).
     pub missing_estimates: u64,
@@ -26,7 +37,9 @@ pub struct Summary {
     pub counter_wraps: u64,
     /// Per method: root-mean-square of (estimated − true) range, m.
     pub ranging_rmse_m: BTreeMap<String, f64>,
+    /// Per method: mean (estimated − true) range, m.
     pub ranging_mean_error_m: BTreeMap<String, f64>,
+    /// Per method: largest |estimated − true| range, m.
     pub ranging_max_abs_error_m: BTreeMap<String, f64>,
     /// File name of the trace in the output directory, if written.
     pub trace: Option<String>,
@@ -48,17 +61,24 @@ pub struct Summary {
 /// summary.json's `curve`: ranging RMSE per method against the number of training periods.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct Curve {
+    /// The counts.
     pub training_periods: Vec<u64>,
+    /// Per method, one RMSE per count, m.
     pub ranging_rmse_m: std::collections::BTreeMap<String, Vec<f64>>,
 }
 
 /// What summary.json records of an experiment beside the per-method RMSE.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct ExperimentSummary {
+    /// "warm_start", "cold_start" or "training_periods".
     pub kind: &'static str,
+    /// Topologies simulated.
     pub topologies: usize,
+    /// Training pairs.
     pub train_pairs: usize,
+    /// Test pairs.
     pub test_pairs: usize,
+    /// Per method.
     pub methods: Vec<MethodSummary>,
     /// catoa's RMSE over the oracle's, when both ran.
     pub catoa_over_oracle: Option<f64>,
@@ -79,12 +99,19 @@ pub struct ExperimentSummary {
 }
 
 #[derive(Clone, Debug, Serialize, PartialEq)]
+/// One method's scores in summary.json.
 pub struct MethodSummary {
+    /// The method.
     pub name: String,
+    /// Its error statistics.
     pub stats: ErrorStats,
+    /// Its variance's calibration (methods with one).
     pub uncertainty: Option<UncertaintyStats>,
+    /// Test pairs it could not correct.
     pub skipped: usize,
     #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    /// Those by reason.
     pub skipped_by_reason: std::collections::BTreeMap<&'static str, usize>,
+    /// Fitted parameters.
     pub parameters: usize,
 }

@@ -16,14 +16,31 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 #[derive(Debug, thiserror::Error)]
+/// Why a sweep cannot be run or written.
 pub enum SweepError {
     #[error(transparent)]
+    /// The sweep or a run's scenario does not load.
     Scenario(#[from] ScenarioError),
     #[error("run {run} ({point})")]
-    Run { run: usize, point: String, source: Box<OutputError> },
+    /// A run failed.
+    Run {
+        /// The run's index.
+        run: usize,
+        /// The grid point.
+        point: String,
+        /// The cause.
+        source: Box<OutputError>,
+    },
     #[error("{path}")]
-    Io { path: PathBuf, source: std::io::Error },
+    /// A file could not be written.
+    Io {
+        /// The path.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
     #[error("{0}: exists and is not a catoa sweep directory (no aggregate.json); refusing to replace it")]
+    /// The output path holds something else.
     NotOurs(PathBuf),
 }
 
@@ -60,24 +77,34 @@ struct SeedRange {
 /// One run of a sweep: its grid point, seed and the scenario as it will run.
 #[derive(Clone, Debug)]
 pub struct SweepRun {
+    /// Its index in the expanded sweep.
     pub index: usize,
     /// Index of the grid point (runs with the same point differ only in seed).
     pub point: usize,
     /// (dotted key, value) of the grid point, in the sweep file's key order.
     pub values: Vec<(String, toml::Value)>,
+    /// Its seed.
     pub seed: u64,
+    /// The scenario as it runs.
     pub scenario: Scenario,
 }
 
 /// A sweep ready to run: every run's scenario loaded and validated.
 #[derive(Clone, Debug)]
 pub struct Sweep {
+    /// The sweep's name.
     pub name: String,
+    /// The sweep file.
     pub file: PathBuf,
+    /// The scenario it sweeps.
     pub scenario_file: PathBuf,
+    /// The grid's dotted keys.
     pub keys: Vec<String>,
+    /// Seeds per grid point.
     pub seeds: Vec<u64>,
+    /// Every run, grid point-major.
     pub runs: Vec<SweepRun>,
+    /// The sweep file's text (copied to the output).
     pub text: String,
 }
 
@@ -213,22 +240,30 @@ pub fn load_sweep(file: &Path, overrides: &[Override]) -> Result<Sweep, Scenario
 /// One run's result.
 #[derive(Clone, Debug, Serialize)]
 pub struct SweepRow {
+    /// The run's index.
     pub run: usize,
+    /// Its grid point.
     pub point: usize,
+    /// Its seed.
     pub seed: u64,
     /// The grid point: dotted key → value.
     pub values: BTreeMap<String, toml::Value>,
+    /// Its summary.json.
     pub summary: Summary,
 }
 
 /// Mean and two-sided 95 % Student-t interval of one metric over a grid point's seeds.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct Aggregate {
+    /// Seeds.
     pub n: usize,
+    /// Mean.
     pub mean: f64,
     /// Sample standard deviation (n − 1); NaN for n = 1.
     pub std: f64,
+    /// Lower end of the 95 % interval.
     pub ci95_low: f64,
+    /// Upper end of the 95 % interval.
     pub ci95_high: f64,
 }
 
@@ -319,12 +354,17 @@ fn csv_field(v: &toml::Value) -> String {
 /// The aggregate per grid point and metric, in row order.
 #[derive(Clone, Debug, Serialize)]
 pub struct PointAggregate {
+    /// The grid point.
     pub point: usize,
+    /// Its values.
     pub values: BTreeMap<String, toml::Value>,
+    /// Its seeds.
     pub seeds: Vec<u64>,
+    /// Per metric.
     pub metrics: BTreeMap<String, Aggregate>,
 }
 
+/// Aggregate rows by grid point and metric.
 pub fn aggregate_points(rows: &[SweepRow]) -> Vec<PointAggregate> {
     let mut points: Vec<PointAggregate> = Vec::new();
     let mut samples: Vec<BTreeMap<String, Vec<f64>>> = Vec::new();

@@ -12,33 +12,49 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
+/// Why `catoa train` or `catoa calibrate` cannot run.
 pub enum ToolError {
     #[error(transparent)]
+    /// The scenario does not load.
     Scenario(#[from] ScenarioError),
     #[error(transparent)]
+    /// The warm-start experiment failed.
     Experiment(#[from] ExperimentError),
     #[error(transparent)]
+    /// The run failed.
     Run(#[from] RunError),
     #[error(transparent)]
+    /// The model cannot be read or written.
     Model(#[from] ModelError),
     #[error(transparent)]
+    /// The cold start failed.
     ColdStart(#[from] ColdStartError),
     #[error("{0}")]
+    /// A scenario or file the command cannot take.
     Usage(String),
     #[error("{path}")]
-    Io { path: PathBuf, source: std::io::Error },
+    /// A file could not be written.
+    Io {
+        /// The path.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
     #[error(
         "--strict: the cold start raises {} concern(s), nothing written:\n  {}",
         .0.len(),
         .0.iter().map(|c| c.to_string()).collect::<Vec<_>>().join("\n  ")
     )]
+    /// `--strict` and the quality gate raised concerns.
     Concerns(Vec<Concern>),
 }
 
 /// A cold start's result as written by `catoa calibrate` and read by `catoa run --offsets`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct OffsetsFile {
+    /// `OFFSETS_FORMAT`.
     pub format: String,
+    /// 1.
     pub format_version: u32,
     /// o per node, s.
     pub offsets_s: Vec<f64>,
@@ -48,7 +64,9 @@ pub struct OffsetsFile {
     pub offsets_std_s: Option<Vec<f64>>,
     /// Estimated positions (arbitrary frame), m.
     pub positions_m: Vec<Vec<f64>>,
+    /// Levenberg–Marquardt iterations.
     pub iterations: usize,
+    /// Whether the fit converged.
     pub converged: bool,
     /// RMS of the range residuals of the fit, m.
     pub residual_rms_m: f64,
@@ -77,9 +95,13 @@ pub struct CalibrateOptions {
     pub strict: bool,
 }
 
+/// The `format` of an offsets file.
 pub const OFFSETS_FORMAT: &str = "catoa-offsets";
 
 impl OffsetsFile {
+    /// Read an offsets file.
+    ///
+    /// Returns an error if it cannot be read, is not an offsets file or has another version.
     pub fn load(path: &Path) -> Result<Self, ToolError> {
         let text =
             std::fs::read_to_string(path).map_err(|source| ToolError::Io { path: path.to_path_buf(), source })?;

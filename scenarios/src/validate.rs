@@ -5,8 +5,11 @@ use crate::build::protocol_of;
 use crate::schema::{Method, MotionSpec, PlacementSpec, ProtocolKind, RadioKind, Scenario};
 
 #[derive(Debug, Clone, PartialEq)]
+/// A scenario that parses but cannot run: the key and why.
 pub struct ValidationError {
+    /// The dotted key.
     pub key: String,
+    /// Why.
     pub message: String,
 }
 
@@ -22,10 +25,14 @@ fn positive(key: &str, x: f64, unit: &str) -> Result<(), ValidationError> {
     if x > 0.0 && x.is_finite() { Ok(()) } else { fail(key, format!("must be positive and finite ({unit}), got {x}")) }
 }
 
+/// Most nodes a scenario may have.
 pub const MAX_NODES: u32 = 1024;
 /// Longest simulated span, s (SimTime holds ±106 days; keep well inside).
 pub const MAX_DURATION_S: f64 = 30.0 * 86_400.0;
 
+/// Check a parsed scenario.
+///
+/// Returns an error naming the first key whose value cannot run.
 pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
     if s.name.is_empty() || s.name.contains(['/', '\\']) || s.name.starts_with('.') {
         return fail(

@@ -12,6 +12,8 @@ use calib::ranging::{SmnrOptions, SmnrPeriodF64, smnr_pair_tof_s, smnr_tofs};
 use sim_core::{Frame, FrameKind, NodeId, Observer, RxRecord, TxTruth, World};
 use std::collections::BTreeMap;
 
+/// The distributed mode with on-node calibration (the paper's Fig. 4): each node calibrates
+/// its own receptions before sharing its stamps.
 pub struct CalibratedSmnr<'w> {
     world: &'w World,
     prf: Prf,
@@ -30,6 +32,7 @@ pub struct CalibratedSmnr<'w> {
 }
 
 impl<'w> CalibratedSmnr<'w> {
+    /// Calibrate each node with its own calibrator (indexed by node).
     pub fn new(world: &'w World, prf: Prf, options: SmnrOptions, calibrators: Vec<OnNodeCalibrator>) -> Self {
         let n = world.len();
         CalibratedSmnr {

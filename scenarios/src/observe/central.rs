@@ -9,6 +9,7 @@ use sim_core::{Frame, FrameKind, Observer, Protocol, RxRecord, SimTime, TxTruth,
 /// One antenna's diagnostics of one SM-NR reception.
 type AntennaDiag = Option<radio_model::RxDiagnostics>;
 
+/// The central estimator: every frame's stamps in one table per period, ranges per pair.
 pub struct CentralRanging<'w> {
     world: &'w World,
     /// Sets the constant A of the RX-level feature.
@@ -20,6 +21,7 @@ pub struct CentralRanging<'w> {
     smnr: SmnrPeriod,
     slot_emission: Vec<Option<SimTime>>,
     exchanges: Vec<(DsTwrTimestamps, Option<SimTime>)>,
+    /// Every estimate with its truth, in order.
     pub samples: Vec<RangeSample>,
     /// Pair-periods for which no estimate could be made.
     pub missing: u64,

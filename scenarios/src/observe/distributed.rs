@@ -12,22 +12,30 @@ use std::collections::BTreeMap;
 /// A range one node computed from its own view.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NodeEstimate {
+    /// The node that estimated.
     pub node: NodeId,
+    /// The period.
     pub period: u64,
+    /// The lower node.
     pub i: usize,
+    /// The higher node.
     pub j: usize,
+    /// The ToF estimate, s.
     pub tof_s: f64,
 }
 
+/// Every node's own SM-NR estimates, from only the stamps it heard or was sent.
 pub struct DistributedSmnr {
     nodes: usize,
     options: SmnrOptions,
     /// views[node][period] for the periods still open.
     views: Vec<BTreeMap<u64, SmnrPeriod>>,
+    /// Every node's estimates, in order.
     pub estimates: Vec<NodeEstimate>,
 }
 
 impl DistributedSmnr {
+    /// For `nodes` nodes.
     pub fn new(nodes: usize, options: SmnrOptions) -> Self {
         DistributedSmnr { nodes, options, views: vec![BTreeMap::new(); nodes], estimates: Vec::new() }
     }

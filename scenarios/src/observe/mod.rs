@@ -29,22 +29,34 @@ pub fn antenna_registers(d: &Diag) -> Option<calib::features::AntennaRegisters> 
 /// antenna), and the truth of each reception.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PairDiagnostics {
+    /// Features of ToA "a".
     pub features_a: Vec<f64>,
+    /// Features of ToA "c".
     pub features_c: Vec<f64>,
+    /// First-path level of ToA "a", dBm.
     pub fp_power_a_dbm: f64,
+    /// First-path level of ToA "c", dBm.
     pub fp_power_c_dbm: f64,
+    /// Received level of ToA "a", dBm.
     pub rx_level_a_dbm: f64,
+    /// Received level of ToA "c", dBm.
     pub rx_level_c_dbm: f64,
+    /// The truth of ToA "a".
     pub truth_a: radio_model::RxTruth,
+    /// The truth of ToA "c".
     pub truth_c: radio_model::RxTruth,
 }
 
 /// One range estimate beside its truth.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RangeSample {
+    /// The period.
     pub period: u64,
+    /// The lower node.
     pub i: usize,
+    /// The higher node.
     pub j: usize,
+    /// The ToF estimate, s.
     pub tof_s: f64,
     /// Distance between the two reference antennas at `truth_time`.
     pub true_range_m: f64,
@@ -73,9 +85,11 @@ impl RangeSample {
         })
     }
 
+    /// c × the ToF estimate, m.
     pub fn range_m(&self) -> f64 {
         self.tof_s * radio_model::SPEED_OF_LIGHT_MPS
     }
+    /// Estimated − true range, m.
     pub fn error_m(&self) -> f64 {
         self.range_m() - self.true_range_m
     }

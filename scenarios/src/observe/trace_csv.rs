@@ -4,6 +4,7 @@ use super::Diag;
 use sim_core::{Frame, Observer, RxRecord, TxTruth};
 use std::io::Write;
 
+/// trace.csv's header (scenarios/README.md documents each column).
 pub const TRACE_HEADER: &str = "period,frame,kind,slot,tx_node,tx_antenna,tx_timestamp_ticks,tx_true_ps,tx_x_m,tx_y_m,tx_z_m,\
 rx_node,rx_antenna,rx_timestamp_ticks,rx_true_ps,rx_x_m,rx_y_m,rx_z_m,\
 fp_index,fp_ampl1,fp_ampl2,fp_ampl3,std_noise,max_noise,cir_pwr,rxpacc,rx_level_dbm,fp_level_dbm,\
@@ -13,10 +14,12 @@ los,rx_power_true_dbm,fp_snr_true_db,antenna_delay_error_s,detection_bias_s,dete
 pub struct TraceCsv<W: Write> {
     out: W,
     error: Option<std::io::Error>,
+    /// Rows written.
     pub rows: u64,
 }
 
 impl<W: Write> TraceCsv<W> {
+    /// Write trace.csv to `out`.
     pub fn new(mut out: W) -> Self {
         let error = writeln!(out, "{TRACE_HEADER}").err();
         TraceCsv { out, error, rows: 0 }

@@ -25,12 +25,16 @@ pub enum Sink {
 }
 
 #[derive(Debug, thiserror::Error)]
+/// Why a run cannot be watched.
 pub enum VizError {
     #[error("--rerun {0}: expected save=PATH.rrd, spawn or connect[=URL]")]
+    /// A `--rerun` sink that is not save=, spawn or connect.
     BadSink(String),
     #[error("--rerun-cir {0}: expected TX,RX (two different node ids below {1})")]
+    /// A `--rerun-cir` link that is not two node ids below the count.
     BadLink(String, usize),
     #[error("rerun: {0}")]
+    /// The rerun SDK failed.
     Rerun(String),
 }
 
@@ -146,6 +150,7 @@ impl PairRange {
     }
 }
 
+/// The extra observer that streams a run to rerun (it reads the simulation, never feeds back).
 pub struct RerunLogger<'w> {
     rec: RecordingStream,
     world: &'w World,

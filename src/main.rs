@@ -316,7 +316,9 @@ mod watch {
         let text = toml::to_string(&s)?;
         let mut logger =
             viz::logger::RerunLogger::new(rec, &world, &protocol, central, s.periods, &text, method, probe.clone())?;
-        let options = scenarios::DirOptions { catoa, observer: Some(&mut logger), cir_probe: probe };
+        // The run simulates this same world (no second copy beside it).
+        let options =
+            scenarios::DirOptions { catoa, observer: Some(&mut logger), cir_probe: probe, world: Some(&world) };
         let result = scenarios::run_to_dir(scenario_file, overrides, out, options)?;
         logger.finish()?;
         Ok(result)

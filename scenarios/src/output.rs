@@ -134,6 +134,8 @@ pub struct DirOptions<'a> {
     pub observer: Option<&'a mut dyn sim_core::Observer<crate::observe::Diag>>,
     /// A CIR probe for the DW1000 radio. Experiments take none.
     pub cir_probe: Option<radio_model::CirProbe>,
+    /// The scenario's world, when the caller has built it already (see `RunOptions::world`).
+    pub world: Option<&'a sim_core::World>,
 }
 
 /// Load `scenario_file` with `overrides`, run it (or its experiment) and write `out` (default
@@ -149,7 +151,7 @@ pub fn run_to_dir(
     out: Option<&Path>,
     options: DirOptions<'_>,
 ) -> Result<(PathBuf, Summary), OutputError> {
-    let DirOptions { catoa, observer: mut extra, cir_probe } = options;
+    let DirOptions { catoa, observer: mut extra, cir_probe, world } = options;
     let scenario = load(scenario_file, overrides)?;
     if scenario.experiment.is_some() && (extra.is_some() || cir_probe.is_some()) {
         return Err(OutputError::WatchExperiment(scenario_file.to_path_buf()));
@@ -174,11 +176,17 @@ pub fn run_to_dir(
             let output = match &catoa {
                 None => crate::run::run_scenario(
                     &scenario,
-                    RunOptions { trace, observer: extra.take(), cir_probe: cir_probe.clone(), ..Default::default() },
+                    RunOptions {
+                        trace,
+                        observer: extra.take(),
+                        cir_probe: cir_probe.clone(),
+                        world,
+                        ..Default::default()
+                    },
                 )?,
                 Some((model, offsets_s)) => {
-                    let (output, errors) =
-                        run_calibrated_on_nodes(&scenario, trace, model, offsets_s, extra.take(), cir_probe.clone())?;
+                    let given = Given { observer: extra.take(), cir_probe: cir_probe.clone(), world };
+                    let (output, errors) = run_calibrated_on_nodes(&scenario, trace, model, offsets_s, given)?;
                     let st = calib::metrics::error_stats(&errors);
                     let mut output = output;
                     output.summary.ranging_rmse_m.insert("catoa".into(), st.rmse);
@@ -222,6 +230,13 @@ pub fn run_to_dir(
     Ok((dir, summary))
 }
 
+/// What a caller of `run_to_dir` hands on to the calibrated run.
+struct Given<'a> {
+    observer: Option<&'a mut dyn sim_core::Observer<crate::observe::Diag>>,
+    cir_probe: Option<radio_model::CirProbe>,
+    world: Option<&'a sim_core::World>,
+}
+
 /// Run `scenario` in the distributed mode with on-node calibration (the paper's Fig. 4): each
 /// simulated node applies the on-node calibrator with its own offset to the frames it
 /// receives, before sharing its stamps. Returns the run and the range errors (m) of every
@@ -231,9 +246,9 @@ fn run_calibrated_on_nodes(
     trace: Option<&mut dyn Write>,
     model: &calib::model::TrainedModel,
     offsets_s: &[f64],
-    extra: Option<&mut dyn sim_core::Observer<crate::observe::Diag>>,
-    cir_probe: Option<radio_model::CirProbe>,
+    given: Given<'_>,
 ) -> Result<(crate::RunOutput, Vec<f64>), OutputError> {
+    let Given { observer: extra, cir_probe, world: given_world } = given;
     use crate::schema::{ProtocolKind, RadioKind};
     let nodes = scenario.nodes.count as usize;
     if scenario.protocol.kind != ProtocolKind::Smnr || scenario.radio.kind != RadioKind::Dw1000 {
@@ -255,22 +270,29 @@ fn run_calibrated_on_nodes(
         .map(|&o| calib::calibrator::OnNodeCalibrator::new(model, o))
         .collect::<Result<Vec<_>, _>>()
         .map_err(OutputError::Calibrator)?;
-    let streams = sim_core::RngStreams::new(scenario.seed);
-    let world = crate::build::world(scenario, &streams).map_err(|e| OutputError::Run(RunError::Build(e)))?;
+    let built;
+    let world = match given_world {
+        Some(w) => w,
+        None => {
+            let streams = sim_core::RngStreams::new(scenario.seed);
+            built = crate::build::world(scenario, &streams).map_err(|e| OutputError::Run(RunError::Build(e)))?;
+            &built
+        }
+    };
     let prf = crate::build::prf(scenario);
     let mut on_nodes =
-        crate::observe::calibrated::CalibratedSmnr::new(&world, prf, crate::run::smnr_options(scenario), calibrators);
+        crate::observe::calibrated::CalibratedSmnr::new(world, prf, crate::run::smnr_options(scenario), calibrators);
     let output = match extra {
         Some(x) => {
             let mut both = (&mut on_nodes, x);
             crate::run::run_scenario(
                 scenario,
-                RunOptions { trace, observer: Some(&mut both), cir_probe, ..Default::default() },
+                RunOptions { trace, observer: Some(&mut both), cir_probe, world: Some(world), ..Default::default() },
             )?
         }
         None => crate::run::run_scenario(
             scenario,
-            RunOptions { trace, observer: Some(&mut on_nodes), cir_probe, ..Default::default() },
+            RunOptions { trace, observer: Some(&mut on_nodes), cir_probe, world: Some(world), ..Default::default() },
         )?,
     };
     let truth: std::collections::HashMap<(u64, usize, usize), f64> =

@@ -70,9 +70,12 @@ pub struct RunOptions<'t, 'o> {
     pub trace: Option<&'t mut dyn Write>,
     /// Also run every node's own SM-NR estimator (`RunOutput::distributed`).
     pub distributed: bool,
-    /// One more observer of the run (built on the same world: `build::world` with the
-    /// scenario's streams gives an identical one).
+    /// One more observer of the run.
     pub observer: Option<&'o mut dyn Observer<Diag>>,
+    /// The scenario's world, when the caller has built it already (for an observer that
+    /// borrows it): it must be `build::world` of this scenario with its seed's streams. The
+    /// run then simulates this one instead of building its own.
+    pub world: Option<&'o World>,
     /// The DW1000 radio copies one link's CIR here (for visualisation); other radios ignore it.
     pub cir_probe: Option<radio_model::CirProbe>,
 }
@@ -82,10 +85,17 @@ pub struct RunOptions<'t, 'o> {
 /// Returns an error if the scenario cannot be built into a simulation, the simulation fails,
 /// or the trace cannot be written.
 pub fn run_scenario(s: &Scenario, options: RunOptions<'_, '_>) -> Result<RunOutput, RunError> {
-    let RunOptions { trace, distributed, observer: extra, cir_probe } = options;
+    let RunOptions { trace, distributed, observer: extra, cir_probe, world: given } = options;
     let streams = RngStreams::new(s.seed);
     let protocol = build::protocol_of(&s.protocol)?;
-    let world = build::world(s, &streams).map_err(RunError::Build)?;
+    let built;
+    let world = match given {
+        Some(w) => w,
+        None => {
+            built = build::world(s, &streams)?;
+            &built
+        }
+    };
     let duration_s = protocol.period().as_secs_f64() * s.periods as f64;
     let mut radio = build::radio(s, &streams, duration_s).map_err(RunError::Build)?;
     if let radio_model::AnyRadio::Dw1000(r) = &mut radio {
@@ -93,7 +103,7 @@ pub fn run_scenario(s: &Scenario, options: RunOptions<'_, '_>) -> Result<RunOutp
     }
 
     let options = smnr_options(s);
-    let mut central = CentralRanging::new(&world, &protocol, options, build::prf(s));
+    let mut central = CentralRanging::new(world, &protocol, options, build::prf(s));
     let mut trace_csv = trace.map(TraceCsv::new);
     let mut per_node =
         (distributed && s.protocol.kind == ProtocolKind::Smnr).then(|| DistributedSmnr::new(world.len(), options));
@@ -108,7 +118,7 @@ pub fn run_scenario(s: &Scenario, options: RunOptions<'_, '_>) -> Result<RunOutp
         if let Some(x) = extra {
             observers.push(x);
         }
-        sim_core::run(&world, &mut radio, &protocol, s.periods, &mut Fanout(observers))?
+        sim_core::run(world, &mut radio, &protocol, s.periods, &mut Fanout(observers))?
     };
     let trace_written = match trace_csv {
         Some(t) => {
@@ -163,7 +173,7 @@ pub fn run_scenario(s: &Scenario, options: RunOptions<'_, '_>) -> Result<RunOutp
         summary,
         samples: central.samples,
         distributed: per_node.map(|d| d.estimates),
-        world,
+        world: world.clone(),
         hardware,
         stats,
     })

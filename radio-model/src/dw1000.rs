@@ -4,11 +4,12 @@
 
 mod receive;
 
-use crate::channel::{ChannelParams, Realization, realize};
+use crate::antenna::{AntennaPattern, PatternSpec, angles};
+use crate::channel::{ChannelParams, Ray, Realization, Surfaces, UwbChannel, realize};
 use crate::hardware::NodeHardware;
 use crate::ideal::plan_delayed_tx;
 use crate::receiver::accumulator::render;
-use crate::receiver::{LdeParams, Prf, Pulse, Registers, TAP_S};
+use crate::receiver::{Agc, LdeParams, Prf, Pulse, Registers, TAP_S};
 use num_complex::Complex64;
 use rand::RngExt;
 use rand_distr::{Distribution, StandardNormal};
@@ -92,6 +93,19 @@ pub struct Dw1000Config {
     pub lde_reference_level_dbm: f64,
     /// Half width of the pulse, s.
     pub pulse_half_width_s: f64,
+    /// The UWB channel: its carrier sets the specular rays' phases and Fresnel coefficients
+    /// (path loss and pulse width are set from it where the scenario is built).
+    pub uwb_channel: UwbChannel,
+    /// Deterministic reflectors (image method), added to the diffuse multipath.
+    pub surfaces: Surfaces,
+    /// Gain control and the reported-level compression; `None` keeps the accumulator linear.
+    pub agc: Option<Agc>,
+    /// Antenna gain and group delay against direction; the default is isotropic.
+    pub pattern: PatternSpec,
+    /// Boresight of each antenna as a yaw in the body frame, rad (shorter lists repeat 0).
+    pub antenna_boresight_rad: Vec<f64>,
+    /// Noise of the carrier recovery's clock offset estimate, ppm (1σ).
+    pub carrier_offset_noise_ppm: f64,
 }
 
 impl Default for Dw1000Config {
@@ -113,6 +127,12 @@ impl Default for Dw1000Config {
             links: LinkStates::default(),
             lde_reference_level_dbm: -77.0,
             pulse_half_width_s: 2e-9,
+            uwb_channel: UwbChannel::Ch2,
+            surfaces: Surfaces::None,
+            agc: None,
+            pattern: PatternSpec::default(),
+            antenna_boresight_rad: Vec::new(),
+            carrier_offset_noise_ppm: 0.02,
         }
     }
 }
@@ -155,6 +175,9 @@ pub struct RxTruth {
     pub detection_bias_s: f64,
     /// Detection noise, s (see above).
     pub detection_noise_s: f64,
+    /// Group delay of both antennas' patterns along the direct path, s (in the timestamp,
+    /// outside the three parts above).
+    pub pattern_delay_s: f64,
 }
 
 /// What the DW1000 reports for one reception, and its truth.
@@ -166,6 +189,10 @@ pub struct RxDiagnostics {
     pub rx_level_dbm: f64,
     /// First-path level from the registers, dBm (NaN when lost).
     pub fp_level_dbm: f64,
+    /// The carrier recovery's estimate of the sender's clock rate over the receiver's, less
+    /// one (what the carrier integrator reports, before its register's quantisation; NaN
+    /// when lost).
+    pub clock_offset_ratio: f64,
     /// The truth.
     pub truth: RxTruth,
 }
@@ -179,6 +206,13 @@ struct Link {
     /// tap `PROFILE_LEAD` (coherent sum of the rays), for the part of CIR_PWR outside the
     /// noisy window.
     profile: Vec<f64>,
+    /// Both antennas' pattern gain along the direct path, dB.
+    pattern_gain_db: f64,
+    /// Both antennas' pattern group delay along the direct path, s.
+    pattern_delay_s: f64,
+    /// Energy of the coherent sum of all rays against the realisation without specular rays
+    /// (1 without them): what the gain control sees.
+    input_energy_ratio: f64,
 }
 
 /// The DW1000 radio model (docs/physics.md §3–4).
@@ -197,10 +231,38 @@ pub struct Dw1000Radio {
     reference_lead_taps: f64,
     /// Captures of one link's CIR, when asked for.
     cir_probe: Option<crate::cir_probe::CirProbe>,
+    /// Each node's antenna patterns.
+    patterns: Vec<Vec<AntennaPattern>>,
 }
 
 fn db_to_power(db: f64) -> f64 {
     10f64.powf(db / 10.0)
+}
+
+/// Accumulated amplitude of a unit-energy ray and the accumulated noise per tap, for a
+/// reception whose rays carry `level_dbm` and whose gain control sees `input_dbm`: the gain
+/// scales the rays; thermal noise is the floor, and the self-noise a fixed ratio below the
+/// input before the gain (receiver::agc).
+fn accumulated(cfg: &Dw1000Config, level_dbm: f64, input_dbm: f64) -> (f64, f64) {
+    let a_db = cfg.prf.a_db();
+    let n = cfg.rxpacc as f64;
+    let before_gain = n * db_to_power(level_dbm + a_db).sqrt();
+    let thermal = n * db_to_power(cfg.noise_dbm + a_db);
+    let Some(agc) = cfg.agc else { return (before_gain, thermal.sqrt()) };
+    let gain = db_to_power(agc.gain_db(input_dbm)).sqrt();
+    let self_noise = agc.self_noise_db.map_or(0.0, |r| {
+        let s = db_to_power(r).sqrt() * n * db_to_power(input_dbm + a_db).sqrt();
+        s * s
+    });
+    (before_gain * gain, (thermal + self_noise).sqrt())
+}
+
+/// Energy of the noise-free, tap-sampled sum of `rays` (a unit-energy realisation gives ≈ 1).
+fn coherent_energy(rays: &[Ray], pulse: &Pulse) -> f64 {
+    let len = 64 + rays.last().map_or(0, |r| (r.delay_ns / (TAP_S * 1e9)).ceil() as usize);
+    let mut taps = vec![Complex64::new(0.0, 0.0); len];
+    render(&mut taps, rays, pulse, 8.0, 1.0, len);
+    taps.iter().map(|t| t.norm_sqr()).sum()
 }
 
 impl Dw1000Radio {
@@ -209,11 +271,13 @@ impl Dw1000Radio {
         let pulse = Pulse::new(cfg.pulse_half_width_s);
         let taps = cfg.prf.taps();
         // A single unit-energy path at the reference level against the nominal threshold.
-        let a = cfg.prf.a_db();
-        let n = cfg.rxpacc as f64;
-        let peak = n * db_to_power(cfg.lde_reference_level_dbm + a).sqrt() * pulse.peak();
-        let sigma = n.sqrt() * db_to_power(cfg.noise_dbm + a).sqrt();
-        let reference_lead_taps = pulse.crossing_lead_taps(peak / (cfg.lde.ntm * sigma));
+        let (amplitude, sigma) = accumulated(&cfg, cfg.lde_reference_level_dbm, cfg.lde_reference_level_dbm);
+        let reference_lead_taps = pulse.crossing_lead_taps(amplitude * pulse.peak() / (cfg.lde.ntm * sigma));
+        let patterns = hardware
+            .iter()
+            .enumerate()
+            .map(|(node, hw)| (0..hw.rx_delay_s.len()).map(|a| cfg.pattern.draw(&streams, node, a)).collect())
+            .collect();
         let zero = Complex64::new(0.0, 0.0);
         Dw1000Radio {
             cfg,
@@ -227,7 +291,37 @@ impl Dw1000Radio {
             clean_mag: vec![0.0; taps],
             reference_lead_taps,
             cir_probe: None,
+            patterns,
         }
+    }
+
+    /// Node `node`'s antenna patterns.
+    pub fn patterns(&self, node: NodeId) -> &[AntennaPattern] {
+        &self.patterns[node]
+    }
+
+    /// World yaw of `antenna`'s boresight on `node` at `t`, rad.
+    fn boresight_yaw(&self, world: &World, node: NodeId, antenna: usize, t: sim_core::SimTime) -> f64 {
+        let body = world.nodes[node].trajectory.world_from_body(t).rotation.euler_angles().2;
+        body + self.cfg.antenna_boresight_rad.get(antenna).copied().unwrap_or(0.0)
+    }
+
+    /// Both ends' pattern gain (dB) and group delay (s) for a ray leaving `a` along
+    /// `departure` and reaching `b` from `arrival_from` (world directions).
+    #[allow(clippy::too_many_arguments)]
+    fn pattern_terms(
+        &self,
+        world: &World,
+        a: (NodeId, usize),
+        b: (NodeId, usize),
+        departure: sim_core::Vec3,
+        arrival_from: sim_core::Vec3,
+        t: sim_core::SimTime,
+    ) -> (f64, f64) {
+        let (pa, pb) = (&self.patterns[a.0][a.1], &self.patterns[b.0][b.1]);
+        let (az_a, el_a) = angles(departure, self.boresight_yaw(world, a.0, a.1, t));
+        let (az_b, el_b) = angles(arrival_from, self.boresight_yaw(world, b.0, b.1, t));
+        (pa.gain_db(az_a, el_a) + pb.gain_db(az_b, el_b), pa.delay_s(az_a, el_a) + pb.delay_s(az_b, el_b))
     }
 
     /// The nodes' hardware.
@@ -314,7 +408,39 @@ impl Dw1000Radio {
                     drawn.energy = rest + want;
                 }
             }
-            let realization = drawn.normalise(RAY_FLOOR, max_delay_ns);
+            let mut realization = drawn.normalise(RAY_FLOOR, max_delay_ns);
+            let (pa, pb) = (world.antenna_in_world(a.0, a.1, t), world.antenna_in_world(b.0, b.1, t));
+            let direct = pb - pa;
+            let isotropic = self.cfg.pattern.is_isotropic();
+            let (pattern_gain_db, pattern_delay_s) =
+                if isotropic { (0.0, 0.0) } else { self.pattern_terms(world, a, b, direct, -direct, t) };
+            let mut input_energy_ratio = 1.0;
+            let specular = self.cfg.surfaces.paths(pa.coords, pb.coords, self.cfg.uwb_channel.centre_hz());
+            if !specular.is_empty() {
+                let direct_amplitude = realization
+                    .rays
+                    .iter()
+                    .find(|r| r.delay_ns == 0.0)
+                    .map_or(Complex64::new(0.0, 0.0), |r| r.amplitude);
+                let before = coherent_energy(&realization.rays, &self.pulse);
+                for p in specular {
+                    let (g, d) = if isotropic {
+                        (0.0, 0.0)
+                    } else {
+                        self.pattern_terms(world, a, b, p.departure, p.arrival_from, t)
+                    };
+                    let extra_s = p.excess_length_m / crate::SPEED_OF_LIGHT_MPS + d - pattern_delay_s;
+                    let delay_ns = extra_s * 1e9;
+                    if delay_ns > max_delay_ns {
+                        continue;
+                    }
+                    let amplitude = direct_amplitude * p.relative_amplitude * db_to_power(g - pattern_gain_db).sqrt();
+                    realization.rays.push(Ray { delay_ns: delay_ns.max(0.0), amplitude, cluster: u16::MAX });
+                }
+                // Stable: the direct ray stays first among equal delays.
+                realization.rays.sort_by(|x, y| x.delay_ns.total_cmp(&y.delay_ns));
+                input_energy_ratio = coherent_energy(&realization.rays, &self.pulse) / before.max(f64::MIN_POSITIVE);
+            }
             let profile = if self.cfg.cir == CirMode::Window {
                 let len = PROFILE_LEAD + POWER_AFTER + 2 * WINDOW_AFTER;
                 let mut taps = vec![Complex64::new(0.0, 0.0); len];
@@ -323,7 +449,19 @@ impl Dw1000Radio {
             } else {
                 Vec::new()
             };
-            self.links.insert(id, Link { los, shadowing_db, epoch, realization, profile });
+            self.links.insert(
+                id,
+                Link {
+                    los,
+                    shadowing_db,
+                    epoch,
+                    realization,
+                    profile,
+                    pattern_gain_db,
+                    pattern_delay_s,
+                    input_energy_ratio,
+                },
+            );
         }
         &self.links[&id]
     }

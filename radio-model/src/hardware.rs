@@ -15,13 +15,21 @@ pub struct ClockConfig {
     pub random_offset: bool,
     /// Skew random walk intensity, ppm/√s; 0 turns it off.
     pub skew_walk_ppm_per_sqrt_s: f64,
-    /// Step of the random walk, s.
+    /// Step of the random walk (and of a temperature ramp's skew), s.
     pub skew_walk_step_s: f64,
+    /// Temperature drift of the crystal, if any.
+    pub temperature: Option<crate::temperature::TemperatureConfig>,
 }
 
 impl Default for ClockConfig {
     fn default() -> Self {
-        ClockConfig { skew_ppm_max: 20.0, random_offset: true, skew_walk_ppm_per_sqrt_s: 0.0, skew_walk_step_s: 1.0 }
+        ClockConfig {
+            skew_ppm_max: 20.0,
+            random_offset: true,
+            skew_walk_ppm_per_sqrt_s: 0.0,
+            skew_walk_step_s: 1.0,
+            temperature: None,
+        }
     }
 }
 
@@ -34,6 +42,9 @@ pub enum HardwareError {
     #[error("skew random walk must be ≥ 0 ppm/√s with a positive step, got {0} ppm/√s, step {1} s")]
     /// A negative random walk or a non-positive step.
     BadWalk(f64, f64),
+    #[error("temperature settings must be finite, with a spread ≥ 0")]
+    /// A temperature setting that is not finite, or a negative spread.
+    BadTemperature,
     #[error("hardware spread values must be finite and ≥ 0")]
     /// A negative or non-finite spread.
     BadSpread,
@@ -58,6 +69,9 @@ pub struct NodeHardware {
     pub rx_gain_offset_db: Vec<f64>,
     /// Leading-edge threshold multiplier error per antenna (added to the configured NTM).
     pub ntm_offset: Vec<f64>,
+    /// Drift of every antenna delay with the node's temperature ramp, s per s
+    /// (`temperature::TemperatureConfig`; 0 without one).
+    pub delay_drift_s_per_s: f64,
 }
 
 /// The DW1000 firmware default antenna delay, per side: 16436 ticks ≈ 257.2 ns.
@@ -160,6 +174,9 @@ impl ClockConfig {
         if !(walk_ok && step_ok) {
             return Err(HardwareError::BadWalk(self.skew_walk_ppm_per_sqrt_s, self.skew_walk_step_s));
         }
+        if self.temperature.is_some_and(|t| !t.is_valid()) {
+            return Err(HardwareError::BadTemperature);
+        }
         Ok(())
     }
 
@@ -174,20 +191,34 @@ impl ClockConfig {
         let offset: u64 = rng.random_range(0..COUNTER_MODULUS);
         let frac: f64 = rng.random();
         let (offset, frac) = if self.random_offset { (offset, frac) } else { (0, 0.0) };
-        if self.skew_walk_ppm_per_sqrt_s == 0.0 {
-            return Ok((Clock::constant(skew_ppm, offset, frac), skew_ppm));
+        let thermal = self.temperature.map(|t| (t, t.node(streams, node)));
+        let thermal_ppm = |t_s: f64| thermal.map_or(0.0, |(cfg, n)| cfg.skew_ppm(n, t_s));
+        let ramps = thermal.is_some_and(|(cfg, n)| cfg.crystal_ppm_per_c * n.ramp_c_per_s != 0.0);
+        if self.skew_walk_ppm_per_sqrt_s == 0.0 && !ramps {
+            let skew = skew_ppm + thermal_ppm(0.0);
+            return Ok((Clock::constant(skew, offset, frac), skew));
         }
         let step_ps = (self.skew_walk_step_s * 1e12).round() as i64;
         let steps = (horizon_s / self.skew_walk_step_s).ceil().max(0.0) as usize + 1;
         let sd = self.skew_walk_ppm_per_sqrt_s * self.skew_walk_step_s.sqrt();
-        let normal = Normal::new(0.0, sd)
-            .map_err(|_| HardwareError::BadWalk(self.skew_walk_ppm_per_sqrt_s, self.skew_walk_step_s))?;
+        let walk = if sd > 0.0 {
+            Some(
+                Normal::new(0.0, sd)
+                    .map_err(|_| HardwareError::BadWalk(self.skew_walk_ppm_per_sqrt_s, self.skew_walk_step_s))?,
+            )
+        } else {
+            None
+        };
         let mut skews = Vec::with_capacity(steps);
         let mut s = skew_ppm;
-        for _ in 0..steps {
-            skews.push(s);
-            s += normal.sample(&mut rng);
+        for k in 0..steps {
+            // A segment holds the temperature of its middle.
+            skews.push(s + thermal_ppm((k as f64 + 0.5) * self.skew_walk_step_s));
+            if let Some(w) = &walk {
+                s += w.sample(&mut rng);
+            }
         }
+        let skew_ppm = skews[0];
         Ok((Clock::piecewise(offset, frac, &skews, step_ps), skew_ppm))
     }
 }
@@ -204,7 +235,18 @@ impl NodeHardware {
             rx_delay_configured_ticks: 0,
             rx_gain_offset_db: vec![0.0; antennas],
             ntm_offset: vec![0.0; antennas],
+            delay_drift_s_per_s: 0.0,
         }
+    }
+
+    /// True TX delay of `antenna` at true time `t_s`, s.
+    pub fn tx_delay_at(&self, antenna: usize, t_s: f64) -> f64 {
+        self.tx_delay_s[antenna] + self.delay_drift_s_per_s * t_s
+    }
+
+    /// True RX delay of `antenna` at true time `t_s`, s.
+    pub fn rx_delay_at(&self, antenna: usize, t_s: f64) -> f64 {
+        self.rx_delay_s[antenna] + self.delay_drift_s_per_s * t_s
     }
 }
 

@@ -40,13 +40,13 @@ pub fn plan_delayed_tx(hw: &NodeHardware, antenna: usize, not_before: TxNotBefor
         }
     };
     let start = hw.clock.time_of_ticks(programmed);
-    let emission = start.plus_ps(hw.tx_delay_s[antenna] * 1e12).rounded();
+    let emission = start.plus_ps(hw.tx_delay_at(antenna, start.t.as_secs_f64()) * 1e12).rounded();
     TxPlan { tx_device_ticks: programmed + hw.tx_delay_configured_ticks, emission }
 }
 
 /// The RX timestamp of a wave reaching the antenna at `arrival`, before any detection error.
 pub fn rx_timestamp(hw: &NodeHardware, antenna: usize, arrival: FineTime) -> u64 {
-    let at_timestamp_unit = arrival.plus_ps(hw.rx_delay_s[antenna] * 1e12);
+    let at_timestamp_unit = arrival.plus_ps(hw.rx_delay_at(antenna, arrival.t.as_secs_f64()) * 1e12);
     hw.clock.timestamp(at_timestamp_unit).saturating_sub(hw.rx_delay_configured_ticks)
 }
 

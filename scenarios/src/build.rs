@@ -8,7 +8,8 @@ use radio_model::{
 };
 use rand::RngExt;
 use sim_core::{
-    DsTwrSchedule, Node, Point, Protocol, RngStreams, SimDuration, SmnrSchedule, Trajectory, Vec3, World, key,
+    DsTwrSchedule, Node, Point, Protocol, RngStreams, SimDuration, SmnrSchedule, SsTwrSchedule, Trajectory, Vec3,
+    World, key,
 };
 
 /// The receivers' PRF as calib's features know it.
@@ -63,6 +64,12 @@ pub fn protocol_of(spec: &ProtocolSpec) -> Result<Protocol, BuildError> {
             final_delay: duration(spec.final_delay_s(), "final_delay_s")?,
             period,
         }),
+        ProtocolKind::SsTwr => Protocol::SsTwr(SsTwrSchedule {
+            pairs: spec.pairs.iter().flatten().map(|p| (p[0], p[1])).collect(),
+            exchange_spacing: duration(spec.exchange_spacing_s(), "exchange_spacing_s")?,
+            response_delay: duration(spec.response_delay_s(), "response_delay_s")?,
+            period,
+        }),
     })
 }
 
@@ -75,7 +82,7 @@ pub fn placements(s: &Scenario, streams: &RngStreams) -> Vec<Vec3> {
     let n = s.nodes.count as usize;
     match &s.nodes.placement {
         PlacementSpec::Explicit { positions_m } => positions_m.iter().map(vec3).collect(),
-        PlacementSpec::Rectangles { .. } | PlacementSpec::Topologies { .. } => {
+        PlacementSpec::Rectangles { .. } | PlacementSpec::Topologies { .. } | PlacementSpec::Cells { .. } => {
             topologies(s, streams).into_iter().next().unwrap_or_default()
         }
         PlacementSpec::Rectangle { width_m, height_m, z_m } => {
@@ -111,8 +118,17 @@ pub fn topologies(s: &Scenario, streams: &RngStreams) -> Vec<Vec<Vec3>> {
         PlacementSpec::Topologies { positions_m } => {
             positions_m.iter().map(|list| list.iter().map(vec3).collect()).collect()
         }
+        PlacementSpec::Cells { tag_m, anchor_heights_m, distances_m } => cells(anchor_heights_m, distances_m)
+            .into_iter()
+            .map(|(h, d)| vec![vec3(tag_m), Vec3::new(tag_m[0] + d, tag_m[1], h)])
+            .collect(),
         _ => vec![placements(s, streams)],
     }
+}
+
+/// The (anchor height, distance) of every cell of a `cells` placement, heights outer.
+pub fn cells(anchor_heights_m: &[f64], distances_m: &[f64]) -> Vec<(f64, f64)> {
+    anchor_heights_m.iter().flat_map(|&h| distances_m.iter().map(move |&d| (h, d))).collect()
 }
 
 /// The scenario with topology `t` as its (explicit) placement.
@@ -127,12 +143,15 @@ pub fn with_topology(s: &Scenario, streams: &RngStreams, t: usize) -> Option<Sce
 pub fn world(s: &Scenario, streams: &RngStreams) -> Result<World, BuildError> {
     let positions = placements(s, streams);
     let antennas: Vec<Point> = s.nodes.antennas_m.iter().map(|a| Point::from(vec3(a))).collect();
+    let heading =
+        |node: usize| s.nodes.headings_deg.as_ref().and_then(|h| h.get(node)).copied().unwrap_or(0.0).to_radians();
     let mut nodes: Vec<Node> = positions
         .iter()
-        .map(|p| Node {
+        .enumerate()
+        .map(|(node, p)| Node {
             antennas_in_body: antennas.clone(),
             reference_antenna: s.nodes.reference_antenna,
-            trajectory: Trajectory::stationary(*p),
+            trajectory: Trajectory::Static { position_m: *p, yaw_rad: heading(node) },
         })
         .collect();
     for m in &s.nodes.motion {
@@ -158,6 +177,17 @@ pub fn clock_config(s: &Scenario) -> ClockConfig {
         random_offset: s.clocks.random_offset,
         skew_walk_ppm_per_sqrt_s: s.clocks.skew_walk_ppm_per_sqrt_s,
         skew_walk_step_s: s.clocks.skew_walk_step_s,
+        temperature: s.temperature,
+    }
+}
+
+/// Each antenna's boresight as a body-frame yaw, rad: as given, or outward along its offset.
+pub fn antenna_boresights_rad(s: &Scenario) -> Vec<f64> {
+    match &s.nodes.antenna_boresight_deg {
+        Some(deg) => deg.iter().map(|d| d.to_radians()).collect(),
+        None => {
+            s.nodes.antennas_m.iter().map(|a| if a[0] == 0.0 && a[1] == 0.0 { 0.0 } else { a[1].atan2(a[0]) }).collect()
+        }
     }
 }
 
@@ -165,8 +195,16 @@ pub fn clock_config(s: &Scenario) -> ClockConfig {
 pub fn dw1000_config(s: &Scenario) -> Dw1000Config {
     let r = &s.radio;
     let d = Dw1000Config::default();
+    // With a channel number, the hall set's free-space loss is at that carrier.
+    let hall = || {
+        let mut h = radio_model::dw1000::hall_los();
+        if let Some(ch) = r.uwb_channel {
+            h.pl0_db = ch.free_space_pl0_db();
+        }
+        h
+    };
     let set = |name: Option<&str>, custom: Option<ChannelParams>, fallback: ChannelParams| match name {
-        Some("hall") => radio_model::dw1000::hall_los(),
+        Some("hall") => hall(),
         Some("custom") => custom.unwrap_or(fallback),
         Some(cm) => ChannelParams::preset(cm).unwrap_or(fallback),
         None => fallback,
@@ -188,7 +226,7 @@ pub fn dw1000_config(s: &Scenario) -> Dw1000Config {
         },
         extra_loss_probability: r.extra_loss_probability.unwrap_or(d.extra_loss_probability),
         coherence_distance_m: r.coherence_distance_m.unwrap_or(d.coherence_distance_m),
-        los: set(c.los.as_deref(), c.custom_los, d.los),
+        los: set(c.los.as_deref(), c.custom_los, if r.uwb_channel.is_some() { hall() } else { d.los }),
         nlos: set(c.nlos.as_deref(), c.custom_nlos, d.nlos),
         los_k_factor_db: r.los_k_factor_db.or(d.los_k_factor_db),
         links: LinkStates {
@@ -197,7 +235,13 @@ pub fn dw1000_config(s: &Scenario) -> Dw1000Config {
             los_pairs: pairs(&c.los_pairs),
         },
         lde_reference_level_dbm: r.lde_reference_level_dbm.unwrap_or(d.lde_reference_level_dbm),
-        pulse_half_width_s: d.pulse_half_width_s,
+        pulse_half_width_s: r.uwb_channel.map_or(d.pulse_half_width_s, |ch| ch.pulse_half_width_s()),
+        uwb_channel: r.uwb_channel.unwrap_or(d.uwb_channel),
+        surfaces: r.surfaces.clone().unwrap_or_default(),
+        agc: r.agc,
+        pattern: r.antenna.unwrap_or_default(),
+        antenna_boresight_rad: antenna_boresights_rad(s),
+        carrier_offset_noise_ppm: r.carrier_offset_noise_ppm.unwrap_or(d.carrier_offset_noise_ppm),
     }
 }
 
@@ -227,7 +271,13 @@ pub fn radio(s: &Scenario, streams: &RngStreams, duration_s: f64) -> Result<AnyR
         let (clock, skew) = cfg.draw(streams, node, duration_s).map_err(hardware_error)?;
         hardware.push(match s.radio.kind {
             RadioKind::Ideal => NodeHardware::ideal(clock, skew, antennas),
-            RadioKind::Dw1000 => spread.draw(streams, node, antennas, clock, skew).map_err(hardware_error)?,
+            RadioKind::Dw1000 => {
+                let mut hw = spread.draw(streams, node, antennas, clock, skew).map_err(hardware_error)?;
+                if let Some(t) = &s.temperature {
+                    t.apply_to_delays(&mut hw, t.node(streams, node));
+                }
+                hw
+            }
         });
     }
     Ok(match s.radio.kind {

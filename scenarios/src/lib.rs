@@ -7,6 +7,7 @@ pub mod experiment;
 pub mod load;
 pub mod observe;
 pub mod oracle;
+pub mod outdoor_log;
 pub mod output;
 pub mod plot;
 pub mod radio_report;

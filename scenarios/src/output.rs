@@ -167,6 +167,9 @@ pub fn run_to_dir(
                 let base = scenario_file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
                 return write_experiment(&scenario, base, staging);
             }
+            if scenario.output.dataset.is_some() {
+                return write_outdoor_dataset(&scenario, staging);
+            }
             let trace_path = staging.join("trace.csv");
             let mut trace_file = match scenario.output.trace {
                 true => Some(BufWriter::new(fs::File::create(&trace_path).map_err(io(&trace_path))?)),
@@ -309,6 +312,28 @@ const COLORS: [(u8, u8, u8); 5] = [(127, 127, 127), (214, 39, 40), (255, 127, 14
 
 /// Run a calibration experiment into `dir`: summary.json, scenario.toml, errors.csv,
 /// cdf.csv, model.json (when catoa ran), cdf.png and histogram.png (the paper's Fig. 7).
+/// An outdoor-layout run: `dataset/LOS/height_<cm>cm/<m>m.csv` per cell, summary.json and
+/// scenario.toml.
+fn write_outdoor_dataset(scenario: &crate::Scenario, dir: &Path) -> Result<Summary, OutputError> {
+    let cells = crate::outdoor_log::simulate_cells(scenario)?;
+    for c in &cells {
+        let path = dir.join("dataset").join(crate::outdoor_log::cell_path(c.anchor_height_m, c.distance_m));
+        if let Some(parent) = path.parent() {
+            fs::create_dir_all(parent).map_err(io(parent))?;
+        }
+        fs::write(&path, &c.csv).map_err(io(&path))?;
+    }
+    let summary = crate::outdoor_log::summary(scenario, &cells);
+    let mut json = serde_json::to_string_pretty(&summary).map_err(|e| io(&dir.join("summary.json"))(e.into()))?;
+    json.push('\n');
+    let path = dir.join("summary.json");
+    fs::write(&path, json).map_err(io(&path))?;
+    let path = dir.join("scenario.toml");
+    let text = toml::to_string(scenario).map_err(|e| io(&path)(std::io::Error::other(e)))?;
+    fs::write(&path, text).map_err(io(&path))?;
+    Ok(summary)
+}
+
 fn write_experiment(scenario: &crate::Scenario, base: &Path, dir: &Path) -> Result<Summary, OutputError> {
     use crate::plot::{Series, line_chart};
     use plotters::style::RGBColor;

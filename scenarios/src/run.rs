@@ -145,10 +145,7 @@ pub fn run_scenario(s: &Scenario, options: RunOptions<'_, '_>) -> Result<RunOutp
         seed: s.seed,
         nodes: s.nodes.count,
         periods: s.periods,
-        protocol: match s.protocol.kind {
-            ProtocolKind::Smnr => "smnr",
-            ProtocolKind::DsTwr => "ds_twr",
-        },
+        protocol: s.protocol.kind.name(),
         radio: match s.radio.kind {
             RadioKind::Ideal => "ideal",
             RadioKind::Dw1000 => "dw1000",

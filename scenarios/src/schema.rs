@@ -27,6 +27,8 @@ pub struct Scenario {
     #[serde(default)]
     /// The clocks.
     pub clocks: ClocksSpec,
+    /// Temperature drift of crystals and antenna delays (DW1000 radio only).
+    pub temperature: Option<radio_model::TemperatureConfig>,
     #[serde(default)]
     /// What to write.
     pub output: OutputSpec,
@@ -159,6 +161,11 @@ pub struct NodesSpec {
     /// Nodes that move; the others stay at their placement.
     #[serde(default)]
     pub motion: Vec<MotionSpec>,
+    /// Heading (yaw) of each static node, degrees counter-clockwise from +x (default 0).
+    pub headings_deg: Option<Vec<f64>>,
+    /// Each antenna's boresight as a yaw in the body frame, degrees (default: outward from
+    /// the body origin along the antenna's offset, 0 for an antenna at the origin).
+    pub antenna_boresight_deg: Option<Vec<f64>>,
 }
 
 fn default_aspect() -> f64 {
@@ -208,6 +215,17 @@ pub enum PlacementSpec {
         #[serde(default)]
         /// Height of all nodes, m.
         z_m: f64,
+    },
+    /// A grid of two-node cells (the outdoor dataset's set-up): node 0, the tag, at `tag_m`;
+    /// node 1, the anchor, `d` further along +x at height `h`, for every h of
+    /// `anchor_heights_m` (outer) and d of `distances_m` (inner). Each cell is one topology.
+    Cells {
+        /// The tag's position, m.
+        tag_m: [f64; 3],
+        /// The anchor heights, m.
+        anchor_heights_m: Vec<f64>,
+        /// Horizontal tag-to-anchor distances, m.
+        distances_m: Vec<f64>,
     },
     /// Uniform in an axis-aligned box, from stream ("placement", node).
     RandomBox {
@@ -268,6 +286,8 @@ pub enum ProtocolKind {
     Smnr,
     /// Asymmetric DS-TWR.
     DsTwr,
+    /// Single-sided TWR, the responder's clock offset from the carrier integrator.
+    SsTwr,
 }
 
 /// The ranging protocol. Keys that belong to the other protocol kind are rejected by
@@ -310,6 +330,17 @@ impl Default for ProtocolSpec {
     }
 }
 
+impl ProtocolKind {
+    /// The name used in scenario files and summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            ProtocolKind::Smnr => "smnr",
+            ProtocolKind::DsTwr => "ds_twr",
+            ProtocolKind::SsTwr => "ss_twr",
+        }
+    }
+}
+
 impl ProtocolSpec {
     /// SM-NR slot spacing, s.
     pub fn slot_s(&self) -> f64 {
@@ -340,9 +371,12 @@ impl ProtocolSpec {
             ("response_delay_s", self.response_delay_s.is_some()),
             ("final_delay_s", self.final_delay_s.is_some()),
         ];
+        let ss: Vec<(&'static str, bool)> =
+            smnr.iter().copied().chain([("final_delay_s", self.final_delay_s.is_some())]).collect();
         let foreign: &[(&'static str, bool)] = match self.kind {
             ProtocolKind::Smnr => &twr,
             ProtocolKind::DsTwr => &smnr,
+            ProtocolKind::SsTwr => &ss,
         };
         foreign.iter().filter(|(_, set)| *set).map(|(k, _)| *k).collect()
     }
@@ -404,6 +438,18 @@ pub struct RadioSpec {
     pub los_k_factor_db: Option<f64>,
     /// The channel sets and NLOS links.
     pub channel: Option<ChannelSpec>,
+    /// The UWB channel number (1, 2, 3, 4, 5, 7): sets the carrier, and with it the free-space
+    /// path loss of the "hall" set and the pulse width (absent: the historical channel-2 set,
+    /// PL0 44.5 dB, 2 ns pulse).
+    pub uwb_channel: Option<radio_model::channel::UwbChannel>,
+    /// Deterministic reflectors: `{ kind = "ground", ... }` or `{ kind = "room", ... }`.
+    pub surfaces: Option<radio_model::channel::Surfaces>,
+    /// Gain control and reported-level compression.
+    pub agc: Option<radio_model::receiver::Agc>,
+    /// Antenna pattern: gain and group delay against direction, per-unit spread.
+    pub antenna: Option<radio_model::antenna::PatternSpec>,
+    /// Noise of the carrier integrator's clock offset estimate, ppm (default 0.02).
+    pub carrier_offset_noise_ppm: Option<f64>,
 }
 
 impl RadioSpec {
@@ -425,6 +471,11 @@ impl RadioSpec {
             ("lde_reference_level_dbm", self.lde_reference_level_dbm.is_some()),
             ("los_k_factor_db", self.los_k_factor_db.is_some()),
             ("channel", self.channel.is_some()),
+            ("uwb_channel", self.uwb_channel.is_some()),
+            ("surfaces", self.surfaces.is_some()),
+            ("agc", self.agc.is_some()),
+            ("antenna", self.antenna.is_some()),
+            ("carrier_offset_noise_ppm", self.carrier_offset_noise_ppm.is_some()),
         ];
         present.iter().filter(|(_, p)| *p).map(|(k, _)| *k).collect()
     }
@@ -544,10 +595,22 @@ pub struct OutputSpec {
     /// Write trace.csv (one row per frame × receiving antenna).
     #[serde(default = "yes")]
     pub trace: bool,
+    /// Also write the run as logs in a public dataset's layout, under `dataset/`.
+    pub dataset: Option<DatasetLayout>,
 }
 
 impl Default for OutputSpec {
     fn default() -> Self {
-        OutputSpec { trace: true }
+        OutputSpec { trace: true, dataset: None }
     }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+/// A public dataset's file layout that runs can be written in.
+pub enum DatasetLayout {
+    /// The outdoor static DW1000 dataset (data/uwb-outdoor-static): `LOS/height_<cm>cm/<m>m.csv`,
+    /// its 21 columns, SS-TWR between node 0 (the tag, which logs) and node 1 (the anchor), on
+    /// a `cells` placement.
+    OutdoorStatic,
 }

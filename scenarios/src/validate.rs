@@ -111,6 +111,18 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
                 return fail("nodes.placement.z_m", "must be finite");
             }
         }
+        PlacementSpec::Cells { tag_m, anchor_heights_m, distances_m } => {
+            if n != 2 {
+                return fail("nodes.count", format!("a cells placement places 2 nodes (tag, anchor), got {n}"));
+            }
+            finite3("nodes.placement.tag_m", tag_m)?;
+            if anchor_heights_m.is_empty() || anchor_heights_m.iter().any(|h| !h.is_finite()) {
+                return fail("nodes.placement.anchor_heights_m", "needs one or more finite heights");
+            }
+            if distances_m.is_empty() || distances_m.iter().any(|d| !(*d > 0.0 && d.is_finite())) {
+                return fail("nodes.placement.distances_m", "needs one or more positive, finite distances");
+            }
+        }
         PlacementSpec::RandomBox { min_m, max_m } => {
             finite3("nodes.placement.min_m", min_m)?;
             finite3("nodes.placement.max_m", max_m)?;
@@ -118,6 +130,28 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
                 return fail("nodes.placement.max_m", "must be ≥ min_m on every axis");
             }
         }
+    }
+    if let Some(h) = &s.nodes.headings_deg {
+        if h.len() != n {
+            return fail("nodes.headings_deg", format!("has {} headings for {n} nodes", h.len()));
+        }
+        if h.iter().any(|x| !x.is_finite()) {
+            return fail("nodes.headings_deg", "headings must be finite");
+        }
+        if let Some(m) = s.nodes.motion.first() {
+            return fail(
+                "nodes.headings_deg",
+                format!("node {} moves and takes its heading from its path; give headings for static scenes", m.node()),
+            );
+        }
+    }
+    if let Some(b) = &s.nodes.antenna_boresight_deg
+        && (b.len() != s.nodes.antennas_m.len() || b.iter().any(|x| !x.is_finite()))
+    {
+        return fail(
+            "nodes.antenna_boresight_deg",
+            format!("needs one finite yaw per antenna ({}), got {}", s.nodes.antennas_m.len(), b.len()),
+        );
     }
     let mut moving = vec![false; n];
     for (k, m) in s.nodes.motion.iter().enumerate() {
@@ -156,10 +190,7 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
     }
     let p = &s.protocol;
     if let Some(key) = p.foreign_keys().first() {
-        let kind = match p.kind {
-            ProtocolKind::Smnr => "smnr",
-            ProtocolKind::DsTwr => "ds_twr",
-        };
+        let kind = p.kind.name();
         return fail(format!("protocol.{key}"), format!("does not apply to protocol kind \"{kind}\""));
     }
     match p.kind {
@@ -171,6 +202,13 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
             positive("protocol.exchange_spacing_s", p.exchange_spacing_s(), "s")?;
             positive("protocol.response_delay_s", p.response_delay_s(), "s")?;
             positive("protocol.final_delay_s", p.final_delay_s(), "s")?;
+        }
+        ProtocolKind::SsTwr => {
+            if p.pairs.as_ref().is_none_or(Vec::is_empty) {
+                return fail("protocol.pairs", "SS-TWR needs at least one [initiator, responder] pair");
+            }
+            positive("protocol.exchange_spacing_s", p.exchange_spacing_s(), "s")?;
+            positive("protocol.response_delay_s", p.response_delay_s(), "s")?;
         }
     }
     let rate_hz = p.rate_hz;
@@ -186,6 +224,31 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
     protocol.validate(n).map_err(|e| ValidationError { key: "protocol".into(), message: e.to_string() })?;
     validate_radio(s)?;
     validate_experiment(s)?;
+    if let Some(t) = &s.temperature {
+        if s.radio.kind == RadioKind::Ideal {
+            return fail("temperature", "applies to radio kind \"dw1000\" only");
+        }
+        if !t.is_valid() {
+            return fail("temperature", "every value must be finite and node_std_c ≥ 0");
+        }
+    }
+    if s.output.dataset.is_some() {
+        if s.radio.kind != RadioKind::Dw1000 {
+            return fail("output.dataset", "the dataset layout logs DW1000 registers: needs radio kind \"dw1000\"");
+        }
+        if s.protocol.kind != ProtocolKind::SsTwr || s.protocol.pairs.as_deref() != Some(&[[0, 1]]) {
+            return fail(
+                "output.dataset",
+                "the outdoor layout logs SS-TWR: needs protocol kind \"ss_twr\" with pairs = [[0, 1]]",
+            );
+        }
+        if !matches!(s.nodes.placement, PlacementSpec::Cells { .. }) {
+            return fail("output.dataset", "the outdoor layout needs a \"cells\" placement (one file per cell)");
+        }
+        if s.nodes.antennas_m.len() != 1 {
+            return fail("output.dataset", "the outdoor layout logs one antenna per node");
+        }
+    }
     let c = &s.clocks;
     if !(0.0..1000.0).contains(&c.skew_ppm_max) {
         return fail("clocks.skew_ppm_max", format!("must be in [0, 1000) ppm, got {}", c.skew_ppm_max));
@@ -242,6 +305,21 @@ fn validate_radio(s: &Scenario) -> Result<(), ValidationError> {
     }
     if let Some(d) = r.coherence_distance_m {
         positive("radio.coherence_distance_m", d, "m")?;
+    }
+    if r.surfaces.as_ref().is_some_and(|x| !x.is_valid()) {
+        return fail(
+            "radio.surfaces",
+            "materials need relative_permittivity ≥ 1 and conductivity_s_per_m ≥ 0; a room needs max_m > min_m",
+        );
+    }
+    if r.agc.is_some_and(|a| !a.is_valid()) {
+        return fail("radio.agc", "needs a finite knee_dbm, slope in [0, 1] and softness_db > 0");
+    }
+    if r.antenna.is_some_and(|a| !a.is_valid()) {
+        return fail("radio.antenna", "values must be finite; spreads and losses ≥ 0");
+    }
+    if r.carrier_offset_noise_ppm.is_some_and(|x| !(x >= 0.0 && x.is_finite())) {
+        return fail("radio.carrier_offset_noise_ppm", "must be ≥ 0 and finite");
     }
     if let Some(c) = &r.channel {
         for (key, name, custom) in [("los", &c.los, &c.custom_los), ("nlos", &c.nlos, &c.custom_nlos)] {

@@ -2,7 +2,7 @@
 
 use crate::frame::{CarriedRx, Frame, FrameKind, Payload, RxRecord, TIMESTAMP_MASK, Timestamp40, TxTruth};
 use crate::node::{NodeId, World};
-use crate::protocol::Protocol;
+use crate::protocol::{DsTwrSchedule, Protocol, SsTwrSchedule};
 use crate::queue::EventQueue;
 use crate::radio::{Emission, Radio, TxNotBefore, TxPlan};
 use crate::time::{SimDuration, SimTime};
@@ -129,11 +129,13 @@ struct NodeState {
     rx_previous: Vec<Option<Timestamp40>>,
 }
 
-/// DS-TWR exchange memory held by the initiator.
+/// Two-way ranging exchange memory: the initiator's poll TX and response RX stamps, and the
+/// responder's poll RX stamp (carried in an SS-TWR response).
 #[derive(Clone, Copy, Default)]
 struct ExchangeState {
     poll_tx: Option<Timestamp40>,
     response_rx: Option<Timestamp40>,
+    poll_rx: Option<Timestamp40>,
 }
 
 /// Run `periods` periods of `protocol` over `world` through `radio`, reporting to `observer`.
@@ -161,7 +163,7 @@ pub fn run<R: Radio + ?Sized>(
     let slots = n + 1;
     let mut state = vec![NodeState { rx_current: vec![None; slots], rx_previous: vec![None; slots] }; n];
     let mut exchanges = match protocol {
-        Protocol::DsTwr(d) => vec![ExchangeState::default(); d.pairs.len()],
+        Protocol::DsTwr(_) | Protocol::SsTwr(_) => vec![ExchangeState::default(); protocol.twr_pairs().len()],
         Protocol::Smnr(_) => Vec::new(),
     };
     let mut queue: EventQueue<Event> = EventQueue::with_capacity(4 * n * n + 16);
@@ -202,9 +204,10 @@ pub fn run<R: Radio + ?Sized>(
                             schedule_tx(&mut queue, now, p, kind, sender, plan)?;
                         }
                     }
-                    Protocol::DsTwr(d) => {
-                        for (k, &(initiator, _)) in d.pairs.iter().enumerate() {
-                            let t = start + SimDuration::from_ps(d.exchange_spacing.as_ps() * k as i64);
+                    Protocol::DsTwr(DsTwrSchedule { exchange_spacing, .. })
+                    | Protocol::SsTwr(SsTwrSchedule { exchange_spacing, .. }) => {
+                        for (k, &(initiator, _)) in protocol.twr_pairs().iter().enumerate() {
+                            let t = start + SimDuration::from_ps(exchange_spacing.as_ps() * k as i64);
                             let antenna = world.nodes[initiator].reference_antenna;
                             let plan = radio.plan_tx(initiator, antenna, TxNotBefore::TrueTime(t));
                             let kind = FrameKind::Poll { exchange: k as u32 };
@@ -240,7 +243,10 @@ pub fn run<R: Radio + ?Sized>(
                         exchanges[exchange as usize].poll_tx = Some(tx_timestamp);
                         Payload::None
                     }
-                    FrameKind::Response { .. } => Payload::None,
+                    FrameKind::Response { exchange } => match (protocol, exchanges[exchange as usize].poll_rx) {
+                        (Protocol::SsTwr(_), Some(poll_rx)) => Payload::PollRx { poll_rx },
+                        _ => Payload::None,
+                    },
                 };
                 let frame = Rc::new(Frame { id: next_frame_id, period: p, kind, sender, tx_timestamp, payload });
                 next_frame_id += 1;
@@ -291,13 +297,23 @@ pub fn run<R: Radio + ?Sized>(
                     (Protocol::Smnr(_), FrameKind::Smnr { slot }) => {
                         state[receiver].rx_current[slot as usize] = Some(rx_timestamp);
                     }
-                    (Protocol::DsTwr(d), FrameKind::Poll { exchange }) if d.pairs[exchange as usize].1 == receiver => {
+                    (
+                        Protocol::DsTwr(DsTwrSchedule { response_delay, .. })
+                        | Protocol::SsTwr(SsTwrSchedule { response_delay, .. }),
+                        FrameKind::Poll { exchange },
+                    ) if protocol.twr_pairs()[exchange as usize].1 == receiver => {
+                        exchanges[exchange as usize].poll_rx = Some(rx_timestamp);
                         let not_before =
-                            TxNotBefore::AfterDeviceTicks { base_ticks: rx_device_ticks, delay: d.response_delay };
+                            TxNotBefore::AfterDeviceTicks { base_ticks: rx_device_ticks, delay: *response_delay };
                         let antenna = world.nodes[receiver].reference_antenna;
                         let plan = radio.plan_tx(receiver, antenna, not_before);
                         let kind = FrameKind::Response { exchange };
                         schedule_tx(&mut queue, now, frame.period, kind, receiver, plan)?;
+                    }
+                    (Protocol::SsTwr(d), FrameKind::Response { exchange })
+                        if d.pairs[exchange as usize].0 == receiver =>
+                    {
+                        exchanges[exchange as usize].response_rx = Some(rx_timestamp);
                     }
                     (Protocol::DsTwr(d), FrameKind::Response { exchange })
                         if d.pairs[exchange as usize].0 == receiver =>
@@ -458,6 +474,33 @@ mod tests {
             ]
         );
         assert_eq!(log.frames[2].4, Payload::FinalTimestamps { poll_tx: 0, response_rx: (response + 10_000) as u64 });
+    }
+
+    #[test]
+    fn ss_twr_responds_once_and_carries_the_poll_rx_stamp() {
+        let protocol = Protocol::SsTwr(crate::protocol::SsTwrSchedule {
+            pairs: vec![(0, 2)],
+            exchange_spacing: SimDuration::from_ps(5 * MS),
+            response_delay: SimDuration::from_ps(MS),
+            period: SimDuration::from_ps(100 * MS),
+        });
+        let mut log = Log::default();
+        run(&world(3), &mut MockRadio { lose: vec![] }, &protocol, 2, &mut log).unwrap();
+        // The mock's flight is 10 ns and its clocks are true time in ps.
+        let response = 10_000 + MS;
+        let kinds: Vec<_> = log.frames.iter().map(|f| (f.2, f.3, f.0.as_ps())).collect();
+        let period = 100 * MS;
+        assert_eq!(
+            kinds,
+            [
+                (FrameKind::Poll { exchange: 0 }, 0, 0),
+                (FrameKind::Response { exchange: 0 }, 2, response),
+                (FrameKind::Poll { exchange: 0 }, 0, period),
+                (FrameKind::Response { exchange: 0 }, 2, period + response),
+            ]
+        );
+        assert_eq!(log.frames[1].4, Payload::PollRx { poll_rx: 10_000 });
+        assert_eq!(log.frames[3].4, Payload::PollRx { poll_rx: (period + 10_000) as u64 });
     }
 
     #[test]

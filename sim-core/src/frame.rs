@@ -16,7 +16,8 @@ pub enum FrameKind {
         /// Its slot.
         slot: u32,
     },
-    /// DS-TWR exchange `exchange` (index into the pair list) poll / response / final.
+    /// Two-way ranging exchange `exchange` (index into the pair list): poll / response /
+    /// final (DS-TWR only).
     Poll {
         /// The exchange (index into the pair list).
         exchange: u32,
@@ -68,6 +69,11 @@ pub enum Payload {
     None,
     /// SM-NR: the sender's RX timestamps (reference antenna) of the previous period.
     PreviousPeriodRx(Vec<CarriedRx>),
+    /// SS-TWR response: the responder's poll RX timestamp (its TX timestamp is the frame's).
+    PollRx {
+        /// The poll's RX timestamp at the responder.
+        poll_rx: Timestamp40,
+    },
     /// DS-TWR final: the initiator's poll TX and response RX timestamps.
     FinalTimestamps {
         /// The poll's TX timestamp.

@@ -16,7 +16,7 @@ pub use engine::{NullObserver, Observer, RunStats, SimError, run};
 pub use frame::{Frame, FrameKind, Payload, RxRecord, TIMESTAMP_MASK, Timestamp40, TxTruth};
 pub use geometry::{Point, Pose, Trajectory, Vec3};
 pub use node::{Node, NodeId, World};
-pub use protocol::{DsTwrSchedule, Protocol, SmnrSchedule};
+pub use protocol::{DsTwrSchedule, Protocol, SmnrSchedule, SsTwrSchedule};
 pub use radio::{Emission, Radio, Reception, TxNotBefore, TxPlan};
 pub use rng::{RngStreams, StreamKey};
 pub use time::{SimDuration, SimTime};

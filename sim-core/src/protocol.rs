@@ -30,6 +30,22 @@ pub struct DsTwrSchedule {
     pub period: SimDuration,
 }
 
+/// Single-sided TWR between listed (initiator, responder) pairs, one exchange after another:
+/// poll, then the response `response_delay` after the poll's reception (device time, as
+/// DW1000 delayed TX). The initiator ranges from its two stamps and the responder's two,
+/// carried in the response (Decawave's `ss_twr_init` example; docs/physics.md §2).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SsTwrSchedule {
+    /// (initiator, responder) per exchange.
+    pub pairs: Vec<(NodeId, NodeId)>,
+    /// Start-to-start spacing of consecutive exchanges.
+    pub exchange_spacing: SimDuration,
+    /// Poll to response, device time.
+    pub response_delay: SimDuration,
+    /// Period (start to start).
+    pub period: SimDuration,
+}
+
 #[derive(Clone, Debug, PartialEq, Eq)]
 /// A ranging protocol.
 pub enum Protocol {
@@ -37,6 +53,8 @@ pub enum Protocol {
     Smnr(SmnrSchedule),
     /// Asymmetric double-sided TWR.
     DsTwr(DsTwrSchedule),
+    /// Single-sided TWR.
+    SsTwr(SsTwrSchedule),
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -84,8 +102,8 @@ pub enum ProtocolError {
         /// The spacing, s.
         spacing_s: f64,
     },
-    #[error("DS-TWR needs at least one pair")]
-    /// DS-TWR with no pair.
+    #[error("two-way ranging needs at least one pair")]
+    /// Two-way ranging with no pair.
     NoPairs,
 }
 
@@ -99,6 +117,16 @@ impl Protocol {
         match self {
             Protocol::Smnr(s) => s.period,
             Protocol::DsTwr(d) => d.period,
+            Protocol::SsTwr(d) => d.period,
+        }
+    }
+
+    /// The (initiator, responder) pairs of a two-way ranging protocol (none for SM-NR).
+    pub fn twr_pairs(&self) -> &[(NodeId, NodeId)] {
+        match self {
+            Protocol::Smnr(_) => &[],
+            Protocol::DsTwr(d) => &d.pairs,
+            Protocol::SsTwr(d) => &d.pairs,
         }
     }
 
@@ -134,31 +162,36 @@ impl Protocol {
                     });
                 }
             }
-            Protocol::DsTwr(d) => {
-                if d.pairs.is_empty() {
+            Protocol::DsTwr(_) | Protocol::SsTwr(_) => {
+                let (pairs, spacing, delays, frames) = match self {
+                    Protocol::DsTwr(d) => (&d.pairs, d.exchange_spacing, vec![d.response_delay, d.final_delay], 3),
+                    Protocol::SsTwr(d) => (&d.pairs, d.exchange_spacing, vec![d.response_delay], 2),
+                    Protocol::Smnr(_) => unreachable!("matched above"),
+                };
+                if pairs.is_empty() {
                     return Err(ProtocolError::NoPairs);
                 }
-                for (index, &(a, b)) in d.pairs.iter().enumerate() {
+                for (index, &(a, b)) in pairs.iter().enumerate() {
                     if a >= n_nodes || b >= n_nodes || a == b {
                         return Err(ProtocolError::BadPair { index, a, b, n: n_nodes });
                     }
                 }
-                if d.exchange_spacing.as_ps() <= 0 || d.response_delay.as_ps() <= 0 || d.final_delay.as_ps() <= 0 {
+                if spacing.as_ps() <= 0 || delays.iter().any(|d| d.as_ps() <= 0) {
                     return Err(ProtocolError::NonPositive);
                 }
                 // Delayed TX may round up by 512 ticks (8 ns) per reply and skews stretch the
                 // delays by ppm: 1 µs margin covers both with room.
-                let needed = d.response_delay.as_ps() + d.final_delay.as_ps() + 1_000_000;
-                if needed > d.exchange_spacing.as_ps() {
+                let needed = delays.iter().map(|d| d.as_ps()).sum::<i64>() + 1_000_000;
+                if needed > spacing.as_ps() {
                     return Err(ProtocolError::ExchangeTooShort {
                         needed_s: needed as f64 * 1e-12,
-                        spacing_s: d.exchange_spacing.as_secs_f64(),
+                        spacing_s: spacing.as_secs_f64(),
                     });
                 }
-                let total = d.exchange_spacing.as_ps() as i128 * d.pairs.len() as i128;
+                let total = spacing.as_ps() as i128 * pairs.len() as i128;
                 if total > period.as_ps() as i128 {
                     return Err(ProtocolError::PeriodTooShort {
-                        frames: 3 * d.pairs.len(),
+                        frames: frames * pairs.len(),
                         needed_s: total as f64 * 1e-12,
                         period_s: period.as_secs_f64(),
                     });

@@ -5,7 +5,7 @@
 
 use super::{
     Dw1000Radio, FIRST_PATH_BASE_TAP, NOISE_GUARD_TAPS, POWER_AFTER, POWER_BEFORE, PROFILE_LEAD, RxDiagnostics,
-    RxTruth, WINDOW_AFTER, WINDOW_BEFORE, db_to_power,
+    RxTruth, WINDOW_AFTER, WINDOW_BEFORE,
 };
 use crate::channel::path_loss_db;
 use crate::clock::FineTime;
@@ -35,6 +35,8 @@ struct Budget {
     at_stamp_unit: FineTime,
     /// The true first path on the tap grid.
     fp_true: f64,
+    /// Both antennas' pattern delay on the direct path, s.
+    pattern_delay_s: f64,
 }
 
 /// The taps the accumulator rendered (all of them, or the window around the first path).
@@ -75,13 +77,21 @@ impl Dw1000Radio {
             los: budget.los,
             rx_power_dbm: budget.rx_power_dbm,
             fp_snr_db: 10.0 * fp_snr.log10(),
-            antenna_delay_error_s: hw.rx_delay_s[antenna] - hw.rx_delay_configured_ticks as f64 * crate::clock::TICK_S,
+            antenna_delay_error_s: hw.rx_delay_at(antenna, budget.arrival.t.as_secs_f64())
+                - hw.rx_delay_configured_ticks as f64 * crate::clock::TICK_S,
             detection_bias_s: f64::NAN,
             detection_noise_s: f64::NAN,
+            pattern_delay_s: budget.pattern_delay_s,
         };
         let lost_extra = self.cfg.extra_loss_probability > 0.0 && rng.random::<f64>() < self.cfg.extra_loss_probability;
         let Some(det) = detection.filter(|_| !lost_extra) else {
-            let diag = RxDiagnostics { registers: None, rx_level_dbm: f64::NAN, fp_level_dbm: f64::NAN, truth };
+            let diag = RxDiagnostics {
+                registers: None,
+                rx_level_dbm: f64::NAN,
+                fp_level_dbm: f64::NAN,
+                clock_offset_ratio: f64::NAN,
+                truth,
+            };
             return Reception { arrival: budget.arrival.t, rx_device_ticks: None, diagnostics: Some(diag) };
         };
         let registers = self.registers(id, &det, &cir, std_noise, max_noise, &budget, &mut rng);
@@ -89,10 +99,23 @@ impl Dw1000Radio {
         let hw = &self.hardware[receiver];
         let stamp = hw.clock.timestamp(budget.at_stamp_unit.plus_ps(error_s * 1e12));
         let a_db = self.cfg.prf.a_db();
+        // Drawn last, so the stages before it keep their draws.
+        let t = budget.arrival.t;
+        let true_ratio = (1.0 + self.hardware[e.sender].clock.skew_ppm_at(t) * 1e-6)
+            / (1.0 + self.hardware[receiver].clock.skew_ppm_at(t) * 1e-6)
+            - 1.0;
+        let noise_ppm = self.cfg.carrier_offset_noise_ppm;
+        let clock_offset_ratio = if noise_ppm > 0.0 {
+            let z: f64 = StandardNormal.sample(&mut rng);
+            true_ratio + z * noise_ppm * 1e-6
+        } else {
+            true_ratio
+        };
         let diag = RxDiagnostics {
             registers: Some(registers),
             rx_level_dbm: registers.rx_level_dbm(a_db),
             fp_level_dbm: registers.fp_level_dbm(a_db),
+            clock_offset_ratio,
             truth,
         };
         Reception {
@@ -107,24 +130,23 @@ impl Dw1000Radio {
     fn link_budget(&mut self, world: &World, e: &Emission, receiver: NodeId, antenna: usize) -> Budget {
         let arrival = arrival_time(world, e, receiver, antenna);
         let distance_m = (world.antenna_in_world(receiver, antenna, arrival.t) - e.tx.antenna_in_world).norm();
-        let (los, shadowing_db) = {
+        let (los, shadowing_db, pattern_gain_db, pattern_delay_s, input_energy_ratio) = {
             let link = self.link(world, (e.sender, e.tx.antenna), (receiver, antenna), arrival.t);
-            (link.los, link.shadowing_db)
+            (link.los, link.shadowing_db, link.pattern_gain_db, link.pattern_delay_s, link.input_energy_ratio)
         };
         let params = if los { self.cfg.los } else { self.cfg.nlos };
         let hw = &self.hardware[receiver];
-        let a_db = self.cfg.prf.a_db();
-        let n = self.cfg.rxpacc as f64;
-        let rx_power_dbm = self.cfg.tx_power_dbm + 2.0 * self.cfg.antenna_gain_dbi
+        let rx_power_dbm = self.cfg.tx_power_dbm + 2.0 * self.cfg.antenna_gain_dbi + pattern_gain_db
             - path_loss_db(params.pl0_db, params.n, distance_m)
             - shadowing_db
             + hw.rx_gain_offset_db[antenna];
-        let amplitude = n * db_to_power(rx_power_dbm + a_db).sqrt();
-        let sigma = (n * db_to_power(self.cfg.noise_dbm + a_db)).sqrt();
-        let at_stamp_unit = arrival.plus_ps(hw.rx_delay_s[antenna] * 1e12);
+        let input_dbm = rx_power_dbm + 10.0 * input_energy_ratio.log10();
+        let (amplitude, sigma) = super::accumulated(&self.cfg, rx_power_dbm, input_dbm);
+        let rx_delay_s = hw.rx_delay_at(antenna, arrival.t.as_secs_f64());
+        let at_stamp_unit = arrival.plus_ps((rx_delay_s + pattern_delay_s) * 1e12);
         let (whole, frac) = hw.clock.device_ticks(at_stamp_unit);
         let fp_true = FIRST_PATH_BASE_TAP + ((whole % 64) as f64 + frac) / 64.0;
-        Budget { arrival, los, rx_power_dbm, amplitude, sigma, at_stamp_unit, fp_true }
+        Budget { arrival, los, rx_power_dbm, amplitude, sigma, at_stamp_unit, fp_true, pattern_delay_s }
     }
 
     /// Render the link's rays into the accumulator (saturating), add the accumulated noise and

@@ -3,7 +3,9 @@
 
 use super::{Diag, PairDiagnostics, RangeSample, midpoint, true_range_m};
 use calib::features::{AntennaRegisters, Prf, frame_features};
-use calib::ranging::{DsTwrTimestamps, SmnrOptions, SmnrPeriod, ads_twr_tof_s, smnr_tofs};
+use calib::ranging::{
+    DsTwrTimestamps, SmnrOptions, SmnrPeriod, SsTwrTimestamps, ads_twr_tof_s, smnr_tofs, ss_twr_tof_s,
+};
 use sim_core::{Frame, FrameKind, Observer, Protocol, RxRecord, SimTime, TxTruth, World};
 
 /// One antenna's diagnostics of one SM-NR reception.
@@ -21,6 +23,8 @@ pub struct CentralRanging<'w> {
     smnr: SmnrPeriod,
     slot_emission: Vec<Option<SimTime>>,
     exchanges: Vec<(DsTwrTimestamps, Option<SimTime>)>,
+    /// SS-TWR: the initiator's clock offset estimate from each exchange's response.
+    ss_twr_offsets: Option<Vec<Option<f64>>>,
     /// Every estimate with its truth, in order.
     pub samples: Vec<RangeSample>,
     /// Pair-periods for which no estimate could be made.
@@ -34,10 +38,7 @@ impl<'w> CentralRanging<'w> {
     /// diagnostics become features under it).
     pub fn new(world: &'w World, protocol: &Protocol, options: SmnrOptions, prf: Prf) -> Self {
         let n = world.len();
-        let pairs = match protocol {
-            Protocol::DsTwr(d) => d.pairs.clone(),
-            Protocol::Smnr(_) => Vec::new(),
-        };
+        let pairs = protocol.twr_pairs().to_vec();
         let antennas = world.nodes.iter().map(|nd| nd.antennas_in_body.len()).max().unwrap_or(1);
         CentralRanging {
             prf,
@@ -47,6 +48,7 @@ impl<'w> CentralRanging<'w> {
             smnr: SmnrPeriod::new(n),
             slot_emission: vec![None; n + 1],
             exchanges: vec![(DsTwrTimestamps::default(), None); pairs.len()],
+            ss_twr_offsets: matches!(protocol, Protocol::SsTwr(_)).then(|| vec![None; pairs.len()]),
             pairs,
             samples: Vec::new(),
             missing: 0,
@@ -120,6 +122,17 @@ impl Observer<Diag> for CentralRanging<'_> {
             FrameKind::Response { exchange } => {
                 let (initiator, _) = self.pairs[exchange as usize];
                 let rx = self.reference_rx(receptions, initiator);
+                if let Some(offsets) = &mut self.ss_twr_offsets {
+                    let reference = world.nodes[initiator].reference_antenna;
+                    offsets[exchange as usize] = receptions
+                        .iter()
+                        .find(|r| r.receiver == initiator && r.antenna == reference)
+                        .and_then(|r| r.diagnostics.as_ref())
+                        .map(|d| d.clock_offset_ratio)
+                        .filter(|r| r.is_finite())
+                        // The ideal radio reports no carrier offset: its SS-TWR goes uncorrected.
+                        .or(Some(0.0));
+                }
                 let (ts, at) = &mut self.exchanges[exchange as usize];
                 ts.response_tx = Some(frame.tx_timestamp);
                 ts.response_rx = rx;
@@ -168,7 +181,19 @@ impl Observer<Diag> for CentralRanging<'_> {
         } else {
             for (k, &(a, b)) in self.pairs.iter().enumerate() {
                 let (ts, at) = std::mem::take(&mut self.exchanges[k]);
-                match (ads_twr_tof_s(&ts), at) {
+                let tof = match &mut self.ss_twr_offsets {
+                    Some(offsets) => offsets[k].take().and_then(|r| {
+                        let ss = SsTwrTimestamps {
+                            poll_tx: ts.poll_tx,
+                            poll_rx: ts.poll_rx,
+                            response_tx: ts.response_tx,
+                            response_rx: ts.response_rx,
+                        };
+                        ss_twr_tof_s(&ss, r)
+                    }),
+                    None => ads_twr_tof_s(&ts),
+                };
+                match (tof, at) {
                     (Some(tof_s), Some(truth_time)) => {
                         let true_range_m = true_range_m(self.world, a, b, truth_time);
                         let (i, j) = (a.min(b), a.max(b));

@@ -1,7 +1,7 @@
 //! The `catoa` command line.
 #![forbid(unsafe_code)]
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -87,6 +87,11 @@ enum Command {
         #[command(subcommand)]
         command: DatasetCommand,
     },
+    /// Digital twins of real logs.
+    Twin {
+        #[command(subcommand)]
+        command: TwinCommand,
+    },
     /// Characterise the radio model.
     Radio {
         #[command(subcommand)]
@@ -108,6 +113,45 @@ enum DatasetCommand {
         /// Number of folds (at most the number of anchor heights).
         #[arg(long, default_value_t = 5)]
         folds: usize,
+    },
+    /// Real logs against a twin's logs of the same layout, per (height, distance) cell and
+    /// per distance, on the fitting heights and the held-out ones: writes OUT/summary.json,
+    /// cells.csv, distances.csv and plots.
+    Compare {
+        /// The real logs (the dataset's layout).
+        real: PathBuf,
+        /// The twin's logs (e.g. OUT/dataset of `catoa run scenarios/twins/outdoor-static.toml`).
+        twin: PathBuf,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+#[derive(Subcommand)]
+enum TwinCommand {
+    /// Fit a twin's physical constants to real logs of its layout on the fitting heights
+    /// (coordinate search; the held-out heights never enter): writes OUT/fit.json with the
+    /// values and the `--set` arguments that reproduce them.
+    Fit {
+        /// The twin scenario (output.dataset set).
+        scenario: PathBuf,
+        /// The real logs.
+        #[arg(long, default_value = "data/uwb-outdoor-static")]
+        real: PathBuf,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// A constant to fit, `key=low:high` (repeatable; default: the eight of
+        /// scenarios::twin_fit::default_params).
+        #[arg(long = "param", value_parser = scenarios::twin_fit::FitParam::parse)]
+        params: Vec<scenarios::twin_fit::FitParam>,
+        /// Exchanges per cell while fitting.
+        #[arg(long, default_value_t = 24)]
+        periods: u64,
+        /// Passes of the coordinate search (each halves the steps).
+        #[arg(long, default_value_t = 4)]
+        sweeps: usize,
     },
 }
 
@@ -223,6 +267,50 @@ fn run(cli: Cli) -> Result<()> {
                 );
             }
             println!("-> {}", dir.join("aggregate.csv").display());
+        }
+        Command::Twin { command: TwinCommand::Fit { scenario, real, out, params, periods, sweeps } } => {
+            let params = if params.is_empty() { scenarios::twin_fit::default_params() } else { params };
+            let mut start = Vec::with_capacity(params.len());
+            for p in &params {
+                let v = scenarios::twin_fit::current_value(&scenario, &p.key)?.unwrap_or(0.5 * (p.low + p.high));
+                start.push(v.clamp(p.low, p.high));
+            }
+            let r = scenarios::twin_fit::fit(&scenario, &real, &params, &start, periods, sweeps, |l| eprintln!("{l}"))?;
+            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+            let path = out.join("fit.json");
+            std::fs::write(&path, serde_json::to_string_pretty(&r)? + "\n")
+                .with_context(|| format!("writing {}", path.display()))?;
+            println!("objective {:?} after {} evaluations", r.objective_by_sweep, r.evaluations);
+            for s in &r.set {
+                println!("  --set {s}");
+            }
+            println!("-> {}", path.display());
+        }
+        Command::Dataset { command: DatasetCommand::Compare { real, twin, out } } => {
+            let (s, _) = scenarios::dataset_compare::compare_to_dir(&real, &twin, &out)?;
+            println!(
+                "{} real rows vs {} twin rows, {} cells in both ({} only real, {} only twin)",
+                s.real_import.rows_imported,
+                s.twin_import.rows_imported,
+                s.all.cells,
+                s.only_real.len(),
+                s.only_twin.len()
+            );
+            for (name, sh) in [("fitting", &s.fitting), ("validation", &s.validation), ("all", &s.all)] {
+                println!(
+                    "  {name:10} {:3} cells: mean error within {:.0} cm {:5.1} %, sd ratio in [{}, {}] {:5.1} %, RSSI within {} dB {:5.1} %, median KS {:.2}",
+                    sh.cells,
+                    s.bounds.mean_error_m * 100.0,
+                    sh.mean_error * 100.0,
+                    s.bounds.sd_ratio.0,
+                    s.bounds.sd_ratio.1,
+                    sh.sd_ratio * 100.0,
+                    s.bounds.rssi_db,
+                    sh.rssi * 100.0,
+                    sh.median_ks
+                );
+            }
+            println!("-> {}", out.join("summary.json").display());
         }
         Command::Dataset { command: DatasetCommand::Eval { dir, out, folds } } => {
             let s = scenarios::real_data::eval_to_dir(&dir, &out, folds, |line| eprintln!("{line}"))?;

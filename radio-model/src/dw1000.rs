@@ -178,6 +178,9 @@ pub struct RxTruth {
     /// Group delay of both antennas' patterns along the direct path, s (in the timestamp,
     /// outside the three parts above).
     pub pattern_delay_s: f64,
+    /// The receive chain's delay at its gain setting, s (receiver::agc; in the timestamp's
+    /// error, outside the detection parts).
+    pub agc_delay_s: f64,
 }
 
 /// What the DW1000 reports for one reception, and its truth.
@@ -239,22 +242,14 @@ fn db_to_power(db: f64) -> f64 {
     10f64.powf(db / 10.0)
 }
 
-/// Accumulated amplitude of a unit-energy ray and the accumulated noise per tap, for a
-/// reception whose rays carry `level_dbm` and whose gain control sees `input_dbm`: the gain
-/// scales the rays; thermal noise is the floor, and the self-noise a fixed ratio below the
-/// input before the gain (receiver::agc).
-fn accumulated(cfg: &Dw1000Config, level_dbm: f64, input_dbm: f64) -> (f64, f64) {
+/// Accumulated amplitude of a unit-energy ray and the accumulated thermal noise per tap at
+/// received level `level_dbm`, dBm, both scaled by the gain control's amplitude gain
+/// `gain` (it acts ahead of the accumulator on signal and noise alike, so it keeps the
+/// accumulator in range and leaves the detector's SNR as it is).
+fn accumulated(cfg: &Dw1000Config, level_dbm: f64, gain: f64) -> (f64, f64) {
     let a_db = cfg.prf.a_db();
     let n = cfg.rxpacc as f64;
-    let before_gain = n * db_to_power(level_dbm + a_db).sqrt();
-    let thermal = n * db_to_power(cfg.noise_dbm + a_db);
-    let Some(agc) = cfg.agc else { return (before_gain, thermal.sqrt()) };
-    let gain = db_to_power(agc.gain_db(input_dbm)).sqrt();
-    let self_noise = agc.self_noise_db.map_or(0.0, |r| {
-        let s = db_to_power(r).sqrt() * n * db_to_power(input_dbm + a_db).sqrt();
-        s * s
-    });
-    (before_gain * gain, (thermal + self_noise).sqrt())
+    (gain * n * db_to_power(level_dbm + a_db).sqrt(), gain * (n * db_to_power(cfg.noise_dbm + a_db)).sqrt())
 }
 
 /// Energy of the noise-free, tap-sampled sum of `rays` (a unit-energy realisation gives ≈ 1).
@@ -271,7 +266,7 @@ impl Dw1000Radio {
         let pulse = Pulse::new(cfg.pulse_half_width_s);
         let taps = cfg.prf.taps();
         // A single unit-energy path at the reference level against the nominal threshold.
-        let (amplitude, sigma) = accumulated(&cfg, cfg.lde_reference_level_dbm, cfg.lde_reference_level_dbm);
+        let (amplitude, sigma) = accumulated(&cfg, cfg.lde_reference_level_dbm, 1.0);
         let reference_lead_taps = pulse.crossing_lead_taps(amplitude * pulse.peak() / (cfg.lde.ntm * sigma));
         let patterns = hardware
             .iter()

@@ -3,6 +3,7 @@
 #![forbid(unsafe_code)]
 
 pub mod build;
+pub mod dataset_compare;
 pub mod experiment;
 pub mod load;
 pub mod observe;
@@ -18,6 +19,7 @@ pub mod staged;
 pub mod summary;
 pub mod sweep;
 pub mod tools;
+pub mod twin_fit;
 pub mod validate;
 
 pub use load::{Override, ScenarioError, load, parse};

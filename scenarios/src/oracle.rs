@@ -50,7 +50,8 @@ fn sample_key(m: &PairMeasurement) -> (usize, usize, u64) {
 
 impl SystematicTruth {
     /// From a run's samples and its hardware: ToF error ≈ ½[e_rx(a) + e_rx(c) − e_tx(i) − e_tx(j)],
-    /// e_rx = RX antenna delay error + noise-free detection bias, e_tx = configured − true TX
+    /// e_rx = RX antenna delay error + noise-free detection bias + the antennas' pattern delay
+    /// + the gain control's delay, e_tx = configured − true TX
     /// delay (the reference antenna).
     pub fn from_run(
         samples: &[crate::observe::RangeSample],
@@ -67,7 +68,9 @@ impl SystematicTruth {
         let mut by_sample = std::collections::HashMap::new();
         for s in samples {
             let (Some(d), Some(m)) = (&s.diagnostics, s.measurement()) else { continue };
-            let rx = |t: &radio_model::RxTruth| t.antenna_delay_error_s + t.detection_bias_s;
+            let rx = |t: &radio_model::RxTruth| {
+                t.antenna_delay_error_s + t.detection_bias_s + t.pattern_delay_s + t.agc_delay_s
+            };
             let e = 0.5 * (rx(&d.truth_a) + rx(&d.truth_c) - tx_error(s.i) - tx_error(s.j));
             if e.is_finite() {
                 by_sample.insert(sample_key(&m), c * e);

@@ -450,6 +450,9 @@ pub struct RadioSpec {
     pub antenna: Option<radio_model::antenna::PatternSpec>,
     /// Noise of the carrier integrator's clock offset estimate, ppm (default 0.02).
     pub carrier_offset_noise_ppm: Option<f64>,
+    /// Half width of the received pulse, s (default: from `uwb_channel`'s bandwidth, 2 ns at
+    /// 499.2 MHz). Antenna and front-end dispersion widen the pulse a receiver sees.
+    pub pulse_half_width_s: Option<f64>,
 }
 
 impl RadioSpec {
@@ -476,6 +479,7 @@ impl RadioSpec {
             ("agc", self.agc.is_some()),
             ("antenna", self.antenna.is_some()),
             ("carrier_offset_noise_ppm", self.carrier_offset_noise_ppm.is_some()),
+            ("pulse_half_width_s", self.pulse_half_width_s.is_some()),
         ];
         present.iter().filter(|(_, p)| *p).map(|(k, _)| *k).collect()
     }

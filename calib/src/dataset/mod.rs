@@ -1,5 +1,6 @@
 //! Real DW1000 logs: importers for public datasets and the cross-validation of the
 //! calibration methods on them. Nothing here knows about the simulator.
 
+pub mod compare;
 pub mod cv;
 pub mod outdoor;

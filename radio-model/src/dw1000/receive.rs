@@ -3,6 +3,7 @@
 //! from the reception's own stream in this order, which is part of the contract
 //! (`catoa-rng-v1`: same seed, same bytes).
 
+use super::db_to_power;
 use super::{
     Dw1000Radio, FIRST_PATH_BASE_TAP, NOISE_GUARD_TAPS, POWER_AFTER, POWER_BEFORE, PROFILE_LEAD, RxDiagnostics,
     RxTruth, WINDOW_AFTER, WINDOW_BEFORE,
@@ -37,6 +38,8 @@ struct Budget {
     fp_true: f64,
     /// Both antennas' pattern delay on the direct path, s.
     pattern_delay_s: f64,
+    /// What the gain control sees: the coherent sum of every ray, dBm.
+    input_dbm: f64,
 }
 
 /// The taps the accumulator rendered (all of them, or the window around the first path).
@@ -82,6 +85,7 @@ impl Dw1000Radio {
             detection_bias_s: f64::NAN,
             detection_noise_s: f64::NAN,
             pattern_delay_s: budget.pattern_delay_s,
+            agc_delay_s: self.cfg.agc.map_or(0.0, |a| a.delay_s(budget.input_dbm)),
         };
         let lost_extra = self.cfg.extra_loss_probability > 0.0 && rng.random::<f64>() < self.cfg.extra_loss_probability;
         let Some(det) = detection.filter(|_| !lost_extra) else {
@@ -95,7 +99,8 @@ impl Dw1000Radio {
             return Reception { arrival: budget.arrival.t, rx_device_ticks: None, diagnostics: Some(diag) };
         };
         let registers = self.registers(id, &det, &cir, std_noise, max_noise, &budget, &mut rng);
-        let error_s = self.timestamp_error_s(&registers, clean_detection, fp_snr, &budget, &mut truth, &mut rng);
+        let error_s = self.timestamp_error_s(&registers, clean_detection, fp_snr, &budget, &mut truth, &mut rng)
+            + truth.agc_delay_s;
         let hw = &self.hardware[receiver];
         let stamp = hw.clock.timestamp(budget.at_stamp_unit.plus_ps(error_s * 1e12));
         let a_db = self.cfg.prf.a_db();
@@ -141,12 +146,13 @@ impl Dw1000Radio {
             - shadowing_db
             + hw.rx_gain_offset_db[antenna];
         let input_dbm = rx_power_dbm + 10.0 * input_energy_ratio.log10();
-        let (amplitude, sigma) = super::accumulated(&self.cfg, rx_power_dbm, input_dbm);
+        let gain = self.cfg.agc.map_or(1.0, |agc| db_to_power(agc.gain_db(input_dbm)).sqrt());
+        let (amplitude, sigma) = super::accumulated(&self.cfg, rx_power_dbm, gain);
         let rx_delay_s = hw.rx_delay_at(antenna, arrival.t.as_secs_f64());
         let at_stamp_unit = arrival.plus_ps((rx_delay_s + pattern_delay_s) * 1e12);
         let (whole, frac) = hw.clock.device_ticks(at_stamp_unit);
         let fp_true = FIRST_PATH_BASE_TAP + ((whole % 64) as f64 + frac) / 64.0;
-        Budget { arrival, los, rx_power_dbm, amplitude, sigma, at_stamp_unit, fp_true, pattern_delay_s }
+        Budget { arrival, los, rx_power_dbm, amplitude, sigma, at_stamp_unit, fp_true, pattern_delay_s, input_dbm }
     }
 
     /// Render the link's rays into the accumulator (saturating), add the accumulated noise and
@@ -252,7 +258,6 @@ impl Dw1000Radio {
         let n_taps = self.taps.len();
         let fp_index = (det.fp_index * 64.0).round().clamp(0.0, u16::MAX as f64) as u16;
         let floor = (fp_index as f64 / 64.0).floor() as usize;
-        let ampl = |k: usize| self.mag.get(k).copied().unwrap_or(0.0).round().min(u16::MAX as f64) as u16;
         let p0 = floor.saturating_sub(POWER_BEFORE);
         let p1 = (floor + POWER_AFTER).min(n_taps);
         let mut power: f64 = (p0.max(cir.start)..p1.min(cir.end)).map(|k| self.taps[k].norm_sqr()).sum();
@@ -275,14 +280,25 @@ impl Dw1000Radio {
                 power += (signal + noise + z * (2.0 * signal).sqrt() * b.sigma).max(0.0);
             }
         }
+        // The self-noise adds to the noise the chip reports, in quadrature (receiver::agc,
+        // docs/physics.md §3b); b.sigma is the thermal part at the same gain.
+        let noise_scale = match self.cfg.agc.and_then(|a| a.self_noise_db) {
+            Some(r) if std_noise > 0.0 => {
+                let floor = b.sigma * db_to_power(r + b.input_dbm - self.cfg.noise_dbm).sqrt();
+                (std_noise * std_noise + floor * floor).sqrt() / std_noise
+            }
+            _ => 1.0,
+        };
+        let reg = |x: f64| x.round().min(u16::MAX as f64) as u16;
+        let ampl = |k: usize| reg(self.mag.get(k).copied().unwrap_or(0.0));
         Registers {
             fp_index,
             fp_ampl1: ampl(floor + 3),
             fp_ampl2: ampl(floor + 2),
             fp_ampl3: ampl(floor + 1),
-            std_noise: std_noise.round().min(u16::MAX as f64) as u16,
-            max_noise: max_noise.round().min(u16::MAX as f64) as u16,
-            cir_pwr: (power / 131_072.0).round().min(u16::MAX as f64) as u16,
+            std_noise: reg(std_noise * noise_scale),
+            max_noise: reg(max_noise * noise_scale),
+            cir_pwr: reg(power / 131_072.0),
             rxpacc: self.cfg.rxpacc,
         }
     }

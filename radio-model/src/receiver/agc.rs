@@ -10,11 +10,21 @@
 //!
 //! reported(L) = L − (1 − s) · w · ln(1 + e^{(L − L_k)/w})
 //!
-//! with knee L_k, slope s above it and softness w. The gain scales every accumulated ray, so
-//! CIR_PWR, FP_AMPL1..3 and the reported RX and first-path levels compress together, as the
-//! logs show. Logs also show STD_NOISE rising at strong inputs although the accumulator's
-//! amplitude is held: a self-noise floor a fixed ratio below the input before the gain
-//! control (its mechanism is not published; the ratio is fitted).
+//! with knee L_k, slope s above it and softness w. The gain acts ahead of the accumulator on
+//! signal and thermal noise alike: it keeps the accumulator in range, CIR_PWR, FP_AMPL1..3 and
+//! the reported RX and first-path levels compress together, as the logs show, and the
+//! detector's signal-to-noise ratio is left as it was — the logged range bias follows the
+//! true level (as APS011's table does), not the compressed one. Logs also show STD_NOISE
+//! rising at strong inputs although FP_AMPL is held: a self-noise, a fixed ratio below the
+//! input per preamble symbol and accumulating like thermal noise, adds to the reported
+//! STD_NOISE and MAX_NOISE (its mechanism is not published; the ratio is fitted).
+//!
+//! The logged range error follows the gain control's state rather than the accumulator's
+//! signal-to-noise ratio (in the outdoor logs it rises by 30 cm from 2 to 40 m while the
+//! first-path SNR from the registers stays within ±3 dB, and it levels off where the gain is
+//! no longer reduced). The timestamp is therefore delayed by a constant per dB of gain, the
+//! receive chain's group delay against its gain setting: one fitted constant, whose
+//! mechanism is not published either.
 
 use serde::{Deserialize, Serialize};
 
@@ -30,8 +40,13 @@ pub struct Agc {
     /// Softness w of the knee, dB.
     #[serde(default = "default_softness")]
     pub softness_db: f64,
-    /// Self-noise floor relative to the input before the gain control, dB (absent: none).
+    /// Self-noise per preamble symbol relative to the input, dB (absent: none); it adds to
+    /// the reported STD_NOISE and MAX_NOISE.
     pub self_noise_db: Option<f64>,
+    /// Timestamp delay per dB of gain, ps/dB: the receive chain's group delay follows the
+    /// gain control's state, so a strong signal (less gain) stamps early (default 0).
+    #[serde(default)]
+    pub delay_ps_per_db: f64,
 }
 
 fn default_softness() -> f64 {
@@ -46,6 +61,13 @@ impl Agc {
             && self.softness_db > 0.0
             && self.softness_db.is_finite()
             && self.self_noise_db.is_none_or(f64::is_finite)
+            && self.delay_ps_per_db.is_finite()
+    }
+
+    /// The timestamp delay at input level `level_dbm` against a weak signal's, s (≤ 0 for
+    /// a positive `delay_ps_per_db`: gain is taken away from strong signals).
+    pub fn delay_s(&self, level_dbm: f64) -> f64 {
+        self.delay_ps_per_db * 1e-12 * self.gain_db(level_dbm)
     }
 
     /// The gain applied to the accumulator at input level `level_dbm`, dB (≤ 0).
@@ -73,7 +95,7 @@ mod tests {
 
     #[test]
     fn the_curve_is_linear_below_the_knee_and_has_slope_s_above() {
-        let agc = Agc { knee_dbm: -85.0, slope: 0.2, softness_db: 2.0, self_noise_db: None };
+        let agc = Agc { knee_dbm: -85.0, slope: 0.2, softness_db: 2.0, self_noise_db: None, delay_ps_per_db: 10.0 };
         // Far below: reported = input to 1e-6 dB; far above: L_k + s (L − L_k).
         assert!((agc.reported_dbm(-120.0) + 120.0).abs() < 1e-6);
         assert!((agc.reported_dbm(-45.0) - (-85.0 + 0.2 * 40.0)).abs() < 1e-6);
@@ -82,5 +104,8 @@ mod tests {
         let t = agc.table(&[-100.0, -90.0, -80.0, -70.0]);
         assert!(t.windows(2).all(|w| w[1].1 > w[0].1), "monotone: {t:?}");
         assert!(!Agc { slope: 1.5, ..agc }.is_valid());
+        // The delay follows the gain: none far below the knee, 10 ps per dB of gain above.
+        assert!(agc.delay_s(-120.0).abs() < 1e-17);
+        assert!((agc.delay_s(-45.0) - 10e-12 * (-0.8 * 40.0)).abs() < 1e-17);
     }
 }

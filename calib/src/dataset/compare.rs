@@ -1,0 +1,248 @@
+//! Real logs against simulated ones of the same set-up: per (anchor height, distance) cell and
+//! per distance, the raw error's mean and spread, the logged levels, and a two-sample
+//! Kolmogorov–Smirnov statistic of the raw error; and the share of cells within the bounds a
+//! digital twin is held to (results/twin/README.md).
+
+use super::outdoor::OutdoorRow;
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// What one cell's rows show.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct CellStats {
+    /// Rows.
+    pub rows: usize,
+    /// Mean raw error (Distance − true range), m.
+    pub mean_error_m: f64,
+    /// Its standard deviation, m.
+    pub sd_error_m: f64,
+    /// Mean logged RSSI, dBm.
+    pub mean_rssi_dbm: f64,
+    /// Mean logged RSSI_fp, dBm.
+    pub mean_rssi_fp_dbm: f64,
+}
+
+/// One cell, real and twin.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CellComparison {
+    /// Anchor height, m.
+    pub anchor_height_m: f64,
+    /// Horizontal distance, m.
+    pub horizontal_m: f64,
+    /// The real rows.
+    pub real: CellStats,
+    /// The twin's rows.
+    pub twin: CellStats,
+    /// sup |F_real − F_twin| of the raw error.
+    pub ks: f64,
+}
+
+/// The bounds a twin cell must meet.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Bounds {
+    /// |mean_twin − mean_real| of the raw error at most this, m.
+    pub mean_error_m: f64,
+    /// sd_twin / sd_real within this range.
+    pub sd_ratio: (f64, f64),
+    /// |RSSI_twin − RSSI_real| at most this, dB.
+    pub rssi_db: f64,
+}
+
+impl Default for Bounds {
+    fn default() -> Self {
+        Bounds { mean_error_m: 0.03, sd_ratio: (0.7, 1.4), rssi_db: 2.0 }
+    }
+}
+
+/// Shares of cells within each bound.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct BoundShares {
+    /// Cells compared.
+    pub cells: usize,
+    /// Share with the mean raw error within bounds.
+    pub mean_error: f64,
+    /// Share with the sd ratio within bounds.
+    pub sd_ratio: f64,
+    /// Share with the mean RSSI within bounds.
+    pub rssi: f64,
+    /// Median KS statistic.
+    pub median_ks: f64,
+    /// RMS of the mean-error differences, m.
+    pub rms_mean_error_difference_m: f64,
+}
+
+/// Statistics of a set of rows.
+pub fn cell_stats(rows: &[&OutdoorRow]) -> CellStats {
+    let n = rows.len();
+    let mean = |f: &dyn Fn(&OutdoorRow) -> f64| rows.iter().map(|r| f(r)).sum::<f64>() / n as f64;
+    let mean_error_m = mean(&|r| r.error_m());
+    let var = if n > 1 {
+        rows.iter().map(|r| (r.error_m() - mean_error_m).powi(2)).sum::<f64>() / (n - 1) as f64
+    } else {
+        0.0
+    };
+    CellStats {
+        rows: n,
+        mean_error_m,
+        sd_error_m: var.sqrt(),
+        mean_rssi_dbm: mean(&|r| r.logged_rssi_dbm),
+        mean_rssi_fp_dbm: mean(&|r| r.logged_rssi_fp_dbm),
+    }
+}
+
+/// The two-sample Kolmogorov–Smirnov statistic sup_x |F_a(x) − F_b(x)| (1 when either
+/// sample is empty).
+pub fn ks_statistic(a: &[f64], b: &[f64]) -> f64 {
+    if a.is_empty() || b.is_empty() {
+        return 1.0;
+    }
+    let mut a = a.to_vec();
+    let mut b = b.to_vec();
+    a.sort_by(f64::total_cmp);
+    b.sort_by(f64::total_cmp);
+    let (mut i, mut j, mut d) = (0usize, 0usize, 0.0f64);
+    while i < a.len() && j < b.len() {
+        let x = a[i].min(b[j]);
+        while i < a.len() && a[i] <= x {
+            i += 1;
+        }
+        while j < b.len() && b[j] <= x {
+            j += 1;
+        }
+        d = d.max((i as f64 / a.len() as f64 - j as f64 / b.len() as f64).abs());
+    }
+    d
+}
+
+/// Cell key in centimetres (heights) and centimetres (distances), so float names compare.
+fn key(r: &OutdoorRow) -> (i64, i64) {
+    ((r.anchor_height_m * 1000.0).round() as i64, (r.horizontal_m * 1000.0).round() as i64)
+}
+
+/// The comparison of every cell both sides have, in (height, distance) order, and the cells
+/// only one side has.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Comparison {
+    /// Cells in both.
+    pub cells: Vec<CellComparison>,
+    /// (height, distance) of cells only the real logs have.
+    pub only_real: Vec<(f64, f64)>,
+    /// Cells only the twin has.
+    pub only_twin: Vec<(f64, f64)>,
+}
+
+/// Compare real and twin rows cell by cell.
+pub fn compare(real: &[OutdoorRow], twin: &[OutdoorRow]) -> Comparison {
+    let group = |rows: &[OutdoorRow]| {
+        let mut m: BTreeMap<(i64, i64), Vec<usize>> = BTreeMap::new();
+        for (k, r) in rows.iter().enumerate() {
+            m.entry(key(r)).or_default().push(k);
+        }
+        m
+    };
+    let (gr, gt) = (group(real), group(twin));
+    let mut cells = Vec::new();
+    let mut only_real = Vec::new();
+    for (k, ri) in &gr {
+        let h = real[ri[0]].anchor_height_m;
+        let d = real[ri[0]].horizontal_m;
+        let Some(ti) = gt.get(k) else {
+            only_real.push((h, d));
+            continue;
+        };
+        let rr: Vec<&OutdoorRow> = ri.iter().map(|&i| &real[i]).collect();
+        let tr: Vec<&OutdoorRow> = ti.iter().map(|&i| &twin[i]).collect();
+        let e = |rows: &[&OutdoorRow]| rows.iter().map(|r| r.error_m()).collect::<Vec<f64>>();
+        cells.push(CellComparison {
+            anchor_height_m: h,
+            horizontal_m: d,
+            real: cell_stats(&rr),
+            twin: cell_stats(&tr),
+            ks: ks_statistic(&e(&rr), &e(&tr)),
+        });
+    }
+    let only_twin = gt
+        .iter()
+        .filter(|(k, _)| !gr.contains_key(k))
+        .map(|(_, v)| (twin[v[0]].anchor_height_m, twin[v[0]].horizontal_m))
+        .collect();
+    Comparison { cells, only_real, only_twin }
+}
+
+impl Comparison {
+    /// Shares of the cells `keep` selects that meet `bounds`.
+    pub fn shares(&self, bounds: Bounds, keep: impl Fn(&CellComparison) -> bool) -> BoundShares {
+        let cells: Vec<&CellComparison> = self.cells.iter().filter(|c| keep(c)).collect();
+        let n = cells.len();
+        let share = |f: &dyn Fn(&CellComparison) -> bool| {
+            if n == 0 { 0.0 } else { cells.iter().filter(|c| f(c)).count() as f64 / n as f64 }
+        };
+        let mut ks: Vec<f64> = cells.iter().map(|c| c.ks).collect();
+        ks.sort_by(f64::total_cmp);
+        let diffs: Vec<f64> = cells.iter().map(|c| c.twin.mean_error_m - c.real.mean_error_m).collect();
+        BoundShares {
+            cells: n,
+            mean_error: share(&|c| (c.twin.mean_error_m - c.real.mean_error_m).abs() <= bounds.mean_error_m),
+            sd_ratio: share(&|c| {
+                let r = c.twin.sd_error_m / c.real.sd_error_m;
+                r >= bounds.sd_ratio.0 && r <= bounds.sd_ratio.1
+            }),
+            rssi: share(&|c| (c.twin.mean_rssi_dbm - c.real.mean_rssi_dbm).abs() <= bounds.rssi_db),
+            median_ks: if n == 0 { f64::NAN } else { ks[n / 2] },
+            rms_mean_error_difference_m: if n == 0 {
+                f64::NAN
+            } else {
+                (diffs.iter().map(|d| d * d).sum::<f64>() / n as f64).sqrt()
+            },
+        }
+    }
+
+    /// Per distance, pooled over the heights both sides have: (distance, real, twin) stats
+    /// of all rows, weighted by rows.
+    pub fn by_distance(&self) -> Vec<(f64, CellStats, CellStats)> {
+        let mut m: BTreeMap<i64, Vec<&CellComparison>> = BTreeMap::new();
+        for c in &self.cells {
+            m.entry((c.horizontal_m * 1000.0).round() as i64).or_default().push(c);
+        }
+        let pool = |cells: &[&CellComparison], side: fn(&CellComparison) -> CellStats| {
+            let rows: usize = cells.iter().map(|c| side(c).rows).sum();
+            let w = |f: fn(&CellStats) -> f64| {
+                cells.iter().map(|c| f(&side(c)) * side(c).rows as f64).sum::<f64>() / rows.max(1) as f64
+            };
+            let mean = w(|s| s.mean_error_m);
+            // Pooled variance: within-cell plus between-cell parts.
+            let var = cells
+                .iter()
+                .map(|c| {
+                    let s = side(c);
+                    s.rows as f64 * (s.sd_error_m.powi(2) + (s.mean_error_m - mean).powi(2))
+                })
+                .sum::<f64>()
+                / rows.max(1) as f64;
+            CellStats {
+                rows,
+                mean_error_m: mean,
+                sd_error_m: var.sqrt(),
+                mean_rssi_dbm: w(|s| s.mean_rssi_dbm),
+                mean_rssi_fp_dbm: w(|s| s.mean_rssi_fp_dbm),
+            }
+        };
+        m.values().map(|cells| (cells[0].horizontal_m, pool(cells, |c| c.real), pool(cells, |c| c.twin))).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ks_matches_hand_computed_values() {
+        // Identical samples: 0. Disjoint: 1. {1,2,3,4} vs {3,4,5,6}: at x = 2, 2/4 − 0 = ½.
+        assert_eq!(ks_statistic(&[1.0, 2.0, 3.0], &[1.0, 2.0, 3.0]), 0.0);
+        assert_eq!(ks_statistic(&[1.0, 2.0], &[3.0, 4.0]), 1.0);
+        assert_eq!(ks_statistic(&[1.0, 2.0, 3.0, 4.0], &[3.0, 4.0, 5.0, 6.0]), 0.5);
+        // Unequal sizes: {0} vs {0, 1}: at x = 0, 1 − ½.
+        assert_eq!(ks_statistic(&[0.0], &[0.0, 1.0]), 0.5);
+        assert_eq!(ks_statistic(&[], &[1.0]), 1.0);
+    }
+}

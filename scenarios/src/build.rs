@@ -118,7 +118,7 @@ pub fn topologies(s: &Scenario, streams: &RngStreams) -> Vec<Vec<Vec3>> {
         PlacementSpec::Topologies { positions_m } => {
             positions_m.iter().map(|list| list.iter().map(vec3).collect()).collect()
         }
-        PlacementSpec::Cells { tag_m, anchor_heights_m, distances_m } => cells(anchor_heights_m, distances_m)
+        PlacementSpec::Cells { tag_m, anchor_heights_m, distances_m, .. } => cells(anchor_heights_m, distances_m)
             .into_iter()
             .map(|(h, d)| vec![vec3(tag_m), Vec3::new(tag_m[0] + d, tag_m[1], h)])
             .collect(),

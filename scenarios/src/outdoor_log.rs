@@ -151,7 +151,7 @@ pub struct CellLog {
 /// Returns an error if a cell cannot be built or its simulation fails.
 pub fn simulate_cells(s: &Scenario) -> Result<Vec<CellLog>, RunError> {
     use rayon::prelude::*;
-    let PlacementSpec::Cells { tag_m, anchor_heights_m, distances_m } = &s.nodes.placement else {
+    let PlacementSpec::Cells { tag_m, anchor_heights_m, distances_m, mount_yaw_std_deg } = &s.nodes.placement else {
         return Ok(Vec::new());
     };
     let cells = build::cells(anchor_heights_m, distances_m);
@@ -161,6 +161,17 @@ pub fn simulate_cells(s: &Scenario) -> Result<Vec<CellLog>, RunError> {
     let cfg = build::dw1000_config(s);
     let centre_hz = cfg.uwb_channel.centre_hz();
     let channel = cfg.uwb_channel.number();
+    // Each height is one mounting of the anchor: facing the tag (yaw 180°), off by a draw.
+    let mount_yaw_deg: Vec<f64> = (0..anchor_heights_m.len())
+        .map(|k| {
+            let z: f64 = if *mount_yaw_std_deg > 0.0 {
+                rand_distr::Distribution::sample(&rand_distr::StandardNormal, &mut base.stream(&key!("mount", k)))
+            } else {
+                0.0
+            };
+            180.0 + z * mount_yaw_std_deg
+        })
+        .collect();
     cells
         .par_iter()
         .enumerate()
@@ -168,6 +179,7 @@ pub fn simulate_cells(s: &Scenario) -> Result<Vec<CellLog>, RunError> {
             let mut one = s.clone();
             let anchor = [tag_m[0] + d, tag_m[1], h];
             one.nodes.placement = PlacementSpec::Explicit { positions_m: vec![*tag_m, anchor] };
+            one.nodes.headings_deg = Some(vec![0.0, mount_yaw_deg[t / distances_m.len()]]);
             let world = build::world(&one, &base)?;
             let hardware = match build::radio(&one, &base, duration_s)? {
                 AnyRadio::Dw1000(r) => r.hardware().to_vec(),

@@ -226,6 +226,10 @@ pub enum PlacementSpec {
         anchor_heights_m: Vec<f64>,
         /// Horizontal tag-to-anchor distances, m.
         distances_m: Vec<f64>,
+        /// The anchor is mounted anew for each height and faces the tag up to this spread of
+        /// its yaw, degrees (1σ, stream ("mount", height index); default 0: facing the tag).
+        #[serde(default)]
+        mount_yaw_std_deg: f64,
     },
     /// Uniform in an axis-aligned box, from stream ("placement", node).
     RandomBox {

@@ -111,7 +111,10 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
                 return fail("nodes.placement.z_m", "must be finite");
             }
         }
-        PlacementSpec::Cells { tag_m, anchor_heights_m, distances_m } => {
+        PlacementSpec::Cells { tag_m, anchor_heights_m, distances_m, mount_yaw_std_deg } => {
+            if !(*mount_yaw_std_deg >= 0.0 && mount_yaw_std_deg.is_finite()) {
+                return fail("nodes.placement.mount_yaw_std_deg", "must be ≥ 0 and finite");
+            }
             if n != 2 {
                 return fail("nodes.count", format!("a cells placement places 2 nodes (tag, anchor), got {n}"));
             }

@@ -8,7 +8,8 @@ use std::io::Write;
 pub const TRACE_HEADER: &str = "period,frame,kind,slot,tx_node,tx_antenna,tx_timestamp_ticks,tx_true_ps,tx_x_m,tx_y_m,tx_z_m,\
 rx_node,rx_antenna,rx_timestamp_ticks,rx_true_ps,rx_x_m,rx_y_m,rx_z_m,\
 fp_index,fp_ampl1,fp_ampl2,fp_ampl3,std_noise,max_noise,cir_pwr,rxpacc,rx_level_dbm,fp_level_dbm,\
-los,rx_power_true_dbm,fp_snr_true_db,antenna_delay_error_s,detection_bias_s,detection_noise_s";
+los,rx_power_true_dbm,fp_snr_true_db,antenna_delay_error_s,detection_bias_s,detection_noise_s,\
+pattern_delay_s,agc_delay_s";
 
 /// Streams the trace to `out`. An I/O error stops writing and is kept for `finish`.
 pub struct TraceCsv<W: Write> {
@@ -59,7 +60,7 @@ impl<W: Write> TraceCsv<W> {
         }
         write!(self.out, ",{},{},{},{}", r.arrival.as_ps(), q.x, q.y, q.z)?;
         match &r.diagnostics {
-            None => writeln!(self.out, ",,,,,,,,,,,,,,,,"),
+            None => writeln!(self.out, ",,,,,,,,,,,,,,,,,,"),
             Some(d) => {
                 match &d.registers {
                     Some(g) => write!(
@@ -82,13 +83,15 @@ impl<W: Write> TraceCsv<W> {
                 let opt = |x: f64| if x.is_finite() { format!("{x:e}") } else { String::new() };
                 writeln!(
                     self.out,
-                    ",{},{},{},{},{},{}",
+                    ",{},{},{},{},{},{},{},{}",
                     u8::from(t.los),
                     t.rx_power_dbm,
                     t.fp_snr_db,
                     opt(t.antenna_delay_error_s),
                     opt(t.detection_bias_s),
-                    opt(t.detection_noise_s)
+                    opt(t.detection_noise_s),
+                    t.pattern_delay_s,
+                    t.agc_delay_s
                 )
             }
         }

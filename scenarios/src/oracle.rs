@@ -50,8 +50,8 @@ fn sample_key(m: &PairMeasurement) -> (usize, usize, u64) {
 
 impl SystematicTruth {
     /// From a run's samples and its hardware: ToF error ≈ ½[e_rx(a) + e_rx(c) − e_tx(i) − e_tx(j)],
-    /// e_rx = RX antenna delay error + noise-free detection bias + the antennas' pattern delay
-    /// + the gain control's delay, e_tx = configured − true TX
+    /// e_rx the sum of the RX antenna delay error, noise-free detection bias, the antennas' pattern delay and
+    /// the gain control's delay; e_tx = configured − true TX
     /// delay (the reference antenna).
     pub fn from_run(
         samples: &[crate::observe::RangeSample],

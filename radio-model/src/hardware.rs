@@ -239,6 +239,20 @@ impl NodeHardware {
         }
     }
 
+    /// Shift every antenna delay to the node's temperature at t = 0 and set their drift
+    /// (temperature::TemperatureConfig::delay_shift).
+    pub fn apply_temperature(
+        &mut self,
+        cfg: &crate::temperature::TemperatureConfig,
+        node: crate::temperature::NodeTemperature,
+    ) {
+        let (shift_s, drift_s_per_s) = cfg.delay_shift(node);
+        for d in self.tx_delay_s.iter_mut().chain(self.rx_delay_s.iter_mut()) {
+            *d += shift_s;
+        }
+        self.delay_drift_s_per_s = drift_s_per_s;
+    }
+
     /// True TX delay of `antenna` at true time `t_s`, s.
     pub fn tx_delay_at(&self, antenna: usize, t_s: f64) -> f64 {
         self.tx_delay_s[antenna] + self.delay_drift_s_per_s * t_s
@@ -253,6 +267,18 @@ impl NodeHardware {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn temperature_shifts_and_drifts_every_delay() {
+        let cfg = crate::temperature::TemperatureConfig { ambient_c: 35.0, ramp_c_per_h: 36.0, ..Default::default() };
+        let node = cfg.node(&RngStreams::new(1), 0);
+        let mut hw = NodeHardware::ideal(Clock::constant(0.0, 0, 0.0), 0.0, 2);
+        hw.apply_temperature(&cfg, node);
+        // 10 °C × 3.6 ps/°C, then 0.01 °C/s for 100 s more.
+        assert!((hw.rx_delay_s[1] - 36e-12).abs() < 1e-24);
+        assert!((hw.rx_delay_at(1, 100.0) - 39.6e-12).abs() < 1e-22);
+        assert!((hw.tx_delay_at(0, 100.0) - 39.6e-12).abs() < 1e-22);
+    }
 
     #[test]
     fn draws_are_per_node_streams() {

@@ -6,7 +6,6 @@
 //! which the drawn skew and delays hold. DW1000 users report ranges drifting by about
 //! 2.15 mm/°C, which is 3.6 ps/°C per side of a two-way range.
 
-use crate::hardware::NodeHardware;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 use sim_core::{RngStreams, key};
@@ -82,20 +81,16 @@ impl TemperatureConfig {
         self.crystal_ppm_per_c * (node.offset_c + node.ramp_c_per_s * t_s)
     }
 
-    /// Shift the node's antenna delays to its temperature at t = 0 and set their drift.
-    pub fn apply_to_delays(&self, hw: &mut NodeHardware, node: NodeTemperature) {
-        let shift_s = self.antenna_delay_ps_per_c * 1e-12 * node.offset_c;
-        for d in hw.tx_delay_s.iter_mut().chain(hw.rx_delay_s.iter_mut()) {
-            *d += shift_s;
-        }
-        hw.delay_drift_s_per_s = self.antenna_delay_ps_per_c * 1e-12 * node.ramp_c_per_s;
+    /// How much every antenna delay of the node is off at t = 0 (s), and its drift (s/s).
+    pub fn delay_shift(&self, node: NodeTemperature) -> (f64, f64) {
+        let per_c = self.antenna_delay_ps_per_c * 1e-12;
+        (per_c * node.offset_c, per_c * node.ramp_c_per_s)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::clock::Clock;
 
     #[test]
     fn delays_and_skew_follow_the_temperature_linearly() {
@@ -110,10 +105,7 @@ mod tests {
         assert_eq!(node, NodeTemperature { offset_c: 10.0, ramp_c_per_s: 0.01 });
         // 10 °C + 0.01 °C/s · 100 s = 11 °C above the reference.
         assert!((cfg.skew_ppm(node, 100.0) + 5.5).abs() < 1e-12);
-        let mut hw = NodeHardware::ideal(Clock::constant(0.0, 0, 0.0), 0.0, 2);
-        cfg.apply_to_delays(&mut hw, node);
-        assert!((hw.rx_delay_s[1] - 36e-12).abs() < 1e-24);
-        assert!((hw.rx_delay_at(1, 100.0) - 39.6e-12).abs() < 1e-22);
-        assert!((hw.tx_delay_at(0, 100.0) - 39.6e-12).abs() < 1e-22);
+        let (shift, drift) = cfg.delay_shift(node);
+        assert!((shift - 36e-12).abs() < 1e-24 && (drift - 0.036e-12).abs() < 1e-27, "{shift} {drift}");
     }
 }

@@ -276,7 +276,7 @@ pub fn radio(s: &Scenario, streams: &RngStreams, duration_s: f64) -> Result<AnyR
             RadioKind::Dw1000 => {
                 let mut hw = spread.draw(streams, node, antennas, clock, skew).map_err(hardware_error)?;
                 if let Some(t) = &s.temperature {
-                    t.apply_to_delays(&mut hw, t.node(streams, node));
+                    hw.apply_temperature(t, t.node(streams, node));
                 }
                 hw
             }

@@ -397,8 +397,13 @@ fn cold_start_once(
         progress(&format!("cold start, topology {}/{topologies}", t + 1));
         let Some(mut one) = build::with_topology(s, &streams, t) else { break };
         one.periods = end + s.periods;
-        let truth: Vec<Vec<f64>> = build::placements(&one, &streams).iter().map(|p| vec![p.x, p.y]).collect();
         let out = run_scenario(&one, RunOptions::default())?;
+        // Ranges are between reference antennas: those are the positions localization finds
+        // (a node's heading turns its antenna about the body origin).
+        let truth: Vec<Vec<f64>> = (0..nodes)
+            .map(|n| out.world.reference_in_world(n, sim_core::SimTime::ZERO))
+            .map(|p| vec![p.x, p.y])
+            .collect();
         runs.push(out.summary.clone());
         let with: Vec<(u64, PairMeasurement)> =
             out.samples.iter().filter_map(|smp| smp.measurement().map(|m| (smp.period, m))).collect();

@@ -91,8 +91,8 @@ pub struct Dw1000Config {
     /// the detector's lead there is folded into the timestamp (as a manufacturer's
     /// calibration would), so only the level-dependent part remains.
     pub lde_reference_level_dbm: f64,
-    /// Half width of the pulse, s.
-    pub pulse_half_width_s: f64,
+    /// The received pulse.
+    pub pulse: crate::receiver::PulseShape,
     /// The UWB channel: its carrier sets the specular rays' phases and Fresnel coefficients
     /// (path loss and pulse width are set from it where the scenario is built).
     pub uwb_channel: UwbChannel,
@@ -126,7 +126,7 @@ impl Default for Dw1000Config {
             los_k_factor_db: Some(3.0),
             links: LinkStates::default(),
             lde_reference_level_dbm: -77.0,
-            pulse_half_width_s: 2e-9,
+            pulse: crate::receiver::PulseShape::CosSquared { half_width_s: 2e-9 },
             uwb_channel: UwbChannel::Ch2,
             surfaces: Surfaces::None,
             agc: None,
@@ -263,7 +263,7 @@ fn coherent_energy(rays: &[Ray], pulse: &Pulse) -> f64 {
 impl Dw1000Radio {
     /// A radio of these nodes' hardware drawing from `streams`.
     pub fn new(cfg: Dw1000Config, hardware: Vec<NodeHardware>, streams: RngStreams) -> Self {
-        let pulse = Pulse::new(cfg.pulse_half_width_s);
+        let pulse = Pulse::of(cfg.pulse);
         let taps = cfg.prf.taps();
         // A single unit-energy path at the reference level against the nominal threshold.
         let (amplitude, sigma) = accumulated(&cfg, cfg.lde_reference_level_dbm, 1.0);

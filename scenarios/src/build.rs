@@ -2,7 +2,7 @@
 
 use crate::schema::{MotionSpec, PlacementSpec, ProtocolKind, ProtocolSpec, RadioKind, Scenario};
 use radio_model::channel::ChannelParams;
-use radio_model::receiver::{LdeParams, Prf};
+use radio_model::receiver::{LdeParams, Prf, PulseShape};
 use radio_model::{
     AnyRadio, ClockConfig, Dw1000Config, Dw1000Radio, HardwareSpread, IdealRadio, LinkStates, NodeHardware,
 };
@@ -235,9 +235,9 @@ pub fn dw1000_config(s: &Scenario) -> Dw1000Config {
             los_pairs: pairs(&c.los_pairs),
         },
         lde_reference_level_dbm: r.lde_reference_level_dbm.unwrap_or(d.lde_reference_level_dbm),
-        pulse_half_width_s: r
-            .pulse_half_width_s
-            .unwrap_or_else(|| r.uwb_channel.map_or(d.pulse_half_width_s, |ch| ch.pulse_half_width_s())),
+        pulse: r.pulse.unwrap_or_else(|| {
+            r.uwb_channel.map_or(d.pulse, |ch| PulseShape::CosSquared { half_width_s: ch.pulse_half_width_s() })
+        }),
         uwb_channel: r.uwb_channel.unwrap_or(d.uwb_channel),
         surfaces: r.surfaces.clone().unwrap_or_default(),
         agc: r.agc,

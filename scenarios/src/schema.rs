@@ -454,9 +454,10 @@ pub struct RadioSpec {
     pub antenna: Option<radio_model::antenna::PatternSpec>,
     /// Noise of the carrier integrator's clock offset estimate, ppm (default 0.02).
     pub carrier_offset_noise_ppm: Option<f64>,
-    /// Half width of the received pulse, s (default: from `uwb_channel`'s bandwidth, 2 ns at
-    /// 499.2 MHz). Antenna and front-end dispersion widen the pulse a receiver sees.
-    pub pulse_half_width_s: Option<f64>,
+    /// The received pulse: `{ kind = "cos_squared", half_width_s }` or `{ kind = "gaussian",
+    /// sigma_s }` (default: cos² with the half width of `uwb_channel`'s bandwidth, 2 ns at
+    /// 499.2 MHz).
+    pub pulse: Option<radio_model::receiver::PulseShape>,
 }
 
 impl RadioSpec {
@@ -483,7 +484,7 @@ impl RadioSpec {
             ("agc", self.agc.is_some()),
             ("antenna", self.antenna.is_some()),
             ("carrier_offset_noise_ppm", self.carrier_offset_noise_ppm.is_some()),
-            ("pulse_half_width_s", self.pulse_half_width_s.is_some()),
+            ("pulse", self.pulse.is_some()),
         ];
         present.iter().filter(|(_, p)| *p).map(|(k, _)| *k).collect()
     }

@@ -44,8 +44,8 @@ impl FitParam {
 }
 
 /// The constants `catoa twin fit` searches when none are given: link budget, level curve,
-/// self-noise, the gain's delay, receiver noise, antenna delay and pattern, and diffuse
-/// multipath.
+/// self-noise, the gain's delay, receiver noise, the pulse's width, antenna delay and
+/// pattern, and diffuse multipath.
 pub fn default_params() -> Vec<FitParam> {
     let p = |key: &str, low, high| FitParam { key: key.into(), low, high };
     vec![
@@ -55,6 +55,7 @@ pub fn default_params() -> Vec<FitParam> {
         p("radio.agc.self_noise_db", -60.0, -35.0),
         p("radio.agc.delay_ps_per_db", 0.0, 100.0),
         p("radio.noise_dbm", -120.0, -100.0),
+        p("radio.pulse.sigma_s", 0.3e-9, 1.5e-9),
         p("hardware.antenna_delay_mean_s", 256.0e-9, 258.0e-9),
         p("radio.antenna.delay_cos1_m", 0.0, 0.08),
         p("radio.los_k_factor_db", 0.0, 30.0),

@@ -10,5 +10,5 @@ pub mod registers;
 pub use agc::Agc;
 pub use aps011::Prf;
 pub use lde::{Detection, LdeParams};
-pub use pulse::{Pulse, TAP_S};
+pub use pulse::{Pulse, PulseShape, TAP_S};
 pub use registers::Registers;

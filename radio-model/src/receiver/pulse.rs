@@ -1,11 +1,51 @@
 //! The UWB pulse as it appears in the CIR accumulator, sampled at the 1.0016 ns tap.
 //!
-//! A raised-cosine-squared shape `cos²(π t / 2W)` for |t| < W with W = 2 ns: 2 ns full width
-//! at half maximum and a −10 dB bandwidth near 500 MHz, with a finite leading edge (a
-//! Gaussian's endless tail would make the leading-edge lead grow without bound with SNR).
-//! Scaled so a tap-sampled pulse has unit energy: Σ_k p(k − x)² ≈ 1 for any sub-tap offset.
+//! Two shapes ([`PulseShape`]). The default is a raised-cosine-squared `cos²(π t / 2W)` for
+//! |t| < W with W = 2 ns: 2 ns full width at half maximum and a −10 dB bandwidth near 500 MHz,
+//! with a finite leading edge, so the detector's lead stops growing at high SNR. The Gaussian
+//! `exp(−t² / 2σ²)` has an edge that keeps softening: its lead grows as σ √(2 ln SNR), which
+//! gives the slope of range error against level real receivers show at high SNR
+//! (results/twin/). Both are scaled so a tap-sampled pulse has unit energy:
+//! Σ_k p(k − x)² ≈ 1 for any sub-tap offset.
 
 use num_complex::Complex64;
+use serde::{Deserialize, Serialize};
+
+/// The received pulse's shape (scenario key `radio.pulse`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum PulseShape {
+    /// cos²(π t / 2W) on |t| < W.
+    CosSquared {
+        /// W, s.
+        half_width_s: f64,
+    },
+    /// exp(−t² / 2σ²), cut at ±4.5 σ (−88 dB).
+    Gaussian {
+        /// σ, s.
+        sigma_s: f64,
+    },
+}
+
+impl Default for PulseShape {
+    fn default() -> Self {
+        PulseShape::CosSquared { half_width_s: 2e-9 }
+    }
+}
+
+impl PulseShape {
+    /// Whether the width is usable: 0.1–20 ns.
+    pub fn is_valid(&self) -> bool {
+        let w = match *self {
+            PulseShape::CosSquared { half_width_s } => half_width_s,
+            PulseShape::Gaussian { sigma_s } => sigma_s,
+        };
+        (0.1e-9..=20e-9).contains(&w)
+    }
+}
+
+/// Where a Gaussian pulse is cut, in σ.
+const GAUSSIAN_CUT: f64 = 4.5;
 
 /// Accumulator tap spacing: exactly 64 timestamp ticks, 1/(998.4 MHz) ≈ 1.0016 ns.
 pub const TAP_S: f64 = 64.0 / crate::clock::TICK_HZ;
@@ -13,8 +53,12 @@ pub const TAP_S: f64 = 64.0 / crate::clock::TICK_HZ;
 #[derive(Clone, Debug)]
 /// The received pulse shape, sampled on the tap grid.
 pub struct Pulse {
-    /// Half width W in taps.
+    /// The shape.
+    shape: PulseShape,
+    /// Half width of the support in taps (W, or the Gaussian's cut).
     half_width_taps: f64,
+    /// The Gaussian's σ in taps (0 for cos²).
+    sigma_taps: f64,
     /// Amplitude scale for unit sampled energy.
     scale: f64,
     /// p at `TABLE_STEPS` points per tap over [−W, W], for fast evaluation.
@@ -29,8 +73,41 @@ pub struct Pulse {
 const TABLE_STEPS: f64 = 256.0;
 
 impl Pulse {
-    /// A pulse of half width `half_width_s`.
+    /// A cos² pulse of half width `half_width_s`.
     pub fn new(half_width_s: f64) -> Self {
+        Pulse::of(PulseShape::CosSquared { half_width_s })
+    }
+
+    /// A pulse of the given shape.
+    pub fn of(shape: PulseShape) -> Self {
+        match shape {
+            PulseShape::CosSquared { half_width_s } => Self::cos_squared(half_width_s),
+            PulseShape::Gaussian { sigma_s } => {
+                let sigma = sigma_s / TAP_S;
+                let w = GAUSSIAN_CUT * sigma;
+                // ∫ exp(−t²/σ²) dt = σ √π (in taps).
+                let scale = (1.0 / (sigma * std::f64::consts::PI.sqrt())).sqrt();
+                let n = (2.0 * w * TABLE_STEPS).ceil() as usize + 2;
+                let table = (0..n)
+                    .map(|i| {
+                        let t = i as f64 / TABLE_STEPS - w;
+                        (-0.5 * (t / sigma).powi(2)).exp() * scale
+                    })
+                    .collect();
+                Pulse {
+                    shape,
+                    half_width_taps: w,
+                    sigma_taps: sigma,
+                    scale,
+                    table,
+                    phase_table: Vec::new(),
+                    step: (1.0, 0.0),
+                }
+            }
+        }
+    }
+
+    fn cos_squared(half_width_s: f64) -> Self {
         let w = half_width_s / TAP_S;
         // ∫ cos⁴(πt/2W) dt over [−W, W] = 3W/4 (in taps): the energy per unit tap spacing.
         let scale = (4.0 / (3.0 * w)).sqrt();
@@ -38,7 +115,7 @@ impl Pulse {
         let table = (0..n)
             .map(|i| {
                 let t = i as f64 / TABLE_STEPS - w;
-                Self::shape(t, w) * scale
+                Self::cos2(t, w) * scale
             })
             .collect();
         let phase_table = (0..=TABLE_STEPS as usize)
@@ -49,7 +126,20 @@ impl Pulse {
             })
             .collect();
         let (s, c) = (std::f64::consts::PI / w).sin_cos();
-        Pulse { half_width_taps: w, scale, table, phase_table, step: (c, s) }
+        Pulse {
+            shape: PulseShape::CosSquared { half_width_s },
+            half_width_taps: w,
+            sigma_taps: 0.0,
+            scale,
+            table,
+            phase_table,
+            step: (c, s),
+        }
+    }
+
+    /// The shape.
+    pub fn shape(&self) -> PulseShape {
+        self.shape
     }
 
     /// Add a ray of complex amplitude `a` centred at fractional tap `centre` to `taps[..end]`.
@@ -67,6 +157,12 @@ impl Pulse {
         }
         let hi = (last as usize).min(end - 1);
         if lo > hi {
+            return;
+        }
+        if let PulseShape::Gaussian { .. } = self.shape {
+            for (k, tap) in taps[lo..=hi].iter_mut().enumerate() {
+                *tap += a * self.at((lo + k) as f64 - centre);
+            }
             return;
         }
         let t0 = lo as f64 - centre; // in (−W, −W + 1] unless clipped at tap 0
@@ -89,7 +185,7 @@ impl Pulse {
         }
     }
 
-    fn shape(t: f64, w: f64) -> f64 {
+    fn cos2(t: f64, w: f64) -> f64 {
         if t.abs() >= w { 0.0 } else { (std::f64::consts::FRAC_PI_2 * t / w).cos().powi(2) }
     }
 
@@ -117,21 +213,39 @@ impl Pulse {
 
     /// Exact p(t) (no table), for tests and reference computations.
     pub fn exact(&self, t_taps: f64) -> f64 {
-        Self::shape(t_taps, self.half_width_taps) * self.scale
+        match self.shape {
+            PulseShape::CosSquared { .. } => Self::cos2(t_taps, self.half_width_taps) * self.scale,
+            PulseShape::Gaussian { .. } => {
+                if t_taps.abs() > self.half_width_taps {
+                    0.0
+                } else {
+                    (-0.5 * (t_taps / self.sigma_taps).powi(2)).exp() * self.scale
+                }
+            }
+        }
     }
 
-    /// RMS bandwidth β of the pulse, Hz: β² = ∫|p'|² / (4π² ∫|p|²) = 1 / (12 W²).
+    /// RMS bandwidth β of the pulse, Hz: β² = ∫|p'|² / (4π² ∫|p|²): 1 / (12 W²) for cos²,
+    /// 1 / (8π² σ²) for the Gaussian.
     pub fn rms_bandwidth_hz(&self) -> f64 {
-        1.0 / (12f64.sqrt() * self.half_width_taps * TAP_S)
+        match self.shape {
+            PulseShape::CosSquared { .. } => 1.0 / (12f64.sqrt() * self.half_width_taps * TAP_S),
+            PulseShape::Gaussian { .. } => 1.0 / (2.0 * 2f64.sqrt() * std::f64::consts::PI * self.sigma_taps * TAP_S),
+        }
     }
 
     /// Time (taps, ≤ 0) at which a single pulse of peak amplitude `ratio × threshold` first
-    /// crosses the threshold: `cos²(πt/2W) = 1/ratio`.
+    /// crosses the threshold: `cos²(πt/2W) = 1/ratio`, or `exp(−t²/2σ²) = 1/ratio`.
     pub fn crossing_lead_taps(&self, ratio: f64) -> f64 {
         if ratio <= 1.0 {
             return 0.0;
         }
-        -2.0 * self.half_width_taps / std::f64::consts::PI * (1.0 / ratio.sqrt()).acos()
+        match self.shape {
+            PulseShape::CosSquared { .. } => {
+                -2.0 * self.half_width_taps / std::f64::consts::PI * (1.0 / ratio.sqrt()).acos()
+            }
+            PulseShape::Gaussian { .. } => -(self.sigma_taps * (2.0 * ratio.ln()).sqrt()).min(self.half_width_taps),
+        }
     }
 }
 
@@ -175,6 +289,33 @@ mod tests {
                 // Linear interpolation of the cos/sin table at 1/256 tap: error ≤ (π/512W)²/8 ≈ 5e-6.
                 assert!((t - want).norm() < 1e-5, "centre {centre} tap {k}: {t} vs {want}");
             }
+        }
+    }
+
+    #[test]
+    fn gaussian_pulse_has_unit_energy_its_closed_forms_and_adds_rays_exactly() {
+        let p = Pulse::of(PulseShape::Gaussian { sigma_s: 0.7e-9 });
+        let sigma = 0.7e-9 / TAP_S;
+        // Sampled at one tap, σ ≈ 0.7 tap: by Poisson summation the sampled energy is
+        // 1 + 2 exp(−π²σ²) cos(2πx) (+ terms of e^{−4π²σ²}) at sub-tap offset x.
+        let ripple = 2.0 * (-(std::f64::consts::PI * sigma).powi(2)).exp();
+        for k in 0..8 {
+            let x = k as f64 / 8.0;
+            let e: f64 = (-8..=8).map(|i| p.at(i as f64 - x).powi(2)).sum();
+            let want = 1.0 + ripple * (std::f64::consts::TAU * x).cos();
+            assert!((e - want).abs() < 1e-4, "offset {x}: {e} vs {want}");
+        }
+        // Half maximum at σ √(2 ln 2); the lead at ratio r is σ √(2 ln r).
+        assert!((p.exact(sigma * (2.0 * 2f64.ln()).sqrt()) / p.peak() - 0.5).abs() < 1e-12);
+        let t = p.crossing_lead_taps(20.0);
+        assert!((p.exact(t) / p.peak() - 0.05).abs() < 1e-12);
+        // β = 1 / (2√2 π σ).
+        assert!((p.rms_bandwidth_hz() - 1.0 / (2.0 * 2f64.sqrt() * std::f64::consts::PI * 0.7e-9)).abs() < 1.0);
+        let mut taps = vec![Complex64::new(0.0, 0.0); 24];
+        let a = Complex64::new(0.3, 0.4);
+        p.add_ray(&mut taps, 11.3, a, 24);
+        for (k, tap) in taps.iter().enumerate() {
+            assert!((tap - a * p.exact(k as f64 - 11.3)).norm() < 1e-5 * p.peak());
         }
     }
 

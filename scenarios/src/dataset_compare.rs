@@ -77,26 +77,12 @@ pub fn compare_to_dir(real: &Path, twin: &Path, out: &Path) -> Result<(CompareSu
         only_real: cmp.only_real.clone(),
         only_twin: cmp.only_twin.clone(),
     };
-    let io = |path: &Path| {
-        let path = path.to_path_buf();
-        move |source| RealDataError::Io { path, source }
-    };
-    crate::staged::write_dir(
-        out,
-        |staging| {
-            let write = |name: &str, text: String| {
-                let path = staging.join(name);
-                fs::write(&path, text).map_err(io(&path))
-            };
-            let json = serde_json::to_string_pretty(&summary).map_err(|e| io(staging)(std::io::Error::other(e)))?;
-            write("summary.json", json + "\n")?;
-            write("cells.csv", cells_csv(&cmp))?;
-            write("distances.csv", distances_csv(&cmp))?;
-            plots(staging, &cmp)?;
-            Ok(())
-        },
-        |path, source| RealDataError::Io { path, source },
-    )?;
+    crate::real_data::write_staged(out, &summary, |staging, write| {
+        write("cells.csv", cells_csv(&cmp))?;
+        write("distances.csv", distances_csv(&cmp))?;
+        plots(staging, &cmp)?;
+        Ok(())
+    })?;
     Ok((summary, cmp))
 }
 

@@ -95,6 +95,27 @@ pub fn eval_to_dir(
         nll: pick(&|s| s.nll),
         coverage_95: pick(&|s| s.coverage_95),
     };
+    write_staged(out, &summary, |staging, write| {
+        write("folds.csv", folds_csv(&cv))?;
+        write("predictions.csv", predictions_csv(&rows, &cv))?;
+        plot_error_vs_level(&staging.join("error-vs-level.png"), &rows, &cv)?;
+        Ok(())
+    })?;
+    Ok(summary)
+}
+
+/// A text file writer into a staging directory, as `write_staged` hands it out.
+pub type WriteFile<'a> = &'a dyn Fn(&str, String) -> Result<(), RealDataError>;
+
+/// Write `out` through a hidden staging directory (renamed into place when all succeeded):
+/// `summary.json` from `summary`, then whatever `rest` writes with the writer it is given.
+///
+/// Returns an error if a file cannot be written or `rest` fails.
+pub fn write_staged<S: Serialize>(
+    out: &Path,
+    summary: &S,
+    rest: impl FnOnce(&Path, WriteFile<'_>) -> Result<(), RealDataError>,
+) -> Result<(), RealDataError> {
     let io = |path: &Path| {
         let path = path.to_path_buf();
         move |source| RealDataError::Io { path, source }
@@ -106,16 +127,12 @@ pub fn eval_to_dir(
                 let path = staging.join(name);
                 fs::write(&path, text).map_err(io(&path))
             };
-            let json = serde_json::to_string_pretty(&summary).map_err(|e| io(staging)(std::io::Error::other(e)))?;
+            let json = serde_json::to_string_pretty(summary).map_err(|e| io(staging)(std::io::Error::other(e)))?;
             write("summary.json", json + "\n")?;
-            write("folds.csv", folds_csv(&cv))?;
-            write("predictions.csv", predictions_csv(&rows, &cv))?;
-            plot_error_vs_level(&staging.join("error-vs-level.png"), &rows, &cv)?;
-            Ok(())
+            rest(staging, &write)
         },
         |path, source| RealDataError::Io { path, source },
-    )?;
-    Ok(summary)
+    )
 }
 
 fn opt(v: Option<f64>) -> String {

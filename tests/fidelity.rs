@@ -198,3 +198,38 @@ fn twin_logs_read_back_by_the_real_importer_identically_at_any_thread_count() {
     assert!(rows.iter().all(|r| r.registers.rxpacc == 230.0));
     let _ = Prf::Mhz64;
 }
+
+/// SS-TWR through the central estimator: the carrier integrator's clock offset corrects the
+/// responder's reply, so with ±20 ppm skews (up to 40 ppm between two nodes: ½ · 40 ppm ·
+/// 0.5 ms = 10 ns, 3 m uncorrected) the ranges are left with the detector's bias only.
+#[test]
+fn ss_twr_ranges_are_corrected_by_the_carrier_integrator() {
+    let text = r#"
+name = "ss-twr-check"
+seed = 5
+periods = 40
+[nodes]
+count = 3
+placement = { kind = "explicit", positions_m = [[0.0, 0.0, 1.0], [7.0, 0.0, 1.0], [3.0, 5.0, 1.0]] }
+[protocol]
+kind = "ss_twr"
+pairs = [[0, 1], [1, 2], [2, 0]]
+[radio]
+kind = "dw1000"
+cir = "window"
+[hardware]
+spread = false
+[output]
+trace = false
+"#;
+    let s = crate::common::parse_str(text, &[]).unwrap();
+    let out = scenarios::run_scenario(&s, Default::default()).unwrap();
+    let rmse = out.summary.ranging_rmse_m["raw"];
+    let skews: Vec<f64> = out.hardware.iter().map(|h| h.initial_skew_ppm).collect();
+    let worst =
+        (0..3).flat_map(|i| (0..3).map(move |j| (i, j))).map(|(i, j)| (skews[i] - skews[j]).abs()).fold(0.0, f64::max);
+    println!("SS-TWR raw RMSE {rmse:.3} m; largest skew difference {worst:.1} ppm");
+    assert_eq!(out.summary.range_estimates, 120);
+    assert!(worst > 5.0, "the seed must give skews that matter");
+    assert!(rmse < 0.25, "SS-TWR RMSE {rmse} m");
+}

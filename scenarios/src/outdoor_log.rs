@@ -54,6 +54,8 @@ struct OutdoorLogger {
     csv: String,
     transmissions: u64,
     receptions: u64,
+    /// Receptions (poll at the anchor, response at the tag) the radio lost.
+    lost: u64,
     errors_m: Vec<f64>,
 }
 
@@ -63,6 +65,7 @@ fn reference_rx(receptions: &[RxRecord<crate::observe::Diag>], node: usize) -> O
 
 impl Observer<crate::observe::Diag> for OutdoorLogger {
     fn on_frame(&mut self, frame: &Frame, tx: &TxTruth, receptions: &[RxRecord<crate::observe::Diag>]) {
+        self.lost += receptions.iter().filter(|r| r.rx_timestamp.is_none()).count() as u64;
         match frame.kind {
             FrameKind::Poll { .. } => {
                 self.current.stamps.poll_tx = Some(frame.tx_timestamp);
@@ -87,7 +90,8 @@ impl Observer<crate::observe::Diag> for OutdoorLogger {
         let (Some((rtd_init, rtd_resp)), Some(diag)) = (round_trip_ticks_u32(&ex.stamps), ex.response) else {
             return;
         };
-        let (Some(regs), Some(s)) = (diag.registers, Some(ex.stamps)) else { return };
+        let Some(regs) = diag.registers else { return };
+        let s = ex.stamps;
         self.receptions += 1;
         let integrator = integrator_from_clock_offset_ratio(diag.clock_offset_ratio, self.centre_hz);
         let ratio = clock_offset_ratio_from_integrator(integrator, self.centre_hz) as f32;
@@ -143,6 +147,12 @@ pub struct CellLog {
     pub errors_m: Vec<f64>,
     /// 40-bit counter wraps of both devices during the cell.
     pub counter_wraps: u64,
+    /// Frames emitted.
+    pub frames: u64,
+    /// Receptions simulated.
+    pub receptions: u64,
+    /// Receptions lost.
+    pub lost_receptions: u64,
 }
 
 /// Simulate every cell of a validated outdoor-layout scenario. Cells run on rayon; each draws
@@ -195,6 +205,7 @@ pub fn simulate_cells(s: &Scenario) -> Result<Vec<CellLog>, RunError> {
                 csv: format!("{OUTDOOR_HEADER}\n"),
                 transmissions: 0,
                 receptions: 0,
+                lost: 0,
                 errors_m: Vec::new(),
             };
             let stats = sim_core::run(&world, &mut radio, &protocol, s.periods, &mut logger)?;
@@ -208,6 +219,9 @@ pub fn simulate_cells(s: &Scenario) -> Result<Vec<CellLog>, RunError> {
                 .sum();
             Ok(CellLog {
                 counter_wraps,
+                frames: stats.frames,
+                receptions: stats.receptions,
+                lost_receptions: logger.lost,
                 anchor_height_m: h,
                 distance_m: d,
                 csv: logger.csv,
@@ -235,9 +249,9 @@ pub fn summary(s: &Scenario, cells: &[CellLog]) -> Summary {
         protocol: s.protocol.kind.name(),
         radio: "dw1000",
         rng: sim_core::rng::STREAM_DERIVATION,
-        frames: 2 * exchanges,
-        receptions: 2 * exchanges,
-        lost_receptions: exchanges - rows,
+        frames: cells.iter().map(|c| c.frames).sum(),
+        receptions: cells.iter().map(|c| c.receptions).sum(),
+        lost_receptions: cells.iter().map(|c| c.lost_receptions).sum(),
         range_estimates: rows,
         missing_estimates: exchanges - rows,
         counter_wraps: cells.iter().map(|c| c.counter_wraps).sum(),

@@ -115,3 +115,36 @@ fn cli_rejects_bad_input_without_writing_output() {
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(stderr.contains("missing.toml") && stderr.contains("cannot read"), "{stderr}");
 }
+
+/// The fidelity keys: each bad value is refused naming its key and line.
+#[test]
+fn fidelity_keys_are_checked_and_located() {
+    let dw = format!("{GOOD}[radio]\nkind = \"dw1000\"\n");
+    // A material below vacuum's permittivity.
+    let text = format!(
+        "{dw}surfaces = {{ kind = \"ground\", material = {{ relative_permittivity = 0.5, conductivity_s_per_m = 0.01 }} }}\n"
+    );
+    let m = message(&text, &[]);
+    assert!(
+        m.starts_with("inline.toml:9:") && m.contains("radio.surfaces") && m.contains("relative_permittivity"),
+        "{m}"
+    );
+    // A channel the DW1000 does not have.
+    let m = message(&format!("{dw}uwb_channel = 6\n"), &[]);
+    assert!(m.starts_with("inline.toml:9:") && m.contains("uwb_channel") && m.contains("1, 2, 3, 4, 5 or 7"), "{m}");
+    // A gain curve steeper than the diagonal.
+    let m = message(&format!("{dw}agc = {{ knee_dbm = -85.0, slope = 1.5 }}\n"), &[]);
+    assert!(m.starts_with("inline.toml:9:") && m.contains("radio.agc") && m.contains("slope"), "{m}");
+    // One heading short.
+    let m = message(&GOOD.replace("count = 3", "count = 3\nheadings_deg = [0.0, 90.0]"), &[]);
+    assert!(
+        m.starts_with("inline.toml:6:") && m.contains("nodes.headings_deg") && m.contains("2 headings for 3"),
+        "{m}"
+    );
+    // The outdoor layout on a protocol it does not log.
+    let m = message(&format!("{dw}[output]\ndataset = \"outdoor_static\"\n"), &[]);
+    assert!(m.contains("output.dataset") && m.contains("ss_twr"), "{m}");
+    // Temperature on the ideal radio.
+    let m = message(&format!("{GOOD}[temperature]\nambient_c = 30.0\n"), &[]);
+    assert!(m.contains("temperature") && m.contains("dw1000"), "{m}");
+}

@@ -6,7 +6,7 @@
 use crate::common::{catoa, load, scratch_dir};
 use radio_model::antenna::PatternSpec;
 use radio_model::channel::{Material, Polarisation, Surfaces, fresnel};
-use radio_model::receiver::{Agc, Prf};
+use radio_model::receiver::Agc;
 use radio_model::{CirMode, CirProbe, Dw1000Config, Dw1000Radio, HardwareSpread, RxDiagnostics};
 use sim_core::{Emission, Node, Point, Radio, RngStreams, SimTime, Trajectory, TxTruth, Vec3, World};
 
@@ -196,7 +196,6 @@ fn twin_logs_read_back_by_the_real_importer_identically_at_any_thread_count() {
     assert_eq!(real_header.lines().next(), twin_header.lines().next());
     assert!(rows.iter().all(|r| r.error_m().abs() < 1.0));
     assert!(rows.iter().all(|r| r.registers.rxpacc == 230.0));
-    let _ = Prf::Mhz64;
 }
 
 /// SS-TWR through the central estimator: the carrier integrator's clock offset corrects the

@@ -16,7 +16,8 @@ use std::path::Path;
 /// ends included); the other six are held out for validation.
 pub const FITTING_HEIGHTS_M: [f64; 7] = [0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0];
 
-fn is_fitting(h: f64) -> bool {
+/// Whether anchor height `h` (m) is one of the fitting heights.
+pub fn is_fitting(h: f64) -> bool {
     FITTING_HEIGHTS_M.iter().any(|f| (f - h).abs() < 1e-6)
 }
 

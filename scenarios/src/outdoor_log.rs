@@ -171,6 +171,11 @@ pub fn simulate_cells(s: &Scenario) -> Result<Vec<CellLog>, RunError> {
     let cfg = build::dw1000_config(s);
     let centre_hz = cfg.uwb_channel.centre_hz();
     let channel = cfg.uwb_channel.number();
+    // The same two devices in every cell: their hardware depends on the seed, not the place.
+    let hardware = match build::radio(s, &base, duration_s)? {
+        AnyRadio::Dw1000(r) => r.hardware().to_vec(),
+        AnyRadio::Ideal(r) => r.hardware().to_vec(),
+    };
     // Each height is one mounting of the anchor: facing the tag (yaw 180°), off by a draw.
     let mount_yaw_deg: Vec<f64> = (0..anchor_heights_m.len())
         .map(|k| {
@@ -191,11 +196,7 @@ pub fn simulate_cells(s: &Scenario) -> Result<Vec<CellLog>, RunError> {
             one.nodes.placement = PlacementSpec::Explicit { positions_m: vec![*tag_m, anchor] };
             one.nodes.headings_deg = Some(vec![0.0, mount_yaw_deg[t / distances_m.len()]]);
             let world = build::world(&one, &base)?;
-            let hardware = match build::radio(&one, &base, duration_s)? {
-                AnyRadio::Dw1000(r) => r.hardware().to_vec(),
-                AnyRadio::Ideal(r) => r.hardware().to_vec(),
-            };
-            let mut radio = Dw1000Radio::new(cfg.clone(), hardware, cell_streams(s.seed, t));
+            let mut radio = Dw1000Radio::new(cfg.clone(), hardware.clone(), cell_streams(s.seed, t));
             let dz = h - tag_m[2];
             let mut logger = OutdoorLogger {
                 centre_hz,

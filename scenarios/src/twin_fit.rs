@@ -8,7 +8,7 @@
 //!
 //! the three bounds of results/twin/README.md as one scale. The held-out heights never enter.
 
-use crate::dataset_compare::FITTING_HEIGHTS_M;
+use crate::dataset_compare::is_fitting;
 use crate::load::{Override, ScenarioError, load};
 use crate::real_data::RealDataError;
 use calib::dataset::compare::{Bounds, compare};
@@ -104,10 +104,6 @@ fn overrides(params: &[FitParam], values: &[f64], periods: u64) -> Result<Vec<Ov
         .collect::<Result<_, _>>()?;
     v.push(Override::parse(&format!("periods={periods}"))?);
     Ok(v)
-}
-
-fn is_fitting(h: f64) -> bool {
-    FITTING_HEIGHTS_M.iter().any(|f| (f - h).abs() < 1e-6)
 }
 
 /// The twin's rows for a scenario file and overrides, read back by the real importer.

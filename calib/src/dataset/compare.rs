@@ -114,7 +114,7 @@ pub fn ks_statistic(a: &[f64], b: &[f64]) -> f64 {
     d
 }
 
-/// Cell key in centimetres (heights) and centimetres (distances), so float names compare.
+/// Cell key in millimetres (height, distance), so float names compare.
 fn key(r: &OutdoorRow) -> (i64, i64) {
     ((r.anchor_height_m * 1000.0).round() as i64, (r.horizontal_m * 1000.0).round() as i64)
 }

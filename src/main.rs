@@ -310,6 +310,15 @@ fn run(cli: Cli) -> Result<()> {
                     sh.median_ks
                 );
             }
+            let c = &s.ceiling;
+            for (name, ce) in [("fitting", &c.fitting), ("validation", &c.validation), ("all", &c.all)] {
+                println!(
+                    "  ceiling of a height-blind twin, {name:10}: mean error {:5.1} %, sd ratio {:5.1} %, RSSI {:5.1} %",
+                    ce.mean_error * 100.0,
+                    ce.sd_ratio * 100.0,
+                    ce.rssi * 100.0
+                );
+            }
             println!("-> {}", out.join("summary.json").display());
         }
         Command::Dataset { command: DatasetCommand::Eval { dir, out, folds } } => {

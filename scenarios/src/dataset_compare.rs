@@ -5,7 +5,7 @@
 
 use crate::plot::{PlotError, Series, line_chart};
 use crate::real_data::RealDataError;
-use calib::dataset::compare::{BoundShares, Bounds, CellStats, Comparison, compare};
+use calib::dataset::compare::{BoundShares, Bounds, CellStats, Ceiling, Comparison, compare};
 use calib::dataset::outdoor::{ImportReport, import_dir};
 use plotters::style::RGBColor;
 use serde::Serialize;
@@ -42,10 +42,24 @@ pub struct CompareSummary {
     pub validation: BoundShares,
     /// On all heights.
     pub all: BoundShares,
+    /// The most a twin blind to what differs between heights could reach: on the fitting
+    /// heights, the held-out ones, and all.
+    pub ceiling: Ceilings,
     /// Cells only the real logs have, (height, distance).
     pub only_real: Vec<(f64, f64)>,
     /// Cells only the twin has.
     pub only_twin: Vec<(f64, f64)>,
+}
+
+/// [`Ceiling`]s on the fitting heights, the held-out ones, and all.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Ceilings {
+    /// On the fitting heights.
+    pub fitting: Ceiling,
+    /// On the held-out heights.
+    pub validation: Ceiling,
+    /// On all heights.
+    pub all: Ceiling,
 }
 
 /// Compare `real` with `twin` into `out` (staged, renamed into place).
@@ -75,6 +89,11 @@ pub fn compare_to_dir(real: &Path, twin: &Path, out: &Path) -> Result<(CompareSu
         fitting: cmp.shares(bounds, |c| is_fitting(c.anchor_height_m)),
         validation: cmp.shares(bounds, |c| !is_fitting(c.anchor_height_m)),
         all: cmp.shares(bounds, |_| true),
+        ceiling: Ceilings {
+            fitting: cmp.ceiling(bounds, |c| is_fitting(c.anchor_height_m)),
+            validation: cmp.ceiling(bounds, |c| !is_fitting(c.anchor_height_m)),
+            all: cmp.ceiling(bounds, |_| true),
+        },
         only_real: cmp.only_real.clone(),
         only_twin: cmp.only_twin.clone(),
     };

@@ -71,6 +71,37 @@ pub struct BoundShares {
     pub rms_mean_error_difference_m: f64,
 }
 
+/// The most of the real cells any twin whose cell values depend on the distance alone can put
+/// within each bound: per distance, the best placed window of the bound's width over the real
+/// cells' values (the sd ratio's window in log space). A twin that cannot know what differs
+/// between the real heights (one session each) at one distance cannot beat these shares.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Ceiling {
+    /// Cells counted.
+    pub cells: usize,
+    /// Best share of mean raw errors within ± the bound.
+    pub mean_error: f64,
+    /// Best share of sds within the ratio range.
+    pub sd_ratio: f64,
+    /// Best share of mean RSSIs within ± the bound.
+    pub rssi: f64,
+}
+
+/// The most of `values` one window of width `width` covers (ends included).
+fn best_window(values: &[f64], width: f64) -> usize {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let mut best = 0;
+    let mut lo = 0;
+    for hi in 0..v.len() {
+        while v[hi] - v[lo] > width {
+            lo += 1;
+        }
+        best = best.max(hi + 1 - lo);
+    }
+    best
+}
+
 /// Statistics of a set of rows.
 pub fn cell_stats(rows: &[&OutdoorRow]) -> CellStats {
     let n = rows.len();
@@ -197,6 +228,27 @@ impl Comparison {
         }
     }
 
+    /// The [`Ceiling`] of the cells `keep` selects: what a height-blind twin could reach.
+    pub fn ceiling(&self, bounds: Bounds, keep: impl Fn(&CellComparison) -> bool) -> Ceiling {
+        let mut by_d: BTreeMap<i64, Vec<&CellStats>> = BTreeMap::new();
+        for c in self.cells.iter().filter(|c| keep(c)) {
+            by_d.entry((c.horizontal_m * 1000.0).round() as i64).or_default().push(&c.real);
+        }
+        let n: usize = by_d.values().map(Vec::len).sum();
+        let share = |f: &dyn Fn(&CellStats) -> f64, width: f64| {
+            let hits: usize = by_d.values().map(|v| best_window(&v.iter().map(|s| f(s)).collect::<Vec<_>>(), width)).sum();
+            if n == 0 { 0.0 } else { hits as f64 / n as f64 }
+        };
+        // twin/real in [a, b] ⇔ ln real in [ln twin − ln b, ln twin − ln a]: a window of ln(b/a).
+        let sd_width = (bounds.sd_ratio.1 / bounds.sd_ratio.0).ln();
+        Ceiling {
+            cells: n,
+            mean_error: share(&|s| s.mean_error_m, 2.0 * bounds.mean_error_m),
+            sd_ratio: share(&|s| s.sd_error_m.ln(), sd_width),
+            rssi: share(&|s| s.mean_rssi_dbm, 2.0 * bounds.rssi_db),
+        }
+    }
+
     /// Per distance, pooled over the heights both sides have: (distance, real, twin) stats
     /// of all rows, weighted by rows.
     pub fn by_distance(&self) -> Vec<(f64, CellStats, CellStats)> {
@@ -244,5 +296,36 @@ mod tests {
         // Unequal sizes: {0} vs {0, 1}: at x = 0, 1 − ½.
         assert_eq!(ks_statistic(&[0.0], &[0.0, 1.0]), 0.5);
         assert_eq!(ks_statistic(&[], &[1.0]), 1.0);
+    }
+
+    fn cell(h: f64, d: f64, mean_error_m: f64, sd_error_m: f64, mean_rssi_dbm: f64) -> CellComparison {
+        let s = CellStats { rows: 10, mean_error_m, sd_error_m, mean_rssi_dbm, mean_rssi_fp_dbm: mean_rssi_dbm };
+        CellComparison { anchor_height_m: h, horizontal_m: d, real: s, twin: s, ks: 0.0 }
+    }
+
+    #[test]
+    fn ceiling_is_the_best_window_per_distance() {
+        // At 2 m: means 0, 5, 6, 20 cm — a 6 cm window covers {0, 5, 6} (3 of 4). sds 2, 2.7,
+        // 4.1, 8 cm — [c/1.4, c/0.7] spans a factor 2: {2, 2.7, 4} fit at c = 2.8 but 4.1 not
+        // with 2 (4.1/2 > 2), so the best is 2 of 4 ({2, 2.7} or {2.7, 4.1}). RSSI −80, −81,
+        // −84.5, −90: ±2 dB covers {−80, −81} (2 of 4).
+        // At 4 m: one cell, always covered. Total: means 4/5, sds 3/5, RSSI 3/5.
+        let cmp = Comparison {
+            cells: vec![
+                cell(0.5, 2.0, 0.00, 0.020, -80.0),
+                cell(1.0, 2.0, 0.05, 0.027, -81.0),
+                cell(1.5, 2.0, 0.06, 0.041, -84.5),
+                cell(2.0, 2.0, 0.20, 0.080, -90.0),
+                cell(0.5, 4.0, 0.30, 0.050, -70.0),
+            ],
+            only_real: vec![],
+            only_twin: vec![],
+        };
+        let c = cmp.ceiling(Bounds::default(), |_| true);
+        assert_eq!(c.cells, 5);
+        assert!((c.mean_error - 0.8).abs() < 1e-12, "{c:?}");
+        assert!((c.sd_ratio - 0.6).abs() < 1e-12, "{c:?}");
+        assert!((c.rssi - 0.6).abs() < 1e-12, "{c:?}");
+        assert_eq!(cmp.ceiling(Bounds::default(), |c| c.horizontal_m > 3.0).mean_error, 1.0);
     }
 }

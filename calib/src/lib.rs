@@ -18,6 +18,7 @@ pub mod dw1000;
 pub mod features;
 pub mod gp;
 pub mod lm;
+pub mod log;
 pub mod localization;
 pub mod metrics;
 pub mod model;

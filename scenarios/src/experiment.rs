@@ -122,14 +122,7 @@ fn model_config(e: &ExperimentSpec, seed: u64) -> ModelConfig {
 
 /// The warm-start training set of pair measurements with known ranges.
 pub fn pair_set(train: &[PairMeasurement], nodes: usize) -> PairSet {
-    PairSet {
-        features_a: train.iter().map(|m| m.features_a.clone()).collect(),
-        features_c: train.iter().map(|m| m.features_c.clone()).collect(),
-        tof_error_s: train.iter().map(|m| (m.raw_range_m - m.true_range_m) / SPEED_OF_LIGHT_MPS).collect(),
-        i: train.iter().map(|m| m.i).collect(),
-        j: train.iter().map(|m| m.j).collect(),
-        nodes,
-    }
+    PairSet::from_measurements(train, nodes)
 }
 
 fn score(method: &dyn Calibration, test: &[PairMeasurement]) -> MethodResult {

@@ -44,30 +44,79 @@ enum Command {
         #[arg(long = "rerun-cir", value_name = "TX,RX", requires = "rerun")]
         rerun_cir: Option<String>,
     },
-    /// Warm start: run a warm-start experiment scenario and write its CATOA model.
+    /// Warm start (eq. 8): train the CATOA model on a log with known positions
+    /// (`--log LOG.csv --positions POS.csv`), or run a warm-start experiment scenario; write
+    /// the model file.
     Train {
-        scenario: PathBuf,
+        /// A warm-start experiment scenario (instead of --log).
+        #[arg(required_unless_present = "log", conflicts_with_all = ["log", "positions"])]
+        scenario: Option<PathBuf>,
+        /// A catoa-log v1 (docs/catoa-log.md; a simulated trace.csv is one).
+        #[arg(long, requires = "positions")]
+        log: Option<PathBuf>,
+        /// Reference-antenna positions: `node,x_m,y_m,z_m` (or with `period` first, per
+        /// period); a run's nodes.csv is one.
+        #[arg(long, requires = "log")]
+        positions: Option<PathBuf>,
         /// Model file to write.
         #[arg(long, default_value = "model.json")]
         out: PathBuf,
-        #[arg(long = "set", value_name = "KEY=VALUE", value_parser = scenarios::Override::parse)]
+        #[arg(long = "set", value_name = "KEY=VALUE", value_parser = scenarios::Override::parse, conflicts_with = "log")]
         set: Vec<scenarios::Override>,
+        /// Only these periods of the log: `A..B` (B excluded), `A..` or `..B`.
+        #[arg(long, value_parser = scenarios::log_tools::PeriodRange::parse, requires = "log")]
+        periods: Option<scenarios::log_tools::PeriodRange>,
+        #[command(flatten)]
+        settings: TrainFlags,
     },
-    /// Cold start: simulate a scenario's new nodes and estimate their offsets (and positions)
-    /// with a saved model (eq. 9).
+    /// Cold start (eq. 9): estimate the offsets (and positions) of the nodes in a log
+    /// (`--log`), or of a simulated scenario's new nodes, with a saved model.
     Calibrate {
         /// Model file from `catoa train`.
         model: PathBuf,
-        scenario: PathBuf,
+        /// A plain scenario to simulate (instead of --log).
+        #[arg(required_unless_present = "log", conflicts_with = "log")]
+        scenario: Option<PathBuf>,
+        /// A catoa-log v1 of the nodes to calibrate.
+        #[arg(long)]
+        log: Option<PathBuf>,
+        /// Only these periods of the log: `A..B` (B excluded), `A..` or `..B`.
+        #[arg(long, value_parser = scenarios::log_tools::PeriodRange::parse, requires = "log")]
+        periods: Option<scenarios::log_tools::PeriodRange>,
         /// Offsets file to write.
         #[arg(long, default_value = "offsets.json")]
         out: PathBuf,
-        #[arg(long = "set", value_name = "KEY=VALUE", value_parser = scenarios::Override::parse)]
+        #[arg(long = "set", value_name = "KEY=VALUE", value_parser = scenarios::Override::parse, conflicts_with = "log")]
         set: Vec<scenarios::Override>,
         /// Refuse (and write nothing) when an offset lies far outside the warm-start
         /// population or a link's residual is far above its σ; without it these are warnings.
         #[arg(long)]
         strict: bool,
+    },
+    /// Calibrate every pair of a log with a model and the nodes' offsets: OUT (ranges.csv)
+    /// holds per period and pair the raw range, the calibrated range and its σ.
+    Apply {
+        /// Model file from `catoa train`.
+        model: PathBuf,
+        /// Offsets file from `catoa calibrate`; without it, the model's own warm-start nodes'.
+        #[arg(long)]
+        offsets: Option<PathBuf>,
+        /// The catoa-log v1 to calibrate.
+        #[arg(long)]
+        log: PathBuf,
+        /// Reference positions: ranges.csv gains true_range_m and the errors are printed.
+        #[arg(long)]
+        positions: Option<PathBuf>,
+        /// Only these periods of the log: `A..B` (B excluded), `A..` or `..B`.
+        #[arg(long, value_parser = scenarios::log_tools::PeriodRange::parse)]
+        periods: Option<scenarios::log_tools::PeriodRange>,
+        /// Ranges file to write.
+        #[arg(long, default_value = "ranges.csv")]
+        out: PathBuf,
+        /// Also localize every period from the calibrated ranges (weighted by their
+        /// variances) into `<OUT stem>-positions.csv` (arbitrary frame).
+        #[arg(long)]
+        localize: bool,
     },
     /// Run a scenario over a grid of key values × seeds (in parallel) and write
     /// DIR/rows.csv, rows.json (one row per run), aggregate.csv and aggregate.json (mean and
@@ -97,6 +146,77 @@ enum Command {
         #[command(subcommand)]
         command: RadioCommand,
     },
+}
+
+/// Training settings for `train --log` (the defaults of calib's `TrainSettings`).
+#[derive(clap::Args)]
+struct TrainFlags {
+    /// Inducing points of b.
+    #[arg(long, default_value_t = 16, requires = "log")]
+    inducing_b: usize,
+    /// Inducing points of g.
+    #[arg(long, default_value_t = 8, requires = "log")]
+    inducing_g: usize,
+    /// Adam steps at most.
+    #[arg(long, default_value_t = 800, requires = "log")]
+    iterations: usize,
+    /// Adam's step size.
+    #[arg(long, default_value_t = 0.02, requires = "log")]
+    learning_rate: f64,
+    /// Minibatch size (full batch without it).
+    #[arg(long, requires = "log")]
+    batch_size: Option<usize>,
+    /// Seeds the inducing points and minibatch shuffles.
+    #[arg(long, default_value_t = 0, requires = "log")]
+    seed: u64,
+}
+
+impl TrainFlags {
+    fn settings(&self) -> calib::model::TrainSettings {
+        calib::model::TrainSettings {
+            inducing_b: self.inducing_b,
+            inducing_g: self.inducing_g,
+            iterations: self.iterations,
+            learning_rate: self.learning_rate,
+            batch_size: self.batch_size,
+            seed: self.seed,
+            ..Default::default()
+        }
+    }
+}
+
+/// A bar of Adam steps, drawn only on a terminal (indicatif hides itself otherwise).
+fn training_bar(iterations: usize) -> Result<indicatif::ProgressBar> {
+    let bar = indicatif::ProgressBar::new(iterations as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("training {bar:40} {pos}/{len} Adam steps (stops early when flat), {elapsed}")
+            .map_err(|e| anyhow::anyhow!("progress template: {e}"))?,
+    );
+    Ok(bar)
+}
+
+/// One paragraph on what a log held and what became of it.
+fn log_summary(log: &std::path::Path, r: &calib::log::LogReport, p: &calib::log::PairReport) -> String {
+    format!(
+        "{}: {} rows ({} received, {} lost, {} without diagnostics, {} TX-only); {} SM-NR periods, {} pairs; left out: {} pair-periods without an estimate, {} without features on both ToAs, {} rows of frames without a TX stamp{}, {} TWR rows",
+        log.display(),
+        r.rows,
+        r.received,
+        r.lost,
+        r.without_diagnostics,
+        r.tx_only,
+        p.periods,
+        p.pairs,
+        p.missing_estimates,
+        p.without_features,
+        p.frames_without_tx,
+        if p.frames_without_tx_lines.is_empty() {
+            String::new()
+        } else {
+            format!(" (lines {:?})", p.frames_without_tx_lines)
+        },
+        p.other_kinds
+    )
 }
 
 #[derive(Subcommand)]
@@ -204,8 +324,22 @@ fn run(cli: Cli) -> Result<()> {
                 dir.join("summary.json").display()
             );
         }
-        Command::Train { scenario, out, set } => {
-            let model = scenarios::tools::train(&scenario, &set, &out)?;
+        Command::Train { scenario, log, positions, out, set, periods, settings } => {
+            let model = match (scenario, log, positions) {
+                (Some(scenario), _, _) => scenarios::tools::train(&scenario, &set, &out)?,
+                (None, Some(log), Some(positions)) => {
+                    let s = settings.settings();
+                    let bar = training_bar(s.iterations)?;
+                    let r = scenarios::log_tools::train_log(&log, &positions, &s, periods.unwrap_or_default(), &out, |p| {
+                        bar.set_position(p.iteration as u64)
+                    });
+                    bar.finish_and_clear();
+                    let r = r?;
+                    println!("{}", log_summary(&log, &r.log_report, &r.pairs));
+                    r.model
+                }
+                _ => anyhow::bail!("give a scenario, or --log with --positions"),
+            };
             println!(
                 "trained on {} pairs of {} nodes ({} Adam steps) -> {}",
                 model.summary.samples,
@@ -214,12 +348,57 @@ fn run(cli: Cli) -> Result<()> {
                 out.display()
             );
         }
-        Command::Calibrate { model, scenario, out, set, strict } => {
+        Command::Calibrate { model, scenario, log, periods, out, set, strict } => {
             let options = scenarios::tools::CalibrateOptions { strict, ..Default::default() };
-            let o = scenarios::tools::calibrate(&model, &scenario, &set, &out, &options)?;
+            let o = match (scenario, log) {
+                (_, Some(log)) => {
+                    let (o, pairs) = scenarios::log_tools::calibrate_log(&model, &log, periods.unwrap_or_default(), &out, &options)?;
+                    println!("{}: {} pairs of {} periods", log.display(), pairs.pairs, pairs.periods);
+                    o
+                }
+                (Some(scenario), None) => scenarios::tools::calibrate(&model, &scenario, &set, &out, &options)?,
+                (None, None) => anyhow::bail!("give a scenario or --log"),
+            };
             print!("{}", scenarios::tools::calibrate_report(&o));
             for c in &o.concerns {
                 eprintln!("warning: {c}");
+            }
+            println!("-> {}", out.display());
+        }
+        Command::Apply { model, offsets, log, positions, periods, out, localize } => {
+            let options = scenarios::log_tools::ApplyOptions {
+                offsets: offsets.as_deref(),
+                positions: positions.as_deref(),
+                periods: periods.unwrap_or_default(),
+                localize,
+            };
+            let a = scenarios::log_tools::apply_log(&model, &log, &out, &options)?;
+            let skipped: usize = a.skipped.values().sum();
+            println!(
+                "{}: {} ranges calibrated, {} skipped {:?}; {} pair-periods without an estimate, {} without features",
+                log.display(),
+                a.ranges,
+                skipped,
+                a.skipped,
+                a.pairs.missing_estimates,
+                a.pairs.without_features
+            );
+            if let Some((raw, cal)) = &a.errors {
+                println!(
+                    "against the positions: raw RMSE {:.4} m (mean {:+.4}), calibrated RMSE {:.4} m (mean {:+.4})",
+                    raw.rmse, raw.mean, cal.rmse, cal.mean
+                );
+            }
+            if localize {
+                println!(
+                    "localized {} periods ({} could not be) -> {}",
+                    a.localized_periods,
+                    a.localization_failures.len(),
+                    scenarios::log_tools::localized_path(&out).display()
+                );
+                for (p, e) in a.localization_failures.iter().take(5) {
+                    eprintln!("warning: period {p}: {e}");
+                }
             }
             println!("-> {}", out.display());
         }

@@ -102,7 +102,8 @@ fn offline_tofs_from_trace(
     use calib::features::{AntennaRegisters, frame_features};
     use calib::ranging::{SmnrPeriodF64, smnr_tofs};
     let text = std::str::from_utf8(trace).unwrap();
-    let mut lines = text.lines();
+    // The first line is the catoa-log comment (PRF, reference antenna).
+    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no column {name}"));
     let (period, kind, slot, tx_node, tx_ts) =

@@ -14,7 +14,7 @@ use calib::baselines::raw::Raw;
 use calib::baselines::shalaby2023::Shalaby2023;
 use calib::baselines::{Calibration, FitError, Method, PairMeasurement};
 use calib::metrics::{ErrorStats, UncertaintyStats, error_stats, uncertainty_stats};
-use calib::model::{AdamConfig, ModelConfig, PairSet, TrainError, TrainedModel, train_pairwise};
+use calib::model::{DataDescription, ModelConfig, PairSet, TrainError, TrainedModel, train_pairwise};
 use rand::seq::SliceRandom;
 use serde::Serialize;
 use sim_core::RngStreams;
@@ -109,15 +109,16 @@ pub struct ExperimentResult {
 
 fn model_config(e: &ExperimentSpec, seed: u64) -> ModelConfig {
     let m = &e.model;
-    ModelConfig {
+    calib::model::TrainSettings {
         inducing_b: m.inducing_b,
         inducing_g: m.inducing_g,
         kernel: m.kernel,
-        adam: AdamConfig { learning_rate: m.learning_rate, max_iterations: m.iterations, ..AdamConfig::default() },
+        iterations: m.iterations,
+        learning_rate: m.learning_rate,
         batch_size: m.batch_size,
         seed,
-        ..ModelConfig::default()
     }
+    .config()
 }
 
 /// The warm-start training set of pair measurements with known ranges.
@@ -202,7 +203,8 @@ pub fn run_experiment(
             Method::PerPair => score(&PerPair::fit(train)?, test),
             Method::Oracle => score(&Oracle { truth: TestMeanTruth::from_test(test) }, test),
             Method::Catoa => {
-                let trained = train_pairwise(&model_config(e, s.seed), &pair_set(train, nodes), |_| {})?;
+                let mut trained = train_pairwise(&model_config(e, s.seed), &pair_set(train, nodes), |_| {})?;
+                trained.data = Some(DataDescription::dw1000(crate::build::prf(s), s.nodes.antennas_m.len()));
                 let catoa = Catoa { offsets_s: trained.node_offsets_s.clone(), model: trained };
                 let r = score(&catoa, test);
                 model = Some(catoa.model);

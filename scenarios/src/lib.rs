@@ -6,6 +6,7 @@ pub mod build;
 pub mod dataset_compare;
 pub mod experiment;
 pub mod load;
+pub mod log_tools;
 pub mod observe;
 pub mod oracle;
 pub mod outdoor_log;

@@ -118,6 +118,62 @@ fn experiment_truth(scenario: &crate::Scenario) -> Result<(String, String), Outp
     Ok((nodes, antennas_csv(hardware)))
 }
 
+/// A warm-start experiment as one catoa-log: every topology's run (the same runs the
+/// experiment made) with the topologies' periods interleaved, topology t's period p as
+/// p × topologies + t (so `--periods ..K` takes the first periods of every topology), and
+/// positions.csv giving each period's reference-antenna positions.
+fn experiment_log(scenario: &crate::Scenario) -> Result<(String, String), OutputError> {
+    let streams = sim_core::RngStreams::new(scenario.seed);
+    let mut trace = String::new();
+    let mut positions = String::from("period,node,x_m,y_m,z_m\n");
+    let build = |e: crate::build::BuildError| OutputError::Run(RunError::Build(e));
+    let topologies = crate::build::topologies(scenario, &streams).len() as u64;
+    let mut rows: Vec<(u64, u64, String)> = Vec::new();
+    let mut places: Vec<(u64, String)> = Vec::new();
+    for t in 0..topologies as usize {
+        let Some(one) = crate::build::with_topology(scenario, &streams, t) else { break };
+        let mut bytes = Vec::new();
+        crate::run::run_scenario(&one, RunOptions { trace: Some(&mut bytes), ..Default::default() })?;
+        let text = String::from_utf8(bytes).map_err(|e| OutputError::Io {
+            path: PathBuf::from("trace.csv"),
+            source: std::io::Error::other(e),
+        })?;
+        // The comment and header once; then each row with its period renumbered.
+        for (k, line) in text.lines().enumerate() {
+            if k < 2 {
+                if t == 0 {
+                    trace.push_str(line);
+                    trace.push('\n');
+                }
+                continue;
+            }
+            let (period, rest) = line.split_once(',').unwrap_or((line, ""));
+            let period: u64 = period.parse().map_err(|_| OutputError::Io {
+                path: PathBuf::from("trace.csv"),
+                source: std::io::Error::other(format!("row {k} of topology {t}: no period")),
+            })?;
+            rows.push((period * topologies + t as u64, k as u64, rest.to_string()));
+        }
+        let world = crate::build::world(&one, &streams).map_err(build)?;
+        for p in 0..scenario.periods {
+            for k in 0..world.len() {
+                let q = world.reference_in_world(k, sim_core::SimTime::ZERO);
+                places.push((p * topologies + t as u64, format!("{k},{},{},{}", q.x, q.y, q.z)));
+            }
+        }
+    }
+    // Stable sorts: within a period, the run's own row order stays.
+    rows.sort_by_key(|(period, k, _)| (*period, *k));
+    for (period, _, rest) in rows {
+        trace.push_str(&format!("{period},{rest}\n"));
+    }
+    places.sort_by_key(|(period, _)| *period);
+    for (period, rest) in places {
+        positions.push_str(&format!("{period},{rest}\n"));
+    }
+    Ok((trace, positions))
+}
+
 /// nodes.csv's header.
 pub const NODES_HEADER: &str = "node,skew_ppm,offset_ticks,x_m,y_m,z_m";
 /// Per-antenna hardware truth: true delays (s), the firmware's configured delays (ticks),
@@ -357,6 +413,11 @@ fn write_experiment(scenario: &crate::Scenario, base: &Path, dir: &Path) -> Resu
     write("cdf.csv", res.cdf_csv())?;
     if let Some(model) = &res.model {
         write("model.json", model.to_json())?;
+    }
+    if scenario.output.trace && scenario.experiment.as_ref().is_some_and(|e| e.kind == crate::schema::ExperimentKind::WarmStart) {
+        let (trace, positions) = experiment_log(scenario)?;
+        write("trace.csv", trace)?;
+        write("positions.csv", positions)?;
     }
     let color = |k: usize| {
         let (r, g, b) = COLORS[k % COLORS.len()];

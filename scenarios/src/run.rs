@@ -104,7 +104,7 @@ pub fn run_scenario(s: &Scenario, options: RunOptions<'_, '_>) -> Result<RunOutp
 
     let options = smnr_options(s);
     let mut central = CentralRanging::new(world, &protocol, options, build::prf(s));
-    let mut trace_csv = trace.map(TraceCsv::new);
+    let mut trace_csv = trace.map(|w| TraceCsv::new(w, build::prf(s), s.nodes.reference_antenna));
     let mut per_node =
         (distributed && s.protocol.kind == ProtocolKind::Smnr).then(|| DistributedSmnr::new(world.len(), options));
     let stats = {

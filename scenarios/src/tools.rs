@@ -29,6 +29,12 @@ pub enum ToolError {
     #[error(transparent)]
     /// The cold start failed.
     ColdStart(#[from] ColdStartError),
+    #[error(transparent)]
+    /// A log or positions file cannot be used.
+    Log(#[from] calib::log::LogError),
+    #[error(transparent)]
+    /// A log cannot train a model.
+    WarmStart(#[from] calib::log::WarmStartError),
     #[error("{0}")]
     /// A scenario or file the command cannot take.
     Usage(String),
@@ -177,13 +183,28 @@ pub fn calibrate(
             data[0].features_a.len()
         )));
     }
-    let r = cold_start(&model, s.nodes.count as usize, &data, &options.cold_start)?;
-    let concerns = review(&r, &model, &options.review);
+    let file = offsets_file(&model, s.nodes.count as usize, &data, options)?;
+    write_offsets(&file, out)?;
+    Ok(file)
+}
+
+/// The cold start (eq. 9) of `nodes` nodes from their pairs, judged by the quality gate.
+///
+/// Returns an error if the cold start fails, or `options.strict` and the gate raises
+/// concerns.
+pub fn offsets_file(
+    model: &TrainedModel,
+    nodes: usize,
+    data: &[ColdMeasurement],
+    options: &CalibrateOptions,
+) -> Result<OffsetsFile, ToolError> {
+    let r = cold_start(model, nodes, data, &options.cold_start)?;
+    let concerns = review(&r, model, &options.review);
     if options.strict && !concerns.is_empty() {
         return Err(ToolError::Concerns(concerns));
     }
     let rms = (r.residuals_m.iter().map(|x| x * x).sum::<f64>() / r.residuals_m.len().max(1) as f64).sqrt();
-    let file = OffsetsFile {
+    Ok(OffsetsFile {
         format: OFFSETS_FORMAT.into(),
         format_version: 1,
         offsets_s: r.offsets_s,
@@ -196,10 +217,30 @@ pub fn calibrate(
         links: r.links,
         nlos_pairs: r.nlos_pairs,
         concerns,
-    };
-    let json = serde_json::to_string_pretty(&file).unwrap_or_default();
-    std::fs::write(out, json).map_err(|source| ToolError::Io { path: out.to_path_buf(), source })?;
-    Ok(file)
+    })
+}
+
+/// Write an offsets file (to a sibling temporary, renamed into place).
+///
+/// Returns an error if it cannot be written.
+pub fn write_offsets(file: &OffsetsFile, out: &Path) -> Result<(), ToolError> {
+    let json = serde_json::to_string_pretty(file).unwrap_or_default();
+    write_atomically(out, json.as_bytes())
+}
+
+/// Write `bytes` to `path` through a temporary beside it, so a failure leaves nothing
+/// half-written.
+///
+/// Returns an error if the temporary cannot be written or renamed.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), ToolError> {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.partial"));
+    let io = |source| ToolError::Io { path: path.to_path_buf(), source };
+    std::fs::write(&tmp, bytes).map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(|source| {
+        let _ = std::fs::remove_file(&tmp);
+        ToolError::Io { path: path.to_path_buf(), source }
+    })
 }
 
 /// What `catoa calibrate` prints: each o with its standard error, then each link's residual.

@@ -291,6 +291,8 @@ impl Fit<'_> {
                 nodes: self.o.len(),
                 optimisation: summary,
             },
+            // The caller knows the data (calib::log, the experiments) and records it.
+            data: None,
         })
     }
 }

@@ -48,6 +48,32 @@ pub struct TrainedModel {
     pub node_offsets_s: Vec<f64>,
     /// How it was trained.
     pub summary: TrainingSummary,
+    /// What data it takes: the PRF, the antennas and the features in order. Absent in files
+    /// written before it existed; such a model is checked by its feature count alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub data: Option<DataDescription>,
+}
+
+/// The data a model was trained on and takes (recorded in the model file).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DataDescription {
+    /// The receivers' PRF (sets the constant A of P_R, eq. 4).
+    pub prf: crate::features::Prf,
+    /// Antennas per node, in the order their features are concatenated (0, 1, …).
+    pub antennas: usize,
+    /// The feature definitions in order: `P_R[k]` (eq. 4) and `P_F[k]` (eq. 5) of antenna k.
+    pub features: Vec<String>,
+}
+
+impl DataDescription {
+    /// The description of catoa's features over `antennas` antennas at `prf`.
+    pub fn dw1000(prf: crate::features::Prf, antennas: usize) -> Self {
+        DataDescription {
+            prf,
+            antennas,
+            features: (0..antennas).flat_map(|k| [format!("P_R[{k}]"), format!("P_F[{k}]")]).collect(),
+        }
+    }
 }
 
 /// ζ's predictive moments at one input (eq. 10), seconds.
@@ -93,12 +119,37 @@ pub enum ModelError {
     #[error(transparent)]
     /// The GP could not be evaluated.
     Gp(#[from] GpError),
+    #[error("the model was trained on {model}, the data is {data}; refusing to apply it")]
+    /// Data other than the model's (PRF, antennas or features).
+    Mismatch {
+        /// What the model takes.
+        model: String,
+        /// What the data is.
+        data: String,
+    },
 }
 
 impl TrainedModel {
     /// Number of raw features (2 × antennas).
     pub fn dim(&self) -> usize {
         self.standardizer.dim()
+    }
+
+    /// Check that data of `prf` with `antennas` antennas per node is what the model takes.
+    ///
+    /// Returns an error if the PRF, the antenna count or the feature definitions differ; a
+    /// model without a description is checked by its feature count (2 per antenna).
+    pub fn check_data(&self, prf: crate::features::Prf, antennas: usize) -> Result<(), ModelError> {
+        let data = DataDescription::dw1000(prf, antennas);
+        let show = |d: &DataDescription| format!("{:?} with {} antenna(s) ({})", d.prf, d.antennas, d.features.join(", "));
+        match &self.data {
+            Some(m) if *m != data => Err(ModelError::Mismatch { model: show(m), data: show(&data) }),
+            None if self.dim() != 2 * antennas => Err(ModelError::Mismatch {
+                model: format!("{} features", self.dim()),
+                data: format!("{antennas} antenna(s), {} features", 2 * antennas),
+            }),
+            _ => Ok(()),
+        }
     }
 
     /// Standardised copies of raw feature rows, as a matrix.
@@ -162,6 +213,15 @@ impl TrainedModel {
         }
         if !(model.unit_s > 0.0) {
             return bad("unit_s must be positive");
+        }
+        if let Some(data) = &model.data
+            && (data.features.len() != d || *data != DataDescription::dw1000(data.prf, data.antennas))
+        {
+            return Err(ModelError::Inconsistent(format!(
+                "the data description's features ({}) are not P_R and P_F of {} antenna(s) for {d} inputs",
+                data.features.join(", "),
+                data.antennas
+            )));
         }
         Ok(model)
     }

@@ -1,4 +1,5 @@
-//! trace.csv: one row per (frame, receiving antenna), documented in scenarios/README.md.
+//! trace.csv: one row per (frame, receiving antenna), documented in scenarios/README.md: a
+//! `catoa-log` v1 (docs/catoa-log.md) with the simulator's truth columns.
 
 use super::Diag;
 use sim_core::{Frame, Observer, RxRecord, TxTruth};
@@ -20,9 +21,15 @@ pub struct TraceCsv<W: Write> {
 }
 
 impl<W: Write> TraceCsv<W> {
-    /// Write trace.csv to `out`.
-    pub fn new(mut out: W) -> Self {
-        let error = writeln!(out, "{TRACE_HEADER}").err();
+    /// Write trace.csv to `out`: a `catoa-log` v1 (calib::log) whose first line gives the
+    /// receivers' PRF and the nodes' reference antenna.
+    pub fn new(mut out: W, prf: calib::features::Prf, reference_antenna: usize) -> Self {
+        let mhz = match prf {
+            calib::features::Prf::Mhz16 => 16,
+            calib::features::Prf::Mhz64 => 64,
+        };
+        let comment = calib::log::header_comment(mhz, reference_antenna);
+        let error = writeln!(out, "{comment}\n{TRACE_HEADER}").err();
         TraceCsv { out, error, rows: 0 }
     }
 

@@ -1,0 +1,67 @@
+//! Warm start on a log (eq. 8): the log's SM-NR pairs with reference ranges from known
+//! positions train ζ and every node's o.
+
+use super::{Log, LogError, PairOptions, Positions, SmnrPairs, smnr_pairs};
+use crate::baselines::PairMeasurement;
+use crate::model::{DataDescription, PairSet, Progress, TrainError, TrainSettings, TrainedModel, train_pairwise};
+
+/// Why a log cannot train a model.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum WarmStartError {
+    #[error(transparent)]
+    /// The log or the positions cannot be used.
+    Log(#[from] LogError),
+    #[error("{file}: nodes have different antenna counts ({counts:?}); one model takes one antenna set")]
+    /// Nodes with different antenna counts.
+    Antennas {
+        /// The log.
+        file: String,
+        /// Antennas per node.
+        counts: Vec<usize>,
+    },
+    #[error("{file}: no pair with features on both ToAs ({report})")]
+    /// Nothing to train on.
+    NoPairs {
+        /// The log.
+        file: String,
+        /// What the pairs report says.
+        report: String,
+    },
+    #[error("training: {0}")]
+    /// Training failed.
+    Train(#[from] TrainError),
+}
+
+/// The antennas every node of `log` has.
+///
+/// Returns an error if nodes differ.
+pub fn common_antennas(log: &Log) -> Result<usize, WarmStartError> {
+    let first = log.antennas.first().copied().unwrap_or(0);
+    if log.antennas.iter().any(|&a| a != first) {
+        return Err(WarmStartError::Antennas { file: log.source.clone(), counts: log.antennas.clone() });
+    }
+    Ok(first)
+}
+
+/// Train on `log` with `positions`: the model (with its data description) and the pairs it
+/// was trained on.
+///
+/// Returns an error if the log's pairs cannot be formed (see [`smnr_pairs`]), nodes differ in
+/// antennas, no pair has features on both ToAs, or training fails.
+pub fn train_warm(
+    log: &Log,
+    positions: &Positions,
+    settings: &TrainSettings,
+    options: &PairOptions,
+    progress: impl FnMut(Progress),
+) -> Result<(TrainedModel, SmnrPairs), WarmStartError> {
+    let antennas = common_antennas(log)?;
+    let pairs = smnr_pairs(log, Some(positions), options)?;
+    if pairs.pairs.is_empty() {
+        return Err(WarmStartError::NoPairs { file: log.source.clone(), report: format!("{:?}", pairs.report) });
+    }
+    let m: Vec<PairMeasurement> = pairs.pairs.iter().map(|p| p.measurement.clone()).collect();
+    let mut model = train_pairwise(&settings.config(), &PairSet::from_measurements(&m, log.nodes), progress)?;
+    model.data = Some(DataDescription::dw1000(log.prf, antennas));
+    Ok((model, pairs))
+}

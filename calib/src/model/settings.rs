@@ -1,0 +1,52 @@
+//! The settings a user trains with (CLI flags, Python keywords, a scenario's `[experiment.model]`),
+//! and the optimiser configuration they map to.
+
+use super::{AdamConfig, KernelKind, ModelConfig};
+
+/// Training settings, with the defaults the CLI, the Python package and scenarios share.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrainSettings {
+    /// Inducing points of b.
+    pub inducing_b: usize,
+    /// Inducing points of g.
+    pub inducing_g: usize,
+    /// Kernel family.
+    pub kernel: KernelKind,
+    /// Adam steps at most.
+    pub iterations: usize,
+    /// Adam's step size.
+    pub learning_rate: f64,
+    /// Minibatch size; `None` for full batch.
+    pub batch_size: Option<usize>,
+    /// Seeds the inducing-point initialisation and the minibatch shuffles.
+    pub seed: u64,
+}
+
+impl Default for TrainSettings {
+    fn default() -> Self {
+        TrainSettings {
+            inducing_b: 16,
+            inducing_g: 8,
+            kernel: KernelKind::Ard,
+            iterations: 800,
+            learning_rate: 0.02,
+            batch_size: None,
+            seed: 0,
+        }
+    }
+}
+
+impl TrainSettings {
+    /// The optimiser configuration (Adam's other constants at their defaults).
+    pub fn config(&self) -> ModelConfig {
+        ModelConfig {
+            inducing_b: self.inducing_b,
+            inducing_g: self.inducing_g,
+            kernel: self.kernel,
+            adam: AdamConfig { learning_rate: self.learning_rate, max_iterations: self.iterations, ..AdamConfig::default() },
+            batch_size: self.batch_size,
+            seed: self.seed,
+            ..ModelConfig::default()
+        }
+    }
+}

@@ -9,6 +9,7 @@ mod distributed;
 mod ds_twr;
 mod fidelity;
 mod ideal_smnr;
+mod logs;
 mod motion;
 mod on_node;
 mod paper;

@@ -8,7 +8,7 @@ use calib::baselines::catoa::Catoa;
 use calib::cold_start::ColdMeasurement;
 use calib::localization::{RangeObservation, localize};
 use calib::log::{
-    Log, PairOptions, PairReport, SmnrPairs, common_antennas, read_log, read_positions, smnr_pairs, train_warm,
+    Log, PairOptions, PairReport, SmnrPairs, model_pairs, read_log, read_positions, train_warm,
 };
 use calib::model::{Progress, TrainSettings, TrainedModel};
 use std::collections::BTreeMap;
@@ -84,7 +84,7 @@ pub fn train_log(
     Ok(TrainedOnLog { model, log_report: log.report, pairs: pairs.report })
 }
 
-/// Read a log and form its pairs for a saved model: the PRF and antennas must be the model's.
+/// Read a log (the periods taken) and form its pairs for a saved model.
 fn pairs_for(
     model: &TrainedModel,
     log_file: &Path,
@@ -92,16 +92,7 @@ fn pairs_for(
     positions: Option<&calib::log::Positions>,
 ) -> Result<(Log, SmnrPairs), ToolError> {
     let log = read_periods(log_file, periods)?;
-    let antennas = common_antennas(&log)?;
-    model.check_data(log.prf, antennas).map_err(|e| ToolError::Usage(format!("{}: {e}", log_file.display())))?;
-    let pairs = smnr_pairs(&log, positions, &PairOptions::default())?;
-    if pairs.pairs.is_empty() {
-        return Err(ToolError::Usage(format!(
-            "{}: no pair with features on both ToAs ({:?})",
-            log_file.display(),
-            pairs.report
-        )));
-    }
+    let pairs = model_pairs(model, &log, positions, &PairOptions::default())?;
     Ok((log, pairs))
 }
 

@@ -30,6 +30,14 @@ pub enum WarmStartError {
     #[error("training: {0}")]
     /// Training failed.
     Train(#[from] TrainError),
+    #[error("{file}: {message}")]
+    /// The log is not the data the model takes (PRF, antennas).
+    Mismatch {
+        /// The log.
+        file: String,
+        /// The model's refusal.
+        message: String,
+    },
 }
 
 /// The antennas every node of `log` has.
@@ -41,6 +49,27 @@ pub fn common_antennas(log: &Log) -> Result<usize, WarmStartError> {
         return Err(WarmStartError::Antennas { file: log.source.clone(), counts: log.antennas.clone() });
     }
     Ok(first)
+}
+
+/// The pairs of `log` for a saved model: its PRF and antennas must be the model's.
+///
+/// Returns an error if nodes differ in antennas, the model takes other data, the pairs cannot
+/// be formed (see [`smnr_pairs`]), or no pair has features on both ToAs.
+pub fn model_pairs(
+    model: &TrainedModel,
+    log: &Log,
+    positions: Option<&Positions>,
+    options: &PairOptions,
+) -> Result<SmnrPairs, WarmStartError> {
+    let antennas = common_antennas(log)?;
+    model
+        .check_data(log.prf, antennas)
+        .map_err(|e| WarmStartError::Mismatch { file: log.source.clone(), message: e.to_string() })?;
+    let pairs = smnr_pairs(log, positions, options)?;
+    if pairs.pairs.is_empty() {
+        return Err(WarmStartError::NoPairs { file: log.source.clone(), report: format!("{:?}", pairs.report) });
+    }
+    Ok(pairs)
 }
 
 /// Train on `log` with `positions`: the model (with its data description) and the pairs it

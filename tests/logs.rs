@@ -1,0 +1,231 @@
+//! The three steps on catoa-logs: a simulated trace trains the model the run's own samples
+//! train (bit for bit), the warm start through logs scores as the experiment does, a cold
+//! start on a log finds the simulator's offsets, and bad logs are refused by the CLI with
+//! one clear message and nothing written.
+
+use crate::common::{catoa, load, scenario_path, scratch_dir};
+use calib::model::{DataDescription, PairSet, TrainSettings, train_pairwise};
+use std::path::Path;
+
+fn run_ok(args: &[&str]) -> String {
+    let out = catoa().args(args).output().unwrap();
+    assert!(out.status.success(), "catoa {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+const SMALL: [&str; 2] = ["periods=60", "nodes.count=5"];
+
+#[test]
+fn a_trace_trains_the_model_its_run_trains() {
+    let dir = scratch_dir("logs-round-trip");
+    let run = dir.join("run");
+    let mut args = vec!["run".to_string(), s(&scenario_path("scenarios/dw1000-smnr.toml")).into()];
+    for set in SMALL {
+        args.extend(["--set".into(), set.into()]);
+    }
+    args.extend(["--out".into(), s(&run).into()]);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    run_ok(&args);
+    let settings = TrainSettings { iterations: 150, ..TrainSettings::default() };
+    // In memory: the run's own samples, as the experiments train on them.
+    let sc = load("scenarios/dw1000-smnr.toml", &SMALL);
+    let out = scenarios::run::run_scenario(&sc, Default::default()).unwrap();
+    let m: Vec<_> = out.samples.iter().filter_map(|smp| smp.measurement()).collect();
+    let mut direct = train_pairwise(&settings.config(), &PairSet::from_measurements(&m, 5), |_| {}).unwrap();
+    direct.data = Some(DataDescription::dw1000(calib::features::Prf::Mhz64, 4));
+    // Through the files: trace.csv and nodes.csv as the positions.
+    let model = dir.join("model.json");
+    run_ok(&[
+        "train",
+        "--log",
+        s(&run.join("trace.csv")),
+        "--positions",
+        s(&run.join("nodes.csv")),
+        "--iterations",
+        "150",
+        "--out",
+        s(&model),
+    ]);
+    let from_log = std::fs::read_to_string(&model).unwrap();
+    assert_eq!(from_log.len(), direct.to_json().len());
+    assert!(from_log == direct.to_json(), "the model from the trace differs from the run's");
+    assert_eq!(direct.summary.samples, m.len());
+}
+
+#[test]
+fn the_warm_start_through_logs_scores_as_the_experiment() {
+    // The paper's warm start, shortened: the experiment's own catoa RMSE (random 70/30 split)
+    // against training on the first 70 % of every topology's periods of its log and applying
+    // to the rest.
+    let dir = scratch_dir("logs-warm-start");
+    let exp = dir.join("exp");
+    let sets = ["periods=200", "output.trace=true", "experiment.model.batch_size=4096"];
+    let mut args = vec!["run".to_string(), s(&scenario_path("scenarios/paper/warm-start.toml")).into()];
+    for set in sets {
+        args.extend(["--set".into(), set.into()]);
+    }
+    args.extend(["--out".into(), s(&exp).into()]);
+    run_ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(exp.join("summary.json")).unwrap()).unwrap();
+    let experiment = summary["ranging_rmse_m"]["catoa"].as_f64().unwrap();
+    let cut = format!("{}", 200 * 12 * 7 / 10);
+    let (model, ranges) = (dir.join("model.json"), dir.join("ranges.csv"));
+    let (trace, positions) = (exp.join("trace.csv"), exp.join("positions.csv"));
+    run_ok(&["train", "--log", s(&trace), "--positions", s(&positions), "--periods", &format!("..{cut}"), "--batch-size", "4096", "--out", s(&model)]);
+    let printed =
+        run_ok(&["apply", s(&model), "--log", s(&trace), "--positions", s(&positions), "--periods", &format!("{cut}.."), "--out", s(&ranges)]);
+    // RMSE from ranges.csv itself.
+    let text = std::fs::read_to_string(&ranges).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let (cal, truth) = (
+        header.iter().position(|h| *h == "calibrated_range_m").unwrap(),
+        header.iter().position(|h| *h == "true_range_m").unwrap(),
+    );
+    let errors: Vec<f64> = lines
+        .map(|l| {
+            let f: Vec<f64> = l.split(',').map(|v| v.parse().unwrap()).collect();
+            f[cal] - f[truth]
+        })
+        .collect();
+    let rmse = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
+    assert_eq!(errors.len(), 200 * 12 * 6 * 3 / 10, "{printed}");
+    assert!((rmse / experiment - 1.0).abs() < 0.05, "through logs {rmse:.4} m, experiment {experiment:.4} m");
+}
+
+#[test]
+fn a_cold_start_on_a_log_finds_the_offsets_the_experiment_finds() {
+    // The model of the warm start, then the nodes of a plain run calibrated from their log;
+    // applying the offsets must beat the raw ranges by the margin the simulated cold start
+    // does (tests/tools.rs: catoa < raw).
+    let dir = scratch_dir("logs-cold-start");
+    let model = dir.join("model.json");
+    run_ok(&["train", s(&scenario_path("scenarios/paper/warm-start.toml")), "--set", "periods=100", "--out", s(&model)]);
+    let run = dir.join("run");
+    run_ok(&[
+        "run",
+        s(&scenario_path("scenarios/dw1000-smnr.toml")),
+        "--set",
+        "periods=40",
+        "--set",
+        "radio.cir=\"window\"",
+        "--set",
+        "radio.channel.nlos_probability=0.0",
+        "--out",
+        s(&run),
+    ]);
+    let (trace, offsets, ranges) = (run.join("trace.csv"), dir.join("offsets.json"), dir.join("ranges.csv"));
+    run_ok(&["calibrate", s(&model), "--log", s(&trace), "--out", s(&offsets)]);
+    let printed = run_ok(&[
+        "apply",
+        s(&model),
+        "--offsets",
+        s(&offsets),
+        "--log",
+        s(&trace),
+        "--positions",
+        s(&run.join("nodes.csv")),
+        "--out",
+        s(&ranges),
+        "--localize",
+    ]);
+    let line = printed.lines().find(|l| l.starts_with("against the positions")).unwrap();
+    let nums: Vec<f64> = line
+        .split(|c: char| !(c.is_ascii_digit() || c == '.'))
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    let (raw, cal) = (nums[0], nums[2]);
+    assert!(cal < 0.6 * raw, "{line}");
+    assert!(dir.join("ranges-positions.csv").is_file());
+}
+
+fn refused(args: &[&str], expect: &str) {
+    let out = catoa().args(args).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "catoa {args:?} succeeded");
+    assert!(err.contains(expect), "catoa {args:?}: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn bad_logs_get_one_clear_error_and_nothing_is_written() {
+    let dir = scratch_dir("logs-bad");
+    let run = dir.join("run");
+    run_ok(&["run", s(&scenario_path("scenarios/dw1000-smnr.toml")), "--set", "periods=30", "--out", s(&run)]);
+    let trace = std::fs::read_to_string(run.join("trace.csv")).unwrap();
+    let positions = run.join("nodes.csv");
+    let model = dir.join("model.json");
+    let train = |log: &Path, pos: &Path| {
+        vec!["train".to_string(), "--log".into(), s(log).into(), "--positions".into(), s(pos).into(), "--out".into(), s(&model).into()]
+    };
+    let refuse = |name: &str, text: &str, pos: &Path, expect: &str| {
+        let log = dir.join(name);
+        std::fs::write(&log, text).unwrap();
+        refused(&train(&log, pos).iter().map(String::as_str).collect::<Vec<_>>(), expect);
+        assert!(!model.exists(), "{name}: a model was written");
+    };
+    // A missing column.
+    refuse("no-column.csv", &trace.replacen(",cir_pwr,", ",cir_power,", 1), &positions, "the header (line 2) lacks the column `cir_pwr`");
+    // A non-numeric stamp on line 5.
+    let mut lines: Vec<String> = trace.lines().map(String::from).collect();
+    let header: Vec<String> = lines[1].split(',').map(String::from).collect();
+    let rx = header.iter().position(|h| h == "rx_timestamp_ticks").unwrap();
+    let mut f: Vec<String> = lines[4].split(',').map(String::from).collect();
+    f[rx] = "12a4".into();
+    lines[4] = f.join(",");
+    refuse("stamp.csv", &(lines.join("\n") + "\n"), &positions, ":5: column `rx_timestamp_ticks`: `12a4` is not a non-negative integer");
+    // A node in the log but not in the positions file.
+    let few = dir.join("few.csv");
+    let nodes = std::fs::read_to_string(&positions).unwrap();
+    std::fs::write(&few, nodes.lines().take(6).collect::<Vec<_>>().join("\n")).unwrap();
+    refuse("good.csv", &trace, &few, "node 5 (in");
+    // A model refuses another antenna set: the first antenna's rows only.
+    let good = dir.join("good.csv");
+    run_ok(&train(&good, &positions).iter().map(String::as_str).collect::<Vec<_>>());
+    let ant = header.iter().position(|h| h == "rx_antenna").unwrap();
+    let one: Vec<&str> = trace.lines().enumerate().filter(|(k, l)| *k < 2 || l.split(',').nth(ant) == Some("0")).map(|(_, l)| l).collect();
+    let one_antenna = dir.join("one-antenna.csv");
+    std::fs::write(&one_antenna, one.join("\n")).unwrap();
+    let offsets = dir.join("offsets.json");
+    refused(&["calibrate", s(&model), "--log", s(&one_antenna), "--out", s(&offsets)], "refusing to apply it");
+    assert!(!offsets.exists());
+    // And another PRF.
+    let prf16 = dir.join("prf16.csv");
+    std::fs::write(&prf16, trace.replacen("prf_mhz=64", "prf_mhz=16", 1)).unwrap();
+    refused(&["apply", s(&model), "--log", s(&prf16), "--out", s(&dir.join("r.csv"))], "Mhz64 with 4 antenna(s)");
+    assert!(!dir.join("r.csv").exists());
+}
+
+#[test]
+fn rx_rows_whose_frame_has_no_tx_stamp_are_counted_by_line() {
+    let dir = scratch_dir("logs-no-tx");
+    let run = dir.join("run");
+    run_ok(&["run", s(&scenario_path("scenarios/dw1000-smnr.toml")), "--set", "periods=20", "--out", s(&run)]);
+    let trace = std::fs::read_to_string(run.join("trace.csv")).unwrap();
+    let mut lines: Vec<String> = trace.lines().map(String::from).collect();
+    let header: Vec<String> = lines[1].split(',').map(String::from).collect();
+    let (tx, frame) = (
+        header.iter().position(|h| h == "tx_timestamp_ticks").unwrap(),
+        header.iter().position(|h| h == "frame").unwrap(),
+    );
+    // Blank the TX stamp on every row of the frame on line 3 (all its receptions).
+    let target = lines[2].split(',').nth(frame).unwrap().to_string();
+    let mut blanked = Vec::new();
+    for (k, l) in lines.iter_mut().enumerate().skip(2) {
+        let mut f: Vec<String> = l.split(',').map(String::from).collect();
+        if f[frame] == target {
+            f[tx].clear();
+            *l = f.join(",");
+            blanked.push(k + 1);
+        }
+    }
+    let log = dir.join("no-tx.csv");
+    std::fs::write(&log, lines.join("\n") + "\n").unwrap();
+    let printed = run_ok(&["train", "--log", s(&log), "--positions", s(&run.join("nodes.csv")), "--iterations", "20", "--out", s(&dir.join("m.json"))]);
+    let first: Vec<usize> = blanked.iter().copied().take(20).collect();
+    assert!(printed.contains(&format!("{} rows of frames without a TX stamp (lines {first:?})", blanked.len())), "{printed}");
+}

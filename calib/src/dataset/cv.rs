@@ -4,16 +4,56 @@
 //! Methods: `raw` (the device's range), `constant` (one offset: the training rows' mean
 //! error, with their variance), `shalaby2023` (spline against the lifted first-path power,
 //! rolling-std σ; `Shalaby2023::fit_single_link`), `catoa` (the heteroscedastic SVGP on
-//! [P_R, P_F], trained with the pair bound, eq. 8, on the tag–anchor pair).
+//! [P_R, P_F], trained with the per-ToA bound, eq. 12, [`SingleLinkCatoa`]).
 
 use super::outdoor::OutdoorRow;
-use crate::baselines::catoa::Catoa;
 use crate::baselines::constant::Constant;
 use crate::baselines::shalaby2023::Shalaby2023;
-use crate::baselines::{Calibration, FitError, Method, PairMeasurement, Skip};
+use crate::baselines::{Calibration, Corrected, FitError, Method, PairMeasurement, Skip};
 use crate::metrics::{error_stats, uncertainty_stats};
-use crate::model::{ModelConfig, PairSet, TrainError, train_pairwise};
+use crate::model::{ModelConfig, ToaSet, TrainError, TrainedModel, train_toa};
 use serde::Serialize;
+
+/// CATOA on a single-link log with one side's diagnostics per row: each row is one
+/// observation of ζ at its features, its ToF error the target (eq. 12 with one offset o,
+/// which takes the constant part b's zero-mean prior leaves). The corrected range is
+/// raw − c (μ_b + o) with variance c² (σ²_b + exp(μ_g + σ²_g/2)): exactly what
+/// `catoa.train_toa` and `Model.predict` give in Python.
+pub struct SingleLinkCatoa {
+    /// ζ and the one offset.
+    pub model: TrainedModel,
+}
+
+impl SingleLinkCatoa {
+    /// Train on rows with reference ranges.
+    ///
+    /// Returns an error if training fails (no rows, non-finite features).
+    pub fn fit(cfg: &ModelConfig, train: &[PairMeasurement]) -> Result<Self, TrainError> {
+        let set = ToaSet {
+            features: train.iter().map(|m| m.features_a.clone()).collect(),
+            error_s: train.iter().map(|m| (m.raw_range_m - m.true_range_m) / crate::SPEED_OF_LIGHT_MPS).collect(),
+            node: vec![0; train.len()],
+            nodes: 1,
+        };
+        Ok(SingleLinkCatoa { model: train_toa(cfg, &set, |_| {})? })
+    }
+}
+
+impl Calibration for SingleLinkCatoa {
+    fn method(&self) -> Method {
+        Method::Catoa
+    }
+    fn correct(&self, m: &PairMeasurement) -> Result<Corrected, Skip> {
+        let z = self.model.predict(std::slice::from_ref(&m.features_a))?;
+        let c = crate::SPEED_OF_LIGHT_MPS;
+        let o = self.model.node_offsets_s.first().copied().unwrap_or(0.0);
+        Ok(Corrected { range_m: m.raw_range_m - c * (z[0].mean_s + o), variance_m2: Some(c * c * z[0].var_s2) })
+    }
+    fn parameters(&self) -> usize {
+        let gp = |g: &crate::gp::svgp::Svgp| g.inducing() * (g.dim() + 1) + g.inducing() * (g.inducing() + 1) / 2 + g.dim() + 1;
+        1 + gp(&self.model.gp.b) + gp(&self.model.gp.g) + 1
+    }
+}
 
 /// The methods a cross-validation scores, in this order.
 pub const METHODS: [Method; 4] = [Method::Raw, Method::Constant, Method::Shalaby2023, Method::Catoa];
@@ -195,20 +235,7 @@ pub fn grouped_cv(
                 Method::PerPair | Method::Oracle => continue,
                 Method::Catoa => {
                     progress(&format!("fold {}/{folds}: training catoa", fold + 1));
-                    let set = PairSet {
-                        features_a: train_m.iter().map(|m| m.features_a.clone()).collect(),
-                        features_c: train_m.iter().map(|m| m.features_c.clone()).collect(),
-                        tof_error_s: train_m
-                            .iter()
-                            .map(|m| (m.raw_range_m - m.true_range_m) / crate::SPEED_OF_LIGHT_MPS)
-                            .collect(),
-                        i: train_m.iter().map(|m| m.i).collect(),
-                        j: train_m.iter().map(|m| m.j).collect(),
-                        nodes: 2,
-                    };
-                    let trained =
-                        train_pairwise(model, &set, |_| {}).map_err(|source| CvError::Train { fold, source })?;
-                    Box::new(Catoa { offsets_s: trained.node_offsets_s.clone(), model: trained })
+                    Box::new(SingleLinkCatoa::fit(model, &train_m).map_err(|source| CvError::Train { fold, source })?)
                 }
             });
         }

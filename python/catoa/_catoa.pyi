@@ -1,0 +1,94 @@
+"""Type stubs of the compiled part of ``catoa`` (python/src/lib.rs)."""
+
+from os import PathLike
+from typing import Any, Dict, Optional, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+_Path = Union[str, "PathLike[str]"]
+_F1 = npt.NDArray[np.float64]
+_F2 = npt.NDArray[np.float64]
+
+SPEED_OF_LIGHT_MPS: float
+
+class Model:
+    """A trained CATOA model of ToA error (eqs. 6-7) with its training nodes' offsets."""
+
+    @staticmethod
+    def load(path: _Path) -> "Model":
+        """Read a model file written by ``catoa train``, ``train_toa``, ``train_log`` or ``save``.
+
+        Raises OSError if it cannot be read, ValueError if it is not a valid model."""
+    def save(self, path: _Path) -> None:
+        """Write the model file (the same bytes ``catoa train`` writes for the same model)."""
+    def to_json(self) -> str:
+        """The model file's text."""
+    @property
+    def n_features(self) -> int:
+        """Features per ToA: P_R and P_F of each antenna (eqs. 4-5)."""
+    @property
+    def node_offsets_s(self) -> _F1:
+        """o of each training node, s."""
+    @property
+    def data(self) -> Optional[Dict[str, Any]]:
+        """``{"prf_mhz", "antennas", "features"}`` the model takes, when recorded."""
+    def predict(self, features: _F2) -> Tuple[_F1, _F1]:
+        """zeta's predictive mean (s) and variance (s^2) per row of ``features`` (n, n_features), eq. 10.
+
+        Raises ValueError if the column count is not ``n_features``."""
+
+class OnNodeCalibrator:
+    """One node's calibrator: t - (mu_b + o) and its variance (eq. 10)."""
+
+    def __init__(self, model: Model, offset_s: float) -> None: ...
+    def calibrate(self, rx_timestamp_s: _F1, features: _F2) -> Tuple[_F1, _F1]:
+        """Calibrated timestamps (s) and their variances (s^2), one feature row per timestamp."""
+
+def read_log(path: _Path) -> Dict[str, Any]:
+    """The columns of a catoa-log v1 as numpy arrays.
+
+    Integer columns are int64, with -1 where the log leaves a field empty (``tx_timestamp_ticks``,
+    ``rx_node``, ``rx_antenna``, ``rx_timestamp_ticks``); registers are float64, NaN where the
+    radio gave no diagnostics; ``kind`` is a list of str; ``line`` is each row's line in the file;
+    ``prf_mhz`` and ``reference_antenna`` are ints. Raises ValueError naming file, line and
+    column for a malformed log, OSError if it cannot be read."""
+
+def antenna_features(
+    cir_pwr: _F1, rxpacc: _F1, fp_ampl2: _F1, std_noise: _F1, prf_mhz: int = 64
+) -> _F2:
+    """[P_R, P_F] per row (n, 2), eqs. 4-5. Raises ValueError naming the row of a register that is not positive."""
+
+def train_toa(
+    features: _F2,
+    toa_error_s: _F1,
+    *,
+    inducing_b: int = 16,
+    inducing_g: int = 8,
+    iterations: int = 800,
+    learning_rate: float = 0.02,
+    batch_size: Optional[int] = None,
+    seed: int = 0,
+) -> Model:
+    """Train zeta on ToAs with known errors (eq. 12). The constant part of the error is shared
+    between b and the one offset ``node_offsets_s[0]``: predict the error as
+    ``mean_s + model.node_offsets_s[0]``."""
+
+def train_log(
+    log_path: _Path,
+    positions_path: _Path,
+    *,
+    inducing_b: int = 16,
+    inducing_g: int = 8,
+    iterations: int = 800,
+    learning_rate: float = 0.02,
+    batch_size: Optional[int] = None,
+    seed: int = 0,
+) -> Model:
+    """Warm start (eq. 8) on a catoa-log with known reference-antenna positions, as
+    ``catoa train --log LOG --positions POS`` (byte-identical model for the same settings)."""
+
+def cold_start(model: Model, log_path: _Path) -> Dict[str, Any]:
+    """Cold start (eq. 9) of the log's nodes, as ``catoa calibrate --log``: ``offsets_s``,
+    ``offsets_std_s`` (or None), ``positions_m`` (n, dim), ``dim``, ``converged``, ``iterations``,
+    ``residual_rms_m``, ``nlos_pairs``, ``concerns`` (list of str)."""

@@ -1,0 +1,355 @@
+//! `catoa._catoa`: the Python face of calib. Every computation is calib's; this file moves
+//! numpy arrays in and out and turns calib's typed errors into Python exceptions
+//! (`ValueError` for bad data, `OSError` for files).
+#![forbid(unsafe_code)]
+
+use calib::cold_start::{ColdMeasurement, ColdStartConfig, ReviewConfig, cold_start as calib_cold_start, review};
+use calib::features::{AntennaRegisters, Prf, antenna_features as calib_antenna_features};
+use calib::log::{LogError, PairOptions, model_pairs, read_log as calib_read_log, read_positions, train_warm};
+use calib::model::{KernelKind, ModelError, ToaSet, TrainSettings, TrainedModel, train_toa as calib_train_toa};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::{PyOSError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::path::PathBuf;
+
+fn value_error(e: impl std::fmt::Display) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+fn log_error(e: LogError) -> PyErr {
+    match e {
+        LogError::Io { .. } => PyOSError::new_err(e.to_string()),
+        other => value_error(other),
+    }
+}
+
+fn model_error(e: ModelError) -> PyErr {
+    match e {
+        ModelError::Io { .. } => PyOSError::new_err(e.to_string()),
+        other => value_error(other),
+    }
+}
+
+fn prf_of(mhz: u32) -> PyResult<Prf> {
+    match mhz {
+        16 => Ok(Prf::Mhz16),
+        64 => Ok(Prf::Mhz64),
+        other => Err(PyValueError::new_err(format!("prf_mhz = {other}: the DW1000 has 16 or 64"))),
+    }
+}
+
+/// Rows of a 2-D float array, checked to have `dim` columns when given.
+fn rows_of(a: &PyReadonlyArray2<'_, f64>, name: &str, dim: Option<usize>) -> PyResult<Vec<Vec<f64>>> {
+    let v = a.as_array();
+    if let Some(d) = dim
+        && v.ncols() != d
+    {
+        return Err(PyValueError::new_err(format!("{name} has {} columns, the model takes {d}", v.ncols())));
+    }
+    Ok(v.rows().into_iter().map(|r| r.to_vec()).collect())
+}
+
+/// A trained CATOA model of ToA error: ζ(P) = b(P) + v(P), v ~ N(0, exp g(P)) (eqs. 6–7),
+/// with the training nodes' offsets o.
+#[pyclass(name = "Model", module = "catoa", frozen)]
+struct Model {
+    inner: TrainedModel,
+}
+
+#[pymethods]
+impl Model {
+    /// Read a model file (JSON) written by `catoa train`, `train_toa`, `train_log` or `save`.
+    #[staticmethod]
+    fn load(path: PathBuf) -> PyResult<Self> {
+        TrainedModel::load(&path).map(|inner| Model { inner }).map_err(model_error)
+    }
+
+    /// Write the model file; the bytes are those `catoa train` writes for the same model.
+    fn save(&self, path: PathBuf) -> PyResult<()> {
+        self.inner.save(&path).map_err(model_error)
+    }
+
+    /// The model as JSON text.
+    fn to_json(&self) -> String {
+        self.inner.to_json()
+    }
+
+    /// Features per ToA (2 per antenna: P_R, P_F).
+    #[getter]
+    fn n_features(&self) -> usize {
+        self.inner.dim()
+    }
+
+    /// o of each training node, s.
+    #[getter]
+    fn node_offsets_s<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.inner.node_offsets_s.clone().into_pyarray(py)
+    }
+
+    /// The PRF (MHz) and antenna count the model takes, if it records them.
+    #[getter]
+    fn data<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(d) = &self.inner.data else { return Ok(None) };
+        let out = PyDict::new(py);
+        out.set_item("prf_mhz", if d.prf == Prf::Mhz16 { 16 } else { 64 })?;
+        out.set_item("antennas", d.antennas)?;
+        out.set_item("features", d.features.clone())?;
+        Ok(Some(out))
+    }
+
+    /// ζ's predictive mean (s) and variance (s²) at each row of `features` (eq. 10).
+    fn predict<'py>(
+        &self,
+        py: Python<'py>,
+        features: PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+        let rows = rows_of(&features, "features", Some(self.inner.dim()))?;
+        let z = py.detach(|| self.inner.predict(&rows)).map_err(value_error)?;
+        let mean: Vec<f64> = z.iter().map(|p| p.mean_s).collect();
+        let var: Vec<f64> = z.iter().map(|p| p.var_s2).collect();
+        Ok((mean.into_pyarray(py), var.into_pyarray(py)))
+    }
+
+    fn __repr__(&self) -> String {
+        let s = &self.inner.summary;
+        format!(
+            "catoa.Model({} features, {} + {} inducing points, {} nodes, trained on {} {} samples)",
+            self.inner.dim(),
+            self.inner.gp.b.inducing(),
+            self.inner.gp.g.inducing(),
+            self.inner.node_offsets_s.len(),
+            s.samples,
+            s.objective
+        )
+    }
+}
+
+/// One node's calibrator (eq. 10): corrects the node's RX timestamps with the model and its o.
+#[pyclass(name = "OnNodeCalibrator", module = "catoa", frozen)]
+struct OnNodeCalibrator {
+    inner: calib::calibrator::OnNodeCalibrator,
+    offset_s: f64,
+}
+
+#[pymethods]
+impl OnNodeCalibrator {
+    #[new]
+    fn new(model: &Model, offset_s: f64) -> PyResult<Self> {
+        let inner = calib::calibrator::OnNodeCalibrator::new(&model.inner, offset_s).map_err(model_error)?;
+        Ok(OnNodeCalibrator { inner, offset_s })
+    }
+
+    /// Calibrated timestamps t̂ − (μ_b + o), s, and their variances, s², for RX timestamps
+    /// (s, node's clock) with one feature row each.
+    fn calibrate<'py>(
+        &self,
+        py: Python<'py>,
+        rx_timestamp_s: PyReadonlyArray1<'py, f64>,
+        features: PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+        let t = rx_timestamp_s.as_array();
+        let rows = rows_of(&features, "features", Some(self.inner.dim()))?;
+        if rows.len() != t.len() {
+            return Err(PyValueError::new_err(format!(
+                "{} timestamps but {} feature rows",
+                t.len(),
+                rows.len()
+            )));
+        }
+        let mut out = Vec::with_capacity(t.len());
+        let mut var = Vec::with_capacity(t.len());
+        for (k, row) in rows.iter().enumerate() {
+            let z = self.inner.zeta(row).map_err(value_error)?;
+            out.push(t[k] - (z.mean_s + self.offset_s));
+            var.push(z.var_s2);
+        }
+        Ok((out.into_pyarray(py), var.into_pyarray(py)))
+    }
+}
+
+/// The columns of a catoa-log v1 (docs/catoa-log.md) as numpy arrays.
+#[pyfunction]
+fn read_log<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
+    let log = py.detach(|| calib_read_log(&path)).map_err(log_error)?;
+    let out = PyDict::new(py);
+    let rows = &log.rows;
+    let int = |f: &dyn Fn(&calib::log::LogRow) -> i64| rows.iter().map(f).collect::<Vec<i64>>();
+    let opt = |v: Option<u64>| v.map_or(-1, |x| x as i64);
+    out.set_item("line", int(&|r| r.line as i64).into_pyarray(py))?;
+    out.set_item("period", int(&|r| r.period as i64).into_pyarray(py))?;
+    out.set_item("frame", int(&|r| r.frame as i64).into_pyarray(py))?;
+    let kinds: Vec<&str> = rows
+        .iter()
+        .map(|r| match r.kind {
+            calib::log::LogFrameKind::Smnr => "smnr",
+            calib::log::LogFrameKind::Poll => "poll",
+            calib::log::LogFrameKind::Response => "response",
+            calib::log::LogFrameKind::Final => "final",
+        })
+        .collect();
+    out.set_item("kind", kinds)?;
+    out.set_item("slot", int(&|r| r.slot as i64).into_pyarray(py))?;
+    out.set_item("tx_node", int(&|r| r.tx_node as i64).into_pyarray(py))?;
+    out.set_item("tx_antenna", int(&|r| r.tx_antenna as i64).into_pyarray(py))?;
+    out.set_item("tx_timestamp_ticks", int(&|r| opt(r.tx_timestamp_ticks)).into_pyarray(py))?;
+    out.set_item("rx_node", int(&|r| r.rx.map_or(-1, |x| x.0 as i64)).into_pyarray(py))?;
+    out.set_item("rx_antenna", int(&|r| r.rx.map_or(-1, |x| x.1 as i64)).into_pyarray(py))?;
+    out.set_item("rx_timestamp_ticks", int(&|r| opt(r.rx_timestamp_ticks)).into_pyarray(py))?;
+    let reg = |f: &dyn Fn(&calib::log::LogRegisters) -> f64| {
+        rows.iter().map(|r| r.registers.as_ref().map_or(f64::NAN, f)).collect::<Vec<f64>>()
+    };
+    out.set_item("fp_index", reg(&|g| g.fp_index).into_pyarray(py))?;
+    out.set_item("fp_ampl1", reg(&|g| g.fp_ampl1).into_pyarray(py))?;
+    out.set_item("fp_ampl2", reg(&|g| g.fp_ampl2).into_pyarray(py))?;
+    out.set_item("fp_ampl3", reg(&|g| g.fp_ampl3).into_pyarray(py))?;
+    out.set_item("std_noise", reg(&|g| g.std_noise).into_pyarray(py))?;
+    out.set_item("max_noise", reg(&|g| g.max_noise).into_pyarray(py))?;
+    out.set_item("cir_pwr", reg(&|g| g.cir_pwr).into_pyarray(py))?;
+    out.set_item("rxpacc", reg(&|g| g.rxpacc).into_pyarray(py))?;
+    out.set_item("prf_mhz", if log.prf == Prf::Mhz16 { 16 } else { 64 })?;
+    out.set_item("reference_antenna", log.reference_antenna)?;
+    Ok(out)
+}
+
+/// [P_R, P_F] per row (eqs. 4–5) from one antenna's registers.
+#[pyfunction]
+#[pyo3(signature = (cir_pwr, rxpacc, fp_ampl2, std_noise, prf_mhz = 64))]
+fn antenna_features<'py>(
+    py: Python<'py>,
+    cir_pwr: PyReadonlyArray1<'py, f64>,
+    rxpacc: PyReadonlyArray1<'py, f64>,
+    fp_ampl2: PyReadonlyArray1<'py, f64>,
+    std_noise: PyReadonlyArray1<'py, f64>,
+    prf_mhz: u32,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let prf = prf_of(prf_mhz)?;
+    let (c, r, f, s) = (cir_pwr.as_array(), rxpacc.as_array(), fp_ampl2.as_array(), std_noise.as_array());
+    let n = c.len();
+    if r.len() != n || f.len() != n || s.len() != n {
+        return Err(PyValueError::new_err(format!(
+            "lengths differ: cir_pwr {n}, rxpacc {}, fp_ampl2 {}, std_noise {}",
+            r.len(),
+            f.len(),
+            s.len()
+        )));
+    }
+    let mut out = numpy::ndarray::Array2::<f64>::zeros((n, 2));
+    for k in 0..n {
+        let regs = AntennaRegisters { cir_pwr: c[k], rxpacc: r[k], fp_ampl2: f[k], std_noise: s[k] };
+        let p = calib_antenna_features(&regs, prf, 0).map_err(|e| PyValueError::new_err(format!("row {k}: {e}")))?;
+        out[(k, 0)] = p[0];
+        out[(k, 1)] = p[1];
+    }
+    Ok(out.into_pyarray(py))
+}
+
+fn settings(
+    inducing_b: usize,
+    inducing_g: usize,
+    iterations: usize,
+    learning_rate: f64,
+    batch_size: Option<usize>,
+    seed: u64,
+) -> TrainSettings {
+    TrainSettings { inducing_b, inducing_g, kernel: KernelKind::Ard, iterations, learning_rate, batch_size, seed }
+}
+
+/// Train ζ on ToAs with known errors (eq. 12): `features` (n, D), `toa_error_s` (n,).
+#[pyfunction]
+#[pyo3(signature = (features, toa_error_s, *, inducing_b = 16, inducing_g = 8, iterations = 800, learning_rate = 0.02, batch_size = None, seed = 0))]
+#[allow(clippy::too_many_arguments)]
+fn train_toa(
+    py: Python<'_>,
+    features: PyReadonlyArray2<'_, f64>,
+    toa_error_s: PyReadonlyArray1<'_, f64>,
+    inducing_b: usize,
+    inducing_g: usize,
+    iterations: usize,
+    learning_rate: f64,
+    batch_size: Option<usize>,
+    seed: u64,
+) -> PyResult<Model> {
+    let rows = rows_of(&features, "features", None)?;
+    let error_s = toa_error_s.as_array().to_vec();
+    if rows.len() != error_s.len() {
+        return Err(PyValueError::new_err(format!("{} feature rows but {} errors", rows.len(), error_s.len())));
+    }
+    let set = ToaSet { node: vec![0; rows.len()], features: rows, error_s, nodes: 1 };
+    let cfg = settings(inducing_b, inducing_g, iterations, learning_rate, batch_size, seed).config();
+    let inner = py.detach(|| calib_train_toa(&cfg, &set, |_| {})).map_err(value_error)?;
+    Ok(Model { inner })
+}
+
+/// Warm start (eq. 8) on a catoa-log with known positions: the same model, byte for byte, as
+/// `catoa train --log LOG --positions POS` with the same settings.
+#[pyfunction]
+#[pyo3(signature = (log_path, positions_path, *, inducing_b = 16, inducing_g = 8, iterations = 800, learning_rate = 0.02, batch_size = None, seed = 0))]
+#[allow(clippy::too_many_arguments)]
+fn train_log(
+    py: Python<'_>,
+    log_path: PathBuf,
+    positions_path: PathBuf,
+    inducing_b: usize,
+    inducing_g: usize,
+    iterations: usize,
+    learning_rate: f64,
+    batch_size: Option<usize>,
+    seed: u64,
+) -> PyResult<Model> {
+    let s = settings(inducing_b, inducing_g, iterations, learning_rate, batch_size, seed);
+    py.detach(|| -> PyResult<Model> {
+        let log = calib_read_log(&log_path).map_err(log_error)?;
+        let positions = read_positions(&positions_path).map_err(log_error)?;
+        let (inner, _) = train_warm(&log, &positions, &s, &PairOptions::default(), |_| {}).map_err(value_error)?;
+        Ok(Model { inner })
+    })
+}
+
+/// Cold start (eq. 9) of the nodes in a catoa-log with a saved model, as `catoa calibrate
+/// --log` does: o per node, its standard error, positions, the fit and the quality gate's
+/// concerns.
+#[pyfunction]
+fn cold_start<'py>(py: Python<'py>, model: &Model, log_path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
+    let (r, concerns) = py.detach(|| -> PyResult<_> {
+        let log = calib_read_log(&log_path).map_err(log_error)?;
+        let pairs = model_pairs(&model.inner, &log, None, &PairOptions::default()).map_err(value_error)?;
+        let data: Vec<ColdMeasurement> = pairs.pairs.iter().map(|p| ColdMeasurement::from(&p.measurement)).collect();
+        let r = calib_cold_start(&model.inner, log.nodes, &data, &ColdStartConfig::default()).map_err(value_error)?;
+        let concerns: Vec<String> = review(&r, &model.inner, &ReviewConfig::default()).iter().map(|c| c.to_string()).collect();
+        Ok((r, concerns))
+    })?;
+    let out = PyDict::new(py);
+    out.set_item("offsets_s", r.offsets_s.clone().into_pyarray(py))?;
+    out.set_item("offsets_std_s", r.offsets_std_s.clone().map(|v| v.into_pyarray(py)))?;
+    let dim = r.dim;
+    let mut pos = numpy::ndarray::Array2::<f64>::zeros((r.positions_m.len(), dim));
+    for (k, p) in r.positions_m.iter().enumerate() {
+        for d in 0..dim.min(p.len()) {
+            pos[(k, d)] = p[d];
+        }
+    }
+    out.set_item("positions_m", pos.into_pyarray(py))?;
+    out.set_item("dim", dim)?;
+    out.set_item("converged", r.converged)?;
+    out.set_item("iterations", r.iterations)?;
+    let rms = (r.residuals_m.iter().map(|x| x * x).sum::<f64>() / r.residuals_m.len().max(1) as f64).sqrt();
+    out.set_item("residual_rms_m", rms)?;
+    out.set_item("nlos_pairs", r.nlos_pairs)?;
+    out.set_item("concerns", concerns)?;
+    Ok(out)
+}
+
+/// The compiled part of the `catoa` package.
+#[pymodule]
+fn _catoa(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Model>()?;
+    m.add_class::<OnNodeCalibrator>()?;
+    m.add_function(wrap_pyfunction!(read_log, m)?)?;
+    m.add_function(wrap_pyfunction!(antenna_features, m)?)?;
+    m.add_function(wrap_pyfunction!(train_toa, m)?)?;
+    m.add_function(wrap_pyfunction!(train_log, m)?)?;
+    m.add_function(wrap_pyfunction!(cold_start, m)?)?;
+    m.add("SPEED_OF_LIGHT_MPS", calib::SPEED_OF_LIGHT_MPS)?;
+    Ok(())
+}

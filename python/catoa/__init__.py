@@ -21,6 +21,7 @@ from ._catoa import (
     antenna_features,
     cold_start,
     read_log,
+    read_outdoor_static,
     train_log,
     train_toa,
 )
@@ -32,6 +33,7 @@ __all__ = [
     "antenna_features",
     "cold_start",
     "read_log",
+    "read_outdoor_static",
     "train_log",
     "train_toa",
 ]

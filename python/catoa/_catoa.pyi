@@ -92,3 +92,9 @@ def cold_start(model: Model, log_path: _Path) -> Dict[str, Any]:
     """Cold start (eq. 9) of the log's nodes, as ``catoa calibrate --log``: ``offsets_s``,
     ``offsets_std_s`` (or None), ``positions_m`` (n, dim), ``dim``, ``converged``, ``iterations``,
     ``residual_rms_m``, ``nlos_pairs``, ``concerns`` (list of str)."""
+
+def read_outdoor_static(dir: _Path) -> Dict[str, Any]:
+    """Rows of the outdoor static UWB dataset's layout (``height_<cm>cm/<m>m.csv``), imported as
+    ``catoa dataset eval`` imports them: ``anchor_height_m``, ``horizontal_m``, ``true_range_m``,
+    ``device_range_m``, the registers, ``features`` (n, 2), ``file`` and ``line`` per row, and
+    ``skipped`` (rows left out, by reason)."""

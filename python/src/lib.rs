@@ -340,6 +340,39 @@ fn cold_start<'py>(py: Python<'py>, model: &Model, log_path: PathBuf) -> PyResul
     Ok(out)
 }
 
+/// The rows of a directory in the outdoor static UWB dataset's layout
+/// (`height_<cm>cm/<m>m.csv`), imported by calib exactly as `catoa dataset eval` imports them:
+/// geometry, the device's range, the registers and the features [P_R, P_F]; and the import
+/// report (rows skipped by reason).
+#[pyfunction]
+fn read_outdoor_static<'py>(py: Python<'py>, dir: PathBuf) -> PyResult<Bound<'py, PyDict>> {
+    use calib::dataset::outdoor::{DatasetError, import_dir};
+    let (rows, report) = py.detach(|| import_dir(&dir)).map_err(|e| match e {
+        DatasetError::Io { .. } => PyOSError::new_err(e.to_string()),
+        other => value_error(other),
+    })?;
+    let out = PyDict::new(py);
+    let col = |f: &dyn Fn(&calib::dataset::outdoor::OutdoorRow) -> f64| rows.iter().map(f).collect::<Vec<f64>>();
+    out.set_item("anchor_height_m", col(&|r| r.anchor_height_m).into_pyarray(py))?;
+    out.set_item("horizontal_m", col(&|r| r.horizontal_m).into_pyarray(py))?;
+    out.set_item("true_range_m", col(&|r| r.true_range_m).into_pyarray(py))?;
+    out.set_item("device_range_m", col(&|r| r.device_range_m).into_pyarray(py))?;
+    out.set_item("cir_pwr", col(&|r| r.registers.cir_pwr).into_pyarray(py))?;
+    out.set_item("rxpacc", col(&|r| r.registers.rxpacc).into_pyarray(py))?;
+    out.set_item("fp_ampl2", col(&|r| r.registers.fp_ampl2).into_pyarray(py))?;
+    out.set_item("std_noise", col(&|r| r.registers.std_noise).into_pyarray(py))?;
+    let mut features = numpy::ndarray::Array2::<f64>::zeros((rows.len(), 2));
+    for (k, r) in rows.iter().enumerate() {
+        features[(k, 0)] = r.features[0];
+        features[(k, 1)] = r.features[1];
+    }
+    out.set_item("features", features.into_pyarray(py))?;
+    out.set_item("file", rows.iter().map(|r| r.file.clone()).collect::<Vec<String>>())?;
+    out.set_item("line", rows.iter().map(|r| r.line as i64).collect::<Vec<i64>>().into_pyarray(py))?;
+    out.set_item("skipped", report.skipped.clone())?;
+    Ok(out)
+}
+
 /// The compiled part of the `catoa` package.
 #[pymodule]
 fn _catoa(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -350,6 +383,7 @@ fn _catoa(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(train_toa, m)?)?;
     m.add_function(wrap_pyfunction!(train_log, m)?)?;
     m.add_function(wrap_pyfunction!(cold_start, m)?)?;
+    m.add_function(wrap_pyfunction!(read_outdoor_static, m)?)?;
     m.add("SPEED_OF_LIGHT_MPS", calib::SPEED_OF_LIGHT_MPS)?;
     Ok(())
 }

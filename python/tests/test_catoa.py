@@ -1,0 +1,145 @@
+"""The Python API against the CLI and the library's own results.
+
+Needs the `catoa` binary (CATOA_BIN, default target/release/catoa of the repository) to make
+the simulated logs and the models it is compared with; `.ci/run` builds it first.
+"""
+
+import csv
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import catoa
+
+REPO = Path(__file__).resolve().parents[2]
+BIN = Path(os.environ.get("CATOA_BIN", REPO / "target" / "release" / "catoa"))
+C = catoa.SPEED_OF_LIGHT_MPS
+
+
+def run(*args):
+    out = subprocess.run([str(BIN), *map(str, args)], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    return out.stdout
+
+
+@pytest.fixture(scope="module")
+def sim(tmp_path_factory):
+    """A short simulated run of eight 4-antenna DW1000 robots: its trace is a catoa-log."""
+    d = tmp_path_factory.mktemp("sim")
+    run("run", REPO / "scenarios/dw1000-smnr.toml", "--set", "periods=40", "--out", d / "run")
+    return d / "run"
+
+
+def test_read_log_gives_the_columns(sim):
+    log = catoa.read_log(sim / "trace.csv")
+    with open(sim / "trace.csv") as f:
+        assert f.readline().startswith("# catoa-log v1 prf_mhz=64")
+        rows = list(csv.DictReader(f))
+    assert len(log["period"]) == len(rows)
+    assert log["prf_mhz"] == 64 and log["reference_antenna"] == 0
+    assert log["kind"][0] == rows[0]["kind"] == "smnr"
+    rx = np.array([int(r["rx_timestamp_ticks"]) if r["rx_timestamp_ticks"] else -1 for r in rows])
+    assert np.array_equal(log["rx_timestamp_ticks"], rx)
+    cir = np.array([float(r["cir_pwr"]) if r["cir_pwr"] else np.nan for r in rows])
+    assert np.array_equal(log["cir_pwr"], cir, equal_nan=True)
+    assert log["line"][0] == 3
+
+
+def test_antenna_features_match_the_formulas():
+    # P_R = 10 log10(C 2^17 / N^2) - A (A = 121.74 at 64 MHz, 113.77 at 16), P_F = 20 log10(F2 / sigma).
+    p = catoa.antenna_features(np.array([65536.0]), np.array([1024.0]), np.array([5000.0]), np.array([100.0]))
+    assert p.shape == (1, 2)
+    assert abs(p[0, 0] - (10 * np.log10(65536 * 2**17 / 1024**2) - 121.74)) < 1e-12
+    assert abs(p[0, 1] - 20 * np.log10(50)) < 1e-12
+    p16 = catoa.antenna_features(np.array([65536.0]), np.array([1024.0]), np.array([5000.0]), np.array([100.0]), prf_mhz=16)
+    assert abs(p16[0, 0] - p[0, 0] - (121.74 - 113.77)) < 1e-9
+    with pytest.raises(ValueError, match="row 1: antenna 0: STD_NOISE = 0"):
+        catoa.antenna_features(np.ones(2) * 65536, np.ones(2) * 1024, np.ones(2) * 5000, np.array([100.0, 0.0]))
+
+
+def test_train_log_is_the_cli_model_byte_for_byte(sim, tmp_path):
+    cli = tmp_path / "cli.json"
+    run("train", "--log", sim / "trace.csv", "--positions", sim / "nodes.csv", "--iterations", "120", "--out", cli)
+    model = catoa.train_log(sim / "trace.csv", sim / "nodes.csv", iterations=120)
+    py = tmp_path / "py.json"
+    model.save(py)
+    assert py.read_bytes() == cli.read_bytes()
+    assert model.n_features == 8 and model.data["antennas"] == 4 and model.data["prf_mhz"] == 64
+    # Each loads the other's, and predicts the same.
+    again = catoa.Model.load(cli)
+    x = np.array([[-80.0, 30.0] * 4, [-90.0, 20.0] * 4])
+    assert np.array_equal(again.predict(x)[0], model.predict(x)[0])
+    # And the CLI applies the Python model.
+    run("apply", py, "--log", sim / "trace.csv", "--out", tmp_path / "ranges.csv")
+    assert (tmp_path / "ranges.csv").read_text().startswith("period,i,j,raw_range_m,calibrated_range_m")
+
+
+def test_train_toa_on_four_folds_gives_the_cli_cv_rmse_on_the_fifth(tmp_path):
+    # `catoa dataset eval`: heights sorted, the k-th in fold k mod 5; catoa trains per ToA
+    # (batch 4096, 800 steps, 16 + 8 inducing) and corrects raw - c (mu_b + o).
+    data = REPO / "data/uwb-outdoor-static"
+    out = tmp_path / "cv"
+    run("dataset", "eval", data, "--out", out)
+    with open(out / "folds.csv") as f:
+        cli = {int(r["fold"]): float(r["rmse_m"]) for r in csv.DictReader(f) if r["method"] == "catoa"}
+    rows = catoa.read_outdoor_static(data)
+    heights = np.unique(rows["anchor_height_m"])
+    fold_of = {h: k % 5 for k, h in enumerate(heights)}
+    fold = np.array([fold_of[h] for h in rows["anchor_height_m"]])
+    err_s = (rows["device_range_m"] - rows["true_range_m"]) / C
+    test_fold = 2
+    train, test = fold != test_fold, fold == test_fold
+    model = catoa.train_toa(rows["features"][train], err_s[train], batch_size=4096)
+    mean_s, var_s2 = model.predict(rows["features"][test])
+    o = model.node_offsets_s[0]
+    calibrated = rows["device_range_m"][test] - C * (mean_s + o)
+    rmse = float(np.sqrt(np.mean((calibrated - rows["true_range_m"][test]) ** 2)))
+    assert abs(rmse - cli[test_fold]) < 1e-9, (rmse, cli[test_fold])
+    assert np.all(var_s2 > 0)
+
+
+def test_cold_start_is_the_cli_calibrate(sim, tmp_path):
+    model_file = tmp_path / "m.json"
+    run("train", "--log", sim / "trace.csv", "--positions", sim / "nodes.csv", "--iterations", "120", "--out", model_file)
+    offsets = tmp_path / "offsets.json"
+    run("calibrate", model_file, "--log", sim / "trace.csv", "--out", offsets)
+    cli = json.loads(offsets.read_text())
+    py = catoa.cold_start(catoa.Model.load(model_file), sim / "trace.csv")
+    assert np.array_equal(py["offsets_s"], np.array(cli["offsets_s"]))
+    assert py["positions_m"].shape == (8, cli["dim"])
+    assert py["converged"] == cli["converged"]
+
+
+def test_on_node_calibrator_subtracts_mu_b_plus_o():
+    rng = np.random.default_rng(3)
+    x = np.column_stack([rng.uniform(-95, -60, 400), rng.uniform(20, 45, 400)])
+    err = 1e-9 * (0.2 * np.sin(x[:, 0] / 5) + 0.01 * rng.standard_normal(400))
+    model = catoa.train_toa(x, err, iterations=200)
+    cal = catoa.OnNodeCalibrator(model, 3e-9)
+    t = np.array([1.0, 2.0])
+    ts, var = cal.calibrate(t, x[:2])
+    mean, v = model.predict(x[:2])
+    assert np.allclose(ts, t - (mean + 3e-9), rtol=0, atol=1e-18)
+    assert np.allclose(var, v, rtol=1e-12)
+    with pytest.raises(ValueError, match="columns"):
+        cal.calibrate(t, np.zeros((2, 3)))
+
+
+def test_bad_inputs_raise_clear_errors(sim, tmp_path):
+    text = (sim / "trace.csv").read_text()
+    bad = tmp_path / "bad.csv"
+    bad.write_text(text.replace(",cir_pwr,", ",cir_power,", 1))
+    with pytest.raises(ValueError, match="line 2.*lacks the column `cir_pwr`"):
+        catoa.read_log(bad)
+    with pytest.raises(OSError):
+        catoa.read_log(tmp_path / "missing.csv")
+    few = tmp_path / "few.csv"
+    few.write_text("node,x_m,y_m,z_m\n0,0,0,0\n")
+    with pytest.raises(ValueError, match="node 1 .* has no position"):
+        catoa.train_log(sim / "trace.csv", few, iterations=5)
+    with pytest.raises(ValueError, match="feature rows but"):
+        catoa.train_toa(np.zeros((3, 2)), np.zeros(2))

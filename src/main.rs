@@ -189,8 +189,10 @@ impl TrainFlags {
 fn training_bar(iterations: usize) -> Result<indicatif::ProgressBar> {
     let bar = indicatif::ProgressBar::new(iterations as u64);
     bar.set_style(
-        indicatif::ProgressStyle::with_template("training {bar:40} {pos}/{len} Adam steps (stops early when flat), {elapsed}")
-            .map_err(|e| anyhow::anyhow!("progress template: {e}"))?,
+        indicatif::ProgressStyle::with_template(
+            "training {bar:40} {pos}/{len} Adam steps (stops early when flat), {elapsed}",
+        )
+        .map_err(|e| anyhow::anyhow!("progress template: {e}"))?,
     );
     Ok(bar)
 }
@@ -330,9 +332,10 @@ fn run(cli: Cli) -> Result<()> {
                 (None, Some(log), Some(positions)) => {
                     let s = settings.settings();
                     let bar = training_bar(s.iterations)?;
-                    let r = scenarios::log_tools::train_log(&log, &positions, &s, periods.unwrap_or_default(), &out, |p| {
-                        bar.set_position(p.iteration as u64)
-                    });
+                    let r =
+                        scenarios::log_tools::train_log(&log, &positions, &s, periods.unwrap_or_default(), &out, |p| {
+                            bar.set_position(p.iteration as u64)
+                        });
                     bar.finish_and_clear();
                     let r = r?;
                     println!("{}", log_summary(&log, &r.log_report, &r.pairs));
@@ -352,7 +355,8 @@ fn run(cli: Cli) -> Result<()> {
             let options = scenarios::tools::CalibrateOptions { strict, ..Default::default() };
             let o = match (scenario, log) {
                 (_, Some(log)) => {
-                    let (o, pairs) = scenarios::log_tools::calibrate_log(&model, &log, periods.unwrap_or_default(), &out, &options)?;
+                    let (o, pairs) =
+                        scenarios::log_tools::calibrate_log(&model, &log, periods.unwrap_or_default(), &out, &options)?;
                     println!("{}: {} pairs of {} periods", log.display(), pairs.pairs, pairs.periods);
                     o
                 }

@@ -4,7 +4,8 @@
 //! one clear message and nothing written.
 
 use crate::common::{catoa, load, scenario_path, scratch_dir};
-use calib::model::{DataDescription, PairSet, TrainSettings, train_pairwise};
+use calib::baselines::PairMeasurement;
+use calib::model::{DataDescription, TrainSettings, train_pairwise};
 use std::path::Path;
 
 fn run_ok(args: &[&str]) -> String {
@@ -35,7 +36,7 @@ fn a_trace_trains_the_model_its_run_trains() {
     let sc = load("scenarios/dw1000-smnr.toml", &SMALL);
     let out = scenarios::run::run_scenario(&sc, Default::default()).unwrap();
     let m: Vec<_> = out.samples.iter().filter_map(|smp| smp.measurement()).collect();
-    let mut direct = train_pairwise(&settings.config(), &PairSet::from_measurements(&m, 5), |_| {}).unwrap();
+    let mut direct = train_pairwise(&settings.config(), &PairMeasurement::training_set(&m, 5), |_| {}).unwrap();
     direct.data = Some(DataDescription::dw1000(calib::features::Prf::Mhz64, 4));
     // Through the files: trace.csv and nodes.csv as the positions.
     let model = dir.join("model.json");
@@ -70,14 +71,37 @@ fn the_warm_start_through_logs_scores_as_the_experiment() {
     }
     args.extend(["--out".into(), s(&exp).into()]);
     run_ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(exp.join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(exp.join("summary.json")).unwrap()).unwrap();
     let experiment = summary["ranging_rmse_m"]["catoa"].as_f64().unwrap();
     let cut = format!("{}", 200 * 12 * 7 / 10);
     let (model, ranges) = (dir.join("model.json"), dir.join("ranges.csv"));
     let (trace, positions) = (exp.join("trace.csv"), exp.join("positions.csv"));
-    run_ok(&["train", "--log", s(&trace), "--positions", s(&positions), "--periods", &format!("..{cut}"), "--batch-size", "4096", "--out", s(&model)]);
-    let printed =
-        run_ok(&["apply", s(&model), "--log", s(&trace), "--positions", s(&positions), "--periods", &format!("{cut}.."), "--out", s(&ranges)]);
+    run_ok(&[
+        "train",
+        "--log",
+        s(&trace),
+        "--positions",
+        s(&positions),
+        "--periods",
+        &format!("..{cut}"),
+        "--batch-size",
+        "4096",
+        "--out",
+        s(&model),
+    ]);
+    let printed = run_ok(&[
+        "apply",
+        s(&model),
+        "--log",
+        s(&trace),
+        "--positions",
+        s(&positions),
+        "--periods",
+        &format!("{cut}.."),
+        "--out",
+        s(&ranges),
+    ]);
     // RMSE from ranges.csv itself.
     let text = std::fs::read_to_string(&ranges).unwrap();
     let mut lines = text.lines();
@@ -104,7 +128,14 @@ fn a_cold_start_on_a_log_finds_the_offsets_the_experiment_finds() {
     // does (tests/tools.rs: catoa < raw).
     let dir = scratch_dir("logs-cold-start");
     let model = dir.join("model.json");
-    run_ok(&["train", s(&scenario_path("scenarios/paper/warm-start.toml")), "--set", "periods=100", "--out", s(&model)]);
+    run_ok(&[
+        "train",
+        s(&scenario_path("scenarios/paper/warm-start.toml")),
+        "--set",
+        "periods=100",
+        "--out",
+        s(&model),
+    ]);
     let run = dir.join("run");
     run_ok(&[
         "run",
@@ -134,10 +165,8 @@ fn a_cold_start_on_a_log_finds_the_offsets_the_experiment_finds() {
         "--localize",
     ]);
     let line = printed.lines().find(|l| l.starts_with("against the positions")).unwrap();
-    let nums: Vec<f64> = line
-        .split(|c: char| !(c.is_ascii_digit() || c == '.'))
-        .filter_map(|w| w.parse().ok())
-        .collect();
+    let nums: Vec<f64> =
+        line.split(|c: char| !(c.is_ascii_digit() || c == '.')).filter_map(|w| w.parse().ok()).collect();
     let (raw, cal) = (nums[0], nums[2]);
     assert!(cal < 0.6 * raw, "{line}");
     assert!(dir.join("ranges-positions.csv").is_file());
@@ -160,7 +189,15 @@ fn bad_logs_get_one_clear_error_and_nothing_is_written() {
     let positions = run.join("nodes.csv");
     let model = dir.join("model.json");
     let train = |log: &Path, pos: &Path| {
-        vec!["train".to_string(), "--log".into(), s(log).into(), "--positions".into(), s(pos).into(), "--out".into(), s(&model).into()]
+        vec![
+            "train".to_string(),
+            "--log".into(),
+            s(log).into(),
+            "--positions".into(),
+            s(pos).into(),
+            "--out".into(),
+            s(&model).into(),
+        ]
     };
     let refuse = |name: &str, text: &str, pos: &Path, expect: &str| {
         let log = dir.join(name);
@@ -169,7 +206,12 @@ fn bad_logs_get_one_clear_error_and_nothing_is_written() {
         assert!(!model.exists(), "{name}: a model was written");
     };
     // A missing column.
-    refuse("no-column.csv", &trace.replacen(",cir_pwr,", ",cir_power,", 1), &positions, "the header (line 2) lacks the column `cir_pwr`");
+    refuse(
+        "no-column.csv",
+        &trace.replacen(",cir_pwr,", ",cir_power,", 1),
+        &positions,
+        "the header (line 2) lacks the column `cir_pwr`",
+    );
     // A non-numeric stamp on line 5.
     let mut lines: Vec<String> = trace.lines().map(String::from).collect();
     let header: Vec<String> = lines[1].split(',').map(String::from).collect();
@@ -177,7 +219,12 @@ fn bad_logs_get_one_clear_error_and_nothing_is_written() {
     let mut f: Vec<String> = lines[4].split(',').map(String::from).collect();
     f[rx] = "12a4".into();
     lines[4] = f.join(",");
-    refuse("stamp.csv", &(lines.join("\n") + "\n"), &positions, ":5: column `rx_timestamp_ticks`: `12a4` is not a non-negative integer");
+    refuse(
+        "stamp.csv",
+        &(lines.join("\n") + "\n"),
+        &positions,
+        ":5: column `rx_timestamp_ticks`: `12a4` is not a non-negative integer",
+    );
     // A node in the log but not in the positions file.
     let few = dir.join("few.csv");
     let nodes = std::fs::read_to_string(&positions).unwrap();
@@ -187,7 +234,12 @@ fn bad_logs_get_one_clear_error_and_nothing_is_written() {
     let good = dir.join("good.csv");
     run_ok(&train(&good, &positions).iter().map(String::as_str).collect::<Vec<_>>());
     let ant = header.iter().position(|h| h == "rx_antenna").unwrap();
-    let one: Vec<&str> = trace.lines().enumerate().filter(|(k, l)| *k < 2 || l.split(',').nth(ant) == Some("0")).map(|(_, l)| l).collect();
+    let one: Vec<&str> = trace
+        .lines()
+        .enumerate()
+        .filter(|(k, l)| *k < 2 || l.split(',').nth(ant) == Some("0"))
+        .map(|(_, l)| l)
+        .collect();
     let one_antenna = dir.join("one-antenna.csv");
     std::fs::write(&one_antenna, one.join("\n")).unwrap();
     let offsets = dir.join("offsets.json");
@@ -225,7 +277,20 @@ fn rx_rows_whose_frame_has_no_tx_stamp_are_counted_by_line() {
     }
     let log = dir.join("no-tx.csv");
     std::fs::write(&log, lines.join("\n") + "\n").unwrap();
-    let printed = run_ok(&["train", "--log", s(&log), "--positions", s(&run.join("nodes.csv")), "--iterations", "20", "--out", s(&dir.join("m.json"))]);
+    let printed = run_ok(&[
+        "train",
+        "--log",
+        s(&log),
+        "--positions",
+        s(&run.join("nodes.csv")),
+        "--iterations",
+        "20",
+        "--out",
+        s(&dir.join("m.json")),
+    ]);
     let first: Vec<usize> = blanked.iter().copied().take(20).collect();
-    assert!(printed.contains(&format!("{} rows of frames without a TX stamp (lines {first:?})", blanked.len())), "{printed}");
+    assert!(
+        printed.contains(&format!("{} rows of frames without a TX stamp (lines {first:?})", blanked.len())),
+        "{printed}"
+    );
 }

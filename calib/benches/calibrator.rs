@@ -49,6 +49,7 @@ fn main() {
             nodes: 1,
             optimisation: OptimisationSummary { iterations: 0, final_bound: 0.0, converged: true },
         },
+        data: None,
     };
     let cal = OnNodeCalibrator::new(&model, 1e-10).unwrap();
     let inputs: Vec<Vec<f64>> = (0..1024).map(|_| (0..d).map(|_| rng.random_range(-95.0..-65.0)).collect()).collect();

@@ -13,6 +13,9 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::path::PathBuf;
 
+/// Two 1-D float arrays (means and variances).
+type ArrayPair<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
 fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
@@ -99,11 +102,7 @@ impl Model {
     }
 
     /// ζ's predictive mean (s) and variance (s²) at each row of `features` (eq. 10).
-    fn predict<'py>(
-        &self,
-        py: Python<'py>,
-        features: PyReadonlyArray2<'py, f64>,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+    fn predict<'py>(&self, py: Python<'py>, features: PyReadonlyArray2<'py, f64>) -> PyResult<ArrayPair<'py>> {
         let rows = rows_of(&features, "features", Some(self.inner.dim()))?;
         let z = py.detach(|| self.inner.predict(&rows)).map_err(value_error)?;
         let mean: Vec<f64> = z.iter().map(|p| p.mean_s).collect();
@@ -147,15 +146,11 @@ impl OnNodeCalibrator {
         py: Python<'py>,
         rx_timestamp_s: PyReadonlyArray1<'py, f64>,
         features: PyReadonlyArray2<'py, f64>,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+    ) -> PyResult<ArrayPair<'py>> {
         let t = rx_timestamp_s.as_array();
         let rows = rows_of(&features, "features", Some(self.inner.dim()))?;
         if rows.len() != t.len() {
-            return Err(PyValueError::new_err(format!(
-                "{} timestamps but {} feature rows",
-                t.len(),
-                rows.len()
-            )));
+            return Err(PyValueError::new_err(format!("{} timestamps but {} feature rows", t.len(), rows.len())));
         }
         let mut out = Vec::with_capacity(t.len());
         let mut var = Vec::with_capacity(t.len());
@@ -316,7 +311,8 @@ fn cold_start<'py>(py: Python<'py>, model: &Model, log_path: PathBuf) -> PyResul
         let pairs = model_pairs(&model.inner, &log, None, &PairOptions::default()).map_err(value_error)?;
         let data: Vec<ColdMeasurement> = pairs.pairs.iter().map(|p| ColdMeasurement::from(&p.measurement)).collect();
         let r = calib_cold_start(&model.inner, log.nodes, &data, &ColdStartConfig::default()).map_err(value_error)?;
-        let concerns: Vec<String> = review(&r, &model.inner, &ReviewConfig::default()).iter().map(|c| c.to_string()).collect();
+        let concerns: Vec<String> =
+            review(&r, &model.inner, &ReviewConfig::default()).iter().map(|c| c.to_string()).collect();
         Ok((r, concerns))
     })?;
     let out = PyDict::new(py);

@@ -5,7 +5,7 @@
 
 use crate::plot::{PlotError, Series, line_chart};
 use crate::real_data::RealDataError;
-use calib::dataset::compare::{BoundShares, Bounds, CellStats, Ceiling, Comparison, compare};
+use calib::dataset::compare::{BoundShares, Bounds, Ceiling, CellStats, Comparison, compare};
 use calib::dataset::outdoor::{ImportReport, import_dir};
 use plotters::style::RGBColor;
 use serde::Serialize;

@@ -123,7 +123,7 @@ fn model_config(e: &ExperimentSpec, seed: u64) -> ModelConfig {
 
 /// The warm-start training set of pair measurements with known ranges.
 pub fn pair_set(train: &[PairMeasurement], nodes: usize) -> PairSet {
-    PairSet::from_measurements(train, nodes)
+    PairMeasurement::training_set(train, nodes)
 }
 
 fn score(method: &dyn Calibration, test: &[PairMeasurement]) -> MethodResult {

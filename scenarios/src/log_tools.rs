@@ -7,9 +7,7 @@ use calib::baselines::Calibration;
 use calib::baselines::catoa::Catoa;
 use calib::cold_start::ColdMeasurement;
 use calib::localization::{RangeObservation, localize};
-use calib::log::{
-    Log, PairOptions, PairReport, SmnrPairs, model_pairs, read_log, read_positions, train_warm,
-};
+use calib::log::{Log, PairOptions, PairReport, SmnrPairs, model_pairs, read_log, read_positions, train_warm};
 use calib::model::{Progress, TrainSettings, TrainedModel};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -159,7 +157,12 @@ pub const LOCALIZED_HEADER: &str = "period,node,x_m,y_m,z_m";
 ///
 /// Returns an error if a file cannot be read or written, the log is not the model's data, or
 /// there are fewer offsets than nodes in the log.
-pub fn apply_log(model_file: &Path, log_file: &Path, out: &Path, options: &ApplyOptions<'_>) -> Result<Applied, ToolError> {
+pub fn apply_log(
+    model_file: &Path,
+    log_file: &Path,
+    out: &Path,
+    options: &ApplyOptions<'_>,
+) -> Result<Applied, ToolError> {
     let model = TrainedModel::load(model_file)?;
     let (offsets_s, dim, source) = match options.offsets {
         Some(p) => {

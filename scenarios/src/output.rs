@@ -134,10 +134,8 @@ fn experiment_log(scenario: &crate::Scenario) -> Result<(String, String), Output
         let Some(one) = crate::build::with_topology(scenario, &streams, t) else { break };
         let mut bytes = Vec::new();
         crate::run::run_scenario(&one, RunOptions { trace: Some(&mut bytes), ..Default::default() })?;
-        let text = String::from_utf8(bytes).map_err(|e| OutputError::Io {
-            path: PathBuf::from("trace.csv"),
-            source: std::io::Error::other(e),
-        })?;
+        let text = String::from_utf8(bytes)
+            .map_err(|e| OutputError::Io { path: PathBuf::from("trace.csv"), source: std::io::Error::other(e) })?;
         // The comment and header once; then each row with its period renumbered.
         for (k, line) in text.lines().enumerate() {
             if k < 2 {
@@ -414,7 +412,9 @@ fn write_experiment(scenario: &crate::Scenario, base: &Path, dir: &Path) -> Resu
     if let Some(model) = &res.model {
         write("model.json", model.to_json())?;
     }
-    if scenario.output.trace && scenario.experiment.as_ref().is_some_and(|e| e.kind == crate::schema::ExperimentKind::WarmStart) {
+    if scenario.output.trace
+        && scenario.experiment.as_ref().is_some_and(|e| e.kind == crate::schema::ExperimentKind::WarmStart)
+    {
         let (trace, positions) = experiment_log(scenario)?;
         write("trace.csv", trace)?;
         write("positions.csv", positions)?;

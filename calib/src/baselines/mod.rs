@@ -81,6 +81,22 @@ pub struct PairMeasurement {
     pub true_range_m: f64,
 }
 
+impl PairMeasurement {
+    /// The warm-start training set (eq. 8) of measurements with reference ranges: each pair's
+    /// ToF error is (raw range − reference range) / c.
+    pub fn training_set(measurements: &[PairMeasurement], nodes: usize) -> crate::model::PairSet {
+        let c = crate::SPEED_OF_LIGHT_MPS;
+        crate::model::PairSet {
+            features_a: measurements.iter().map(|m| m.features_a.clone()).collect(),
+            features_c: measurements.iter().map(|m| m.features_c.clone()).collect(),
+            tof_error_s: measurements.iter().map(|m| (m.raw_range_m - m.true_range_m) / c).collect(),
+            i: measurements.iter().map(|m| m.i).collect(),
+            j: measurements.iter().map(|m| m.j).collect(),
+            nodes,
+        }
+    }
+}
+
 /// A corrected range.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Corrected {

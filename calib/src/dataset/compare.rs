@@ -236,7 +236,8 @@ impl Comparison {
         }
         let n: usize = by_d.values().map(Vec::len).sum();
         let share = |f: &dyn Fn(&CellStats) -> f64, width: f64| {
-            let hits: usize = by_d.values().map(|v| best_window(&v.iter().map(|s| f(s)).collect::<Vec<_>>(), width)).sum();
+            let hits: usize =
+                by_d.values().map(|v| best_window(&v.iter().map(|s| f(s)).collect::<Vec<_>>(), width)).sum();
             if n == 0 { 0.0 } else { hits as f64 / n as f64 }
         };
         // twin/real in [a, b] ⇔ ln real in [ln twin − ln b, ln twin − ln a]: a window of ln(b/a).

@@ -50,7 +50,9 @@ impl Calibration for SingleLinkCatoa {
         Ok(Corrected { range_m: m.raw_range_m - c * (z[0].mean_s + o), variance_m2: Some(c * c * z[0].var_s2) })
     }
     fn parameters(&self) -> usize {
-        let gp = |g: &crate::gp::svgp::Svgp| g.inducing() * (g.dim() + 1) + g.inducing() * (g.inducing() + 1) / 2 + g.dim() + 1;
+        let gp = |g: &crate::gp::svgp::Svgp| {
+            g.inducing() * (g.dim() + 1) + g.inducing() * (g.inducing() + 1) / 2 + g.dim() + 1
+        };
         1 + gp(&self.model.gp.b) + gp(&self.model.gp.g) + 1
     }
 }

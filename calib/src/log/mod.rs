@@ -42,7 +42,7 @@ mod read;
 mod warm;
 
 pub use pairs::{LogPair, PairOptions, PairReport, SmnrPairs, smnr_pairs};
-pub use positions::{Positions, read_positions, parse_positions};
+pub use positions::{Positions, parse_positions, read_positions};
 pub use read::{LogFrameKind, LogRegisters, LogReport, LogRow, parse_log, read_log};
 pub use warm::{WarmStartError, common_antennas, model_pairs, train_warm};
 

@@ -162,9 +162,7 @@ pub fn smnr_pairs(log: &Log, positions: Option<&Positions>, options: &PairOption
         report.missing_estimates += n * (n - 1) / 2 - tofs.len();
         for t in tofs {
             // ToA "a": node i's reception of j's frame (slot j); "c": node j's of slot i.
-            let (Some(a), Some(c)) =
-                (toa(&diag, t.j, t.i, log), toa(&diag, t.i, t.j, log))
-            else {
+            let (Some(a), Some(c)) = (toa(&diag, t.j, t.i, log), toa(&diag, t.i, t.j, log)) else {
                 report.without_features += 1;
                 continue;
             };
@@ -207,7 +205,11 @@ fn toa(diag: &Receptions, slot: usize, rx: usize, log: &Log) -> Option<Toa> {
     let reference = per_antenna.get(log.reference_antenna).copied().flatten()?;
     Some(Toa {
         features,
-        fp_level_dbm: fp_level_dbm([reference.fp_ampl1, reference.fp_ampl2, reference.fp_ampl3], reference.rxpacc, log.prf),
+        fp_level_dbm: fp_level_dbm(
+            [reference.fp_ampl1, reference.fp_ampl2, reference.fp_ampl3],
+            reference.rxpacc,
+            log.prf,
+        ),
         rx_level_dbm: rx_level_dbm(reference.cir_pwr, reference.rxpacc, log.prf),
     })
 }

@@ -52,8 +52,8 @@ impl Positions {
 ///
 /// Returns an error if it cannot be read or parsed (see [`parse_positions`]).
 pub fn read_positions(path: &Path) -> Result<Positions, LogError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| LogError::Io { path: path.to_path_buf(), message: e.to_string() })?;
+    let text =
+        std::fs::read_to_string(path).map_err(|e| LogError::Io { path: path.to_path_buf(), message: e.to_string() })?;
     parse_positions(&text, &path.display().to_string())
 }
 
@@ -64,17 +64,20 @@ pub fn read_positions(path: &Path) -> Result<Positions, LogError> {
 /// a node (or a node in a period) is given twice, or there is no data line.
 pub fn parse_positions(text: &str, source: &str) -> Result<Positions, LogError> {
     let file = source.to_string();
-    let mut lines =
-        text.lines().enumerate().map(|(k, l)| (k + 1, l.trim_end_matches('\r'))).filter(|(_, l)| {
-            let t = l.trim();
-            !t.is_empty() && !t.starts_with('#')
-        });
+    let mut lines = text.lines().enumerate().map(|(k, l)| (k + 1, l.trim_end_matches('\r'))).filter(|(_, l)| {
+        let t = l.trim();
+        !t.is_empty() && !t.starts_with('#')
+    });
     let Some((header_line, header)) = lines.next() else {
         return Err(LogError::File { file, message: "no header line".into() });
     };
     let header: Vec<&str> = header.split(',').map(str::trim).collect();
     let col = |name: &'static str| {
-        header.iter().position(|h| *h == name).ok_or(LogError::MissingColumn { file: file.clone(), line: header_line, column: name })
+        header.iter().position(|h| *h == name).ok_or(LogError::MissingColumn {
+            file: file.clone(),
+            line: header_line,
+            column: name,
+        })
     };
     let (node, x, y, z) = (col("node")?, col("x_m")?, col("y_m")?, col("z_m")?);
     let period = header.iter().position(|h| *h == "period");
@@ -95,7 +98,10 @@ pub fn parse_positions(text: &str, source: &str) -> Result<Positions, LogError> 
             message,
         };
         let num = |k: usize| {
-            f[k].parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| field(k, format!("`{}` is not a finite number", f[k])))
+            f[k].parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| field(k, format!("`{}` is not a finite number", f[k])))
         };
         let id: usize = f[node].parse().map_err(|_| field(node, format!("`{}` is not a node index", f[node])))?;
         let p = [num(x)?, num(y)?, num(z)?];

@@ -127,15 +127,16 @@ const REQUIRED: [&str; 10] = [
     "rx_antenna",
     "rx_timestamp_ticks",
 ];
-const REGISTERS: [&str; 8] = ["fp_index", "fp_ampl1", "fp_ampl2", "fp_ampl3", "std_noise", "max_noise", "cir_pwr", "rxpacc"];
+const REGISTERS: [&str; 8] =
+    ["fp_index", "fp_ampl1", "fp_ampl2", "fp_ampl3", "std_noise", "max_noise", "cir_pwr", "rxpacc"];
 
 /// Read a log file.
 ///
 /// Returns an error if the file cannot be read or is not a valid `catoa-log` v1 (see
 /// [`parse_log`]).
 pub fn read_log(path: &Path) -> Result<Log, LogError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| LogError::Io { path: path.to_path_buf(), message: e.to_string() })?;
+    let text =
+        std::fs::read_to_string(path).map_err(|e| LogError::Io { path: path.to_path_buf(), message: e.to_string() })?;
     parse_log(&text, &path.display().to_string())
 }
 
@@ -211,7 +212,11 @@ pub fn parse_log(text: &str, source: &str) -> Result<Log, LogError> {
         }
     };
     let col = |name: &'static str| {
-        header.iter().position(|h| *h == name).ok_or(LogError::MissingColumn { file: file.clone(), line: header_line, column: name })
+        header.iter().position(|h| *h == name).ok_or(LogError::MissingColumn {
+            file: file.clone(),
+            line: header_line,
+            column: name,
+        })
     };
     let req: Vec<usize> = REQUIRED.iter().map(|c| col(c)).collect::<Result<_, _>>()?;
     let regs: Vec<usize> = REGISTERS.iter().map(|c| col(c)).collect::<Result<_, _>>()?;
@@ -251,7 +256,10 @@ pub fn parse_log(text: &str, source: &str) -> Result<Log, LogError> {
         let need = |k: usize| -> Result<u64, LogError> { int(k)?.ok_or_else(|| field(k, "empty".into())) };
         let index = |k: usize| -> Result<usize, LogError> {
             let v = need(k)?;
-            usize::try_from(v).ok().filter(|&x| x < 1 << 20).ok_or_else(|| field(k, format!("{v} is not a node or antenna index")))
+            usize::try_from(v)
+                .ok()
+                .filter(|&x| x < 1 << 20)
+                .ok_or_else(|| field(k, format!("{v} is not a node or antenna index")))
         };
         if let Some(pc) = prf_col {
             let p = prf_of(f[pc]).ok_or_else(|| field(pc, format!("`{}`: the DW1000 has 16 or 64 MHz", f[pc])))?;

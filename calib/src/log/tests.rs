@@ -34,7 +34,9 @@ fn a_good_log_gives_its_pairs_and_ranges() {
     assert_eq!((p.pairs[1].period, m.i, m.j), (1, 0, 1));
     // P_R = 10 log10(400 000 · 2^17 / 1000²) − 121.74, P_F = 20 log10(9500 / 60).
     let p_r = 10.0 * (400_000.0f64 * 131_072.0 / 1e6).log10() - 121.74;
-    assert!((m.features_a[0] - p_r).abs() < 1e-12 && (m.features_a[1] - 20.0 * (9500.0f64 / 60.0).log10()).abs() < 1e-12);
+    assert!(
+        (m.features_a[0] - p_r).abs() < 1e-12 && (m.features_a[1] - 20.0 * (9500.0f64 / 60.0).log10()).abs() < 1e-12
+    );
 }
 
 fn err(text: &str) -> String {
@@ -57,15 +59,27 @@ fn a_non_numeric_stamp_names_line_and_column() {
 
 #[test]
 fn other_malformed_lines_are_refused() {
-    assert_eq!(err(&two_node_log().replacen("smnr", "beacon", 1)), "bad.csv:3: column `kind`: `beacon` is none of smnr, poll, response, final");
-    assert_eq!(err(&two_node_log().replacen(",400000,", ",,", 1)), "bad.csv:3: column `cir_pwr`: empty while 7 of the 8 diagnostics are given");
-    assert_eq!(err(&two_node_log().replacen(",400000,", ",inf,", 1)), "bad.csv:3: column `cir_pwr`: `inf` is not a finite number");
+    assert_eq!(
+        err(&two_node_log().replacen("smnr", "beacon", 1)),
+        "bad.csv:3: column `kind`: `beacon` is none of smnr, poll, response, final"
+    );
+    assert_eq!(
+        err(&two_node_log().replacen(",400000,", ",,", 1)),
+        "bad.csv:3: column `cir_pwr`: empty while 7 of the 8 diagnostics are given"
+    );
+    assert_eq!(
+        err(&two_node_log().replacen(",400000,", ",inf,", 1)),
+        "bad.csv:3: column `cir_pwr`: `inf` is not a finite number"
+    );
     assert_eq!(err(&two_node_log().replacen(",1000\n", ",1000,7\n", 1)), "bad.csv:3: 19 fields, the header has 18");
     assert_eq!(
         err(&two_node_log().replace("prf_mhz=64", "prf_mhz=32")),
         "bad.csv:1: prf_mhz = 32: the DW1000 has 16 or 64"
     );
-    assert_eq!(err(&two_node_log().replace(" v1 ", " v2 ")), "bad.csv:1: `catoa-log` version v2 is not v1, the one this catoa reads");
+    assert_eq!(
+        err(&two_node_log().replace(" v1 ", " v2 ")),
+        "bad.csv:1: `catoa-log` version v2 is not v1, the one this catoa reads"
+    );
     assert!(err(&two_node_log().replace("# catoa-log v1 prf_mhz=64\n", "")).contains("the PRF is given nowhere"));
     assert!(err(&format!("# catoa-log v1 prf_mhz=64\n{HEADER}\n")).contains("no data line"));
 }
@@ -73,7 +87,8 @@ fn other_malformed_lines_are_refused() {
 #[test]
 fn a_prf_column_works_and_must_agree() {
     let text = two_node_log().replace("# catoa-log v1 prf_mhz=64\n", "").replace(",rxpacc\n", ",rxpacc,prf_mhz\n");
-    let text: String = text.lines().enumerate().map(|(k, l)| if k == 0 { format!("{l}\n") } else { format!("{l},16\n") }).collect();
+    let text: String =
+        text.lines().enumerate().map(|(k, l)| if k == 0 { format!("{l}\n") } else { format!("{l},16\n") }).collect();
     assert_eq!(parse_log(&text, "c.csv").unwrap().prf, crate::features::Prf::Mhz16);
     let mixed = format!("{},64\n", text.strip_suffix(",16\n").unwrap());
     assert_eq!(
@@ -108,7 +123,12 @@ fn inconsistent_frames_are_refused() {
     );
     let text = two_node_log().replacen(",smnr,1,1,", ",smnr,1,0,", 1);
     let log = parse_log(&text, "t.csv").unwrap();
-    assert!(smnr_pairs(&log, None, &PairOptions::default()).unwrap_err().to_string().starts_with("t.csv:4: SM-NR slot 1 is sent by node 0"));
+    assert!(
+        smnr_pairs(&log, None, &PairOptions::default())
+            .unwrap_err()
+            .to_string()
+            .starts_with("t.csv:4: SM-NR slot 1 is sent by node 0")
+    );
 }
 
 #[test]
@@ -137,7 +157,10 @@ fn positions_files_are_checked() {
     let e = |t: &str| parse_positions(t, "p.csv").unwrap_err().to_string();
     assert_eq!(e("node,x_m,y_m\n0,0,0\n"), "p.csv: the header (line 1) lacks the column `z_m`");
     assert_eq!(e("node,x_m,y_m,z_m\n0,0,0,abc\n"), "p.csv:2: column `z_m`: `abc` is not a finite number");
-    assert_eq!(e("node,x_m,y_m,z_m\n0,0,0,0\n0,1,1,1\n"), "p.csv:3: column `node`: node 0 is given twice (for the same period)");
+    assert_eq!(
+        e("node,x_m,y_m,z_m\n0,0,0,0\n0,1,1,1\n"),
+        "p.csv:3: column `node`: node 0 is given twice (for the same period)"
+    );
     let p = parse_positions("period,node,x_m,y_m,z_m\n,0,0,0,0\n,1,1,0,0\n5,1,2,0,0\n", "p.csv").unwrap();
     assert_eq!((p.range_m(4, 0, 1), p.range_m(5, 0, 1)), (Some(1.0), Some(2.0)));
 }

@@ -3,7 +3,7 @@
 
 use super::{Log, LogError, PairOptions, Positions, SmnrPairs, smnr_pairs};
 use crate::baselines::PairMeasurement;
-use crate::model::{DataDescription, PairSet, Progress, TrainError, TrainSettings, TrainedModel, train_pairwise};
+use crate::model::{DataDescription, Progress, TrainError, TrainSettings, TrainedModel, train_pairwise};
 
 /// Why a log cannot train a model.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -90,7 +90,7 @@ pub fn train_warm(
         return Err(WarmStartError::NoPairs { file: log.source.clone(), report: format!("{:?}", pairs.report) });
     }
     let m: Vec<PairMeasurement> = pairs.pairs.iter().map(|p| p.measurement.clone()).collect();
-    let mut model = train_pairwise(&settings.config(), &PairSet::from_measurements(&m, log.nodes), progress)?;
+    let mut model = train_pairwise(&settings.config(), &PairMeasurement::training_set(&m, log.nodes), progress)?;
     model.data = Some(DataDescription::dw1000(log.prf, antennas));
     Ok((model, pairs))
 }

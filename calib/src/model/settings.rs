@@ -43,7 +43,11 @@ impl TrainSettings {
             inducing_b: self.inducing_b,
             inducing_g: self.inducing_g,
             kernel: self.kernel,
-            adam: AdamConfig { learning_rate: self.learning_rate, max_iterations: self.iterations, ..AdamConfig::default() },
+            adam: AdamConfig {
+                learning_rate: self.learning_rate,
+                max_iterations: self.iterations,
+                ..AdamConfig::default()
+            },
             batch_size: self.batch_size,
             seed: self.seed,
             ..ModelConfig::default()

@@ -83,22 +83,6 @@ pub struct PairSet {
     pub nodes: usize,
 }
 
-impl PairSet {
-    /// The warm-start set of measurements with reference ranges: the ToF error of each is
-    /// (raw range − reference range) / c.
-    pub fn from_measurements(measurements: &[crate::baselines::PairMeasurement], nodes: usize) -> Self {
-        let c = crate::SPEED_OF_LIGHT_MPS;
-        PairSet {
-            features_a: measurements.iter().map(|m| m.features_a.clone()).collect(),
-            features_c: measurements.iter().map(|m| m.features_c.clone()).collect(),
-            tof_error_s: measurements.iter().map(|m| (m.raw_range_m - m.true_range_m) / c).collect(),
-            i: measurements.iter().map(|m| m.i).collect(),
-            j: measurements.iter().map(|m| m.j).collect(),
-            nodes,
-        }
-    }
-}
-
 #[derive(Debug, thiserror::Error, PartialEq)]
 /// Why training fails.
 pub enum TrainError {

@@ -141,7 +141,8 @@ impl TrainedModel {
     /// model without a description is checked by its feature count (2 per antenna).
     pub fn check_data(&self, prf: crate::features::Prf, antennas: usize) -> Result<(), ModelError> {
         let data = DataDescription::dw1000(prf, antennas);
-        let show = |d: &DataDescription| format!("{:?} with {} antenna(s) ({})", d.prf, d.antennas, d.features.join(", "));
+        let show =
+            |d: &DataDescription| format!("{:?} with {} antenna(s) ({})", d.prf, d.antennas, d.features.join(", "));
         match &self.data {
             Some(m) if *m != data => Err(ModelError::Mismatch { model: show(m), data: show(&data) }),
             None if self.dim() != 2 * antennas => Err(ModelError::Mismatch {

@@ -185,6 +185,18 @@ impl TrainFlags {
     }
 }
 
+/// A spinner with the current step, drawn only on a terminal (indicatif hides itself
+/// otherwise), for commands whose length is not known in advance.
+fn spinner() -> Result<indicatif::ProgressBar> {
+    let bar = indicatif::ProgressBar::new_spinner();
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} {elapsed} {msg}")
+            .map_err(|e| anyhow::anyhow!("progress template: {e}"))?,
+    );
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    Ok(bar)
+}
+
 /// A bar of Adam steps, drawn only on a terminal (indicatif hides itself otherwise).
 fn training_bar(iterations: usize) -> Result<indicatif::ProgressBar> {
     let bar = indicatif::ProgressBar::new(iterations as u64);
@@ -306,15 +318,21 @@ fn run(cli: Cli) -> Result<()> {
                 }
                 _ => None,
             };
+            let bar = spinner()?;
             let (dir, summary) = match rerun {
                 None => scenarios::run_to_dir(
                     &scenario,
                     &set,
                     out.as_deref(),
-                    scenarios::DirOptions { catoa, ..Default::default() },
+                    scenarios::DirOptions {
+                        catoa,
+                        progress: Some(&|line: &str| bar.set_message(line.to_string())),
+                        ..Default::default()
+                    },
                 )?,
                 Some(sink) => watch::run(&scenario, &set, out.as_deref(), catoa, &sink, rerun_cir.as_deref())?,
             };
+            bar.finish_and_clear();
             let rmse = summary.ranging_rmse_m.get("raw").copied().unwrap_or(f64::NAN);
             println!(
                 "{}: {} nodes, {} periods, {} range estimates, raw ranging RMSE {:.4} m -> {}",
@@ -328,7 +346,12 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Train { scenario, log, positions, out, set, periods, settings } => {
             let model = match (scenario, log, positions) {
-                (Some(scenario), _, _) => scenarios::tools::train(&scenario, &set, &out)?,
+                (Some(scenario), _, _) => {
+                    let bar = spinner()?;
+                    let m = scenarios::tools::train(&scenario, &set, &out, |line| bar.set_message(line.to_string()));
+                    bar.finish_and_clear();
+                    m?
+                }
                 (None, Some(log), Some(positions)) => {
                     let s = settings.settings();
                     let bar = training_bar(s.iterations)?;
@@ -355,12 +378,22 @@ fn run(cli: Cli) -> Result<()> {
             let options = scenarios::tools::CalibrateOptions { strict, ..Default::default() };
             let o = match (scenario, log) {
                 (_, Some(log)) => {
-                    let (o, pairs) =
-                        scenarios::log_tools::calibrate_log(&model, &log, periods.unwrap_or_default(), &out, &options)?;
+                    let bar = spinner()?;
+                    bar.set_message("cold start (eq. 9)");
+                    let r =
+                        scenarios::log_tools::calibrate_log(&model, &log, periods.unwrap_or_default(), &out, &options);
+                    bar.finish_and_clear();
+                    let (o, pairs) = r?;
                     println!("{}: {} pairs of {} periods", log.display(), pairs.pairs, pairs.periods);
                     o
                 }
-                (Some(scenario), None) => scenarios::tools::calibrate(&model, &scenario, &set, &out, &options)?,
+                (Some(scenario), None) => {
+                    let bar = spinner()?;
+                    bar.set_message("simulating the new nodes, then the cold start (eq. 9)");
+                    let o = scenarios::tools::calibrate(&model, &scenario, &set, &out, &options);
+                    bar.finish_and_clear();
+                    o?
+                }
                 (None, None) => anyhow::bail!("give a scenario or --log"),
             };
             print!("{}", scenarios::tools::calibrate_report(&o));
@@ -505,7 +538,10 @@ fn run(cli: Cli) -> Result<()> {
             println!("-> {}", out.join("summary.json").display());
         }
         Command::Dataset { command: DatasetCommand::Eval { dir, out, folds } } => {
-            let s = scenarios::real_data::eval_to_dir(&dir, &out, folds, |line| eprintln!("{line}"))?;
+            let bar = spinner()?;
+            let s = scenarios::real_data::eval_to_dir(&dir, &out, folds, |line| bar.set_message(line.to_string()));
+            bar.finish_and_clear();
+            let s = s?;
             let skipped: usize = s.skipped.values().sum();
             println!(
                 "{}: {} rows read, {} imported, {} skipped {:?}, {} files ({} empty)",

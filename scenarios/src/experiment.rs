@@ -203,7 +203,12 @@ pub fn run_experiment(
             Method::PerPair => score(&PerPair::fit(train)?, test),
             Method::Oracle => score(&Oracle { truth: TestMeanTruth::from_test(test) }, test),
             Method::Catoa => {
-                let mut trained = train_pairwise(&model_config(e, s.seed), &pair_set(train, nodes), |_| {})?;
+                let steps = e.model.iterations;
+                let mut trained = train_pairwise(&model_config(e, s.seed), &pair_set(train, nodes), |p| {
+                    if p.iteration % 20 == 0 {
+                        progress(&format!("training catoa: Adam step {}/{steps}", p.iteration));
+                    }
+                })?;
                 trained.data = Some(DataDescription::dw1000(crate::build::prf(s), s.nodes.antennas_m.len()));
                 let catoa = Catoa { offsets_s: trained.node_offsets_s.clone(), model: trained };
                 let r = score(&catoa, test);

@@ -190,6 +190,8 @@ pub struct DirOptions<'a> {
     pub cir_probe: Option<radio_model::CirProbe>,
     /// The scenario's world, when the caller has built it already (see `RunOptions::world`).
     pub world: Option<&'a sim_core::World>,
+    /// Told what an experiment is doing (a line per step; a terminal's progress display).
+    pub progress: Option<&'a dyn Fn(&str)>,
 }
 
 /// Load `scenario_file` with `overrides`, run it (or its experiment) and write `out` (default
@@ -205,7 +207,7 @@ pub fn run_to_dir(
     out: Option<&Path>,
     options: DirOptions<'_>,
 ) -> Result<(PathBuf, Summary), OutputError> {
-    let DirOptions { catoa, observer: mut extra, cir_probe, world } = options;
+    let DirOptions { catoa, observer: mut extra, cir_probe, world, progress } = options;
     let scenario = load(scenario_file, overrides)?;
     if scenario.experiment.is_some() && (extra.is_some() || cir_probe.is_some()) {
         return Err(OutputError::WatchExperiment(scenario_file.to_path_buf()));
@@ -219,7 +221,7 @@ pub fn run_to_dir(
         |staging| {
             if scenario.experiment.is_some() {
                 let base = scenario_file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-                return write_experiment(&scenario, base, staging);
+                return write_experiment(&scenario, base, staging, progress);
             }
             if scenario.output.dataset.is_some() {
                 return write_outdoor_dataset(&scenario, staging);
@@ -388,10 +390,19 @@ fn write_outdoor_dataset(scenario: &crate::Scenario, dir: &Path) -> Result<Summa
     Ok(summary)
 }
 
-fn write_experiment(scenario: &crate::Scenario, base: &Path, dir: &Path) -> Result<Summary, OutputError> {
+fn write_experiment(
+    scenario: &crate::Scenario,
+    base: &Path,
+    dir: &Path,
+    progress: Option<&dyn Fn(&str)>,
+) -> Result<Summary, OutputError> {
     use crate::plot::{Series, line_chart};
     use plotters::style::RGBColor;
-    let res = crate::experiment::run_experiment(scenario, base, |_| {})?;
+    let res = crate::experiment::run_experiment(scenario, base, |line| {
+        if let Some(p) = progress {
+            p(line)
+        }
+    })?;
     let summary = experiment_summary(scenario, &res)?;
     let write = |name: &str, text: String| {
         let path = dir.join(name);

@@ -126,7 +126,13 @@ impl OffsetsFile {
 }
 
 /// Run a warm-start experiment scenario and write its CATOA model to `out`.
-pub fn train(scenario_file: &Path, overrides: &[Override], out: &Path) -> Result<TrainedModel, ToolError> {
+/// `progress` is told each step.
+pub fn train(
+    scenario_file: &Path,
+    overrides: &[Override],
+    out: &Path,
+    progress: impl FnMut(&str),
+) -> Result<TrainedModel, ToolError> {
     let s = load(scenario_file, overrides)?;
     let is_warm = s.experiment.as_ref().is_some_and(|e| {
         e.kind == crate::schema::ExperimentKind::WarmStart && e.methods.contains(&crate::schema::Method::Catoa)
@@ -138,7 +144,7 @@ pub fn train(scenario_file: &Path, overrides: &[Override], out: &Path) -> Result
         )));
     }
     let base = scenario_file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let res = run_experiment(&s, base, |_| {})?;
+    let res = run_experiment(&s, base, progress)?;
     let model = res.model.ok_or_else(|| ToolError::Usage("no model was trained".into()))?;
     model.save(out)?;
     Ok(model)

@@ -192,7 +192,7 @@ impl OnNodeCalibrator {
     }
 }
 
-#[cfg(test)]
+#[cfg(all(test, feature = "train"))]
 pub(crate) mod tests {
     use super::*;
     use crate::model::{AdamConfig, ModelConfig, ToaSet, train_toa};

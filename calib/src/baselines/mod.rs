@@ -81,6 +81,7 @@ pub struct PairMeasurement {
     pub true_range_m: f64,
 }
 
+#[cfg(feature = "train")]
 impl PairMeasurement {
     /// The warm-start training set (eq. 8) of measurements with reference ranges: each pair's
     /// ToF error is (raw range − reference range) / c.

@@ -325,5 +325,5 @@ pub fn cold_start(
     Ok(best.into_result(&per, &table, nodes))
 }
 
-#[cfg(test)]
+#[cfg(all(test, feature = "train"))]
 mod tests;

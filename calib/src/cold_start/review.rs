@@ -88,7 +88,7 @@ pub fn review(result: &ColdStartResult, model: &TrainedModel, cfg: &ReviewConfig
     out
 }
 
-#[cfg(test)]
+#[cfg(all(test, feature = "train"))]
 mod tests {
     use super::*;
     use crate::cold_start::LinkFit;

@@ -2,5 +2,6 @@
 //! calibration methods on them. Nothing here knows about the simulator.
 
 pub mod compare;
+#[cfg(feature = "train")]
 pub mod cv;
 pub mod outdoor;

@@ -9,10 +9,14 @@ use faer::Par;
 
 /// Parallelism of the dense algebra: always split in two, so results do not depend on the
 /// size of the rayon pool (the split, not the pool, fixes the summation order).
+#[cfg(feature = "parallel")]
 pub const PAR: Par = Par::Rayon(match std::num::NonZeroUsize::new(2) {
     Some(n) => n,
     None => unreachable!(),
 });
+/// Without the `parallel` feature the dense algebra runs on the calling thread.
+#[cfg(not(feature = "parallel"))]
+pub const PAR: Par = Par::Seq;
 
 #[derive(Clone, Debug, thiserror::Error, PartialEq)]
 /// Why a GP computation fails.

@@ -13,6 +13,7 @@ use super::linalg::{
 };
 use BlockStructure::{Rectangular as Rect, TriangularLower as Lower, TriangularUpper as Upper};
 use faer::{Accum, Mat, MatRef, Par};
+#[cfg(feature = "parallel")]
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -182,7 +183,12 @@ impl Svgp {
         let mut mean = vec![0.0; n];
         let mut var = vec![0.0; n];
         let (l_ref, s_ref) = (l.as_ref(), s.as_ref());
-        ws.chunks.par_iter_mut().zip(mean.par_chunks_mut(CHUNK).zip(var.par_chunks_mut(CHUNK))).enumerate().for_each(
+        // Chunks on rayon with the `parallel` feature, in order without: the same bits.
+        #[cfg(feature = "parallel")]
+        let chunked = ws.chunks.par_iter_mut().zip(mean.par_chunks_mut(CHUNK).zip(var.par_chunks_mut(CHUNK)));
+        #[cfg(not(feature = "parallel"))]
+        let chunked = ws.chunks.iter_mut().zip(mean.chunks_mut(CHUNK).zip(var.chunks_mut(CHUNK)));
+        chunked.enumerate().for_each(
             |(c, (ch, (mean, var)))| {
                 let rows = c * CHUNK..(c * CHUNK + CHUNK).min(n);
                 let xc = x.subrows(rows.start, rows.len());
@@ -231,10 +237,11 @@ impl Svgp {
         let (l, s) = (fwd.l.as_ref(), fwd.s.as_ref());
         grad.mean0 += dmean.iter().sum::<f64>();
         grad.kernel.variance += dvar.iter().sum::<f64>();
-        let parts: Vec<ChunkGrad> = fwd
-            .ws
-            .chunks
-            .par_iter_mut()
+        #[cfg(feature = "parallel")]
+        let chunks = fwd.ws.chunks.par_iter_mut();
+        #[cfg(not(feature = "parallel"))]
+        let chunks = fwd.ws.chunks.iter_mut();
+        let parts: Vec<ChunkGrad> = chunks
             .enumerate()
             .map(|(c, ch)| {
                 let rows = c * CHUNK..(c * CHUNK + CHUNK).min(n);

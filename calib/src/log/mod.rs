@@ -36,15 +36,19 @@
 //! assert!((pairs.pairs[0].measurement.raw_range_m - 3.0).abs() < 0.01);
 //! ```
 
+mod model_data;
 mod pairs;
 mod positions;
 mod read;
+#[cfg(feature = "train")]
 mod warm;
 
 pub use pairs::{LogPair, PairOptions, PairReport, SmnrPairs, smnr_pairs};
 pub use positions::{Positions, parse_positions, read_positions};
 pub use read::{LogFrameKind, LogRegisters, LogReport, LogRow, parse_log, read_log};
-pub use warm::{WarmStartError, common_antennas, model_pairs, train_warm};
+pub use model_data::{WarmStartError, common_antennas, model_pairs};
+#[cfg(feature = "train")]
+pub use warm::train_warm;
 
 use std::path::PathBuf;
 

@@ -246,7 +246,7 @@ impl TrainedModel {
     }
 }
 
-#[cfg(test)]
+#[cfg(all(test, feature = "train"))]
 mod tests {
     use super::*;
     use crate::model::{AdamConfig, ModelConfig, ToaSet, train_toa};

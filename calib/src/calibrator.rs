@@ -123,6 +123,20 @@ pub struct Calibrated {
 
 /// One node's calibrator (eq. 10): precomputed from a model and the node's o, no allocation
 /// per call.
+///
+/// ```
+/// use calib::calibrator::OnNodeCalibrator;
+/// use calib::model::TrainedModel;
+/// let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../results/warm-start/model.json");
+/// let model = TrainedModel::load(std::path::Path::new(path)).unwrap();
+/// let node = OnNodeCalibrator::new(&model, 1.5e-9).unwrap();
+/// let features = [-80.0, 35.0, -80.0, 35.0, -81.0, 34.0, -82.0, 33.0];
+/// let c = node.calibrate(1_000_000, &features).unwrap();
+/// // t̂ − (μ_b + o), in ticks of 1/(128 × 499.2 MHz).
+/// let tick_s = 1.0 / (128.0 * 499.2e6);
+/// assert!((c.timestamp_ticks - (1_000_000.0 - c.correction_s / tick_s)).abs() < 1e-6);
+/// assert_eq!(c.correction_s, node.zeta(&features).unwrap().mean_s + 1.5e-9);
+/// ```
 pub struct OnNodeCalibrator {
     mean: Vec<f64>,
     inv_std: Vec<f64>,

@@ -24,3 +24,6 @@ pub mod metrics;
 pub mod model;
 pub mod ranging;
 pub mod spline;
+
+/// The entry types, for `use calib::prelude::*`.
+pub mod prelude;

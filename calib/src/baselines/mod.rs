@@ -87,14 +87,17 @@ impl PairMeasurement {
     /// ToF error is (raw range − reference range) / c.
     pub fn training_set(measurements: &[PairMeasurement], nodes: usize) -> crate::model::PairSet {
         let c = crate::SPEED_OF_LIGHT_MPS;
-        crate::model::PairSet {
-            features_a: measurements.iter().map(|m| m.features_a.clone()).collect(),
-            features_c: measurements.iter().map(|m| m.features_c.clone()).collect(),
-            tof_error_s: measurements.iter().map(|m| (m.raw_range_m - m.true_range_m) / c).collect(),
-            i: measurements.iter().map(|m| m.i).collect(),
-            j: measurements.iter().map(|m| m.j).collect(),
-            nodes,
-        }
+        let samples = measurements
+            .iter()
+            .map(|m| crate::model::PairSample {
+                i: m.i,
+                j: m.j,
+                features_a: m.features_a.clone(),
+                features_c: m.features_c.clone(),
+                tof_error_s: (m.raw_range_m - m.true_range_m) / c,
+            })
+            .collect();
+        crate::model::PairSet { samples, nodes }
     }
 }
 

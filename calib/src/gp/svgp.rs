@@ -188,36 +188,34 @@ impl Svgp {
         let chunked = ws.chunks.par_iter_mut().zip(mean.par_chunks_mut(CHUNK).zip(var.par_chunks_mut(CHUNK)));
         #[cfg(not(feature = "parallel"))]
         let chunked = ws.chunks.iter_mut().zip(mean.chunks_mut(CHUNK).zip(var.chunks_mut(CHUNK)));
-        chunked.enumerate().for_each(
-            |(c, (ch, (mean, var)))| {
-                let rows = c * CHUNK..(c * CHUNK + CHUNK).min(n);
-                let xc = x.subrows(rows.start, rows.len());
-                let nc = rows.len();
-                ensure(&mut ch.kmx, mm, nc);
-                ensure(&mut ch.a, mm, nc);
-                ensure(&mut ch.sta, mm, nc);
-                self.kernel.cross_into(self.z.as_ref(), xc, &mut ch.kmx, Par::Seq);
-                copy(ch.a.as_mut(), ch.kmx.as_ref());
-                solve_lower_triangular_in_place(l_ref, ch.a.as_mut(), Par::Seq);
-                // Sᵀ is upper triangular: half the work of a dense product.
-                matmul_tri(
-                    ch.sta.as_mut(),
-                    Rect,
-                    Accum::Replace,
-                    s_ref.transpose(),
-                    Upper,
-                    ch.a.as_ref(),
-                    Rect,
-                    1.0,
-                    Par::Seq,
-                );
-                for j in 0..nc {
-                    let (ac, sc) = (ch.a.col_as_slice(j), ch.sta.col_as_slice(j));
-                    mean[j] = dot(ac, &self.m) + self.mean0;
-                    var[j] = self.kernel.variance - dot(ac, ac) + dot(sc, sc);
-                }
-            },
-        );
+        chunked.enumerate().for_each(|(c, (ch, (mean, var)))| {
+            let rows = c * CHUNK..(c * CHUNK + CHUNK).min(n);
+            let xc = x.subrows(rows.start, rows.len());
+            let nc = rows.len();
+            ensure(&mut ch.kmx, mm, nc);
+            ensure(&mut ch.a, mm, nc);
+            ensure(&mut ch.sta, mm, nc);
+            self.kernel.cross_into(self.z.as_ref(), xc, &mut ch.kmx, Par::Seq);
+            copy(ch.a.as_mut(), ch.kmx.as_ref());
+            solve_lower_triangular_in_place(l_ref, ch.a.as_mut(), Par::Seq);
+            // Sᵀ is upper triangular: half the work of a dense product.
+            matmul_tri(
+                ch.sta.as_mut(),
+                Rect,
+                Accum::Replace,
+                s_ref.transpose(),
+                Upper,
+                ch.a.as_ref(),
+                Rect,
+                1.0,
+                Par::Seq,
+            );
+            for j in 0..nc {
+                let (ac, sc) = (ch.a.col_as_slice(j), ch.sta.col_as_slice(j));
+                mean[j] = dot(ac, &self.m) + self.mean0;
+                var[j] = self.kernel.variance - dot(ac, ac) + dot(sc, sc);
+            }
+        });
         Ok(Marginals { mean, var, kl: self.kl(), l, kmm, s, ws })
     }
 

@@ -43,10 +43,10 @@ mod read;
 #[cfg(feature = "train")]
 mod warm;
 
+pub use model_data::{WarmStartError, common_antennas, model_pairs};
 pub use pairs::{LogPair, PairOptions, PairReport, SmnrPairs, smnr_pairs};
 pub use positions::{Positions, parse_positions, read_positions};
 pub use read::{LogFrameKind, LogRegisters, LogReport, LogRow, parse_log, read_log};
-pub use model_data::{WarmStartError, common_antennas, model_pairs};
 #[cfg(feature = "train")]
 pub use warm::train_warm;
 

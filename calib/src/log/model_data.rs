@@ -70,4 +70,3 @@ pub fn model_pairs(
     }
     Ok(pairs)
 }
-

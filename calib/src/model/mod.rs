@@ -15,5 +15,5 @@ pub use params::KernelKind;
 #[cfg(feature = "train")]
 pub use settings::TrainSettings;
 #[cfg(feature = "train")]
-pub use train::{ModelConfig, PairSet, ToaSet, TrainError, train_pairwise, train_toa};
+pub use train::{ModelConfig, PairSample, PairSet, ToaSet, TrainError, train_pairwise, train_toa};
 pub use trained::{DataDescription, ModelError, TrainedModel, ZetaPrediction};

@@ -66,19 +66,26 @@ pub struct ToaSet {
     pub nodes: usize,
 }
 
-/// Pairs with known ToF error ε = T̂ − d/c (warm start, positions known).
+/// One pair of one period with a known ToF error (warm start, positions known).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PairSample {
+    /// The node that received ToA "a".
+    pub i: usize,
+    /// The node that received ToA "c".
+    pub j: usize,
+    /// Features of ToA "a" (node i's reception of j's frame).
+    pub features_a: Vec<f64>,
+    /// Features of ToA "c" (node j's reception of i's frame).
+    pub features_c: Vec<f64>,
+    /// ToF error ε = T̂ − d/c, s.
+    pub tof_error_s: f64,
+}
+
+/// The warm-start training set (eq. 8): pairs and the number of nodes whose o are fitted.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct PairSet {
-    /// Features of the ToA received at node i (from j) and at node j (from i).
-    pub features_a: Vec<Vec<f64>>,
-    /// Features of the ToA received at node j (from i).
-    pub features_c: Vec<Vec<f64>>,
-    /// ToF error T̂ − d/c per pair, s.
-    pub tof_error_s: Vec<f64>,
-    /// First node of each pair.
-    pub i: Vec<usize>,
-    /// Second node of each pair.
-    pub j: Vec<usize>,
+    /// The pairs.
+    pub samples: Vec<PairSample>,
     /// Nodes (offsets).
     pub nodes: usize,
 }
@@ -301,6 +308,21 @@ fn batch(n: usize, size: Option<usize>, seed: u64, it: usize) -> Vec<usize> {
 }
 
 /// Fit on ToAs with known errors (eq. 12).
+///
+/// ```
+/// use calib::model::{ToaSet, TrainSettings, train_toa};
+/// // ToA errors of 0.3 ns at low SNR falling to 0 at high SNR, one receiving node.
+/// let features: Vec<Vec<f64>> = (0..300).map(|k| vec![-95.0 + 0.1 * k as f64, 15.0 + 0.1 * k as f64]).collect();
+/// let error_s = features.iter().map(|x| 0.3e-9 * (45.0 - x[1]) / 30.0).collect();
+/// let set = ToaSet { node: vec![0; 300], features, error_s, nodes: 1 };
+/// let cfg = TrainSettings { iterations: 300, ..TrainSettings::default() }.config();
+/// let model = train_toa(&cfg, &set, |_| {}).unwrap();
+/// let z = model.predict(&[vec![-90.0, 20.0], vec![-67.0, 43.0]]).unwrap();
+/// let o = model.node_offsets_s[0];
+/// // μ_b + o follows the error: about 0.25 ns at the weak end, 0.02 ns at the strong one.
+/// assert!((z[0].mean_s + o - 0.25e-9).abs() < 0.05e-9, "{}", z[0].mean_s + o);
+/// assert!((z[1].mean_s + o - 0.02e-9).abs() < 0.05e-9, "{}", z[1].mean_s + o);
+/// ```
 pub fn train_toa(cfg: &ModelConfig, set: &ToaSet, progress: impl FnMut(Progress)) -> Result<TrainedModel, TrainError> {
     let n = set.error_s.len();
     if n == 0 {
@@ -342,43 +364,45 @@ pub fn train_pairwise(
     set: &PairSet,
     progress: impl FnMut(Progress),
 ) -> Result<TrainedModel, TrainError> {
-    let n = set.tof_error_s.len();
+    let n = set.samples.len();
     if n == 0 {
         return Err(TrainError::Empty);
     }
-    if set.features_a.len() != n || set.features_c.len() != n || set.i.len() != n || set.j.len() != n {
-        return Err(TrainError::Lengths("pair features, errors and node lists"));
+    let s = &set.samples;
+    if let Some(k) = (0..n).find(|&k| s[k].i >= set.nodes || s[k].j >= set.nodes || s[k].i == s[k].j) {
+        return Err(TrainError::BadPair { index: k, i: s[k].i, j: s[k].j, nodes: set.nodes });
     }
-    if let Some(k) = (0..n).find(|&k| set.i[k] >= set.nodes || set.j[k] >= set.nodes || set.i[k] == set.j[k]) {
-        return Err(TrainError::BadPair { index: k, i: set.i[k], j: set.j[k], nodes: set.nodes });
-    }
-    let da = check_rows(&set.features_a, "features_a")?;
-    let dc = check_rows(&set.features_c, "features_c")?;
+    // The bound works on columns.
+    let features_a: Vec<Vec<f64>> = s.iter().map(|p| p.features_a.clone()).collect();
+    let features_c: Vec<Vec<f64>> = s.iter().map(|p| p.features_c.clone()).collect();
+    let (ii, jj): (Vec<usize>, Vec<usize>) = s.iter().map(|p| (p.i, p.j)).unzip();
+    let da = check_rows(&features_a, "features_a")?;
+    let dc = check_rows(&features_c, "features_c")?;
     if da != dc {
         return Err(TrainError::FeatureCounts { a: da, c: dc });
     }
-    let eps: Vec<f64> = set.tof_error_s.iter().map(|e| e / cfg.unit_s).collect();
-    let all: Vec<Vec<f64>> = set.features_a.iter().chain(&set.features_c).cloned().collect();
+    let eps: Vec<f64> = s.iter().map(|p| p.tof_error_s / cfg.unit_s).collect();
+    let all: Vec<Vec<f64>> = features_a.iter().chain(&features_c).cloned().collect();
     // ε carries half of each ToA error: scale the target spread accordingly for the priors.
     let doubled: Vec<f64> = eps.iter().map(|e| 2.0 * e).collect();
     let fit = Fit::new(cfg, &all, &doubled, set.nodes);
-    let xa = rows_mat(&set.features_a, &fit.standardizer);
-    let xc = rows_mat(&set.features_c, &fit.standardizer);
+    let xa = rows_mat(&features_a, &fit.standardizer);
+    let xc = rows_mat(&features_c, &fit.standardizer);
     let mut ws = BoundWorkspace::default();
     let (batch_size, seed) = (cfg.batch_size, cfg.seed);
     fit.run(
         move |model, o, it| {
             let idx = batch(n, batch_size, seed, it);
             if idx.len() == n {
-                let data = PairData { xa: xa.as_ref(), xc: xc.as_ref(), eps: &eps, i: &set.i, j: &set.j };
+                let data = PairData { xa: xa.as_ref(), xc: xc.as_ref(), eps: &eps, i: &ii, j: &jj };
                 return model.pair_bound_with(o, &data, 1.0, &mut ws);
             }
             let weight = n as f64 / idx.len() as f64;
             let pick = |m: &Mat<f64>| Mat::from_fn(idx.len(), m.ncols(), |r, d| m[(idx[r], d)]);
             let (xab, xcb) = (pick(&xa), pick(&xc));
             let eb: Vec<f64> = idx.iter().map(|&k| eps[k]).collect();
-            let ib: Vec<usize> = idx.iter().map(|&k| set.i[k]).collect();
-            let jb: Vec<usize> = idx.iter().map(|&k| set.j[k]).collect();
+            let ib: Vec<usize> = idx.iter().map(|&k| ii[k]).collect();
+            let jb: Vec<usize> = idx.iter().map(|&k| jj[k]).collect();
             let data = PairData { xa: xab.as_ref(), xc: xcb.as_ref(), eps: &eb, i: &ib, j: &jb };
             model.pair_bound_with(o, &data, weight, &mut ws)
         },
@@ -563,11 +587,7 @@ mod warm_start {
                     let fc = vec![fa[0] + rng.random_range(-2.0..2.0)];
                     let n: f64 = StandardNormal.sample(&mut rng);
                     let eps = 0.5 * (b(&fa) + o_ns[i] + b(&fc) + o_ns[j]) + 0.03 * n;
-                    set.features_a.push(fa);
-                    set.features_c.push(fc);
-                    set.tof_error_s.push(eps * 1e-9);
-                    set.i.push(i);
-                    set.j.push(j);
+                    set.samples.push(PairSample { i, j, features_a: fa, features_c: fc, tof_error_s: eps * 1e-9 });
                 }
             }
         }

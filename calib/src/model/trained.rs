@@ -31,6 +31,20 @@ pub struct TrainingSummary {
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 /// A trained ζ with its standardisation and the training nodes' offsets (the model file).
+///
+/// ```
+/// use calib::features::Prf;
+/// use calib::model::TrainedModel;
+/// // The paper's simulated warm start: 4 nodes with 4 antennas, PRF 64 MHz.
+/// let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../results/warm-start/model.json");
+/// let model = TrainedModel::load(std::path::Path::new(path)).unwrap();
+/// assert_eq!((model.dim(), model.node_offsets_s.len()), (8, 4));
+/// assert!(model.check_data(Prf::Mhz64, 4).is_ok());
+/// assert!(model.check_data(Prf::Mhz16, 4).is_err()); // another PRF: refused
+/// // ζ at one ToA's features [P_R, P_F] × 4 antennas (eq. 10): a bias of a few ns at most.
+/// let z = model.predict(&[vec![-80.0, 35.0, -80.0, 35.0, -81.0, 34.0, -82.0, 33.0]]).unwrap();
+/// assert!(z[0].mean_s.abs() < 5e-9 && z[0].var_s2 > 0.0);
+/// ```
 pub struct TrainedModel {
     /// `MODEL_FORMAT`.
     pub format: String,

@@ -633,8 +633,13 @@ mod watch {
         let mut logger =
             viz::logger::RerunLogger::new(rec, &world, &protocol, central, s.periods, &text, method, probe.clone())?;
         // The run simulates this same world (no second copy beside it).
-        let options =
-            scenarios::DirOptions { catoa, observer: Some(&mut logger), cir_probe: probe, world: Some(&world) };
+        let options = scenarios::DirOptions {
+            catoa,
+            observer: Some(&mut logger),
+            cir_probe: probe,
+            world: Some(&world),
+            progress: None,
+        };
         let result = scenarios::run_to_dir(scenario_file, overrides, out, options)?;
         logger.finish()?;
         Ok(result)

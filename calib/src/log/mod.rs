@@ -36,6 +36,7 @@
 //! assert!((pairs.pairs[0].measurement.raw_range_m - 3.0).abs() < 0.01);
 //! ```
 
+mod csv;
 mod model_data;
 mod pairs;
 mod positions;

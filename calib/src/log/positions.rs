@@ -83,20 +83,8 @@ pub fn parse_positions(text: &str, source: &str) -> Result<Positions, LogError> 
     let period = header.iter().position(|h| *h == "period");
     let mut out = Positions { source: file.clone(), fixed: BTreeMap::new(), per_period: BTreeMap::new() };
     for (n, line) in lines {
-        let f: Vec<&str> = line.split(',').map(str::trim).collect();
-        if f.len() != header.len() {
-            return Err(LogError::Line {
-                file,
-                line: n,
-                message: format!("{} fields, the header has {}", f.len(), header.len()),
-            });
-        }
-        let field = |k: usize, message: String| LogError::Field {
-            file: file.clone(),
-            line: n,
-            column: header[k].to_string(),
-            message,
-        };
+        let f = super::csv::fields(&file, n, line, &header)?;
+        let field = |k: usize, message: String| super::csv::field_error(&file, n, &header, k, message);
         let num = |k: usize| {
             f[k].parse::<f64>()
                 .ok()

@@ -232,20 +232,8 @@ pub fn parse_log(text: &str, source: &str) -> Result<Log, LogError> {
         if line.trim().is_empty() || line.trim_start().starts_with('#') {
             continue;
         }
-        let f: Vec<&str> = line.split(',').map(str::trim).collect();
-        if f.len() != header.len() {
-            return Err(LogError::Line {
-                file,
-                line: n,
-                message: format!("{} fields, the header has {}", f.len(), header.len()),
-            });
-        }
-        let field = |k: usize, message: String| LogError::Field {
-            file: file.clone(),
-            line: n,
-            column: header[k].to_string(),
-            message,
-        };
+        let f = super::csv::fields(&file, n, line, &header)?;
+        let field = |k: usize, message: String| super::csv::field_error(&file, n, &header, k, message);
         let int = |k: usize| -> Result<Option<u64>, LogError> {
             let v = f[k];
             if v.is_empty() {

@@ -120,16 +120,26 @@ enum Command {
     },
     /// Run a scenario over a grid of key values × seeds (in parallel) and write
     /// DIR/rows.csv, rows.json (one row per run), aggregate.csv and aggregate.json (mean and
-    /// 95 % interval per grid point and method).
+    /// 95 % interval per grid point and method). Each finished run is stored in DIR/runs/ as
+    /// it ends: running again into DIR resumes. `--shard K/N` (or a Slurm array task's or an
+    /// Indexed Job's variables) runs one share; `catoa sweep merge` joins the shards.
+    #[command(args_conflicts_with_subcommands = true)]
     Sweep {
+        #[command(subcommand)]
+        command: Option<SweepCommand>,
         /// The sweep TOML file (see scenarios/README.md, "Sweeps").
-        sweep: PathBuf,
-        /// Output directory [default: results/sweeps/<sweep name>/].
+        #[arg(required = true)]
+        sweep: Option<PathBuf>,
+        /// Output directory [default: results/sweeps/<sweep name>/, a shard's
+        /// results/sweeps/<name>/shards/K-of-N/].
         #[arg(long)]
         out: Option<PathBuf>,
         /// Override a scenario key for every run (after the sweep's own `[set]`). Repeatable.
         #[arg(long = "set", value_name = "KEY=VALUE", value_parser = scenarios::Override::parse)]
         set: Vec<scenarios::Override>,
+        /// Run only task K of N (K from 1): the runs whose index i has i mod N = K − 1.
+        #[arg(long, value_name = "K/N", value_parser = scenarios::sweep_store::Shard::parse)]
+        shard: Option<scenarios::sweep_store::Shard>,
     },
     /// Real measurement logs.
     Dataset {
@@ -231,6 +241,35 @@ fn log_summary(log: &std::path::Path, r: &calib::log::LogReport, p: &calib::log:
         },
         p.other_kinds
     )
+}
+
+#[derive(Subcommand)]
+enum SweepCommand {
+    /// Merge the shard directories of one sweep into OUT: byte for byte what the unsharded
+    /// sweep writes. Refuses, writing nothing, shards of different sweeps and missing or
+    /// repeated runs.
+    Merge {
+        /// The merged directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// The shards' directories.
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
+    },
+}
+
+/// One line per grid point: the ranging RMSE per method with its 95 % interval.
+fn print_aggregates(points: &[scenarios::sweep::PointAggregate]) {
+    for p in points {
+        let at: Vec<String> = p.values.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        let cells: Vec<String> = p
+            .metrics
+            .iter()
+            .filter(|(m, _)| m.starts_with("ranging_rmse_m."))
+            .map(|(m, a)| format!("{} {:.4} [{:.4}, {:.4}]", &m["ranging_rmse_m.".len()..], a.mean, a.ci95_low, a.ci95_high))
+            .collect();
+        println!("{}: ranging RMSE m {}", if at.is_empty() { "all".into() } else { at.join(" ") }, cells.join(", "));
+    }
 }
 
 #[derive(Subcommand)]
@@ -439,50 +478,61 @@ fn run(cli: Cli) -> Result<()> {
             }
             println!("-> {}", out.display());
         }
-        Command::Sweep { sweep, out, set } => {
-            let sweep = scenarios::sweep::load_sweep(&sweep, &set)?;
+        Command::Sweep { command: Some(SweepCommand::Merge { out, shards }), .. } => {
+            let points = scenarios::sweep_dir::merge_into(&out, &shards)?;
+            eprintln!("merged {} shard directories", shards.len());
+            print_aggregates(&points);
+            println!("-> {}", out.join("aggregate.csv").display());
+        }
+        Command::Sweep { command: None, sweep, out, set, shard } => {
+            let file = sweep.context("a sweep file is needed")?;
+            let shard = match shard {
+                Some(s) => Some(s),
+                None => scenarios::sweep_store::Shard::from_env(|k| std::env::var(k).ok()).map_err(anyhow::Error::msg)?,
+            };
+            let sweep = scenarios::sweep::load_sweep(&file, &set)?;
+            let overrides: Vec<String> = set.iter().map(|o| o.origin.clone()).collect();
+            let dir = out.unwrap_or_else(|| scenarios::sweep_dir::default_dir(&sweep, shard.filter(|s| s.n > 1)));
             let points = sweep.runs.last().map_or(0, |r| r.point + 1);
-            eprintln!(
-                "{}: {} runs ({} grid points × {} seeds) of {}",
-                sweep.name,
-                sweep.runs.len(),
-                points,
-                sweep.seeds.len(),
-                sweep.scenario_file.display()
-            );
             // Drawn only on a terminal (indicatif hides itself otherwise).
-            let bar = indicatif::ProgressBar::new(sweep.runs.len() as u64);
+            let bar = indicatif::ProgressBar::new(0);
             bar.set_style(
                 indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} runs, {elapsed} elapsed, ETA {eta}")
                     .map_err(|e| anyhow::anyhow!("progress template: {e}"))?,
             );
-            let rows = scenarios::sweep::run_sweep(&sweep, &|done, _| bar.set_position(done as u64));
+            let outcome = scenarios::sweep_dir::run_into(
+                &sweep,
+                &overrides,
+                shard,
+                &dir,
+                |share, done| {
+                    eprintln!(
+                        "{}: {} runs ({} grid points × {} seeds) of {}{}; {done} of {share} already done, {} to run",
+                        sweep.name,
+                        sweep.runs.len(),
+                        points,
+                        sweep.seeds.len(),
+                        sweep.scenario_file.display(),
+                        shard.filter(|s| s.n > 1).map_or(String::new(), |s| format!("; shard {s}: {share} runs")),
+                        share - done
+                    );
+                    bar.set_length((share - done) as u64);
+                },
+                &|done, _| bar.set_position(done as u64),
+            );
             bar.finish_and_clear();
-            let rows = rows?;
-            let dir = scenarios::sweep::write_sweep(&sweep, &rows, out.as_deref())?;
-            for p in scenarios::sweep::aggregate_points(&rows) {
-                let at: Vec<String> = p.values.iter().map(|(k, v)| format!("{k}={v}")).collect();
-                let cells: Vec<String> = p
-                    .metrics
-                    .iter()
-                    .filter(|(m, _)| m.starts_with("ranging_rmse_m."))
-                    .map(|(m, a)| {
-                        format!(
-                            "{} {:.4} [{:.4}, {:.4}]",
-                            &m["ranging_rmse_m.".len()..],
-                            a.mean,
-                            a.ci95_low,
-                            a.ci95_high
-                        )
-                    })
-                    .collect();
-                println!(
-                    "{}: ranging RMSE m {}",
-                    if at.is_empty() { "all".into() } else { at.join(" ") },
-                    cells.join(", ")
-                );
+            let outcome = outcome?;
+            match &outcome.aggregates {
+                Some(points) => {
+                    print_aggregates(points);
+                    println!("-> {}", outcome.dir.join("aggregate.csv").display());
+                }
+                None => println!(
+                    "shard done: {} runs in {} (merge every shard: catoa sweep merge --out DIR SHARD_DIR...)",
+                    outcome.share,
+                    outcome.dir.display()
+                ),
             }
-            println!("-> {}", dir.join("aggregate.csv").display());
         }
         Command::Twin { command: TwinCommand::Fit { scenario, real, out, params, periods, sweeps } } => {
             let params = if params.is_empty() { scenarios::twin_fit::default_params() } else { params };

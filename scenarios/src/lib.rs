@@ -19,6 +19,8 @@ pub mod schema;
 pub mod staged;
 pub mod summary;
 pub mod sweep;
+pub mod sweep_dir;
+pub mod sweep_store;
 pub mod tools;
 pub mod twin_fit;
 pub mod validate;

@@ -8,6 +8,7 @@ use crate::load::{Override, ScenarioError, location_of, location_of_segments, pa
 use crate::output::{OutputError, run_summary};
 use crate::schema::Scenario;
 use crate::summary::Summary;
+use crate::sweep_store::{RunRecord, write_durably};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -39,9 +40,28 @@ pub enum SweepError {
         /// The cause.
         source: std::io::Error,
     },
-    #[error("{0}: exists and is not a catoa sweep directory (no aggregate.json); refusing to replace it")]
+    #[error("{0}: exists and is not a catoa sweep directory (no sweep-state.json); refusing to use it")]
     /// The output path holds something else.
     NotOurs(PathBuf),
+    #[error("{dir}: holds another sweep, refusing to resume it: {difference}")]
+    /// Resuming into a directory of another sweep (file, scenario, overrides, version, shard).
+    Changed {
+        /// The directory.
+        dir: PathBuf,
+        /// What differs.
+        difference: String,
+    },
+    #[error("{path}: not a sweep file of this catoa: {why}")]
+    /// A state or run file that does not parse.
+    Corrupt {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        why: String,
+    },
+    #[error("merge: {0}")]
+    /// Shards that do not make one whole sweep.
+    Merge(String),
 }
 
 /// The sweep file as written.
@@ -106,6 +126,8 @@ pub struct Sweep {
     pub runs: Vec<SweepRun>,
     /// The sweep file's text (copied to the output).
     pub text: String,
+    /// The scenario file's text (part of the sweep's identity when resuming or merging).
+    pub scenario_text: String,
 }
 
 /// One flattened entry of `[set]` or `[grid]`.
@@ -226,6 +248,8 @@ pub fn load_sweep(file: &Path, overrides: &[Override]) -> Result<Sweep, Scenario
             runs.push(SweepRun { index: runs.len(), point, values: values.clone(), seed, scenario });
         }
     }
+    let scenario_text = fs::read_to_string(&scenario_file)
+        .map_err(|source| ScenarioError::Io { file: scenario_file.clone(), source })?;
     Ok(Sweep {
         name: sweep.name,
         file: file.to_path_buf(),
@@ -234,6 +258,7 @@ pub fn load_sweep(file: &Path, overrides: &[Override]) -> Result<Sweep, Scenario
         seeds,
         runs,
         text,
+        scenario_text,
     })
 }
 
@@ -310,30 +335,50 @@ fn metrics(s: &Summary) -> Vec<(String, f64)> {
     out
 }
 
-/// Run every run of `sweep` on rayon's pool; `progress(done, total)` after each run.
-pub fn run_sweep(sweep: &Sweep, progress: &(dyn Fn(usize, usize) + Sync)) -> Result<Vec<SweepRow>, SweepError> {
+/// Run the runs `todo` (indices) of `sweep` on rayon's pool, handing each finished run's
+/// record to `done` as soon as it ends (from the worker that ran it); `progress(finished,
+/// total)` after each.
+///
+/// Returns the first error: a run that fails, or `done`'s.
+pub fn run_sweep(
+    sweep: &Sweep,
+    sweep_hash: &str,
+    todo: &[usize],
+    done: &(dyn Fn(RunRecord) -> Result<(), SweepError> + Sync),
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<(), SweepError> {
     let base = sweep.scenario_file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let done = AtomicUsize::new(0);
-    let total = sweep.runs.len();
-    sweep
-        .runs
-        .par_iter()
-        .map(|r| {
-            let summary = run_summary(&r.scenario, base).map_err(|e| SweepError::Run {
-                run: r.index,
-                point: describe(&r.values, r.seed),
-                source: Box::new(e),
-            })?;
-            progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
-            Ok(SweepRow {
-                run: r.index,
-                point: r.point,
-                seed: r.seed,
-                values: r.values.iter().cloned().collect(),
-                summary,
-            })
-        })
-        .collect()
+    let finished = AtomicUsize::new(0);
+    let total = todo.len();
+    todo.par_iter().try_for_each(|&k| {
+        let r = &sweep.runs[k];
+        let summary = run_summary(&r.scenario, base).map_err(|e| SweepError::Run {
+            run: r.index,
+            point: describe(&r.values, r.seed),
+            source: Box::new(e),
+        })?;
+        done(record_of(r, summary, sweep_hash)?)?;
+        progress(finished.fetch_add(1, Ordering::Relaxed) + 1, total);
+        Ok(())
+    })
+}
+
+/// A finished run as stored: its row as rows.json holds it, and its metrics.
+fn record_of(r: &SweepRun, summary: Summary, sweep_hash: &str) -> Result<RunRecord, SweepError> {
+    let metrics = metrics(&summary);
+    let row = SweepRow { run: r.index, point: r.point, seed: r.seed, values: r.values.iter().cloned().collect(), summary };
+    let json = serde_json::to_string_pretty(&row)
+        .map_err(|e| SweepError::Io { path: PathBuf::from("rows.json"), source: std::io::Error::other(e) })?;
+    Ok(RunRecord {
+        format: crate::sweep_store::RUN_FORMAT.into(),
+        sweep_hash: sweep_hash.into(),
+        run: r.index,
+        point: r.point,
+        seed: r.seed,
+        values: row.values,
+        metrics,
+        row: json,
+    })
 }
 
 fn describe(values: &[(String, toml::Value)], seed: u64) -> String {
@@ -365,7 +410,7 @@ pub struct PointAggregate {
 }
 
 /// Aggregate rows by grid point and metric.
-pub fn aggregate_points(rows: &[SweepRow]) -> Vec<PointAggregate> {
+pub fn aggregate_points(rows: &[RunRecord]) -> Vec<PointAggregate> {
     let mut points: Vec<PointAggregate> = Vec::new();
     let mut samples: Vec<BTreeMap<String, Vec<f64>>> = Vec::new();
     for r in rows {
@@ -380,8 +425,8 @@ pub fn aggregate_points(rows: &[SweepRow]) -> Vec<PointAggregate> {
         }
         let (p, s) = (points.last_mut().expect("pushed above"), samples.last_mut().expect("pushed above"));
         p.seeds.push(r.seed);
-        for (m, v) in metrics(&r.summary) {
-            s.entry(m).or_default().push(v);
+        for (m, v) in &r.metrics {
+            s.entry(m.clone()).or_default().push(*v);
         }
     }
     for (p, s) in points.iter_mut().zip(&samples) {
@@ -390,92 +435,115 @@ pub fn aggregate_points(rows: &[SweepRow]) -> Vec<PointAggregate> {
     points
 }
 
-/// Write OUT (default results/sweeps/<name>/): rows.csv, rows.json, aggregate.csv,
-/// aggregate.json and sweep.toml (the file as given). Staged and renamed into place.
-pub fn write_sweep(sweep: &Sweep, rows: &[SweepRow], out: Option<&Path>) -> Result<PathBuf, SweepError> {
-    let dir = out.map_or_else(|| Path::new("results").join("sweeps").join(&sweep.name), Path::to_path_buf);
-    if dir.exists() && !dir.join("aggregate.json").is_file() {
-        return Err(SweepError::NotOurs(dir));
+/// rows.json's text: what `serde_json::to_string_pretty` makes of the rows, from each row's
+/// own pretty text (an array indents its elements by two spaces).
+fn rows_json(rows: &[RunRecord]) -> String {
+    if rows.is_empty() {
+        return "[]".into();
     }
-    let io = |path: &Path| {
-        let path = path.to_path_buf();
-        move |source| SweepError::Io { path, source }
-    };
-    crate::staged::write_dir(
-        &dir,
-        |staging| {
-            let write = |name: &str, text: String| {
-                let path = staging.join(name);
-                fs::write(&path, text).map_err(io(&path))
-            };
-            let json = |name: &str, text: serde_json::Result<String>| {
-                write(name, text.map_err(|e| io(&staging.join(name))(std::io::Error::other(e)))? + "\n")
-            };
-            let mut columns: Vec<String> = Vec::new();
-            for r in rows {
-                for (m, _) in metrics(&r.summary) {
-                    if !columns.contains(&m) {
-                        columns.push(m);
-                    }
-                }
+    let items: Vec<String> = rows.iter().map(|r| format!("  {}", r.row.replace('\n', "\n  "))).collect();
+    format!("[\n{}\n]", items.join(",\n"))
+}
+
+/// Write the outputs of a whole sweep into `dir` (beside its state and runs): rows.csv,
+/// rows.json, aggregate.csv, aggregate.json and sweep.toml (the file as given), each durably.
+/// `rows` are every run, in run order; `keys` the grid's keys.
+///
+/// Returns an error if a file cannot be written.
+pub fn write_outputs(dir: &Path, keys: &[String], sweep_text: &str, rows: &[RunRecord]) -> Result<(), SweepError> {
+    let write = |name: &str, text: String| write_durably(&dir.join(name), text.as_bytes());
+    let mut columns: Vec<String> = Vec::new();
+    for r in rows {
+        for (m, _) in &r.metrics {
+            if !columns.contains(m) {
+                columns.push(m.clone());
             }
-            columns.sort();
-            let mut csv = String::from("run,point,seed");
-            for k in &sweep.keys {
-                csv.push(',');
-                csv.push_str(k);
+        }
+    }
+    columns.sort();
+    let mut csv = String::from("run,point,seed");
+    for k in keys {
+        csv.push(',');
+        csv.push_str(k);
+    }
+    for c in &columns {
+        csv.push(',');
+        csv.push_str(c);
+    }
+    csv.push('\n');
+    for r in rows {
+        csv.push_str(&format!("{},{},{}", r.run, r.point, r.seed));
+        for k in keys {
+            csv.push(',');
+            csv.push_str(&r.values.get(k).map(csv_field).unwrap_or_default());
+        }
+        let m: BTreeMap<&String, f64> = r.metrics.iter().map(|(k, v)| (k, *v)).collect();
+        for c in &columns {
+            csv.push(',');
+            if let Some(v) = m.get(c) {
+                csv.push_str(&v.to_string());
             }
-            for c in &columns {
-                csv.push(',');
-                csv.push_str(c);
-            }
-            csv.push('\n');
-            for r in rows {
-                csv.push_str(&format!("{},{},{}", r.run, r.point, r.seed));
-                for k in &sweep.keys {
-                    csv.push(',');
-                    csv.push_str(&r.values.get(k).map(csv_field).unwrap_or_default());
-                }
-                let m: BTreeMap<String, f64> = metrics(&r.summary).into_iter().collect();
-                for c in &columns {
-                    csv.push(',');
-                    if let Some(v) = m.get(c) {
-                        csv.push_str(&v.to_string());
-                    }
-                }
-                csv.push('\n');
-            }
-            write("rows.csv", csv)?;
-            json("rows.json", serde_json::to_string_pretty(rows))?;
-            let points = aggregate_points(rows);
-            let mut agg = String::from("point");
-            for k in &sweep.keys {
+        }
+        csv.push('\n');
+    }
+    write("rows.csv", csv)?;
+    write("rows.json", rows_json(rows) + "\n")?;
+    let points = aggregate_points(rows);
+    let mut agg = String::from("point");
+    for k in keys {
+        agg.push(',');
+        agg.push_str(k);
+    }
+    agg.push_str(",metric,n,mean,std,ci95_low,ci95_high\n");
+    for p in &points {
+        for (m, a) in &p.metrics {
+            agg.push_str(&p.point.to_string());
+            for k in keys {
                 agg.push(',');
-                agg.push_str(k);
+                agg.push_str(&p.values.get(k).map(csv_field).unwrap_or_default());
             }
-            agg.push_str(",metric,n,mean,std,ci95_low,ci95_high\n");
-            for p in &points {
-                for (m, a) in &p.metrics {
-                    agg.push_str(&p.point.to_string());
-                    for k in &sweep.keys {
-                        agg.push(',');
-                        agg.push_str(&p.values.get(k).map(csv_field).unwrap_or_default());
-                    }
-                    agg.push_str(&format!(",{m},{},{},{},{},{}\n", a.n, a.mean, a.std, a.ci95_low, a.ci95_high));
-                }
-            }
-            write("aggregate.csv", agg)?;
-            json("aggregate.json", serde_json::to_string_pretty(&points))?;
-            write("sweep.toml", sweep.text.clone())
-        },
-        |path, source| SweepError::Io { path, source },
-    )?;
-    Ok(dir)
+            agg.push_str(&format!(",{m},{},{},{},{},{}\n", a.n, a.mean, a.std, a.ci95_low, a.ci95_high));
+        }
+    }
+    write("aggregate.csv", agg)?;
+    let json = serde_json::to_string_pretty(&points)
+        .map_err(|e| SweepError::Io { path: dir.join("aggregate.json"), source: std::io::Error::other(e) })?;
+    write("aggregate.json", json + "\n")?;
+    write("sweep.toml", sweep_text.to_string())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rows_json_is_the_pretty_array_of_its_rows() {
+        #[derive(Serialize)]
+        struct Row {
+            a: u32,
+            b: Vec<f64>,
+            c: BTreeMap<String, f64>,
+        }
+        let rows = vec![
+            Row { a: 1, b: vec![0.1, 2.0], c: BTreeMap::from([("x".into(), 1.5)]) },
+            Row { a: 2, b: vec![], c: BTreeMap::new() },
+        ];
+        let records: Vec<RunRecord> = rows
+            .iter()
+            .map(|r| RunRecord {
+                format: String::new(),
+                sweep_hash: String::new(),
+                run: 0,
+                point: 0,
+                seed: 0,
+                values: BTreeMap::new(),
+                metrics: Vec::new(),
+                row: serde_json::to_string_pretty(r).unwrap(),
+            })
+            .collect();
+        assert_eq!(rows_json(&records), serde_json::to_string_pretty(&rows).unwrap());
+        assert_eq!(rows_json(&[]), serde_json::to_string_pretty(&Vec::<Row>::new()).unwrap());
+    }
 
     #[test]
     fn t_quantiles_match_published_tables() {

@@ -266,7 +266,9 @@ fn print_aggregates(points: &[scenarios::sweep::PointAggregate]) {
             .metrics
             .iter()
             .filter(|(m, _)| m.starts_with("ranging_rmse_m."))
-            .map(|(m, a)| format!("{} {:.4} [{:.4}, {:.4}]", &m["ranging_rmse_m.".len()..], a.mean, a.ci95_low, a.ci95_high))
+            .map(|(m, a)| {
+                format!("{} {:.4} [{:.4}, {:.4}]", &m["ranging_rmse_m.".len()..], a.mean, a.ci95_low, a.ci95_high)
+            })
             .collect();
         println!("{}: ranging RMSE m {}", if at.is_empty() { "all".into() } else { at.join(" ") }, cells.join(", "));
     }
@@ -488,7 +490,9 @@ fn run(cli: Cli) -> Result<()> {
             let file = sweep.context("a sweep file is needed")?;
             let shard = match shard {
                 Some(s) => Some(s),
-                None => scenarios::sweep_store::Shard::from_env(|k| std::env::var(k).ok()).map_err(anyhow::Error::msg)?,
+                None => {
+                    scenarios::sweep_store::Shard::from_env(|k| std::env::var(k).ok()).map_err(anyhow::Error::msg)?
+                }
             };
             let sweep = scenarios::sweep::load_sweep(&file, &set)?;
             let overrides: Vec<String> = set.iter().map(|o| o.origin.clone()).collect();

@@ -17,6 +17,7 @@ mod radio;
 mod real_data;
 mod scenario_errors;
 mod sweep;
+mod sweep_shards;
 mod tools;
 #[cfg(feature = "rerun")]
 mod viz;

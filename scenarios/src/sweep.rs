@@ -366,7 +366,8 @@ pub fn run_sweep(
 /// A finished run as stored: its row as rows.json holds it, and its metrics.
 fn record_of(r: &SweepRun, summary: Summary, sweep_hash: &str) -> Result<RunRecord, SweepError> {
     let metrics = metrics(&summary);
-    let row = SweepRow { run: r.index, point: r.point, seed: r.seed, values: r.values.iter().cloned().collect(), summary };
+    let row =
+        SweepRow { run: r.index, point: r.point, seed: r.seed, values: r.values.iter().cloned().collect(), summary };
     let json = serde_json::to_string_pretty(&row)
         .map_err(|e| SweepError::Io { path: PathBuf::from("rows.json"), source: std::io::Error::other(e) })?;
     Ok(RunRecord {

@@ -83,8 +83,10 @@ pub fn merge_into(out: &Path, shards: &[PathBuf]) -> Result<Vec<PointAggregate>,
         |staging| {
             std::fs::create_dir_all(staging.join("runs"))
                 .map_err(|source| SweepError::Io { path: staging.join("runs"), source })?;
-            let json = serde_json::to_string_pretty(&whole)
-                .map_err(|e| SweepError::Io { path: staging.join("sweep-state.json"), source: std::io::Error::other(e) })?;
+            let json = serde_json::to_string_pretty(&whole).map_err(|e| SweepError::Io {
+                path: staging.join("sweep-state.json"),
+                source: std::io::Error::other(e),
+            })?;
             write_durably(&staging.join("sweep-state.json"), (json + "\n").as_bytes())?;
             for r in &records {
                 store(staging, r)?;

@@ -63,7 +63,11 @@ impl Shard {
             let n = match (num("SLURM_ARRAY_TASK_COUNT")?, num("SLURM_ARRAY_TASK_MAX")?) {
                 (Some(c), _) => c,
                 (None, Some(max)) if max >= min => (max - min) / step + 1,
-                _ => return Err("SLURM_ARRAY_TASK_ID is set without SLURM_ARRAY_TASK_COUNT or SLURM_ARRAY_TASK_MAX".into()),
+                _ => {
+                    return Err(
+                        "SLURM_ARRAY_TASK_ID is set without SLURM_ARRAY_TASK_COUNT or SLURM_ARRAY_TASK_MAX".into()
+                    );
+                }
             };
             if id < min || (id - min) % step != 0 {
                 return Err(format!("SLURM_ARRAY_TASK_ID = {id} is not in the array {min}..(step {step})"));
@@ -72,8 +76,11 @@ impl Shard {
             return Shard::parse(&format!("{k}/{n}")).map(Some).map_err(|e| format!("from Slurm's variables: {e}"));
         }
         if let Some(index) = num("JOB_COMPLETION_INDEX")? {
-            let n = num("JOB_COMPLETIONS")?.ok_or("JOB_COMPLETION_INDEX is set without JOB_COMPLETIONS (the job's completions)")?;
-            return Shard::parse(&format!("{}/{n}", index + 1)).map(Some).map_err(|e| format!("from the Job's variables: {e}"));
+            let n = num("JOB_COMPLETIONS")?
+                .ok_or("JOB_COMPLETION_INDEX is set without JOB_COMPLETIONS (the job's completions)")?;
+            return Shard::parse(&format!("{}/{n}", index + 1))
+                .map(Some)
+                .map_err(|e| format!("from the Job's variables: {e}"));
         }
         Ok(None)
     }
@@ -151,7 +158,8 @@ impl SweepState {
     /// What differs between two states of one directory or two shards, for a message.
     pub fn difference(&self, other: &SweepState) -> Option<String> {
         let first_line = |a: &str, b: &str| {
-            let k = a.lines().zip(b.lines()).position(|(x, y)| x != y).unwrap_or(a.lines().count().min(b.lines().count()));
+            let k =
+                a.lines().zip(b.lines()).position(|(x, y)| x != y).unwrap_or(a.lines().count().min(b.lines().count()));
             format!(
                 "line {}: {:?} vs {:?}",
                 k + 1,
@@ -163,7 +171,10 @@ impl SweepState {
             return Some(format!("the sweep file differs ({})", first_line(&self.sweep_text, &other.sweep_text)));
         }
         if self.scenario_text != other.scenario_text {
-            return Some(format!("the scenario file differs ({})", first_line(&self.scenario_text, &other.scenario_text)));
+            return Some(format!(
+                "the scenario file differs ({})",
+                first_line(&self.scenario_text, &other.scenario_text)
+            ));
         }
         if self.overrides != other.overrides {
             return Some(format!("the overrides differ ({:?} vs {:?})", self.overrides, other.overrides));
@@ -292,19 +303,26 @@ pub fn open(dir: &Path, state: &SweepState) -> Result<BTreeMap<usize, RunRecord>
 pub fn read_state(dir: &Path) -> Result<SweepState, SweepError> {
     let path = dir.join("sweep-state.json");
     let text = fs::read_to_string(&path).map_err(|_| SweepError::NotOurs(dir.to_path_buf()))?;
-    let s: SweepState = serde_json::from_str(&text).map_err(|e| SweepError::Corrupt { path: path.clone(), why: e.to_string() })?;
+    let s: SweepState =
+        serde_json::from_str(&text).map_err(|e| SweepError::Corrupt { path: path.clone(), why: e.to_string() })?;
     if s.format != STATE_FORMAT || s.format_version != 1 {
-        return Err(SweepError::Corrupt { path, why: format!("format {} v{} is not {STATE_FORMAT} v1", s.format, s.format_version) });
+        return Err(SweepError::Corrupt {
+            path,
+            why: format!("format {} v{} is not {STATE_FORMAT} v1", s.format, s.format_version),
+        });
     }
     Ok(s)
 }
 
 fn read_run(path: &Path) -> Result<RunRecord, SweepError> {
     let text = fs::read_to_string(path).map_err(io(path))?;
-    let r: RunRecord =
-        serde_json::from_str(&text).map_err(|e| SweepError::Corrupt { path: path.to_path_buf(), why: e.to_string() })?;
+    let r: RunRecord = serde_json::from_str(&text)
+        .map_err(|e| SweepError::Corrupt { path: path.to_path_buf(), why: e.to_string() })?;
     if r.format != RUN_FORMAT {
-        return Err(SweepError::Corrupt { path: path.to_path_buf(), why: format!("format {} is not {RUN_FORMAT}", r.format) });
+        return Err(SweepError::Corrupt {
+            path: path.to_path_buf(),
+            why: format!("format {} is not {RUN_FORMAT}", r.format),
+        });
     }
     Ok(r)
 }
@@ -386,10 +404,18 @@ mod tests {
             move |name: &str| pairs.iter().find(|(k, _)| *k == name).map(|(_, v)| v.to_string())
         };
         // `sbatch --array=0-7`: task 3 of 8 is shard 4/8.
-        let s = Shard::from_env(env(&[("SLURM_ARRAY_TASK_ID", "3"), ("SLURM_ARRAY_TASK_MIN", "0"), ("SLURM_ARRAY_TASK_COUNT", "8")]));
+        let s = Shard::from_env(env(&[
+            ("SLURM_ARRAY_TASK_ID", "3"),
+            ("SLURM_ARRAY_TASK_MIN", "0"),
+            ("SLURM_ARRAY_TASK_COUNT", "8"),
+        ]));
         assert_eq!(s, Ok(Some(Shard { k: 4, n: 8 })));
         // `--array=1-5` with MAX only; `--array=0-10:5` (0, 5, 10) with a step.
-        let s = Shard::from_env(env(&[("SLURM_ARRAY_TASK_ID", "5"), ("SLURM_ARRAY_TASK_MIN", "1"), ("SLURM_ARRAY_TASK_MAX", "5")]));
+        let s = Shard::from_env(env(&[
+            ("SLURM_ARRAY_TASK_ID", "5"),
+            ("SLURM_ARRAY_TASK_MIN", "1"),
+            ("SLURM_ARRAY_TASK_MAX", "5"),
+        ]));
         assert_eq!(s, Ok(Some(Shard { k: 5, n: 5 })));
         let s = Shard::from_env(env(&[
             ("SLURM_ARRAY_TASK_ID", "10"),
@@ -401,7 +427,11 @@ mod tests {
         let s = Shard::from_env(env(&[("JOB_COMPLETION_INDEX", "0"), ("JOB_COMPLETIONS", "4")]));
         assert_eq!(s, Ok(Some(Shard { k: 1, n: 4 })));
         assert_eq!(Shard::from_env(env(&[])), Ok(None));
-        assert!(Shard::from_env(env(&[("SLURM_ARRAY_TASK_ID", "3")])).unwrap_err().contains("without SLURM_ARRAY_TASK_COUNT"));
+        assert!(
+            Shard::from_env(env(&[("SLURM_ARRAY_TASK_ID", "3")]))
+                .unwrap_err()
+                .contains("without SLURM_ARRAY_TASK_COUNT")
+        );
         assert!(Shard::from_env(env(&[("JOB_COMPLETION_INDEX", "2")])).unwrap_err().contains("JOB_COMPLETIONS"));
     }
 

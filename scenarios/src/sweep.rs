@@ -40,28 +40,9 @@ pub enum SweepError {
         /// The cause.
         source: std::io::Error,
     },
-    #[error("{0}: exists and is not a catoa sweep directory (no sweep-state.json); refusing to use it")]
-    /// The output path holds something else.
-    NotOurs(PathBuf),
-    #[error("{dir}: holds another sweep, refusing to resume it: {difference}")]
-    /// Resuming into a directory of another sweep (file, scenario, overrides, version, shard).
-    Changed {
-        /// The directory.
-        dir: PathBuf,
-        /// What differs.
-        difference: String,
-    },
-    #[error("{path}: not a sweep file of this catoa: {why}")]
-    /// A state or run file that does not parse.
-    Corrupt {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        why: String,
-    },
-    #[error("merge: {0}")]
-    /// Shards that do not make one whole sweep.
-    Merge(String),
+    #[error(transparent)]
+    /// The sweep directory cannot be used (another sweep, a shard problem, a bad file).
+    Store(#[from] crate::sweep_store::StoreError),
 }
 
 /// The sweep file as written.
@@ -452,7 +433,8 @@ fn rows_json(rows: &[RunRecord]) -> String {
 ///
 /// Returns an error if a file cannot be written.
 pub fn write_outputs(dir: &Path, keys: &[String], sweep_text: &str, rows: &[RunRecord]) -> Result<(), SweepError> {
-    let write = |name: &str, text: String| write_durably(&dir.join(name), text.as_bytes());
+    let write =
+        |name: &str, text: String| -> Result<(), SweepError> { Ok(write_durably(&dir.join(name), text.as_bytes())?) };
     let mut columns: Vec<String> = Vec::new();
     for r in rows {
         for (m, _) in &r.metrics {

@@ -3,7 +3,7 @@
 //! every run is there; merge shard directories into the directory the unsharded sweep writes.
 
 use crate::sweep::{PointAggregate, Sweep, SweepError, aggregate_points, run_sweep, write_outputs};
-use crate::sweep_store::{RunRecord, Shard, SweepState, gather, open, store, write_durably};
+use crate::sweep_store::{RunRecord, Shard, SweepIdentity, SweepState, gather, open, store, write_durably};
 use std::path::{Path, PathBuf};
 
 /// What a sweep command did.
@@ -47,13 +47,21 @@ pub fn run_into(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<SweepOutcome, SweepError> {
     let shard = shard.filter(|s| s.n > 1);
-    let state = SweepState::of(sweep, overrides, shard);
+    let identity = SweepIdentity {
+        name: &sweep.name,
+        runs: sweep.runs.len(),
+        keys: &sweep.keys,
+        sweep_text: &sweep.text,
+        scenario_text: &sweep.scenario_text,
+        overrides,
+    };
+    let state = SweepState::new(identity, shard);
     let done = open(dir, &state)?;
     let share: Vec<usize> = (0..sweep.runs.len()).filter(|&k| shard.is_none_or(|s| s.takes(k))).collect();
     let todo: Vec<usize> = share.iter().copied().filter(|k| !done.contains_key(k)).collect();
     let already_done = share.len() - todo.len();
     started(share.len(), already_done);
-    run_sweep(sweep, &state.sweep_hash, &todo, &|record| store(dir, &record), progress)?;
+    run_sweep(sweep, &state.sweep_hash, &todo, &|record| Ok(store(dir, &record)?), progress)?;
     let aggregates = match shard {
         Some(_) => None,
         None => {
@@ -75,7 +83,7 @@ pub fn run_into(
 pub fn merge_into(out: &Path, shards: &[PathBuf]) -> Result<Vec<PointAggregate>, SweepError> {
     let (state, records) = gather(shards)?;
     if out.exists() && !out.join("sweep-state.json").is_file() {
-        return Err(SweepError::NotOurs(out.to_path_buf()));
+        return Err(crate::sweep_store::StoreError::NotOurs(out.to_path_buf()).into());
     }
     let whole = SweepState { shard: None, ..state };
     crate::staged::write_dir(

@@ -7,12 +7,46 @@
 //! overrides and catoa's version); `DIR/runs/run-NNNNNN.json` holds one finished run. A run
 //! file is written to a hidden temporary, fsync'd and renamed, so it is whole or absent.
 
-use crate::sweep::{Sweep, SweepError};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+
+/// Why a sweep directory cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    #[error("{path}")]
+    /// A file could not be read or written.
+    Io {
+        /// The path.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    #[error("{0}: exists and is not a catoa sweep directory (no sweep-state.json); refusing to use it")]
+    /// The output path holds something else.
+    NotOurs(PathBuf),
+    #[error("{dir}: holds another sweep, refusing to resume it: {difference}")]
+    /// Resuming into a directory of another sweep (file, scenario, overrides, version, shard).
+    Changed {
+        /// The directory.
+        dir: PathBuf,
+        /// What differs.
+        difference: String,
+    },
+    #[error("{path}: not a sweep file of this catoa: {why}")]
+    /// A state or run file that does not parse.
+    Corrupt {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        why: String,
+    },
+    #[error("merge: {0}")]
+    /// Shards that do not make one whole sweep.
+    Merge(String),
+}
 
 /// The `format` of a run file.
 pub const RUN_FORMAT: &str = "catoa-sweep-run";
@@ -97,6 +131,23 @@ impl std::fmt::Display for Shard {
     }
 }
 
+/// What a sweep is, for its state.
+#[derive(Clone, Copy, Debug)]
+pub struct SweepIdentity<'a> {
+    /// Its name.
+    pub name: &'a str,
+    /// Runs in the whole sweep.
+    pub runs: usize,
+    /// The grid's keys.
+    pub keys: &'a [String],
+    /// The sweep file's text.
+    pub sweep_text: &'a str,
+    /// The scenario file's text.
+    pub scenario_text: &'a str,
+    /// The overrides as written.
+    pub overrides: &'a [String],
+}
+
 /// What makes two sweep directories the same sweep.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct SweepState {
@@ -135,22 +186,24 @@ fn fnv1a(parts: &[&[u8]]) -> u64 {
 }
 
 impl SweepState {
-    /// The state of `sweep` as loaded with `overrides` (as written), for `shard`.
-    pub fn of(sweep: &Sweep, overrides: &[String], shard: Option<Shard>) -> Self {
+    /// The state of a sweep: its name, run count, grid keys, the texts of the sweep and
+    /// scenario files, the overrides as written, and the shard.
+    pub fn new(identity: SweepIdentity<'_>, shard: Option<Shard>) -> Self {
         let version = env!("CARGO_PKG_VERSION").to_string();
-        let mut parts: Vec<&[u8]> = vec![sweep.text.as_bytes(), sweep.scenario_text.as_bytes(), version.as_bytes()];
-        parts.extend(overrides.iter().map(|o| o.as_bytes()));
+        let i = identity;
+        let mut parts: Vec<&[u8]> = vec![i.sweep_text.as_bytes(), i.scenario_text.as_bytes(), version.as_bytes()];
+        parts.extend(i.overrides.iter().map(|o| o.as_bytes()));
         SweepState {
             format: STATE_FORMAT.into(),
             format_version: 1,
             sweep_hash: format!("{:016x}", fnv1a(&parts)),
-            name: sweep.name.clone(),
+            name: i.name.to_string(),
             catoa_version: version,
-            overrides: overrides.to_vec(),
-            runs: sweep.runs.len(),
-            keys: sweep.keys.clone(),
-            sweep_text: sweep.text.clone(),
-            scenario_text: sweep.scenario_text.clone(),
+            overrides: i.overrides.to_vec(),
+            runs: i.runs,
+            keys: i.keys.to_vec(),
+            sweep_text: i.sweep_text.to_string(),
+            scenario_text: i.scenario_text.to_string(),
             shard: shard.map(|s| s.to_string()),
         }
     }
@@ -207,15 +260,15 @@ pub struct RunRecord {
     pub row: String,
 }
 
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SweepError + '_ {
-    move |source| SweepError::Io { path: path.to_path_buf(), source }
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> StoreError + '_ {
+    move |source| StoreError::Io { path: path.to_path_buf(), source }
 }
 
 /// Write `bytes` to `path` durably: a hidden temporary beside it, fsync'd, renamed, and the
 /// directory fsync'd, so `path` is either whole or absent whenever the process dies.
 ///
 /// Returns an error if any step fails.
-pub fn write_durably(path: &Path, bytes: &[u8]) -> Result<(), SweepError> {
+pub fn write_durably(path: &Path, bytes: &[u8]) -> Result<(), StoreError> {
     let dir = path.parent().unwrap_or(Path::new("."));
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let tmp = dir.join(format!(".{name}.partial"));
@@ -236,7 +289,7 @@ pub fn run_path(dir: &Path, index: usize) -> PathBuf {
 /// Store a finished run.
 ///
 /// Returns an error if it cannot be written.
-pub fn store(dir: &Path, record: &RunRecord) -> Result<(), SweepError> {
+pub fn store(dir: &Path, record: &RunRecord) -> Result<(), StoreError> {
     let json = serde_json::to_string_pretty(record).map_err(|e| io(dir)(std::io::Error::other(e)))?;
     write_durably(&run_path(dir, record.run), (json + "\n").as_bytes())
 }
@@ -247,18 +300,18 @@ pub fn store(dir: &Path, record: &RunRecord) -> Result<(), SweepError> {
 ///
 /// Returns an error if `dir` exists and is not a sweep directory, holds another sweep or
 /// shard (naming the difference), or a run file cannot be read.
-pub fn open(dir: &Path, state: &SweepState) -> Result<BTreeMap<usize, RunRecord>, SweepError> {
+pub fn open(dir: &Path, state: &SweepState) -> Result<BTreeMap<usize, RunRecord>, StoreError> {
     let state_file = dir.join("sweep-state.json");
     if dir.exists() {
         if !state_file.is_file() {
-            return Err(SweepError::NotOurs(dir.to_path_buf()));
+            return Err(StoreError::NotOurs(dir.to_path_buf()));
         }
         let found = read_state(dir)?;
         if let Some(d) = found.difference(state) {
-            return Err(SweepError::Changed { dir: dir.to_path_buf(), difference: d });
+            return Err(StoreError::Changed { dir: dir.to_path_buf(), difference: d });
         }
         if found.shard != state.shard {
-            return Err(SweepError::Changed {
+            return Err(StoreError::Changed {
                 dir: dir.to_path_buf(),
                 difference: format!(
                     "it holds shard {} and this is shard {}",
@@ -287,7 +340,7 @@ pub fn open(dir: &Path, state: &SweepState) -> Result<BTreeMap<usize, RunRecord>
         }
         let r = read_run(&p)?;
         if r.sweep_hash != state.sweep_hash || r.run >= state.runs {
-            return Err(SweepError::Changed {
+            return Err(StoreError::Changed {
                 dir: dir.to_path_buf(),
                 difference: format!("{} belongs to another sweep", p.display()),
             });
@@ -300,13 +353,13 @@ pub fn open(dir: &Path, state: &SweepState) -> Result<BTreeMap<usize, RunRecord>
 /// Read a directory's state file.
 ///
 /// Returns an error if it is missing or not a sweep state.
-pub fn read_state(dir: &Path) -> Result<SweepState, SweepError> {
+pub fn read_state(dir: &Path) -> Result<SweepState, StoreError> {
     let path = dir.join("sweep-state.json");
-    let text = fs::read_to_string(&path).map_err(|_| SweepError::NotOurs(dir.to_path_buf()))?;
+    let text = fs::read_to_string(&path).map_err(|_| StoreError::NotOurs(dir.to_path_buf()))?;
     let s: SweepState =
-        serde_json::from_str(&text).map_err(|e| SweepError::Corrupt { path: path.clone(), why: e.to_string() })?;
+        serde_json::from_str(&text).map_err(|e| StoreError::Corrupt { path: path.clone(), why: e.to_string() })?;
     if s.format != STATE_FORMAT || s.format_version != 1 {
-        return Err(SweepError::Corrupt {
+        return Err(StoreError::Corrupt {
             path,
             why: format!("format {} v{} is not {STATE_FORMAT} v1", s.format, s.format_version),
         });
@@ -314,12 +367,12 @@ pub fn read_state(dir: &Path) -> Result<SweepState, SweepError> {
     Ok(s)
 }
 
-fn read_run(path: &Path) -> Result<RunRecord, SweepError> {
+fn read_run(path: &Path) -> Result<RunRecord, StoreError> {
     let text = fs::read_to_string(path).map_err(io(path))?;
     let r: RunRecord = serde_json::from_str(&text)
-        .map_err(|e| SweepError::Corrupt { path: path.to_path_buf(), why: e.to_string() })?;
+        .map_err(|e| StoreError::Corrupt { path: path.to_path_buf(), why: e.to_string() })?;
     if r.format != RUN_FORMAT {
-        return Err(SweepError::Corrupt {
+        return Err(StoreError::Corrupt {
             path: path.to_path_buf(),
             why: format!("format {} is not {RUN_FORMAT}", r.format),
         });
@@ -332,9 +385,9 @@ fn read_run(path: &Path) -> Result<RunRecord, SweepError> {
 /// Returns an error naming the directory if one is not a sweep directory or holds another
 /// sweep (naming the difference), or naming the run indices missing from all shards or
 /// present in two.
-pub fn gather(shards: &[PathBuf]) -> Result<(SweepState, Vec<RunRecord>), SweepError> {
+pub fn gather(shards: &[PathBuf]) -> Result<(SweepState, Vec<RunRecord>), StoreError> {
     let Some(first) = shards.first() else {
-        return Err(SweepError::Merge("no shard directory given".into()));
+        return Err(StoreError::Merge("no shard directory given".into()));
     };
     let state = read_state(first)?;
     let mut all: BTreeMap<usize, (RunRecord, PathBuf)> = BTreeMap::new();
@@ -342,7 +395,7 @@ pub fn gather(shards: &[PathBuf]) -> Result<(SweepState, Vec<RunRecord>), SweepE
     for dir in shards {
         let s = read_state(dir)?;
         if let Some(d) = s.difference(&state) {
-            return Err(SweepError::Merge(format!("{} is another sweep than {}: {d}", dir.display(), first.display())));
+            return Err(StoreError::Merge(format!("{} is another sweep than {}: {d}", dir.display(), first.display())));
         }
         for (k, r) in open(dir, &s)? {
             if let Some((_, other)) = all.get(&k) {
@@ -353,11 +406,11 @@ pub fn gather(shards: &[PathBuf]) -> Result<(SweepState, Vec<RunRecord>), SweepE
         }
     }
     if !twice.is_empty() {
-        return Err(SweepError::Merge(format!("runs given twice: {}", twice.join("; "))));
+        return Err(StoreError::Merge(format!("runs given twice: {}", twice.join("; "))));
     }
     let missing: Vec<usize> = (0..state.runs).filter(|k| !all.contains_key(k)).collect();
     if !missing.is_empty() {
-        return Err(SweepError::Merge(format!(
+        return Err(StoreError::Merge(format!(
             "{} of {} runs are in no shard: {} (is a shard missing or unfinished?)",
             missing.len(),
             state.runs,

@@ -106,3 +106,33 @@ fn adding_a_node_does_not_shift_other_streams() {
         assert_eq!(ra.world.reference_in_world(k, t), rb.world.reference_in_world(k, t), "node {k} position");
     }
 }
+
+/// A swarm large enough that each emission's receptions run on rayon (24 nodes × 4 antennas:
+/// 92 receptions per frame): the trace and summary are the same bytes at 1, 2 and 3 threads,
+/// 1 being the one-at-a-time path.
+#[test]
+fn a_swarm_s_parallel_receptions_give_the_same_bytes_at_1_2_and_3_threads() {
+    let dir = scratch_dir("determinism-swarm");
+    let run = |out: &Path, threads: &str| {
+        let r = catoa()
+            .arg("run")
+            .arg(scenario_path("scenarios/dw1000-smnr.toml"))
+            .args(["--set", "nodes.count=24", "--set", "periods=6", "--set", "radio.cir=\"window\""])
+            .args(["--set", "nodes.placement={kind=\"random_box\", min_m=[0.0,0.0,0.5], max_m=[40.0,30.0,2.0]}"])
+            .arg("--out")
+            .arg(out)
+            .env("RAYON_NUM_THREADS", threads)
+            .output()
+            .unwrap();
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    };
+    for t in ["1", "2", "3"] {
+        run(&dir.join(t), t);
+    }
+    for name in ["summary.json", "trace.csv"] {
+        let one = std::fs::read(dir.join("1").join(name)).unwrap();
+        for t in ["2", "3"] {
+            assert!(one == std::fs::read(dir.join(t).join(name)).unwrap(), "{name} differs between 1 and {t} threads");
+        }
+    }
+}

@@ -225,11 +225,8 @@ pub struct Dw1000Radio {
     streams: RngStreams,
     pulse: Pulse,
     links: HashMap<(NodeId, usize, NodeId, usize), Link>,
-    /// Scratch: the accumulator and its magnitudes, noisy and noise-free.
-    taps: Vec<Complex64>,
-    clean: Vec<Complex64>,
-    mag: Vec<f64>,
-    clean_mag: Vec<f64>,
+    /// Scratch of the receptions made one at a time.
+    scratch: Scratch,
     /// Lead of the detector at the reference level, taps (see `lde_reference_level_dbm`).
     reference_lead_taps: f64,
     /// Captures of one link's CIR, when asked for.
@@ -237,6 +234,28 @@ pub struct Dw1000Radio {
     /// Each node's antenna patterns.
     patterns: Vec<Vec<AntennaPattern>>,
 }
+
+/// One reception's working memory: the accumulator and its magnitudes, noisy and noise-free.
+/// Each reception overwrites the part it renders and reads only that part, so a reception's
+/// result does not depend on which scratch it ran in.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Scratch {
+    taps: Vec<Complex64>,
+    clean: Vec<Complex64>,
+    mag: Vec<f64>,
+    clean_mag: Vec<f64>,
+}
+
+impl Scratch {
+    fn new(taps: usize) -> Self {
+        let zero = Complex64::new(0.0, 0.0);
+        Scratch { taps: vec![zero; taps], clean: vec![zero; taps], mag: vec![0.0; taps], clean_mag: vec![0.0; taps] }
+    }
+}
+
+/// Receptions of one emission at least this many go to rayon; fewer run on the caller's
+/// thread (a task costs more than a small swarm's reception).
+const PARALLEL_RECEPTIONS: usize = 16;
 
 fn db_to_power(db: f64) -> f64 {
     10f64.powf(db / 10.0)
@@ -273,17 +292,14 @@ impl Dw1000Radio {
             .enumerate()
             .map(|(node, hw)| (0..hw.rx_delay_s.len()).map(|a| cfg.pattern.draw(&streams, node, a)).collect())
             .collect();
-        let zero = Complex64::new(0.0, 0.0);
+
         Dw1000Radio {
             cfg,
             hardware,
             streams,
             pulse,
             links: HashMap::new(),
-            taps: vec![zero; taps],
-            clean: vec![zero; taps],
-            mag: vec![0.0; taps],
-            clean_mag: vec![0.0; taps],
+            scratch: Scratch::new(taps),
             reference_lead_taps,
             cir_probe: None,
             patterns,
@@ -476,7 +492,35 @@ impl Radio for Dw1000Radio {
         receiver: NodeId,
         antenna: usize,
     ) -> Reception<Option<RxDiagnostics>> {
-        self.reception(world, e, receiver, antenna)
+        self.prepare(world, e, receiver, antenna);
+        let mut s = std::mem::take(&mut self.scratch);
+        let r = self.reception(world, e, receiver, antenna, &mut s);
+        self.scratch = s;
+        r
+    }
+
+    /// Every target's reception of `e`: the links brought up to date in target order, then
+    /// the receptions, on rayon when there are many. Each draws from its own stream and they
+    /// are returned in target order, so the result does not depend on the thread count.
+    fn receive_all(
+        &mut self,
+        world: &World,
+        e: &Emission,
+        targets: &[(NodeId, usize)],
+    ) -> Vec<Reception<Option<RxDiagnostics>>> {
+        for &(receiver, antenna) in targets {
+            self.prepare(world, e, receiver, antenna);
+        }
+        if targets.len() < PARALLEL_RECEPTIONS || rayon::current_num_threads() < 2 {
+            let mut s = std::mem::take(&mut self.scratch);
+            let out = targets.iter().map(|&(r, a)| self.reception(world, e, r, a, &mut s)).collect();
+            self.scratch = s;
+            return out;
+        }
+        use rayon::prelude::*;
+        let taps = self.cfg.prf.taps();
+        let this = &*self;
+        targets.par_iter().map_init(|| Scratch::new(taps), |s, &(r, a)| this.reception(world, e, r, a, s)).collect()
     }
 }
 
@@ -521,6 +565,24 @@ impl Radio for AnyRadio {
                 Reception { arrival: rx.arrival, rx_device_ticks: rx.rx_device_ticks, diagnostics: None }
             }
             AnyRadio::Dw1000(r) => r.receive(world, e, receiver, antenna),
+        }
+    }
+
+    fn receive_all(
+        &mut self,
+        world: &World,
+        e: &Emission,
+        targets: &[(NodeId, usize)],
+    ) -> Vec<Reception<Option<RxDiagnostics>>> {
+        match self {
+            AnyRadio::Ideal(r) => targets
+                .iter()
+                .map(|&(receiver, antenna)| {
+                    let rx = r.receive(world, e, receiver, antenna);
+                    Reception { arrival: rx.arrival, rx_device_ticks: rx.rx_device_ticks, diagnostics: None }
+                })
+                .collect(),
+            AnyRadio::Dw1000(r) => r.receive_all(world, e, targets),
         }
     }
 }

@@ -169,6 +169,7 @@ pub fn run<R: Radio + ?Sized>(
     let mut queue: EventQueue<Event> = EventQueue::with_capacity(4 * n * n + 16);
     let mut stats = RunStats::default();
     let mut scratch: Vec<RxRecord<R::Diagnostics>> = Vec::with_capacity(n * 4);
+    let mut targets: Vec<(NodeId, usize)> = Vec::with_capacity(n * 4);
     // Frames each node has sent this period, for `Emission::sender_seq`.
     let mut sent_this_period = vec![0u32; n];
     let mut next_frame_id = 0u64;
@@ -261,12 +262,16 @@ pub fn run<R: Radio + ?Sized>(
                 sent_this_period[sender] += 1;
                 let emission = Emission { frame_id: frame.id, period: p, sender, sender_seq, tx };
                 scratch.clear();
+                targets.clear();
                 for (receiver, node) in world.nodes.iter().enumerate() {
-                    if receiver == sender {
-                        continue;
+                    if receiver != sender {
+                        targets.extend((0..node.antennas_in_body.len()).map(|antenna| (receiver, antenna)));
                     }
-                    for antenna in 0..node.antennas_in_body.len() {
-                        let rx = radio.receive(world, &emission, receiver, antenna);
+                }
+                let receptions = radio.receive_all(world, &emission, &targets);
+                for (&(receiver, antenna), rx) in targets.iter().zip(receptions) {
+                    let node = &world.nodes[receiver];
+                    {
                         let rx_ticks = rx.rx_device_ticks;
                         stats.receptions += 1;
                         if rx.arrival < plan.emission {

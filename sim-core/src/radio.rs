@@ -78,6 +78,18 @@ pub trait Radio {
         antenna: usize,
     ) -> Reception<Self::Diagnostics>;
 
+    /// Every target's (receiver, antenna) reception of `emission`, in target order. The
+    /// default receives them one by one; a radio may compute them in parallel, provided the
+    /// result is the same whatever the thread count.
+    fn receive_all(
+        &mut self,
+        world: &World,
+        emission: &Emission,
+        targets: &[(NodeId, usize)],
+    ) -> Vec<Reception<Self::Diagnostics>> {
+        targets.iter().map(|&(receiver, antenna)| self.receive(world, emission, receiver, antenna)).collect()
+    }
+
     /// Number of bits of the device counter as seen in frames (40 on the DW1000).
     fn timestamp_bits(&self) -> u32 {
         40

@@ -6,7 +6,7 @@
 use super::db_to_power;
 use super::{
     Dw1000Radio, FIRST_PATH_BASE_TAP, NOISE_GUARD_TAPS, POWER_AFTER, POWER_BEFORE, PROFILE_LEAD, RxDiagnostics,
-    RxTruth, WINDOW_AFTER, WINDOW_BEFORE,
+    RxTruth, Scratch, WINDOW_AFTER, WINDOW_BEFORE,
 };
 use crate::channel::path_loss_db;
 use crate::clock::FineTime;
@@ -56,19 +56,28 @@ fn link_id(tx: (NodeId, usize), rx: (NodeId, usize)) -> (NodeId, usize, NodeId, 
 
 impl Dw1000Radio {
     /// The whole reception of emission `e` on `receiver`'s `antenna`.
+    /// Bring the link `e` travels to `receiver`'s `antenna` up to date (its realisation is
+    /// drawn from the link's own streams, so the order of preparation does not matter).
+    pub(super) fn prepare(&mut self, world: &World, e: &Emission, receiver: NodeId, antenna: usize) {
+        let arrival = arrival_time(world, e, receiver, antenna);
+        self.link(world, (e.sender, e.tx.antenna), (receiver, antenna), arrival.t);
+    }
+
+    /// The whole reception, on a prepared link, in scratch `s`.
     pub(super) fn reception(
-        &mut self,
+        &self,
         world: &World,
         e: &Emission,
         receiver: NodeId,
         antenna: usize,
+        s: &mut Scratch,
     ) -> Reception<Option<RxDiagnostics>> {
         let budget = self.link_budget(world, e, receiver, antenna);
         let mut rng = self.streams.stream(&key!("rx", e.period, e.sender, e.sender_seq, receiver, antenna));
         let id = link_id((e.sender, e.tx.antenna), (receiver, antenna));
-        let cir = self.accumulate(id, &budget, &mut rng);
-        let (std_noise, max_noise) = self.noise_statistics(budget.sigma, &mut rng);
-        let (detection, clean_detection) = self.detect(e, receiver, antenna, &cir, std_noise, max_noise, &budget);
+        let cir = self.accumulate(id, &budget, &mut rng, s);
+        let (std_noise, max_noise) = self.noise_statistics(budget.sigma, &mut rng, s);
+        let (detection, clean_detection) = self.detect(e, receiver, antenna, &cir, std_noise, max_noise, &budget, s);
         let hw = &self.hardware[receiver];
         let rays = &self.links[&id].realization.rays;
         // First-path SNR: the direct ray's accumulated energy against the per-tap noise.
@@ -98,7 +107,7 @@ impl Dw1000Radio {
             };
             return Reception { arrival: budget.arrival.t, rx_device_ticks: None, diagnostics: Some(diag) };
         };
-        let registers = self.registers(id, &det, &cir, std_noise, max_noise, &budget, &mut rng);
+        let registers = self.registers(id, &det, &cir, std_noise, max_noise, &budget, &mut rng, s);
         let error_s = self.timestamp_error_s(&registers, clean_detection, fp_snr, &budget, &mut truth, &mut rng)
             + truth.agc_delay_s;
         let hw = &self.hardware[receiver];
@@ -132,11 +141,11 @@ impl Dw1000Radio {
 
     /// Path loss, shadowing and gains to the received level; the accumulated amplitude and
     /// noise; where the first path lands on the receiver's tap grid (64 ticks per tap).
-    fn link_budget(&mut self, world: &World, e: &Emission, receiver: NodeId, antenna: usize) -> Budget {
+    fn link_budget(&self, world: &World, e: &Emission, receiver: NodeId, antenna: usize) -> Budget {
         let arrival = arrival_time(world, e, receiver, antenna);
         let distance_m = (world.antenna_in_world(receiver, antenna, arrival.t) - e.tx.antenna_in_world).norm();
         let (los, shadowing_db, pattern_gain_db, pattern_delay_s, input_energy_ratio) = {
-            let link = self.link(world, (e.sender, e.tx.antenna), (receiver, antenna), arrival.t);
+            let link = &self.links[&link_id((e.sender, e.tx.antenna), (receiver, antenna))];
             (link.los, link.shadowing_db, link.pattern_gain_db, link.pattern_delay_s, link.input_energy_ratio)
         };
         let params = if los { self.cfg.los } else { self.cfg.nlos };
@@ -157,8 +166,8 @@ impl Dw1000Radio {
 
     /// Render the link's rays into the accumulator (saturating), add the accumulated noise and
     /// quantise; keep the clean and noisy magnitudes.
-    fn accumulate(&mut self, id: (NodeId, usize, NodeId, usize), b: &Budget, rng: &mut Rng) -> Cir {
-        let n_taps = self.taps.len();
+    fn accumulate(&self, id: (NodeId, usize, NodeId, usize), b: &Budget, rng: &mut Rng, s: &mut Scratch) -> Cir {
+        let n_taps = s.taps.len();
         let rays = &self.links[&id].realization.rays;
         let first_ray_taps = rays.first().map_or(0.0, |r| r.delay_ns / (TAP_S * 1e9));
         let (noisy, end) = match self.cfg.cir {
@@ -170,27 +179,27 @@ impl Dw1000Radio {
             }
         };
         let start = noisy.start;
-        self.clean[start..end].fill(Complex64::new(0.0, 0.0));
-        render(&mut self.clean, rays, &self.pulse, b.fp_true, b.amplitude, end);
+        s.clean[start..end].fill(Complex64::new(0.0, 0.0));
+        render(&mut s.clean, rays, &self.pulse, b.fp_true, b.amplitude, end);
         for k in start..end {
-            self.clean[k] = saturate(self.clean[k]);
-            self.taps[k] = self.clean[k];
+            s.clean[k] = saturate(s.clean[k]);
+            s.taps[k] = s.clean[k];
         }
-        add_noise_and_quantise(&mut self.taps, noisy, b.sigma, rng);
+        add_noise_and_quantise(&mut s.taps, noisy, b.sigma, rng);
         for k in start..end {
-            self.mag[k] = magnitude(self.taps[k]);
-            self.clean_mag[k] = magnitude(self.clean[k]);
+            s.mag[k] = magnitude(s.taps[k]);
+            s.clean_mag[k] = magnitude(s.clean[k]);
         }
         Cir { start, end }
     }
 
     /// STD_NOISE and MAX_NOISE over the taps before the first path: measured on the full CIR,
     /// drawn from their exact distributions in window mode.
-    fn noise_statistics(&self, sigma: f64, rng: &mut Rng) -> (f64, f64) {
+    fn noise_statistics(&self, sigma: f64, rng: &mut Rng, s: &Scratch) -> (f64, f64) {
         let noise_end = noise_end();
         match self.cfg.cir {
             CirMode::Full => {
-                let w = &self.mag[..noise_end];
+                let w = &s.mag[..noise_end];
                 let var = w.iter().map(|m| m * m).sum::<f64>() / w.len() as f64;
                 (var.sqrt(), w.iter().copied().fold(0.0, f64::max))
             }
@@ -218,13 +227,14 @@ impl Dw1000Radio {
         std_noise: f64,
         max_noise: f64,
         b: &Budget,
+        s: &Scratch,
     ) -> (Option<Detection>, Option<Detection>) {
         let ntm = self.cfg.lde.ntm + self.hardware[receiver].ntm_offset[antenna];
         let lde = LdeParams { ntm, ..self.cfg.lde };
         let threshold = lde.threshold(std_noise, max_noise);
         let search = (noise_end().max(cir.start))..cir.end;
-        let detection = lde.detect(&self.mag, search.clone(), threshold);
-        let clean_detection = lde.detect(&self.clean_mag, search, threshold);
+        let detection = lde.detect(&s.mag, search.clone(), threshold);
+        let clean_detection = lde.detect(&s.clean_mag, search, threshold);
         if let Some(probe) = self.cir_probe.as_ref().filter(|p| p.matches(e.sender, receiver, antenna)) {
             probe.push(crate::cir_probe::CapturedCir {
                 period: e.period,
@@ -232,7 +242,7 @@ impl Dw1000Radio {
                 rx: receiver,
                 rx_antenna: antenna,
                 first_tap: cir.start,
-                magnitude: self.mag[cir.start..cir.end].to_vec(),
+                magnitude: s.mag[cir.start..cir.end].to_vec(),
                 detected_first_path_tap: detection.as_ref().map(|d| d.fp_index),
                 true_first_path_tap: b.fp_true,
                 threshold,
@@ -254,13 +264,14 @@ impl Dw1000Radio {
         max_noise: f64,
         b: &Budget,
         rng: &mut Rng,
+        s: &Scratch,
     ) -> Registers {
-        let n_taps = self.taps.len();
+        let n_taps = s.taps.len();
         let fp_index = (det.fp_index * 64.0).round().clamp(0.0, u16::MAX as f64) as u16;
         let floor = (fp_index as f64 / 64.0).floor() as usize;
         let p0 = floor.saturating_sub(POWER_BEFORE);
         let p1 = (floor + POWER_AFTER).min(n_taps);
-        let mut power: f64 = (p0.max(cir.start)..p1.min(cir.end)).map(|k| self.taps[k].norm_sqr()).sum();
+        let mut power: f64 = (p0.max(cir.start)..p1.min(cir.end)).map(|k| s.taps[k].norm_sqr()).sum();
         if self.cfg.cir == CirMode::Window {
             // The cached profile is at one sub-tap phase; a band-limited tail's energy barely
             // depends on it.
@@ -290,7 +301,8 @@ impl Dw1000Radio {
             _ => 1.0,
         };
         let reg = |x: f64| x.round().min(u16::MAX as f64) as u16;
-        let ampl = |k: usize| reg(self.mag.get(k).copied().unwrap_or(0.0));
+        // Only the rendered taps: what lies beyond them is another reception's.
+        let ampl = |k: usize| reg(if (cir.start..cir.end).contains(&k) { s.mag[k] } else { 0.0 });
         Registers {
             fp_index,
             fp_ampl1: ampl(floor + 3),

@@ -68,7 +68,7 @@ fn main() {
                     })
                     .collect();
                 let cfg = Dw1000Config { cir: CirMode::Window, ..Dw1000Config::default() };
-                let mut radio = Dw1000Radio::new(cfg, hardware, streams.clone());
+                let mut radio = Dw1000Radio::new(cfg, hardware, streams);
                 // One period draws every link's channel first, as a long run amortises it.
                 pool.install(|| sim_core::run(&w, &mut radio, &protocol, 1, &mut NullObserver)).expect("run");
                 let start = Instant::now();

@@ -575,14 +575,11 @@ impl Radio for AnyRadio {
         targets: &[(NodeId, usize)],
     ) -> Vec<Reception<Option<RxDiagnostics>>> {
         match self {
-            AnyRadio::Ideal(r) => targets
-                .iter()
-                .map(|&(receiver, antenna)| {
-                    let rx = r.receive(world, e, receiver, antenna);
-                    Reception { arrival: rx.arrival, rx_device_ticks: rx.rx_device_ticks, diagnostics: None }
-                })
-                .collect(),
             AnyRadio::Dw1000(r) => r.receive_all(world, e, targets),
+            // One at a time, through `receive`'s conversion of the ideal radio's reception.
+            AnyRadio::Ideal(_) => {
+                targets.iter().map(|&(receiver, antenna)| self.receive(world, e, receiver, antenna)).collect()
+            }
         }
     }
 }

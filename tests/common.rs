@@ -30,3 +30,11 @@ pub fn scratch_dir(name: &str) -> PathBuf {
 pub fn catoa() -> std::process::Command {
     std::process::Command::new(env!("CARGO_BIN_EXE_catoa"))
 }
+
+/// A command that must fail with one clear message containing `expect`, and no panic.
+pub fn assert_refused(out: &std::process::Output, expect: &str) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "succeeded; expected: {expect}");
+    assert!(err.contains(expect), "{err}\nexpected: {expect}");
+    assert!(!err.contains("panicked"), "{err}");
+}

@@ -173,11 +173,7 @@ fn a_cold_start_on_a_log_finds_the_offsets_the_experiment_finds() {
 }
 
 fn refused(args: &[&str], expect: &str) {
-    let out = catoa().args(args).output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "catoa {args:?} succeeded");
-    assert!(err.contains(expect), "catoa {args:?}: {err}");
-    assert!(!err.contains("panicked"), "{err}");
+    crate::common::assert_refused(&catoa().args(args).output().unwrap(), expect);
 }
 
 #[test]

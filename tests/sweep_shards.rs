@@ -146,10 +146,7 @@ fn three_shards_merged_are_the_unsharded_sweep() {
 }
 
 fn refused(out: std::process::Output, expect: &str) {
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "succeeded; expected: {expect}");
-    assert!(err.contains(expect), "{err}\nexpected: {expect}");
-    assert!(!err.contains("panicked"), "{err}");
+    crate::common::assert_refused(&out, expect);
 }
 
 #[test]

@@ -239,14 +239,7 @@ pub fn write_offsets(file: &OffsetsFile, out: &Path) -> Result<(), ToolError> {
 ///
 /// Returns an error if the temporary cannot be written or renamed.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), ToolError> {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.partial"));
-    let io = |source| ToolError::Io { path: path.to_path_buf(), source };
-    std::fs::write(&tmp, bytes).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(|source| {
-        let _ = std::fs::remove_file(&tmp);
-        ToolError::Io { path: path.to_path_buf(), source }
-    })
+    crate::staged::write_file(path, bytes).map_err(|(path, source)| ToolError::Io { path, source })
 }
 
 /// What `catoa calibrate` prints: each o with its standard error, then each link's residual.

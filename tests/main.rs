@@ -13,6 +13,7 @@ mod logs;
 mod motion;
 mod on_node;
 mod paper;
+mod placements;
 mod radio;
 mod real_data;
 mod scenario_errors;

@@ -102,7 +102,93 @@ fn sweep_errors_name_the_file_line_and_key() {
     let run = catoa().arg("sweep").arg(&file).args(["--set", "seed=3", "--out"]).arg(dir.join("o")).output().unwrap();
     let e = String::from_utf8_lossy(&run.stderr);
     assert!(!run.status.success() && e.contains("--set seed=3") && e.contains("seeds"), "{e}");
+    // A chart against a key that is not in the grid, and one that leaves a grid key free.
+    let grid = "seeds = [1]\n[grid]\nperiods = [10, 20]\n\"protocol.skew_compensation\" = [true, false]\n";
+    let e = sweep_error(&dir, &format!("{head}{grid}[plot]\nx = \"nodes.count\"\nseries = \"periods\"\n"));
+    assert!(e.contains("bad.toml:8:1") && e.contains("plot.x") && e.contains("not a grid key"), "{e}");
+    let e = sweep_error(&dir, &format!("{head}{grid}[plot]\nx = \"periods\"\n"));
+    assert!(e.contains("plot.x") && e.contains("protocol.skew_compensation") && e.contains("fixed"), "{e}");
+    let e = sweep_error(&dir, &format!("{head}{grid}[plot]\nx = \"protocol.skew_compensation\"\n"));
+    assert!(e.contains("plot.x") && e.contains("non-numeric"), "{e}");
     // A scenario that does not exist.
     let e = sweep_error(&dir, "name = \"bad\"\nscenario = \"nowhere.toml\"\nseeds = [1]\n");
     assert!(e.contains("nowhere.toml"), "{e}");
+}
+
+#[test]
+fn a_sweep_plot_charts_each_series_value_and_skips_unreported_metrics() {
+    let dir = scratch_dir("sweep-plot");
+    let scenario = scenario_path("scenarios/ideal-smnr.toml");
+    let file = dir.join("plot.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "name = \"plot\"\nscenario = {:?}\nseeds = [1, 2]\n[set]\noutput.trace = false\n\
+             [grid]\nperiods = [10, 20]\n\"protocol.skew_compensation\" = [true, false]\n\
+             [plot]\nx = \"periods\"\nseries = \"protocol.skew_compensation\"\n",
+            scenario.to_str().unwrap()
+        ),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let run = catoa().arg("sweep").arg(&file).arg("--out").arg(&out).output().unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let mut pngs: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".png"))
+        .collect();
+    pngs.sort();
+    // Ideal SM-NR runs report ranging RMSE only: two charts, none for localization.
+    assert_eq!(pngs, ["ranging_rmse_m-false.png", "ranging_rmse_m-true.png"]);
+    for p in &pngs {
+        let bytes = std::fs::read(out.join(p)).unwrap();
+        // A PNG whose IHDR says 1000 × 640.
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{p}");
+        assert_eq!((&bytes[16..20], &bytes[20..24]), (&1000u32.to_be_bytes()[..], &640u32.to_be_bytes()[..]), "{p}");
+    }
+    assert!(!std::fs::read_dir(&out).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().starts_with('.')));
+}
+
+/// A sweep of cold starts trains their warm start once and every later run inherits it: each
+/// row must still be what a fresh `catoa run` (its own warm-start training) writes.
+#[test]
+fn cold_starts_in_a_sweep_equal_fresh_runs() {
+    let dir = scratch_dir("sweep-cold");
+    let file = dir.join("cold.toml");
+    let scenario = scenario_path("scenarios/cold-start-swarm.toml");
+    let set = "periods = 30\n\"nodes.count\" = 8\n\"experiment.warm_start_set\" = [\"periods=100\"]\n";
+    std::fs::write(
+        &file,
+        format!("name = \"cold\"\nscenario = {:?}\nseeds = [4, 5]\n[set]\n{set}", scenario.to_str().unwrap()),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let run = catoa().env("RAYON_NUM_THREADS", "2").arg("sweep").arg(&file).arg("--out").arg(&out).output().unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let rows: Vec<serde_json::Value> = serde_json::from_slice(&std::fs::read(out.join("rows.json")).unwrap()).unwrap();
+    assert_eq!(rows.len(), 2);
+    for r in &rows {
+        let seed = r["seed"].as_u64().unwrap();
+        let one = dir.join(format!("run-{seed}"));
+        let single = catoa()
+            .arg("run")
+            .arg(&scenario)
+            .args([
+                "--set",
+                "periods=30",
+                "--set",
+                "nodes.count=8",
+                "--set",
+                "experiment.warm_start_set=[\"periods=100\"]",
+            ])
+            .args(["--set", &format!("seed={seed}"), "--out"])
+            .arg(&one)
+            .output()
+            .unwrap();
+        assert!(single.status.success(), "{}", String::from_utf8_lossy(&single.stderr));
+        let summary: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(one.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(r["summary"], summary, "seed {seed}: the sweep's row differs from a fresh run");
+    }
 }

@@ -5,7 +5,7 @@
 mod receive;
 
 use crate::antenna::{AntennaPattern, PatternSpec, angles};
-use crate::channel::{ChannelParams, Ray, Realization, Surfaces, UwbChannel, realize};
+use crate::channel::{ChannelParams, Ray, Surfaces, UwbChannel, realize};
 use crate::hardware::NodeHardware;
 use crate::ideal::plan_delayed_tx;
 use crate::receiver::accumulator::render;
@@ -204,7 +204,9 @@ struct Link {
     los: bool,
     shadowing_db: f64,
     epoch: u64,
-    realization: Realization,
+    /// The realisation's rays, sorted by delay; in window mode only those that can reach the
+    /// window (see [`window_rays`]).
+    rays: Vec<Ray>,
     /// Window mode: the noise-free CIR energy per tap at unit amplitude, first path at local
     /// tap `PROFILE_LEAD` (coherent sum of the rays), for the part of CIR_PWR outside the
     /// noisy window.
@@ -256,6 +258,28 @@ impl Scratch {
 /// Receptions of one emission at least this many go to rayon; fewer run on the caller's
 /// thread (a task costs more than a small swarm's reception).
 const PARALLEL_RECEPTIONS: usize = 16;
+
+// The window starts WINDOW_BEFORE taps before the first ray, at a first path never earlier
+// than FIRST_PATH_BASE_TAP: so it ends at most WINDOW_AFTER taps after the first ray's tap.
+const _: () = assert!(FIRST_PATH_BASE_TAP >= WINDOW_BEFORE as f64);
+
+/// The rays of a window-mode link that can touch the accumulator window, in a vector of
+/// their own length: a reception renders rays in delay order until one starts (centre −
+/// pulse half width) at or after the window's end, which lies at most `WINDOW_AFTER` + 1 taps
+/// after the first ray's centre. Rays two taps beyond that are dropped, so every reception
+/// renders exactly what it would with them all. A swarm holds every link's channel: this
+/// keeps about half the rays of an 802.15.4a realisation, and none of the generator's spare
+/// capacity (together a quarter of the memory). The energy profile and the gain control's
+/// energy are taken from the whole realisation before this.
+fn window_rays(mut rays: Vec<Ray>, half_width_taps: f64) -> Vec<Ray> {
+    let taps_per_ns = 1.0 / (TAP_S * 1e9);
+    let first_taps = rays.first().map_or(0.0, |r| r.delay_ns * taps_per_ns);
+    let reach_taps = first_taps + WINDOW_AFTER as f64 + 1.0 + half_width_taps + 2.0;
+    let keep = rays.partition_point(|r| r.delay_ns * taps_per_ns < reach_taps);
+    rays.truncate(keep);
+    rays.shrink_to_fit();
+    rays
+}
 
 fn db_to_power(db: f64) -> f64 {
     10f64.powf(db / 10.0)
@@ -460,18 +484,13 @@ impl Dw1000Radio {
             } else {
                 Vec::new()
             };
+            let rays = match self.cfg.cir {
+                CirMode::Window => window_rays(realization.rays, self.pulse.half_width_taps()),
+                CirMode::Full => realization.rays,
+            };
             self.links.insert(
                 id,
-                Link {
-                    los,
-                    shadowing_db,
-                    epoch,
-                    realization,
-                    profile,
-                    pattern_gain_db,
-                    pattern_delay_s,
-                    input_energy_ratio,
-                },
+                Link { los, shadowing_db, epoch, rays, profile, pattern_gain_db, pattern_delay_s, input_energy_ratio },
             );
         }
         &self.links[&id]
@@ -581,5 +600,50 @@ impl Radio for AnyRadio {
                 targets.iter().map(|&(receiver, antenna)| self.receive(world, e, receiver, antenna)).collect()
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::channel::ChannelParams;
+    use crate::receiver::PulseShape;
+
+    /// What a window-mode reception renders of a link: the accumulator window placed as
+    /// `accumulate` places it for a first path at `fp_true`, every ray up to its end.
+    fn window(rays: &[Ray], pulse: &Pulse, fp_true: f64) -> Vec<Complex64> {
+        let taps = Prf::Mhz64.taps();
+        let first = rays.first().map_or(0.0, |r| r.delay_ns / (TAP_S * 1e9));
+        let w0 = ((fp_true + first).floor() as usize).saturating_sub(WINDOW_BEFORE).min(taps);
+        let w1 = (w0 + WINDOW_BEFORE + WINDOW_AFTER).min(taps);
+        let mut acc = vec![Complex64::new(0.0, 0.0); taps];
+        render(&mut acc, rays, pulse, fp_true, 1.0, w1);
+        acc[w0..w1].to_vec()
+    }
+
+    #[test]
+    fn a_link_keeps_every_ray_its_window_renders_and_drops_the_rest() {
+        let streams = RngStreams::new(3);
+        let (mut kept_rays, mut all_rays) = (0, 0);
+        for (k, params) in [ChannelParams::CM1, ChannelParams::CM3].iter().enumerate() {
+            for shape in [PulseShape::default(), PulseShape::Gaussian { sigma_s: 0.8e-9 }] {
+                let pulse = Pulse::of(shape);
+                for link in 0..20u64 {
+                    let mut rng = streams.stream(&key!("window-rays", k, link));
+                    let all = realize(params, &mut rng).normalise(RAY_FLOOR, 270.0).rays;
+                    let kept = window_rays(all.clone(), pulse.half_width_taps());
+                    (kept_rays, all_rays) = (kept_rays + kept.len(), all_rays + all.len());
+                    assert_eq!(kept[..], all[..kept.len()], "a prefix of the rays");
+                    // Every fractional first-path position a reception can have.
+                    for step in 0..16 {
+                        let fp_true = FIRST_PATH_BASE_TAP + step as f64 / 16.0;
+                        assert_eq!(window(&kept, &pulse, fp_true), window(&all, &pulse, fp_true));
+                    }
+                }
+            }
+        }
+        println!("rays kept: {kept_rays} of {all_rays}");
+        // CM1 and CM3 keep 57 % of their rays.
+        assert!(10 * kept_rays < 7 * all_rays, "kept {kept_rays} of {all_rays} rays");
     }
 }

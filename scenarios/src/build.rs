@@ -93,6 +93,24 @@ pub fn placements(s: &Scenario, streams: &RngStreams) -> Vec<Vec3> {
                 Vec3::new(0.0, *height_m, *z_m),
             ]
         }
+        PlacementSpec::Grid { spacing_m, z_m } => {
+            let columns = (n as f64).sqrt().ceil().max(1.0) as usize;
+            (0..n)
+                .map(|k| Vec3::new((k % columns) as f64 * spacing_m, (k / columns) as f64 * spacing_m, *z_m))
+                .collect()
+        }
+        PlacementSpec::Ring { spacing_m, z_m } => {
+            let radius_m = spacing_m * (n as f64 / std::f64::consts::PI).sqrt();
+            (0..n)
+                .map(|k| {
+                    let a = std::f64::consts::TAU * k as f64 / n as f64;
+                    Vec3::new(radius_m * a.cos(), radius_m * a.sin(), *z_m)
+                })
+                .collect()
+        }
+        PlacementSpec::Scatter { spacing_m, min_separation_m, z_m } => {
+            scatter(n, *spacing_m, min_separation_m.unwrap_or(0.5 * spacing_m), *z_m, streams)
+        }
         PlacementSpec::RandomBox { min_m, max_m } => (0..n)
             .map(|node| {
                 let mut rng = streams.stream(&key!("placement", node));
@@ -104,6 +122,33 @@ pub fn placements(s: &Scenario, streams: &RngStreams) -> Vec<Vec3> {
             })
             .collect(),
     }
+}
+
+/// Draws per node before a `scatter` placement takes its best draw (the one farthest from
+/// the earlier nodes) instead: never reached at the densities validation allows.
+const SCATTER_DRAWS: usize = 10_000;
+
+/// A `scatter` placement: node k uniform in the square of side spacing·√n from stream
+/// ("placement", k), redrawn until it is `min_separation_m` from every earlier node.
+fn scatter(n: usize, spacing_m: f64, min_separation_m: f64, z_m: f64, streams: &RngStreams) -> Vec<Vec3> {
+    let side_m = spacing_m * (n as f64).sqrt();
+    let mut placed: Vec<Vec3> = Vec::with_capacity(n);
+    for node in 0..n {
+        let mut rng = streams.stream(&key!("placement", node));
+        let mut best = (f64::NEG_INFINITY, Vec3::new(0.0, 0.0, z_m));
+        for _ in 0..SCATTER_DRAWS {
+            let p = Vec3::new(rng.random_range(0.0..side_m), rng.random_range(0.0..side_m), z_m);
+            let nearest_m = placed.iter().map(|q| (p - q).norm()).fold(f64::INFINITY, f64::min);
+            if nearest_m > best.0 {
+                best = (nearest_m, p);
+            }
+            if nearest_m >= min_separation_m {
+                break;
+            }
+        }
+        placed.push(best.1);
+    }
+    placed
 }
 
 /// Every topology of a scenario (one for the single placements).

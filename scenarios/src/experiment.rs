@@ -353,23 +353,64 @@ struct Window {
     localization: bool,
 }
 
-/// ζ and the shalaby2023 fit of the warm-start scenario a cold start names.
+/// Warm starts already run in this process, by [`warm_start_key`]: the runs of a sweep
+/// share their warm start instead of each training it again. A warm start is a function of
+/// its scenario (file text and overrides) alone, so a reused one is the one a fresh run would
+/// train, bit for bit. No lock is held while one trains: training runs on rayon, and a
+/// worker waiting inside it may pick up another run that needs the same warm start (a sweep
+/// trains them first, in order, with [`train_warm_start`]).
+type WarmStarts = std::sync::Mutex<std::collections::HashMap<String, std::sync::Arc<Inherited>>>;
+
+static WARM_STARTS: std::sync::OnceLock<WarmStarts> = std::sync::OnceLock::new();
+
+/// What a warm start's result depends on: its file (path and text) and its overrides.
+fn warm_start_key(file: &std::path::Path, text: &str, overrides: &[String]) -> String {
+    let path = std::fs::canonicalize(file).unwrap_or_else(|_| file.to_path_buf());
+    format!("{}\n{}\n{}", path.display(), overrides.join("\n"), text)
+}
+
+/// Train the warm start a cold-start scenario inherits, if this process has not yet, so that
+/// the runs that follow reuse it. Does nothing for other scenarios.
+///
+/// Returns an error if the warm start cannot be loaded or trained.
+pub fn train_warm_start(
+    s: &Scenario,
+    base_dir: &std::path::Path,
+    mut progress: impl FnMut(&str),
+) -> Result<(), ExperimentError> {
+    match &s.experiment {
+        Some(e) if e.kind == crate::schema::ExperimentKind::ColdStart => inherit(e, base_dir, &mut progress).map(drop),
+        _ => Ok(()),
+    }
+}
+
+/// ζ and the shalaby2023 fit of the warm-start scenario a cold start names (trained once per
+/// process and scenario: see [`WARM_STARTS`]).
 fn inherit(
     e: &ExperimentSpec,
     base_dir: &std::path::Path,
     progress: &mut dyn FnMut(&str),
-) -> Result<Inherited, ExperimentError> {
+) -> Result<std::sync::Arc<Inherited>, ExperimentError> {
     let warm_file = base_dir.join(e.warm_start.as_deref().unwrap_or_default());
     let overrides = e.warm_start_set.iter().map(|a| crate::load::Override::parse(a)).collect::<Result<Vec<_>, _>>()?;
     let warm_s = crate::load::load(&warm_file, &overrides)?;
     if warm_s.experiment.as_ref().map(|w| w.kind) != Some(crate::schema::ExperimentKind::WarmStart) {
         return Err(ExperimentError::NotWarmStart(warm_file));
     }
+    // `load` has just read the file; should a second read fail, the key only misses.
+    let text = std::fs::read_to_string(&warm_file).unwrap_or_default();
+    let key = warm_start_key(&warm_file, &text, &e.warm_start_set);
+    let cache = WARM_STARTS.get_or_init(Default::default);
+    if let Some(done) = cache.lock().unwrap_or_else(|p| p.into_inner()).get(&key) {
+        return Ok(done.clone());
+    }
     progress("warm start");
     let warm_dir = warm_file.parent().unwrap_or(std::path::Path::new("."));
     let warm = run_experiment(&warm_s, warm_dir, &mut *progress)?;
     let model = warm.model.ok_or(ExperimentError::WarmStartLacks(Method::Catoa))?;
-    Ok(Inherited { model, spline: warm.shalaby })
+    let inherited = std::sync::Arc::new(Inherited { model, spline: warm.shalaby });
+    // Two runs may have trained it at once; both trainings are the same, keep the first.
+    Ok(cache.lock().unwrap_or_else(|p| p.into_inner()).entry(key).or_insert(inherited).clone())
 }
 
 /// One cold start of every topology over one window of periods.

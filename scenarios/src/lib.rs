@@ -20,6 +20,7 @@ pub mod staged;
 pub mod summary;
 pub mod sweep;
 pub mod sweep_dir;
+pub mod sweep_plot;
 pub mod sweep_store;
 pub mod tools;
 pub mod twin_fit;

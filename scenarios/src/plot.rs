@@ -58,6 +58,17 @@ pub fn line_chart(
 ) -> Result<(), PlotError> {
     register_font();
     let err = |e: &dyn std::fmt::Display| PlotError { path: path.display().to_string(), message: e.to_string() };
+    // Drawn to a hidden sibling, then written whole over `path` (never a half-drawn PNG).
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let drawing = dir.join(format!(".{}.drawing.png", path.file_name().unwrap_or_default().to_string_lossy()));
+    let drawn = draw(&drawing, title, x_label, y_label, series).map_err(|e| err(&e));
+    let bytes = drawn.and_then(|()| std::fs::read(&drawing).map_err(|e| err(&e)));
+    let _ = std::fs::remove_file(&drawing);
+    crate::staged::write_file(path, &bytes?).map_err(|(p, e)| err(&format!("{}: {e}", p.display())))
+}
+
+fn draw(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Series<'_>]) -> Result<(), String> {
+    let err = |e: &dyn std::fmt::Display| e.to_string();
     let xs = series.iter().flat_map(|s| s.points.iter().map(|p| p.0).chain(s.band.iter().map(|b| b.0)));
     let ys = series.iter().flat_map(|s| s.points.iter().map(|p| p.1).chain(s.band.iter().flat_map(|b| [b.1, b.2])));
     let (x0, x1) = range(xs);

@@ -231,6 +231,37 @@ pub enum PlacementSpec {
         #[serde(default)]
         mount_yaw_std_deg: f64,
     },
+    /// A square-ish lattice that grows with `nodes.count`: ⌈√n⌉ columns `spacing_m` apart
+    /// along +x, rows `spacing_m` apart along +y, filled row by row from the origin.
+    Grid {
+        /// Distance between neighbours, m.
+        spacing_m: f64,
+        #[serde(default)]
+        /// Height of all nodes, m.
+        z_m: f64,
+    },
+    /// Nodes evenly spaced, counter-clockwise from +x, on the rim of the disc that holds n
+    /// nodes at one per `spacing_m`² (radius `spacing_m`·√(n/π)), centred on the origin: the
+    /// same extent as a grid of the same density, every node on the hull.
+    Ring {
+        /// Sets the density (one node per spacing²), m.
+        spacing_m: f64,
+        #[serde(default)]
+        /// Height of all nodes, m.
+        z_m: f64,
+    },
+    /// Uniform in the square of side `spacing_m`·√n at the origin (one node per spacing² on
+    /// average), node k from stream ("placement", k), redrawn until it is at least
+    /// `min_separation_m` from every earlier node (bodies do not overlap).
+    Scatter {
+        /// Sets the density (one node per spacing²), m.
+        spacing_m: f64,
+        /// Least horizontal distance between two nodes, m (default: half the spacing).
+        min_separation_m: Option<f64>,
+        #[serde(default)]
+        /// Height of all nodes, m.
+        z_m: f64,
+    },
     /// Uniform in an axis-aligned box, from stream ("placement", node).
     RandomBox {
         /// Lower corner, m.

@@ -59,6 +59,8 @@ struct SweepFile {
     /// The grid: dotted keys (or nested tables) → arrays of values; runs are the product.
     #[serde(default)]
     grid: toml::Table,
+    /// Charts of the aggregate (see [`crate::sweep_plot`]).
+    plot: Option<crate::sweep_plot::PlotSpec>,
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -203,6 +205,12 @@ pub fn load_sweep(file: &Path, overrides: &[Override]) -> Result<Sweep, Scenario
         axes.push((e.key.clone(), origin(&e.segments), values.clone()));
     }
 
+    if let Some(plot) = &sweep.plot {
+        let values: Vec<(String, Vec<toml::Value>)> = axes.iter().map(|a| (a.0.clone(), a.2.clone())).collect();
+        if let Some((key, message)) = plot.check(&values) {
+            return Err(invalid(&format!("plot.{key}"), message));
+        }
+    }
     // The grid's product, last key fastest, then seeds innermost.
     let points: usize = axes.iter().map(|a| a.2.len()).product();
     let mut runs = Vec::with_capacity(points * seeds.len());
@@ -329,6 +337,15 @@ pub fn run_sweep(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<(), SweepError> {
     let base = sweep.scenario_file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    // Cold starts share their warm start: train each once, before the runs share the pool.
+    for &k in todo {
+        let r = &sweep.runs[k];
+        crate::experiment::train_warm_start(&r.scenario, base, |_| {}).map_err(|e| SweepError::Run {
+            run: r.index,
+            point: describe(&r.values, r.seed),
+            source: Box::new(e.into()),
+        })?;
+    }
     let finished = AtomicUsize::new(0);
     let total = todo.len();
     todo.par_iter().try_for_each(|&k| {
@@ -492,6 +509,11 @@ pub fn write_outputs(dir: &Path, keys: &[String], sweep_text: &str, rows: &[RunR
     let json = serde_json::to_string_pretty(&points)
         .map_err(|e| SweepError::Io { path: dir.join("aggregate.json"), source: std::io::Error::other(e) })?;
     write("aggregate.json", json + "\n")?;
+    if let Some(plot) = crate::sweep_plot::spec_of(sweep_text) {
+        let name = sweep_text.parse::<toml::Table>().ok().and_then(|t| t.get("name")?.as_str().map(String::from));
+        crate::sweep_plot::draw(dir, name.as_deref().unwrap_or("sweep"), &plot, &points)
+            .map_err(|e| SweepError::Io { path: PathBuf::from(&e.path), source: std::io::Error::other(e.message) })?;
+    }
     write("sweep.toml", sweep_text.to_string())
 }
 

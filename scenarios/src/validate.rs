@@ -126,6 +126,28 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
                 return fail("nodes.placement.distances_m", "needs one or more positive, finite distances");
             }
         }
+        PlacementSpec::Grid { spacing_m, z_m } | PlacementSpec::Ring { spacing_m, z_m } => {
+            positive("nodes.placement.spacing_m", *spacing_m, "m")?;
+            if !z_m.is_finite() {
+                return fail("nodes.placement.z_m", "must be finite");
+            }
+        }
+        PlacementSpec::Scatter { spacing_m, min_separation_m, z_m } => {
+            positive("nodes.placement.spacing_m", *spacing_m, "m")?;
+            if !z_m.is_finite() {
+                return fail("nodes.placement.z_m", "must be finite");
+            }
+            // Random sequential placement of discs stalls near 55 % cover; at 0.7 spacing
+            // the discs cover 38 %, so a free spot is always found.
+            if let Some(d) = min_separation_m
+                && !(*d >= 0.0 && *d <= 0.7 * spacing_m)
+            {
+                return fail(
+                    "nodes.placement.min_separation_m",
+                    format!("must be in [0, 0.7 × spacing_m = {} m], got {d} m", 0.7 * spacing_m),
+                );
+            }
+        }
         PlacementSpec::RandomBox { min_m, max_m } => {
             finite3("nodes.placement.min_m", min_m)?;
             finite3("nodes.placement.max_m", max_m)?;

@@ -79,7 +79,7 @@ impl Dw1000Radio {
         let (std_noise, max_noise) = self.noise_statistics(budget.sigma, &mut rng, s);
         let (detection, clean_detection) = self.detect(e, receiver, antenna, &cir, std_noise, max_noise, &budget, s);
         let hw = &self.hardware[receiver];
-        let rays = &self.links[&id].realization.rays;
+        let rays = &self.links[&id].rays;
         // First-path SNR: the direct ray's accumulated energy against the per-tap noise.
         let fp_energy = rays.first().filter(|r| r.delay_ns == 0.0).map_or(0.0, |r| r.amplitude.norm_sqr())
             * budget.amplitude
@@ -168,7 +168,7 @@ impl Dw1000Radio {
     /// quantise; keep the clean and noisy magnitudes.
     fn accumulate(&self, id: (NodeId, usize, NodeId, usize), b: &Budget, rng: &mut Rng, s: &mut Scratch) -> Cir {
         let n_taps = s.taps.len();
-        let rays = &self.links[&id].realization.rays;
+        let rays = &self.links[&id].rays;
         let first_ray_taps = rays.first().map_or(0.0, |r| r.delay_ns / (TAP_S * 1e9));
         let (noisy, end) = match self.cfg.cir {
             CirMode::Full => (0..n_taps, n_taps),

@@ -259,7 +259,7 @@ enum SweepCommand {
 }
 
 /// One line per grid point: the ranging RMSE per method with its 95 % interval.
-fn print_aggregates(points: &[scenarios::sweep::PointAggregate]) {
+fn print_aggregates(points: &[scenarios::sweep_aggregate::PointAggregate]) {
     for p in points {
         let at: Vec<String> = p.values.iter().map(|(k, v)| format!("{k}={v}")).collect();
         let cells: Vec<String> = p

@@ -19,6 +19,7 @@ pub mod schema;
 pub mod staged;
 pub mod summary;
 pub mod sweep;
+pub mod sweep_aggregate;
 pub mod sweep_dir;
 pub mod sweep_plot;
 pub mod sweep_store;

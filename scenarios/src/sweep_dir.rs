@@ -2,7 +2,8 @@
 //! of a sweep, or one shard's share), store each run as it ends, and write the outputs once
 //! every run is there; merge shard directories into the directory the unsharded sweep writes.
 
-use crate::sweep::{PointAggregate, Sweep, SweepError, aggregate_points, run_sweep, write_outputs};
+use crate::sweep::{Sweep, SweepError, run_sweep, write_outputs};
+use crate::sweep_aggregate::{PointAggregate, aggregate_points};
 use crate::sweep_store::{RunRecord, Shard, SweepIdentity, SweepState, gather, open, store, write_durably};
 use std::path::{Path, PathBuf};
 

@@ -12,7 +12,7 @@
 //! metric that no run reports (localization outside cold starts) gets none.
 
 use crate::plot::{PlotError, Series, line_chart};
-use crate::sweep::PointAggregate;
+use crate::sweep_aggregate::{Aggregate, PointAggregate};
 use plotters::style::RGBColor;
 use serde::Deserialize;
 use std::path::Path;
@@ -129,7 +129,7 @@ pub fn draw(dir: &Path, name: &str, spec: &PlotSpec, points: &[PointAggregate]) 
                 .iter()
                 .enumerate()
                 .map(|(k, method)| {
-                    let mut at: Vec<(f64, &crate::sweep::Aggregate)> = mine
+                    let mut at: Vec<(f64, &Aggregate)> = mine
                         .iter()
                         .filter_map(|p| {
                             let x = p.values.get(&spec.x).and_then(as_f64)?;

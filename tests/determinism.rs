@@ -136,3 +136,36 @@ fn a_swarm_s_parallel_receptions_give_the_same_bytes_at_1_2_and_3_threads() {
         }
     }
 }
+
+/// A cold start of 32 nodes: eq. (9)'s standard errors come from an eigendecomposition of a
+/// 96 × 96 matrix and the localization from SVDs, all at a fixed split (never faer's global
+/// parallelism, which follows the pool): at 1, 2 and 3 threads every file is byte-identical.
+#[test]
+fn a_large_cold_start_is_identical_at_one_two_and_three_threads() {
+    let dir = scratch_dir("determinism-cold");
+    for threads in ["1", "2", "3"] {
+        let run = catoa()
+            .arg("run")
+            .arg(scenario_path("scenarios/cold-start-swarm.toml"))
+            .args([
+                "--set",
+                "nodes.count=32",
+                "--set",
+                "periods=5",
+                "--set",
+                "experiment.warm_start_set=[\"periods=100\"]",
+            ])
+            .arg("--out")
+            .arg(dir.join(threads))
+            .env("RAYON_NUM_THREADS", threads)
+            .output()
+            .unwrap();
+        assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    }
+    for name in ["summary.json", "errors.csv", "cdf.csv", "model.json"] {
+        let one = std::fs::read(dir.join("1").join(name)).unwrap();
+        for other in ["2", "3"] {
+            assert!(one == std::fs::read(dir.join(other).join(name)).unwrap(), "{name}: 1 and {other} threads differ");
+        }
+    }
+}

@@ -28,30 +28,51 @@ fn clear_upper_simd_state() {
     }
 }
 
+/// Scratch memory for one faer call of these requirements.
+fn scratch(req: faer::dyn_stack::StackReq) -> faer::dyn_stack::MemBuffer {
+    faer::dyn_stack::MemBuffer::new(req)
+}
+
 /// A Cholesky factorisation `A = L Lᵀ`, whose solves clear the upper vector state.
-pub struct Cholesky(faer::linalg::solvers::Llt<f64>);
+///
+/// Every decomposition here runs at [`super::PAR`], never faer's global parallelism (which
+/// follows the rayon pool's size, and with it the summation order): the bits do not depend
+/// on the thread count.
+pub struct Cholesky(Mat<f64>);
 
 impl Cholesky {
     /// Factor a symmetric matrix (its lower triangle is read).
     ///
     /// Returns `None` if the matrix is not positive definite.
     pub fn new(a: MatRef<'_, f64>) -> Option<Cholesky> {
-        let factor = a.llt(faer::Side::Lower);
+        use faer::linalg::cholesky::llt::factor;
+        let n = a.nrows();
+        let mut l = Mat::zeros(n, n);
+        l.copy_from_triangular_lower(a);
+        let mut mem = scratch(factor::cholesky_in_place_scratch::<f64>(n, super::PAR, Default::default()));
+        let stack = faer::dyn_stack::MemStack::new(&mut mem);
+        let factored = factor::cholesky_in_place(l.as_mut(), Default::default(), super::PAR, stack, Default::default());
+        for j in 0..n {
+            for i in 0..j {
+                l[(i, j)] = 0.0;
+            }
+        }
         clear_upper_simd_state();
-        factor.ok().map(Cholesky)
+        factored.ok().map(|_| Cholesky(l))
     }
 
     /// The lower-triangular factor L.
     pub fn l(&self) -> Mat<f64> {
-        let l = self.0.L().to_owned();
-        clear_upper_simd_state();
-        l
+        self.0.clone()
     }
 
     /// A⁻¹ rhs.
     pub fn solve(&self, rhs: MatRef<'_, f64>) -> Mat<f64> {
-        use faer::linalg::solvers::Solve;
-        let x = self.0.solve(rhs);
+        use faer::linalg::cholesky::llt::solve;
+        let mut x = rhs.to_owned();
+        let mut mem = scratch(solve::solve_in_place_scratch::<f64>(self.0.nrows(), x.ncols(), super::PAR));
+        let stack = faer::dyn_stack::MemStack::new(&mut mem);
+        solve::solve_in_place_with_conj(self.0.as_ref(), faer::Conj::No, x.as_mut(), super::PAR, stack);
         clear_upper_simd_state();
         x
     }
@@ -59,7 +80,8 @@ impl Cholesky {
 
 /// a · b, allocated.
 pub fn product(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
-    let p = a * b;
+    let mut p = Mat::zeros(a.nrows(), b.ncols());
+    faer::linalg::matmul::matmul(p.as_mut(), Accum::Replace, a, b, 1.0, super::PAR);
     clear_upper_simd_state();
     p
 }
@@ -69,23 +91,30 @@ pub fn product(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
 ///
 /// Returns `None` if the decomposition does not converge.
 pub fn symmetric_eigen(a: MatRef<'_, f64>) -> Option<(Vec<f64>, Mat<f64>)> {
-    let eig = a.self_adjoint_eigen(faer::Side::Lower);
-    let out = eig.ok().map(|e| {
-        let values = (0..a.nrows()).map(|k| e.S()[k]).collect();
-        (values, e.U().to_owned())
-    });
+    use faer::linalg::evd;
+    let n = a.nrows();
+    let (mut u, mut s) = (Mat::zeros(n, n), faer::diag::Diag::zeros(n));
+    let mut mem =
+        scratch(evd::self_adjoint_evd_scratch::<f64>(n, evd::ComputeEigenvectors::Yes, super::PAR, Default::default()));
+    let stack = faer::dyn_stack::MemStack::new(&mut mem);
+    let done = evd::self_adjoint_evd(a, s.as_mut(), Some(u.as_mut()), super::PAR, stack, Default::default());
     clear_upper_simd_state();
-    out
+    done.ok().map(|_| ((0..n).map(|k| s[k]).collect(), u))
 }
 
-/// The thin SVD a = U Σ Vᵀ, as (U, V).
+/// The SVD a = U Σ Vᵀ (U and V square), as (U, V).
 ///
 /// Returns `None` if the decomposition does not converge.
 pub fn svd_uv(a: MatRef<'_, f64>) -> Option<(Mat<f64>, Mat<f64>)> {
-    let svd = a.svd();
-    let out = svd.ok().map(|s| (s.U().to_owned(), s.V().to_owned()));
+    use faer::linalg::svd::{self, ComputeSvdVectors};
+    let (m, n) = a.shape();
+    let (mut u, mut v, mut s) = (Mat::zeros(m, m), Mat::zeros(n, n), faer::diag::Diag::zeros(m.min(n)));
+    let full = ComputeSvdVectors::Full;
+    let mut mem = scratch(svd::svd_scratch::<f64>(m, n, full, full, super::PAR, Default::default()));
+    let stack = faer::dyn_stack::MemStack::new(&mut mem);
+    let done = svd::svd(a, s.as_mut(), Some(u.as_mut()), Some(v.as_mut()), super::PAR, stack, Default::default());
     clear_upper_simd_state();
-    out
+    done.ok().map(|_| (u, v))
 }
 
 /// dst ← src.

@@ -62,7 +62,9 @@ fn cold_start_orderings_hold_for_four_seeds() {
         let loc = |n: &str| res.localization.iter().find(|m| m.0 == n).map(|m| m.1).unwrap();
         let (raw, shalaby, catoa, oracle) = (rmse("raw"), rmse("shalaby2023"), rmse("catoa"), rmse("oracle"));
         println!(
-            "seed {seed}: ranging raw {raw:.4} shalaby2023 {shalaby:.4} catoa {catoa:.4} oracle {oracle:.4} (catoa/oracle {:.2}); localization raw {:.4} shalaby2023 {:.4} catoa {:.4}",
+            "seed {seed}: ranging raw {raw:.4} shalaby2023 {shalaby:.4} catoa {catoa:.4} catoa-eq9 {:.4} catoa-online {:.4} oracle {oracle:.4} (catoa/oracle {:.2}); localization raw {:.4} shalaby2023 {:.4} catoa {:.4}",
+            rmse("catoa-eq9"),
+            rmse("catoa-online"),
             catoa / oracle,
             loc("raw"),
             loc("shalaby2023"),

@@ -12,7 +12,7 @@ use calib::baselines::oracle::Oracle;
 use calib::baselines::per_pair::PerPair;
 use calib::baselines::raw::Raw;
 use calib::baselines::shalaby2023::Shalaby2023;
-use calib::baselines::{Calibration, FitError, Method, PairMeasurement};
+use calib::baselines::{Calibration, Corrected, FitError, Method, PairMeasurement, Skip};
 use calib::metrics::{ErrorStats, UncertaintyStats, error_stats, uncertainty_stats};
 use calib::model::{DataDescription, ModelConfig, PairSet, TrainError, TrainedModel, train_pairwise};
 use rand::seq::SliceRandom;
@@ -105,6 +105,8 @@ pub struct ExperimentResult {
     pub offsets_std_s: Vec<Vec<f64>>,
     /// Cold start: ranging RMSE per method and topology, m.
     pub topology_rmse_m: std::collections::BTreeMap<String, Vec<f64>>,
+    /// Cold start with `catoa-online`: the o error against the periods used.
+    pub online: Option<crate::summary::OnlineCurve>,
 }
 
 fn model_config(e: &ExperimentSpec, seed: u64) -> ModelConfig {
@@ -127,14 +129,24 @@ pub fn pair_set(train: &[PairMeasurement], nodes: usize) -> PairSet {
 }
 
 fn score(method: &dyn Calibration, test: &[PairMeasurement]) -> MethodResult {
-    let mut errors = Vec::with_capacity(test.len());
+    tally(method.name(), method.parameters(), test.iter().map(|m| (m.true_range_m, method.correct(m))))
+}
+
+/// One method's result from its corrections of the test pairs, each beside the pair's true
+/// range, m.
+fn tally(
+    name: &str,
+    parameters: usize,
+    corrections: impl Iterator<Item = (f64, Result<Corrected, Skip>)>,
+) -> MethodResult {
+    let mut errors = Vec::new();
     let mut variances = Vec::new();
     let mut skipped = 0;
     let mut skipped_by_reason = std::collections::BTreeMap::new();
-    for m in test {
-        match method.correct(m) {
+    for (true_range_m, corrected) in corrections {
+        match corrected {
             Ok(c) => {
-                errors.push(c.range_m - m.true_range_m);
+                errors.push(c.range_m - true_range_m);
                 if let Some(v) = c.variance_m2 {
                     variances.push(v);
                 }
@@ -148,13 +160,56 @@ fn score(method: &dyn Calibration, test: &[PairMeasurement]) -> MethodResult {
     let uncertainty =
         (!variances.is_empty() && variances.len() == errors.len()).then(|| uncertainty_stats(&errors, &variances));
     MethodResult {
-        name: method.name().to_string(),
+        name: name.to_string(),
         stats: error_stats(&errors),
         errors_m: errors,
         uncertainty,
         skipped,
         skipped_by_reason,
-        parameters: method.parameters(),
+        parameters,
+    }
+}
+
+/// A calibration under another method's name (catoa with o from another estimator).
+struct Named(Method, Catoa);
+
+impl Calibration for Named {
+    fn method(&self) -> Method {
+        self.0
+    }
+    fn correct(&self, m: &PairMeasurement) -> Result<Corrected, Skip> {
+        self.1.correct(m)
+    }
+    fn parameters(&self) -> usize {
+        self.1.parameters()
+    }
+}
+
+/// A method as a cold start scores it: the same calibration for every test period, or
+/// (`catoa-online`) each period with the o of the periods before it, and its parameter count.
+enum Scored<'m> {
+    Fixed(Box<dyn Calibration + 'm>),
+    Online(crate::online_refinement::PerPeriod<'m>, usize),
+}
+
+impl Scored<'_> {
+    fn name(&self) -> &'static str {
+        match self {
+            Scored::Fixed(c) => c.name(),
+            Scored::Online(..) => Method::CatoaOnline.name(),
+        }
+    }
+    fn parameters(&self) -> usize {
+        match self {
+            Scored::Fixed(c) => c.parameters(),
+            Scored::Online(_, parameters) => *parameters,
+        }
+    }
+    fn correct(&self, period: u64, m: &PairMeasurement) -> Result<Corrected, Skip> {
+        match self {
+            Scored::Fixed(c) => c.correct(m),
+            Scored::Online(per_period, _) => per_period.correct(period, m),
+        }
     }
 }
 
@@ -215,8 +270,8 @@ pub fn run_experiment(
                 model = Some(catoa.model);
                 r
             }
-            // Validation refuses it: real-data cross-validation only.
-            Method::Constant => continue,
+            // Validation refuses these: real-data cross-validation only, and cold starts only.
+            Method::Constant | Method::CatoaEq9 | Method::CatoaOnline => continue,
         };
         methods.push(result);
     }
@@ -234,6 +289,7 @@ pub fn run_experiment(
         curve: None,
         offsets_std_s: Vec::new(),
         topology_rmse_m: Default::default(),
+        online: None,
     })
 }
 
@@ -263,6 +319,7 @@ impl ExperimentResult {
             localization_failures: self.localization_failures.clone(),
             offsets_std_ns: self.offsets_std_s.iter().map(|t| t.iter().map(|s| s * 1e9).collect()).collect(),
             topology_rmse_m: self.topology_rmse_m.clone(),
+            online: self.online.clone(),
         }
     }
 
@@ -433,6 +490,7 @@ fn cold_start_once(
     let mut loc: Vec<(String, f64, usize, usize)> = Vec::new();
     let (mut runs, mut train_pairs, mut test_pairs) = (Vec::new(), 0, 0);
     let mut offsets_std_s = Vec::new();
+    let mut online_checkpoints = Vec::new();
     let mut topology_rmse_m: std::collections::BTreeMap<String, Vec<f64>> = Default::default();
     for t in 0..topologies {
         progress(&format!("cold start, topology {}/{topologies}", t + 1));
@@ -461,28 +519,52 @@ fn cold_start_once(
             fit.offsets_s
         };
         let test_only: Vec<PairMeasurement> = test.iter().map(|(_, m)| m.clone()).collect();
-        let mut methods: Vec<Box<dyn Calibration>> = Vec::new();
+        let mut methods: Vec<Scored> = Vec::new();
         for method in &e.methods {
+            let catoa = |offsets_s: Vec<f64>| Catoa { model: model.clone(), offsets_s };
             match method {
-                Method::Raw => methods.push(Box::new(Raw)),
+                Method::Raw => methods.push(Scored::Fixed(Box::new(Raw))),
                 Method::Shalaby2023 => {
                     let Some(sp) = &spline else {
                         return Err(ExperimentError::WarmStartLacks(Method::Shalaby2023));
                     };
                     // Its delay model is a range bias ½(d_i + d_j); eq. (9)'s is c·½(o_i + o_j).
-                    methods.push(Box::new(sp.with_delays(offsets_s.iter().map(|o| o * SPEED_OF_LIGHT_MPS).collect())));
+                    let delays_m = offsets_s.iter().map(|o| o * SPEED_OF_LIGHT_MPS).collect();
+                    methods.push(Scored::Fixed(Box::new(sp.with_delays(delays_m))));
                 }
-                Method::Catoa => methods.push(Box::new(Catoa { model: model.clone(), offsets_s: offsets_s.clone() })),
-                Method::Oracle => methods.push(Box::new(Oracle { truth: TestMeanTruth::from_test(&test_only) })),
+                Method::Catoa => methods.push(Scored::Fixed(Box::new(catoa(offsets_s.clone())))),
+                Method::Oracle => {
+                    methods.push(Scored::Fixed(Box::new(Oracle { truth: TestMeanTruth::from_test(&test_only) })))
+                }
+                Method::CatoaEq9 => {
+                    let o = match cold.is_empty() {
+                        true => vec![0.0; nodes],
+                        false => estimate(model, nodes, &cold, &ColdStartConfig::eq9())?.offsets_s,
+                    };
+                    methods.push(Scored::Fixed(Box::new(Named(Method::CatoaEq9, catoa(o)))));
+                }
+                Method::CatoaOnline if cold.is_empty() => {
+                    methods.push(Scored::Fixed(Box::new(Named(Method::CatoaOnline, catoa(vec![0.0; nodes])))))
+                }
+                Method::CatoaOnline => {
+                    let r = crate::online_refinement::refine(model, nodes, &train, &test)?;
+                    online_checkpoints.push(r.checkpoints);
+                    let parameters = catoa(offsets_s.clone()).parameters();
+                    methods.push(Scored::Online(r.per_period, parameters));
+                }
                 // Validation refuses both for a cold start.
                 Method::PerPair | Method::Constant => {}
             }
         }
         for method in &methods {
-            let r = score(method.as_ref(), &test_only);
+            let r = tally(
+                method.name(),
+                method.parameters(),
+                test.iter().map(|(p, m)| (m.true_range_m, method.correct(*p, m))),
+            );
             topology_rmse_m.entry(r.name.clone()).or_default().push(r.stats.rmse);
             let variances: Vec<f64> =
-                test_only.iter().filter_map(|m| method.correct(m).ok().and_then(|c| c.variance_m2)).collect();
+                test.iter().filter_map(|(p, m)| method.correct(*p, m).ok().and_then(|c| c.variance_m2)).collect();
             match pooled.iter_mut().find(|p| p.name == r.name) {
                 Some(p) => {
                     p.errors.extend(r.errors_m);
@@ -505,7 +587,7 @@ fn cold_start_once(
                 let mut by_period: std::collections::BTreeMap<u64, Vec<RangeObservation>> =
                     std::collections::BTreeMap::new();
                 for (p, m) in &test {
-                    if let Ok(c) = method.correct(m) {
+                    if let Ok(c) = method.correct(*p, m) {
                         by_period.entry(*p).or_default().push(RangeObservation {
                             i: m.i,
                             j: m.j,
@@ -570,5 +652,6 @@ fn cold_start_once(
         curve: None,
         offsets_std_s,
         topology_rmse_m,
+        online: crate::summary::OnlineCurve::of(&online_checkpoints),
     })
 }

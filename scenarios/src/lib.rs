@@ -8,6 +8,7 @@ pub mod experiment;
 pub mod load;
 pub mod log_tools;
 pub mod observe;
+pub mod online_refinement;
 pub mod oracle;
 pub mod outdoor_log;
 pub mod output;

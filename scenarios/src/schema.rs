@@ -49,7 +49,8 @@ pub struct ExperimentSpec {
     /// Seed of the split (independent of the simulation seed).
     #[serde(default)]
     pub split_seed: u64,
-    /// Any of "raw", "shalaby2023", "per-pair", "catoa", "oracle".
+    /// Any of "raw", "shalaby2023", "per-pair", "catoa", "oracle"; cold starts also
+    /// "catoa-eq9" (o by eq. 9 as printed) and "catoa-online" (o refined every period).
     pub methods: Vec<Method>,
     #[serde(default)]
     /// The CATOA model.
@@ -142,7 +143,15 @@ impl Default for ModelSpec {
 pub use calib::baselines::Method;
 
 /// The calibration methods an experiment can run.
-pub const METHODS: [Method; 5] = [Method::Raw, Method::Shalaby2023, Method::PerPair, Method::Catoa, Method::Oracle];
+pub const METHODS: [Method; 7] = [
+    Method::Raw,
+    Method::Shalaby2023,
+    Method::PerPair,
+    Method::Catoa,
+    Method::Oracle,
+    Method::CatoaEq9,
+    Method::CatoaOnline,
+];
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

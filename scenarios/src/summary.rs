@@ -96,6 +96,9 @@ pub struct ExperimentSummary {
     /// Cold start: ranging RMSE per method and topology, m.
     #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
     pub topology_rmse_m: std::collections::BTreeMap<String, Vec<f64>>,
+    /// Cold start with `catoa-online`: the o error against the periods used.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub online: Option<OnlineCurve>,
 }
 
 #[derive(Clone, Debug, Serialize, PartialEq)]
@@ -114,4 +117,33 @@ pub struct MethodSummary {
     pub skipped_by_reason: std::collections::BTreeMap<&'static str, usize>,
     /// Fitted parameters.
     pub parameters: usize,
+}
+
+/// The curve in summary.json (`online`): per checkpoint, the o error averaged over the
+/// topologies.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct OnlineCurve {
+    /// Periods used by the estimate (training periods first, then test periods).
+    pub periods: Vec<u64>,
+    /// RMS over nodes of o − reference o, ns, mean over topologies.
+    pub offsets_error_ns: Vec<f64>,
+    /// The estimate's own standard error, mean over nodes and topologies, ns.
+    pub offsets_std_ns: Vec<f64>,
+}
+
+impl OnlineCurve {
+    /// Per checkpoint (periods used), the mean over the topologies that reached it of their
+    /// (periods used, o error s, o standard error s); `None` without any.
+    pub fn of(topologies: &[Vec<(u64, f64, f64)>]) -> Option<OnlineCurve> {
+        let mut at: BTreeMap<u64, (f64, f64, f64)> = BTreeMap::new();
+        for &(periods, err, std) in topologies.iter().flatten() {
+            let e = at.entry(periods).or_default();
+            *e = (e.0 + err, e.1 + std, e.2 + 1.0);
+        }
+        (!at.is_empty()).then(|| OnlineCurve {
+            periods: at.keys().copied().collect(),
+            offsets_error_ns: at.values().map(|v| v.0 / v.2 * 1e9).collect(),
+            offsets_std_ns: at.values().map(|v| v.1 / v.2 * 1e9).collect(),
+        })
+    }
 }

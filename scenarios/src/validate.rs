@@ -421,6 +421,11 @@ fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
         if s.nodes.count < 4 {
             return fail("nodes.count", "a cold start needs at least 4 nodes");
         }
+    } else if let Some(k) = e.methods.iter().position(|m| matches!(m, Method::CatoaEq9 | Method::CatoaOnline)) {
+        return fail(
+            format!("experiment.methods[{k}]"),
+            format!("{} estimates new nodes' o: cold-start experiments only", e.methods[k]),
+        );
     }
     if let Some(curve) = &e.training_periods_curve {
         if e.kind != crate::schema::ExperimentKind::ColdStart {

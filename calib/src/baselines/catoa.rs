@@ -13,20 +13,26 @@ pub struct Catoa {
     pub offsets_s: Vec<f64>,
 }
 
+/// The range of `m` calibrated by ζ of `model` and the nodes' `offsets_s` (the correction
+/// above), with ζ's variance.
+///
+/// Returns an error (a [`Skip`]) if a node has no offset or ζ cannot be evaluated on the
+/// features.
+pub fn calibrated_range(model: &TrainedModel, offsets_s: &[f64], m: &PairMeasurement) -> Result<Corrected, Skip> {
+    let oi = offsets_s.get(m.i).ok_or(Skip::UnknownNode(m.i))?;
+    let oj = offsets_s.get(m.j).ok_or(Skip::UnknownNode(m.j))?;
+    let z = model.predict(&[m.features_a.clone(), m.features_c.clone()])?;
+    let c = SPEED_OF_LIGHT_MPS;
+    let delta = 0.5 * (z[0].mean_s + z[1].mean_s + oi + oj);
+    Ok(Corrected { range_m: m.raw_range_m - c * delta, variance_m2: Some(c * c * 0.25 * (z[0].var_s2 + z[1].var_s2)) })
+}
+
 impl Calibration for Catoa {
     fn method(&self) -> Method {
         Method::Catoa
     }
     fn correct(&self, m: &PairMeasurement) -> Result<Corrected, Skip> {
-        let oi = self.offsets_s.get(m.i).ok_or(Skip::UnknownNode(m.i))?;
-        let oj = self.offsets_s.get(m.j).ok_or(Skip::UnknownNode(m.j))?;
-        let z = self.model.predict(&[m.features_a.clone(), m.features_c.clone()])?;
-        let c = SPEED_OF_LIGHT_MPS;
-        let delta = 0.5 * (z[0].mean_s + z[1].mean_s + oi + oj);
-        Ok(Corrected {
-            range_m: m.raw_range_m - c * delta,
-            variance_m2: Some(c * c * 0.25 * (z[0].var_s2 + z[1].var_s2)),
-        })
+        calibrated_range(&self.model, &self.offsets_s, m)
     }
     fn parameters(&self) -> usize {
         // One o per node; ζ is shared, its size independent of the node count. Per GP: Z, m,

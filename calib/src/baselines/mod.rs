@@ -33,6 +33,14 @@ pub enum Method {
     /// The simulator's truth less the noise.
     #[serde(rename = "oracle")]
     Oracle,
+    /// catoa with the new nodes' o from eq. (9) as printed: least squares, no link term, NLOS
+    /// screen or prior (cold starts; the robust estimator is `catoa`'s).
+    #[serde(rename = "catoa-eq9")]
+    CatoaEq9,
+    /// catoa with o refined online: each test period calibrated with the o of every period
+    /// before it, training periods included (cold starts).
+    #[serde(rename = "catoa-online")]
+    CatoaOnline,
 }
 
 impl Method {
@@ -45,6 +53,8 @@ impl Method {
             Method::PerPair => "per-pair",
             Method::Catoa => "catoa",
             Method::Oracle => "oracle",
+            Method::CatoaEq9 => "catoa-eq9",
+            Method::CatoaOnline => "catoa-online",
         }
     }
 }

@@ -77,9 +77,54 @@ pub(super) struct PairTable {
     pub flagged: Vec<bool>,
 }
 
+/// What the pooled fit keeps of one pair's measurements: their count and sums. Adding the
+/// same measurements in the same order gives the same sums, however they arrive.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub(super) struct PairSums {
+    pub count: usize,
+    /// Σ ζ-corrected range, m.
+    pub target_m: f64,
+    /// Σ raw range, m.
+    pub raw_m: f64,
+    /// Σ noise variance, m².
+    pub noise_var_m2: f64,
+    /// Σ ζ bias variance, m².
+    pub bias_var_m2: f64,
+    /// Σ level gap over the measurements that have one, dB.
+    pub gap_db: f64,
+    pub gaps: usize,
+}
+
+impl PairSums {
+    /// Add measurement `k` of `data`.
+    pub fn add(&mut self, per: &PerMeasurement, data: &[ColdMeasurement], k: usize) {
+        self.count += 1;
+        self.target_m += per.target_m[k];
+        self.raw_m += data[k].tof_s * SPEED_OF_LIGHT_MPS;
+        self.noise_var_m2 += per.noise_var_m2[k];
+        self.bias_var_m2 += per.bias_var_m2[k];
+        if let Some(g) = data[k].level_gap_db {
+            self.gap_db += g;
+            self.gaps += 1;
+        }
+    }
+}
+
 impl PairTable {
     pub fn new(per: &PerMeasurement, data: &[ColdMeasurement], cfg: &ColdStartConfig) -> PairTable {
         let pairs = per.pair.iter().copied().max().map_or(0, |m| m + 1);
+        let mut sums = vec![((0, 0), PairSums::default()); pairs];
+        for (k, d) in data.iter().enumerate() {
+            let p = per.pair[k];
+            sums[p].0 = (d.i.min(d.j), d.i.max(d.j));
+            sums[p].1.add(per, data, k);
+        }
+        PairTable::from_sums(&sums, cfg)
+    }
+
+    /// The table of pairs `(i < j)` with these sums, in the order given.
+    pub fn from_sums(sums: &[((usize, usize), PairSums)], cfg: &ColdStartConfig) -> PairTable {
+        let pairs = sums.len();
         let mut t = PairTable {
             i: vec![0; pairs],
             j: vec![0; pairs],
@@ -90,31 +135,16 @@ impl PairTable {
             gap_db: vec![None; pairs],
             flagged: vec![false; pairs],
         };
-        let (mut noise, mut bias) = (vec![0.0; pairs], vec![0.0; pairs]);
-        let (mut gap, mut gaps) = (vec![0.0; pairs], vec![0usize; pairs]);
-        for (k, d) in data.iter().enumerate() {
-            let p = per.pair[k];
-            t.i[p] = d.i.min(d.j);
-            t.j[p] = d.i.max(d.j);
-            t.count[p] += 1;
-            t.target_m[p] += per.target_m[k];
-            t.raw_m[p] += d.tof_s * SPEED_OF_LIGHT_MPS;
-            noise[p] += per.noise_var_m2[k];
-            bias[p] += per.bias_var_m2[k];
-            if let Some(g) = d.level_gap_db {
-                gap[p] += g;
-                gaps[p] += 1;
-            }
-        }
-        for p in 0..pairs {
-            let n = t.count[p] as f64;
-            t.target_m[p] /= n;
-            t.raw_m[p] /= n;
+        for (p, ((i, j), s)) in sums.iter().enumerate() {
+            let n = s.count as f64;
+            (t.i[p], t.j[p], t.count[p]) = (*i, *j, s.count);
+            t.target_m[p] = s.target_m / n;
+            t.raw_m[p] = s.raw_m / n;
             // Noise averages over the n periods; ζ's bias uncertainty and the link's own bias
             // are the same every period and do not (docs/cold-start.md).
-            let var = noise[p] / n / n + bias[p] / n + cfg.link_sigma_m * cfg.link_sigma_m;
+            let var = s.noise_var_m2 / n / n + s.bias_var_m2 / n + cfg.link_sigma_m * cfg.link_sigma_m;
             t.sigma_m[p] = var.sqrt().max(cfg.sigma_floor_m);
-            t.gap_db[p] = (gaps[p] > 0).then(|| gap[p] / gaps[p] as f64);
+            t.gap_db[p] = (s.gaps > 0).then(|| s.gap_db / s.gaps as f64);
             t.flagged[p] = match (cfg.nlos_gap_db, t.gap_db[p]) {
                 (Some(limit), Some(g)) => g > limit,
                 _ => false,
@@ -221,12 +251,26 @@ pub(super) struct Fit {
     pub nlos_kept: usize,
 }
 
-/// Fit positions in `dim` dimensions and the offsets: least squares from the MDS start, then
-/// iteratively reweighted by the robust loss.
-pub(super) fn fit(t: &PairTable, prior: Option<Prior>, nodes: usize, dim: usize, cfg: &ColdStartConfig) -> Fit {
-    let raw: Vec<(usize, usize, f64)> = (0..t.len()).map(|k| (t.i[k], t.j[k], t.raw_m[k])).collect();
-    let mut x: Vec<f64> = super::classical_mds(nodes, &raw, dim).into_iter().flatten().collect();
-    x.extend(std::iter::repeat_n(0.0, nodes));
+/// Fit positions in `dim` dimensions and the offsets: least squares from `start` (positions
+/// node-major, then c·o; `None`: the classical-MDS positions and o = 0), then iteratively
+/// reweighted by the robust loss.
+pub(super) fn fit(
+    t: &PairTable,
+    prior: Option<Prior>,
+    nodes: usize,
+    dim: usize,
+    cfg: &ColdStartConfig,
+    start: Option<&[f64]>,
+) -> Fit {
+    let mut x: Vec<f64> = match start {
+        Some(x) => x.to_vec(),
+        None => {
+            let raw: Vec<(usize, usize, f64)> = (0..t.len()).map(|k| (t.i[k], t.j[k], t.raw_m[k])).collect();
+            let mut x: Vec<f64> = super::classical_mds(nodes, &raw, dim).into_iter().flatten().collect();
+            x.extend(std::iter::repeat_n(0.0, nodes));
+            x
+        }
+    };
     // The NLOS screen leaves flagged pairs out only where the rest still determine the fit.
     let flagged = t.flagged.iter().filter(|f| **f).count();
     let mut covered = vec![false; nodes];
@@ -306,13 +350,15 @@ impl Fit {
         m * (rss / m).ln() + super::unknowns(nodes, self.dim) as f64 * m.ln()
     }
 
-    pub fn into_result(self, per: &PerMeasurement, t: &PairTable, nodes: usize) -> ColdStartResult {
+    /// The result; per-measurement residuals where the measurements are given (`per`).
+    pub fn into_result(self, per: Option<&PerMeasurement>, t: &PairTable, nodes: usize) -> ColdStartResult {
         let dim = self.dim;
         let off = nodes * dim;
         let u = normalised(t, &self.x, nodes, dim);
         let fitted: Vec<f64> = (0..t.len()).map(|k| t.target_m[k] + u[k] * t.sigma_m[k]).collect();
-        let residuals_m: Vec<f64> = (0..per.pair.len()).map(|k| fitted[per.pair[k]] - per.target_m[k]).collect();
-        let residuals = residuals_m.iter().zip(&per.pair).map(|(r, p)| r / t.sigma_m[*p]).collect();
+        let (pair, target): (&[usize], &[f64]) = per.map_or((&[], &[]), |p| (&p.pair, &p.target_m));
+        let residuals_m: Vec<f64> = pair.iter().zip(target).map(|(&p, t)| fitted[p] - t).collect();
+        let residuals = residuals_m.iter().zip(pair).map(|(r, p)| r / t.sigma_m[*p]).collect();
         let links = (0..t.len())
             .map(|k| LinkFit {
                 i: t.i[k],

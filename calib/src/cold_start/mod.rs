@@ -21,9 +21,11 @@
 
 mod fit;
 mod mds;
+mod online;
 mod review;
 
 pub use mds::classical_mds;
+pub use online::OnlineColdStart;
 pub use review::{Concern, ReviewConfig, review};
 
 use crate::gp::GpError;
@@ -287,42 +289,53 @@ pub fn cold_start(
         return Err(ColdStartError::Nodes(nodes));
     }
     let per = fit::prepare(model, nodes, data)?;
+    let table = fit::PairTable::new(&per, data, cfg);
+    determined(&table, nodes, first_dimension(cfg.dim))?;
+    let prior = cfg.offset_prior_scale.and_then(|k| fit::Prior::from_population(&model.node_offsets_s, k));
+    let best = fit_configured(&table, prior, nodes, cfg);
+    Ok(best.into_result(Some(&per), &table, nodes))
+}
+
+/// The fit in the configured dimension: with `Auto`, 2-D, then 3-D where it keeps at least two
+/// degrees of freedom on the pairs in use and has the lower BIC.
+fn fit_configured(table: &fit::PairTable, prior: Option<fit::Prior>, nodes: usize, cfg: &ColdStartConfig) -> fit::Fit {
+    let mut best = fit::fit(table, prior, nodes, first_dimension(cfg.dim), cfg, None);
+    if cfg.dim == Dimension::Auto && best.used_pairs() > unknowns(nodes, 3) + 1 {
+        let space = fit::fit(table, prior, nodes, 3, cfg, None);
+        if space.bic(table, &best.weights) < best.bic(table, &best.weights) {
+            best = space;
+        }
+    }
+    best
+}
+
+/// The dimension fitted first (`Auto` tries 3-D after 2-D).
+fn first_dimension(dim: Dimension) -> usize {
+    match dim {
+        Dimension::Three => 3,
+        Dimension::Two | Dimension::Auto => 2,
+    }
+}
+
+/// Whether the pairs of `table` can fix `nodes` positions in `dim` dimensions and their o.
+///
+/// Returns an error if a node is in no pair, or there are no more pairs than unknowns.
+fn determined(table: &fit::PairTable, nodes: usize, dim: usize) -> Result<(), ColdStartError> {
     let mut seen = vec![false; nodes];
-    for d in data {
-        seen[d.i] = true;
-        seen[d.j] = true;
+    for k in 0..table.len() {
+        seen[table.i[k]] = true;
+        seen[table.j[k]] = true;
     }
     if let Some(k) = seen.iter().position(|s| !s) {
         return Err(ColdStartError::Unobserved(k));
     }
-    let table = fit::PairTable::new(&per, data, cfg);
-    let first = match cfg.dim {
-        Dimension::Three => 3,
-        Dimension::Two | Dimension::Auto => 2,
-    };
     // Ranges fix positions only up to a rigid motion, and each node adds its o: with no more
     // distinct pairs than that, every range fits exactly whatever the offsets (e.g. 6 nodes in
     // 2-D: 15 pairs, 15 unknowns) and o is not determined.
-    if table.len() <= unknowns(nodes, first) {
-        return Err(ColdStartError::Underdetermined {
-            pairs: table.len(),
-            unknowns: unknowns(nodes, first),
-            nodes,
-            dim: first,
-        });
+    if table.len() <= unknowns(nodes, dim) {
+        return Err(ColdStartError::Underdetermined { pairs: table.len(), unknowns: unknowns(nodes, dim), nodes, dim });
     }
-    let prior = cfg.offset_prior_scale.and_then(|k| fit::Prior::from_population(&model.node_offsets_s, k));
-    let mut best = fit::fit(&table, prior, nodes, first, cfg);
-    if cfg.dim == Dimension::Auto {
-        // 3-D only where it keeps at least two degrees of freedom on the pairs in use.
-        if best.used_pairs() > unknowns(nodes, 3) + 1 {
-            let space = fit::fit(&table, prior, nodes, 3, cfg);
-            if space.bic(&table, &best.weights) < best.bic(&table, &best.weights) {
-                best = space;
-            }
-        }
-    }
-    Ok(best.into_result(&per, &table, nodes))
+    Ok(())
 }
 
 #[cfg(all(test, feature = "train"))]

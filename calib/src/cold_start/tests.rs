@@ -267,3 +267,104 @@ fn too_few_pairs_for_positions_and_offsets_are_refused() {
         assert!(!matches!(cold_start(&model, nodes, &all(nodes), &cfg), Err(ColdStartError::Underdetermined { .. })));
     }
 }
+
+/// Periods of SM-NR ToFs of 8 nodes on the ring of the standard-error test, ζ exact: per
+/// pair a static bias N(0, `bias_m`) and frame noise N(0, `noise_m`); `o_true` in s.
+fn ring_periods(periods: usize, bias_m: f64, noise_m: f64, seed: u64) -> (Vec<Vec<ColdMeasurement>>, Vec<f64>) {
+    let model = true_zeta();
+    let nodes = 8;
+    let pos: [[f64; 2]; 8] =
+        [[0.0, 0.0], [6.0, 0.0], [12.0, 0.0], [12.0, 6.0], [12.0, 12.0], [6.0, 12.0], [0.0, 12.0], [0.0, 6.0]];
+    let o_true: Vec<f64> = (0..nodes).map(|k| (k as f64 - 3.5) * 0.3e-9).collect();
+    let mut rng = rand_chacha::ChaCha12Rng::seed_from_u64(seed);
+    let bias: Vec<f64> =
+        (0..nodes * nodes).map(|_| bias_m * Distribution::<f64>::sample(&StandardNormal, &mut rng)).collect();
+    let mut out = Vec::new();
+    for _ in 0..periods {
+        let mut period = Vec::new();
+        for i in 0..nodes {
+            for j in i + 1..nodes {
+                let d: f64 = ((pos[i][0] - pos[j][0]).powi(2) + (pos[i][1] - pos[j][1]).powi(2)).sqrt();
+                let f = vec![-60.0 - 20.0 * d.log10(), 35.0];
+                let z = model.predict(std::slice::from_ref(&f)).unwrap()[0];
+                let noise: f64 = noise_m * Distribution::<f64>::sample(&StandardNormal, &mut rng);
+                period.push(ColdMeasurement {
+                    i,
+                    j,
+                    tof_s: (d + bias[i * nodes + j] + noise) / SPEED_OF_LIGHT_MPS
+                        + z.mean_s
+                        + 0.5 * (o_true[i] + o_true[j]),
+                    features_a: f.clone(),
+                    features_c: f,
+                    level_gap_db: Some(1.0),
+                });
+            }
+        }
+        out.push(period);
+    }
+    (out, o_true)
+}
+
+/// The recursive o against the batch o on the same periods: after each period the online
+/// estimate is the batch cold start of every period so far (the first bit for bit: the same
+/// table from the same start; the later ones from the previous solution, to the solver's
+/// tolerance), standard errors included.
+#[test]
+fn online_refinement_equals_the_batch_fit_of_the_same_periods() {
+    let model = true_zeta();
+    let (periods, _) = ring_periods(12, 0.03, 0.01, 8);
+    let cfg = ColdStartConfig::default();
+    let mut online = OnlineColdStart::new(&model, 8, cfg.clone()).unwrap();
+    let mut so_far = Vec::new();
+    for (k, period) in periods.iter().enumerate() {
+        online.update(period).unwrap();
+        so_far.extend(period.iter().cloned());
+        let (o, b) = (online.estimate().unwrap(), cold_start(&model, 8, &so_far, &cfg).unwrap());
+        assert_eq!((online.periods(), online.measurements()), (k + 1, so_far.len()));
+        if k == 0 {
+            assert_eq!(o.offsets_s, b.offsets_s, "the first estimate is the batch fit");
+        }
+        for n in 0..8 {
+            let (so, sb) = (o.offsets_std_s.as_ref().unwrap()[n], b.offsets_std_s.as_ref().unwrap()[n]);
+            assert!(
+                (o.offsets_s[n] - b.offsets_s[n]).abs() < 1e-15,
+                "period {k} node {n}: {:e}",
+                o.offsets_s[n] - b.offsets_s[n]
+            );
+            assert!((so - sb).abs() < 1e-6 * sb, "period {k} node {n}: σ {so:e} vs {sb:e}");
+        }
+        assert_eq!(o.links.len(), b.links.len());
+        assert!(o.residuals.is_empty() && !b.residuals.is_empty());
+    }
+}
+
+/// Without noise or link biases, eq. (9) as printed recovers every o exactly from the online
+/// sums, however many periods they pool.
+#[test]
+fn online_refinement_recovers_exact_offsets_from_noiseless_data() {
+    let model = true_zeta();
+    let (periods, o_true) = ring_periods(5, 0.0, 0.0, 9);
+    let mut online = OnlineColdStart::new(&model, 8, ColdStartConfig::eq9()).unwrap();
+    for period in &periods {
+        online.update(period).unwrap();
+        let fit = online.estimate().unwrap();
+        for (e, t) in fit.offsets_s.iter().zip(&o_true) {
+            assert!(((e - t) * SPEED_OF_LIGHT_MPS).abs() < 1e-6, "c·o error {} m", (e - t) * SPEED_OF_LIGHT_MPS);
+        }
+    }
+}
+
+#[test]
+fn online_refinement_refuses_what_the_batch_fit_refuses() {
+    let model = true_zeta();
+    assert_eq!(OnlineColdStart::new(&model, 3, ColdStartConfig::default()).err(), Some(ColdStartError::Nodes(3)));
+    let mut online = OnlineColdStart::new(&model, 8, ColdStartConfig::default()).unwrap();
+    let (periods, _) = ring_periods(1, 0.0, 0.0, 1);
+    // Node 7 not yet heard from.
+    let partial: Vec<ColdMeasurement> = periods[0].iter().filter(|m| m.j != 7).cloned().collect();
+    online.update(&partial).unwrap();
+    assert_eq!(online.estimate().unwrap_err(), ColdStartError::Unobserved(7));
+    let bad = ColdMeasurement { tof_s: f64::NAN, ..periods[0][0].clone() };
+    assert!(matches!(online.update(&[bad]), Err(ColdStartError::Measurement { index: 0, .. })));
+    assert_eq!(online.periods(), 1, "a refused period adds nothing");
+}

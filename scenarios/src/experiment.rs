@@ -479,6 +479,7 @@ fn cold_start_once(
     progress: &mut dyn FnMut(&str),
 ) -> Result<ExperimentResult, ExperimentError> {
     let Window { training_periods: count, end, localization } = window;
+    let robust = e.cold_start.clone().unwrap_or_default();
     let (model, spline) = (&warm.model, &warm.spline);
     use calib::cold_start::{ColdMeasurement, ColdStartConfig, cold_start as estimate};
     use calib::localization::{RangeObservation, aligned_rmse, localize};
@@ -514,7 +515,7 @@ fn cold_start_once(
         let offsets_s = if cold.is_empty() {
             vec![0.0; nodes]
         } else {
-            let fit = estimate(model, nodes, &cold, &ColdStartConfig::default())?;
+            let fit = estimate(model, nodes, &cold, &robust)?;
             offsets_std_s.push(fit.offsets_std_s.unwrap_or_default());
             fit.offsets_s
         };
@@ -547,7 +548,7 @@ fn cold_start_once(
                     methods.push(Scored::Fixed(Box::new(Named(Method::CatoaOnline, catoa(vec![0.0; nodes])))))
                 }
                 Method::CatoaOnline => {
-                    let r = crate::online_refinement::refine(model, nodes, &train, &test)?;
+                    let r = crate::online_refinement::refine(model, nodes, &robust, &train, &test)?;
                     online_checkpoints.push(r.checkpoints);
                     let parameters = catoa(offsets_s.clone()).parameters();
                     methods.push(Scored::Online(r.per_period, parameters));

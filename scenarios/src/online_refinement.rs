@@ -55,14 +55,15 @@ fn checkpoints(training: u64, total: u64) -> Vec<u64> {
     c
 }
 
-/// Refine o through the test periods of one topology: start from the `train` periods, then
-/// calibrate each test period with the o so far before adding it. The measurements' true
-/// ranges give the reference o.
+/// Refine o through the test periods of one topology with the estimator `cfg`: start from the
+/// `train` periods, then calibrate each test period with the o so far before adding it. The
+/// measurements' true ranges give the reference o.
 ///
 /// Returns an error if the online fit cannot be made (a node unheard, too few pairs).
 pub fn refine<'m>(
     model: &'m TrainedModel,
     nodes: usize,
+    cfg: &ColdStartConfig,
     train: &[(u64, PairMeasurement)],
     test: &[(u64, PairMeasurement)],
 ) -> Result<Refinement<'m>, ColdStartError> {
@@ -74,7 +75,7 @@ pub fn refine<'m>(
         out
     };
     let reference = reference_offsets_s(model, nodes, train.iter().chain(test))?;
-    let mut online = OnlineColdStart::new(model, nodes, ColdStartConfig::default())?;
+    let mut online = OnlineColdStart::new(model, nodes, cfg.clone())?;
     for period in by_period(train).values() {
         online.update(period)?;
     }

@@ -72,6 +72,10 @@ pub struct ExperimentSpec {
     /// Cold start: localize every test period with each method's ranges (2-D).
     #[serde(default = "yes")]
     pub localization: bool,
+    /// Cold start: the estimator of `catoa`, `shalaby2023` and `catoa-online` (absent: the
+    /// robust default of docs/cold-start.md; any key left out keeps its default).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cold_start: Option<calib::cold_start::ColdStartConfig>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

@@ -406,6 +406,31 @@ fn validate_radio(s: &Scenario) -> Result<(), ValidationError> {
     Ok(())
 }
 
+fn validate_cold_start(c: &calib::cold_start::ColdStartConfig) -> Result<(), ValidationError> {
+    let key = |k: &str| format!("experiment.cold_start.{k}");
+    if c.max_iterations == 0 || c.max_iterations > 100_000 {
+        return fail(key("max_iterations"), "must be 1 to 100000");
+    }
+    if !(c.tolerance > 0.0 && c.tolerance < 1.0) {
+        return fail(key("tolerance"), "must be in (0, 1)");
+    }
+    positive(&key("sigma_floor_m"), c.sigma_floor_m, "m")?;
+    if !(c.link_sigma_m >= 0.0 && c.link_sigma_m.is_finite()) {
+        return fail(key("link_sigma_m"), "must be ≥ 0 and finite (m)");
+    }
+    positive(&key("loss_scale"), c.loss_scale, "standard deviations")?;
+    if c.robust_iterations > 1000 {
+        return fail(key("robust_iterations"), "must be at most 1000");
+    }
+    if c.nlos_gap_db.is_some_and(|g| !g.is_finite()) {
+        return fail(key("nlos_gap_db"), "must be finite (dB)");
+    }
+    if c.offset_prior_scale.is_some_and(|k| !(k >= 0.0 && k.is_finite())) {
+        return fail(key("offset_prior_scale"), "must be ≥ 0 and finite (0: no prior)");
+    }
+    Ok(())
+}
+
 fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
     let Some(e) = &s.experiment else { return Ok(()) };
     if e.kind == crate::schema::ExperimentKind::ColdStart {
@@ -421,6 +446,11 @@ fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
         if s.nodes.count < 4 {
             return fail("nodes.count", "a cold start needs at least 4 nodes");
         }
+        if let Some(c) = &e.cold_start {
+            validate_cold_start(c)?;
+        }
+    } else if e.cold_start.is_some() {
+        return fail("experiment.cold_start", "applies to cold-start experiments only");
     } else if let Some(k) = e.methods.iter().position(|m| matches!(m, Method::CatoaEq9 | Method::CatoaOnline)) {
         return fail(
             format!("experiment.methods[{k}]"),

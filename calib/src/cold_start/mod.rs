@@ -105,7 +105,7 @@ impl Dimension {
 /// eq. (9)'s least squares without the link term, the NLOS screen or the prior (pooled per
 /// pair with ζ's bias variance not averaging: `docs/cold-start.md`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct ColdStartConfig {
     /// Positions in 2-D, 3-D or whichever fits better.
     pub dim: Dimension,
@@ -133,7 +133,8 @@ pub struct ColdStartConfig {
     /// A prior on every o from the warm-start nodes' offsets: N(their mean, (this × their
     /// spread)²), which makes the estimate MAP and keeps an ill-determined node's o near the
     /// population instead of trading it against its position (`None`: maximum likelihood).
-    /// Needs a model trained on at least three nodes; otherwise no prior is used.
+    /// Needs a model trained on at least three nodes; otherwise no prior is used. A scale of
+    /// 0 is no prior either (what a TOML file, which has no null, writes for `None`).
     pub offset_prior_scale: Option<f64>,
 }
 

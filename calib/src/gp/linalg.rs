@@ -33,11 +33,16 @@ fn scratch(req: faer::dyn_stack::StackReq) -> faer::dyn_stack::MemBuffer {
     faer::dyn_stack::MemBuffer::new(req)
 }
 
+/// The decompositions and the product below run on the calling thread, never at faer's
+/// global parallelism (which follows the rayon pool's size). Run in parallel inside a busy
+/// pool (a sweep's runs), faer's eigendecomposition and product gave bits that depended on
+/// the scheduling: a 32-node cold start's standard errors differed in the 16th digit between
+/// a 1- and a 2-thread sweep. Their matrices (a cold start's normal equations, a
+/// localization's 2 × 2 or 3 × 3 SVD, Levenberg–Marquardt's damped systems) are small enough
+/// not to need threads.
+const SEQ: Par = Par::Seq;
+
 /// A Cholesky factorisation `A = L Lᵀ`, whose solves clear the upper vector state.
-///
-/// Every decomposition here runs at [`super::PAR`], never faer's global parallelism (which
-/// follows the rayon pool's size, and with it the summation order): the bits do not depend
-/// on the thread count.
 pub struct Cholesky(Mat<f64>);
 
 impl Cholesky {
@@ -49,9 +54,9 @@ impl Cholesky {
         let n = a.nrows();
         let mut l = Mat::zeros(n, n);
         l.copy_from_triangular_lower(a);
-        let mut mem = scratch(factor::cholesky_in_place_scratch::<f64>(n, super::PAR, Default::default()));
+        let mut mem = scratch(factor::cholesky_in_place_scratch::<f64>(n, SEQ, Default::default()));
         let stack = faer::dyn_stack::MemStack::new(&mut mem);
-        let factored = factor::cholesky_in_place(l.as_mut(), Default::default(), super::PAR, stack, Default::default());
+        let factored = factor::cholesky_in_place(l.as_mut(), Default::default(), SEQ, stack, Default::default());
         for j in 0..n {
             for i in 0..j {
                 l[(i, j)] = 0.0;
@@ -70,9 +75,9 @@ impl Cholesky {
     pub fn solve(&self, rhs: MatRef<'_, f64>) -> Mat<f64> {
         use faer::linalg::cholesky::llt::solve;
         let mut x = rhs.to_owned();
-        let mut mem = scratch(solve::solve_in_place_scratch::<f64>(self.0.nrows(), x.ncols(), super::PAR));
+        let mut mem = scratch(solve::solve_in_place_scratch::<f64>(self.0.nrows(), x.ncols(), SEQ));
         let stack = faer::dyn_stack::MemStack::new(&mut mem);
-        solve::solve_in_place_with_conj(self.0.as_ref(), faer::Conj::No, x.as_mut(), super::PAR, stack);
+        solve::solve_in_place_with_conj(self.0.as_ref(), faer::Conj::No, x.as_mut(), SEQ, stack);
         clear_upper_simd_state();
         x
     }
@@ -81,7 +86,7 @@ impl Cholesky {
 /// a · b, allocated.
 pub fn product(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
     let mut p = Mat::zeros(a.nrows(), b.ncols());
-    faer::linalg::matmul::matmul(p.as_mut(), Accum::Replace, a, b, 1.0, super::PAR);
+    faer::linalg::matmul::matmul(p.as_mut(), Accum::Replace, a, b, 1.0, SEQ);
     clear_upper_simd_state();
     p
 }
@@ -95,9 +100,9 @@ pub fn symmetric_eigen(a: MatRef<'_, f64>) -> Option<(Vec<f64>, Mat<f64>)> {
     let n = a.nrows();
     let (mut u, mut s) = (Mat::zeros(n, n), faer::diag::Diag::zeros(n));
     let mut mem =
-        scratch(evd::self_adjoint_evd_scratch::<f64>(n, evd::ComputeEigenvectors::Yes, super::PAR, Default::default()));
+        scratch(evd::self_adjoint_evd_scratch::<f64>(n, evd::ComputeEigenvectors::Yes, SEQ, Default::default()));
     let stack = faer::dyn_stack::MemStack::new(&mut mem);
-    let done = evd::self_adjoint_evd(a, s.as_mut(), Some(u.as_mut()), super::PAR, stack, Default::default());
+    let done = evd::self_adjoint_evd(a, s.as_mut(), Some(u.as_mut()), SEQ, stack, Default::default());
     clear_upper_simd_state();
     done.ok().map(|_| ((0..n).map(|k| s[k]).collect(), u))
 }
@@ -110,9 +115,9 @@ pub fn svd_uv(a: MatRef<'_, f64>) -> Option<(Mat<f64>, Mat<f64>)> {
     let (m, n) = a.shape();
     let (mut u, mut v, mut s) = (Mat::zeros(m, m), Mat::zeros(n, n), faer::diag::Diag::zeros(m.min(n)));
     let full = ComputeSvdVectors::Full;
-    let mut mem = scratch(svd::svd_scratch::<f64>(m, n, full, full, super::PAR, Default::default()));
+    let mut mem = scratch(svd::svd_scratch::<f64>(m, n, full, full, SEQ, Default::default()));
     let stack = faer::dyn_stack::MemStack::new(&mut mem);
-    let done = svd::svd(a, s.as_mut(), Some(u.as_mut()), Some(v.as_mut()), super::PAR, stack, Default::default());
+    let done = svd::svd(a, s.as_mut(), Some(u.as_mut()), Some(v.as_mut()), SEQ, stack, Default::default());
     clear_upper_simd_state();
     done.ok().map(|_| (u, v))
 }

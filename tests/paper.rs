@@ -99,3 +99,29 @@ fn training_periods_curve_falls() {
     );
     assert!(catoa[3] < catoa[0] / 3.0, "{catoa:?}");
 }
+
+/// `experiment.cold_start` takes the estimator's settings, each checked and named.
+#[test]
+fn cold_start_settings_are_validated_by_name() {
+    let err = |file: &str, sets: &[&str]| {
+        let text = std::fs::read_to_string(crate::common::scenario_path(file)).unwrap();
+        crate::common::parse_str(&text, sets).unwrap_err().to_string()
+    };
+    let cold = "scenarios/paper/cold-start.toml";
+    let m = err(cold, &["experiment.cold_start.loss_scale=-1.0"]);
+    assert!(m.contains("experiment.cold_start.loss_scale") && m.contains("positive"), "{m}");
+    let m = err(cold, &["experiment.cold_start.offset_prior_scale=-0.5"]);
+    assert!(m.contains("experiment.cold_start.offset_prior_scale"), "{m}");
+    let m = err(cold, &["experiment.cold_start.los=\"cauchy\""]);
+    assert!(m.contains("experiment.cold_start") && m.contains("unknown field"), "{m}");
+    let m = err("scenarios/paper/warm-start.toml", &["experiment.cold_start.link_sigma_m=0.0"]);
+    assert!(m.contains("experiment.cold_start") && m.contains("cold-start experiments only"), "{m}");
+    let m = err("scenarios/paper/warm-start.toml", &["experiment.methods=[\"catoa-online\"]"]);
+    assert!(m.contains("experiment.methods[0]") && m.contains("cold-start experiments only"), "{m}");
+    // Each key left out keeps its default.
+    let text = std::fs::read_to_string(crate::common::scenario_path(cold)).unwrap();
+    let s = crate::common::parse_str(&text, &["experiment.cold_start.offset_prior_scale=0.0"]).unwrap();
+    let c = s.experiment.unwrap().cold_start.unwrap();
+    assert_eq!(c.offset_prior_scale, Some(0.0));
+    assert_eq!(c.loss, calib::cold_start::ColdStartConfig::default().loss);
+}

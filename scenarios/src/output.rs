@@ -366,8 +366,6 @@ fn run_calibrated_on_nodes(
 
 const COLORS: [(u8, u8, u8); 5] = [(127, 127, 127), (214, 39, 40), (255, 127, 14), (31, 119, 180), (44, 160, 44)];
 
-/// Run a calibration experiment into `dir`: summary.json, scenario.toml, errors.csv,
-/// cdf.csv, model.json (when catoa ran), cdf.png and histogram.png (the paper's Fig. 7).
 /// An outdoor-layout run: `dataset/LOS/height_<cm>cm/<m>m.csv` per cell, summary.json and
 /// scenario.toml.
 fn write_outdoor_dataset(scenario: &crate::Scenario, dir: &Path) -> Result<Summary, OutputError> {
@@ -390,6 +388,9 @@ fn write_outdoor_dataset(scenario: &crate::Scenario, dir: &Path) -> Result<Summa
     Ok(summary)
 }
 
+/// Run a calibration experiment into `dir`: summary.json, scenario.toml, errors.csv,
+/// cdf.csv, model.json (when catoa ran), cdf.png and histogram.png (the paper's Fig. 7), and
+/// with `catoa-online` online.png (o error against the periods used).
 fn write_experiment(
     scenario: &crate::Scenario,
     base: &Path,
@@ -488,6 +489,32 @@ fn write_experiment(
         "density (1/m)",
         &hist,
     )?;
+    if let Some(online) = &res.online {
+        let at = |values: &[f64]| online.periods.iter().zip(values).map(|(p, v)| (*p as f64, *v)).collect();
+        let series = [
+            Series {
+                name: "o error (RMS over nodes)",
+                points: at(&online.offsets_error_ns),
+                band: Vec::new(),
+                color: color(3),
+                markers: true,
+            },
+            Series {
+                name: "its standard error (mean over nodes)",
+                points: at(&online.offsets_std_ns),
+                band: Vec::new(),
+                color: color(0),
+                markers: true,
+            },
+        ];
+        line_chart(
+            &dir.join("online.png"),
+            &format!("{}: catoa-online, o against the o of the true positions", scenario.name),
+            "periods used (training, then test)",
+            "ns",
+            &series,
+        )?;
+    }
     Ok(summary)
 }
 

@@ -29,6 +29,8 @@ impl PerPeriod<'_> {
     ///
     /// Returns an error (a [`Skip`]) if the period has no o or ζ cannot be evaluated.
     pub fn correct(&self, period: u64, m: &PairMeasurement) -> Result<Corrected, Skip> {
+        // Every test period has its o (`refine` records one per period it is given); a period
+        // outside them has no o for its nodes.
         let offsets = self.offsets_s.get(&period).ok_or(Skip::UnknownNode(m.i))?;
         calibrated_range(self.model, offsets, m)
     }
@@ -115,13 +117,16 @@ fn reference_offsets_s<'a>(
     items: impl Iterator<Item = &'a (u64, PairMeasurement)>,
 ) -> Result<Option<Vec<f64>>, ColdStartError> {
     let c = SPEED_OF_LIGHT_MPS;
+    let no_offsets = vec![0.0; nodes];
     // Per pair: Σ (ζ-corrected range with o = 0, less the true range), count.
     let mut pairs: BTreeMap<(usize, usize), (f64, usize)> = BTreeMap::new();
-    for (_, m) in items {
-        let z = model.predict(&[m.features_a.clone(), m.features_c.clone()])?;
-        let corrected_m = m.raw_range_m - c * 0.5 * (z[0].mean_s + z[1].mean_s);
+    for (index, (_, m)) in items.enumerate() {
+        let corrected = calibrated_range(model, &no_offsets, m).map_err(|skip| match skip {
+            Skip::Model(e) => ColdStartError::Gp(e),
+            other => ColdStartError::Measurement { index, message: other.to_string() },
+        })?;
         let e = pairs.entry((m.i.min(m.j), m.i.max(m.j))).or_default();
-        e.0 += corrected_m - m.true_range_m;
+        e.0 += corrected.range_m - m.true_range_m;
         e.1 += 1;
     }
     // Least squares of c·½(o_i + o_j) = r̄_ij: the normal equations AᵀA o = Aᵀ r̄ / c.

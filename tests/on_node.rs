@@ -10,9 +10,9 @@ use calib::model::{AdamConfig, ModelConfig, train_pairwise};
 use scenarios::observe::calibrated::{CalibratedSmnr, bytes_per_node_per_period};
 use std::collections::HashMap;
 
-#[test]
-fn on_node_calibration_equals_offline_calibration_of_the_trace() {
-    // A model and offsets from a short warm start on the same nodes.
+/// A model and offsets from a short warm start (tests/scenarios/warm-start-raw.toml, the
+/// rectangle at k = 6, 80 periods): the nodes of every run of that file.
+pub fn small_warm_start_model() -> calib::model::TrainedModel {
     let train = load(
         "tests/scenarios/warm-start-raw.toml",
         &["periods=80", "nodes.placement.width_m=6.6", "nodes.placement.height_m=4.95"],
@@ -26,7 +26,12 @@ fn on_node_calibration_equals_offline_calibration_of_the_trace() {
         adam: AdamConfig { max_iterations: 300, learning_rate: 0.02, ..AdamConfig::default() },
         ..ModelConfig::default()
     };
-    let model = train_pairwise(&cfg, &set, |_| {}).unwrap();
+    train_pairwise(&cfg, &set, |_| {}).unwrap()
+}
+
+#[test]
+fn on_node_calibration_equals_offline_calibration_of_the_trace() {
+    let model = small_warm_start_model();
 
     // The same nodes, another run: every node calibrates its own receptions.
     let s = load(

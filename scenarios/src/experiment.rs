@@ -12,6 +12,7 @@ use calib::baselines::oracle::Oracle;
 use calib::baselines::per_pair::PerPair;
 use calib::baselines::raw::Raw;
 use calib::baselines::shalaby2023::Shalaby2023;
+use calib::baselines::twr::TwrMeasurement;
 use calib::baselines::{Calibration, Corrected, FitError, Method, PairMeasurement, Skip};
 use calib::metrics::{ErrorStats, UncertaintyStats, error_stats, uncertainty_stats};
 use calib::model::{DataDescription, ModelConfig, PairSet, TrainError, TrainedModel, train_pairwise};
@@ -180,8 +181,33 @@ impl Calibration for Named {
     fn correct(&self, m: &PairMeasurement) -> Result<Corrected, Skip> {
         self.1.correct(m)
     }
+    fn correct_twr(&self, m: &TwrMeasurement) -> Result<Corrected, Skip> {
+        self.1.correct_twr(m)
+    }
     fn parameters(&self) -> usize {
         self.1.parameters()
+    }
+}
+
+/// A cold start's test measurement: an SM-NR pair, or a DS-TWR exchange (`protocol.kind =
+/// "ds_twr"`: the test periods range by DS-TWR, the training periods by SM-NR).
+enum TestMeasurement {
+    Pair(PairMeasurement),
+    Twr(TwrMeasurement, PairMeasurement),
+}
+
+impl TestMeasurement {
+    /// The exchange with its pair view (the range-level methods' and the oracle's), if it has
+    /// a raw range.
+    fn twr(m: TwrMeasurement) -> Option<Self> {
+        let view = m.pair_view()?;
+        Some(TestMeasurement::Twr(m, view))
+    }
+    /// The measurement as a pair: itself, or the exchange's pair view.
+    fn pair(&self) -> &PairMeasurement {
+        match self {
+            TestMeasurement::Pair(m) | TestMeasurement::Twr(_, m) => m,
+        }
     }
 }
 
@@ -205,10 +231,13 @@ impl Scored<'_> {
             Scored::Online(_, parameters) => *parameters,
         }
     }
-    fn correct(&self, period: u64, m: &PairMeasurement) -> Result<Corrected, Skip> {
-        match self {
-            Scored::Fixed(c) => c.correct(m),
-            Scored::Online(per_period, _) => per_period.correct(period, m),
+    fn correct(&self, period: u64, m: &TestMeasurement) -> Result<Corrected, Skip> {
+        match (self, m) {
+            (Scored::Fixed(c), TestMeasurement::Pair(m)) => c.correct(m),
+            (Scored::Fixed(c), TestMeasurement::Twr(m, _)) => c.correct_twr(m),
+            (Scored::Online(per_period, _), TestMeasurement::Pair(m)) => per_period.correct(period, m),
+            // Validation refuses catoa-online for DS-TWR.
+            (Scored::Online(..), TestMeasurement::Twr(..)) => Err(Skip::NotForTwr(Method::CatoaOnline)),
         }
     }
 }
@@ -496,7 +525,18 @@ fn cold_start_once(
     for t in 0..topologies {
         progress(&format!("cold start, topology {}/{topologies}", t + 1));
         let Some(mut one) = build::with_topology(s, &streams, t) else { break };
-        one.periods = end + s.periods;
+        let twr = one.protocol.kind == crate::schema::ProtocolKind::DsTwr;
+        let test_run = match twr {
+            // The same nodes (hardware is drawn per node from the seed, whatever the protocol)
+            // range by DS-TWR for the test; the training periods before it are SM-NR's, whose
+            // every pair and both directions eq. (9) needs.
+            true => Some(run_scenario(&one, RunOptions::default())?),
+            false => None,
+        };
+        one.periods = if twr { end } else { end + s.periods };
+        if twr {
+            one.protocol = crate::schema::ProtocolSpec { rate_hz: s.protocol.rate_hz, ..Default::default() };
+        }
         let out = run_scenario(&one, RunOptions::default())?;
         // Ranges are between reference antennas: those are the positions localization finds
         // (a node's heading turns its antenna about the body origin).
@@ -504,11 +544,21 @@ fn cold_start_once(
             .map(|n| out.world.reference_in_world(n, sim_core::SimTime::ZERO))
             .map(|p| vec![p.x, p.y])
             .collect();
+        // The test run first: the summary's protocol is the first run's.
+        runs.extend(test_run.iter().map(|r| r.summary.clone()));
         runs.push(out.summary.clone());
         let with: Vec<(u64, PairMeasurement)> =
             out.samples.iter().filter_map(|smp| smp.measurement().map(|m| (smp.period, m))).collect();
-        let (train, test): (Vec<_>, Vec<_>) = with.into_iter().partition(|(p, _)| *p < end);
+        let (train, smnr_test): (Vec<_>, Vec<_>) = with.into_iter().partition(|(p, _)| *p < end);
         let train: Vec<_> = train.into_iter().filter(|(p, _)| *p + count >= end).collect();
+        let test: Vec<(u64, TestMeasurement)> = match &test_run {
+            Some(r) => r
+                .samples
+                .iter()
+                .filter_map(|smp| smp.twr_measurement().and_then(TestMeasurement::twr).map(|m| (smp.period, m)))
+                .collect(),
+            None => smnr_test.iter().map(|(p, m)| (*p, TestMeasurement::Pair(m.clone()))).collect(),
+        };
         train_pairs += train.len();
         test_pairs += test.len();
         let cold: Vec<ColdMeasurement> = train.iter().map(|(_, m)| ColdMeasurement::from(m)).collect();
@@ -519,7 +569,7 @@ fn cold_start_once(
             offsets_std_s.push(fit.offsets_std_s.unwrap_or_default());
             fit.offsets_s
         };
-        let test_only: Vec<PairMeasurement> = test.iter().map(|(_, m)| m.clone()).collect();
+        let test_only: Vec<PairMeasurement> = test.iter().map(|(_, m)| m.pair().clone()).collect();
         let mut methods: Vec<Scored> = Vec::new();
         for method in &e.methods {
             let catoa = |offsets_s: Vec<f64>| Catoa { model: model.clone(), offsets_s };
@@ -548,7 +598,7 @@ fn cold_start_once(
                     methods.push(Scored::Fixed(Box::new(Named(Method::CatoaOnline, catoa(vec![0.0; nodes])))))
                 }
                 Method::CatoaOnline => {
-                    let r = crate::online_refinement::refine(model, nodes, &robust, &train, &test)?;
+                    let r = crate::online_refinement::refine(model, nodes, &robust, &train, &smnr_test)?;
                     online_checkpoints.push(r.checkpoints);
                     let parameters = catoa(offsets_s.clone()).parameters();
                     methods.push(Scored::Online(r.per_period, parameters));
@@ -561,7 +611,7 @@ fn cold_start_once(
             let r = tally(
                 method.name(),
                 method.parameters(),
-                test.iter().map(|(p, m)| (m.true_range_m, method.correct(*p, m))),
+                test.iter().map(|(p, m)| (m.pair().true_range_m, method.correct(*p, m))),
             );
             topology_rmse_m.entry(r.name.clone()).or_default().push(r.stats.rmse);
             let variances: Vec<f64> =
@@ -590,8 +640,8 @@ fn cold_start_once(
                 for (p, m) in &test {
                     if let Ok(c) = method.correct(*p, m) {
                         by_period.entry(*p).or_default().push(RangeObservation {
-                            i: m.i,
-                            j: m.j,
+                            i: m.pair().i,
+                            j: m.pair().j,
                             range_m: c.range_m,
                             variance_m2: c.variance_m2,
                         });

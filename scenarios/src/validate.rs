@@ -489,8 +489,26 @@ fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
             "a calibration experiment needs the \"dw1000\" radio (its diagnostics are the model's features)",
         );
     }
-    if s.protocol.kind != ProtocolKind::Smnr {
-        return fail("protocol.kind", "calibration experiments use SM-NR");
+    let cold = e.kind == crate::schema::ExperimentKind::ColdStart;
+    match s.protocol.kind {
+        ProtocolKind::Smnr => {}
+        ProtocolKind::DsTwr if cold => {
+            if let Some(k) = e.methods.iter().position(|m| *m == Method::CatoaOnline) {
+                return fail(
+                    format!("experiment.methods[{k}]"),
+                    "catoa-online refines o from SM-NR test periods; a DS-TWR cold start has none",
+                );
+            }
+        }
+        ProtocolKind::DsTwr => {
+            return fail("protocol.kind", "a warm start trains on SM-NR; DS-TWR is tested by a cold start");
+        }
+        ProtocolKind::SsTwr => {
+            return fail(
+                "protocol.kind",
+                "calibration experiments use SM-NR, or DS-TWR in a cold start's test periods",
+            );
+        }
     }
     let m = &e.model;
     if m.inducing_b == 0 || m.inducing_g == 0 || m.inducing_b > 512 || m.inducing_g > 512 {

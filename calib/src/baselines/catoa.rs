@@ -1,9 +1,13 @@
 //! CATOA: one shared ToA-error model ζ and one offset per node. The range correction of a
 //! pair is c·ΔT = c·(μ_b(P_a) + μ_b(P_c) + o_i + o_j)/2 with variance c²(σ²_a + σ²_c)/4.
+//! A DS-TWR exchange has each of its three RX stamps corrected on its receiver instead
+//! ([`calibrated_twr_range`]): the same ζ and o, whichever protocol trained them.
 
+use super::twr::TwrMeasurement;
 use super::{Calibration, Corrected, Method, PairMeasurement, Skip};
 use crate::SPEED_OF_LIGHT_MPS;
 use crate::model::TrainedModel;
+use crate::ranging::{RxCorrections, ads_twr_corrected_tof_s};
 
 /// CATOA: the shared ToA-error model ζ and one offset per node.
 pub struct Catoa {
@@ -27,12 +31,33 @@ pub fn calibrated_range(model: &TrainedModel, offsets_s: &[f64], m: &PairMeasure
     Ok(Corrected { range_m: m.raw_range_m - c * delta, variance_m2: Some(c * c * 0.25 * (z[0].var_s2 + z[1].var_s2)) })
 }
 
+/// The range of DS-TWR exchange `m` from its RX stamps each corrected on its receiver by
+/// μ_b(P) + o (eq. 10) and ADS-TWR on the corrected stamps, with the variance
+/// c² Σ w² σ²_ζ over the three stamps' weights ([`ads_twr_corrected_tof_s`]).
+///
+/// Returns an error (a [`Skip`]) if a node has no offset, ζ cannot be evaluated on the
+/// features, or the corrected stamps give no ToF.
+pub fn calibrated_twr_range(model: &TrainedModel, offsets_s: &[f64], m: &TwrMeasurement) -> Result<Corrected, Skip> {
+    let oa = *offsets_s.get(m.initiator).ok_or(Skip::UnknownNode(m.initiator))?;
+    let ob = *offsets_s.get(m.responder).ok_or(Skip::UnknownNode(m.responder))?;
+    let z = model.predict(&[m.poll.features.clone(), m.response.features.clone(), m.final_.features.clone()])?;
+    let corrections =
+        RxCorrections { poll_rx_s: z[0].mean_s + ob, response_rx_s: z[1].mean_s + oa, final_rx_s: z[2].mean_s + ob };
+    let t = ads_twr_corrected_tof_s(&m.stamps, &corrections).ok_or(Skip::Exchange)?;
+    let c = SPEED_OF_LIGHT_MPS;
+    let variance_s2: f64 = t.weights.iter().zip(&z).map(|(w, p)| w * w * p.var_s2).sum();
+    Ok(Corrected { range_m: c * t.tof_s, variance_m2: Some(c * c * variance_s2) })
+}
+
 impl Calibration for Catoa {
     fn method(&self) -> Method {
         Method::Catoa
     }
     fn correct(&self, m: &PairMeasurement) -> Result<Corrected, Skip> {
         calibrated_range(&self.model, &self.offsets_s, m)
+    }
+    fn correct_twr(&self, m: &TwrMeasurement) -> Result<Corrected, Skip> {
+        calibrated_twr_range(&self.model, &self.offsets_s, m)
     }
     fn parameters(&self) -> usize {
         // One o per node; ζ is shared, its size independent of the node count. Per GP: Z, m,
@@ -45,5 +70,77 @@ impl Calibration for Catoa {
             g.inducing() * (g.dim() + 1) + g.inducing() * (g.inducing() + 1) / 2 + kernel(g)
         };
         self.offsets_s.len() + gp(&self.model.gp.b) + gp(&self.model.gp.g) + 1
+    }
+}
+
+#[cfg(all(test, feature = "train"))]
+mod tests {
+    use super::*;
+    use crate::baselines::twr::TwrReception;
+    use crate::dw1000::{COUNTER_MODULUS, TICK_S};
+    use crate::ranging::{DsTwrTimestamps, ads_twr_tof_s};
+
+    /// Stamps whose RX errors are exactly μ_b + o of their receivers (o chosen so that each is
+    /// a whole number of ticks): the calibrated range is the clean exchange's, and the variance
+    /// follows the closed-form weights of asymmetric DS-TWR.
+    #[test]
+    fn twr_stamps_carrying_exactly_the_modelled_errors_give_the_clean_range() {
+        let model = crate::calibrator::tests::small_model();
+        let (fb, fa) = (vec![-88.0, 23.0], vec![-80.0, 26.0]);
+        let z = model.predict(&[fb.clone(), fa.clone()]).unwrap();
+        let (e_b, e_a) = (37u64, 81u64);
+        let (a, b) = (0usize, 2usize);
+        let mut offsets_s = vec![0.0; 3];
+        offsets_s[b] = e_b as f64 * TICK_S - z[0].mean_s;
+        offsets_s[a] = e_a as f64 * TICK_S - z[1].mean_s;
+        // The hand-computed exchange of ranging::ads_twr's tests: B's clock 1 + 2⁻¹⁴ fast, replies
+        // R = 2²², D = 3·2²², flight τ = 2¹⁴ ticks.
+        let tau = 1u64 << 14;
+        let theta_b = COUNTER_MODULUS - (1 << 22);
+        let clock_b = |t: u64| (theta_b + t + (t >> 14)) % COUNTER_MODULUS;
+        let (r, d) = (1u64 << 22, 3u64 << 22);
+        let poll = 1u64 << 20;
+        let response = poll + tau + r;
+        let fin = response + tau + d;
+        let clean = DsTwrTimestamps {
+            poll_tx: Some(poll),
+            poll_rx: Some(clock_b(poll + tau)),
+            response_tx: Some(clock_b(response)),
+            response_rx: Some(response + tau),
+            final_tx: Some(fin),
+            final_rx: Some(clock_b(fin + tau)),
+        };
+        let stamps = DsTwrTimestamps {
+            poll_rx: clean.poll_rx.map(|t| t + e_b),
+            response_rx: clean.response_rx.map(|t| t + e_a),
+            final_rx: clean.final_rx.map(|t| t + e_b),
+            ..clean
+        };
+        let reception =
+            |features: &Vec<f64>| TwrReception { features: features.clone(), fp_power_dbm: -85.0, rx_level_dbm: -80.0 };
+        let m = TwrMeasurement {
+            initiator: a,
+            responder: b,
+            stamps,
+            poll: reception(&fb),
+            response: reception(&fa),
+            final_: reception(&fb),
+            true_range_m: f64::NAN,
+        };
+        let got = calibrated_twr_range(&model, &offsets_s, &m).unwrap();
+        let c = SPEED_OF_LIGHT_MPS;
+        let expect_m = ads_twr_tof_s(&clean).unwrap() * c;
+        assert!((got.range_m - expect_m).abs() < 1e-6 * TICK_S * c, "{} vs {expect_m}", got.range_m);
+        // w_poll = (D + T)/S, w_response = k/(1 + k), w_final = (2τ + R − T)/S with
+        // S = (1 + k)(2τ + R + D) (ranging::ads_twr), T ≈ τ.
+        let k = 1.0 + 2f64.powi(-14);
+        let (tau, r, d) = (tau as f64, r as f64, d as f64);
+        let s = (1.0 + k) * (2.0 * tau + r + d);
+        let w = [(d + tau) / s, k / (1.0 + k), (2.0 * tau + r - tau) / s];
+        let expect_var = c * c * (w[0] * w[0] * z[0].var_s2 + w[1] * w[1] * z[1].var_s2 + w[2] * w[2] * z[0].var_s2);
+        let v = got.variance_m2.unwrap();
+        assert!((v - expect_var).abs() < 1e-3 * expect_var, "{v} vs {expect_var}");
+        // A node without an offset is a skip, not a guess.
+        assert_eq!(calibrated_twr_range(&model, &offsets_s[..1], &m), Err(Skip::UnknownNode(b)));
     }
 }

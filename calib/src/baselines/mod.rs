@@ -11,6 +11,7 @@ pub mod oracle;
 pub mod per_pair;
 pub mod raw;
 pub mod shalaby2023;
+pub mod twr;
 
 /// The calibration methods, by the names results and scenario files use.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
@@ -148,6 +149,12 @@ pub enum Skip {
     /// The model could not be evaluated on the pair's features.
     #[error(transparent)]
     Model(#[from] crate::gp::GpError),
+    /// The method has no DS-TWR form.
+    #[error("{0} does not calibrate DS-TWR exchanges")]
+    NotForTwr(Method),
+    /// A DS-TWR exchange's stamps (after correction) give no ToF.
+    #[error("the exchange's stamps give no ToF (missing, or degenerate intervals)")]
+    Exchange,
 }
 
 impl Skip {
@@ -158,6 +165,8 @@ impl Skip {
             Skip::UnseenPair(..) => "unseen_pair",
             Skip::NoTruth(..) => "no_truth",
             Skip::Model(_) => "model_error",
+            Skip::NotForTwr(_) => "not_for_twr",
+            Skip::Exchange => "degenerate_exchange",
         }
     }
 }
@@ -175,6 +184,14 @@ pub trait Calibration: Send + Sync {
     /// Returns an error (a [`Skip`]) when the method cannot serve this pair: a pair or node it
     /// never saw in training, or a model that cannot be evaluated on its features.
     fn correct(&self, m: &PairMeasurement) -> Result<Corrected, Skip>;
+    /// The corrected range of a DS-TWR exchange ([`twr`]); range-level methods correct its
+    /// [`twr::TwrMeasurement::pair_view`].
+    ///
+    /// Returns an error (a [`Skip`]) as [`Calibration::correct`] does, or if the method has no
+    /// DS-TWR form or the stamps give no ToF.
+    fn correct_twr(&self, m: &twr::TwrMeasurement) -> Result<Corrected, Skip> {
+        self.correct(&m.pair_view().ok_or(Skip::Exchange)?)
+    }
     /// Number of fitted parameters (for the scaling comparison).
     fn parameters(&self) -> usize;
 }

@@ -1,15 +1,30 @@
 //! Central estimation on the trace: gather each period's timestamp table from the frames and
 //! receptions the run reports, then run calib's estimators on it.
 
-use super::{Diag, PairDiagnostics, RangeSample, midpoint, true_range_m};
+use super::{Diag, PairDiagnostics, RangeSample, TwrDiagnostics, midpoint, true_range_m};
+use calib::baselines::twr::TwrReception;
 use calib::features::{AntennaRegisters, Prf, frame_features};
 use calib::ranging::{
     DsTwrTimestamps, SmnrOptions, SmnrPeriod, SsTwrTimestamps, ads_twr_tof_s, smnr_tofs, ss_twr_tof_s,
 };
 use sim_core::{Frame, FrameKind, Observer, Protocol, RxRecord, SimTime, TxTruth, World};
 
-/// One antenna's diagnostics of one SM-NR reception.
+/// One antenna's diagnostics of one reception.
 type AntennaDiag = Option<radio_model::RxDiagnostics>;
+
+/// A DS-TWR exchange in progress: its stamps, the response's emission (the truth time), and
+/// what the receiver made of the poll, the response and the final.
+type Exchange = (DsTwrTimestamps, Option<SimTime>, [Option<(TwrReception, radio_model::RxTruth)>; 3]);
+
+/// One node's reception over all its antennas: features, the reference antenna's first-path
+/// and RX levels and its truth; `None` if an antenna lost the frame or reports nothing.
+fn reception(per_antenna: &[AntennaDiag], reference: usize, prf: Prf) -> Option<(TwrReception, radio_model::RxTruth)> {
+    let mut features = vec![0.0; 2 * per_antenna.len()];
+    let regs: Option<Vec<AntennaRegisters>> = per_antenna.iter().map(super::antenna_registers).collect();
+    frame_features(&regs?, prf, &mut features).ok()?;
+    let r = per_antenna.get(reference)?.as_ref()?;
+    Some((TwrReception { features, fp_power_dbm: r.fp_level_dbm, rx_level_dbm: r.rx_level_dbm }, r.truth))
+}
 
 /// The central estimator: every frame's stamps in one table per period, ranges per pair.
 pub struct CentralRanging<'w> {
@@ -22,7 +37,7 @@ pub struct CentralRanging<'w> {
     pairs: Vec<(usize, usize)>,
     smnr: SmnrPeriod,
     slot_emission: Vec<Option<SimTime>>,
-    exchanges: Vec<(DsTwrTimestamps, Option<SimTime>)>,
+    exchanges: Vec<Exchange>,
     /// SS-TWR: the initiator's clock offset estimate from each exchange's response.
     ss_twr_offsets: Option<Vec<Option<f64>>>,
     /// Every estimate with its truth, in order.
@@ -47,7 +62,7 @@ impl<'w> CentralRanging<'w> {
             options,
             smnr: SmnrPeriod::new(n),
             slot_emission: vec![None; n + 1],
-            exchanges: vec![(DsTwrTimestamps::default(), None); pairs.len()],
+            exchanges: vec![Exchange::default(); pairs.len()],
             ss_twr_offsets: matches!(protocol, Protocol::SsTwr(_)).then(|| vec![None; pairs.len()]),
             pairs,
             samples: Vec::new(),
@@ -61,11 +76,20 @@ impl<'w> CentralRanging<'w> {
     fn toa(&self, slot: usize, rx: usize) -> Option<(Vec<f64>, f64, f64, radio_model::RxTruth)> {
         let node = &self.world.nodes[rx];
         let per_antenna = &self.diag[slot][rx][..node.antennas_in_body.len()];
-        let mut features = vec![0.0; 2 * per_antenna.len()];
-        let regs: Option<Vec<AntennaRegisters>> = per_antenna.iter().map(super::antenna_registers).collect();
-        frame_features(&regs?, self.prf, &mut features).ok()?;
-        let reference = per_antenna[node.reference_antenna].as_ref()?;
-        Some((features, reference.fp_level_dbm, reference.rx_level_dbm, reference.truth))
+        let (r, truth) = reception(per_antenna, node.reference_antenna, self.prf)?;
+        Some((r.features, r.fp_power_dbm, r.rx_level_dbm, truth))
+    }
+
+    /// Node `rx`'s reception, over all its antennas, of the frame whose receptions these are.
+    fn twr_reception(&self, receptions: &[RxRecord<Diag>], rx: usize) -> Option<(TwrReception, radio_model::RxTruth)> {
+        let node = &self.world.nodes[rx];
+        let mut per_antenna: Vec<AntennaDiag> = vec![None; node.antennas_in_body.len()];
+        for r in receptions.iter().filter(|r| r.receiver == rx) {
+            if let Some(cell) = per_antenna.get_mut(r.antenna) {
+                *cell = r.diagnostics;
+            }
+        }
+        reception(&per_antenna, node.reference_antenna, self.prf)
     }
 
     fn pair_diagnostics(&self, i: usize, j: usize) -> Option<PairDiagnostics> {
@@ -115,9 +139,11 @@ impl Observer<Diag> for CentralRanging<'_> {
             FrameKind::Poll { exchange } => {
                 let (_, responder) = self.pairs[exchange as usize];
                 let rx = self.reference_rx(receptions, responder);
-                let (ts, _) = &mut self.exchanges[exchange as usize];
+                let heard = self.twr_reception(receptions, responder);
+                let (ts, _, rxs) = &mut self.exchanges[exchange as usize];
                 ts.poll_tx = Some(frame.tx_timestamp);
                 ts.poll_rx = rx;
+                rxs[0] = heard;
             }
             FrameKind::Response { exchange } => {
                 let (initiator, _) = self.pairs[exchange as usize];
@@ -133,17 +159,21 @@ impl Observer<Diag> for CentralRanging<'_> {
                         // The ideal radio reports no carrier offset: its SS-TWR goes uncorrected.
                         .or(Some(0.0));
                 }
-                let (ts, at) = &mut self.exchanges[exchange as usize];
+                let heard = self.twr_reception(receptions, initiator);
+                let (ts, at, rxs) = &mut self.exchanges[exchange as usize];
                 ts.response_tx = Some(frame.tx_timestamp);
                 ts.response_rx = rx;
                 *at = Some(tx.emission);
+                rxs[1] = heard;
             }
             FrameKind::Final { exchange } => {
                 let (_, responder) = self.pairs[exchange as usize];
                 let rx = self.reference_rx(receptions, responder);
-                let (ts, _) = &mut self.exchanges[exchange as usize];
+                let heard = self.twr_reception(receptions, responder);
+                let (ts, _, rxs) = &mut self.exchanges[exchange as usize];
                 ts.final_tx = Some(frame.tx_timestamp);
                 ts.final_rx = rx;
+                rxs[2] = heard;
             }
         }
     }
@@ -169,6 +199,7 @@ impl Observer<Diag> for CentralRanging<'_> {
                     true_range_m,
                     truth_time,
                     diagnostics,
+                    exchange: None,
                 });
             }
             self.smnr.clear();
@@ -180,7 +211,7 @@ impl Observer<Diag> for CentralRanging<'_> {
             }
         } else {
             for (k, &(a, b)) in self.pairs.iter().enumerate() {
-                let (ts, at) = std::mem::take(&mut self.exchanges[k]);
+                let (ts, at, [poll, response, final_]) = std::mem::take(&mut self.exchanges[k]);
                 let tof = match &mut self.ss_twr_offsets {
                     Some(offsets) => offsets[k].take().and_then(|r| {
                         let ss = SsTwrTimestamps {
@@ -197,6 +228,19 @@ impl Observer<Diag> for CentralRanging<'_> {
                     (Some(tof_s), Some(truth_time)) => {
                         let true_range_m = true_range_m(self.world, a, b, truth_time);
                         let (i, j) = (a.min(b), a.max(b));
+                        // DS-TWR (SS-TWR has no final) with every reception heard on every antenna.
+                        let exchange = match (self.ss_twr_offsets.is_none(), poll, response, final_) {
+                            (true, Some(poll), Some(response), Some(final_)) => Some(Box::new(TwrDiagnostics {
+                                initiator: a,
+                                responder: b,
+                                stamps: ts,
+                                poll: poll.0,
+                                response: response.0,
+                                final_: final_.0,
+                                truths: [poll.1, response.1, final_.1],
+                            })),
+                            _ => None,
+                        };
                         self.samples.push(RangeSample {
                             period,
                             i,
@@ -205,6 +249,7 @@ impl Observer<Diag> for CentralRanging<'_> {
                             true_range_m,
                             truth_time,
                             diagnostics: None,
+                            exchange,
                         });
                     }
                     _ => self.missing += 1,

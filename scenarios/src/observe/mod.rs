@@ -47,6 +47,26 @@ pub struct PairDiagnostics {
     pub truth_c: radio_model::RxTruth,
 }
 
+/// What a DS-TWR exchange reports (DW1000 radio, every reception heard on every antenna):
+/// its stamps, and the receiver's view and the truth of the poll, the response and the final.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TwrDiagnostics {
+    /// The initiator A.
+    pub initiator: usize,
+    /// The responder B.
+    pub responder: usize,
+    /// The six stamps.
+    pub stamps: calib::ranging::DsTwrTimestamps,
+    /// B's reception of the poll.
+    pub poll: calib::baselines::twr::TwrReception,
+    /// A's reception of the response.
+    pub response: calib::baselines::twr::TwrReception,
+    /// B's reception of the final.
+    pub final_: calib::baselines::twr::TwrReception,
+    /// The truth of the poll's, the response's and the final's reception.
+    pub truths: [radio_model::RxTruth; 3],
+}
+
 /// One range estimate beside its truth.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RangeSample {
@@ -65,6 +85,8 @@ pub struct RangeSample {
     /// ToA "a" is node i's reception of j's frame, "c" node j's of i's (SM-NR, DW1000 radio,
     /// every antenna detected); `None` otherwise.
     pub diagnostics: Option<PairDiagnostics>,
+    /// DS-TWR with the DW1000 radio, every reception heard on every antenna; `None` otherwise.
+    pub exchange: Option<Box<TwrDiagnostics>>,
 }
 
 impl RangeSample {
@@ -81,6 +103,20 @@ impl RangeSample {
             fp_power_c_dbm: d.fp_power_c_dbm,
             rx_level_a_dbm: d.rx_level_a_dbm,
             rx_level_c_dbm: d.rx_level_c_dbm,
+            true_range_m: self.true_range_m,
+        })
+    }
+
+    /// The calib view of a DS-TWR sample's exchange.
+    pub fn twr_measurement(&self) -> Option<calib::baselines::twr::TwrMeasurement> {
+        let x = self.exchange.as_ref()?;
+        Some(calib::baselines::twr::TwrMeasurement {
+            initiator: x.initiator,
+            responder: x.responder,
+            stamps: x.stamps,
+            poll: x.poll.clone(),
+            response: x.response.clone(),
+            final_: x.final_.clone(),
             true_range_m: self.true_range_m,
         })
     }

@@ -24,6 +24,7 @@ pub mod metrics;
 pub mod model;
 pub mod ranging;
 pub mod spline;
+pub mod tracking;
 
 /// The entry types, for `use calib::prelude::*`.
 pub mod prelude;

@@ -20,5 +20,6 @@ mod scenario_errors;
 mod sweep;
 mod sweep_shards;
 mod tools;
+mod tracking;
 #[cfg(feature = "rerun")]
 mod viz;

@@ -2,6 +2,8 @@
 //! measurements, split them, fit the methods on the training part and score them on the rest.
 
 use crate::build;
+pub use crate::method_result::MethodResult;
+use crate::method_result::{Inherited, Named, tally};
 use crate::oracle::TestMeanTruth;
 use crate::run::{RunError, RunOptions, run_scenario};
 use crate::schema::{ExperimentSpec, Scenario};
@@ -14,10 +16,9 @@ use calib::baselines::raw::Raw;
 use calib::baselines::shalaby2023::Shalaby2023;
 use calib::baselines::twr::TwrMeasurement;
 use calib::baselines::{Calibration, Corrected, FitError, Method, PairMeasurement, Skip};
-use calib::metrics::{ErrorStats, UncertaintyStats, error_stats, uncertainty_stats};
+use calib::metrics::{error_stats, uncertainty_stats};
 use calib::model::{DataDescription, ModelConfig, PairSet, TrainError, TrainedModel, train_pairwise};
 use rand::seq::SliceRandom;
-use serde::Serialize;
 use sim_core::RngStreams;
 
 #[derive(Debug, thiserror::Error)]
@@ -47,6 +48,9 @@ pub enum ExperimentError {
     #[error("cold start failed")]
     /// The cold start (eq. 9) failed.
     ColdStart(#[from] calib::cold_start::ColdStartError),
+    #[error(transparent)]
+    /// The tracking experiment failed.
+    Tracking(#[from] crate::tracking_experiment::TrackingError),
     #[error("{method}: no test period could be localized ({periods} failed)")]
     /// No test period could be localized.
     Localization {
@@ -55,26 +59,6 @@ pub enum ExperimentError {
         /// Test periods that failed.
         periods: usize,
     },
-}
-
-/// One method's test errors and their statistics.
-#[derive(Clone, Debug, Serialize)]
-pub struct MethodResult {
-    /// The method.
-    pub name: String,
-    #[serde(skip)]
-    /// Test errors (corrected − true), m.
-    pub errors_m: Vec<f64>,
-    /// Their statistics.
-    pub stats: ErrorStats,
-    /// For methods with a variance.
-    pub uncertainty: Option<UncertaintyStats>,
-    /// Test pairs the method could not correct.
-    pub skipped: usize,
-    /// Those skips by reason (`calib::baselines::Skip::reason`).
-    pub skipped_by_reason: std::collections::BTreeMap<&'static str, usize>,
-    /// Fitted parameters.
-    pub parameters: usize,
 }
 
 #[derive(Clone, Debug)]
@@ -108,6 +92,8 @@ pub struct ExperimentResult {
     pub topology_rmse_m: std::collections::BTreeMap<String, Vec<f64>>,
     /// Cold start with `catoa-online`: the o error against the periods used.
     pub online: Option<crate::summary::OnlineCurve>,
+    /// Tracking: each method's track.
+    pub tracks: Vec<crate::tracking_experiment::Track>,
 }
 
 fn model_config(e: &ExperimentSpec, seed: u64) -> ModelConfig {
@@ -133,67 +119,11 @@ fn score(method: &dyn Calibration, test: &[PairMeasurement]) -> MethodResult {
     tally(method.name(), method.parameters(), test.iter().map(|m| (m.true_range_m, method.correct(m))))
 }
 
-/// One method's result from its corrections of the test pairs, each beside the pair's true
-/// range, m.
-fn tally(
-    name: &str,
-    parameters: usize,
-    corrections: impl Iterator<Item = (f64, Result<Corrected, Skip>)>,
-) -> MethodResult {
-    let mut errors = Vec::new();
-    let mut variances = Vec::new();
-    let mut skipped = 0;
-    let mut skipped_by_reason = std::collections::BTreeMap::new();
-    for (true_range_m, corrected) in corrections {
-        match corrected {
-            Ok(c) => {
-                errors.push(c.range_m - true_range_m);
-                if let Some(v) = c.variance_m2 {
-                    variances.push(v);
-                }
-            }
-            Err(skip) => {
-                skipped += 1;
-                *skipped_by_reason.entry(skip.reason()).or_insert(0) += 1;
-            }
-        }
-    }
-    let uncertainty =
-        (!variances.is_empty() && variances.len() == errors.len()).then(|| uncertainty_stats(&errors, &variances));
-    MethodResult {
-        name: name.to_string(),
-        stats: error_stats(&errors),
-        errors_m: errors,
-        uncertainty,
-        skipped,
-        skipped_by_reason,
-        parameters,
-    }
-}
-
-/// A calibration under another method's name (catoa with o from another estimator).
-struct Named(Method, Catoa);
-
-impl Calibration for Named {
-    fn method(&self) -> Method {
-        self.0
-    }
-    fn correct(&self, m: &PairMeasurement) -> Result<Corrected, Skip> {
-        self.1.correct(m)
-    }
-    fn correct_twr(&self, m: &TwrMeasurement) -> Result<Corrected, Skip> {
-        self.1.correct_twr(m)
-    }
-    fn parameters(&self) -> usize {
-        self.1.parameters()
-    }
-}
-
 /// A cold start's test measurement: an SM-NR pair, or a DS-TWR exchange (`protocol.kind =
 /// "ds_twr"`: the test periods range by DS-TWR, the training periods by SM-NR).
 enum TestMeasurement {
     Pair(PairMeasurement),
-    Twr(TwrMeasurement, PairMeasurement),
+    Twr(Box<TwrMeasurement>, PairMeasurement),
 }
 
 impl TestMeasurement {
@@ -201,7 +131,7 @@ impl TestMeasurement {
     /// a raw range.
     fn twr(m: TwrMeasurement) -> Option<Self> {
         let view = m.pair_view()?;
-        Some(TestMeasurement::Twr(m, view))
+        Some(TestMeasurement::Twr(Box::new(m), view))
     }
     /// The measurement as a pair: itself, or the exchange's pair view.
     fn pair(&self) -> &PairMeasurement {
@@ -250,8 +180,10 @@ pub fn run_experiment(
     mut progress: impl FnMut(&str),
 ) -> Result<ExperimentResult, ExperimentError> {
     let Some(e) = &s.experiment else { return Err(ExperimentError::NoData) };
-    if e.kind == crate::schema::ExperimentKind::ColdStart {
-        return cold_start(s, e, base_dir, &mut progress);
+    match e.kind {
+        crate::schema::ExperimentKind::ColdStart => return cold_start(s, e, base_dir, &mut progress),
+        crate::schema::ExperimentKind::Tracking => return tracking(s, e, base_dir, &mut progress),
+        crate::schema::ExperimentKind::WarmStart => {}
     }
     let streams = RngStreams::new(s.seed);
     let topologies = build::topologies(s, &streams).len();
@@ -319,6 +251,7 @@ pub fn run_experiment(
         offsets_std_s: Vec::new(),
         topology_rmse_m: Default::default(),
         online: None,
+        tracks: Vec::new(),
     })
 }
 
@@ -349,6 +282,7 @@ impl ExperimentResult {
             offsets_std_ns: self.offsets_std_s.iter().map(|t| t.iter().map(|s| s * 1e9).collect()).collect(),
             topology_rmse_m: self.topology_rmse_m.clone(),
             online: self.online.clone(),
+            tracking: self.tracks.iter().map(|t| t.summary.clone()).collect(),
         }
     }
 
@@ -424,10 +358,33 @@ fn cold_start(
     cold_start_once(s, e, &warm, window, progress)
 }
 
-/// What a cold start inherits from its warm start: ζ and the shalaby2023 fit.
-struct Inherited {
-    model: TrainedModel,
-    spline: Option<Shalaby2023>,
+/// The tracking experiment (`crate::tracking_experiment`) with its warm start.
+fn tracking(
+    s: &Scenario,
+    e: &ExperimentSpec,
+    base_dir: &std::path::Path,
+    progress: &mut dyn FnMut(&str),
+) -> Result<ExperimentResult, ExperimentError> {
+    let warm = inherit(e, base_dir, progress)?;
+    progress("tracking");
+    let r = crate::tracking_experiment::run(s, e, &warm)?;
+    Ok(ExperimentResult {
+        topologies: 1,
+        train_pairs: r.pairs.0,
+        test_pairs: r.pairs.1,
+        methods: r.methods,
+        model: Some(warm.model.clone()),
+        runs: r.runs,
+        shalaby: warm.spline.clone(),
+        localization: Vec::new(),
+        localization_failures: Vec::new(),
+        kind: "tracking",
+        curve: None,
+        offsets_std_s: vec![r.offsets_std_s],
+        topology_rmse_m: Default::default(),
+        online: None,
+        tracks: r.tracks,
+    })
 }
 
 /// Periods `end − training_periods .. end` of each topology estimate o; the scenario's
@@ -704,5 +661,6 @@ fn cold_start_once(
         offsets_std_s,
         topology_rmse_m,
         online: crate::summary::OnlineCurve::of(&online_checkpoints),
+        tracks: Vec::new(),
     })
 }

@@ -7,6 +7,7 @@ pub mod dataset_compare;
 pub mod experiment;
 pub mod load;
 pub mod log_tools;
+pub mod method_result;
 pub mod observe;
 pub mod online_refinement;
 pub mod oracle;
@@ -25,6 +26,7 @@ pub mod sweep_dir;
 pub mod sweep_plot;
 pub mod sweep_store;
 pub mod tools;
+pub mod tracking_experiment;
 pub mod twin_fit;
 pub mod validate;
 

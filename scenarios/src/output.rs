@@ -390,7 +390,8 @@ fn write_outdoor_dataset(scenario: &crate::Scenario, dir: &Path) -> Result<Summa
 
 /// Run a calibration experiment into `dir`: summary.json, scenario.toml, errors.csv,
 /// cdf.csv, model.json (when catoa ran), cdf.png and histogram.png (the paper's Fig. 7), and
-/// with `catoa-online` online.png (o error against the periods used).
+/// with `catoa-online` online.png (o error against the periods used), and for tracking
+/// tracks.csv and tracking.png (position error against time).
 fn write_experiment(
     scenario: &crate::Scenario,
     base: &Path,
@@ -489,6 +490,31 @@ fn write_experiment(
         "density (1/m)",
         &hist,
     )?;
+    if !res.tracks.is_empty() {
+        write("tracks.csv", crate::tracking_experiment::tracks_csv(&res.tracks))?;
+        let series: Vec<Series<'_>> = res
+            .tracks
+            .iter()
+            .enumerate()
+            .map(|(k, t)| {
+                let mut per: std::collections::BTreeMap<u64, (f64, f64)> = Default::default();
+                for p in &t.points {
+                    let e = per.entry(p.period).or_default();
+                    e.0 += (p.position_m[0] - p.truth_m[0]).powi(2) + (p.position_m[1] - p.truth_m[1]).powi(2);
+                    e.1 += 1.0;
+                }
+                let points = per.iter().map(|(p, (sq, n))| (*p as f64, (sq / n).sqrt())).collect();
+                Series { name: &t.summary.name, points, band: Vec::new(), color: color(k), markers: false }
+            })
+            .collect();
+        line_chart(
+            &dir.join("tracking.png"),
+            &format!("{}: position error of the tracked nodes (RMS over nodes)", scenario.name),
+            "test period",
+            "m",
+            &series,
+        )?;
+    }
     if let Some(online) = &res.online {
         let at = |values: &[f64]| online.periods.iter().zip(values).map(|(p, v)| (*p as f64, *v)).collect();
         let series = [

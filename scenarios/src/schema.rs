@@ -76,6 +76,12 @@ pub struct ExperimentSpec {
     /// robust default of docs/cold-start.md; any key left out keeps its default).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cold_start: Option<calib::cold_start::ColdStartConfig>,
+    /// Tracking: the nodes at known, fixed positions (at least 3, none moving).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub anchors: Vec<usize>,
+    /// Tracking: the EKF's settings (any key left out keeps its default).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tracker: Option<calib::tracking::TrackerConfig>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -86,6 +92,9 @@ pub enum ExperimentKind {
     WarmStart,
     /// New nodes, ζ inherited, positions unknown: o from the first `training_periods`.
     ColdStart,
+    /// Robots that move, tracked with k anchors: o from `training_periods` at rest, then
+    /// each method's ranges through an EKF (scenarios/src/tracking_experiment.rs).
+    Tracking,
 }
 
 fn default_training_periods() -> u64 {

@@ -99,6 +99,9 @@ pub struct ExperimentSummary {
     /// Cold start with `catoa-online`: the o error against the periods used.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub online: Option<OnlineCurve>,
+    /// Tracking: per method, the track's position RMSE and its consistency.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub tracking: Vec<TrackSummary>,
 }
 
 #[derive(Clone, Debug, Serialize, PartialEq)]
@@ -146,4 +149,17 @@ impl OnlineCurve {
             offsets_std_ns: at.values().map(|v| v.1 / v.2 * 1e9).collect(),
         })
     }
+}
+
+/// One method's track of the run.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct TrackSummary {
+    /// The method.
+    pub name: String,
+    /// RMS over tracked nodes and test periods of the position error, m.
+    pub position_rmse_m: f64,
+    /// NEES and NIS.
+    pub consistency: calib::tracking::Consistency,
+    /// Ranges the method could not correct (not given to the filter).
+    pub skipped: usize,
 }

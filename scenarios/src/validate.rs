@@ -431,9 +431,57 @@ fn validate_cold_start(c: &calib::cold_start::ColdStartConfig) -> Result<(), Val
     Ok(())
 }
 
+/// A tracking experiment's anchors, tracker, methods and layout.
+fn validate_tracking(s: &Scenario, e: &crate::schema::ExperimentSpec) -> Result<(), ValidationError> {
+    let n = s.nodes.count as usize;
+    if e.anchors.len() < 3 {
+        return fail("experiment.anchors", "tracking needs at least 3 anchors (nodes at known positions)");
+    }
+    for (k, &a) in e.anchors.iter().enumerate() {
+        if a >= n || e.anchors[..k].contains(&a) {
+            return fail(format!("experiment.anchors[{k}]"), format!("node {a} is out of range (0..{n}) or repeated"));
+        }
+        if s.nodes.motion.iter().any(|m| m.node() == a) {
+            return fail(format!("experiment.anchors[{k}]"), format!("node {a} moves; an anchor stands still"));
+        }
+    }
+    if e.anchors.len() == n {
+        return fail("experiment.anchors", "every node is an anchor: nothing to track");
+    }
+    if let Some(t) = &e.tracker {
+        let keys = [
+            ("accel_std_mps2", t.accel_std_mps2),
+            ("initial_position_std_m", t.initial_position_std_m),
+            ("initial_velocity_std_mps", t.initial_velocity_std_mps),
+            ("range_std_without_variance_m", t.range_std_without_variance_m),
+        ];
+        for (key, v) in keys {
+            positive(&format!("experiment.tracker.{key}"), v, "")?;
+        }
+    }
+    if let Some(k) = e.methods.iter().position(|m| matches!(m, Method::CatoaOnline | Method::PerPair)) {
+        return fail(format!("experiment.methods[{k}]"), format!("{} is not offered for tracking", e.methods[k]));
+    }
+    if matches!(s.nodes.placement, crate::schema::PlacementSpec::Topologies { .. }) {
+        return fail("nodes.placement", "tracking runs one layout (the robots' start), not a list of topologies");
+    }
+    if e.training_periods_curve.is_some() {
+        return fail("experiment.training_periods_curve", "applies to cold-start experiments only");
+    }
+    Ok(())
+}
+
 fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
     let Some(e) = &s.experiment else { return Ok(()) };
-    if e.kind == crate::schema::ExperimentKind::ColdStart {
+    use crate::schema::ExperimentKind;
+    if e.kind == ExperimentKind::Tracking {
+        validate_tracking(s, e)?;
+    } else if !e.anchors.is_empty() {
+        return fail("experiment.anchors", "applies to tracking experiments only");
+    } else if e.tracker.is_some() {
+        return fail("experiment.tracker", "applies to tracking experiments only");
+    }
+    if e.kind != ExperimentKind::WarmStart {
         if e.warm_start.is_none() {
             return fail("experiment.warm_start", "a cold start names the warm-start scenario it inherits ζ from");
         }
@@ -445,6 +493,9 @@ fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
         }
         if s.nodes.count < 4 {
             return fail("nodes.count", "a cold start needs at least 4 nodes");
+        }
+        if e.kind == ExperimentKind::Tracking && e.training_periods == 0 {
+            return fail("experiment.training_periods", "the robots' o needs at least 1 period at rest");
         }
         if let Some(c) = &e.cold_start {
             validate_cold_start(c)?;
@@ -458,7 +509,7 @@ fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
         );
     }
     if let Some(curve) = &e.training_periods_curve {
-        if e.kind != crate::schema::ExperimentKind::ColdStart {
+        if e.kind != ExperimentKind::ColdStart {
             return fail("experiment.training_periods_curve", "applies to cold-start experiments only");
         }
         if curve.is_empty() || curve.iter().any(|&c| c > 100_000) {
@@ -489,7 +540,7 @@ fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
             "a calibration experiment needs the \"dw1000\" radio (its diagnostics are the model's features)",
         );
     }
-    let cold = e.kind == crate::schema::ExperimentKind::ColdStart;
+    let cold = e.kind == ExperimentKind::ColdStart;
     match s.protocol.kind {
         ProtocolKind::Smnr => {}
         ProtocolKind::DsTwr if cold => {
@@ -499,6 +550,9 @@ fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
                     "catoa-online refines o from SM-NR test periods; a DS-TWR cold start has none",
                 );
             }
+        }
+        ProtocolKind::DsTwr if e.kind == ExperimentKind::Tracking => {
+            return fail("protocol.kind", "tracking ranges by SM-NR");
         }
         ProtocolKind::DsTwr => {
             return fail("protocol.kind", "a warm start trains on SM-NR; DS-TWR is tested by a cold start");

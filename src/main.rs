@@ -657,10 +657,17 @@ mod watch {
     ) -> Result<(PathBuf, scenarios::Summary)> {
         let sink: viz::logger::Sink = sink.parse()?;
         let s = scenarios::load(scenario_file, overrides)?;
+        let tracking = s.experiment.as_ref().map(|e| e.kind) == Some(scenarios::schema::ExperimentKind::Tracking);
+        if tracking {
+            if cir.is_some() {
+                anyhow::bail!("--rerun-cir: a tracking experiment logs its tracks, not a link's CIR");
+            }
+            return tracks(&s, scenario_file, overrides, out, &sink);
+        }
         if s.experiment.is_some() {
             // Refused before the recording (and its file) exists.
             anyhow::bail!(
-                "{}: a calibration experiment cannot be watched (--rerun); watch a plain scenario",
+                "{}: a calibration experiment cannot be watched (--rerun); watch a plain scenario or a tracking experiment",
                 scenario_file.display()
             );
         }
@@ -697,6 +704,23 @@ mod watch {
         let result = scenarios::run_to_dir(scenario_file, overrides, out, options)?;
         logger.finish()?;
         Ok(result)
+    }
+
+    /// A tracking experiment: run it into its directory, then log its tracks.csv (every
+    /// method's estimate beside the truth, per period).
+    fn tracks(
+        s: &scenarios::Scenario,
+        scenario_file: &Path,
+        overrides: &[scenarios::Override],
+        out: Option<&Path>,
+        sink: &viz::logger::Sink,
+    ) -> Result<(PathBuf, scenarios::Summary)> {
+        let (dir, summary) = scenarios::run_to_dir(scenario_file, overrides, out, scenarios::DirOptions::default())?;
+        let path = dir.join("tracks.csv");
+        let text = std::fs::read_to_string(&path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        let rec = viz::logger::recording(&s.name, s.seed, sink)?;
+        viz::logger::log_tracks(&rec, &text)?;
+        Ok((dir, summary))
     }
 }
 

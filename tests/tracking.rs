@@ -3,33 +3,39 @@
 
 use crate::common::{load, scenario_path};
 
-/// At reduced size (warm start at 150 periods per rectangle, 150 test periods): calibrated
-/// ranges track the robots at least three times better than raw ones; the oracle's ranges
-/// better still; catoa's σ is the most honest of the methods that have one (its mean NIS is
-/// the lowest of raw, shalaby2023 and catoa); every period is tracked and scored. NEES
-/// inside its χ² band is not asserted: no method but the oracle reaches it
-/// (results/README.md, "Tracking").
+/// At reduced size (warm start at 150 periods per rectangle, 150 test periods), against the
+/// simulator's truth: position RMSE catoa < shalaby2023 < raw, and the oracle below catoa;
+/// every period tracked and scored. Consistency against χ²'s own numbers: a consistent
+/// filter has 95 % of its periods' NEES inside the χ²(16) band; catoa's (ζ's σ, its o error
+/// as bias states) must have at least 85 %, raw's (σ = 10 cm against ~50 cm of bias) at most
+/// 5 %. catoa's mean NIS is below the other two methods' (its σ the most honest).
 #[test]
-fn a_moving_swarm_is_tracked_far_better_with_calibrated_ranges() {
+fn a_moving_swarm_is_tracked_best_and_most_honestly_with_catoa() {
     let s = load("scenarios/beyond/moving-swarm.toml", &["periods=150", "experiment.warm_start_set=[\"periods=150\"]"]);
     let res = scenarios::experiment::run_experiment(&s, &scenario_path("scenarios/beyond"), |_| {}).unwrap();
     let track = |n: &str| res.tracks.iter().find(|t| t.summary.name == n).map(|t| &t.summary).unwrap();
     for t in &res.tracks {
+        let c = &t.summary.consistency;
         println!(
-            "{}: position RMSE {:.4} m, mean NEES {:.1} (dof {}), mean NIS {:.2}",
+            "{}: position RMSE {:.4} m, mean NEES {:.1} (dof {}, band of the mean {:.1}–{:.1}), periods in band {:.3}, mean NIS {:.2}, downweighted {}",
             t.summary.name,
             t.summary.position_rmse_m,
-            t.summary.consistency.mean_nees,
-            t.summary.consistency.nees_dof,
-            t.summary.consistency.mean_nis
+            c.mean_nees,
+            c.nees_dof,
+            c.mean_nees_band_95[0],
+            c.mean_nees_band_95[1],
+            c.nees_in_band,
+            c.mean_nis,
+            c.downweighted
         );
-        assert_eq!(t.summary.consistency.periods, 150, "{}", t.summary.name);
-        assert_eq!(t.summary.consistency.nees_dof, 16, "8 robots in 2-D");
+        assert_eq!(c.periods, 150, "{}", t.summary.name);
+        assert_eq!(c.nees_dof, 16, "8 robots in 2-D");
         assert_eq!(t.points.len(), 150 * 8);
     }
     let rmse = |n: &str| track(n).position_rmse_m;
-    assert!(rmse("catoa") < rmse("raw") / 3.0 && rmse("shalaby2023") < rmse("raw") / 3.0);
-    assert!(rmse("oracle") < rmse("catoa"));
+    assert!(rmse("oracle") < rmse("catoa") && rmse("catoa") < rmse("shalaby2023") && rmse("shalaby2023") < rmse("raw"));
+    let in_band = |n: &str| track(n).consistency.nees_in_band;
+    assert!(in_band("catoa") >= 0.85 && in_band("raw") <= 0.05, "{} {}", in_band("catoa"), in_band("raw"));
     let nis = |n: &str| track(n).consistency.mean_nis;
     assert!(
         nis("catoa") < nis("shalaby2023") && nis("catoa") < nis("raw"),

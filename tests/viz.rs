@@ -136,3 +136,51 @@ fn the_binary_with_the_feature_holds_the_rerun_sdk() {
     let bytes = std::fs::read(env!("CARGO_BIN_EXE_catoa")).unwrap();
     assert!(bytes.windows(6).any(|w| w == b"re_sdk"));
 }
+
+/// A tracking experiment is watched after it runs: each tracked node's truth and every
+/// method's track (`world/nodes/<i>/track/<method>`), one point per period, read back with
+/// rerun's own reader; the summary is the unwatched run's.
+#[test]
+fn a_tracking_experiment_records_each_method_s_track_beside_the_truth() {
+    let dir = scratch_dir("viz-tracks");
+    let rrd = dir.join("t.rrd");
+    let sets = ["--set", "periods=20", "--set", "experiment.warm_start_set=[\"periods=40\"]"];
+    let go = |out: &str, extra: &[String]| {
+        let run = catoa()
+            .arg("run")
+            .arg(scenario_path("scenarios/beyond/moving-swarm.toml"))
+            .args(sets)
+            .arg("--out")
+            .arg(dir.join(out))
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    };
+    go("plain", &[]);
+    go("watched", &["--rerun".into(), format!("save={}", rrd.display())]);
+    let (plain, watched) = (
+        std::fs::read(dir.join("plain/summary.json")).unwrap(),
+        std::fs::read(dir.join("watched/summary.json")).unwrap(),
+    );
+    assert!(plain == watched, "summary.json differs with --rerun");
+    let read = Command::new("python3").arg(scenario_path("tests/rrd_read.py")).arg(&rrd).output().unwrap();
+    assert!(read.status.success(), "{}", String::from_utf8_lossy(&read.stderr));
+    let got: serde_json::Value = serde_json::from_slice(&read.stdout).unwrap();
+    let entities = got["entities"].as_object().unwrap();
+    let mut expected = vec!["/world".to_string()];
+    for node in 4..12 {
+        expected.push(format!("/world/nodes/{node}/truth"));
+        for method in ["raw", "shalaby2023", "catoa", "oracle"] {
+            expected.push(format!("/world/nodes/{node}/track/{method}"));
+        }
+    }
+    let mut have: Vec<String> = entities.keys().cloned().collect();
+    have.sort();
+    expected.sort();
+    assert_eq!(have, expected);
+    for (path, info) in entities.iter().filter(|(p, _)| p.as_str() != "/world") {
+        assert_eq!(info["rows"].as_u64().unwrap(), 20, "{path}");
+        assert_eq!(info["timelines"], serde_json::json!(["period"]), "{path}");
+    }
+}

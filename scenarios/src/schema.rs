@@ -81,7 +81,59 @@ pub struct ExperimentSpec {
     pub anchors: Vec<usize>,
     /// Tracking: the EKF's settings (any key left out keeps its default).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub tracker: Option<calib::tracking::TrackerConfig>,
+    pub tracker: Option<TrackerSpec>,
+}
+
+/// A tracking experiment's `[experiment.tracker]`: the filter's settings
+/// (`calib::tracking::TrackerConfig`, same keys and defaults) and whether the cold-started
+/// methods carry their o error in the state.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrackerSpec {
+    /// White acceleration of the constant-velocity model, m/s².
+    pub accel_std_mps2: f64,
+    /// Initial position σ per axis, m.
+    pub initial_position_std_m: f64,
+    /// Initial velocity σ per axis, m/s.
+    pub initial_velocity_std_mps: f64,
+    /// σ of ranges without a variance, m.
+    pub range_std_without_variance_m: f64,
+    /// White link term added to every range's variance, m.
+    pub link_std_m: f64,
+    /// Huber threshold on ν/√S (`inf`: the plain EKF).
+    pub huber_k: f64,
+    /// Each node's range bias in the state, its prior from the cold start's o standard
+    /// errors (catoa, catoa-eq9, shalaby2023).
+    pub node_biases: bool,
+}
+
+impl Default for TrackerSpec {
+    fn default() -> Self {
+        let c = calib::tracking::TrackerConfig::default();
+        TrackerSpec {
+            accel_std_mps2: c.accel_std_mps2,
+            initial_position_std_m: c.initial_position_std_m,
+            initial_velocity_std_mps: c.initial_velocity_std_mps,
+            range_std_without_variance_m: c.range_std_without_variance_m,
+            link_std_m: c.link_std_m,
+            huber_k: c.huber_k,
+            node_biases: true,
+        }
+    }
+}
+
+impl TrackerSpec {
+    /// The filter's settings.
+    pub fn filter(&self) -> calib::tracking::TrackerConfig {
+        calib::tracking::TrackerConfig {
+            accel_std_mps2: self.accel_std_mps2,
+            initial_position_std_m: self.initial_position_std_m,
+            initial_velocity_std_mps: self.initial_velocity_std_mps,
+            range_std_without_variance_m: self.range_std_without_variance_m,
+            link_std_m: self.link_std_m,
+            huber_k: self.huber_k,
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

@@ -8,7 +8,10 @@
 //! 3. Then they move for `periods` periods. Each method corrects every range. Its own EKF
 //!    starts from a localization of the first test period with the anchors, then takes the
 //!    ranges in the order they were made (predicting to each one's time), one scalar update
-//!    each with the method's variance (or the tracker's σ for methods without one).
+//!    each with the method's variance (or the tracker's σ for methods without one) plus the
+//!    tracker's link term. The methods whose o comes from the cold start (catoa, catoa-eq9,
+//!    shalaby2023) carry each node's o error as a bias in the filter's state, its prior the
+//!    cold start's standard error (`tracker.node_biases`).
 //! 4. Per method: the ranging errors, the position RMSE of the tracked nodes against the
 //!    simulator's truth (their reference antennas, at the time of each period's last range),
 //!    and the filter's consistency (NEES per period, NIS per range).
@@ -115,6 +118,12 @@ pub(crate) fn run(s: &Scenario, e: &ExperimentSpec, warm: &Inherited) -> Result<
     let robust = e.cold_start.clone().unwrap_or_default();
     let fit = estimate(model, nodes, &cold, &robust)?;
     let offsets_s = fit.offsets_s;
+    let offsets_std_s = fit.offsets_std_s.unwrap_or_default();
+    // An o error δo reads c·δo/2 in every range of the node: the filter's bias prior.
+    let bias_std = |std_s: &[f64]| {
+        (std_s.len() == nodes && e.tracker.unwrap_or_default().node_biases)
+            .then(|| std_s.iter().map(|s| 0.5 * SPEED_OF_LIGHT_MPS * s).collect::<Vec<f64>>())
+    };
     let test = run_scenario(s, RunOptions::default())?;
     let world = &test.world;
     let samples: Vec<(&RangeSample, PairMeasurement)> =
@@ -124,18 +133,22 @@ pub(crate) fn run(s: &Scenario, e: &ExperimentSpec, warm: &Inherited) -> Result<
     let mut methods = Vec::new();
     let mut tracks = Vec::new();
     for method in &e.methods {
-        let calibration: Box<dyn Calibration> = match method {
-            Method::Raw => Box::new(Raw),
+        // The methods whose o comes from a cold start carry its uncertainty as bias states;
+        // raw has no o and the oracle no error left to carry.
+        let (calibration, biases): (Box<dyn Calibration>, Option<Vec<f64>>) = match method {
+            Method::Raw => (Box::new(Raw), None),
             Method::Shalaby2023 => {
                 let sp = spline.as_ref().ok_or(TrackingError::NoSpline)?;
-                Box::new(sp.with_delays(offsets_s.iter().map(|o| o * SPEED_OF_LIGHT_MPS).collect()))
+                let delays_m = offsets_s.iter().map(|o| o * SPEED_OF_LIGHT_MPS).collect();
+                (Box::new(sp.with_delays(delays_m)), bias_std(&offsets_std_s))
             }
-            Method::Catoa => Box::new(catoa(offsets_s.clone())),
-            Method::CatoaEq9 => Box::new(Named(
-                Method::CatoaEq9,
-                catoa(estimate(model, nodes, &cold, &ColdStartConfig::eq9())?.offsets_s),
-            )),
-            Method::Oracle => Box::new(Oracle { truth: SystematicTruthRef(&oracle_truth) }),
+            Method::Catoa => (Box::new(catoa(offsets_s.clone())), bias_std(&offsets_std_s)),
+            Method::CatoaEq9 => {
+                let eq9 = estimate(model, nodes, &cold, &ColdStartConfig::eq9())?;
+                let biases = bias_std(eq9.offsets_std_s.as_deref().unwrap_or_default());
+                (Box::new(Named(Method::CatoaEq9, catoa(eq9.offsets_s))), biases)
+            }
+            Method::Oracle => (Box::new(Oracle { truth: SystematicTruthRef(&oracle_truth) }), None),
             // Validation refuses the others for tracking.
             _ => continue,
         };
@@ -145,14 +158,14 @@ pub(crate) fn run(s: &Scenario, e: &ExperimentSpec, warm: &Inherited) -> Result<
             calibration.parameters(),
             samples.iter().zip(&corrected).map(|((_, m), c)| (m.true_range_m, c.clone())),
         ));
-        tracks.push(track(s, e, world, &samples, &corrected, calibration.name())?);
+        tracks.push(track(s, e, world, &samples, &corrected, biases.as_deref(), calibration.name())?);
     }
     Ok(TrackingResult {
         methods,
         tracks,
         runs: vec![test.summary.clone(), trained.summary.clone()],
         pairs: (cold.len(), samples.len()),
-        offsets_std_s: fit.offsets_std_s.unwrap_or_default(),
+        offsets_std_s,
     })
 }
 
@@ -172,6 +185,7 @@ fn track(
     world: &sim_core::World,
     samples: &[(&RangeSample, PairMeasurement)],
     corrected: &[Result<Corrected, Skip>],
+    bias_std_m: Option<&[f64]>,
     name: &str,
 ) -> Result<Track, TrackingError> {
     let nodes = s.nodes.count as usize;
@@ -198,7 +212,8 @@ fn track(
         .map_err(|_| TrackingError::Start { method: name.to_string() })?;
     let initial: Vec<[f64; 2]> = start.positions_m.iter().map(|p| [p[0], p[1]]).collect();
     let cfg = e.tracker.unwrap_or_default();
-    let mut ekf = SwarmEkf::new(nodes, &anchors, &initial, cfg).map_err(filter)?;
+    let cfg = cfg.filter();
+    let mut ekf = SwarmEkf::new(nodes, &anchors, &initial, bias_std_m, cfg).map_err(filter)?;
     let mut tally = ConsistencyTally::new(2 * ekf.tracked());
     let tracked: Vec<usize> = (0..nodes).filter(|n| !e.anchors.contains(n)).collect();
     let (mut sq, mut count) = (0.0, 0usize);
@@ -212,7 +227,7 @@ fn track(
                 ekf.predict((t.as_ps() - before.as_ps()) as f64 * 1e-12);
             }
             clock = Some(*t);
-            tally.nis(ekf.update(o).map_err(filter)?.nis);
+            tally.innovation(&ekf.update(o).map_err(filter)?);
         }
         let Some(at) = clock else { continue };
         let truth: Vec<[f64; 2]> = (0..nodes).map(|n| xy(world.reference_in_world(n, at))).collect();

@@ -458,6 +458,12 @@ fn validate_tracking(s: &Scenario, e: &crate::schema::ExperimentSpec) -> Result<
         for (key, v) in keys {
             positive(&format!("experiment.tracker.{key}"), v, "")?;
         }
+        if !(t.link_std_m >= 0.0 && t.link_std_m.is_finite()) {
+            return fail("experiment.tracker.link_std_m", "must be ≥ 0 and finite (m; 0: no link term)");
+        }
+        if !(t.huber_k > 0.0) {
+            return fail("experiment.tracker.huber_k", "must be positive (inf: the plain EKF)");
+        }
     }
     if let Some(k) = e.methods.iter().position(|m| matches!(m, Method::CatoaOnline | Method::PerPair)) {
         return fail(format!("experiment.methods[{k}]"), format!("{} is not offered for tracking", e.methods[k]));

@@ -15,6 +15,11 @@ pub fn node_estimate(node: usize, method: &str) -> String {
     format!("world/nodes/{node}/estimate/{method}")
 }
 
+/// `world/nodes/<id>/track/<method>`: a tracking experiment's EKF estimate.
+pub fn node_track(node: usize, method: &str) -> String {
+    format!("world/nodes/{node}/track/{method}")
+}
+
 /// `world/nodes/<id>/trajectory`
 pub fn node_trajectory(node: usize) -> String {
     format!("world/nodes/{node}/trajectory")

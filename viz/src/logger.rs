@@ -2,7 +2,7 @@
 //! with its own central ranging (the same estimator on the same reports), so logging reads
 //! the simulation and never feeds back into it.
 
-use crate::{node_estimate, node_trajectory, node_truth, range_error, range_sigma};
+use crate::{node_estimate, node_track, node_trajectory, node_truth, range_error, range_sigma};
 use calib::baselines::Calibration;
 use calib::baselines::catoa::Catoa;
 use calib::localization::{RangeObservation, kabsch, localize};
@@ -36,6 +36,9 @@ pub enum VizError {
     #[error("rerun: {0}")]
     /// The rerun SDK failed.
     Rerun(String),
+    #[error("tracks.csv line {0}: {1}")]
+    /// A tracking experiment's tracks.csv that does not parse.
+    Tracks(usize, String),
 }
 
 impl std::str::FromStr for Sink {
@@ -405,4 +408,44 @@ impl Observer<Diag> for RerunLogger<'_> {
         self.logged = self.central.samples.len();
         self.try_log(|me| me.log_period(period, from));
     }
+}
+
+/// Log a tracking experiment's tracks (its `tracks.csv`, as `scenarios::tracking_experiment`
+/// writes it) on the `period` timeline: each tracked node's truth at `world/nodes/<i>/truth`
+/// and each method's estimate at `world/nodes/<i>/track/<method>`, a point whose radius is
+/// its position σ (the mean of the two axes'), then flush. Returns the rows logged.
+///
+/// Returns an error if a line does not parse or the SDK fails.
+pub fn log_tracks(rec: &RecordingStream, tracks_csv: &str) -> Result<usize, VizError> {
+    rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP()).map_err(rr)?;
+    let mut rows = 0;
+    let mut truth_logged = std::collections::BTreeSet::new();
+    for (k, line) in tracks_csv.lines().enumerate().skip(1) {
+        let bad = |what: &str| VizError::Tracks(k + 1, what.to_string());
+        let f: Vec<&str> = line.split(',').collect();
+        if f.len() != 9 {
+            return Err(bad("expected 9 fields: method,period,node,x_m,y_m,std_x_m,std_y_m,true_x_m,true_y_m"));
+        }
+        let num = |i: usize| f[i].parse::<f64>().map_err(|_| bad(&format!("field {} is not a number", i + 1)));
+        let period: i64 = f[1].parse().map_err(|_| bad("period is not an integer"))?;
+        let node: usize = f[2].parse().map_err(|_| bad("node is not an integer"))?;
+        let (x, y, sx, sy, tx, ty) = (num(3)?, num(4)?, num(5)?, num(6)?, num(7)?, num(8)?);
+        rec.set_time_sequence("period", period);
+        let color = METHOD_RGB.iter().find(|(m, _)| *m == f[0]).map_or((255, 127, 14), |(_, c)| *c);
+        let est = Points3D::new([[x as f32, y as f32, 0.0]])
+            .with_labels([format!("{} {node}", f[0])])
+            .with_colors([rgb(color)])
+            .with_radii([(0.5 * (sx + sy)).max(0.01) as f32]);
+        rec.log(node_track(node, f[0]), &est).map_err(rr)?;
+        if truth_logged.insert((period, node)) {
+            let truth = Points3D::new([[tx as f32, ty as f32, 0.0]])
+                .with_labels([format!("node {node}")])
+                .with_colors([rgb(TRUTH_RGB)])
+                .with_radii([0.05]);
+            rec.log(node_truth(node), &truth).map_err(rr)?;
+        }
+        rows += 1;
+    }
+    rec.flush_blocking().map_err(rr)?;
+    Ok(rows)
 }

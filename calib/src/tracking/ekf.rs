@@ -5,8 +5,7 @@
 use crate::localization::RangeObservation;
 
 /// The tracker's settings.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TrackerConfig {
     /// Standard deviation of the white acceleration that drives the constant-velocity model
     /// (piecewise constant over a step: Bar-Shalom, Li and Kirubarajan 2001, §6.3.3), m/s².
@@ -18,6 +17,19 @@ pub struct TrackerConfig {
     /// The standard deviation assumed for a range that comes without a variance (raw ranges:
     /// the DW1000 data sheet's ±10 cm), m.
     pub range_std_without_variance_m: f64,
+    /// White error added to every range's variance, m; 0 adds nothing (the default). A term
+    /// for links whose own bias ζ's variance does not hold: ζ's variance was fitted on the
+    /// residuals of many links, and a moving end re-draws its link's channel every coherence
+    /// distance, so a moving link's bias is already in it; a static link's is not (the robust
+    /// cold start's link term, docs/cold-start.md).
+    pub link_std_m: f64,
+    /// Huber threshold on the normalised innovation r = ν/√S: a range with |r| > k is taken
+    /// with its variance inflated by |r|/k, so that no range moves the state by more than a
+    /// k-σ innovation would (Huber's M-estimator as an EKF update; Karlgaard and Schaub 2007).
+    /// A gross detection error (a late first path, metres off) is kept from dragging the
+    /// track, while a filter whose σ is too small still learns from every range instead of
+    /// rejecting them all, as a hard gate would. `f64::INFINITY`: the plain EKF.
+    pub huber_k: f64,
 }
 
 impl Default for TrackerConfig {
@@ -27,6 +39,8 @@ impl Default for TrackerConfig {
             initial_position_std_m: 0.5,
             initial_velocity_std_mps: 1.0,
             range_std_without_variance_m: 0.1,
+            link_std_m: 0.0,
+            huber_k: 3.0,
         }
     }
 }
@@ -67,6 +81,9 @@ pub struct Innovation {
     pub variance_m2: f64,
     /// ν²/S.
     pub nis: f64,
+    /// Whether the range was taken at its own variance (|ν|/√S within the Huber threshold);
+    /// `false`: taken with its variance inflated.
+    pub accepted: bool,
 }
 
 /// The swarm's EKF (2-D). Anchors have known, fixed positions and no state.
@@ -75,7 +92,12 @@ pub struct SwarmEkf {
     cfg: TrackerConfig,
     /// Per node: its index among the tracked nodes, or its anchor position.
     role: Vec<Role>,
-    /// [x, y, vx, vy] per tracked node.
+    /// Tracked nodes.
+    tracked: usize,
+    /// Whether the state ends with one range bias per node.
+    biases: bool,
+    /// [x, y, vx, vy] per tracked node, then (with biases) β per node: a range between i
+    /// and j reads β_i + β_j too much (β = c·δo/2 for an error δo of the node's o).
     x: Vec<f64>,
     /// Covariance, row-major n × n.
     p: Vec<f64>,
@@ -90,14 +112,19 @@ enum Role {
 impl SwarmEkf {
     /// A filter over `nodes` nodes, the `anchors` fixed at their positions and every other
     /// node started at its `initial_m` position (indexed by node; anchors' entries ignored)
-    /// at rest, with the configured initial uncertainty.
+    /// at rest, with the configured initial uncertainty. With `bias_std_m` (one per node, m:
+    /// c/2 × the standard error of the node's o, anchors included) the state also holds each
+    /// node's range bias β, which the ranges then estimate jointly with the positions: an o
+    /// error is constant for the run, not white.
     ///
-    /// Returns an error if a setting is not positive, an anchor is out of range or repeated, or
-    /// an initial position is missing or not finite.
+    /// Returns an error if a setting is not positive, an anchor is out of range or repeated, an
+    /// initial position is missing or not finite, or the bias standard deviations are not one
+    /// non-negative finite value per node.
     pub fn new(
         nodes: usize,
         anchors: &[(usize, [f64; 2])],
         initial_m: &[[f64; 2]],
+        bias_std_m: Option<&[f64]>,
         cfg: TrackerConfig,
     ) -> Result<Self, TrackError> {
         let settings = [
@@ -108,6 +135,17 @@ impl SwarmEkf {
         ];
         if let Some((name, _)) = settings.iter().find(|(_, v)| !(*v > 0.0 && v.is_finite())) {
             return Err(TrackError::Setting(name));
+        }
+        if !(cfg.link_std_m >= 0.0 && cfg.link_std_m.is_finite()) {
+            return Err(TrackError::Setting("link_std_m"));
+        }
+        if !(cfg.huber_k > 0.0) {
+            return Err(TrackError::Setting("huber_k"));
+        }
+        if let Some(b) = bias_std_m
+            && (b.len() != nodes || b.iter().any(|v| !(*v >= 0.0 && v.is_finite())))
+        {
+            return Err(TrackError::Setting("bias_std_m"));
         }
         if initial_m.len() != nodes || initial_m.iter().flatten().any(|v| !v.is_finite()) {
             return Err(TrackError::Initial { nodes, got: initial_m.len() });
@@ -130,31 +168,45 @@ impl SwarmEkf {
                 }
             }
         }
+        let tracked = x.len() / 4;
+        if let Some(b) = bias_std_m {
+            x.extend(std::iter::repeat_n(0.0, b.len()));
+        }
         let n = x.len();
         let mut p = vec![0.0; n * n];
         for k in 0..n {
-            let std = if k % 4 < 2 { cfg.initial_position_std_m } else { cfg.initial_velocity_std_mps };
+            let std = match (k < 4 * tracked, k % 4 < 2) {
+                (true, true) => cfg.initial_position_std_m,
+                (true, false) => cfg.initial_velocity_std_mps,
+                (false, _) => bias_std_m.map_or(0.0, |b| b[k - 4 * tracked]),
+            };
             p[k * n + k] = std * std;
         }
-        Ok(SwarmEkf { cfg, role, x, p })
+        Ok(SwarmEkf { cfg, tracked, biases: bias_std_m.is_some(), role, x, p })
     }
 
     fn dim(&self) -> usize {
         self.x.len()
     }
 
+    /// Every node's range bias estimate β (0 without bias states), m.
+    pub fn biases_m(&self) -> Vec<f64> {
+        let start = 4 * self.tracked;
+        (0..self.role.len()).map(|k| if self.biases { self.x[start + k] } else { 0.0 }).collect()
+    }
+
     /// Advance the state by `dt_s` (constant velocity; process noise
     /// σ_a²·[[dt⁴/4, dt³/2], [dt³/2, dt²]] per axis).
     pub fn predict(&mut self, dt_s: f64) {
-        let n = self.dim();
+        let (n, tracked) = (self.dim(), self.tracked);
         let (p, x) = (&mut self.p, &mut self.x);
         // F = I + dt·(position ← velocity): x ← F x, P ← F P Fᵀ + Q, by rows then columns.
-        for t in 0..n / 4 {
+        for t in 0..tracked {
             for axis in 0..2 {
                 x[4 * t + axis] += dt_s * x[4 * t + 2 + axis];
             }
         }
-        for t in 0..n / 4 {
+        for t in 0..tracked {
             for axis in 0..2 {
                 let (r, v) = (4 * t + axis, 4 * t + 2 + axis);
                 for c in 0..n {
@@ -162,7 +214,7 @@ impl SwarmEkf {
                 }
             }
         }
-        for t in 0..n / 4 {
+        for t in 0..tracked {
             for axis in 0..2 {
                 let (r, v) = (4 * t + axis, 4 * t + 2 + axis);
                 for row in 0..n {
@@ -171,7 +223,7 @@ impl SwarmEkf {
             }
         }
         let q = self.cfg.accel_std_mps2.powi(2);
-        for t in 0..n / 4 {
+        for t in 0..tracked {
             for axis in 0..2 {
                 let (r, v) = (4 * t + axis, 4 * t + 2 + axis);
                 p[r * n + r] += q * dt_s.powi(4) / 4.0;
@@ -189,8 +241,10 @@ impl SwarmEkf {
         }
     }
 
-    /// Take one range (its variance, or the configured σ if it has none) by a scalar EKF
-    /// update; returns its innovation and NIS. A range between two anchors changes nothing.
+    /// Take one range (its variance, or the configured σ if it has none, plus the link term)
+    /// by a scalar EKF update, Huber-weighted beyond `huber_k`; returns its innovation and
+    /// NIS (against the variance before any inflation). A range between two anchors changes
+    /// nothing without bias states.
     ///
     /// Returns an error if the range names a node out of range or itself, is not finite, or
     /// has a non-positive variance.
@@ -198,7 +252,8 @@ impl SwarmEkf {
         let (i, j) = (obs.i, obs.j);
         let bad = TrackError::BadRange(i, j);
         let nodes = self.role.len();
-        let variance = obs.variance_m2.unwrap_or(self.cfg.range_std_without_variance_m.powi(2));
+        let variance =
+            obs.variance_m2.unwrap_or(self.cfg.range_std_without_variance_m.powi(2)) + self.cfg.link_std_m.powi(2);
         if i >= nodes || j >= nodes || i == j || !obs.range_m.is_finite() || !(variance > 0.0 && variance.is_finite()) {
             return Err(bad);
         }
@@ -214,26 +269,46 @@ impl SwarmEkf {
         if let Role::Tracked(t) = self.role[j] {
             h.extend([(4 * t, -u[0]), (4 * t + 1, -u[1])]);
         }
+        let bias = |k: usize| 4 * self.tracked + k;
+        let predicted = match self.biases {
+            true => {
+                h.extend([(bias(i), 1.0), (bias(j), 1.0)]);
+                predicted + self.x[bias(i)] + self.x[bias(j)]
+            }
+            false => predicted,
+        };
         let n = self.dim();
         let innovation_m = obs.range_m - predicted;
         if h.is_empty() {
-            return Ok(Innovation { innovation_m, variance_m2: variance, nis: innovation_m.powi(2) / variance });
+            let nis = innovation_m.powi(2) / variance;
+            return Ok(Innovation {
+                innovation_m,
+                variance_m2: variance,
+                nis,
+                accepted: nis.sqrt() <= self.cfg.huber_k,
+            });
         }
         // P Hᵀ and S = H P Hᵀ + R.
         let pht: Vec<f64> = (0..n).map(|r| h.iter().map(|&(c, w)| self.p[r * n + c] * w).sum()).collect();
-        let s = h.iter().map(|&(r, w)| w * pht[r]).sum::<f64>() + variance;
+        let hph = h.iter().map(|&(r, w)| w * pht[r]).sum::<f64>();
+        let s = hph + variance;
+        let nis = innovation_m.powi(2) / s;
+        let normalised = nis.sqrt();
+        let accepted = normalised <= self.cfg.huber_k;
+        // Huber: R ← R·|r|/k beyond the threshold.
+        let s_used = if accepted { s } else { hph + variance * normalised / self.cfg.huber_k };
         // x ← x + K ν, P ← P − K S Kᵀ = P − (P Hᵀ)(P Hᵀ)ᵀ / S, kept symmetric.
         for r in 0..n {
-            self.x[r] += pht[r] / s * innovation_m;
+            self.x[r] += pht[r] / s_used * innovation_m;
         }
         for r in 0..n {
             for c in r..n {
-                let v = self.p[r * n + c] - pht[r] * pht[c] / s;
+                let v = self.p[r * n + c] - pht[r] * pht[c] / s_used;
                 self.p[r * n + c] = v;
                 self.p[c * n + r] = v;
             }
         }
-        Ok(Innovation { innovation_m, variance_m2: s, nis: innovation_m.powi(2) / s })
+        Ok(Innovation { innovation_m, variance_m2: s, nis, accepted })
     }
 
     /// Every node's position estimate (anchors at theirs), m.
@@ -266,7 +341,7 @@ impl SwarmEkf {
 
     /// Tracked nodes (its degrees of freedom in position: twice this).
     pub fn tracked(&self) -> usize {
-        self.dim() / 4
+        self.tracked
     }
 
     /// NEES of the tracked nodes' positions against `truth_m` (indexed by node):
@@ -275,8 +350,8 @@ impl SwarmEkf {
     /// Returns an error if the position covariance is not positive definite.
     pub fn position_nees(&self, truth_m: &[[f64; 2]]) -> Result<f64, TrackError> {
         let n = self.dim();
-        let k = n / 2;
-        let idx: Vec<usize> = (0..n).filter(|r| r % 4 < 2).collect();
+        let k = 2 * self.tracked;
+        let idx: Vec<usize> = (0..4 * self.tracked).filter(|r| r % 4 < 2).collect();
         let mut e = Vec::with_capacity(k);
         for (node, r) in self.role.iter().enumerate() {
             if let Role::Tracked(t) = r {

@@ -17,7 +17,7 @@
 //! use calib::tracking::{SwarmEkf, TrackerConfig};
 //! // Three anchors and one robot at (2, 1), first believed at (2.5, 0.5).
 //! let anchors = [(0, [0.0, 0.0]), (1, [5.0, 0.0]), (2, [0.0, 5.0])];
-//! let mut ekf = SwarmEkf::new(4, &anchors, &[[0.0; 2], [0.0; 2], [0.0; 2], [2.5, 0.5]], TrackerConfig::default())?;
+//! let mut ekf = SwarmEkf::new(4, &anchors, &[[0.0; 2], [0.0; 2], [0.0; 2], [2.5, 0.5]], None, TrackerConfig::default())?;
 //! for _ in 0..20 {
 //!     ekf.predict(0.1);
 //!     for (a, pos) in anchors {
@@ -55,6 +55,9 @@ pub struct Consistency {
     pub mean_nis: f64,
     /// Share of updates whose NIS lies in the 95 % band of χ²(1).
     pub nis_in_band: f64,
+    /// Ranges beyond the Huber threshold, taken at an inflated variance (their NIS, against
+    /// the variance before inflation, is in the mean above).
+    pub downweighted: usize,
 }
 
 /// NEES and NIS as a run goes.
@@ -63,6 +66,7 @@ pub struct ConsistencyTally {
     nees_dof: usize,
     nees: Vec<f64>,
     nis: Vec<f64>,
+    downweighted: usize,
 }
 
 impl ConsistencyTally {
@@ -77,6 +81,11 @@ impl ConsistencyTally {
     /// One update's NIS.
     pub fn nis(&mut self, value: f64) {
         self.nis.push(value);
+    }
+    /// One update: its NIS, and whether the Huber weight inflated its variance.
+    pub fn innovation(&mut self, i: &Innovation) {
+        self.nis(i.nis);
+        self.downweighted += usize::from(!i.accepted);
     }
     /// The summary so far.
     pub fn summary(&self) -> Consistency {
@@ -99,6 +108,7 @@ impl ConsistencyTally {
             updates: self.nis.len(),
             mean_nis: mean(&self.nis),
             nis_in_band: inside(&self.nis, chi2::chi2_band_95(1.0, 1.0)),
+            downweighted: self.downweighted,
         }
     }
 }
@@ -136,8 +146,13 @@ mod tests {
                     })
                     .collect();
                 // The robots start at rest in the filter; the truth's velocity is within its 1 m/s.
-                let cfg = TrackerConfig { accel_std_mps2: accel, ..TrackerConfig::default() };
-                let mut ekf = SwarmEkf::new(5, &anchors, &start, cfg).unwrap();
+                let cfg = TrackerConfig {
+                    accel_std_mps2: accel,
+                    link_std_m: 0.0,
+                    huber_k: f64::INFINITY,
+                    ..TrackerConfig::default()
+                };
+                let mut ekf = SwarmEkf::new(5, &anchors, &start, None, cfg).unwrap();
                 for k in 0..steps {
                     for t in &mut truth {
                         for axis in 0..2 {
@@ -175,6 +190,72 @@ mod tests {
         assert!((mean_nis - 1.0).abs() < 0.1, "mean NIS {mean_nis}");
         let (inside, mean_nis) = run_all(sigma / 3.0);
         assert!(inside < 0.2 && mean_nis > 3.0, "understated σ: {inside} of the steps in the band, NIS {mean_nis}");
+    }
+
+    /// Each node's o off by a constant drawn from the filter's prior (σ_β = 4 cm of range per
+    /// node, anchors included), 40 runs of 100 steps, robots with the model's motion: with the
+    /// biases in its state the filter is consistent; without them, told only the white σ, it
+    /// is not (the error the biases leave is not white, and the NEES shows it).
+    #[test]
+    fn node_biases_in_the_state_keep_the_filter_consistent() {
+        let (dt, accel, sigma, bias_std, runs, steps) = (0.1, 0.5, 0.03, 0.04, 40, 100);
+        let anchors = [(0, [0.0, 0.0]), (1, [8.0, 0.0]), (2, [0.0, 8.0]), (3, [8.0, 8.0])];
+        let run_all = |with_biases: bool| {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+            let unit = Normal::new(0.0, 1.0).unwrap();
+            let mut nees_sum = vec![0.0; steps];
+            for _ in 0..runs {
+                let beta: Vec<f64> = (0..6).map(|_| bias_std * unit.sample(&mut rng)).collect();
+                let mut truth = [[3.0, 3.0, 0.5, 0.0], [5.0, 4.0, 0.0, -0.5]];
+                let start: Vec<[f64; 2]> = (0..6)
+                    .map(|n| match n {
+                        4 | 5 => [
+                            truth[n - 4][0] + 0.5 * unit.sample(&mut rng),
+                            truth[n - 4][1] + 0.5 * unit.sample(&mut rng),
+                        ],
+                        _ => [0.0; 2],
+                    })
+                    .collect();
+                let cfg = TrackerConfig {
+                    accel_std_mps2: accel,
+                    link_std_m: 0.0,
+                    huber_k: f64::INFINITY,
+                    ..TrackerConfig::default()
+                };
+                let prior = [bias_std; 6];
+                let mut ekf = SwarmEkf::new(6, &anchors, &start, with_biases.then_some(&prior[..]), cfg).unwrap();
+                for k in 0..steps {
+                    for t in &mut truth {
+                        for axis in 0..2 {
+                            let a = accel * unit.sample(&mut rng);
+                            t[axis] += dt * t[2 + axis] + 0.5 * dt * dt * a;
+                            t[2 + axis] += dt * a;
+                        }
+                    }
+                    ekf.predict(dt);
+                    let pos = |n: usize| match n {
+                        0..=3 => anchors[n].1,
+                        _ => [truth[n - 4][0], truth[n - 4][1]],
+                    };
+                    for i in 0..6 {
+                        for j in (i + 1)..6 {
+                            let (a, b) = (pos(i), pos(j));
+                            let range_m =
+                                (a[0] - b[0]).hypot(a[1] - b[1]) + beta[i] + beta[j] + sigma * unit.sample(&mut rng);
+                            ekf.update(&RangeObservation { i, j, range_m, variance_m2: Some(sigma * sigma) }).unwrap();
+                        }
+                    }
+                    let truth_m: Vec<[f64; 2]> = (0..6).map(pos).collect();
+                    nees_sum[k] += ekf.position_nees(&truth_m).unwrap();
+                }
+            }
+            let (lo, hi) = chi2::chi2_band_95((runs * 4) as f64, runs as f64);
+            nees_sum.iter().filter(|s| (lo..=hi).contains(&(*s / runs as f64))).count() as f64 / steps as f64
+        };
+        let with = run_all(true);
+        assert!(with >= 0.85, "with bias states: {with} of the steps in the band");
+        let without = run_all(false);
+        assert!(without < 0.2, "without: {without} of the steps in the band");
     }
 
     /// The tally's bands are χ²'s, and its shares count what lies inside them.

@@ -288,6 +288,31 @@ enum DatasetCommand {
         /// Number of folds (at most the number of anchor heights).
         #[arg(long, default_value_t = 5)]
         folds: usize,
+        /// catoa's feature set: paper (P_R, P_F), leading-edge, level-gap, noise or all.
+        #[arg(long, default_value = "paper", value_parser = feature_set)]
+        features: calib::features::FeatureSet,
+    },
+    /// The same grouped cross-validation of catoa on every feature set (paper, leading-edge,
+    /// level-gap, noise, all), the same folds for each: writes OUT/summary.json (each set's
+    /// pooled RMSE, 95 % coverage, NLL and per-fold RMSE, and the best set whose coverage is
+    /// in 0.93–0.97) and sets.csv.
+    Features {
+        dir: PathBuf,
+        /// Output directory.
+        #[arg(long, default_value = "results/real-data/features")]
+        out: PathBuf,
+        /// Number of folds (at most the number of anchor heights).
+        #[arg(long, default_value_t = 5)]
+        folds: usize,
+        /// catoa's inducing points of b (default: `dataset eval`'s, 16).
+        #[arg(long)]
+        inducing_b: Option<usize>,
+        /// catoa's inducing points of g (default: `dataset eval`'s, 8).
+        #[arg(long)]
+        inducing_g: Option<usize>,
+        /// catoa's Adam steps at most (default: `dataset eval`'s, 800).
+        #[arg(long)]
+        iterations: Option<usize>,
     },
     /// Real logs against a twin's logs of the same layout, per (height, distance) cell and
     /// per distance, on the fitting heights and the held-out ones: writes OUT/summary.json,
@@ -591,9 +616,44 @@ fn run(cli: Cli) -> Result<()> {
             }
             println!("-> {}", out.join("summary.json").display());
         }
-        Command::Dataset { command: DatasetCommand::Eval { dir, out, folds } } => {
+        Command::Dataset {
+            command: DatasetCommand::Features { dir, out, folds, inducing_b, inducing_g, iterations },
+        } => {
+            let mut model = calib::dataset::cv::default_model_config();
+            model.inducing_b = inducing_b.unwrap_or(model.inducing_b);
+            model.inducing_g = inducing_g.unwrap_or(model.inducing_g);
+            model.adam.max_iterations = iterations.unwrap_or(model.adam.max_iterations);
+            let (b, g) = (model.inducing_b, model.inducing_g);
+            if !(1..=512).contains(&b) || !(1..=512).contains(&g) || model.adam.max_iterations == 0 {
+                anyhow::bail!("--inducing-b and --inducing-g must be 1–512 and --iterations at least 1");
+            }
             let bar = spinner()?;
-            let s = scenarios::real_data::eval_to_dir(&dir, &out, folds, |line| bar.set_message(line.to_string()));
+            let s = scenarios::real_data::select_features(&dir, &out, folds, &model, |line| {
+                bar.set_message(line.to_string())
+            });
+            bar.finish_and_clear();
+            let s = s?;
+            println!("{}: {} rows, {} folds by anchor height; catoa per feature set:", s.dataset, s.rows, s.folds);
+            for set in &s.sets {
+                println!(
+                    "  {:<13} RMSE {:.4} m, 95 % coverage {:.3}, NLL {:.3}",
+                    set.features.name(),
+                    set.rmse_m,
+                    set.coverage_95,
+                    set.nll
+                );
+            }
+            match s.best {
+                Some(b) => println!("best with coverage in {:?}: {b}", s.coverage_band),
+                None => println!("no set's coverage is in {:?}", s.coverage_band),
+            }
+            println!("-> {}", out.join("summary.json").display());
+        }
+        Command::Dataset { command: DatasetCommand::Eval { dir, out, folds, features } } => {
+            let bar = spinner()?;
+            let s = scenarios::real_data::eval_to_dir(&dir, &out, folds, features, |line| {
+                bar.set_message(line.to_string())
+            });
             bar.finish_and_clear();
             let s = s?;
             let skipped: usize = s.skipped.values().sum();
@@ -765,4 +825,12 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// A `--features` value: one of the feature sets' names.
+fn feature_set(name: &str) -> Result<calib::features::FeatureSet, String> {
+    calib::features::FeatureSet::from_name(name).ok_or_else(|| {
+        let names: Vec<&str> = calib::features::FeatureSet::ALL.iter().map(|s| s.name()).collect();
+        format!("unknown feature set {name:?}; one of {names:?}")
+    })
 }

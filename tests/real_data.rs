@@ -45,7 +45,7 @@ fn features_of_a_known_row() {
     // P_F (eq. 5) = 20 log10(15276 / 52), by hand 49.36013 dB.
     assert!((r.features[1] - 49.360_126).abs() < 1e-5);
     // Both ToAs of the pair get these features (the reciprocal-channel assumption).
-    let m = r.measurement();
+    let m = r.measurement(calib::features::FeatureSet::Paper);
     assert_eq!(m.features_a, m.features_c);
     assert_eq!((m.i, m.j), (0, 1));
 }
@@ -120,7 +120,14 @@ fn real_los_logs_order_the_methods_catoa_shalaby_constant_raw() {
     assert_eq!(report.skipped.get("empty_field"), Some(&1));
     assert_eq!(report.skipped.get("not_a_number"), Some(&1));
     assert_eq!(report.empty_files.len(), 4);
-    let cv = calib::dataset::cv::grouped_cv(&rows, 5, &calib::dataset::cv::default_model_config(), |_| {}).unwrap();
+    let cv = calib::dataset::cv::grouped_cv(
+        &rows,
+        5,
+        &calib::dataset::cv::default_model_config(),
+        calib::features::FeatureSet::Paper,
+        |_| {},
+    )
+    .unwrap();
     let get = |m: &str| cv.pooled.iter().find(|s| s.method == m).unwrap();
     let (raw, constant, shalaby, cat) = (get("raw"), get("constant"), get("shalaby2023"), get("catoa"));
     println!(
@@ -137,4 +144,79 @@ fn real_los_logs_order_the_methods_catoa_shalaby_constant_raw() {
     // ~7 000 held-out rows that are correlated within a cell (96 exchanges of one link).
     let c = cat.coverage_95.unwrap();
     assert!((0.90..=0.98).contains(&c), "catoa coverage {c}");
+}
+
+/// The richer features of a real row against the formulas on its CSV fields, computed here
+/// from the line itself: FirstPathAmp1/2/3, Max Growth CIR, Rx Preamble Count, Standard
+/// Noise and maxNoise (docs: calib::features::FeatureSet).
+#[test]
+fn richer_features_of_a_real_row_follow_from_its_registers() {
+    let file = fixture().join("LOS/height_50.0cm/10m.csv");
+    let text = std::fs::read_to_string(&file).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let line: Vec<f64> = text.lines().nth(1).unwrap().split(',').map(|v| v.parse().unwrap()).collect();
+    let col = |name: &str| line[header.iter().position(|h| *h == name).unwrap()];
+    let (f1, f2, f3) = (col("FirstPathAmp1"), col("FirstPathAmp2"), col("FirstPathAmp3"));
+    let (c, n, sigma, max_noise) =
+        (col("Max Growth CIR"), col("Rx Preamble Count"), col("Standard Noise"), col("maxNoise"));
+    let p_r = 10.0 * (c * 131_072.0 / (n * n)).log10() - 121.74;
+    let p_f = 20.0 * (f2 / sigma).log10();
+    let fp_level = 10.0 * ((f1 * f1 + f2 * f2 + f3 * f3) / (n * n)).log10() - 121.74;
+    let want = [
+        p_r,
+        p_f,
+        20.0 * ((f1 + 1.0) / f2).log10(),
+        20.0 * ((f3 + 1.0) / f2).log10(),
+        p_r - fp_level,
+        20.0 * ((max_noise + 1.0) / sigma).log10(),
+    ];
+    let (rows, _) = import_dir(&fixture()).unwrap();
+    let row = rows.iter().find(|r| r.file.ends_with("height_50.0cm/10m.csv") && r.line == 2).unwrap();
+    let got = row.features_of(calib::features::FeatureSet::All);
+    for (k, (g, w)) in got.iter().zip(want).enumerate() {
+        assert!((g - w).abs() < 1e-9, "feature {k}: {g} vs {w}");
+    }
+}
+
+/// `catoa dataset features` on the fixture: every set scored on the same folds, the paper
+/// set's RMSE the one `dataset eval` gives, a best set only if its coverage is in the band;
+/// bad model settings refused.
+#[test]
+fn feature_selection_scores_every_set_on_the_same_folds() {
+    let dir = scratch_dir("features");
+    let run = |args: &[&str], out: &str| {
+        catoa()
+            .args(["dataset"])
+            .args(args)
+            .arg(fixture())
+            .args(["--folds", "3", "--out"])
+            .arg(dir.join(out))
+            .output()
+            .unwrap()
+    };
+    let sel = run(&["features"], "sel");
+    assert!(sel.status.success(), "{}", String::from_utf8_lossy(&sel.stderr));
+    let eval = run(&["eval"], "eval");
+    assert!(eval.status.success(), "{}", String::from_utf8_lossy(&eval.stderr));
+    let read = |p: &str| -> serde_json::Value { serde_json::from_slice(&std::fs::read(dir.join(p)).unwrap()).unwrap() };
+    let (s, e) = (read("sel/summary.json"), read("eval/summary.json"));
+    let sets = s["sets"].as_array().unwrap();
+    let names: Vec<&str> = sets.iter().map(|x| x["features"].as_str().unwrap()).collect();
+    assert_eq!(names, ["paper", "leading-edge", "level-gap", "noise", "all"]);
+    assert_eq!(sets[0]["rmse_m"], e["ranging_rmse_m"]["catoa"], "the same folds and model as dataset eval");
+    assert_eq!(sets[4]["columns"].as_array().unwrap().len(), 6);
+    match s["best"].as_str() {
+        Some(best) => {
+            let b = sets.iter().find(|x| x["features"] == best).unwrap();
+            let c = b["coverage_95"].as_f64().unwrap();
+            assert!((0.93..=0.97).contains(&c), "best {best} with coverage {c}");
+        }
+        None => assert!(sets.iter().all(|x| !(0.93..=0.97).contains(&x["coverage_95"].as_f64().unwrap()))),
+    }
+    assert_eq!(std::fs::read_to_string(dir.join("sel/sets.csv")).unwrap().lines().count(), 6);
+    let bad = run(&["features", "--inducing-b", "0"], "bad");
+    crate::common::assert_refused(&bad, "--inducing-b");
+    assert!(!dir.join("bad").exists());
+    let bad = run(&["eval", "--features", "shape"], "bad");
+    crate::common::assert_refused(&bad, "unknown feature set");
 }

@@ -97,6 +97,127 @@ pub fn frame_features(antennas: &[AntennaRegisters], prf: Prf, out: &mut [f64]) 
     Ok(())
 }
 
+/// What the richer feature sets read from one antenna's reception beyond
+/// [`AntennaRegisters`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LeadingEdgeRegisters {
+    /// FP_AMPL1 (the magnitude 3 taps after ⌊FP_INDEX⌋).
+    pub fp_ampl1: f64,
+    /// FP_AMPL3 (1 tap after ⌊FP_INDEX⌋).
+    pub fp_ampl3: f64,
+    /// MAX_NOISE.
+    pub max_noise: f64,
+}
+
+/// The features a model sees per antenna. `Paper` (the default) is eqs. 4–5; the others add,
+/// after P_R and P_F:
+/// - `LeadingEdge`: the leading edge's shape, 20 lg((F1 + 1)/F2) and 20 lg((F3 + 1)/F2), dB
+///   (how steeply the first path rises around the detected tap);
+/// - `LevelGap`: RX level − first-path level (user manual §4.7), dB, the NLOS indicator;
+/// - `Noise`: 20 lg((MAX_NOISE + 1)/STD_NOISE), dB (the noise's peak over its spread);
+/// - `All`: all of these (6 per antenna).
+///
+/// The + 1 keeps a zero register (an LSB) finite. FP_INDEX's fractional part is not offered:
+/// the outdoor logs this selection runs on do not record it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FeatureSet {
+    /// P_R, P_F.
+    #[default]
+    Paper,
+    /// P_R, P_F, the leading edge's two shape ratios.
+    LeadingEdge,
+    /// P_R, P_F, RX − first-path level.
+    LevelGap,
+    /// P_R, P_F, peak over spread of the noise.
+    Noise,
+    /// All six.
+    All,
+}
+
+impl FeatureSet {
+    /// Every set, the default first.
+    pub const ALL: [FeatureSet; 5] =
+        [FeatureSet::Paper, FeatureSet::LeadingEdge, FeatureSet::LevelGap, FeatureSet::Noise, FeatureSet::All];
+
+    /// The name in files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            FeatureSet::Paper => "paper",
+            FeatureSet::LeadingEdge => "leading-edge",
+            FeatureSet::LevelGap => "level-gap",
+            FeatureSet::Noise => "noise",
+            FeatureSet::All => "all",
+        }
+    }
+
+    /// The set of a name.
+    ///
+    /// Returns `None` for a name that is no set's.
+    pub fn from_name(name: &str) -> Option<FeatureSet> {
+        FeatureSet::ALL.into_iter().find(|s| s.name() == name)
+    }
+
+    /// The features per antenna, by name.
+    pub fn columns(self) -> &'static [&'static str] {
+        match self {
+            FeatureSet::Paper => &["p_r_db", "p_f_db"],
+            FeatureSet::LeadingEdge => &["p_r_db", "p_f_db", "f1_over_f2_db", "f3_over_f2_db"],
+            FeatureSet::LevelGap => &["p_r_db", "p_f_db", "rx_minus_fp_level_db"],
+            FeatureSet::Noise => &["p_r_db", "p_f_db", "max_over_std_noise_db"],
+            FeatureSet::All => {
+                &["p_r_db", "p_f_db", "f1_over_f2_db", "f3_over_f2_db", "rx_minus_fp_level_db", "max_over_std_noise_db"]
+            }
+        }
+    }
+
+    /// One antenna's features under this set, appended to `out`.
+    ///
+    /// Returns an error if a register the features need is not positive and finite (the
+    /// extra registers may be 0).
+    pub fn antenna_row(
+        self,
+        r: &AntennaRegisters,
+        extra: &LeadingEdgeRegisters,
+        prf: Prf,
+        antenna: usize,
+        out: &mut Vec<f64>,
+    ) -> Result<(), FeatureError> {
+        let [p_r, p_f] = antenna_features(r, prf, antenna)?;
+        for (field, value) in
+            [("FP_AMPL1", extra.fp_ampl1), ("FP_AMPL3", extra.fp_ampl3), ("MAX_NOISE", extra.max_noise)]
+        {
+            if !(value >= 0.0 && value.is_finite()) {
+                return Err(FeatureError::BadRegister { antenna, field, value });
+            }
+        }
+        let shape = [
+            20.0 * ((extra.fp_ampl1 + 1.0) / r.fp_ampl2).log10(),
+            20.0 * ((extra.fp_ampl3 + 1.0) / r.fp_ampl2).log10(),
+        ];
+        let gap = p_r - fp_level_dbm([extra.fp_ampl1, r.fp_ampl2, extra.fp_ampl3], r.rxpacc, prf);
+        let noise = 20.0 * ((extra.max_noise + 1.0) / r.std_noise).log10();
+        out.extend([p_r, p_f]);
+        match self {
+            FeatureSet::Paper => {}
+            FeatureSet::LeadingEdge => out.extend(shape),
+            FeatureSet::LevelGap => out.push(gap),
+            FeatureSet::Noise => out.push(noise),
+            FeatureSet::All => {
+                out.extend(shape);
+                out.extend([gap, noise]);
+            }
+        }
+        Ok(())
+    }
+}
+
+impl std::fmt::Display for FeatureSet {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// Per-feature affine standardisation x' = (x − mean) / std, fitted on training data.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Standardizer {
@@ -160,6 +281,42 @@ mod tests {
         for (k, (got, want)) in out.iter().zip(want).enumerate() {
             assert!((got - want).abs() < 1e-3, "feature {k}: {got} vs {want}");
         }
+    }
+
+    /// Each set's extra features by hand: F1 = 999, F3 = 1999 against F2 = 4000 give
+    /// 20 lg(1000/4000) and 20 lg(2000/4000); the first-path level from F1..F3 and RXPACC 120,
+    /// 10 lg((999² + 4000² + 1999²)/120²) − 121.74, subtracted from P_R; MAX_NOISE 399 over
+    /// STD_NOISE 40, 20 lg(400/40) = 20 dB.
+    #[test]
+    fn feature_sets_by_hand() {
+        let r = AntennaRegisters { cir_pwr: 10_000.0, rxpacc: 120.0, fp_ampl2: 4000.0, std_noise: 40.0 };
+        let extra = LeadingEdgeRegisters { fp_ampl1: 999.0, fp_ampl3: 1999.0, max_noise: 399.0 };
+        let row = |set: FeatureSet| {
+            let mut out = Vec::new();
+            set.antenna_row(&r, &extra, Prf::Mhz64, 0, &mut out).unwrap();
+            out
+        };
+        let p_r = -72.1485;
+        let fp = 10.0 * ((999f64.powi(2) + 4000f64.powi(2) + 1999f64.powi(2)) / 14_400.0).log10() - 121.74;
+        let shape = [20.0 * 0.25f64.log10(), 20.0 * 0.5f64.log10()];
+        let expect = [
+            (FeatureSet::Paper, vec![p_r, 40.0]),
+            (FeatureSet::LeadingEdge, vec![p_r, 40.0, shape[0], shape[1]]),
+            (FeatureSet::LevelGap, vec![p_r, 40.0, p_r - fp]),
+            (FeatureSet::Noise, vec![p_r, 40.0, 20.0]),
+            (FeatureSet::All, vec![p_r, 40.0, shape[0], shape[1], p_r - fp, 20.0]),
+        ];
+        for (set, want) in expect {
+            let got = row(set);
+            assert_eq!(got.len(), set.columns().len(), "{set}");
+            for (g, w) in got.iter().zip(&want) {
+                assert!((g - w).abs() < 1e-3, "{set}: {got:?} vs {want:?}");
+            }
+            assert_eq!(FeatureSet::from_name(set.name()), Some(set));
+        }
+        let bad = LeadingEdgeRegisters { max_noise: f64::NAN, ..extra };
+        let err = FeatureSet::Noise.antenna_row(&r, &bad, Prf::Mhz64, 1, &mut Vec::new());
+        assert!(matches!(err, Err(FeatureError::BadRegister { antenna: 1, field: "MAX_NOISE", .. })));
     }
 
     #[test]

@@ -5,6 +5,7 @@
 use crate::plot::{PlotError, Series, line_chart};
 use calib::dataset::cv::{CvError, CvResult, METHODS, grouped_cv};
 use calib::dataset::outdoor::{DatasetError, ImportReport, OutdoorRow, import_dir};
+use calib::features::FeatureSet;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fs;
@@ -43,6 +44,9 @@ pub enum RealDataError {
 pub struct DatasetSummary {
     /// The directory evaluated.
     pub dataset: String,
+    /// catoa's feature set (absent: the paper's).
+    #[serde(skip_serializing_if = "is_paper")]
+    pub features: FeatureSet,
     /// Folds.
     pub folds: usize,
     /// What the folds group by.
@@ -63,13 +67,22 @@ pub struct DatasetSummary {
     pub coverage_95: BTreeMap<String, f64>,
 }
 
+fn is_paper(f: &FeatureSet) -> bool {
+    *f == FeatureSet::Paper
+}
+
 const COLORS: [(u8, u8, u8); 4] = [(127, 127, 127), (148, 103, 189), (255, 127, 14), (31, 119, 180)];
 
-/// Evaluate `dir` into `out` (staged, renamed into place). Returns the summary.
+/// Evaluate `dir` into `out` (staged, renamed into place) with catoa on the `features` set.
+/// Returns the summary.
+///
+/// Returns an error if nothing imports, the cross-validation fails or a file cannot be
+/// written.
 pub fn eval_to_dir(
     dir: &Path,
     out: &Path,
     folds: usize,
+    features: FeatureSet,
     progress: impl FnMut(&str),
 ) -> Result<DatasetSummary, RealDataError> {
     if out.exists() && !out.join("summary.json").is_file() {
@@ -79,12 +92,13 @@ pub fn eval_to_dir(
     if rows.is_empty() {
         return Err(RealDataError::NoRows(dir.to_path_buf(), format!("{:?}", report.skipped)));
     }
-    let cv = grouped_cv(&rows, folds, &calib::dataset::cv::default_model_config(), progress)?;
+    let cv = grouped_cv(&rows, folds, &calib::dataset::cv::default_model_config(), features, progress)?;
     let pick = |f: &dyn Fn(&calib::dataset::cv::Score) -> Option<f64>| -> BTreeMap<String, f64> {
         cv.pooled.iter().filter_map(|s| f(s).map(|v| (s.method.to_string(), v))).collect()
     };
     let summary = DatasetSummary {
         dataset: dir.display().to_string(),
+        features,
         folds,
         grouped_by: "anchor_height_m",
         rows: rows.len(),
@@ -237,4 +251,115 @@ fn plot_error_vs_level(path: &Path, rows: &[OutdoorRow], cv: &CvResult) -> Resul
         "error / fitted bias (m), band ±1.96 σ",
         &series,
     )
+}
+
+/// One feature set's cross-validated catoa in a feature selection.
+#[derive(Clone, Debug, Serialize)]
+pub struct FeatureSetScore {
+    /// The set.
+    pub features: FeatureSet,
+    /// Its features per antenna.
+    pub columns: &'static [&'static str],
+    /// catoa's pooled RMSE, m.
+    pub rmse_m: f64,
+    /// Its pooled 95 % coverage.
+    pub coverage_95: f64,
+    /// Its pooled NLL.
+    pub nll: f64,
+    /// Its RMSE per fold, m.
+    pub fold_rmse_m: Vec<f64>,
+}
+
+/// summary.json of `catoa dataset features`.
+#[derive(Clone, Debug, Serialize)]
+pub struct FeatureSelection {
+    /// The directory evaluated.
+    pub dataset: String,
+    /// Folds (grouped by anchor height).
+    pub folds: usize,
+    /// Rows imported.
+    pub rows: usize,
+    /// Every set tried, in `FeatureSet::ALL` order.
+    pub sets: Vec<FeatureSetScore>,
+    /// The other methods' pooled RMSE (they do not read features), m.
+    pub baselines_rmse_m: BTreeMap<String, f64>,
+    /// The set with the lowest RMSE whose coverage lies in `coverage_band`; none if no set's
+    /// does.
+    pub best: Option<FeatureSet>,
+    /// The 95 % coverage a selected set must have.
+    pub coverage_band: [f64; 2],
+    /// catoa's inducing points of b and g and its Adam steps at most.
+    pub model: [usize; 3],
+}
+
+/// The coverage a selected feature set must have (95 % intervals that cover 93–97 %).
+pub const COVERAGE_BAND: [f64; 2] = [0.93, 0.97];
+
+/// Cross-validate catoa (`model`) on every feature set over `dir` (the same folds for each) and write
+/// `out`: summary.json and sets.csv (staged, renamed into place). Returns the summary.
+///
+/// Returns an error if nothing imports, a cross-validation fails or a file cannot be written.
+pub fn select_features(
+    dir: &Path,
+    out: &Path,
+    folds: usize,
+    model: &calib::model::ModelConfig,
+    mut progress: impl FnMut(&str),
+) -> Result<FeatureSelection, RealDataError> {
+    if out.exists() && !out.join("summary.json").is_file() {
+        return Err(RealDataError::NotOurs(out.to_path_buf()));
+    }
+    let (rows, report) = import_dir(dir)?;
+    if rows.is_empty() {
+        return Err(RealDataError::NoRows(dir.to_path_buf(), format!("{:?}", report.skipped)));
+    }
+    let mut sets = Vec::new();
+    let mut baselines_rmse_m = BTreeMap::new();
+    for set in FeatureSet::ALL {
+        let cv = grouped_cv(&rows, folds, model, set, |line| progress(&format!("{set}: {line}")))?;
+        let catoa = |s: &&calib::dataset::cv::Score| s.method == "catoa";
+        let Some(pooled) = cv.pooled.iter().find(catoa) else { continue };
+        baselines_rmse_m =
+            cv.pooled.iter().filter(|s| s.method != "catoa").map(|s| (s.method.to_string(), s.rmse_m)).collect();
+        sets.push(FeatureSetScore {
+            features: set,
+            columns: set.columns(),
+            rmse_m: pooled.rmse_m,
+            coverage_95: pooled.coverage_95.unwrap_or(f64::NAN),
+            nll: pooled.nll.unwrap_or(f64::NAN),
+            fold_rmse_m: cv.folds.iter().filter_map(|f| f.scores.iter().find(catoa).map(|s| s.rmse_m)).collect(),
+        });
+    }
+    let best = sets
+        .iter()
+        .filter(|s| (COVERAGE_BAND[0]..=COVERAGE_BAND[1]).contains(&s.coverage_95))
+        .min_by(|a, b| a.rmse_m.total_cmp(&b.rmse_m))
+        .map(|s| s.features);
+    let summary = FeatureSelection {
+        dataset: dir.display().to_string(),
+        folds,
+        rows: rows.len(),
+        sets,
+        baselines_rmse_m,
+        best,
+        coverage_band: COVERAGE_BAND,
+        model: [model.inducing_b, model.inducing_g, model.adam.max_iterations],
+    };
+    write_staged(out, &summary, |_, write| {
+        let mut csv = String::from("features,columns,rmse_m,coverage_95,nll,fold_rmse_m\n");
+        for s in &summary.sets {
+            let folds: Vec<String> = s.fold_rmse_m.iter().map(|r| r.to_string()).collect();
+            csv.push_str(&format!(
+                "{},{},{},{},{},{}\n",
+                s.features,
+                s.columns.join(" "),
+                s.rmse_m,
+                s.coverage_95,
+                s.nll,
+                folds.join(" ")
+            ));
+        }
+        write("sets.csv", csv)
+    })?;
+    Ok(summary)
 }

@@ -10,6 +10,7 @@ use super::outdoor::OutdoorRow;
 use crate::baselines::constant::Constant;
 use crate::baselines::shalaby2023::Shalaby2023;
 use crate::baselines::{Calibration, Corrected, FitError, Method, PairMeasurement, Skip};
+use crate::features::FeatureSet;
 use crate::metrics::{error_stats, uncertainty_stats};
 use crate::model::{ModelConfig, ToaSet, TrainError, TrainedModel, train_toa};
 use serde::Serialize;
@@ -210,16 +211,18 @@ fn score(method: &'static str, preds: &[&Prediction]) -> Score {
     }
 }
 
-/// Run the grouped cross-validation; `progress` gets a line per step.
+/// Run the grouped cross-validation with catoa on the `features` set (the other methods
+/// read levels, not features); `progress` gets a line per step.
 pub fn grouped_cv(
     rows: &[OutdoorRow],
     folds: usize,
     model: &ModelConfig,
+    features: FeatureSet,
     mut progress: impl FnMut(&str),
 ) -> Result<CvResult, CvError> {
     let assignment = fold_of_heights(rows, folds)?;
     let fold_of = |h: f64| assignment.iter().find(|(x, _)| *x == h).map_or(0, |a| a.1);
-    let data: Vec<PairMeasurement> = rows.iter().map(OutdoorRow::measurement).collect();
+    let data: Vec<PairMeasurement> = rows.iter().map(|r| r.measurement(features)).collect();
     let mut out = CvResult { folds: Vec::new(), pooled: Vec::new(), predictions: Vec::new() };
     for fold in 0..folds {
         let (mut train, mut test) = (Vec::new(), Vec::new());

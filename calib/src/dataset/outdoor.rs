@@ -14,7 +14,9 @@
 //! independent: only the channel, not the receiver noise, is taken as shared.
 
 use crate::baselines::PairMeasurement;
-use crate::features::{AntennaRegisters, Prf, antenna_features, fp_level_dbm, rx_level_dbm};
+use crate::features::{
+    AntennaRegisters, FeatureSet, LeadingEdgeRegisters, Prf, antenna_features, fp_level_dbm, rx_level_dbm,
+};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -92,15 +94,32 @@ impl OutdoorRow {
         self.device_range_m - self.true_range_m
     }
 
+    /// This row's features under `set` (`FeatureSet::Paper`: `features`).
+    pub fn features_of(&self, set: FeatureSet) -> Vec<f64> {
+        let extra =
+            LeadingEdgeRegisters { fp_ampl1: self.fp_ampl1, fp_ampl3: self.fp_ampl3, max_noise: self.max_noise };
+        let mut out = Vec::with_capacity(set.columns().len());
+        // The importer keeps only rows whose registers give features and whose extra registers
+        // are finite and ≥ 0, so for an imported row this cannot fail.
+        match set.antenna_row(&self.registers, &extra, PRF, 0, &mut out) {
+            Ok(()) => out,
+            Err(_) => vec![f64::NAN; set.columns().len()],
+        }
+    }
+
     /// The calib view: tag = node 0, anchor = node 1, both ToAs with this row's features
-    /// (the reciprocal-channel assumption above).
-    pub fn measurement(&self) -> PairMeasurement {
+    /// under `set` (the reciprocal-channel assumption above).
+    pub fn measurement(&self, set: FeatureSet) -> PairMeasurement {
+        let features = match set {
+            FeatureSet::Paper => self.features.to_vec(),
+            _ => self.features_of(set),
+        };
         PairMeasurement {
             i: 0,
             j: 1,
             raw_range_m: self.device_range_m,
-            features_a: self.features.to_vec(),
-            features_c: self.features.to_vec(),
+            features_a: features.clone(),
+            features_c: features,
             fp_power_a_dbm: self.fp_level_dbm,
             fp_power_c_dbm: self.fp_level_dbm,
             rx_level_a_dbm: self.rx_level_dbm,
@@ -354,7 +373,8 @@ pub fn parse_file(
         };
         let fp = [v[fp1], registers.fp_ampl2, v[fp3]];
         let fp_level = fp_level_dbm(fp, registers.rxpacc, PRF);
-        if !fp_level.is_finite() {
+        // The richer feature sets read FP_AMPL1, FP_AMPL3 and MAX_NOISE too (unsigned registers).
+        if !fp_level.is_finite() || [v[fp1], v[fp3], v[max_noise]].iter().any(|x| *x < 0.0) {
             report.skip(rel, SkipReason::BadRegister);
             continue;
         }

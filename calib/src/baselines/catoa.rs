@@ -77,7 +77,7 @@ impl Calibration for Catoa {
 mod tests {
     use super::*;
     use crate::baselines::twr::TwrReception;
-    use crate::dw1000::{COUNTER_MODULUS, TICK_S};
+    use crate::dw1000::TICK_S;
     use crate::ranging::{DsTwrTimestamps, ads_twr_tof_s};
 
     /// Stamps whose RX errors are exactly μ_b + o of their receivers (o chosen so that each is
@@ -93,23 +93,10 @@ mod tests {
         let mut offsets_s = vec![0.0; 3];
         offsets_s[b] = e_b as f64 * TICK_S - z[0].mean_s;
         offsets_s[a] = e_a as f64 * TICK_S - z[1].mean_s;
-        // The hand-computed exchange of ranging::ads_twr's tests: B's clock 1 + 2⁻¹⁴ fast, replies
-        // R = 2²², D = 3·2²², flight τ = 2¹⁴ ticks.
-        let tau = 1u64 << 14;
-        let theta_b = COUNTER_MODULUS - (1 << 22);
-        let clock_b = |t: u64| (theta_b + t + (t >> 14)) % COUNTER_MODULUS;
-        let (r, d) = (1u64 << 22, 3u64 << 22);
-        let poll = 1u64 << 20;
-        let response = poll + tau + r;
-        let fin = response + tau + d;
-        let clean = DsTwrTimestamps {
-            poll_tx: Some(poll),
-            poll_rx: Some(clock_b(poll + tau)),
-            response_tx: Some(clock_b(response)),
-            response_rx: Some(response + tau),
-            final_tx: Some(fin),
-            final_rx: Some(clock_b(fin + tau)),
-        };
+        // The hand-computed exchange of ranging::ads_twr's tests: B's clock 1 + 2⁻¹⁴ fast.
+        use crate::ranging::ads_twr::tests::{REPLY_D, REPLY_R, TAU, skewed_exchange};
+        let (tau, r, d) = (TAU, REPLY_R, REPLY_D);
+        let clean = skewed_exchange();
         let stamps = DsTwrTimestamps {
             poll_rx: clean.poll_rx.map(|t| t + e_b),
             response_rx: clean.response_rx.map(|t| t + e_a),

@@ -82,29 +82,37 @@ pub fn ads_twr_corrected_tof_s(t: &DsTwrTimestamps, corrections: &RxCorrections)
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::dw1000::COUNTER_MODULUS;
 
-    #[test]
-    fn hand_computed_exchange_with_skews_and_wrap() {
-        // A's counter: t (k_A = 1); B's: θ_B + t·(1 + 2^-14) with t multiples of 2^14, so all
-        // exact. τ = 2^14 ticks; replies D_B ≈ 2^22, D_A ≈ 3·2^22 (asymmetric).
-        let tau = 1u64 << 14;
+    /// Flight τ = 2¹⁴ ticks; replies R = 2²², D = 3·2²² (asymmetric).
+    pub(crate) const TAU: u64 = 1 << 14;
+    pub(crate) const REPLY_R: u64 = 1 << 22;
+    pub(crate) const REPLY_D: u64 = 3 << 22;
+
+    /// An exact exchange: A's counter reads t (k_A = 1); B's θ_B + t·(1 + 2⁻¹⁴) with t
+    /// multiples of 2¹⁴, so every stamp is exact, and B's counter wraps during it.
+    pub(crate) fn skewed_exchange() -> DsTwrTimestamps {
         let theta_b = COUNTER_MODULUS - (1 << 22);
         let b = |t: u64| (theta_b + t + (t >> 14)) % COUNTER_MODULUS;
         let poll = 1u64 << 20;
-        let response = poll + tau + (1 << 22);
-        let fin = response + tau + 3 * (1 << 22);
-        let ts = DsTwrTimestamps {
+        let response = poll + TAU + REPLY_R;
+        let fin = response + TAU + REPLY_D;
+        DsTwrTimestamps {
             poll_tx: Some(poll),
-            poll_rx: Some(b(poll + tau)),
+            poll_rx: Some(b(poll + TAU)),
             response_tx: Some(b(response)),
-            response_rx: Some(response + tau),
+            response_rx: Some(response + TAU),
             final_tx: Some(fin),
-            final_rx: Some(b(fin + tau)),
-        };
-        let est = ads_twr_tof_s(&ts).unwrap();
+            final_rx: Some(b(fin + TAU)),
+        }
+    }
+
+    #[test]
+    fn hand_computed_exchange_with_skews_and_wrap() {
+        let tau = TAU;
+        let est = ads_twr_tof_s(&skewed_exchange()).unwrap();
         // Closed form: with true replies R, D and k_A = 1, k_B = k,
         // R_a = 2τ + R, D_b = kR, R_b = k(2τ + D), D_a = D, so
         // R_aR_b − D_aD_b = 2kτ(2τ + R + D) and the sum is (1 + k)(2τ + R + D):
@@ -132,20 +140,7 @@ mod tests {
     /// weights match finite differences, and no correction is the integer estimator.
     #[test]
     fn corrections_remove_injected_rx_errors() {
-        let tau = 1u64 << 14;
-        let theta_b = COUNTER_MODULUS - (1 << 22);
-        let b = |t: u64| (theta_b + t + (t >> 14)) % COUNTER_MODULUS;
-        let poll = 1u64 << 20;
-        let response = poll + tau + (1 << 22);
-        let fin = response + tau + 3 * (1 << 22);
-        let clean = DsTwrTimestamps {
-            poll_tx: Some(poll),
-            poll_rx: Some(b(poll + tau)),
-            response_tx: Some(b(response)),
-            response_rx: Some(response + tau),
-            final_tx: Some(fin),
-            final_rx: Some(b(fin + tau)),
-        };
+        let clean = skewed_exchange();
         let (e_poll, e_response, e_final) = (37u64, 81u64, 12u64);
         let dirty = DsTwrTimestamps {
             poll_rx: clean.poll_rx.map(|t| t + e_poll),

@@ -120,141 +120,121 @@ mod tests {
     use rand::SeedableRng;
     use rand_distr::{Distribution, Normal};
 
-    /// Truth drawn from the filter's own model (constant velocity, white acceleration
-    /// σ_a = 0.5 m/s² per 0.1 s step, ranges with σ = 5 cm among 3 anchors and 2 robots), 40
-    /// independent runs of 100 steps. Told the true σ, the filter is consistent: the NEES
-    /// averaged over the runs lies in its χ²(40·4)/40 band at about 95 % of the steps, and the
-    /// NIS averages 1. Told a σ three times too small, it is not.
+    /// One Monte Carlo of the filter on truth drawn from its own model.
+    struct Trial<'a> {
+        anchors: &'a [(usize, [f64; 2])],
+        /// The ranges' white noise, m.
+        sigma: f64,
+        /// The σ the filter is told, m.
+        told_sigma: f64,
+        /// Each node's constant range bias β ~ N(0, this²), m.
+        bias_std: f64,
+        /// Whether the filter holds the biases in its state (prior: `bias_std`).
+        bias_states: bool,
+        seed: u64,
+    }
+
+    /// 40 runs of 100 steps of 0.1 s: two robots with constant velocity driven by white
+    /// acceleration σ_a = 0.5 m/s² (the filter's model), among the anchors; every pair
+    /// ranged each step. Returns the share of steps whose NEES, averaged over the runs, lies
+    /// in its χ²(40·4)/40 band (0.95 if consistent), and the mean NIS of the robots' ranges.
+    fn monte_carlo(t: Trial<'_>) -> (f64, f64) {
+        let (dt, accel, runs, steps) = (0.1, 0.5, 40, 100);
+        let (a, n) = (t.anchors.len(), t.anchors.len() + 2);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(t.seed);
+        let unit = Normal::new(0.0, 1.0).unwrap();
+        let mut nees_sum = vec![0.0; steps];
+        let mut nis = Vec::new();
+        for _ in 0..runs {
+            let beta: Vec<f64> = (0..n).map(|_| t.bias_std * unit.sample(&mut rng)).collect();
+            let mut truth = [[3.0, 3.0, 0.5, 0.0], [5.0, 4.0, 0.0, -0.5]];
+            // The robots start at rest in the filter; the truth's velocity is within its 1 m/s.
+            let start: Vec<[f64; 2]> = (0..n)
+                .map(|k| match k >= a {
+                    true => {
+                        [truth[k - a][0] + 0.5 * unit.sample(&mut rng), truth[k - a][1] + 0.5 * unit.sample(&mut rng)]
+                    }
+                    false => [0.0; 2],
+                })
+                .collect();
+            let cfg = TrackerConfig {
+                accel_std_mps2: accel,
+                link_std_m: 0.0,
+                huber_k: f64::INFINITY,
+                ..TrackerConfig::default()
+            };
+            let prior = vec![t.bias_std; n];
+            let mut ekf = SwarmEkf::new(n, t.anchors, &start, t.bias_states.then_some(&prior[..]), cfg).unwrap();
+            for step in nees_sum.iter_mut() {
+                for robot in &mut truth {
+                    for axis in 0..2 {
+                        let acc = accel * unit.sample(&mut rng);
+                        robot[axis] += dt * robot[2 + axis] + 0.5 * dt * dt * acc;
+                        robot[2 + axis] += dt * acc;
+                    }
+                }
+                ekf.predict(dt);
+                let pos = |k: usize| if k < a { t.anchors[k].1 } else { [truth[k - a][0], truth[k - a][1]] };
+                for i in 0..n {
+                    for j in (i + 1)..n {
+                        let (p, q) = (pos(i), pos(j));
+                        let noise = t.sigma * unit.sample(&mut rng);
+                        let range_m = (p[0] - q[0]).hypot(p[1] - q[1]) + beta[i] + beta[j] + noise;
+                        let variance_m2 = Some(t.told_sigma * t.told_sigma);
+                        let u = ekf.update(&RangeObservation { i, j, range_m, variance_m2 }).unwrap();
+                        if j >= a {
+                            nis.push(u.nis);
+                        }
+                    }
+                }
+                let truth_m: Vec<[f64; 2]> = (0..n).map(pos).collect();
+                *step += ekf.position_nees(&truth_m).unwrap();
+            }
+        }
+        let (lo, hi) = chi2::chi2_band_95((runs * 4) as f64, runs as f64);
+        let inside = nees_sum.iter().filter(|s| (lo..=hi).contains(&(*s / runs as f64))).count();
+        (inside as f64 / steps as f64, nis.iter().sum::<f64>() / nis.len() as f64)
+    }
+
+    /// Ranges with σ = 5 cm among 3 anchors and 2 robots, no biases. Told the true σ, the
+    /// filter is consistent: the NEES lies in its band at about 95 % of the steps and the NIS
+    /// averages 1. Told a σ three times too small, it is not.
     #[test]
     fn nees_and_nis_are_chi2_when_the_model_is_true_and_not_when_sigma_is_understated() {
-        let (dt, accel, sigma, runs, steps) = (0.1, 0.5, 0.05, 40, 100);
         let anchors = [(0, [0.0, 0.0]), (1, [8.0, 0.0]), (2, [0.0, 8.0])];
-        let run_all = |told_sigma: f64| {
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-            let unit = Normal::new(0.0, 1.0).unwrap();
-            let mut nees_sum = vec![0.0; steps];
-            let mut nis = Vec::new();
-            for _ in 0..runs {
-                let mut truth = [[3.0, 3.0, 0.5, 0.0], [5.0, 4.0, 0.0, -0.5]];
-                let start: Vec<[f64; 2]> = (0..5)
-                    .map(|n| match n {
-                        3 | 4 => {
-                            let t = truth[n - 3];
-                            [t[0] + 0.5 * unit.sample(&mut rng), t[1] + 0.5 * unit.sample(&mut rng)]
-                        }
-                        _ => [0.0; 2],
-                    })
-                    .collect();
-                // The robots start at rest in the filter; the truth's velocity is within its 1 m/s.
-                let cfg = TrackerConfig {
-                    accel_std_mps2: accel,
-                    link_std_m: 0.0,
-                    huber_k: f64::INFINITY,
-                    ..TrackerConfig::default()
-                };
-                let mut ekf = SwarmEkf::new(5, &anchors, &start, None, cfg).unwrap();
-                for k in 0..steps {
-                    for t in &mut truth {
-                        for axis in 0..2 {
-                            let a = accel * unit.sample(&mut rng);
-                            t[axis] += dt * t[2 + axis] + 0.5 * dt * dt * a;
-                            t[2 + axis] += dt * a;
-                        }
-                    }
-                    ekf.predict(dt);
-                    let pos = |n: usize| match n {
-                        0..=2 => anchors[n].1,
-                        _ => [truth[n - 3][0], truth[n - 3][1]],
-                    };
-                    for i in 0..5 {
-                        for j in (i + 1)..5 {
-                            let (a, b) = (pos(i), pos(j));
-                            let range_m = (a[0] - b[0]).hypot(a[1] - b[1]) + sigma * unit.sample(&mut rng);
-                            let variance_m2 = Some(told_sigma * told_sigma);
-                            let u = ekf.update(&RangeObservation { i, j, range_m, variance_m2 }).unwrap();
-                            if i >= 3 || j >= 3 {
-                                nis.push(u.nis);
-                            }
-                        }
-                    }
-                    let truth_m: Vec<[f64; 2]> = (0..5).map(pos).collect();
-                    nees_sum[k] += ekf.position_nees(&truth_m).unwrap();
-                }
-            }
-            let (lo, hi) = chi2::chi2_band_95((runs * 4) as f64, runs as f64);
-            let inside = nees_sum.iter().filter(|s| (lo..=hi).contains(&(*s / runs as f64))).count();
-            (inside as f64 / steps as f64, nis.iter().sum::<f64>() / nis.len() as f64)
+        let trial = |told_sigma| Trial {
+            anchors: &anchors,
+            sigma: 0.05,
+            told_sigma,
+            bias_std: 0.0,
+            bias_states: false,
+            seed: 7,
         };
-        let (inside, mean_nis) = run_all(sigma);
+        let (inside, mean_nis) = monte_carlo(trial(0.05));
         assert!(inside >= 0.85, "consistent filter: {inside} of the steps in the band");
         assert!((mean_nis - 1.0).abs() < 0.1, "mean NIS {mean_nis}");
-        let (inside, mean_nis) = run_all(sigma / 3.0);
+        let (inside, mean_nis) = monte_carlo(trial(0.05 / 3.0));
         assert!(inside < 0.2 && mean_nis > 3.0, "understated σ: {inside} of the steps in the band, NIS {mean_nis}");
     }
 
     /// Each node's o off by a constant drawn from the filter's prior (σ_β = 4 cm of range per
-    /// node, anchors included), 40 runs of 100 steps, robots with the model's motion: with the
-    /// biases in its state the filter is consistent; without them, told only the white σ, it
-    /// is not (the error the biases leave is not white, and the NEES shows it).
+    /// node, anchors included; 3 cm of white noise; 4 anchors): with the biases in its state
+    /// the filter is consistent; without them, told only the white σ, it is not (the error
+    /// the biases leave is not white, and the NEES shows it).
     #[test]
     fn node_biases_in_the_state_keep_the_filter_consistent() {
-        let (dt, accel, sigma, bias_std, runs, steps) = (0.1, 0.5, 0.03, 0.04, 40, 100);
         let anchors = [(0, [0.0, 0.0]), (1, [8.0, 0.0]), (2, [0.0, 8.0]), (3, [8.0, 8.0])];
-        let run_all = |with_biases: bool| {
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-            let unit = Normal::new(0.0, 1.0).unwrap();
-            let mut nees_sum = vec![0.0; steps];
-            for _ in 0..runs {
-                let beta: Vec<f64> = (0..6).map(|_| bias_std * unit.sample(&mut rng)).collect();
-                let mut truth = [[3.0, 3.0, 0.5, 0.0], [5.0, 4.0, 0.0, -0.5]];
-                let start: Vec<[f64; 2]> = (0..6)
-                    .map(|n| match n {
-                        4 | 5 => [
-                            truth[n - 4][0] + 0.5 * unit.sample(&mut rng),
-                            truth[n - 4][1] + 0.5 * unit.sample(&mut rng),
-                        ],
-                        _ => [0.0; 2],
-                    })
-                    .collect();
-                let cfg = TrackerConfig {
-                    accel_std_mps2: accel,
-                    link_std_m: 0.0,
-                    huber_k: f64::INFINITY,
-                    ..TrackerConfig::default()
-                };
-                let prior = [bias_std; 6];
-                let mut ekf = SwarmEkf::new(6, &anchors, &start, with_biases.then_some(&prior[..]), cfg).unwrap();
-                for k in 0..steps {
-                    for t in &mut truth {
-                        for axis in 0..2 {
-                            let a = accel * unit.sample(&mut rng);
-                            t[axis] += dt * t[2 + axis] + 0.5 * dt * dt * a;
-                            t[2 + axis] += dt * a;
-                        }
-                    }
-                    ekf.predict(dt);
-                    let pos = |n: usize| match n {
-                        0..=3 => anchors[n].1,
-                        _ => [truth[n - 4][0], truth[n - 4][1]],
-                    };
-                    for i in 0..6 {
-                        for j in (i + 1)..6 {
-                            let (a, b) = (pos(i), pos(j));
-                            let range_m =
-                                (a[0] - b[0]).hypot(a[1] - b[1]) + beta[i] + beta[j] + sigma * unit.sample(&mut rng);
-                            ekf.update(&RangeObservation { i, j, range_m, variance_m2: Some(sigma * sigma) }).unwrap();
-                        }
-                    }
-                    let truth_m: Vec<[f64; 2]> = (0..6).map(pos).collect();
-                    nees_sum[k] += ekf.position_nees(&truth_m).unwrap();
-                }
-            }
-            let (lo, hi) = chi2::chi2_band_95((runs * 4) as f64, runs as f64);
-            nees_sum.iter().filter(|s| (lo..=hi).contains(&(*s / runs as f64))).count() as f64 / steps as f64
+        let trial = |bias_states| Trial {
+            anchors: &anchors,
+            sigma: 0.03,
+            told_sigma: 0.03,
+            bias_std: 0.04,
+            bias_states,
+            seed: 11,
         };
-        let with = run_all(true);
+        let (with, _) = monte_carlo(trial(true));
         assert!(with >= 0.85, "with bias states: {with} of the steps in the band");
-        let without = run_all(false);
+        let (without, _) = monte_carlo(trial(false));
         assert!(without < 0.2, "without: {without} of the steps in the band");
     }
 

@@ -461,7 +461,7 @@ fn validate_tracking(s: &Scenario, e: &crate::schema::ExperimentSpec) -> Result<
         if !(t.link_std_m >= 0.0 && t.link_std_m.is_finite()) {
             return fail("experiment.tracker.link_std_m", "must be ≥ 0 and finite (m; 0: no link term)");
         }
-        if !(t.huber_k > 0.0) {
+        if t.huber_k.is_nan() || t.huber_k <= 0.0 {
             return fail("experiment.tracker.huber_k", "must be positive (inf: the plain EKF)");
         }
     }

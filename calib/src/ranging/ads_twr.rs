@@ -71,7 +71,7 @@ pub fn ads_twr_corrected_tof_s(t: &DsTwrTimestamps, corrections: &RxCorrections)
     let rb = interval(t.final_rx, t.response_tx)? - corrections.final_rx_s;
     let da = interval(t.final_tx, t.response_rx)? + corrections.response_rx_s;
     let sum = ra + rb + da + db;
-    if !(sum > 0.0) {
+    if sum.is_nan() || sum <= 0.0 {
         return None;
     }
     let tof_s = (ra * rb - da * db) / sum;

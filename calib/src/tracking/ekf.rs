@@ -139,7 +139,7 @@ impl SwarmEkf {
         if !(cfg.link_std_m >= 0.0 && cfg.link_std_m.is_finite()) {
             return Err(TrackError::Setting("link_std_m"));
         }
-        if !(cfg.huber_k > 0.0) {
+        if cfg.huber_k.is_nan() || cfg.huber_k <= 0.0 {
             return Err(TrackError::Setting("huber_k"));
         }
         if let Some(b) = bias_std_m

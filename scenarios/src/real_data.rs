@@ -67,6 +67,20 @@ pub struct DatasetSummary {
     pub coverage_95: BTreeMap<String, f64>,
 }
 
+/// The rows of `dir` for a result directory `out`.
+///
+/// Returns an error if `out` holds something other than our results, or no row imports.
+fn import_for(dir: &Path, out: &Path) -> Result<(Vec<OutdoorRow>, ImportReport), RealDataError> {
+    if out.exists() && !out.join("summary.json").is_file() {
+        return Err(RealDataError::NotOurs(out.to_path_buf()));
+    }
+    let (rows, report) = import_dir(dir)?;
+    if rows.is_empty() {
+        return Err(RealDataError::NoRows(dir.to_path_buf(), format!("{:?}", report.skipped)));
+    }
+    Ok((rows, report))
+}
+
 fn is_paper(f: &FeatureSet) -> bool {
     *f == FeatureSet::Paper
 }
@@ -85,13 +99,7 @@ pub fn eval_to_dir(
     features: FeatureSet,
     progress: impl FnMut(&str),
 ) -> Result<DatasetSummary, RealDataError> {
-    if out.exists() && !out.join("summary.json").is_file() {
-        return Err(RealDataError::NotOurs(out.to_path_buf()));
-    }
-    let (rows, report) = import_dir(dir)?;
-    if rows.is_empty() {
-        return Err(RealDataError::NoRows(dir.to_path_buf(), format!("{:?}", report.skipped)));
-    }
+    let (rows, report) = import_for(dir, out)?;
     let cv = grouped_cv(&rows, folds, &calib::dataset::cv::default_model_config(), features, progress)?;
     let pick = |f: &dyn Fn(&calib::dataset::cv::Score) -> Option<f64>| -> BTreeMap<String, f64> {
         cv.pooled.iter().filter_map(|s| f(s).map(|v| (s.method.to_string(), v))).collect()
@@ -306,13 +314,7 @@ pub fn select_features(
     model: &calib::model::ModelConfig,
     mut progress: impl FnMut(&str),
 ) -> Result<FeatureSelection, RealDataError> {
-    if out.exists() && !out.join("summary.json").is_file() {
-        return Err(RealDataError::NotOurs(out.to_path_buf()));
-    }
-    let (rows, report) = import_dir(dir)?;
-    if rows.is_empty() {
-        return Err(RealDataError::NoRows(dir.to_path_buf(), format!("{:?}", report.skipped)));
-    }
+    let (rows, _) = import_for(dir, out)?;
     let mut sets = Vec::new();
     let mut baselines_rmse_m = BTreeMap::new();
     for set in FeatureSet::ALL {

@@ -63,4 +63,11 @@ fn main() {
     let ns = start.elapsed().as_nanos() as f64 / calls as f64;
     black_box(acc);
     println!("on-node calibration, M = {m} (b and g), D = {d}: {:.0} ns per timestamp (mean and variance)", ns);
+    let start = Instant::now();
+    for k in 0..calls {
+        acc += cal.calibrate_mean(123_456_789 + k as u64, black_box(&inputs[k % inputs.len()])).unwrap();
+    }
+    let ns = start.elapsed().as_nanos() as f64 / calls as f64;
+    black_box(acc);
+    println!("mean only: {:.0} ns", ns);
 }

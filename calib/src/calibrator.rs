@@ -6,10 +6,9 @@
 
 use crate::dw1000::{COUNTER_MODULUS, TICK_S};
 use crate::gp::GpError;
-use crate::gp::linalg::{matmul, solve_upper_triangular_in_place};
-use crate::gp::svgp::{Svgp, lower};
+use crate::gp::exp::exp;
+use crate::gp::svgp::{Svgp, lower, predictive_factors};
 use crate::model::{ModelError, TrainedModel, ZetaPrediction};
-use faer::{Accum, Mat, Par};
 
 /// Largest inducing set and feature count a calibrator takes (its stack buffers).
 pub const MAX_INDUCING: usize = 512;
@@ -19,21 +18,24 @@ pub const MAX_FEATURES: usize = 64;
 struct Precomputed {
     m: usize,
     dim: usize,
-    /// Inducing inputs, row-major M × D, pre-divided by the lengthscales.
-    z: Vec<f64>,
+    /// Inducing inputs pre-divided by the lengthscales, feature-major (D × M): the distance
+    /// loop then runs along M, contiguous, and vectorises.
+    z_t: Vec<f64>,
+    /// ln σ², folded into the exponent: σ² e^a = e^(a + ln σ²).
+    log_variance: f64,
     variance: f64,
     alpha: Vec<f64>,
-    /// Upper triangle of B, rows packed (row i holds columns i..M), off-diagonal doubled:
-    /// kᵀBk = Σ_i k_i Σ_{j ≥ i} B'_ij k_j.
+    /// Upper triangle of B in panels of four rows, off-diagonal doubled, so that
+    /// kᵀBk = Σ_i k_i Σ_{j ≥ i} B'_ij k_j. Panel p holds rows 4p..4p+4 over columns
+    /// 4p..M₄ (M rounded up to 4), column after column (four rows' entries together), zero
+    /// left of the diagonal and past M: one vector of four rows times k_j per column.
     b: Vec<f64>,
-    /// Start of each packed row in `b`.
-    row_start: Vec<usize>,
     mean0: f64,
 }
 
 /// Dot product with eight independent accumulators (the sum's dependency chain, not the
 /// multiplies, is what limits a scalar loop).
-#[inline]
+#[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     let mut acc = [0.0; 8];
     let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
@@ -51,62 +53,87 @@ impl Precomputed {
     fn new(gp: &Svgp) -> Result<Self, GpError> {
         let (m, dim) = (gp.inducing(), gp.dim());
         let (l, _) = gp.cholesky()?;
-        // α = L⁻ᵀ m.
-        let mut alpha = Mat::from_fn(m, 1, |i, _| gp.m[i]);
-        solve_upper_triangular_in_place(l.as_ref().transpose(), alpha.as_mut(), Par::Seq);
-        // B = L⁻ᵀ (S Sᵀ − I) L⁻¹ = L⁻ᵀ C L⁻¹ with C symmetric: solve twice.
-        let s = lower(gp.s.as_ref());
-        let mut c = Mat::<f64>::zeros(m, m);
-        matmul(c.as_mut(), Accum::Replace, s.as_ref(), s.as_ref().transpose(), 1.0, Par::Seq);
-        for i in 0..m {
-            c[(i, i)] -= 1.0;
-        }
-        solve_upper_triangular_in_place(l.as_ref().transpose(), c.as_mut(), Par::Seq);
-        let mut bt = c.transpose().to_owned();
-        solve_upper_triangular_in_place(l.as_ref().transpose(), bt.as_mut(), Par::Seq);
-        let mut b = Vec::with_capacity(m * (m + 1) / 2);
-        let mut row_start = Vec::with_capacity(m);
-        for i in 0..m {
-            row_start.push(b.len());
-            for j in i..m {
-                let sym = 0.5 * (bt[(i, j)] + bt[(j, i)]);
-                b.push(if i == j { sym } else { 2.0 * sym });
+        let (alpha, bt) = predictive_factors(l.as_ref(), lower(gp.s.as_ref()).as_ref(), &gp.m);
+        let m4 = m.next_multiple_of(4);
+        let mut b = Vec::with_capacity(m4 * (m4 + 4) / 2);
+        for p in 0..m4 / 4 {
+            for j in 4 * p..m4 {
+                for i in 4 * p..4 * p + 4 {
+                    b.push(if i >= m || j >= m || j < i {
+                        0.0
+                    } else {
+                        if i == j { bt[(i, j)] } else { 2.0 * bt[(i, j)] }
+                    });
+                }
             }
         }
-        let mut z = Vec::with_capacity(m * dim);
-        for i in 0..m {
-            for d in 0..dim {
-                z.push(gp.z[(i, d)] / gp.kernel.lengthscales[d]);
+        let mut z_t = Vec::with_capacity(m * dim);
+        for d in 0..dim {
+            for i in 0..m {
+                z_t.push(gp.z[(i, d)] / gp.kernel.lengthscales[d]);
             }
         }
         Ok(Precomputed {
             m,
             dim,
-            z,
+            z_t,
+            log_variance: gp.kernel.variance.ln(),
             variance: gp.kernel.variance,
-            alpha: (0..m).map(|i| alpha[(i, 0)]).collect(),
+            alpha,
             b,
-            row_start,
             mean0: gp.mean0,
         })
     }
 
-    /// (mean, variance) at standardised, lengthscale-scaled input `x`, using `k` as scratch.
-    #[inline]
-    fn moments(&self, x: &[f64], k: &mut [f64]) -> (f64, f64) {
-        let k = &mut k[..self.m];
-        for (i, ki) in k.iter_mut().enumerate() {
-            let zi = &self.z[i * self.dim..(i + 1) * self.dim];
-            let d2: f64 = zi.iter().zip(x).map(|(a, b)| (a - b) * (a - b)).sum();
-            *ki = self.variance * (-0.5 * d2).exp();
+    /// k(Z, x) into `k`'s first M entries, and zeros on to M rounded up to 4 (what
+    /// `variance` reads), at standardised, lengthscale-scaled `x`. Returns the first M.
+    #[inline(always)]
+    fn kernel_column<'k>(&self, x: &[f64], k: &'k mut [f64]) -> &'k [f64] {
+        let m = self.m;
+        k[..m.next_multiple_of(4)].fill(0.0);
+        let k = &mut k[..m];
+        for (d, &xd) in x.iter().enumerate().take(self.dim) {
+            for (ki, zi) in k.iter_mut().zip(&self.z_t[d * m..(d + 1) * m]) {
+                let t = zi - xd;
+                *ki += t * t;
+            }
         }
-        let mean = dot(k, &self.alpha) + self.mean0;
+        for ki in k.iter_mut() {
+            *ki = exp(self.log_variance - 0.5 * *ki);
+        }
+        k
+    }
+
+    /// The predictive mean μ = kᵀα + μ0 given k.
+    #[inline(always)]
+    fn mean(&self, k: &[f64]) -> f64 {
+        dot(k, &self.alpha) + self.mean0
+    }
+
+    /// The predictive variance σ² = σ²_k + kᵀBk given k (zero past M, to M rounded up to 4).
+    #[inline(always)]
+    fn variance(&self, k: &[f64]) -> f64 {
+        let m4 = self.m.next_multiple_of(4);
         let mut quad = 0.0;
-        for i in 0..self.m {
-            let row = &self.b[self.row_start[i]..self.row_start[i] + (self.m - i)];
-            quad += k[i] * dot(row, &k[i..]);
+        let mut start = 0;
+        for p in 0..m4 / 4 {
+            let (c0, len) = (4 * p, m4 - 4 * p);
+            let panel = &self.b[start..start + 4 * len];
+            start += 4 * len;
+            // acc[c][r]: row 4p + r's sum over the columns ≡ c (mod 4), four chains.
+            let mut acc = [[0.0; 4]; 4];
+            for (cols, kv) in panel.chunks_exact(16).zip(k[c0..m4].chunks_exact(4)) {
+                for (c, a) in acc.iter_mut().enumerate() {
+                    for r in 0..4 {
+                        a[r] += cols[4 * c + r] * kv[c];
+                    }
+                }
+            }
+            for r in 0..4 {
+                quad += k[c0 + r] * ((acc[0][r] + acc[2][r]) + (acc[1][r] + acc[3][r]));
+            }
         }
-        (mean, self.variance + quad)
+        self.variance + quad
     }
 }
 
@@ -147,6 +174,9 @@ pub struct OnNodeCalibrator {
     g: Precomputed,
     unit_s: f64,
     offset_s: f64,
+    /// The widest SIMD this CPU runs (detected once): the loops are compiled for it. The
+    /// arithmetic is the same in every width (no fused multiply-adds), so are the bits.
+    arch: pulp::Arch,
 }
 
 impl OnNodeCalibrator {
@@ -168,6 +198,7 @@ impl OnNodeCalibrator {
             g: Precomputed::new(&model.gp.g)?,
             unit_s: model.unit_s,
             offset_s,
+            arch: pulp::Arch::new(),
         })
     }
 
@@ -176,34 +207,114 @@ impl OnNodeCalibrator {
         self.mean.len()
     }
 
-    /// ζ's moments for one frame's raw features (eq. 10).
-    pub fn zeta(&self, features: &[f64]) -> Result<ZetaPrediction, GpError> {
+    /// The standardised features scaled by `inv_ls` into `out`.
+    ///
+    /// Returns an error if `features` is not `dim()` long.
+    #[inline]
+    fn scaled(&self, features: &[f64], inv_ls: &[f64], out: &mut [f64; MAX_FEATURES]) -> Result<usize, GpError> {
         let d = self.dim();
         if features.len() != d {
             return Err(GpError::Dimension { expected: d, got: features.len() });
         }
-        let (mut xb, mut xg) = ([0.0; MAX_FEATURES], [0.0; MAX_FEATURES]);
         for k in 0..d {
-            let s = (features[k] - self.mean[k]) * self.inv_std[k];
-            xb[k] = s * self.inv_ls_b[k];
-            xg[k] = s * self.inv_ls_g[k];
+            out[k] = (features[k] - self.mean[k]) * self.inv_std[k] * inv_ls[k];
         }
-        let mut scratch = [0.0; MAX_INDUCING];
-        let (mb, vb) = self.b.moments(&xb[..d], &mut scratch);
-        let (mg, vg) = self.g.moments(&xg[..d], &mut scratch);
+        Ok(d)
+    }
+
+    /// ζ's moments for one frame's raw features (eq. 10).
+    ///
+    /// Returns an error if `features` is not `dim()` long.
+    pub fn zeta(&self, features: &[f64]) -> Result<ZetaPrediction, GpError> {
+        let (mut xb, mut xg) = ([0.0; MAX_FEATURES], [0.0; MAX_FEATURES]);
+        let d = self.scaled(features, &self.inv_ls_b, &mut xb)?;
+        self.scaled(features, &self.inv_ls_g, &mut xg)?;
+        let [mb, vb, mg, vg] = self.arch.dispatch(Moments { cal: self, xb: &xb[..d], xg: Some(&xg[..d]) });
         let u = self.unit_s;
         let vb = vb.max(0.0);
         Ok(ZetaPrediction { mean_s: mb * u, var_s2: (vb + (mg + 0.5 * vg).exp()) * u * u, bias_var_s2: vb * u * u })
     }
 
+    /// ζ's mean μ_b alone, s: the bias GP's mean, without either variance or the noise GP
+    /// (about a fifth of `zeta`'s work). Equal to `zeta(features)?.mean_s` to the last bit.
+    ///
+    /// Returns an error if `features` is not `dim()` long.
+    pub fn zeta_mean_s(&self, features: &[f64]) -> Result<f64, GpError> {
+        let mut xb = [0.0; MAX_FEATURES];
+        let d = self.scaled(features, &self.inv_ls_b, &mut xb)?;
+        let [mean, ..] = self.arch.dispatch(Moments { cal: self, xb: &xb[..d], xg: None });
+        Ok(mean * self.unit_s)
+    }
+
     /// Calibrate one RX timestamp (40-bit device ticks): t̂ − (μ_b + o) and its variance.
+    ///
+    /// Returns an error if `features` is not `dim()` long.
     pub fn calibrate(&self, rx_timestamp_ticks: u64, features: &[f64]) -> Result<Calibrated, GpError> {
         let z = self.zeta(features)?;
         let correction_s = z.mean_s + self.offset_s;
-        let t = (rx_timestamp_ticks % COUNTER_MODULUS) as f64 - correction_s / TICK_S;
-        let modulus = COUNTER_MODULUS as f64;
-        Ok(Calibrated { timestamp_ticks: t.rem_euclid(modulus), correction_s, variance_s2: z.var_s2 })
+        Ok(Calibrated {
+            timestamp_ticks: corrected_ticks(rx_timestamp_ticks, correction_s),
+            correction_s,
+            variance_s2: z.var_s2,
+        })
     }
+
+    /// The calibrated timestamp alone, ticks (mean-only path, for nodes that do not use σ):
+    /// `calibrate(..)?.timestamp_ticks` to the last bit, at a fraction of the cost.
+    ///
+    /// Returns an error if `features` is not `dim()` long.
+    pub fn calibrate_mean(&self, rx_timestamp_ticks: u64, features: &[f64]) -> Result<f64, GpError> {
+        let correction_s = self.zeta_mean_s(features)? + self.offset_s;
+        Ok(corrected_ticks(rx_timestamp_ticks, correction_s))
+    }
+}
+
+/// The GP moments of one frame, compiled for the SIMD width `pulp` dispatches to: [μ_b, σ²_b,
+/// μ_g, σ²_g], or μ_b alone (the rest 0) without `xg`.
+struct Moments<'a> {
+    cal: &'a OnNodeCalibrator,
+    xb: &'a [f64],
+    xg: Option<&'a [f64]>,
+}
+
+impl Moments<'_> {
+    /// The moments with stack scratch of `N` ≥ M entries: sized to the model, so that a small
+    /// model does not clear the largest buffer on every call.
+    #[inline(always)]
+    fn run<const N: usize>(&self) -> [f64; 4] {
+        let mut k = [0.0; N];
+        let (b, g) = (&self.cal.b, &self.cal.g);
+        let mb = b.mean(b.kernel_column(self.xb, &mut k));
+        match self.xg {
+            None => [mb, 0.0, 0.0, 0.0],
+            Some(xg) => {
+                let vb = b.variance(&k);
+                let mg = g.mean(g.kernel_column(xg, &mut k));
+                [mb, vb, mg, g.variance(&k)]
+            }
+        }
+    }
+}
+
+impl pulp::WithSimd for Moments<'_> {
+    type Output = [f64; 4];
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) -> [f64; 4] {
+        match self.cal.b.m.max(self.cal.g.m) {
+            0..=64 => self.run::<64>(),
+            65..=128 => self.run::<128>(),
+            129..=256 => self.run::<256>(),
+            _ => self.run::<MAX_INDUCING>(),
+        }
+    }
+}
+
+/// t̂ − correction in ticks, wrapped into [0, 2⁴⁰).
+#[inline]
+fn corrected_ticks(rx_timestamp_ticks: u64, correction_s: f64) -> f64 {
+    let t = (rx_timestamp_ticks % COUNTER_MODULUS) as f64 - correction_s / TICK_S;
+    t.rem_euclid(COUNTER_MODULUS as f64)
 }
 
 #[cfg(all(test, feature = "train"))]
@@ -241,6 +352,20 @@ pub(crate) mod tests {
         let expect = (5.0 - (batch[0].mean_s + model.node_offsets_s[1]) / TICK_S).rem_euclid(COUNTER_MODULUS as f64);
         assert!((c.timestamp_ticks - expect).abs() < 1e-3);
         assert!(cal.zeta(&[1.0]).is_err());
+        assert!(cal.calibrate_mean(5, &[1.0]).is_err());
+    }
+
+    #[test]
+    fn the_mean_only_path_gives_the_full_paths_bits() {
+        let model = small_model();
+        let cal = OnNodeCalibrator::new(&model, model.node_offsets_s[2]).unwrap();
+        for k in 0..50 {
+            let x = [-96.0 + 0.7 * k as f64, 19.0 + 0.3 * k as f64];
+            let stamp = 1_000_000_007 * k as u64;
+            let full = cal.calibrate(stamp, &x).unwrap();
+            assert_eq!(cal.calibrate_mean(stamp, &x).unwrap().to_bits(), full.timestamp_ticks.to_bits());
+            assert_eq!(cal.zeta_mean_s(&x).unwrap().to_bits(), cal.zeta(&x).unwrap().mean_s.to_bits());
+        }
     }
 
     #[test]

@@ -2,6 +2,7 @@
 //! back-propagation of a gradient on a kernel matrix to σ², ℓ and the inputs.
 
 use super::PAR;
+use super::exp::exp;
 use super::linalg::matmul;
 use faer::{Accum, Mat, MatRef};
 use serde::{Deserialize, Serialize};
@@ -31,6 +32,34 @@ impl KernelGrad {
     }
 }
 
+/// k_ij ← σ² exp(−½ max(0, k_ij + na_i + nb_j)): the distances, made from the product, into
+/// the kernel. A `pulp` operation (not a closure, which would not be inlined into the
+/// SIMD-enabled function).
+struct SquaredExponential<'a> {
+    k: &'a mut Mat<f64>,
+    na: &'a [f64],
+    nb: &'a [f64],
+    variance: f64,
+}
+
+impl pulp::WithSimd for SquaredExponential<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        let k = self.k;
+        for j in 0..k.ncols() {
+            let nbj = self.nb[j];
+            // Plain slices: faer's element iterators do not inline into this loop.
+            for (x, nai) in k.col_as_slice_mut(j).iter_mut().zip(self.na) {
+                let d2 = *x + nai + nbj;
+                let d2 = if d2 < 0.0 { 0.0 } else { d2 };
+                *x = self.variance * exp(-0.5 * d2);
+            }
+        }
+    }
+}
+
 /// Rows of `x` divided by the lengthscales.
 fn scaled(x: MatRef<'_, f64>, ls: &[f64]) -> Mat<f64> {
     Mat::from_fn(x.nrows(), x.ncols(), |i, d| x[(i, d)] / ls[d])
@@ -57,15 +86,9 @@ impl ArdRbf {
         let nb: Vec<f64> = (0..sb.nrows()).map(|j| (0..sb.ncols()).map(|d| sb[(j, d)].powi(2)).sum()).collect();
         // ‖a − b‖² = ‖a‖² + ‖b‖² − 2 a·b: one matrix product instead of n·m·D differences.
         matmul(k.as_mut(), Accum::Replace, sa.as_ref(), sb.as_ref().transpose(), -2.0, par);
-        let v = self.variance;
-        for j in 0..k.ncols() {
-            let nbj = nb[j];
-            // Plain slices: faer's element iterators do not inline into this loop.
-            for (x, nai) in k.col_as_slice_mut(j).iter_mut().zip(&na) {
-                let d2 = (*x + nai + nbj).max(0.0);
-                *x = v * (-0.5 * d2).exp();
-            }
-        }
+        // The exponentials dominate this pass: vectorised (gp::exp) and compiled for the
+        // CPU's widest SIMD.
+        pulp::Arch::new().dispatch(SquaredExponential { k, na: &na, nb: &nb, variance: self.variance });
     }
 
     /// Accumulate into `grad`, `grad_a` the gradient of F through K = k(a, b), given

@@ -1,5 +1,6 @@
 //! Gaussian-process machinery: the ARD kernel, whitened SVGPs, the heteroscedastic model.
 
+pub mod exp;
 pub mod hetero;
 pub mod kernel;
 pub mod linalg;

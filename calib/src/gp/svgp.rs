@@ -1,17 +1,22 @@
 //! One whitened sparse variational GP: u = L v, L = chol(K_mm + jitter I), q(v) = N(m, S Sᵀ).
 //!
-//! Marginals at inputs X: A = L⁻¹ K_mx, mean = Aᵀ m + μ0,
+//! Marginals at inputs X: with A = L⁻¹ K_mx, mean = Aᵀ m + μ0,
 //! var = σ² − Σ_i A_in² + Σ_j (Sᵀ A)_jn², KL = ½(‖S‖² + ‖m‖² − M − 2 Σ log|S_ii|)
-//! (the oracle's docstring). `backward` turns ∂F/∂mean and ∂F/∂var into the gradient of every
-//! parameter by reverse-mode algebra, written out by hand.
+//! (the oracle's docstring). They are computed without A: with α = L⁻ᵀ m and
+//! B = L⁻ᵀ (S Sᵀ − I) L⁻¹ (M × M, once per call), mean = K_mxᵀ α + μ0 and
+//! var = σ² + diag(K_mxᵀ B K_mx). The M × N work is then one product B K_mx forward and one
+//! K_mx diag(∂var) K_mxᵀ backward (3 M² N flops, against 6 M² N through A's triangular
+//! solves), and ∂F/∂K_mx = α ∂meanᵀ + 2 B K_mx diag(∂var) reuses the forward product.
+//! `backward` turns ∂F/∂mean and ∂F/∂var into the gradient of every parameter by
+//! reverse-mode algebra, written out by hand.
 
 use super::GpError;
 use super::kernel::{ArdRbf, KernelGrad};
 use super::linalg::{
-    BlockStructure, Cholesky, add_assign, copy, matmul, matmul_tri, solve_lower_triangular_in_place,
+    BlockStructure, Cholesky, add_assign, matmul, matmul_tri, solve_lower_triangular_in_place,
     solve_upper_triangular_in_place,
 };
-use BlockStructure::{Rectangular as Rect, TriangularLower as Lower, TriangularUpper as Upper};
+use BlockStructure::{Rectangular as Rect, TriangularLower as Lower};
 use faer::{Accum, Mat, MatRef, Par};
 #[cfg(feature = "parallel")]
 use rayon::prelude::*;
@@ -75,8 +80,8 @@ pub const CHUNK: usize = 512;
 /// Per-chunk buffers, M × chunk each, kept between calls (no allocation in a training loop).
 struct Chunk {
     kmx: Mat<f64>,
-    a: Mat<f64>,
-    sta: Mat<f64>,
+    /// B K_mx.
+    bk: Mat<f64>,
     tmp: Mat<f64>,
 }
 
@@ -88,7 +93,7 @@ pub struct Workspace {
 
 impl Default for Chunk {
     fn default() -> Self {
-        Chunk { kmx: Mat::zeros(0, 0), a: Mat::zeros(0, 0), sta: Mat::zeros(0, 0), tmp: Mat::zeros(0, 0) }
+        Chunk { kmx: Mat::zeros(0, 0), bk: Mat::zeros(0, 0), tmp: Mat::zeros(0, 0) }
     }
 }
 
@@ -102,10 +107,10 @@ fn ensure(m: &mut Mat<f64>, rows: usize, cols: usize) {
 struct ChunkGrad {
     kernel: KernelGrad,
     z: Mat<f64>,
-    m: Vec<f64>,
-    /// Lower half of G = A diag(∂σ²) Aᵀ (∂F/∂S = 2 G S once summed).
-    g: Mat<f64>,
-    lbar: Mat<f64>,
+    /// ∂F/∂α = K_mx ∂mean.
+    alpha: Vec<f64>,
+    /// Lower half of H = ∂F/∂B = K_mx diag(∂var) K_mxᵀ.
+    h: Mat<f64>,
 }
 
 /// Marginals at a set of inputs and what `backward` needs from the forward pass.
@@ -119,6 +124,10 @@ pub struct Marginals {
     l: Mat<f64>,
     kmm: Mat<f64>,
     s: Mat<f64>,
+    /// α = L⁻ᵀ m.
+    alpha: Vec<f64>,
+    /// B = L⁻ᵀ (S Sᵀ − I) L⁻¹, symmetric.
+    b: Mat<f64>,
     ws: Workspace,
 }
 
@@ -174,15 +183,18 @@ impl Svgp {
     }
 
     /// `marginals` reusing `ws`'s buffers.
+    ///
+    /// Returns an error if K_mm is not positive definite even with the largest jitter.
     pub fn marginals_with(&self, x: MatRef<'_, f64>, mut ws: Workspace) -> Result<Marginals, GpError> {
         let (l, kmm) = self.cholesky()?;
         let s = lower(self.s.as_ref());
+        let (alpha, b) = predictive_factors(l.as_ref(), s.as_ref(), &self.m);
         let (n, mm) = (x.nrows(), self.inducing());
         let chunks = n.div_ceil(CHUNK);
         ws.chunks.resize_with(chunks, Chunk::default);
         let mut mean = vec![0.0; n];
         let mut var = vec![0.0; n];
-        let (l_ref, s_ref) = (l.as_ref(), s.as_ref());
+        let b_ref = b.as_ref();
         // Chunks on rayon with the `parallel` feature, in order without: the same bits.
         #[cfg(feature = "parallel")]
         let chunked = ws.chunks.par_iter_mut().zip(mean.par_chunks_mut(CHUNK).zip(var.par_chunks_mut(CHUNK)));
@@ -193,30 +205,16 @@ impl Svgp {
             let xc = x.subrows(rows.start, rows.len());
             let nc = rows.len();
             ensure(&mut ch.kmx, mm, nc);
-            ensure(&mut ch.a, mm, nc);
-            ensure(&mut ch.sta, mm, nc);
+            ensure(&mut ch.bk, mm, nc);
             self.kernel.cross_into(self.z.as_ref(), xc, &mut ch.kmx, Par::Seq);
-            copy(ch.a.as_mut(), ch.kmx.as_ref());
-            solve_lower_triangular_in_place(l_ref, ch.a.as_mut(), Par::Seq);
-            // Sᵀ is upper triangular: half the work of a dense product.
-            matmul_tri(
-                ch.sta.as_mut(),
-                Rect,
-                Accum::Replace,
-                s_ref.transpose(),
-                Upper,
-                ch.a.as_ref(),
-                Rect,
-                1.0,
-                Par::Seq,
-            );
+            matmul(ch.bk.as_mut(), Accum::Replace, b_ref, ch.kmx.as_ref(), 1.0, Par::Seq);
             for j in 0..nc {
-                let (ac, sc) = (ch.a.col_as_slice(j), ch.sta.col_as_slice(j));
-                mean[j] = dot(ac, &self.m) + self.mean0;
-                var[j] = self.kernel.variance - dot(ac, ac) + dot(sc, sc);
+                let (kc, bc) = (ch.kmx.col_as_slice(j), ch.bk.col_as_slice(j));
+                mean[j] = dot(kc, &alpha) + self.mean0;
+                var[j] = self.kernel.variance + dot(kc, bc);
             }
         });
-        Ok(Marginals { mean, var, kl: self.kl(), l, kmm, s, ws })
+        Ok(Marginals { mean, var, kl: self.kl(), l, kmm, s, alpha, b, ws })
     }
 
     /// Add to `grad` the gradient of F = Σ_n (dmean_n · mean_n + dvar_n · var_n) + dkl · KL,
@@ -233,6 +231,7 @@ impl Svgp {
     ) {
         let (mm, n, dim) = (self.inducing(), x.nrows(), self.dim());
         let (l, s) = (fwd.l.as_ref(), fwd.s.as_ref());
+        let alpha = &fwd.alpha;
         grad.mean0 += dmean.iter().sum::<f64>();
         grad.kernel.variance += dvar.iter().sum::<f64>();
         #[cfg(feature = "parallel")]
@@ -249,64 +248,39 @@ impl Svgp {
                 let mut out = ChunkGrad {
                     kernel: KernelGrad::zeros(dim),
                     z: Mat::zeros(mm, dim),
-                    m: vec![0.0; mm],
-                    g: Mat::zeros(mm, mm),
-                    lbar: Mat::zeros(mm, mm),
+                    alpha: vec![0.0; mm],
+                    h: Mat::zeros(mm, mm),
                 };
-                // ∂F/∂m = A dmean.
-                for j in 0..nc {
-                    let d = dm[j];
-                    for (g, a) in out.m.iter_mut().zip(ch.a.col_as_slice(j)) {
-                        *g += a * d;
-                    }
-                }
-                // tmp = A diag(dvar);  ∂F/∂S = 2 tmp (SᵀA)ᵀ = 2 G S with G = A diag(dvar) Aᵀ
-                // symmetric: only its lower half is computed here (S is applied once, later).
+                // ∂F/∂α = K_mx dmean;  tmp = K_mx diag(dvar), H = tmp K_mxᵀ (lower half).
                 ensure(&mut ch.tmp, mm, nc);
                 for j in 0..nc {
-                    let d = dv[j];
-                    for (t, a) in ch.tmp.col_as_slice_mut(j).iter_mut().zip(ch.a.col_as_slice(j)) {
-                        *t = a * d;
+                    let (d, e) = (dm[j], dv[j]);
+                    let kc = ch.kmx.col_as_slice(j);
+                    for (g, k) in out.alpha.iter_mut().zip(kc) {
+                        *g += k * d;
+                    }
+                    for (t, k) in ch.tmp.col_as_slice_mut(j).iter_mut().zip(kc) {
+                        *t = k * e;
                     }
                 }
                 matmul_tri(
-                    out.g.as_mut(),
+                    out.h.as_mut(),
                     Lower,
                     Accum::Replace,
                     ch.tmp.as_ref(),
                     Rect,
-                    ch.a.as_ref().transpose(),
+                    ch.kmx.as_ref().transpose(),
                     Rect,
                     1.0,
                     Par::Seq,
                 );
-                // Ā = m dmeanᵀ − 2 A dv + 2 S (SᵀA dv)   (in tmp; SᵀA scaled in place).
+                // K̄_mx = α dmeanᵀ + 2 B K_mx diag(dvar);  W = K̄_mx ∘ K_mx drives the kernel
+                // parameters and Z (X held fixed).
                 for j in 0..nc {
-                    let (d, e) = (dm[j], dv[j]);
-                    for (t, m) in ch.tmp.col_as_slice_mut(j).iter_mut().zip(&self.m) {
-                        *t = m * d - 2.0 * *t;
-                    }
-                    ch.sta.col_as_slice_mut(j).iter_mut().for_each(|v| *v *= e);
-                }
-                matmul_tri(ch.tmp.as_mut(), Rect, Accum::Add, s, Lower, ch.sta.as_ref(), Rect, 2.0, Par::Seq);
-                // A = L⁻¹ K_mx:  K̄_mx = L⁻ᵀ Ā;  L̄ = −K̄_mx Aᵀ.
-                solve_upper_triangular_in_place(l.transpose(), ch.tmp.as_mut(), Par::Seq);
-                // Only the lower triangle of L̄ matters (L is lower triangular).
-                matmul_tri(
-                    out.lbar.as_mut(),
-                    Lower,
-                    Accum::Replace,
-                    ch.tmp.as_ref(),
-                    Rect,
-                    ch.a.as_ref().transpose(),
-                    Rect,
-                    -1.0,
-                    Par::Seq,
-                );
-                // W = K̄_mx ∘ K_mx drives the kernel parameters and Z (X held fixed).
-                for j in 0..nc {
-                    for (t, k) in ch.tmp.col_as_slice_mut(j).iter_mut().zip(ch.kmx.col_as_slice(j)) {
-                        *t *= k;
+                    let (d, e) = (dm[j], 2.0 * dv[j]);
+                    let (kc, bc) = (ch.kmx.col_as_slice(j), ch.bk.col_as_slice(j));
+                    for (((t, k), bk), a) in ch.tmp.col_as_slice_mut(j).iter_mut().zip(kc).zip(bc).zip(alpha) {
+                        *t = (a * d + bk * e) * k;
                     }
                 }
                 self.kernel.backward_with(
@@ -321,24 +295,41 @@ impl Svgp {
                 out
             })
             .collect();
-        let mut gsum = Mat::<f64>::zeros(mm, mm);
-        let mut lbar = Mat::<f64>::zeros(mm, mm);
+        let mut abar = vec![0.0; mm];
+        let mut hsum = Mat::<f64>::zeros(mm, mm);
         for part in &parts {
             for i in 0..mm {
-                grad.m[i] += part.m[i];
+                abar[i] += part.alpha[i];
             }
-            add_assign(gsum.as_mut(), part.g.as_ref());
-            add_assign(lbar.as_mut(), part.lbar.as_ref());
+            add_assign(hsum.as_mut(), part.h.as_ref());
             add_assign(grad.z.as_mut(), part.z.as_ref());
             grad.kernel.variance += part.kernel.variance;
             for d in 0..dim {
                 grad.kernel.lengthscales[d] += part.kernel.lengthscales[d];
             }
         }
-        // ∂F/∂S = 2 G S, G symmetric from its lower half.
-        let g_full = Mat::from_fn(mm, mm, |i, j| if i >= j { gsum[(i, j)] } else { gsum[(j, i)] });
+        let h = Mat::from_fn(mm, mm, |i, j| if i >= j { hsum[(i, j)] } else { hsum[(j, i)] });
+        // α = L⁻ᵀ m:  ∂F/∂m = u = L⁻¹ ᾱ, and L̄ gets −α uᵀ.
+        let mut u = Mat::from_fn(mm, 1, |i, _| abar[i]);
+        solve_lower_triangular_in_place(l, u.as_mut(), Par::Seq);
+        for i in 0..mm {
+            grad.m[i] += u[(i, 0)];
+        }
+        // B = L⁻ᵀ C L⁻¹, C = S Sᵀ − I:  ∂F/∂C = L⁻¹ H L⁻ᵀ = L⁻¹ Yᵀ with Y = L⁻¹ H, so
+        // ∂F/∂S = 2 (L⁻¹ Yᵀ) S;  L̄ gets −2 B H L⁻ᵀ = −2 B Yᵀ.
+        let mut y = h;
+        solve_lower_triangular_in_place(l, y.as_mut(), Par::Seq);
+        let mut cbar = y.transpose().to_owned();
+        solve_lower_triangular_in_place(l, cbar.as_mut(), Par::Seq);
         let mut ds = Mat::<f64>::zeros(mm, mm);
-        matmul(ds.as_mut(), Accum::Replace, g_full.as_ref(), s, 2.0, Par::Seq);
+        matmul(ds.as_mut(), Accum::Replace, cbar.as_ref(), s, 2.0, Par::Seq);
+        let mut lbar = Mat::<f64>::zeros(mm, mm);
+        matmul(lbar.as_mut(), Accum::Replace, fwd.b.as_ref(), y.as_ref().transpose(), -2.0, Par::Seq);
+        for j in 0..mm {
+            for i in 0..mm {
+                lbar[(i, j)] -= alpha[i] * u[(j, 0)];
+            }
+        }
         // Cholesky back-propagation (Murray 2016): P = Φ(Lᵀ L̄), K̄ = L⁻ᵀ P L⁻¹, symmetrised;
         // Φ keeps the lower triangle and halves the diagonal.
         let mut p = Mat::<f64>::zeros(mm, mm);
@@ -374,6 +365,24 @@ impl Svgp {
             }
         }
     }
+}
+
+/// α = L⁻ᵀ m and the symmetric B = L⁻ᵀ (S Sᵀ − I) L⁻¹ (S lower triangular).
+pub(crate) fn predictive_factors(l: MatRef<'_, f64>, s: MatRef<'_, f64>, m: &[f64]) -> (Vec<f64>, Mat<f64>) {
+    let mm = l.nrows();
+    let mut alpha = Mat::from_fn(mm, 1, |i, _| m[i]);
+    solve_upper_triangular_in_place(l.transpose(), alpha.as_mut(), Par::Seq);
+    let mut c = Mat::<f64>::zeros(mm, mm);
+    matmul(c.as_mut(), Accum::Replace, s, s.transpose(), 1.0, Par::Seq);
+    for i in 0..mm {
+        c[(i, i)] -= 1.0;
+    }
+    // C symmetric: B = L⁻ᵀ (L⁻ᵀ C)ᵀ, two solves.
+    solve_upper_triangular_in_place(l.transpose(), c.as_mut(), Par::Seq);
+    let mut bt = c.transpose().to_owned();
+    solve_upper_triangular_in_place(l.transpose(), bt.as_mut(), Par::Seq);
+    let b = Mat::from_fn(mm, mm, |i, j| 0.5 * (bt[(i, j)] + bt[(j, i)]));
+    ((0..mm).map(|i| alpha[(i, 0)]).collect(), b)
 }
 
 /// Dot product with four independent accumulators.

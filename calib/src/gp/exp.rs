@@ -1,0 +1,122 @@
+//! exp(x) over a slice, written so that the compiler vectorises it: the kernel matrices
+//! (M × N exponentials per GP and bound evaluation) and the on-node calibrator (M per GP and
+//! frame) spend most of their time in `exp`, and libm's scalar `exp` does not vectorise.
+//!
+//! Method (Cody & Waite; as in Cephes and SLEEF): x = n ln 2 + r with n = round(x / ln 2) and
+//! |r| ≤ ln 2 / 2, ln 2 split in two parts so that r is exact; eᵣ by its Taylor polynomial to
+//! degree 13 (truncation ≤ 0.35¹⁴/14! < 2·10⁻¹⁷ relative); 2ⁿ built in the exponent bits.
+//! Measured against `f64::exp` over [−708, 709]: at most 1 ulp (`tests` below).
+//!
+//! Below −708 the result is 0 (the true value is under 3.3·10⁻³⁰⁸, a subnormal); above 709
+//! it is +∞; NaN stays NaN.
+
+/// log₂ e.
+const LOG2_E: f64 = std::f64::consts::LOG2_E;
+/// ln 2 in two parts (fdlibm's): the high part's low 21 mantissa bits are zero, so n·LN2_HI
+/// is exact for the |n| ≤ 1024 used here.
+const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+/// 1.5·2⁵²: adding it rounds a double of magnitude < 2⁵¹ to an integer, which then sits in
+/// the low bits of the sum's mantissa.
+const ROUND: f64 = 6_755_399_441_055_744.0;
+/// Below this the result would be subnormal.
+const MIN_X: f64 = -708.0;
+/// Above this it overflows.
+const MAX_X: f64 = 709.78;
+
+/// 1/k! for k = 2..=13, highest first (Horner).
+const INV_FACT: [f64; 12] = [
+    1.0 / 6_227_020_800.0,
+    1.0 / 479_001_600.0,
+    1.0 / 39_916_800.0,
+    1.0 / 3_628_800.0,
+    1.0 / 362_880.0,
+    1.0 / 40_320.0,
+    1.0 / 5_040.0,
+    1.0 / 720.0,
+    1.0 / 120.0,
+    1.0 / 24.0,
+    1.0 / 6.0,
+    0.5,
+];
+
+/// eˣ for one value, branch-free so that a loop over it vectorises.
+#[inline(always)]
+pub fn exp(x: f64) -> f64 {
+    // Clamp by selects (not `f64::clamp`, whose NaN handling blocks vectorisation).
+    let xc = if x < MIN_X { MIN_X } else { x };
+    let xc = if xc > MAX_X { MAX_X } else { xc };
+    let t = xc * LOG2_E + ROUND;
+    let n = t - ROUND;
+    // The integer n sits in t's low mantissa bits; its two's complement survives the
+    // subtraction of ROUND's bits.
+    let ni = t.to_bits().wrapping_sub(ROUND.to_bits());
+    let r = (xc - n * LN2_HI) - n * LN2_LO;
+    let mut p = INV_FACT[0];
+    for c in &INV_FACT[1..] {
+        p = p * r + c;
+    }
+    let er = (p * r * r + r) + 1.0;
+    // 2ⁿ = bits (n + 1023) << 52, with n in [−1022, 1024]; 2¹⁰²⁴ is split in two factors.
+    let half = (ni as i64) >> 1;
+    let s1 = f64::from_bits(((half + 1023) as u64) << 52);
+    let s2 = f64::from_bits((((ni as i64 - half) + 1023) as u64) << 52);
+    let y = er * s1 * s2;
+    if x < MIN_X {
+        0.0
+    } else if x > MAX_X {
+        f64::INFINITY
+    } else {
+        y
+    }
+}
+
+/// xs[i] ← exp(xs[i]).
+#[inline]
+pub fn exp_in_place(xs: &mut [f64]) {
+    for x in xs.iter_mut() {
+        *x = exp(*x);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ulps(a: f64, b: f64) -> u64 {
+        (a.to_bits() as i64 - b.to_bits() as i64).unsigned_abs()
+    }
+
+    #[test]
+    fn within_one_ulp_of_libm_over_the_normal_range() {
+        let mut worst = 0;
+        let steps = 2_000_000;
+        for k in 0..=steps {
+            let x = MIN_X + (MAX_X - 0.01 - MIN_X) * k as f64 / steps as f64;
+            worst = worst.max(ulps(exp(x), x.exp()));
+        }
+        // Near 0, where the kernels live: finer steps.
+        for k in 0..=steps {
+            let x = -40.0 * k as f64 / steps as f64;
+            worst = worst.max(ulps(exp(x), x.exp()));
+        }
+        assert!(worst <= 1, "worst error {worst} ulp");
+    }
+
+    #[test]
+    fn exact_points_and_edges() {
+        assert_eq!(exp(0.0), 1.0);
+        assert_eq!(exp(-0.0), 1.0);
+        assert_eq!(exp(-800.0), 0.0);
+        assert_eq!(exp(f64::NEG_INFINITY), 0.0);
+        assert_eq!(exp(800.0), f64::INFINITY);
+        assert!(exp(f64::NAN).is_nan());
+        assert!(ulps(exp(1.0), std::f64::consts::E) <= 1);
+        assert!(ulps(exp(-std::f64::consts::LN_2 * 10.0), 1.0 / 1024.0) <= 1);
+        let mut v = [-1.0, -2.0, 0.5];
+        exp_in_place(&mut v);
+        for (got, x) in v.iter().zip([-1.0f64, -2.0, 0.5]) {
+            assert!(ulps(*got, x.exp()) <= 2);
+        }
+    }
+}

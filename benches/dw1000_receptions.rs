@@ -1,13 +1,17 @@
-//! DW1000 radio throughput: frame receptions per second on one core, full and window CIR.
-//! `cargo bench --bench dw1000_receptions`
+//! DW1000 radio throughput on one core, full and window CIR: the time of 30 SM-NR periods of
+//! 8 nodes (1680 receptions), criterion's receptions per second beside it. Statistics written
+//! to results/perf/dw1000_receptions.json. `cargo bench --bench dw1000_receptions [-- Window]`
 
+use criterion::Throughput;
 use radio_model::{CirMode, ClockConfig, Dw1000Config, Dw1000Radio, HardwareSpread};
 use sim_core::{Node, NullObserver, Protocol, RngStreams, SimDuration, SmnrSchedule, Trajectory, Vec3, World};
-use std::time::Instant;
+
+#[path = "support/criterion_report.rs"]
+mod criterion_report;
 
 fn main() {
     let n = 8usize;
-    let periods = 300u64;
+    let periods = 30u64;
     let streams = RngStreams::new(3);
     let world = World::new(
         (0..n)
@@ -25,13 +29,11 @@ fn main() {
         slot: SimDuration::from_ps(1_000_000_000),
         period: SimDuration::from_ps(100_000_000_000),
     });
-    println!("{:>8} {:>12} {:>16} {:>10}", "cir", "receptions", "receptions/s", "µs each");
-    let modes = match std::env::var("CATOA_BENCH_CIR").as_deref() {
-        Ok("full") => vec![CirMode::Full],
-        Ok("window") => vec![CirMode::Window],
-        _ => vec![CirMode::Full, CirMode::Window],
-    };
-    for mode in modes {
+    let started = std::time::SystemTime::now();
+    let mut c = criterion_report::criterion(10, 5.0);
+    let mut group = c.benchmark_group("dw1000 receptions 8 nodes");
+    group.throughput(Throughput::Elements(periods * (n as u64 + 1) * (n as u64 - 1)));
+    for mode in [CirMode::Full, CirMode::Window] {
         let hardware = (0..n)
             .map(|k| {
                 let (clock, skew) = ClockConfig::default().draw(&streams, k, 40.0).unwrap();
@@ -42,10 +44,11 @@ fn main() {
         let mut radio = Dw1000Radio::new(cfg, hardware, streams);
         // One warm-up period draws every link's channel, as a long run amortises it.
         sim_core::run(&world, &mut radio, &protocol, 1, &mut NullObserver).unwrap();
-        let start = Instant::now();
-        let stats = sim_core::run(&world, &mut radio, &protocol, periods, &mut NullObserver).unwrap();
-        let secs = start.elapsed().as_secs_f64();
-        let rate = stats.receptions as f64 / secs;
-        println!("{:>8} {:>12} {:>16.0} {:>10.2}", format!("{mode:?}"), stats.receptions, rate, 1e6 / rate);
+        group.bench_function(format!("{mode:?}"), |b| {
+            b.iter(|| sim_core::run(&world, &mut radio, &protocol, periods, &mut NullObserver).unwrap())
+        });
     }
+    group.finish();
+    c.final_summary();
+    criterion_report::write("dw1000_receptions", started);
 }

@@ -1,16 +1,18 @@
-//! SM-NR simulation throughput with the ideal radio on one core.
-//! `cargo bench --bench smnr_throughput`
-//!
-//! Three figures per N: the engine + radio alone (no observer), the same with the central
-//! estimator, and the frame receptions per second of the first.
+//! SM-NR simulation throughput with the ideal radio on one core: per N, the time of a run of
+//! P periods for the engine + radio alone (no observer) and with the central estimator;
+//! criterion reports receptions per second beside it. Statistics written to
+//! results/perf/smnr_throughput.json. `cargo bench --bench smnr_throughput`
 
 use calib::ranging::SmnrOptions;
+use criterion::Throughput;
 use radio_model::{AnyRadio, ClockConfig, IdealRadio, NodeHardware};
 use scenarios::observe::central::CentralRanging;
 use sim_core::{
     Node, NullObserver, Observer, Protocol, RngStreams, SimDuration, SmnrSchedule, Trajectory, Vec3, World,
 };
-use std::time::Instant;
+
+#[path = "support/criterion_report.rs"]
+mod criterion_report;
 
 fn setup(n: usize, periods: u64) -> (World, Protocol, Vec<NodeHardware>) {
     let streams = RngStreams::new(1);
@@ -37,38 +39,38 @@ fn setup(n: usize, periods: u64) -> (World, Protocol, Vec<NodeHardware>) {
     (World::new(nodes), protocol, hardware)
 }
 
-fn time(
+fn run(
     n: usize,
     periods: u64,
     observer: &mut dyn Observer<scenarios::observe::Diag>,
     world: &World,
     protocol: &Protocol,
     hw: &[NodeHardware],
-) -> (f64, sim_core::RunStats) {
+) {
     let mut radio = AnyRadio::Ideal(IdealRadio::new(hw.to_vec()));
-    let start = Instant::now();
     let stats = sim_core::run(world, &mut radio, protocol, periods, observer).unwrap();
-    let secs = start.elapsed().as_secs_f64();
     assert_eq!(stats.receptions, periods * (n as u64 + 1) * (n as u64 - 1));
-    (secs, stats)
 }
 
 fn main() {
-    println!(
-        "{:>5} {:>9} {:>16} {:>20} {:>14} {:>22}",
-        "N", "periods", "periods/s", "receptions/s", "events/s", "periods/s (+estimator)"
-    );
-    for (n, periods) in [(8usize, 20_000u64), (32, 2_000), (128, 150)] {
+    let started = std::time::SystemTime::now();
+    let mut c = criterion_report::criterion(10, 5.0);
+    let mut group = c.benchmark_group("smnr ideal radio");
+    for (n, periods) in [(8usize, 2_000u64), (32, 200), (128, 15)] {
         let (world, protocol, hw) = setup(n, periods);
-        let (secs, stats) = time(n, periods, &mut NullObserver, &world, &protocol, &hw);
-        let mut central = CentralRanging::new(&world, &protocol, SmnrOptions::default(), calib::features::Prf::Mhz64);
-        let (secs_est, _) = time(n, periods, &mut central, &world, &protocol, &hw);
-        println!(
-            "{n:>5} {periods:>9} {:>16.0} {:>20.3e} {:>14.3e} {:>22.0}",
-            periods as f64 / secs,
-            stats.receptions as f64 / secs,
-            stats.events as f64 / secs,
-            periods as f64 / secs_est
-        );
+        group.throughput(Throughput::Elements(periods * (n as u64 + 1) * (n as u64 - 1)));
+        group.bench_function(format!("N={n} periods={periods}"), |b| {
+            b.iter(|| run(n, periods, &mut NullObserver, &world, &protocol, &hw))
+        });
+        group.bench_function(format!("N={n} periods={periods} +estimator"), |b| {
+            b.iter(|| {
+                let mut central =
+                    CentralRanging::new(&world, &protocol, SmnrOptions::default(), calib::features::Prf::Mhz64);
+                run(n, periods, &mut central, &world, &protocol, &hw)
+            })
+        });
     }
+    group.finish();
+    c.final_summary();
+    criterion_report::write("smnr_throughput", started);
 }

@@ -1,4 +1,6 @@
-//! On-node calibration cost per timestamp (mean and variance), M = 64, D = 8.
+//! On-node calibration cost per timestamp, M = 64 (b and g), D = 8: with its variance
+//! (`calibrate`) and mean-only (`calibrate_mean`), each over a ring of 1024 feature vectors.
+//! Statistics by criterion, written to results/perf/calibrator.json.
 //! `cargo bench -p calib --bench calibrator`
 
 use calib::calibrator::OnNodeCalibrator;
@@ -12,7 +14,9 @@ use calib::model::{KernelKind, TrainedModel};
 use faer::Mat;
 use rand::{RngExt, SeedableRng};
 use std::hint::black_box;
-use std::time::Instant;
+
+#[path = "../../benches/support/criterion_report.rs"]
+mod criterion_report;
 
 fn gp(rng: &mut rand_chacha::ChaCha12Rng, m: usize, d: usize) -> Svgp {
     Svgp {
@@ -53,21 +57,24 @@ fn main() {
     };
     let cal = OnNodeCalibrator::new(&model, 1e-10).unwrap();
     let inputs: Vec<Vec<f64>> = (0..1024).map(|_| (0..d).map(|_| rng.random_range(-95.0..-65.0)).collect()).collect();
-    let calls = 1_000_000;
-    let start = Instant::now();
-    let mut acc = 0.0;
-    for k in 0..calls {
-        let c = cal.calibrate(123_456_789 + k as u64, black_box(&inputs[k % inputs.len()])).unwrap();
-        acc += c.variance_s2;
-    }
-    let ns = start.elapsed().as_nanos() as f64 / calls as f64;
-    black_box(acc);
-    println!("on-node calibration, M = {m} (b and g), D = {d}: {:.0} ns per timestamp (mean and variance)", ns);
-    let start = Instant::now();
-    for k in 0..calls {
-        acc += cal.calibrate_mean(123_456_789 + k as u64, black_box(&inputs[k % inputs.len()])).unwrap();
-    }
-    let ns = start.elapsed().as_nanos() as f64 / calls as f64;
-    black_box(acc);
-    println!("mean only: {:.0} ns", ns);
+    let started = std::time::SystemTime::now();
+    // 100 samples over 10 s: several million calls of each, the median taken over samples.
+    let mut c = criterion_report::criterion(100, 10.0);
+    let mut group = c.benchmark_group(format!("on-node calibration M={m} D={d}"));
+    let mut k = 0usize;
+    group.bench_function("mean and variance", |b| {
+        b.iter(|| {
+            k = k.wrapping_add(1);
+            cal.calibrate(123_456_789 + k as u64, black_box(&inputs[k % inputs.len()])).unwrap()
+        })
+    });
+    group.bench_function("mean only", |b| {
+        b.iter(|| {
+            k = k.wrapping_add(1);
+            cal.calibrate_mean(123_456_789 + k as u64, black_box(&inputs[k % inputs.len()])).unwrap()
+        })
+    });
+    group.finish();
+    c.final_summary();
+    criterion_report::write("calibrator", started);
 }

@@ -296,15 +296,38 @@ fn pack_range_of_g(gp: &HeteroSvgp, layout: Layout) -> (usize, usize) {
     (b_len, b_len + g_len)
 }
 
-/// Indices of minibatch `it` (a fresh seeded shuffle each epoch), or all.
-fn batch(n: usize, size: Option<usize>, seed: u64, it: usize) -> Vec<usize> {
-    let Some(b) = size.filter(|&b| b < n) else { return (0..n).collect() };
-    let per_epoch = n.div_ceil(b);
-    let epoch = it / per_epoch;
-    let mut order: Vec<usize> = (0..n).collect();
-    order.shuffle(&mut ChaCha12Rng::seed_from_u64(seed ^ (epoch as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)));
-    let k = it % per_epoch;
-    order[k * b..((k + 1) * b).min(n)].to_vec()
+/// Minibatch indices: a fresh seeded shuffle of 0..n each epoch, cut in batches of `size`
+/// (or every row, without a size or with size ≥ n). The epoch's order is drawn once and
+/// kept (n indices), not redrawn at every step.
+struct Batches {
+    n: usize,
+    size: Option<usize>,
+    seed: u64,
+    /// The epoch `order` belongs to.
+    epoch: Option<usize>,
+    order: Vec<usize>,
+}
+
+impl Batches {
+    fn new(n: usize, size: Option<usize>, seed: u64) -> Self {
+        Batches { n, size: size.filter(|&b| b < n), seed, epoch: None, order: Vec::new() }
+    }
+
+    /// The rows of step `it`, or `None` for the full batch.
+    fn indices(&mut self, it: usize) -> Option<&[usize]> {
+        let b = self.size?;
+        let per_epoch = self.n.div_ceil(b);
+        let epoch = it / per_epoch;
+        if self.epoch != Some(epoch) {
+            self.order.clear();
+            self.order.extend(0..self.n);
+            let mut rng = ChaCha12Rng::seed_from_u64(self.seed ^ (epoch as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
+            self.order.shuffle(&mut rng);
+            self.epoch = Some(epoch);
+        }
+        let k = it % per_epoch;
+        Some(&self.order[k * b..((k + 1) * b).min(self.n)])
+    }
 }
 
 /// Fit on ToAs with known errors (eq. 12).
@@ -339,14 +362,13 @@ pub fn train_toa(cfg: &ModelConfig, set: &ToaSet, progress: impl FnMut(Progress)
     let fit = Fit::new(cfg, &set.features, &w, set.nodes);
     let x = rows_mat(&set.features, &fit.standardizer);
     let mut ws = BoundWorkspace::default();
-    let (batch_size, seed) = (cfg.batch_size, cfg.seed);
+    let mut batches = Batches::new(n, cfg.batch_size, cfg.seed);
     fit.run(
         move |model, o, it| {
-            let idx = batch(n, batch_size, seed, it);
-            let weight = n as f64 / idx.len() as f64;
-            if idx.len() == n {
+            let Some(idx) = batches.indices(it) else {
                 return model.toa_bound_with(o, &ToaData { x: x.as_ref(), w: &w, node: &set.node }, 1.0, &mut ws);
-            }
+            };
+            let weight = n as f64 / idx.len() as f64;
             let xb = Mat::from_fn(idx.len(), x.ncols(), |r, d| x[(idx[r], d)]);
             let wb: Vec<f64> = idx.iter().map(|&k| w[k]).collect();
             let nb: Vec<usize> = idx.iter().map(|&k| set.node[k]).collect();
@@ -389,14 +411,13 @@ pub fn train_pairwise(
     let xa = rows_mat(&features_a, &fit.standardizer);
     let xc = rows_mat(&features_c, &fit.standardizer);
     let mut ws = BoundWorkspace::default();
-    let (batch_size, seed) = (cfg.batch_size, cfg.seed);
+    let mut batches = Batches::new(n, cfg.batch_size, cfg.seed);
     fit.run(
         move |model, o, it| {
-            let idx = batch(n, batch_size, seed, it);
-            if idx.len() == n {
+            let Some(idx) = batches.indices(it) else {
                 let data = PairData { xa: xa.as_ref(), xc: xc.as_ref(), eps: &eps, i: &ii, j: &jj };
                 return model.pair_bound_with(o, &data, 1.0, &mut ws);
-            }
+            };
             let weight = n as f64 / idx.len() as f64;
             let pick = |m: &Mat<f64>| Mat::from_fn(idx.len(), m.ncols(), |r, d| m[(idx[r], d)]);
             let (xab, xcb) = (pick(&xa), pick(&xc));

@@ -313,8 +313,19 @@ impl pulp::WithSimd for Moments<'_> {
 /// t̂ − correction in ticks, wrapped into [0, 2⁴⁰).
 #[inline]
 fn corrected_ticks(rx_timestamp_ticks: u64, correction_s: f64) -> f64 {
+    let modulus = COUNTER_MODULUS as f64;
     let t = (rx_timestamp_ticks % COUNTER_MODULUS) as f64 - correction_s / TICK_S;
-    t.rem_euclid(COUNTER_MODULUS as f64)
+    // A correction is far below one wrap (17 s): one add or subtract is `rem_euclid`'s
+    // result exactly (Sterbenz), without its `fmod` call, which cost a fifth of a call.
+    if (0.0..modulus).contains(&t) {
+        t
+    } else if (-modulus..0.0).contains(&t) {
+        t + modulus
+    } else if (modulus..2.0 * modulus).contains(&t) {
+        t - modulus
+    } else {
+        t.rem_euclid(modulus)
+    }
 }
 
 #[cfg(all(test, feature = "train"))]
@@ -353,6 +364,24 @@ pub(crate) mod tests {
         assert!((c.timestamp_ticks - expect).abs() < 1e-3);
         assert!(cal.zeta(&[1.0]).is_err());
         assert!(cal.calibrate_mean(5, &[1.0]).is_err());
+    }
+
+    #[test]
+    fn the_wrap_equals_rem_euclid() {
+        let m = COUNTER_MODULUS as f64;
+        for &(ticks, corr_s) in &[
+            (0u64, 1e-9),
+            (0, -1e-9),
+            (5, 3e-9),
+            (COUNTER_MODULUS - 1, -2e-9),
+            (COUNTER_MODULUS - 3, -5e-9),
+            (123_456_789, 0.0),
+            (7, 20.0),
+            (7, -20.0),
+        ] {
+            let t = (ticks % COUNTER_MODULUS) as f64 - corr_s / TICK_S;
+            assert_eq!(corrected_ticks(ticks, corr_s).to_bits(), t.rem_euclid(m).to_bits(), "{ticks} {corr_s}");
+        }
     }
 
     #[test]

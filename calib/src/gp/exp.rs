@@ -4,7 +4,8 @@
 //!
 //! Method (Cody & Waite; as in Cephes and SLEEF): x = n ln 2 + r with n = round(x / ln 2) and
 //! |r| ≤ ln 2 / 2, ln 2 split in two parts so that r is exact; eᵣ by its Taylor polynomial to
-//! degree 13 (truncation ≤ 0.35¹⁴/14! < 2·10⁻¹⁷ relative); 2ⁿ built in the exponent bits.
+//! degree 13 (truncation ≤ 0.35¹⁴/14! < 2·10⁻¹⁷ relative), evaluated by Estrin's scheme; 2ⁿ
+//! built in the exponent bits.
 //! Measured against `f64::exp` over [−708, 709]: at most 1 ulp (`tests` below).
 //!
 //! Below −708 the result is 0 (the true value is under 3.3·10⁻³⁰⁸, a subnormal); above 709
@@ -24,20 +25,20 @@ const MIN_X: f64 = -708.0;
 /// Above this it overflows.
 const MAX_X: f64 = 709.78;
 
-/// 1/k! for k = 2..=13, highest first (Horner).
-const INV_FACT: [f64; 12] = [
-    1.0 / 6_227_020_800.0,
-    1.0 / 479_001_600.0,
-    1.0 / 39_916_800.0,
-    1.0 / 3_628_800.0,
-    1.0 / 362_880.0,
-    1.0 / 40_320.0,
-    1.0 / 5_040.0,
-    1.0 / 720.0,
-    1.0 / 120.0,
-    1.0 / 24.0,
-    1.0 / 6.0,
+/// 1/k! for k = 2..=13: eʳ = 1 + r + r² Σ_j C[j] rʲ.
+const C: [f64; 12] = [
     0.5,
+    1.0 / 6.0,
+    1.0 / 24.0,
+    1.0 / 120.0,
+    1.0 / 720.0,
+    1.0 / 5_040.0,
+    1.0 / 40_320.0,
+    1.0 / 362_880.0,
+    1.0 / 3_628_800.0,
+    1.0 / 39_916_800.0,
+    1.0 / 479_001_600.0,
+    1.0 / 6_227_020_800.0,
 ];
 
 /// eˣ for one value, branch-free so that a loop over it vectorises.
@@ -52,16 +53,20 @@ pub fn exp(x: f64) -> f64 {
     // subtraction of ROUND's bits.
     let ni = t.to_bits().wrapping_sub(ROUND.to_bits());
     let r = (xc - n * LN2_HI) - n * LN2_LO;
-    let mut p = INV_FACT[0];
-    for c in &INV_FACT[1..] {
-        p = p * r + c;
-    }
-    let er = (p * r * r + r) + 1.0;
-    // 2ⁿ = bits (n + 1023) << 52, with n in [−1022, 1024]; 2¹⁰²⁴ is split in two factors.
-    let half = (ni as i64) >> 1;
-    let s1 = f64::from_bits(((half + 1023) as u64) << 52);
-    let s2 = f64::from_bits((((ni as i64 - half) + 1023) as u64) << 52);
-    let y = er * s1 * s2;
+    // Estrin's scheme: a dependency chain of four multiply-adds instead of Horner's twelve,
+    // so the loop is not bound by the polynomial's latency.
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let r8 = r4 * r4;
+    let s0 = (C[0] + C[1] * r) + (C[2] + C[3] * r) * r2;
+    let s1 = (C[4] + C[5] * r) + (C[6] + C[7] * r) * r2;
+    let s2 = (C[8] + C[9] * r) + (C[10] + C[11] * r) * r2;
+    let p = (s0 + s1 * r4) + s2 * r8;
+    let er = (p * r2 + r) + 1.0;
+    // 2ⁿ with n in [−1021, 1024]: 2ⁿ⁻¹ = bits (n + 1022) << 52 is normal over that whole
+    // range, and (2 eᵣ) 2ⁿ⁻¹ rounds nowhere (eᵣ > 0.7, the product is normal).
+    let scale = f64::from_bits(((ni as i64 + 1022) as u64) << 52);
+    let y = (er * 2.0) * scale;
     if x < MIN_X {
         0.0
     } else if x > MAX_X {

@@ -208,11 +208,15 @@ impl Svgp {
             ensure(&mut ch.bk, mm, nc);
             self.kernel.cross_into(self.z.as_ref(), xc, &mut ch.kmx, Par::Seq);
             matmul(ch.bk.as_mut(), Accum::Replace, b_ref, ch.kmx.as_ref(), 1.0, Par::Seq);
-            for j in 0..nc {
-                let (kc, bc) = (ch.kmx.col_as_slice(j), ch.bk.col_as_slice(j));
-                mean[j] = dot(kc, &alpha) + self.mean0;
-                var[j] = self.kernel.variance + dot(kc, bc);
-            }
+            pulp::Arch::new().dispatch(ColumnMoments {
+                kmx: &ch.kmx,
+                bk: &ch.bk,
+                alpha: &alpha,
+                mean0: self.mean0,
+                variance: self.kernel.variance,
+                mean,
+                var,
+            });
         });
         Ok(Marginals { mean, var, kl: self.kl(), l, kmm, s, alpha, b, ws })
     }
@@ -253,16 +257,13 @@ impl Svgp {
                 };
                 // ∂F/∂α = K_mx dmean;  tmp = K_mx diag(dvar), H = tmp K_mxᵀ (lower half).
                 ensure(&mut ch.tmp, mm, nc);
-                for j in 0..nc {
-                    let (d, e) = (dm[j], dv[j]);
-                    let kc = ch.kmx.col_as_slice(j);
-                    for (g, k) in out.alpha.iter_mut().zip(kc) {
-                        *g += k * d;
-                    }
-                    for (t, k) in ch.tmp.col_as_slice_mut(j).iter_mut().zip(kc) {
-                        *t = k * e;
-                    }
-                }
+                pulp::Arch::new().dispatch(ScaledColumns {
+                    kmx: &ch.kmx,
+                    dm,
+                    dv,
+                    abar: &mut out.alpha,
+                    tmp: &mut ch.tmp,
+                });
                 matmul_tri(
                     out.h.as_mut(),
                     Lower,
@@ -276,13 +277,7 @@ impl Svgp {
                 );
                 // K̄_mx = α dmeanᵀ + 2 B K_mx diag(dvar);  W = K̄_mx ∘ K_mx drives the kernel
                 // parameters and Z (X held fixed).
-                for j in 0..nc {
-                    let (d, e) = (dm[j], 2.0 * dv[j]);
-                    let (kc, bc) = (ch.kmx.col_as_slice(j), ch.bk.col_as_slice(j));
-                    for (((t, k), bk), a) in ch.tmp.col_as_slice_mut(j).iter_mut().zip(kc).zip(bc).zip(alpha) {
-                        *t = (a * d + bk * e) * k;
-                    }
-                }
+                pulp::Arch::new().dispatch(KernelAdjoint { kmx: &ch.kmx, bk: &ch.bk, alpha, dm, dv, w: &mut ch.tmp });
                 self.kernel.backward_with(
                     self.z.as_ref(),
                     xc,
@@ -367,6 +362,86 @@ impl Svgp {
     }
 }
 
+// The elementwise passes over a chunk's M × n columns, as `pulp` operations: compiled for the
+// CPU's widest SIMD (a closure would not be inlined into the SIMD-enabled function). Their
+// arithmetic does not depend on the width, so neither do the bits.
+
+/// mean_j = k_jᵀ α + μ0 and var_j = σ² + k_jᵀ (B K)_j, per column j.
+struct ColumnMoments<'a> {
+    kmx: &'a Mat<f64>,
+    bk: &'a Mat<f64>,
+    alpha: &'a [f64],
+    mean0: f64,
+    variance: f64,
+    mean: &'a mut [f64],
+    var: &'a mut [f64],
+}
+
+impl pulp::WithSimd for ColumnMoments<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        for j in 0..self.mean.len() {
+            let (kc, bc) = (self.kmx.col_as_slice(j), self.bk.col_as_slice(j));
+            self.mean[j] = dot(kc, self.alpha) + self.mean0;
+            self.var[j] = self.variance + dot(kc, bc);
+        }
+    }
+}
+
+/// ᾱ += K dmean and tmp = K diag(dvar).
+struct ScaledColumns<'a> {
+    kmx: &'a Mat<f64>,
+    dm: &'a [f64],
+    dv: &'a [f64],
+    abar: &'a mut [f64],
+    tmp: &'a mut Mat<f64>,
+}
+
+impl pulp::WithSimd for ScaledColumns<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        for j in 0..self.dm.len() {
+            let (d, e) = (self.dm[j], self.dv[j]);
+            let kc = self.kmx.col_as_slice(j);
+            for (g, k) in self.abar.iter_mut().zip(kc) {
+                *g += k * d;
+            }
+            for (t, k) in self.tmp.col_as_slice_mut(j).iter_mut().zip(kc) {
+                *t = k * e;
+            }
+        }
+    }
+}
+
+/// W = K̄_mx ∘ K_mx with K̄_mx = α dmeanᵀ + 2 B K_mx diag(dvar).
+struct KernelAdjoint<'a> {
+    kmx: &'a Mat<f64>,
+    bk: &'a Mat<f64>,
+    alpha: &'a [f64],
+    dm: &'a [f64],
+    dv: &'a [f64],
+    w: &'a mut Mat<f64>,
+}
+
+impl pulp::WithSimd for KernelAdjoint<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        for j in 0..self.dm.len() {
+            let (d, e) = (self.dm[j], 2.0 * self.dv[j]);
+            let (kc, bc) = (self.kmx.col_as_slice(j), self.bk.col_as_slice(j));
+            for (((t, k), bk), a) in self.w.col_as_slice_mut(j).iter_mut().zip(kc).zip(bc).zip(self.alpha) {
+                *t = (a * d + bk * e) * k;
+            }
+        }
+    }
+}
+
 /// α = L⁻ᵀ m and the symmetric B = L⁻ᵀ (S Sᵀ − I) L⁻¹ (S lower triangular).
 pub(crate) fn predictive_factors(l: MatRef<'_, f64>, s: MatRef<'_, f64>, m: &[f64]) -> (Vec<f64>, Mat<f64>) {
     let mm = l.nrows();
@@ -386,7 +461,7 @@ pub(crate) fn predictive_factors(l: MatRef<'_, f64>, s: MatRef<'_, f64>, m: &[f6
 }
 
 /// Dot product with four independent accumulators.
-#[inline]
+#[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     let mut acc = [0.0; 4];
     let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));

@@ -12,8 +12,12 @@ Run by benches/peers/run.sh, which pins the versions; not part of CI.
 """
 
 import argparse
+import os
 import statistics
 import time
+
+# GPflow 2.11 trains with tf-keras's optimisers (Keras 3's Adam has no `minimize`).
+os.environ.setdefault("TF_USE_LEGACY_KERAS", "1")
 
 import numpy as np
 import tensorflow as tf
@@ -25,7 +29,7 @@ class AnalyticHeteroscedasticGaussian(MultiLatentLikelihood):
     """y ~ N(f_b, exp(f_g)); two latent GPs, analytic variational expectations."""
 
     def __init__(self):
-        super().__init__(input_dim=None, latent_dim=2, observation_dim=1)
+        super().__init__(latent_dim=2)
 
     def _log_prob(self, X, F, Y):
         mu, log_var = F[:, :1], F[:, 1:]

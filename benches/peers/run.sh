@@ -23,7 +23,7 @@ for r in $(seq 1 "$rounds"); do
   ours+=("$ms")
   pm=$("$venv/bin/python" benches/peers/gpflow_hetero.py | awk '/^median_ms/ {print $2}')
   peer+=("$pm")
-  echo "round $r: catoa ${ms} ms, gpflow ${pm} ms"
+  printf "round %s: catoa %.1f ms, gpflow %.1f ms\n" "$r" "$ms" "$pm"
 done
 python3 - "${ours[*]}" "${peer[*]}" <<'PY'
 import statistics, sys

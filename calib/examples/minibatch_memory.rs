@@ -39,7 +39,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // copy, the targets and the node ids.
     let data_mb = (n * (24 + 8 * d) + n * 8 * d + n * 8 + n * 8) as f64 / 1048576.0;
     println!(
-        "N {n}: peak {:.1} MB (before training {before:.1}), data {data_mb:.1} MB, peak beyond the data {:.1} MB; bound {:.3e}",
+        "N {n}: peak {:.1} MB (before training {before:.1}), data {data_mb:.1} MB, peak beyond the data {:.1} MB; final bound {:.6e}",
         peak_mb(),
         peak_mb() - data_mb,
         model.summary.optimisation.final_bound

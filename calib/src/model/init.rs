@@ -43,7 +43,15 @@ pub fn kmeans_pp(x: &[Vec<f64>], k: usize, iterations: usize, rng: &mut impl Rng
     let mut assign = vec![0usize; n];
     for _ in 0..iterations {
         for (a, p) in assign.iter_mut().zip(x) {
-            *a = (0..k).min_by(|&i, &j| d2(p, &centres[i]).total_cmp(&d2(p, &centres[j]))).unwrap_or(0);
+            // The first nearest centre, each distance computed once.
+            let (mut best, mut best_d2) = (0, d2(p, &centres[0]));
+            for (c, centre) in centres.iter().enumerate().skip(1) {
+                let d = d2(p, centre);
+                if d.total_cmp(&best_d2).is_lt() {
+                    (best, best_d2) = (c, d);
+                }
+            }
+            *a = best;
         }
         let mut sums = vec![vec![0.0; dim]; k];
         let mut counts = vec![0usize; k];

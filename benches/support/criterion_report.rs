@@ -94,7 +94,10 @@ pub fn write(bench: &str, started: std::time::SystemTime) {
     };
     let doc = serde_json::json!({
         "bench": bench,
-        "command": format!("cargo bench --bench {bench}"),
+        "command": match env!("CARGO_PKG_NAME") {
+            "catoa" => format!("cargo bench --bench {bench}"),
+            pkg => format!("cargo bench -p {pkg} --bench {bench}"),
+        },
         "threads": std::thread::available_parallelism().map_or(1, |n| n.get()),
         "benchmarks": found.into_iter().map(|(_, s)| s).collect::<Vec<_>>(),
     });

@@ -1,16 +1,18 @@
-//! Minibatch training's memory against N: trains on N synthetic ToAs (D = 8) in minibatches
-//! of 4096 and prints the process's peak resident memory beside the bytes of the data
-//! itself (the caller's rows, their standardised copy, targets and node ids). The
-//! difference should not grow with N.
+//! Minibatch training's memory against N: trains on N synthetic ToAs (D = 8, M = 100/50)
+//! in minibatches of 4096 and prints what training added to the resident memory at its peak
+//! (the peak less what the data had made resident before): it should not grow with N beyond
+//! the training's two per-row vectors (scaled targets and the epoch's shuffled order,
+//! 16 B per ToA).
 //! `cargo run -p calib --release --example minibatch_memory -- N [ITERATIONS]`
 //! (Linux: the peak is /proc/self/status's VmHWM.)
 
 use calib::model::{AdamConfig, ModelConfig, ToaSet, train_toa};
 
-fn peak_mb() -> f64 {
+/// A line of /proc/self/status in MB (Linux), or NaN.
+fn status_mb(field: &str) -> f64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
-        .and_then(|s| s.lines().find(|l| l.starts_with("VmHWM:")).map(str::to_string))
+        .and_then(|s| s.lines().find(|l| l.starts_with(field)).map(str::to_string))
         .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse::<f64>().ok()))
         .map_or(f64::NAN, |kb| kb / 1024.0)
 }
@@ -33,15 +35,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         adam: AdamConfig { max_iterations: iterations, ..AdamConfig::default() },
         ..ModelConfig::default()
     };
-    let before = peak_mb();
+    let resident = status_mb("VmRSS:");
     let model = train_toa(&cfg, &set, |_| {})?;
-    // The caller's Vec<Vec<f64>> rows (24 B header + 8 D each), the standardised N × D
-    // copy, the targets and the node ids.
-    let data_mb = (n * (24 + 8 * d) + n * 8 * d + n * 8 + n * 8) as f64 / 1048576.0;
+    let peak = status_mb("VmHWM:");
     println!(
-        "N {n}: peak {:.1} MB (before training {before:.1}), data {data_mb:.1} MB, peak beyond the data {:.1} MB; final bound {:.6e}",
-        peak_mb(),
-        peak_mb() - data_mb,
+        "N {n}: data resident {resident:.1} MB, peak {peak:.1} MB, training added {:.1} MB at its peak; final bound {:.6e}",
+        peak - resident,
         model.summary.optimisation.final_bound
     );
     Ok(())

@@ -229,13 +229,13 @@ pub struct Standardizer {
 
 impl Standardizer {
     /// Fit on rows (each of the same length). A constant feature gets std 1.
-    pub fn fit(rows: &[&[f64]]) -> Self {
-        let d = rows.first().map_or(0, |r| r.len());
+    pub fn fit<R: AsRef<[f64]>>(rows: &[R]) -> Self {
+        let d = rows.first().map_or(0, |r| r.as_ref().len());
         let n = rows.len().max(1) as f64;
-        let mean: Vec<f64> = (0..d).map(|k| rows.iter().map(|r| r[k]).sum::<f64>() / n).collect();
+        let mean: Vec<f64> = (0..d).map(|k| rows.iter().map(|r| r.as_ref()[k]).sum::<f64>() / n).collect();
         let std = (0..d)
             .map(|k| {
-                let v = rows.iter().map(|r| (r[k] - mean[k]).powi(2)).sum::<f64>() / n;
+                let v = rows.iter().map(|r| (r.as_ref()[k] - mean[k]).powi(2)).sum::<f64>() / n;
                 if v > 0.0 { v.sqrt() } else { 1.0 }
             })
             .collect();

@@ -171,6 +171,10 @@ fn initial_gp(x: &[Vec<f64>], m: usize, kind: KernelKind, variance: f64, mean0: 
     }
 }
 
+/// Most rows the inducing points' initialisation (k-means++ and Lloyd) looks at: beyond it,
+/// rows evenly spaced through the data. 2¹⁷, above every training set in results/.
+pub const INIT_ROWS: usize = 1 << 17;
+
 fn check_rows(rows: &[Vec<f64>], what: &'static str) -> Result<usize, TrainError> {
     let d = rows.first().map_or(0, Vec::len);
     if d == 0 {
@@ -199,12 +203,14 @@ struct Fit<'a> {
 
 impl Fit<'_> {
     fn new<'a>(cfg: &'a ModelConfig, inputs: &[Vec<f64>], targets: &[f64], nodes: usize) -> Fit<'a> {
-        let refs: Vec<&[f64]> = inputs.iter().map(Vec::as_slice).collect();
-        let standardizer = Standardizer::fit(&refs);
-        let standardised: Vec<Vec<f64>> = inputs
-            .iter()
-            .map(|r| {
-                let mut v = r.clone();
+        let standardizer = Standardizer::fit(inputs);
+        // The inducing points' k-means runs on at most INIT_ROWS evenly spaced rows, so that
+        // the initialisation's memory does not grow with N (every row below the cap).
+        let n = inputs.len();
+        let picked = n.min(INIT_ROWS);
+        let standardised: Vec<Vec<f64>> = (0..picked)
+            .map(|k| {
+                let mut v = inputs[k * n / picked.max(1)].clone();
                 standardizer.apply(&mut v);
                 v
             })
@@ -360,16 +366,21 @@ pub fn train_toa(cfg: &ModelConfig, set: &ToaSet, progress: impl FnMut(Progress)
     check_rows(&set.features, "features")?;
     let w: Vec<f64> = set.error_s.iter().map(|e| e / cfg.unit_s).collect();
     let fit = Fit::new(cfg, &set.features, &w, set.nodes);
-    let x = rows_mat(&set.features, &fit.standardizer);
-    let mut ws = BoundWorkspace::default();
     let mut batches = Batches::new(n, cfg.batch_size, cfg.seed);
+    // Full batch: the standardised N × D inputs, once. Minibatches: each batch's rows
+    // standardised from the caller's rows as it is drawn (the same values), so that the
+    // training holds no copy of the inputs and nothing N × M.
+    let x = if batches.size.is_none() { rows_mat(&set.features, &fit.standardizer) } else { Mat::zeros(0, 0) };
+    let standardizer = fit.standardizer.clone();
+    let mut ws = BoundWorkspace::default();
     fit.run(
         move |model, o, it| {
             let Some(idx) = batches.indices(it) else {
                 return model.toa_bound_with(o, &ToaData { x: x.as_ref(), w: &w, node: &set.node }, 1.0, &mut ws);
             };
             let weight = n as f64 / idx.len() as f64;
-            let xb = Mat::from_fn(idx.len(), x.ncols(), |r, d| x[(idx[r], d)]);
+            let s = &standardizer;
+            let xb = Mat::from_fn(idx.len(), s.dim(), |r, d| (set.features[idx[r]][d] - s.mean[d]) / s.std[d]);
             let wb: Vec<f64> = idx.iter().map(|&k| w[k]).collect();
             let nb: Vec<usize> = idx.iter().map(|&k| set.node[k]).collect();
             model.toa_bound_with(o, &ToaData { x: xb.as_ref(), w: &wb, node: &nb }, weight, &mut ws)

@@ -23,7 +23,8 @@ struct Precomputed {
     z_t: Vec<f64>,
     /// ln σ², folded into the exponent: σ² e^a = e^(a + ln σ²).
     log_variance: f64,
-    variance: f64,
+    /// The kernel's σ² (the prior variance at any input).
+    prior_variance: f64,
     alpha: Vec<f64>,
     /// Upper triangle of B in panels of four rows, off-diagonal doubled, so that
     /// kᵀBk = Σ_i k_i Σ_{j ≥ i} B'_ij k_j. Panel p holds rows 4p..4p+4 over columns
@@ -78,7 +79,7 @@ impl Precomputed {
             dim,
             z_t,
             log_variance: gp.kernel.variance.ln(),
-            variance: gp.kernel.variance,
+            prior_variance: gp.kernel.variance,
             alpha,
             b,
             mean0: gp.mean0,
@@ -133,7 +134,7 @@ impl Precomputed {
                 quad += k[c0 + r] * ((acc[0][r] + acc[2][r]) + (acc[1][r] + acc[3][r]));
             }
         }
-        self.variance + quad
+        self.prior_variance + quad
     }
 }
 

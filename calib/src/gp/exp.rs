@@ -3,7 +3,7 @@
 //! frame) spend most of their time in `exp`, and libm's scalar `exp` does not vectorise.
 //!
 //! Method (Cody & Waite; as in Cephes and SLEEF): x = n ln 2 + r with n = round(x / ln 2) and
-//! |r| ≤ ln 2 / 2, ln 2 split in two parts so that r is exact; eᵣ by its Taylor polynomial to
+//! |r| ≤ ln 2 / 2, ln 2 split in two parts so that n·ln 2 adds no rounding to r; eᵣ by its Taylor polynomial to
 //! degree 13 (truncation ≤ 0.35¹⁴/14! < 2·10⁻¹⁷ relative), evaluated by Estrin's scheme; 2ⁿ
 //! built in the exponent bits.
 //! Measured against `f64::exp` over [−708, 709]: at most 1 ulp (`tests` below).

@@ -247,11 +247,18 @@ impl Standardizer {
         self.mean.len()
     }
 
+    /// Feature `d`'s value `v`, standardised: (v − mean) / std. Every standardised input
+    /// (a model's prediction, training's full batch and minibatches) goes through it.
+    #[inline]
+    pub fn standardise(&self, d: usize, v: f64) -> f64 {
+        (v - self.mean[d]) / self.std[d]
+    }
+
     /// Standardise `x` in place.
     #[inline]
     pub fn apply(&self, x: &mut [f64]) {
-        for ((v, m), s) in x.iter_mut().zip(&self.mean).zip(&self.std) {
-            *v = (*v - m) / s;
+        for (d, v) in x.iter_mut().enumerate().take(self.dim()) {
+            *v = self.standardise(d, *v);
         }
     }
 }

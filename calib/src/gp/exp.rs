@@ -76,14 +76,6 @@ pub fn exp(x: f64) -> f64 {
     }
 }
 
-/// xs[i] ← exp(xs[i]).
-#[inline]
-pub fn exp_in_place(xs: &mut [f64]) {
-    for x in xs.iter_mut() {
-        *x = exp(*x);
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -118,10 +110,5 @@ mod tests {
         assert!(exp(f64::NAN).is_nan());
         assert!(ulps(exp(1.0), std::f64::consts::E) <= 1);
         assert!(ulps(exp(-std::f64::consts::LN_2 * 10.0), 1.0 / 1024.0) <= 1);
-        let mut v = [-1.0, -2.0, 0.5];
-        exp_in_place(&mut v);
-        for (got, x) in v.iter().zip([-1.0f64, -2.0, 0.5]) {
-            assert!(ulps(*got, x.exp()) <= 2);
-        }
     }
 }

@@ -152,8 +152,10 @@ pub enum TrainError {
     Gp(#[from] GpError),
 }
 
-fn rows_mat(rows: &[Vec<f64>], s: &Standardizer) -> Mat<f64> {
-    Mat::from_fn(rows.len(), s.dim(), |i, d| (rows[i][d] - s.mean[d]) / s.std[d])
+/// The rows `idx` of `rows` (every row without `idx`), standardised, as an N × D matrix.
+fn rows_mat<R: AsRef<[f64]>>(rows: &[R], idx: Option<&[usize]>, s: &Standardizer) -> Mat<f64> {
+    let row = |r: usize| rows[idx.map_or(r, |idx| idx[r])].as_ref();
+    Mat::from_fn(idx.map_or(rows.len(), <[usize]>::len), s.dim(), |r, d| s.standardise(d, row(r)[d]))
 }
 
 fn initial_gp(x: &[Vec<f64>], m: usize, kind: KernelKind, variance: f64, mean0: f64, rng: &mut ChaCha12Rng) -> Svgp {
@@ -175,12 +177,14 @@ fn initial_gp(x: &[Vec<f64>], m: usize, kind: KernelKind, variance: f64, mean0: 
 /// rows evenly spaced through the data. 2¹⁷, above every training set in results/.
 pub const INIT_ROWS: usize = 1 << 17;
 
-fn check_rows(rows: &[Vec<f64>], what: &'static str) -> Result<usize, TrainError> {
-    let d = rows.first().map_or(0, Vec::len);
+fn check_rows<R: AsRef<[f64]>>(rows: &[R], what: &'static str) -> Result<usize, TrainError> {
+    let d = rows.first().map_or(0, |r| r.as_ref().len());
     if d == 0 {
         return Err(TrainError::EmptyFeatures { what });
     }
-    if let Some((k, r)) = rows.iter().enumerate().find(|(_, r)| r.len() != d || r.iter().any(|v| !v.is_finite())) {
+    if let Some((k, r)) =
+        rows.iter().map(AsRef::as_ref).enumerate().find(|(_, r)| r.len() != d || r.iter().any(|v| !v.is_finite()))
+    {
         return Err(TrainError::BadRow { what, index: k, got: r.len(), expected: d });
     }
     Ok(d)
@@ -202,7 +206,7 @@ struct Fit<'a> {
 }
 
 impl Fit<'_> {
-    fn new<'a>(cfg: &'a ModelConfig, inputs: &[Vec<f64>], targets: &[f64], nodes: usize) -> Fit<'a> {
+    fn new<'a, R: AsRef<[f64]>>(cfg: &'a ModelConfig, inputs: &[R], targets: &[f64], nodes: usize) -> Fit<'a> {
         let standardizer = Standardizer::fit(inputs);
         // The inducing points' k-means runs on at most INIT_ROWS evenly spaced rows, so that
         // the initialisation's memory does not grow with N (every row below the cap).
@@ -210,7 +214,7 @@ impl Fit<'_> {
         let picked = n.min(INIT_ROWS);
         let standardised: Vec<Vec<f64>> = (0..picked)
             .map(|k| {
-                let mut v = inputs[k * n / picked.max(1)].clone();
+                let mut v = inputs[k * n / picked.max(1)].as_ref().to_vec();
                 standardizer.apply(&mut v);
                 v
             })
@@ -370,7 +374,7 @@ pub fn train_toa(cfg: &ModelConfig, set: &ToaSet, progress: impl FnMut(Progress)
     // Full batch: the standardised N × D inputs, once. Minibatches: each batch's rows
     // standardised from the caller's rows as it is drawn (the same values), so that the
     // training holds no copy of the inputs and nothing N × M.
-    let x = if batches.size.is_none() { rows_mat(&set.features, &fit.standardizer) } else { Mat::zeros(0, 0) };
+    let x = if batches.size.is_none() { rows_mat(&set.features, None, &fit.standardizer) } else { Mat::zeros(0, 0) };
     let standardizer = fit.standardizer.clone();
     let mut ws = BoundWorkspace::default();
     fit.run(
@@ -379,8 +383,7 @@ pub fn train_toa(cfg: &ModelConfig, set: &ToaSet, progress: impl FnMut(Progress)
                 return model.toa_bound_with(o, &ToaData { x: x.as_ref(), w: &w, node: &set.node }, 1.0, &mut ws);
             };
             let weight = n as f64 / idx.len() as f64;
-            let s = &standardizer;
-            let xb = Mat::from_fn(idx.len(), s.dim(), |r, d| (set.features[idx[r]][d] - s.mean[d]) / s.std[d]);
+            let xb = rows_mat(&set.features, Some(idx), &standardizer);
             let wb: Vec<f64> = idx.iter().map(|&k| w[k]).collect();
             let nb: Vec<usize> = idx.iter().map(|&k| set.node[k]).collect();
             model.toa_bound_with(o, &ToaData { x: xb.as_ref(), w: &wb, node: &nb }, weight, &mut ws)
@@ -405,9 +408,9 @@ pub fn train_pairwise(
     if let Some(k) = (0..n).find(|&k| s[k].i >= set.nodes || s[k].j >= set.nodes || s[k].i == s[k].j) {
         return Err(TrainError::BadPair { index: k, i: s[k].i, j: s[k].j, nodes: set.nodes });
     }
-    // The bound works on columns.
-    let features_a: Vec<Vec<f64>> = s.iter().map(|p| p.features_a.clone()).collect();
-    let features_c: Vec<Vec<f64>> = s.iter().map(|p| p.features_c.clone()).collect();
+    // The bound works on columns; the rows stay the caller's (views, no copy).
+    let features_a: Vec<&[f64]> = s.iter().map(|p| p.features_a.as_slice()).collect();
+    let features_c: Vec<&[f64]> = s.iter().map(|p| p.features_c.as_slice()).collect();
     let (ii, jj): (Vec<usize>, Vec<usize>) = s.iter().map(|p| (p.i, p.j)).unzip();
     let da = check_rows(&features_a, "features_a")?;
     let dc = check_rows(&features_c, "features_c")?;
@@ -415,14 +418,17 @@ pub fn train_pairwise(
         return Err(TrainError::FeatureCounts { a: da, c: dc });
     }
     let eps: Vec<f64> = s.iter().map(|p| p.tof_error_s / cfg.unit_s).collect();
-    let all: Vec<Vec<f64>> = features_a.iter().chain(&features_c).cloned().collect();
+    let all: Vec<&[f64]> = features_a.iter().chain(&features_c).copied().collect();
     // ε carries half of each ToA error: scale the target spread accordingly for the priors.
     let doubled: Vec<f64> = eps.iter().map(|e| 2.0 * e).collect();
     let fit = Fit::new(cfg, &all, &doubled, set.nodes);
-    let xa = rows_mat(&features_a, &fit.standardizer);
-    let xc = rows_mat(&features_c, &fit.standardizer);
-    let mut ws = BoundWorkspace::default();
     let mut batches = Batches::new(n, cfg.batch_size, cfg.seed);
+    // As in train_toa: the full batch standardised once, minibatches as they are drawn.
+    let standardizer = fit.standardizer.clone();
+    let full = batches.size.is_none();
+    let xa = if full { rows_mat(&features_a, None, &standardizer) } else { Mat::zeros(0, 0) };
+    let xc = if full { rows_mat(&features_c, None, &standardizer) } else { Mat::zeros(0, 0) };
+    let mut ws = BoundWorkspace::default();
     fit.run(
         move |model, o, it| {
             let Some(idx) = batches.indices(it) else {
@@ -430,8 +436,8 @@ pub fn train_pairwise(
                 return model.pair_bound_with(o, &data, 1.0, &mut ws);
             };
             let weight = n as f64 / idx.len() as f64;
-            let pick = |m: &Mat<f64>| Mat::from_fn(idx.len(), m.ncols(), |r, d| m[(idx[r], d)]);
-            let (xab, xcb) = (pick(&xa), pick(&xc));
+            let xab = rows_mat(&features_a, Some(idx), &standardizer);
+            let xcb = rows_mat(&features_c, Some(idx), &standardizer);
             let eb: Vec<f64> = idx.iter().map(|&k| eps[k]).collect();
             let ib: Vec<usize> = idx.iter().map(|&k| ii[k]).collect();
             let jb: Vec<usize> = idx.iter().map(|&k| jj[k]).collect();
@@ -649,5 +655,76 @@ mod warm_start {
         let rmse = (sq / probe.len() as f64).sqrt();
         println!("warm start: ΔT RMSE {:.4} ns over the level range", rmse);
         assert!(rmse < 0.02, "{rmse} ns");
+    }
+}
+
+#[cfg(test)]
+mod large_sets {
+    use super::*;
+
+    /// A minibatch's rows, standardised as they are drawn, are the full batch's standardised
+    /// rows at the batch's indices, bit for bit; and each epoch visits every row once.
+    #[test]
+    fn streamed_minibatches_are_the_full_batch_rows() {
+        let rows: Vec<Vec<f64>> =
+            (0..1000).map(|k| vec![-90.0 + (k as f64 * 0.37).sin() * 9.0, 20.0 + (k as f64 * 0.011).cos()]).collect();
+        let s = Standardizer::fit(&rows);
+        let full = rows_mat(&rows, None, &s);
+        // Standardised by hand, independently of rows_mat.
+        for (k, r) in rows.iter().enumerate() {
+            for d in 0..2 {
+                assert_eq!(full[(k, d)].to_bits(), ((r[d] - s.mean[d]) / s.std[d]).to_bits());
+            }
+        }
+        let mut batches = Batches::new(rows.len(), Some(300), 7);
+        // 1000 rows in batches of 300: 4 steps an epoch; three epochs.
+        for epoch in 0..3 {
+            let mut seen = vec![0; rows.len()];
+            for step in 0..4 {
+                let idx = batches.indices(epoch * 4 + step).unwrap().to_vec();
+                let xb = rows_mat(&rows, Some(&idx), &s);
+                assert_eq!(xb.nrows(), idx.len());
+                for (r, &k) in idx.iter().enumerate() {
+                    seen[k] += 1;
+                    for d in 0..2 {
+                        assert_eq!(xb[(r, d)].to_bits(), full[(k, d)].to_bits(), "row {k} feature {d}");
+                    }
+                }
+            }
+            assert!(seen.iter().all(|&c| c == 1), "epoch {epoch} visits each row once");
+        }
+        assert!(Batches::new(1000, Some(1000), 7).indices(0).is_none(), "a batch of every row is the full batch");
+    }
+
+    /// Beyond INIT_ROWS the inducing points come from rows spread through the whole set: data
+    /// sorted into two clusters, the second starting after the cap, gets inducing points in
+    /// both, and a K_mm that factorises.
+    #[test]
+    fn the_inducing_init_reaches_rows_past_the_cap() {
+        let n = 2 * INIT_ROWS + 10;
+        let rows: Vec<Vec<f64>> = (0..n)
+            .map(|k| {
+                let jitter = ((k * 7919) % 1000) as f64 * 1e-3;
+                if k < INIT_ROWS + 5 { vec![-90.0 + jitter, 10.0] } else { vec![-60.0 + jitter, 40.0] }
+            })
+            .collect();
+        let targets = vec![0.0; n];
+        let cfg = ModelConfig { inducing_b: 8, inducing_g: 4, ..ModelConfig::default() };
+        let fit = Fit::new(&cfg, &rows, &targets, 1);
+        let centre = |c: &[f64]| {
+            let mut v = c.to_vec();
+            fit.standardizer.apply(&mut v);
+            v
+        };
+        for gp in [&fit.gp.b, &fit.gp.g] {
+            for c in [centre(&[-89.5, 10.0]), centre(&[-59.5, 40.0])] {
+                let nearest = (0..gp.z.nrows())
+                    .map(|i| (0..2).map(|d| (gp.z[(i, d)] - c[d]).powi(2)).sum::<f64>().sqrt())
+                    .fold(f64::INFINITY, f64::min);
+                // The clusters are 2 standardised units apart and 0.07 wide.
+                assert!(nearest < 0.1, "no inducing point near the cluster at {c:?}: nearest {nearest}");
+            }
+            assert!(gp.cholesky().is_ok());
+        }
     }
 }

@@ -112,8 +112,10 @@ impl Precomputed {
     }
 
     /// The predictive variance σ² = σ²_k + kᵀBk given k (zero past M, to M rounded up to 4).
+    /// Each row's sum runs in the same order whatever the vector width (four chains over the
+    /// columns mod 4, no fused multiply-add), so the bits do not depend on it.
     #[inline(always)]
-    fn variance(&self, k: &[f64]) -> f64 {
+    fn variance<S: pulp::Simd>(&self, simd: S, k: &[f64]) -> f64 {
         let m4 = self.m.next_multiple_of(4);
         let mut quad = 0.0;
         let mut start = 0;
@@ -122,14 +124,28 @@ impl Precomputed {
             let panel = &self.b[start..start + 4 * len];
             start += 4 * len;
             // acc[c][r]: row 4p + r's sum over the columns ≡ c (mod 4), four chains.
-            let mut acc = [[0.0; 4]; 4];
-            for (cols, kv) in panel.chunks_exact(16).zip(k[c0..m4].chunks_exact(4)) {
-                for (c, a) in acc.iter_mut().enumerate() {
-                    for r in 0..4 {
-                        a[r] += cols[4 * c + r] * kv[c];
+            let acc: [[f64; 4]; 4] = if S::F64_LANES == 4 {
+                // One vector per column: the panel's four rows.
+                let (cols, _) = S::as_simd_f64s(panel);
+                let z = simd.splat_f64s(0.0);
+                let mut a = [z; 4];
+                for (cols, kv) in cols.chunks_exact(4).zip(k[c0..m4].chunks_exact(4)) {
+                    for c in 0..4 {
+                        a[c] = simd.add_f64s(a[c], simd.mul_f64s(cols[c], simd.splat_f64s(kv[c])));
                     }
                 }
-            }
+                a.map(pulp::bytemuck::cast::<S::f64s, [f64; 4]>)
+            } else {
+                let mut a = [[0.0; 4]; 4];
+                for (cols, kv) in panel.chunks_exact(16).zip(k[c0..m4].chunks_exact(4)) {
+                    for (c, a) in a.iter_mut().enumerate() {
+                        for r in 0..4 {
+                            a[r] += cols[4 * c + r] * kv[c];
+                        }
+                    }
+                }
+                a
+            };
             for r in 0..4 {
                 quad += k[c0 + r] * ((acc[0][r] + acc[2][r]) + (acc[1][r] + acc[3][r]));
             }
@@ -282,16 +298,16 @@ impl Moments<'_> {
     /// The moments with stack scratch of `N` ≥ M entries: sized to the model, so that a small
     /// model does not clear the largest buffer on every call.
     #[inline(always)]
-    fn run<const N: usize>(&self) -> [f64; 4] {
+    fn run<const N: usize, S: pulp::Simd>(&self, simd: S) -> [f64; 4] {
         let mut k = [0.0; N];
         let (b, g) = (&self.cal.b, &self.cal.g);
         let mb = b.mean(b.kernel_column(self.xb, &mut k));
         match self.xg {
             None => [mb, 0.0, 0.0, 0.0],
             Some(xg) => {
-                let vb = b.variance(&k);
+                let vb = b.variance(simd, &k);
                 let mg = g.mean(g.kernel_column(xg, &mut k));
-                [mb, vb, mg, g.variance(&k)]
+                [mb, vb, mg, g.variance(simd, &k)]
             }
         }
     }
@@ -301,12 +317,12 @@ impl pulp::WithSimd for Moments<'_> {
     type Output = [f64; 4];
 
     #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _: S) -> [f64; 4] {
+    fn with_simd<S: pulp::Simd>(self, simd: S) -> [f64; 4] {
         match self.cal.b.m.max(self.cal.g.m) {
-            0..=64 => self.run::<64>(),
-            65..=128 => self.run::<128>(),
-            129..=256 => self.run::<256>(),
-            _ => self.run::<MAX_INDUCING>(),
+            0..=64 => self.run::<64, S>(simd),
+            65..=128 => self.run::<128, S>(simd),
+            129..=256 => self.run::<256, S>(simd),
+            _ => self.run::<MAX_INDUCING, S>(simd),
         }
     }
 }
@@ -395,6 +411,24 @@ pub(crate) mod tests {
             let full = cal.calibrate(stamp, &x).unwrap();
             assert_eq!(cal.calibrate_mean(stamp, &x).unwrap().to_bits(), full.timestamp_ticks.to_bits());
             assert_eq!(cal.zeta_mean_s(&x).unwrap().to_bits(), cal.zeta(&x).unwrap().mean_s.to_bits());
+        }
+    }
+
+    /// The moments' bits do not depend on the vector width: what `pulp` dispatches to here
+    /// (AVX2 on x86-64 with it, NEON on aarch64) against one lane at a time.
+    #[test]
+    fn every_vector_width_gives_the_same_bits() {
+        let model = small_model();
+        let cal = OnNodeCalibrator::new(&model, 0.0).unwrap();
+        for k in 0..50 {
+            let x = [-96.0 + 0.7 * k as f64, 19.0 + 0.3 * k as f64];
+            let (mut xb, mut xg) = ([0.0; MAX_FEATURES], [0.0; MAX_FEATURES]);
+            let d = cal.scaled(&x, &cal.inv_ls_b, &mut xb).unwrap();
+            cal.scaled(&x, &cal.inv_ls_g, &mut xg).unwrap();
+            let moments = || Moments { cal: &cal, xb: &xb[..d], xg: Some(&xg[..d]) };
+            let wide = cal.arch.dispatch(moments());
+            let scalar = pulp::WithSimd::with_simd(moments(), pulp::Scalar::new());
+            assert_eq!(wide.map(f64::to_bits), scalar.map(f64::to_bits), "{x:?}");
         }
     }
 

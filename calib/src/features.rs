@@ -247,8 +247,9 @@ impl Standardizer {
         self.mean.len()
     }
 
-    /// Feature `d`'s value `v`, standardised: (v − mean) / std. Every standardised input
-    /// (a model's prediction, training's full batch and minibatches) goes through it.
+    /// Feature `d`'s value `v`, standardised: (v − mean) / std. A model's batch prediction
+    /// and training's full batch and minibatches all go through it; the on-node calibrator
+    /// folds 1/std into its lengthscales instead (within 1e-9 of the batch predictive, tested).
     #[inline]
     pub fn standardise(&self, d: usize, v: f64) -> f64 {
         (v - self.mean[d]) / self.std[d]

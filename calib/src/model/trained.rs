@@ -172,9 +172,7 @@ impl TrainedModel {
         if let Some(r) = rows.iter().find(|r| r.len() != self.dim()) {
             return Err(GpError::Dimension { expected: self.dim(), got: r.len() });
         }
-        Ok(Mat::from_fn(rows.len(), self.dim(), |i, d| {
-            (rows[i][d] - self.standardizer.mean[d]) / self.standardizer.std[d]
-        }))
+        Ok(Mat::from_fn(rows.len(), self.dim(), |i, d| self.standardizer.standardise(d, rows[i][d])))
     }
 
     /// ζ's moments at raw feature rows.

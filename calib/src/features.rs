@@ -97,6 +97,30 @@ pub fn frame_features(antennas: &[AntennaRegisters], prf: Prf, out: &mut [f64]) 
     Ok(())
 }
 
+/// ζ's input for the stamp of another antenna of the same reception: `features`
+/// (`per_antenna` values per antenna, in antenna order) rotated so that `antenna`'s sit where
+/// the reference antenna's do. ζ is trained on the reference antennas' stamps; this reads it
+/// for `antenna`'s, which is sound where a node's antennas are alike (one pattern, the layout
+/// symmetric under the rotation), as the paper's four antennas on a square are.
+///
+/// Returns `None` if `features` is not a whole number of antennas or either antenna is not
+/// one of them.
+pub fn stamping_antenna_first(
+    features: &[f64],
+    per_antenna: usize,
+    antenna: usize,
+    reference: usize,
+) -> Option<Vec<f64>> {
+    let antennas = features.len().checked_div(per_antenna)?;
+    if features.len() != antennas * per_antenna || antenna >= antennas || reference >= antennas {
+        return None;
+    }
+    let shift = (antenna + antennas - reference) % antennas;
+    let mut out = features.to_vec();
+    out.rotate_left(shift * per_antenna);
+    Some(out)
+}
+
 /// What the richer feature sets read from one antenna's reception beyond
 /// [`AntennaRegisters`].
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -291,12 +291,7 @@ pub(super) fn fit(
     if cfg.loss != Loss::Squared {
         for _ in 0..cfg.robust_iterations {
             let u = normalised(t, &x, nodes, dim);
-            // A robust scale, never below the model's own σ: with few degrees of freedom the
-            // fit shrinks the residuals and their spread alone would under-state it.
-            let mut abs: Vec<f64> = (0..t.len()).filter(|&k| base[k] > 0.0).map(|k| u[k].abs()).collect();
-            abs.sort_by(f64::total_cmp);
-            let scale = (1.4826 * crate::metrics::quantile_sorted(&abs, 0.5)).max(1.0);
-            let next: Vec<f64> = (0..t.len()).map(|k| base[k] * robust_weight(cfg, u[k] / scale)).collect();
+            let next = reweight(cfg, &u, &base);
             let change = next.iter().zip(&weights).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
             weights = next;
             summary = minimise(&mut x, &free, &lm, |x, jac| residuals(t, &weights, prior, x, nodes, dim, jac));
@@ -317,6 +312,17 @@ pub(super) fn fit(
         nlos_pairs: if screen { flagged } else { 0 },
         nlos_kept: if screen { 0 } else { flagged },
     }
+}
+
+/// The IRLS weights of normalised residuals `u`: `base` (0 leaves a row out) × the loss's
+/// weight at u over a robust scale of the rows in use. The scale is never below 1, the model's
+/// own σ: with few degrees of freedom the fit shrinks the residuals and their spread alone
+/// would under-state it.
+pub(super) fn reweight(cfg: &ColdStartConfig, u: &[f64], base: &[f64]) -> Vec<f64> {
+    let mut abs: Vec<f64> = (0..u.len()).filter(|&k| base[k] > 0.0).map(|k| u[k].abs()).collect();
+    abs.sort_by(f64::total_cmp);
+    let scale = (1.4826 * crate::metrics::quantile_sorted(&abs, 0.5)).max(1.0);
+    (0..u.len()).map(|k| base[k] * robust_weight(cfg, u[k] / scale)).collect()
 }
 
 /// IRLS weight ψ(u)/u of the loss at a scaled residual u.

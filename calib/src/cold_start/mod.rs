@@ -19,11 +19,13 @@
 //! Internally everything is in metres (times × c); Levenberg–Marquardt from a classical-MDS
 //! start with o = 0.
 
+mod antennas;
 mod fit;
 mod mds;
 mod online;
 mod review;
 
+pub use antennas::{AntennaColdStart, AntennaDifference, AntennaLayout, cold_start_antennas};
 pub use mds::classical_mds;
 pub use online::OnlineColdStart;
 pub use review::{Concern, ReviewConfig, review};
@@ -252,6 +254,32 @@ pub enum ColdStartError {
         nodes: usize,
         /// Dimension.
         dim: usize,
+    },
+    /// The all-antenna fit was asked for in another dimension than 2-D.
+    #[error("the all-antenna cold start is planar (headings are yaws): set dim = \"two\", not {0:?}")]
+    AntennasPlanar(Dimension),
+    /// The antenna layout cannot be used.
+    #[error("antenna layout: {0}")]
+    AntennaLayout(String),
+    /// An antenna difference is malformed.
+    #[error("antenna difference {index}: {message}")]
+    AntennaDifference {
+        /// Its index in the input.
+        index: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// A node's antenna heard too few senders to fix its heading and offset.
+    #[error(
+        "node {node}'s antenna {antenna} has stamp differences from {senders} sender(s); its heading and offset need at least 2"
+    )]
+    AntennaUnobserved {
+        /// The node.
+        node: usize,
+        /// Its antenna.
+        antenna: usize,
+        /// Distinct senders heard on it.
+        senders: usize,
     },
     /// ζ could not be evaluated.
     #[error(transparent)]

@@ -79,7 +79,7 @@ fn mds_reproduces_the_distances_of_a_known_layout() {
 }
 
 /// A converged ζ with a bias of ±6 cm over the levels and 3 mm of ToA noise.
-fn true_zeta() -> TrainedModel {
+pub(super) fn true_zeta() -> TrainedModel {
     use crate::model::{AdamConfig, ModelConfig, ToaSet, train_toa};
     let mut rng = rand_chacha::ChaCha12Rng::seed_from_u64(4);
     let features: Vec<Vec<f64>> =

@@ -47,7 +47,8 @@ fn experiment_keys_are_checked() {
 /// Cold start (scenarios/paper/cold-start.toml) at reduced size: the warm start at 150
 /// periods per rectangle, 200 test periods per topology, the default seed and three others.
 /// Bounds: the paper's orderings, ranging and localization catoa < shalaby2023 < raw (11.3 <
-/// 16.7 < 24.7 cm ranging, 9.6 < 11.5 < 16.8 cm localization). catoa/oracle is a result, not
+/// 16.7 < 24.7 cm ranging, 9.6 < 11.5 < 16.8 cm localization), and in ranging the all-antenna
+/// cold start below shalaby2023 as well. catoa/oracle is a result, not
 /// a property of the code (1.8–2.2 here: new links' own biases and the hull-corner nodes'
 /// weakly determined o, results/README.md), so it is printed, not asserted.
 #[test]
@@ -61,8 +62,9 @@ fn cold_start_orderings_hold_for_four_seeds() {
         let rmse = |n: &str| res.methods.iter().find(|m| m.name == n).map(|m| m.stats.rmse).unwrap();
         let loc = |n: &str| res.localization.iter().find(|m| m.0 == n).map(|m| m.1).unwrap();
         let (raw, shalaby, catoa, oracle) = (rmse("raw"), rmse("shalaby2023"), rmse("catoa"), rmse("oracle"));
+        let antennas = rmse("catoa-antennas");
         println!(
-            "seed {seed}: ranging raw {raw:.4} shalaby2023 {shalaby:.4} catoa {catoa:.4} catoa-eq9 {:.4} catoa-online {:.4} oracle {oracle:.4} (catoa/oracle {:.2}); localization raw {:.4} shalaby2023 {:.4} catoa {:.4}",
+            "seed {seed}: ranging raw {raw:.4} shalaby2023 {shalaby:.4} catoa {catoa:.4} catoa-eq9 {:.4} catoa-online {:.4} catoa-antennas {antennas:.4} oracle {oracle:.4} (catoa/oracle {:.2}); localization raw {:.4} shalaby2023 {:.4} catoa {:.4}",
             rmse("catoa-eq9"),
             rmse("catoa-online"),
             catoa / oracle,
@@ -71,6 +73,7 @@ fn cold_start_orderings_hold_for_four_seeds() {
             loc("catoa")
         );
         assert!(catoa < shalaby && shalaby < raw, "seed {seed}: ranging {catoa} / {shalaby} / {raw}");
+        assert!(antennas < shalaby, "seed {seed}: catoa-antennas {antennas} vs shalaby2023 {shalaby}");
         assert!(loc("catoa") < loc("shalaby2023") && loc("shalaby2023") < loc("raw"), "seed {seed}: localization");
     }
 }
@@ -118,6 +121,12 @@ fn cold_start_settings_are_validated_by_name() {
     assert!(m.contains("experiment.cold_start") && m.contains("cold-start experiments only"), "{m}");
     let m = err("scenarios/paper/warm-start.toml", &["experiment.methods=[\"catoa-online\"]"]);
     assert!(m.contains("experiment.methods[0]") && m.contains("cold-start experiments only"), "{m}");
+    let m = err("scenarios/paper/warm-start.toml", &["experiment.methods=[\"raw\", \"catoa-antennas\"]"]);
+    assert!(m.contains("experiment.methods[1]") && m.contains("cold-start experiments only"), "{m}");
+    let m = err(cold, &["nodes.antennas_m=[[0.0, 0.0, 0.0]]"]);
+    assert!(m.contains("experiment.methods[5]") && m.contains("2 or more antennas"), "{m}");
+    let m = err(cold, &["experiment.cold_start.dim=\"auto\""]);
+    assert!(m.contains("experiment.cold_start.dim") && m.contains("2-D"), "{m}");
     // Each key left out keeps its default.
     let text = std::fs::read_to_string(crate::common::scenario_path(cold)).unwrap();
     let s = crate::common::parse_str(&text, &["experiment.cold_start.offset_prior_scale=0.0"]).unwrap();

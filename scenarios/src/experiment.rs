@@ -232,7 +232,7 @@ pub fn run_experiment(
                 r
             }
             // Validation refuses these: real-data cross-validation only, and cold starts only.
-            Method::Constant | Method::CatoaEq9 | Method::CatoaOnline => continue,
+            Method::Constant | Method::CatoaEq9 | Method::CatoaOnline | Method::CatoaAntennas => continue,
         };
         methods.push(result);
     }
@@ -494,7 +494,17 @@ fn cold_start_once(
         if twr {
             one.protocol = crate::schema::ProtocolSpec { rate_hz: s.protocol.rate_hz, ..Default::default() };
         }
-        let out = run_scenario(&one, RunOptions::default())?;
+        // The all-antenna cold start reads every antenna's stamps of the training periods.
+        let mut antennas = e.methods.contains(&Method::CatoaAntennas).then(|| {
+            crate::observe::antennas::AntennaDifferences::new(nodes, s.nodes.reference_antenna, build::prf(s))
+        });
+        let out = run_scenario(
+            &one,
+            RunOptions {
+                observer: antennas.as_mut().map(|a| a as &mut dyn sim_core::Observer<crate::observe::Diag>),
+                ..RunOptions::default()
+            },
+        )?;
         // Ranges are between reference antennas: those are the positions localization finds
         // (a node's heading turns its antenna about the body origin).
         let truth: Vec<Vec<f64>> = (0..nodes)
@@ -550,6 +560,27 @@ fn cold_start_once(
                         false => estimate(model, nodes, &cold, &ColdStartConfig::eq9())?.offsets_s,
                     };
                     methods.push(Scored::Fixed(Box::new(Named(Method::CatoaEq9, catoa(o)))));
+                }
+                Method::CatoaAntennas => {
+                    let o = match (cold.is_empty(), &antennas) {
+                        (false, Some(a)) => {
+                            let differences: Vec<_> = a
+                                .differences
+                                .iter()
+                                .filter(|(p, _)| *p < end && *p + count >= end)
+                                .map(|(_, d)| d.clone())
+                                .collect();
+                            let layout = calib::cold_start::AntennaLayout {
+                                antennas_m: s.nodes.antennas_m.iter().map(|a| [a[0], a[1]]).collect(),
+                                reference: s.nodes.reference_antenna,
+                            };
+                            calib::cold_start::cold_start_antennas(model, nodes, &cold, &differences, &layout, &robust)?
+                                .fit
+                                .offsets_s
+                        }
+                        _ => vec![0.0; nodes],
+                    };
+                    methods.push(Scored::Fixed(Box::new(Named(Method::CatoaAntennas, catoa(o)))));
                 }
                 Method::CatoaOnline if cold.is_empty() => {
                     methods.push(Scored::Fixed(Box::new(Named(Method::CatoaOnline, catoa(vec![0.0; nodes])))))

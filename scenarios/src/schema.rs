@@ -208,7 +208,7 @@ impl Default for ModelSpec {
 pub use calib::baselines::Method;
 
 /// The calibration methods an experiment can run.
-pub const METHODS: [Method; 7] = [
+pub const METHODS: [Method; 8] = [
     Method::Raw,
     Method::Shalaby2023,
     Method::PerPair,
@@ -216,6 +216,7 @@ pub const METHODS: [Method; 7] = [
     Method::Oracle,
     Method::CatoaEq9,
     Method::CatoaOnline,
+    Method::CatoaAntennas,
 ];
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

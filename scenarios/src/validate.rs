@@ -465,7 +465,9 @@ fn validate_tracking(s: &Scenario, e: &crate::schema::ExperimentSpec) -> Result<
             return fail("experiment.tracker.huber_k", "must be positive (inf: the plain EKF)");
         }
     }
-    if let Some(k) = e.methods.iter().position(|m| matches!(m, Method::CatoaOnline | Method::PerPair)) {
+    if let Some(k) =
+        e.methods.iter().position(|m| matches!(m, Method::CatoaOnline | Method::PerPair | Method::CatoaAntennas))
+    {
         return fail(format!("experiment.methods[{k}]"), format!("{} is not offered for tracking", e.methods[k]));
     }
     if matches!(s.nodes.placement, crate::schema::PlacementSpec::Topologies { .. }) {
@@ -506,9 +508,22 @@ fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
         if let Some(c) = &e.cold_start {
             validate_cold_start(c)?;
         }
+        if let Some(k) = e.methods.iter().position(|m| *m == Method::CatoaAntennas) {
+            if s.nodes.antennas_m.len() < 2 {
+                return fail(format!("experiment.methods[{k}]"), "catoa-antennas needs nodes with 2 or more antennas");
+            }
+            if e.cold_start.as_ref().is_some_and(|c| c.dim != calib::cold_start::Dimension::Two) {
+                return fail(
+                    "experiment.cold_start.dim",
+                    "catoa-antennas fits in 2-D (headings are yaws): set \"two\"",
+                );
+            }
+        }
     } else if e.cold_start.is_some() {
         return fail("experiment.cold_start", "applies to cold-start experiments only");
-    } else if let Some(k) = e.methods.iter().position(|m| matches!(m, Method::CatoaEq9 | Method::CatoaOnline)) {
+    } else if let Some(k) =
+        e.methods.iter().position(|m| matches!(m, Method::CatoaEq9 | Method::CatoaOnline | Method::CatoaAntennas))
+    {
         return fail(
             format!("experiment.methods[{k}]"),
             format!("{} estimates new nodes' o: cold-start experiments only", e.methods[k]),

@@ -42,6 +42,10 @@ pub enum Method {
     /// before it, training periods included (cold starts).
     #[serde(rename = "catoa-online")]
     CatoaOnline,
+    /// catoa with the new nodes' o from the all-antenna cold start: the pair ranges and every
+    /// antenna's stamps against the reference antenna's (cold starts).
+    #[serde(rename = "catoa-antennas")]
+    CatoaAntennas,
 }
 
 impl Method {
@@ -56,6 +60,7 @@ impl Method {
             Method::Oracle => "oracle",
             Method::CatoaEq9 => "catoa-eq9",
             Method::CatoaOnline => "catoa-online",
+            Method::CatoaAntennas => "catoa-antennas",
         }
     }
 }

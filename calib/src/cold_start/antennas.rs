@@ -15,28 +15,14 @@
 //! differences carry Δ only, not the reference antenna's o: they help o through the positions.
 
 use super::fit::{self, PairTable, Prior};
-use super::{ColdMeasurement, ColdStartConfig, ColdStartError, ColdStartResult, Dimension, Loss, SPEED_OF_LIGHT_MPS};
+use super::{
+    AntennaDifference, ColdMeasurement, ColdStartConfig, ColdStartError, ColdStartResult, Dimension, Loss,
+    SPEED_OF_LIGHT_MPS,
+};
 use crate::gp::linalg::{product, symmetric_eigen};
 use crate::lm::{LmConfig, minimise};
 use crate::model::TrainedModel;
 use faer::Mat;
-
-/// One frame as node `rx` stamped it on antenna `antenna`, against its reference antenna.
-#[derive(Clone, Debug, PartialEq)]
-pub struct AntennaDifference {
-    /// The node that heard the frame.
-    pub rx: usize,
-    /// The node that sent it, from its reference antenna.
-    pub tx: usize,
-    /// The receiving antenna (not the reference).
-    pub antenna: usize,
-    /// The stamp on `antenna` minus the reference antenna's stamp of the same frame, s.
-    pub stamp_difference_s: f64,
-    /// ζ's input for the stamp on `antenna` ([`crate::features::stamping_antenna_first`]).
-    pub features_antenna: Vec<f64>,
-    /// ζ's input for the reference antenna's stamp (the pair measurement's features).
-    pub features_reference: Vec<f64>,
-}
 
 /// Where the antennas sit on every node's body (the same on all nodes).
 #[derive(Clone, Debug, PartialEq)]

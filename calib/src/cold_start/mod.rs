@@ -20,12 +20,14 @@
 //! start with o = 0.
 
 mod antennas;
+mod differences;
 mod fit;
 mod mds;
 mod online;
 mod review;
 
-pub use antennas::{AntennaColdStart, AntennaDifference, AntennaLayout, cold_start_antennas};
+pub use antennas::{AntennaColdStart, AntennaLayout, cold_start_antennas};
+pub use differences::{AntennaDifference, AntennaStamp, reception_differences, stamp_difference_ticks};
 pub use mds::classical_mds;
 pub use online::OnlineColdStart;
 pub use review::{Concern, ReviewConfig, review};

@@ -242,7 +242,9 @@ pub fn grouped_cv(
                 // Not in METHODS: one link has no per-pair test data of its own, and the oracle
                 // needs the simulator's truth.
                 // Neither are the cold-start variants of catoa (no new nodes here).
-                Method::PerPair | Method::Oracle | Method::CatoaEq9 | Method::CatoaOnline => continue,
+                Method::PerPair | Method::Oracle | Method::CatoaEq9 | Method::CatoaOnline | Method::CatoaAntennas => {
+                    continue;
+                }
                 Method::Catoa => {
                     progress(&format!("fold {}/{folds}: training catoa", fold + 1));
                     Box::new(SingleLinkCatoa::fit(model, &train_m).map_err(|source| CvError::Train { fold, source })?)

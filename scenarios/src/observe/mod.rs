@@ -1,6 +1,7 @@
 //! Observers of a simulation run: ranging estimators fed by what the run reports, and the
 //! trace writer.
 
+pub mod antennas;
 pub mod calibrated;
 pub mod central;
 pub mod distributed;

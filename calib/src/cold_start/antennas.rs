@@ -496,8 +496,13 @@ fn solve(p: &Problem, mut x: Vec<f64>, pair_base: &[f64], diff_base: &[f64], cfg
         let np = p.pairs.len();
         for _ in 0..cfg.robust_iterations {
             let u = p.residuals(&x, &vec![1.0; np], &vec![1.0; diff_base.len()], None);
-            let next_p = fit::reweight(cfg, &u[..np], pair_base);
-            let next_d = fit::reweight(cfg, &u[np..np + diff_base.len()], diff_base);
+            let (up, ud) = (&u[..np], &u[np..np + diff_base.len()]);
+            // Each kind's σ is the larger of its model's and what its own residuals show: where
+            // the antennas' patterns add a bearing-dependent delay the differences' σ does not
+            // know, their robust scale grows and their weight falls by its square.
+            let (sp, sd) = (fit::robust_scale(up, pair_base), fit::robust_scale(ud, diff_base));
+            let next_p: Vec<f64> = fit::reweight(cfg, up, pair_base).iter().map(|w| w / (sp * sp)).collect();
+            let next_d: Vec<f64> = fit::reweight(cfg, ud, diff_base).iter().map(|w| w / (sd * sd)).collect();
             let change =
                 next_p.iter().chain(&next_d).zip(pw.iter().chain(&dw)).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
             (pw, dw) = (next_p, next_d);

@@ -319,10 +319,15 @@ pub(super) fn fit(
 /// own σ: with few degrees of freedom the fit shrinks the residuals and their spread alone
 /// would under-state it.
 pub(super) fn reweight(cfg: &ColdStartConfig, u: &[f64], base: &[f64]) -> Vec<f64> {
+    let scale = robust_scale(u, base);
+    (0..u.len()).map(|k| base[k] * robust_weight(cfg, u[k] / scale)).collect()
+}
+
+/// 1.4826 × the median |u| of the rows in use (`base` > 0), never below 1.
+pub(super) fn robust_scale(u: &[f64], base: &[f64]) -> f64 {
     let mut abs: Vec<f64> = (0..u.len()).filter(|&k| base[k] > 0.0).map(|k| u[k].abs()).collect();
     abs.sort_by(f64::total_cmp);
-    let scale = (1.4826 * crate::metrics::quantile_sorted(&abs, 0.5)).max(1.0);
-    (0..u.len()).map(|k| base[k] * robust_weight(cfg, u[k] / scale)).collect()
+    (1.4826 * crate::metrics::quantile_sorted(&abs, 0.5)).max(1.0)
 }
 
 /// IRLS weight ψ(u)/u of the loss at a scaled residual u.

@@ -39,12 +39,14 @@ fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
 }
 
 /// `periods` of SM-NR pair ToFs and antenna differences from `t`, ζ the model that generated
-/// them, with `noise_m` of noise on every stamp (0: noiseless).
+/// them, with `noise_m` of noise on every reference-antenna stamp and `other_noise_m` on the
+/// others (0: noiseless).
 fn scene(
     model: &TrainedModel,
     t: &Truth,
     periods: usize,
     noise_m: f64,
+    other_noise_m: f64,
     seed: u64,
 ) -> (Vec<ColdMeasurement>, Vec<AntennaDifference>) {
     let layout = square();
@@ -56,7 +58,8 @@ fn scene(
         let d = dist(antenna_at(t, &layout, rx, a), t.pos[tx]);
         let f = vec![-60.0 - 20.0 * d.log10() + rng.random_range(-1.0..1.0), 35.0 + rng.random_range(-2.0..2.0)];
         let z = model.predict(std::slice::from_ref(&f)).unwrap()[0];
-        let noise: f64 = noise_m * Distribution::<f64>::sample(&StandardNormal, rng);
+        let sd = if a == layout.reference { noise_m } else { other_noise_m };
+        let noise: f64 = sd * Distribution::<f64>::sample(&StandardNormal, rng);
         (f, d / c + z.mean_s + t.o[rx][a] + noise / c)
     };
     let (mut pairs, mut diffs) = (Vec::new(), Vec::new());
@@ -113,7 +116,7 @@ fn exact_cfg() -> ColdStartConfig {
 fn noiseless_differences_give_back_every_antenna_and_heading() {
     let model = true_zeta();
     let t = truth(3);
-    let (pairs, diffs) = scene(&model, &t, 2, 0.0, 5);
+    let (pairs, diffs) = scene(&model, &t, 2, 0.0, 0.0, 5);
     let r = cold_start_antennas(&model, 8, &pairs, &diffs, &square(), &exact_cfg()).unwrap();
     let c = SPEED_OF_LIGHT_MPS;
     for n in 0..8 {
@@ -145,7 +148,7 @@ fn noiseless_differences_give_back_every_antenna_and_heading() {
 fn joint_jacobian_matches_finite_differences() {
     let model = true_zeta();
     let t = truth(7);
-    let (pairs, diffs) = scene(&model, &t, 1, 0.02, 9);
+    let (pairs, diffs) = scene(&model, &t, 1, 0.02, 0.02, 9);
     let cfg = ColdStartConfig::default();
     let per = fit::prepare(&model, 8, &pairs).unwrap();
     let table = PairTable::new(&per, &pairs, &cfg);
@@ -184,7 +187,7 @@ fn joint_jacobian_matches_finite_differences() {
 fn noisy_errors_are_within_their_standard_errors() {
     let model = true_zeta();
     let t = truth(13);
-    let (pairs, diffs) = scene(&model, &t, 10, 0.02, 17);
+    let (pairs, diffs) = scene(&model, &t, 10, 0.02, 0.02, 17);
     let r = cold_start_antennas(&model, 8, &pairs, &diffs, &square(), &exact_cfg()).unwrap();
     let std = r.antenna_offsets_std_s.as_ref().unwrap();
     let c = SPEED_OF_LIGHT_MPS;
@@ -196,11 +199,37 @@ fn noisy_errors_are_within_their_standard_errors() {
     }
 }
 
+/// The other antennas' stamps 10 cm noisier than ζ and the link term say, the reference
+/// antennas' as said: the difference rows' weights fall by their own robust scale squared,
+/// the pairs' keep theirs.
+#[test]
+fn each_kind_of_row_is_weighted_by_its_own_residuals() {
+    let model = true_zeta();
+    let t = truth(19);
+    let (pairs, diffs) = scene(&model, &t, 1, 0.0, 0.1, 23);
+    let cfg = ColdStartConfig { offset_prior_scale: None, ..ColdStartConfig::default() };
+    let per = fit::prepare(&model, 8, &pairs).unwrap();
+    let table = PairTable::new(&per, &pairs, &cfg);
+    let d = pool(&model, &diffs, &square(), &cfg).unwrap();
+    let offsets_m = layout_offsets(&square());
+    let at = Layout { nodes: 8, antennas: 4, reference: 0 };
+    let p = Problem { pairs: &table, diffs: &d, offsets_m: &offsets_m, prior: None, at };
+    let pair_fit = fit::fit(&table, None, 8, 2, &cfg, None);
+    let (pair_base, diff_base) = (vec![1.0; table.len()], vec![1.0; d.rx.len()]);
+    let x0 = start(&pair_fit.x, &d, &diff_base, &offsets_m, at);
+    let solved = solve(&p, x0, &pair_base, &diff_base, &cfg);
+    let mean = |w: &[f64]| w.iter().sum::<f64>() / w.len() as f64;
+    let (pw, dw) = (mean(&solved.pair_weights), mean(&solved.diff_weights));
+    // σ of a row here is ≈ 3 cm (the link term), its error ≈ 10 cm: a scale of ≈ 3.
+    assert!(dw < 0.2, "difference rows' mean weight {dw}");
+    assert!(pw > 0.7, "pair rows' mean weight {pw}");
+}
+
 #[test]
 fn bad_antenna_inputs_are_refused() {
     let model = true_zeta();
     let t = truth(3);
-    let (pairs, diffs) = scene(&model, &t, 1, 0.0, 5);
+    let (pairs, diffs) = scene(&model, &t, 1, 0.0, 0.0, 5);
     let run = |d: &[AntennaDifference], layout: &AntennaLayout, cfg: &ColdStartConfig| {
         cold_start_antennas(&model, 8, &pairs, d, layout, cfg).unwrap_err()
     };

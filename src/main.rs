@@ -92,6 +92,11 @@ enum Command {
         /// population or a link's residual is far above its σ; without it these are warnings.
         #[arg(long)]
         strict: bool,
+        /// The all-antenna cold start: every antenna's body-frame x,y in metres, in antenna
+        /// order, e.g. "0.1,0.1 -0.1,0.1 -0.1,-0.1 0.1,-0.1". Adds each node's heading and
+        /// each antenna's o (docs/cold-start.md, "Every antenna").
+        #[arg(long, value_name = "X,Y X,Y …", value_parser = parse_antennas_m, allow_hyphen_values = true)]
+        antennas_m: Option<AntennasM>,
     },
     /// Calibrate every pair of a log with a model and the nodes' offsets: OUT (ranges.csv)
     /// holds per period and pair the raw range, the calibrated range and its σ.
@@ -440,8 +445,9 @@ fn run(cli: Cli) -> Result<()> {
                 out.display()
             );
         }
-        Command::Calibrate { model, scenario, log, periods, out, set, strict } => {
-            let options = scenarios::tools::CalibrateOptions { strict, ..Default::default() };
+        Command::Calibrate { model, scenario, log, periods, out, set, strict, antennas_m } => {
+            let antennas_m = antennas_m.map(|a| a.0);
+            let options = scenarios::tools::CalibrateOptions { strict, antennas_m, ..Default::default() };
             let o = match (scenario, log) {
                 (_, Some(log)) => {
                     let bar = spinner()?;
@@ -833,4 +839,32 @@ fn feature_set(name: &str) -> Result<calib::features::FeatureSet, String> {
         let names: Vec<&str> = calib::features::FeatureSet::ALL.iter().map(|s| s.name()).collect();
         format!("unknown feature set {name:?}; one of {names:?}")
     })
+}
+
+/// `--antennas-m`'s value: every antenna's body-frame x, y, m.
+#[derive(Clone, Debug)]
+struct AntennasM(Vec<[f64; 2]>);
+
+/// `--antennas-m`: "x,y" per antenna, separated by spaces or semicolons.
+fn parse_antennas_m(text: &str) -> Result<AntennasM, String> {
+    let antennas: Vec<[f64; 2]> = text
+        .split(|c: char| c == ';' || c.is_whitespace())
+        .filter(|w| !w.is_empty())
+        .enumerate()
+        .map(|(k, w)| {
+            let v: Vec<f64> = w
+                .split(',')
+                .map(|x| x.trim().parse::<f64>())
+                .collect::<Result<_, _>>()
+                .map_err(|e| format!("antenna {k} (\"{w}\"): {e}"))?;
+            match v[..] {
+                [x, y] if x.is_finite() && y.is_finite() => Ok([x, y]),
+                _ => Err(format!("antenna {k} (\"{w}\"): give x,y in metres")),
+            }
+        })
+        .collect::<Result<_, _>>()?;
+    if antennas.len() < 2 {
+        return Err(format!("{} antenna(s): the all-antenna cold start needs 2 or more", antennas.len()));
+    }
+    Ok(AntennasM(antennas))
 }

@@ -170,6 +170,35 @@ fn a_cold_start_on_a_log_finds_the_offsets_the_experiment_finds() {
     let (raw, cal) = (nums[0], nums[2]);
     assert!(cal < 0.6 * raw, "{line}");
     assert!(dir.join("ranges-positions.csv").is_file());
+
+    // Every antenna: the fitted o of each antenna less its node's reference antenna's is that
+    // antenna's RX delay less the reference antenna's (the simulator's antennas.csv), to
+    // 0.1 ns: 3 × the 35 ps that seven senders' rows with 2.8 cm of static error each leave
+    // (docs/cold-start.md); the robots, which all stand at heading 0, get one common heading
+    // (the frame's rotation) to 5°.
+    let every = dir.join("offsets-antennas.json");
+    let layout = "0.1,0.1 -0.1,0.1 -0.1,-0.1 0.1,-0.1";
+    let printed = run_ok(&["calibrate", s(&model), "--log", s(&trace), "--out", s(&every), "--antennas-m", layout]);
+    assert!(printed.contains("every antenna: 168 difference rows"), "{printed}");
+    let o: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&every).unwrap()).unwrap();
+    let a = &o["antennas"];
+    let truth = std::fs::read_to_string(run.join("antennas.csv")).unwrap();
+    let rx_delay_s = |node: usize, antenna: usize| -> f64 {
+        let prefix = format!("{node},{antenna},");
+        truth.lines().find(|l| l.starts_with(&prefix)).unwrap().split(',').nth(3).unwrap().parse().unwrap()
+    };
+    for node in 0..8 {
+        let est = |k: usize| a["offsets_s"][node][k].as_f64().unwrap();
+        for antenna in 1..4 {
+            let fitted = est(antenna) - est(0);
+            let want = rx_delay_s(node, antenna) - rx_delay_s(node, 0);
+            assert!((fitted - want).abs() < 0.1e-9, "node {node} antenna {antenna}: Δ {fitted:e} s, true {want:e} s");
+        }
+        let turn = |k: usize| a["headings_rad"][k].as_f64().unwrap();
+        let spread =
+            (turn(node) - turn(0) + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+        assert!(spread.abs() < 5f64.to_radians(), "node {node}: heading {spread} rad from node 0's");
+    }
 }
 
 fn refused(args: &[&str], expect: &str) {
@@ -289,4 +318,30 @@ fn rx_rows_whose_frame_has_no_tx_stamp_are_counted_by_line() {
         printed.contains(&format!("{} rows of frames without a TX stamp (lines {first:?})", blanked.len())),
         "{printed}"
     );
+}
+
+/// The log reader forms the all-antenna cold start's differences exactly as the simulator's
+/// observer does from the same frames: the run's trace.csv read back gives the same rows, bit
+/// for bit, and the same count of receptions without one.
+#[test]
+fn a_logs_antenna_differences_are_the_simulators() {
+    let s = load("scenarios/dw1000-smnr.toml", &["periods=6", "radio.cir=\"window\""]);
+    let mut observer = scenarios::observe::antennas::AntennaDifferences::new(8, 0, calib::features::Prf::Mhz64);
+    let mut trace = Vec::new();
+    scenarios::run_scenario(
+        &s,
+        scenarios::RunOptions { trace: Some(&mut trace), observer: Some(&mut observer), ..Default::default() },
+    )
+    .unwrap();
+    let text = String::from_utf8(trace).unwrap();
+    let log = calib::log::parse_log(&text, "trace.csv").unwrap();
+    let read = calib::log::smnr_differences(&log).unwrap();
+    let key = |d: &(u64, calib::cold_start::AntennaDifference)| (d.0, d.1.tx, d.1.rx, d.1.antenna);
+    let mut simulated = observer.differences.clone();
+    simulated.sort_by_key(key);
+    let mut from_log = read.differences.clone();
+    from_log.sort_by_key(key);
+    assert_eq!(simulated.len(), 6 * 8 * 7 * 3 - observer.missing as usize);
+    assert_eq!((from_log.len(), read.missing), (simulated.len(), observer.missing as usize));
+    assert!(simulated == from_log, "the log's differences differ from the simulator's");
 }

@@ -109,7 +109,20 @@ pub fn calibrate_log(
     let model = TrainedModel::load(model_file)?;
     let (log, pairs) = pairs_for(&model, log_file, periods, None)?;
     let data: Vec<ColdMeasurement> = pairs.pairs.iter().map(|p| ColdMeasurement::from(&p.measurement)).collect();
-    let file = offsets_file(&model, log.nodes, &data, options)?;
+    let found = match &options.antennas_m {
+        Some(m) => {
+            let antennas = calib::log::common_antennas(&log)?;
+            Some((
+                calib::log::smnr_differences(&log)?,
+                crate::tools::antenna_layout(m, antennas, log.reference_antenna)?,
+            ))
+        }
+        None => None,
+    };
+    let differences: Vec<_> = found.iter().flat_map(|(d, _)| d.differences.iter().map(|(_, d)| d.clone())).collect();
+    let antennas =
+        found.map(|(d, layout)| crate::tools::AntennaData { differences: &differences, missing: d.missing, layout });
+    let file = offsets_file(&model, log.nodes, &data, antennas, options)?;
     write_offsets(&file, out)?;
     Ok((file, pairs.report))
 }

@@ -5,7 +5,8 @@ use crate::experiment::{ExperimentError, run_experiment};
 use crate::load::{Override, ScenarioError, load};
 use crate::run::{RunError, RunOptions, run_scenario};
 use calib::cold_start::{
-    ColdMeasurement, ColdStartConfig, ColdStartError, Concern, LinkFit, ReviewConfig, cold_start, review,
+    AntennaDifference, AntennaLayout, ColdMeasurement, ColdStartConfig, ColdStartError, Concern, LinkFit, ReviewConfig,
+    cold_start, cold_start_antennas, review,
 };
 use calib::model::{ModelError, TrainedModel};
 use serde::{Deserialize, Serialize};
@@ -88,6 +89,35 @@ pub struct OffsetsFile {
     /// What the quality gate found (`catoa calibrate --strict` refuses when any).
     #[serde(default)]
     pub concerns: Vec<Concern>,
+    /// The all-antenna cold start's headings and per-antenna o (`catoa calibrate
+    /// --antennas-m`); `offsets_s` is then the reference antennas' o from the same fit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub antennas: Option<AntennaOffsets>,
+}
+
+/// What the all-antenna cold start adds to an offsets file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AntennaOffsets {
+    /// The body-frame antenna positions the fit used, m.
+    pub antennas_m: Vec<[f64; 2]>,
+    /// The antenna whose stamps range.
+    pub reference_antenna: usize,
+    /// Each node's heading in the positions' frame, rad.
+    pub headings_rad: Vec<f64>,
+    /// Their standard errors, rad.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub headings_std_rad: Option<Vec<f64>>,
+    /// Each node's o of each antenna, s.
+    pub offsets_s: Vec<Vec<f64>>,
+    /// Their standard errors, s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub offsets_std_s: Option<Vec<Vec<f64>>>,
+    /// (receiver, sender, antenna) rows fitted.
+    pub difference_rows: usize,
+    /// Rows left out with their NLOS link.
+    pub difference_rows_screened: usize,
+    /// Non-reference antenna receptions that gave no difference.
+    pub receptions_missing: usize,
 }
 
 /// How `calibrate` fits and judges.
@@ -99,6 +129,34 @@ pub struct CalibrateOptions {
     pub review: ReviewConfig,
     /// Refuse, writing nothing, when the quality gate raises a concern.
     pub strict: bool,
+    /// Every antenna's body-frame x and y, m, in antenna order: the all-antenna cold start
+    /// (`calib::cold_start::cold_start_antennas`) instead of the reference antennas' alone.
+    pub antennas_m: Option<Vec<[f64; 2]>>,
+}
+
+/// The all-antenna cold start's input beside the pairs: the differences, how many
+/// receptions gave none, and the layout.
+pub struct AntennaData<'a> {
+    /// The differences.
+    pub differences: &'a [AntennaDifference],
+    /// Non-reference antenna receptions that gave none.
+    pub missing: usize,
+    /// The antennas on every node's body.
+    pub layout: AntennaLayout,
+}
+
+/// The layout of `--antennas-m` for nodes of `antennas` antennas whose reference is
+/// `reference`.
+///
+/// Returns an error if the counts differ.
+pub fn antenna_layout(antennas_m: &[[f64; 2]], antennas: usize, reference: usize) -> Result<AntennaLayout, ToolError> {
+    if antennas_m.len() != antennas {
+        return Err(ToolError::Usage(format!(
+            "--antennas-m gives {} antennas, the nodes have {antennas}",
+            antennas_m.len()
+        )));
+    }
+    Ok(AntennaLayout { antennas_m: antennas_m.to_vec(), reference })
 }
 
 /// The `format` of an offsets file.
@@ -179,7 +237,20 @@ pub fn calibrate(
             m.node()
         )));
     }
-    let run = run_scenario(&s, RunOptions::default())?;
+    let mut collector = options.antennas_m.as_ref().map(|_| {
+        crate::observe::antennas::AntennaDifferences::new(
+            s.nodes.count as usize,
+            s.nodes.reference_antenna,
+            crate::build::prf(&s),
+        )
+    });
+    let run = run_scenario(
+        &s,
+        RunOptions {
+            observer: collector.as_mut().map(|c| c as &mut dyn sim_core::Observer<crate::observe::Diag>),
+            ..RunOptions::default()
+        },
+    )?;
     let data: Vec<ColdMeasurement> =
         run.samples.iter().filter_map(|smp| smp.measurement()).map(|m| ColdMeasurement::from(&m)).collect();
     if data.first().is_some_and(|d| d.features_a.len() != model.dim()) {
@@ -189,12 +260,23 @@ pub fn calibrate(
             data[0].features_a.len()
         )));
     }
-    let file = offsets_file(&model, s.nodes.count as usize, &data, options)?;
+    let differences: Vec<AntennaDifference> =
+        collector.as_ref().map(|c| c.differences.iter().map(|(_, d)| d.clone()).collect()).unwrap_or_default();
+    let antennas = match (&options.antennas_m, &collector) {
+        (Some(m), Some(c)) => Some(AntennaData {
+            differences: &differences,
+            missing: c.missing as usize,
+            layout: antenna_layout(m, s.nodes.antennas_m.len(), s.nodes.reference_antenna)?,
+        }),
+        _ => None,
+    };
+    let file = offsets_file(&model, s.nodes.count as usize, &data, antennas, options)?;
     write_offsets(&file, out)?;
     Ok(file)
 }
 
-/// The cold start (eq. 9) of `nodes` nodes from their pairs, judged by the quality gate.
+/// The cold start (eq. 9) of `nodes` nodes from their pairs, with `antennas` the all-antenna
+/// one, judged by the quality gate.
 ///
 /// Returns an error if the cold start fails, or `options.strict` and the gate raises
 /// concerns.
@@ -202,9 +284,27 @@ pub fn offsets_file(
     model: &TrainedModel,
     nodes: usize,
     data: &[ColdMeasurement],
+    antennas: Option<AntennaData>,
     options: &CalibrateOptions,
 ) -> Result<OffsetsFile, ToolError> {
-    let r = cold_start(model, nodes, data, &options.cold_start)?;
+    let (r, antennas) = match antennas {
+        None => (cold_start(model, nodes, data, &options.cold_start)?, None),
+        Some(a) => {
+            let f = cold_start_antennas(model, nodes, data, a.differences, &a.layout, &options.cold_start)?;
+            let extra = AntennaOffsets {
+                antennas_m: a.layout.antennas_m.clone(),
+                reference_antenna: a.layout.reference,
+                headings_rad: f.headings_rad,
+                headings_std_rad: f.headings_std_rad,
+                offsets_s: f.antenna_offsets_s,
+                offsets_std_s: f.antenna_offsets_std_s,
+                difference_rows: f.difference_rows,
+                difference_rows_screened: f.difference_rows_screened,
+                receptions_missing: a.missing,
+            };
+            (f.fit, Some(extra))
+        }
+    };
     let concerns = review(&r, model, &options.review);
     if options.strict && !concerns.is_empty() {
         return Err(ToolError::Concerns(concerns));
@@ -223,6 +323,7 @@ pub fn offsets_file(
         links: r.links,
         nlos_pairs: r.nlos_pairs,
         concerns,
+        antennas,
     })
 }
 
@@ -258,6 +359,17 @@ pub fn calibrate_report(o: &OffsetsFile) -> String {
         let se =
             o.offsets_std_s.as_ref().and_then(|s| s.get(k)).map_or("–".to_string(), |s| format!("{:.3}", s * 1e9));
         out.push_str(&format!("{k:>4}  {:>7.3}  {se:>9}\n", v * 1e9));
+    }
+    if let Some(a) = &o.antennas {
+        out.push_str(&format!(
+            "every antenna: {} difference rows ({} left out with their NLOS link, {} receptions without one)\n",
+            a.difference_rows, a.difference_rows_screened, a.receptions_missing
+        ));
+        out.push_str("node  heading (deg)  o per antenna (ns)\n");
+        for (k, (h, os)) in a.headings_rad.iter().zip(&a.offsets_s).enumerate() {
+            let per: Vec<String> = os.iter().map(|v| format!("{:.3}", v * 1e9)).collect();
+            out.push_str(&format!("{k:>4}  {:>13.1}  {}\n", h.to_degrees(), per.join("  ")));
+        }
     }
     out.push_str("link   count  residual (m)  σ (m)   weight  level gap (dB)\n");
     for l in &o.links {

@@ -37,6 +37,7 @@
 //! ```
 
 mod csv;
+mod differences;
 mod model_data;
 mod pairs;
 mod positions;
@@ -44,6 +45,7 @@ mod read;
 #[cfg(feature = "train")]
 mod warm;
 
+pub use differences::{LogDifferences, smnr_differences};
 pub use model_data::{WarmStartError, common_antennas, model_pairs};
 pub use pairs::{LogPair, PairOptions, PairReport, SmnrPairs, smnr_pairs};
 pub use positions::{Positions, parse_positions, read_positions};

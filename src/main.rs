@@ -753,8 +753,11 @@ mod watch {
             scenarios::run::smnr_options(&s),
             scenarios::build::prf(&s),
         );
-        let method =
-            catoa.as_ref().map(|(m, o)| calib::baselines::catoa::Catoa { model: m.clone(), offsets_s: o.clone() });
+        let method = catoa.as_ref().map(|(m, o)| calib::baselines::catoa::Catoa {
+            model: m.clone(),
+            offsets_s: o.clone(),
+            offsets_std_s: None,
+        });
         let rec = viz::logger::recording(&s.name, s.seed, &sink)?;
         let text = toml::to_string(&s)?;
         let mut logger =

@@ -60,7 +60,7 @@ fn oracle_beats_raw_per_pair_and_shalaby2023() {
         ..ModelConfig::default()
     };
     let model = train_pairwise(&cfg, &set, |_| {}).unwrap();
-    let catoa = Catoa { offsets_s: model.node_offsets_s.clone(), model };
+    let catoa = Catoa { offsets_s: model.node_offsets_s.clone(), offsets_std_s: None, model };
 
     let r: Vec<(&str, f64)> = [&raw as &dyn Calibration, &shalaby, &per_pair, &catoa, &oracle]
         .iter()
@@ -118,7 +118,7 @@ fn per_pair_grows_as_n_squared_catoa_as_n() {
             calib::model::params::Layout { kernel: cfg.kernel, learn_o: true },
         )
         .len();
-        let catoa = Catoa { offsets_s: model.node_offsets_s.clone(), model };
+        let catoa = Catoa { offsets_s: model.node_offsets_s.clone(), offsets_std_s: None, model };
         assert_eq!(catoa.parameters(), fitted, "N = {n}: CATOA's count against its optimiser's vector");
         rows.push((n, per_pair.parameters(), train.len(), fitted));
         assert_eq!(per_pair.parameters(), n * (n - 1));

@@ -97,7 +97,11 @@ fn readme_steps_on_the_shipped_scenario_order_catoa_shalaby_raw() {
         let methods: [Box<dyn Calibration>; 3] = [
             Box::new(calib::baselines::raw::Raw),
             Box::new(spline.with_delays(o.offsets_s.iter().map(|v| v * SPEED_OF_LIGHT_MPS).collect())),
-            Box::new(calib::baselines::catoa::Catoa { model, offsets_s: o.offsets_s.clone() }),
+            Box::new(calib::baselines::catoa::Catoa {
+                model,
+                offsets_s: o.offsets_s.clone(),
+                offsets_std_s: o.offsets_std_s.clone(),
+            }),
         ];
         let rmse: Vec<f64> = methods
             .iter()

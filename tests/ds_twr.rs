@@ -45,7 +45,11 @@ fn catoa_on_ds_twr_is_ads_twr_on_the_on_node_calibrated_stamps() {
     let model = crate::on_node::small_warm_start_model();
     let nodes: Vec<OnNodeCalibrator> =
         model.node_offsets_s.iter().map(|&o| OnNodeCalibrator::new(&model, o).unwrap()).collect();
-    let catoa = calib::baselines::catoa::Catoa { offsets_s: model.node_offsets_s.clone(), model: model.clone() };
+    let catoa = calib::baselines::catoa::Catoa {
+        offsets_s: model.node_offsets_s.clone(),
+        offsets_std_s: None,
+        model: model.clone(),
+    };
     let out = ds_twr_run(30);
     let tick = radio_model::TICK_S;
     let modulus = (1u64 << 40) as f64;

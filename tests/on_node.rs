@@ -68,7 +68,11 @@ fn on_node_calibration_equals_offline_calibration_of_the_trace() {
         );
     }
     // And it is the CATOA correction: to first order a pair's ToF moves by ½(μ_a + μ_c + o_i + o_j).
-    let method = calib::baselines::catoa::Catoa { offsets_s: model.node_offsets_s.clone(), model: model.clone() };
+    let method = calib::baselines::catoa::Catoa {
+        offsets_s: model.node_offsets_s.clone(),
+        offsets_std_s: None,
+        model: model.clone(),
+    };
     let c = calib::SPEED_OF_LIGHT_MPS;
     let mut worst = 0.0f64;
     let (mut raw_sq, mut cal_sq, mut n) = (0.0, 0.0, 0usize);

@@ -30,7 +30,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
 
     // The warm-start nodes calibrate with their own o.
-    let catoa = Catoa { offsets_s: model.node_offsets_s.clone(), model: model.clone() };
+    let catoa = Catoa { offsets_s: model.node_offsets_s.clone(), offsets_std_s: None, model: model.clone() };
     let (mut raw, mut calibrated) = (Vec::new(), Vec::new());
     for p in &pairs.pairs {
         let m = &p.measurement;

@@ -226,7 +226,7 @@ pub fn run_experiment(
                     }
                 })?;
                 trained.data = Some(DataDescription::dw1000(crate::build::prf(s), s.nodes.antennas_m.len()));
-                let catoa = Catoa { offsets_s: trained.node_offsets_s.clone(), model: trained };
+                let catoa = Catoa { offsets_s: trained.node_offsets_s.clone(), offsets_std_s: None, model: trained };
                 let r = score(&catoa, test);
                 model = Some(catoa.model);
                 r
@@ -529,17 +529,22 @@ fn cold_start_once(
         train_pairs += train.len();
         test_pairs += test.len();
         let cold: Vec<ColdMeasurement> = train.iter().map(|(_, m)| ColdMeasurement::from(m)).collect();
-        let offsets_s = if cold.is_empty() {
-            vec![0.0; nodes]
+        let (offsets_s, fit_std_s) = if cold.is_empty() {
+            (vec![0.0; nodes], None)
         } else {
             let fit = estimate(model, nodes, &cold, &robust)?;
-            offsets_std_s.push(fit.offsets_std_s.unwrap_or_default());
-            fit.offsets_s
+            offsets_std_s.push(fit.offsets_std_s.clone().unwrap_or_default());
+            (fit.offsets_s, fit.offsets_std_s)
         };
         let test_only: Vec<PairMeasurement> = test.iter().map(|(_, m)| m.pair().clone()).collect();
         let mut methods: Vec<Scored> = Vec::new();
         for method in &e.methods {
-            let catoa = |offsets_s: Vec<f64>| Catoa { model: model.clone(), offsets_s };
+            // Each cold start's o carries its standard errors into the ranges' σ.
+            let catoa = |offsets_s: Vec<f64>, offsets_std_s: Option<Vec<f64>>| Catoa {
+                model: model.clone(),
+                offsets_s,
+                offsets_std_s,
+            };
             match method {
                 Method::Raw => methods.push(Scored::Fixed(Box::new(Raw))),
                 Method::Shalaby2023 => {
@@ -550,19 +555,22 @@ fn cold_start_once(
                     let delays_m = offsets_s.iter().map(|o| o * SPEED_OF_LIGHT_MPS).collect();
                     methods.push(Scored::Fixed(Box::new(sp.with_delays(delays_m))));
                 }
-                Method::Catoa => methods.push(Scored::Fixed(Box::new(catoa(offsets_s.clone())))),
+                Method::Catoa => methods.push(Scored::Fixed(Box::new(catoa(offsets_s.clone(), fit_std_s.clone())))),
                 Method::Oracle => {
                     methods.push(Scored::Fixed(Box::new(Oracle { truth: TestMeanTruth::from_test(&test_only) })))
                 }
                 Method::CatoaEq9 => {
-                    let o = match cold.is_empty() {
-                        true => vec![0.0; nodes],
-                        false => estimate(model, nodes, &cold, &ColdStartConfig::eq9())?.offsets_s,
+                    let (o, std) = match cold.is_empty() {
+                        true => (vec![0.0; nodes], None),
+                        false => {
+                            let f = estimate(model, nodes, &cold, &ColdStartConfig::eq9())?;
+                            (f.offsets_s, f.offsets_std_s)
+                        }
                     };
-                    methods.push(Scored::Fixed(Box::new(Named(Method::CatoaEq9, catoa(o)))));
+                    methods.push(Scored::Fixed(Box::new(Named(Method::CatoaEq9, catoa(o, std)))));
                 }
                 Method::CatoaAntennas => {
-                    let o = match (cold.is_empty(), &antennas) {
+                    let (o, std) = match (cold.is_empty(), &antennas) {
                         (false, Some(a)) => {
                             let differences: Vec<_> = a
                                 .differences
@@ -574,21 +582,28 @@ fn cold_start_once(
                                 antennas_m: s.nodes.antennas_m.iter().map(|a| [a[0], a[1]]).collect(),
                                 reference: s.nodes.reference_antenna,
                             };
-                            calib::cold_start::cold_start_antennas(model, nodes, &cold, &differences, &layout, &robust)?
-                                .fit
-                                .offsets_s
+                            let f = calib::cold_start::cold_start_antennas(
+                                model,
+                                nodes,
+                                &cold,
+                                &differences,
+                                &layout,
+                                &robust,
+                            )?
+                            .fit;
+                            (f.offsets_s, f.offsets_std_s)
                         }
-                        _ => vec![0.0; nodes],
+                        _ => (vec![0.0; nodes], None),
                     };
-                    methods.push(Scored::Fixed(Box::new(Named(Method::CatoaAntennas, catoa(o)))));
+                    methods.push(Scored::Fixed(Box::new(Named(Method::CatoaAntennas, catoa(o, std)))));
                 }
                 Method::CatoaOnline if cold.is_empty() => {
-                    methods.push(Scored::Fixed(Box::new(Named(Method::CatoaOnline, catoa(vec![0.0; nodes])))))
+                    methods.push(Scored::Fixed(Box::new(Named(Method::CatoaOnline, catoa(vec![0.0; nodes], None)))))
                 }
                 Method::CatoaOnline => {
                     let r = crate::online_refinement::refine(model, nodes, &robust, &train, &smnr_test)?;
                     online_checkpoints.push(r.checkpoints);
-                    let parameters = catoa(offsets_s.clone()).parameters();
+                    let parameters = catoa(offsets_s.clone(), None).parameters();
                     methods.push(Scored::Online(r.per_period, parameters));
                 }
                 // Validation refuses both for a cold start.

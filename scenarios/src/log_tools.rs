@@ -177,12 +177,14 @@ pub fn apply_log(
     options: &ApplyOptions<'_>,
 ) -> Result<Applied, ToolError> {
     let model = TrainedModel::load(model_file)?;
-    let (offsets_s, dim, source) = match options.offsets {
+    // A cold start's offsets carry their standard errors into every range's σ; the model's
+    // own warm-start offsets were trained with ζ and are taken as known.
+    let (offsets_s, offsets_std_s, dim, source) = match options.offsets {
         Some(p) => {
             let o = OffsetsFile::load(p)?;
-            (o.offsets_s, o.dim, p.display().to_string())
+            (o.offsets_s, o.offsets_std_s, o.dim, p.display().to_string())
         }
-        None => (model.node_offsets_s.clone(), 2, format!("{} (its warm-start nodes)", model_file.display())),
+        None => (model.node_offsets_s.clone(), None, 2, format!("{} (its warm-start nodes)", model_file.display())),
     };
     let positions = options.positions.map(read_positions).transpose()?;
     let (log, pairs) = pairs_for(&model, log_file, options.periods, positions.as_ref())?;
@@ -194,7 +196,7 @@ pub fn apply_log(
             log.nodes
         )));
     }
-    let catoa = Catoa { model, offsets_s };
+    let catoa = Catoa { model, offsets_s, offsets_std_s };
     let mut applied = Applied { pairs: pairs.report.clone(), ..Applied::default() };
     let with_truth = positions.is_some();
     let mut csv = format!("{RANGES_HEADER}{}\n", if with_truth { ",true_range_m" } else { "" });

@@ -20,8 +20,8 @@ pub use crate::summary::OnlineCurve;
 /// o per test period, refined online.
 pub struct PerPeriod<'m> {
     model: &'m TrainedModel,
-    /// The o every test period is calibrated with, s.
-    offsets_s: BTreeMap<u64, Vec<f64>>,
+    /// The o every test period is calibrated with, s, and their standard errors.
+    offsets_s: BTreeMap<u64, (Vec<f64>, Option<Vec<f64>>)>,
 }
 
 impl PerPeriod<'_> {
@@ -31,8 +31,8 @@ impl PerPeriod<'_> {
     pub fn correct(&self, period: u64, m: &PairMeasurement) -> Result<Corrected, Skip> {
         // Every test period has its o (`refine` records one per period it is given); a period
         // outside them has no o for its nodes.
-        let offsets = self.offsets_s.get(&period).ok_or(Skip::UnknownNode(m.i))?;
-        calibrated_range(self.model, offsets, m)
+        let (offsets, std) = self.offsets_s.get(&period).ok_or(Skip::UnknownNode(m.i))?;
+        calibrated_range(self.model, offsets, std.as_deref(), m)
     }
 }
 
@@ -99,7 +99,7 @@ pub fn refine<'m>(
     record(online.periods() as u64, &fit);
     let mut offsets_s = BTreeMap::new();
     for (p, period) in &test_periods {
-        offsets_s.insert(*p, fit.offsets_s.clone());
+        offsets_s.insert(*p, (fit.offsets_s.clone(), fit.offsets_std_s.clone()));
         online.update(period)?;
         fit = online.estimate()?;
         record(online.periods() as u64, &fit);
@@ -121,7 +121,7 @@ fn reference_offsets_s<'a>(
     // Per pair: Σ (ζ-corrected range with o = 0, less the true range), count.
     let mut pairs: BTreeMap<(usize, usize), (f64, usize)> = BTreeMap::new();
     for (index, (_, m)) in items.enumerate() {
-        let corrected = calibrated_range(model, &no_offsets, m).map_err(|skip| match skip {
+        let corrected = calibrated_range(model, &no_offsets, None, m).map_err(|skip| match skip {
             Skip::Model(e) => ColdStartError::Gp(e),
             other => ColdStartError::Measurement { index, message: other.to_string() },
         })?;

@@ -129,7 +129,8 @@ pub(crate) fn run(s: &Scenario, e: &ExperimentSpec, warm: &Inherited) -> Result<
     let samples: Vec<(&RangeSample, PairMeasurement)> =
         test.samples.iter().filter_map(|smp| smp.measurement().map(|m| (smp, m))).collect();
     let oracle_truth = crate::oracle::SystematicTruth::from_run(&test.samples, &test.hardware, world);
-    let catoa = |o: Vec<f64>| Catoa { model: model.clone(), offsets_s: o };
+    // The tracker carries the offsets' uncertainty as bias states, not in the ranges' σ.
+    let catoa = |o: Vec<f64>| Catoa { model: model.clone(), offsets_s: o, offsets_std_s: None };
     let mut methods = Vec::new();
     let mut tracks = Vec::new();
     for method in &e.methods {

@@ -1,5 +1,7 @@
 //! CATOA: one shared ToA-error model ζ and one offset per node. The range correction of a
-//! pair is c·ΔT = c·(μ_b(P_a) + μ_b(P_c) + o_i + o_j)/2 with variance c²(σ²_a + σ²_c)/4.
+//! pair is c·ΔT = c·(μ_b(P_a) + μ_b(P_c) + o_i + o_j)/2 with variance
+//! c²(σ²_a + σ²_c + s²_i + s²_j)/4, s the offsets' standard errors where they were estimated
+//! by a cold start (warm-start offsets are trained with ζ and taken as known).
 //! A DS-TWR exchange has each of its three RX stamps corrected on its receiver instead
 //! ([`calibrated_twr_range`]): the same ζ and o, whichever protocol trained them.
 
@@ -15,37 +17,63 @@ pub struct Catoa {
     pub model: TrainedModel,
     /// o per node, s (from warm-start training or a cold start).
     pub offsets_s: Vec<f64>,
+    /// Standard error of each o, s (a cold start's); `None`: the offsets are taken as known.
+    pub offsets_std_s: Option<Vec<f64>>,
+}
+
+/// The offsets' variance of node `n`, s² (0 without standard errors).
+///
+/// Returns an error (a [`Skip`]) if there are standard errors but not for `n`.
+fn offset_var_s2(std_s: Option<&[f64]>, n: usize) -> Result<f64, Skip> {
+    std_s.map_or(Ok(0.0), |s| s.get(n).map(|v| v * v).ok_or(Skip::UnknownNode(n)))
 }
 
 /// The range of `m` calibrated by ζ of `model` and the nodes' `offsets_s` (the correction
-/// above), with ζ's variance.
+/// above), with ζ's variance and, given `offsets_std_s`, the offsets'.
 ///
-/// Returns an error (a [`Skip`]) if a node has no offset or ζ cannot be evaluated on the
-/// features.
-pub fn calibrated_range(model: &TrainedModel, offsets_s: &[f64], m: &PairMeasurement) -> Result<Corrected, Skip> {
+/// Returns an error (a [`Skip`]) if a node has no offset (or no standard error, when they are
+/// given) or ζ cannot be evaluated on the features.
+pub fn calibrated_range(
+    model: &TrainedModel,
+    offsets_s: &[f64],
+    offsets_std_s: Option<&[f64]>,
+    m: &PairMeasurement,
+) -> Result<Corrected, Skip> {
     let oi = offsets_s.get(m.i).ok_or(Skip::UnknownNode(m.i))?;
     let oj = offsets_s.get(m.j).ok_or(Skip::UnknownNode(m.j))?;
+    let offsets_var_s2 = offset_var_s2(offsets_std_s, m.i)? + offset_var_s2(offsets_std_s, m.j)?;
     let z = model.predict(&[m.features_a.clone(), m.features_c.clone()])?;
     let c = SPEED_OF_LIGHT_MPS;
     let delta = 0.5 * (z[0].mean_s + z[1].mean_s + oi + oj);
-    Ok(Corrected { range_m: m.raw_range_m - c * delta, variance_m2: Some(c * c * 0.25 * (z[0].var_s2 + z[1].var_s2)) })
+    let variance_m2 = c * c * 0.25 * (z[0].var_s2 + z[1].var_s2 + offsets_var_s2);
+    Ok(Corrected { range_m: m.raw_range_m - c * delta, variance_m2: Some(variance_m2) })
 }
 
 /// The range of DS-TWR exchange `m` from its RX stamps each corrected on its receiver by
 /// μ_b(P) + o (eq. 10) and ADS-TWR on the corrected stamps, with the variance
-/// c² Σ w² σ²_ζ over the three stamps' weights ([`ads_twr_corrected_tof_s`]).
+/// c² Σ w² σ²_ζ over the three stamps' weights ([`ads_twr_corrected_tof_s`]) and, given
+/// `offsets_std_s`, the offsets': B's o corrects the poll and the final alike, so its error
+/// enters with (w_poll + w_final)², A's with w²_response.
 ///
-/// Returns an error (a [`Skip`]) if a node has no offset, ζ cannot be evaluated on the
-/// features, or the corrected stamps give no ToF.
-pub fn calibrated_twr_range(model: &TrainedModel, offsets_s: &[f64], m: &TwrMeasurement) -> Result<Corrected, Skip> {
+/// Returns an error (a [`Skip`]) if a node has no offset (or no standard error, when they are
+/// given), ζ cannot be evaluated on the features, or the corrected stamps give no ToF.
+pub fn calibrated_twr_range(
+    model: &TrainedModel,
+    offsets_s: &[f64],
+    offsets_std_s: Option<&[f64]>,
+    m: &TwrMeasurement,
+) -> Result<Corrected, Skip> {
     let oa = *offsets_s.get(m.initiator).ok_or(Skip::UnknownNode(m.initiator))?;
     let ob = *offsets_s.get(m.responder).ok_or(Skip::UnknownNode(m.responder))?;
+    let (var_a, var_b) = (offset_var_s2(offsets_std_s, m.initiator)?, offset_var_s2(offsets_std_s, m.responder)?);
     let z = model.predict(&[m.poll.features.clone(), m.response.features.clone(), m.final_.features.clone()])?;
     let corrections =
         RxCorrections { poll_rx_s: z[0].mean_s + ob, response_rx_s: z[1].mean_s + oa, final_rx_s: z[2].mean_s + ob };
     let t = ads_twr_corrected_tof_s(&m.stamps, &corrections).ok_or(Skip::Exchange)?;
     let c = SPEED_OF_LIGHT_MPS;
-    let variance_s2: f64 = t.weights.iter().zip(&z).map(|(w, p)| w * w * p.var_s2).sum();
+    let w = t.weights;
+    let offsets_var_s2 = (w[0] + w[2]).powi(2) * var_b + w[1] * w[1] * var_a;
+    let variance_s2: f64 = w.iter().zip(&z).map(|(w, p)| w * w * p.var_s2).sum::<f64>() + offsets_var_s2;
     Ok(Corrected { range_m: c * t.tof_s, variance_m2: Some(c * c * variance_s2) })
 }
 
@@ -54,10 +82,10 @@ impl Calibration for Catoa {
         Method::Catoa
     }
     fn correct(&self, m: &PairMeasurement) -> Result<Corrected, Skip> {
-        calibrated_range(&self.model, &self.offsets_s, m)
+        calibrated_range(&self.model, &self.offsets_s, self.offsets_std_s.as_deref(), m)
     }
     fn correct_twr(&self, m: &TwrMeasurement) -> Result<Corrected, Skip> {
-        calibrated_twr_range(&self.model, &self.offsets_s, m)
+        calibrated_twr_range(&self.model, &self.offsets_s, self.offsets_std_s.as_deref(), m)
     }
     fn parameters(&self) -> usize {
         // One o per node; ζ is shared, its size independent of the node count. Per GP: Z, m,
@@ -114,7 +142,7 @@ mod tests {
             final_: reception(&fb),
             true_range_m: f64::NAN,
         };
-        let got = calibrated_twr_range(&model, &offsets_s, &m).unwrap();
+        let got = calibrated_twr_range(&model, &offsets_s, None, &m).unwrap();
         let c = SPEED_OF_LIGHT_MPS;
         let expect_m = ads_twr_tof_s(&clean).unwrap() * c;
         assert!((got.range_m - expect_m).abs() < 1e-6 * TICK_S * c, "{} vs {expect_m}", got.range_m);
@@ -128,6 +156,66 @@ mod tests {
         let v = got.variance_m2.unwrap();
         assert!((v - expect_var).abs() < 1e-3 * expect_var, "{v} vs {expect_var}");
         // A node without an offset is a skip, not a guess.
-        assert_eq!(calibrated_twr_range(&model, &offsets_s[..1], &m), Err(Skip::UnknownNode(b)));
+        assert_eq!(calibrated_twr_range(&model, &offsets_s[..1], None, &m), Err(Skip::UnknownNode(b)));
+        // The offsets' standard errors: B's o corrects the poll and the final alike.
+        let std_s: Vec<f64> = (0..3).map(|n| 0.1e-9 * (n + 1) as f64).collect();
+        let with = calibrated_twr_range(&model, &offsets_s, Some(&std_s), &m).unwrap().variance_m2.unwrap();
+        let added = c * c * ((w[0] + w[2]).powi(2) * std_s[b].powi(2) + w[1] * w[1] * std_s[a].powi(2));
+        assert!((with - v - added).abs() < 1e-3 * added, "{} vs {added}", with - v);
+        // The same from offsets drawn with those errors (Monte Carlo, 4000 draws).
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let mut rng = rand_chacha::ChaCha12Rng::seed_from_u64(8);
+        let ranges: Vec<f64> = (0..4000)
+            .map(|_| {
+                let mut o = offsets_s.clone();
+                for (n, on) in o.iter_mut().enumerate() {
+                    *on += std_s[n] * Distribution::<f64>::sample(&StandardNormal, &mut rng);
+                }
+                calibrated_twr_range(&model, &o, None, &m).unwrap().range_m
+            })
+            .collect();
+        let mean = ranges.iter().sum::<f64>() / ranges.len() as f64;
+        let spread = ranges.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (ranges.len() - 1) as f64;
+        assert!((spread / added - 1.0).abs() < 0.1, "Monte Carlo {spread} vs {added}");
+        assert_eq!(calibrated_twr_range(&model, &offsets_s, Some(&std_s[..2]), &m), Err(Skip::UnknownNode(b)));
+    }
+
+    /// A pair's σ² gains c²(s²_i + s²_j)/4 from its nodes' offset errors: the variance of the
+    /// calibrated range over offsets drawn with those errors (Monte Carlo).
+    #[test]
+    fn offset_errors_enter_a_pairs_variance() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let model = crate::calibrator::tests::small_model();
+        let m = PairMeasurement {
+            i: 0,
+            j: 1,
+            raw_range_m: 5.0,
+            features_a: vec![-85.0, 24.0],
+            features_c: vec![-83.0, 25.0],
+            fp_power_a_dbm: -86.0,
+            fp_power_c_dbm: -84.0,
+            rx_level_a_dbm: -85.0,
+            rx_level_c_dbm: -83.0,
+            true_range_m: f64::NAN,
+        };
+        let (offsets_s, std_s) = (vec![1e-9, -2e-9], vec![0.2e-9, 0.4e-9]);
+        let plain = calibrated_range(&model, &offsets_s, None, &m).unwrap().variance_m2.unwrap();
+        let with = calibrated_range(&model, &offsets_s, Some(&std_s), &m).unwrap().variance_m2.unwrap();
+        let mut rng = rand_chacha::ChaCha12Rng::seed_from_u64(3);
+        let ranges: Vec<f64> = (0..4000)
+            .map(|_| {
+                let o: Vec<f64> = offsets_s
+                    .iter()
+                    .zip(&std_s)
+                    .map(|(o, s)| o + s * Distribution::<f64>::sample(&StandardNormal, &mut rng))
+                    .collect();
+                calibrated_range(&model, &o, None, &m).unwrap().range_m
+            })
+            .collect();
+        let mean = ranges.iter().sum::<f64>() / ranges.len() as f64;
+        let spread = ranges.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (ranges.len() - 1) as f64;
+        assert!(((with - plain) / spread - 1.0).abs() < 0.1, "added {} vs Monte Carlo {spread}", with - plain);
     }
 }

@@ -47,10 +47,10 @@ fn experiment_keys_are_checked() {
 /// Cold start (scenarios/paper/cold-start.toml) at reduced size: the warm start at 150
 /// periods per rectangle, 200 test periods per topology, the default seed and three others.
 /// Bounds: the paper's orderings, ranging and localization catoa < shalaby2023 < raw (11.3 <
-/// 16.7 < 24.7 cm ranging, 9.6 < 11.5 < 16.8 cm localization), and in ranging the all-antenna
-/// cold start below shalaby2023 as well. catoa/oracle is a result, not
-/// a property of the code (1.8–2.2 here: new links' own biases and the hull-corner nodes'
-/// weakly determined o, results/README.md), so it is printed, not asserted.
+/// 16.7 < 24.7 cm ranging, 9.6 < 11.5 < 16.8 cm localization); in ranging the all-antenna
+/// cold start below shalaby2023 as well; catoa's 95 % coverage at least 0.85. catoa/oracle is
+/// a result, not a property of the code (1.8–2.2 here: new links' own biases and the
+/// hull-corner nodes' weakly determined o, results/README.md), so it is printed, not asserted.
 #[test]
 fn cold_start_orderings_hold_for_four_seeds() {
     for seed in [101u64, 102, 103, 104] {
@@ -74,6 +74,11 @@ fn cold_start_orderings_hold_for_four_seeds() {
         );
         assert!(catoa < shalaby && shalaby < raw, "seed {seed}: ranging {catoa} / {shalaby} / {raw}");
         assert!(antennas < shalaby, "seed {seed}: catoa-antennas {antennas} vs shalaby2023 {shalaby}");
+        // catoa's σ carries its o's standard errors: at least 85 % of its errors inside
+        // ±1.96σ (ζ's variance alone covered 0.66–0.69 at full size).
+        let coverage = res.methods.iter().find(|m| m.name == "catoa").and_then(|m| m.uncertainty.as_ref()).unwrap();
+        println!("seed {seed}: catoa 95 % coverage {:.3}", coverage.coverage_95);
+        assert!(coverage.coverage_95 >= 0.85, "seed {seed}: catoa 95 % coverage {}", coverage.coverage_95);
         assert!(loc("catoa") < loc("shalaby2023") && loc("shalaby2023") < loc("raw"), "seed {seed}: localization");
     }
 }

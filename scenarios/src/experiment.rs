@@ -495,16 +495,8 @@ fn cold_start_once(
             one.protocol = crate::schema::ProtocolSpec { rate_hz: s.protocol.rate_hz, ..Default::default() };
         }
         // The all-antenna cold start reads every antenna's stamps of the training periods.
-        let mut antennas = e.methods.contains(&Method::CatoaAntennas).then(|| {
-            crate::observe::antennas::AntennaDifferences::new(nodes, s.nodes.reference_antenna, build::prf(s))
-        });
-        let out = run_scenario(
-            &one,
-            RunOptions {
-                observer: antennas.as_mut().map(|a| a as &mut dyn sim_core::Observer<crate::observe::Diag>),
-                ..RunOptions::default()
-            },
-        )?;
+        let (out, antennas) =
+            crate::observe::antennas::run_collecting(&one, e.methods.contains(&Method::CatoaAntennas))?;
         // Ranges are between reference antennas: those are the positions localization finds
         // (a node's heading turns its antenna about the body origin).
         let truth: Vec<Vec<f64>> = (0..nodes)

@@ -3,7 +3,7 @@
 
 use crate::experiment::{ExperimentError, run_experiment};
 use crate::load::{Override, ScenarioError, load};
-use crate::run::{RunError, RunOptions, run_scenario};
+use crate::run::RunError;
 use calib::cold_start::{
     AntennaDifference, AntennaLayout, ColdMeasurement, ColdStartConfig, ColdStartError, Concern, LinkFit, ReviewConfig,
     cold_start, cold_start_antennas, review,
@@ -237,20 +237,7 @@ pub fn calibrate(
             m.node()
         )));
     }
-    let mut collector = options.antennas_m.as_ref().map(|_| {
-        crate::observe::antennas::AntennaDifferences::new(
-            s.nodes.count as usize,
-            s.nodes.reference_antenna,
-            crate::build::prf(&s),
-        )
-    });
-    let run = run_scenario(
-        &s,
-        RunOptions {
-            observer: collector.as_mut().map(|c| c as &mut dyn sim_core::Observer<crate::observe::Diag>),
-            ..RunOptions::default()
-        },
-    )?;
+    let (run, collector) = crate::observe::antennas::run_collecting(&s, options.antennas_m.is_some())?;
     let data: Vec<ColdMeasurement> =
         run.samples.iter().filter_map(|smp| smp.measurement()).map(|m| ColdMeasurement::from(&m)).collect();
     if data.first().is_some_and(|d| d.features_a.len() != model.dim()) {

@@ -120,11 +120,12 @@ pub fn cold_start_antennas(
     super::determined(&table, nodes, 2)?;
     let prior = cfg.offset_prior_scale.and_then(|k| Prior::from_population(&model.node_offsets_s, k));
     let pairs = fit::fit(&table, prior, nodes, 2, cfg, None);
-    let diffs = pool(model, differences, layout, cfg)?;
+    let diffs = pool(model, differences, cfg)?;
     // A difference row goes with its link: the pair fit's NLOS screen leaves both out.
+    let links: Vec<(usize, usize)> = (0..table.len()).map(|k| (table.i[k], table.j[k])).collect();
     let screened = |rx: usize, tx: usize| {
         let key = (rx.min(tx), rx.max(tx));
-        (0..table.len()).any(|k| (table.i[k], table.j[k]) == key && pairs.weights[k] == 0.0)
+        links.binary_search(&key).is_ok_and(|k| pairs.weights[k] == 0.0)
     };
     let diff_base: Vec<f64> =
         (0..diffs.rx.len()).map(|k| if screened(diffs.rx[k], diffs.tx[k]) { 0.0 } else { 1.0 }).collect();
@@ -208,14 +209,19 @@ fn check_differences(d: &[AntennaDifference], nodes: usize, layout: &AntennaLayo
             return bad("stamp difference is not finite".into());
         }
     }
+    // Distinct senders per (node, antenna), counted in one sorted pass.
+    let mut heard: Vec<(usize, usize, usize)> = d.iter().map(|x| (x.rx, x.antenna, x.tx)).collect();
+    heard.sort_unstable();
+    heard.dedup();
+    let mut senders = vec![0usize; nodes * antennas];
+    for (rx, antenna, _) in heard {
+        senders[rx * antennas + antenna] += 1;
+    }
     for node in 0..nodes {
         for antenna in (0..antennas).filter(|&a| a != layout.reference) {
-            let mut senders: Vec<usize> =
-                d.iter().filter(|x| x.rx == node && x.antenna == antenna).map(|x| x.tx).collect();
-            senders.sort_unstable();
-            senders.dedup();
-            if senders.len() < 2 {
-                return Err(ColdStartError::AntennaUnobserved { node, antenna, senders: senders.len() });
+            let count = senders[node * antennas + antenna];
+            if count < 2 {
+                return Err(ColdStartError::AntennaUnobserved { node, antenna, senders: count });
             }
         }
     }
@@ -234,7 +240,6 @@ fn layout_offsets(layout: &AntennaLayout) -> Vec<[f64; 2]> {
 fn pool(
     model: &TrainedModel,
     d: &[AntennaDifference],
-    layout: &AntennaLayout,
     cfg: &ColdStartConfig,
 ) -> Result<DifferenceTable, ColdStartError> {
     let rows: Vec<Vec<f64>> =
@@ -255,7 +260,6 @@ fn pool(
         bias_m2[r] += c * c * (a.bias_var_s2 + b.bias_var_s2);
         count[r] += 1;
     }
-    debug_assert!(layout.reference < layout.antennas_m.len());
     let link = cfg.link_sigma_m * cfg.link_sigma_m;
     Ok(DifferenceTable {
         rx: keys.iter().map(|k| k.0).collect(),
@@ -294,6 +298,11 @@ fn difference_geometry(p_tx: [f64; 2], p_rx: [f64; 2], heading: f64, u: [f64; 2]
 /// the pair fit's positions or their mirror image, whichever fits the differences better.
 fn start(pair_x: &[f64], d: &DifferenceTable, base: &[f64], offsets_m: &[[f64; 2]], at: Layout) -> Vec<f64> {
     let n = at.nodes;
+    // Each node's rows per antenna, in table order.
+    let mut rows_of = vec![vec![Vec::new(); at.antennas]; n];
+    for k in 0..d.rx.len() {
+        rows_of[d.rx[k]][d.antenna[k]].push(k);
+    }
     let mut best: Option<(f64, Vec<f64>)> = None;
     for mirror in [false, true] {
         let mut x = vec![0.0; at.len()];
@@ -306,14 +315,14 @@ fn start(pair_x: &[f64], d: &DifferenceTable, base: &[f64], offsets_m: &[[f64; 2
             let mut node_best = (f64::INFINITY, 0.0);
             for step in 0..72 {
                 let heading = step as f64 * std::f64::consts::TAU / 72.0;
-                let (cost, _) = heading_cost(&x, d, base, offsets_m, at, node, heading);
+                let (cost, _) = heading_cost(&x, d, base, offsets_m, at, (node, &rows_of[node]), heading);
                 if cost < node_best.0 {
                     node_best = (cost, heading);
                 }
             }
             total += node_best.0;
             x[at.heading(node)] = node_best.1;
-            let (_, deltas) = heading_cost(&x, d, base, offsets_m, at, node, node_best.1);
+            let (_, deltas) = heading_cost(&x, d, base, offsets_m, at, (node, &rows_of[node]), node_best.1);
             for (a, delta) in deltas {
                 x[at.delta(node, a)] = delta;
             }
@@ -326,22 +335,23 @@ fn start(pair_x: &[f64], d: &DifferenceTable, base: &[f64], offsets_m: &[[f64; 2
 }
 
 /// The weighted squared residuals of one node's difference rows at `heading`, each antenna's
-/// weighted mean residual removed, and those means (the Δ that fit best).
+/// weighted mean residual removed, and those means (the Δ that fit best). `node` comes with
+/// its rows per antenna.
 fn heading_cost(
     x: &[f64],
     d: &DifferenceTable,
     base: &[f64],
     offsets_m: &[[f64; 2]],
     at: Layout,
-    node: usize,
+    (node, rows_of): (usize, &[Vec<usize>]),
     heading: f64,
 ) -> (f64, Vec<(usize, f64)>) {
     let mut cost = 0.0;
     let mut deltas = Vec::new();
     for a in (0..at.antennas).filter(|&a| a != at.reference) {
-        let rows: Vec<(f64, f64)> = (0..d.rx.len())
-            .filter(|&k| d.rx[k] == node && d.antenna[k] == a)
-            .map(|k| {
+        let rows: Vec<(f64, f64)> = rows_of[a]
+            .iter()
+            .map(|&k| {
                 let (tx, rx) = ([x[2 * d.tx[k]], x[2 * d.tx[k] + 1]], [x[2 * node], x[2 * node + 1]]);
                 let (g, _, _) = difference_geometry(tx, rx, heading, offsets_m[a]);
                 // A screened row counts with a small weight so a node whose links are all

@@ -152,7 +152,7 @@ fn joint_jacobian_matches_finite_differences() {
     let cfg = ColdStartConfig::default();
     let per = fit::prepare(&model, 8, &pairs).unwrap();
     let table = PairTable::new(&per, &pairs, &cfg);
-    let d = pool(&model, &diffs, &square(), &cfg).unwrap();
+    let d = pool(&model, &diffs, &cfg).unwrap();
     let offsets_m = layout_offsets(&square());
     let at = Layout { nodes: 8, antennas: 4, reference: 0 };
     let p = Problem {
@@ -210,7 +210,7 @@ fn each_kind_of_row_is_weighted_by_its_own_residuals() {
     let cfg = ColdStartConfig { offset_prior_scale: None, ..ColdStartConfig::default() };
     let per = fit::prepare(&model, 8, &pairs).unwrap();
     let table = PairTable::new(&per, &pairs, &cfg);
-    let d = pool(&model, &diffs, &square(), &cfg).unwrap();
+    let d = pool(&model, &diffs, &cfg).unwrap();
     let offsets_m = layout_offsets(&square());
     let at = Layout { nodes: 8, antennas: 4, reference: 0 };
     let p = Problem { pairs: &table, diffs: &d, offsets_m: &offsets_m, prior: None, at };

@@ -495,8 +495,7 @@ fn cold_start_once(
             one.protocol = crate::schema::ProtocolSpec { rate_hz: s.protocol.rate_hz, ..Default::default() };
         }
         // The all-antenna cold start reads every antenna's stamps of the training periods.
-        let (out, antennas) =
-            crate::observe::antennas::run_collecting(&one, e.methods.contains(&Method::CatoaAntennas))?;
+        let (out, antennas) = crate::run::run_collecting(&one, e.methods.contains(&Method::CatoaAntennas))?;
         // Ranges are between reference antennas: those are the positions localization finds
         // (a node's heading turns its antenna about the body origin).
         let truth: Vec<Vec<f64>> = (0..nodes)

@@ -175,3 +175,24 @@ pub fn run_scenario(s: &Scenario, options: RunOptions<'_, '_>) -> Result<RunOutp
         stats,
     })
 }
+
+/// Run the validated scenario `s`, and with `collect` collect its antenna differences (the
+/// all-antenna cold start's data).
+///
+/// Returns an error if the run fails.
+pub fn run_collecting(
+    s: &Scenario,
+    collect: bool,
+) -> Result<(RunOutput, Option<crate::observe::antennas::AntennaDifferences>), RunError> {
+    let mut collector = collect.then(|| {
+        crate::observe::antennas::AntennaDifferences::new(
+            s.nodes.count as usize,
+            s.nodes.reference_antenna,
+            build::prf(s),
+        )
+    });
+    let options =
+        RunOptions { observer: collector.as_mut().map(|c| c as &mut dyn Observer<Diag>), ..RunOptions::default() };
+    let out = run_scenario(s, options)?;
+    Ok((out, collector))
+}

@@ -29,23 +29,6 @@ impl AntennaDifferences {
     }
 }
 
-/// Run the validated scenario `s`, and with `collect` collect its antenna differences.
-///
-/// Returns an error if the run fails.
-pub fn run_collecting(
-    s: &crate::schema::Scenario,
-    collect: bool,
-) -> Result<(crate::run::RunOutput, Option<AntennaDifferences>), crate::run::RunError> {
-    let mut collector = collect
-        .then(|| AntennaDifferences::new(s.nodes.count as usize, s.nodes.reference_antenna, crate::build::prf(s)));
-    let options = crate::run::RunOptions {
-        observer: collector.as_mut().map(|c| c as &mut dyn Observer<Diag>),
-        ..crate::run::RunOptions::default()
-    };
-    let out = crate::run::run_scenario(s, options)?;
-    Ok((out, collector))
-}
-
 impl Observer<Diag> for AntennaDifferences {
     fn on_frame(&mut self, frame: &Frame, _tx: &TxTruth, receptions: &[RxRecord<Diag>]) {
         let FrameKind::Smnr { slot } = frame.kind else { return };

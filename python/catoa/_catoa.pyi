@@ -1,7 +1,7 @@
 """Type stubs of the compiled part of ``catoa`` (python/src/lib.rs)."""
 
 from os import PathLike
-from typing import Any, Dict, Optional, Tuple, Union
+from typing import Any, Dict, Optional, Sequence, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -88,10 +88,15 @@ def train_log(
     """Warm start (eq. 8) on a catoa-log with known reference-antenna positions, as
     ``catoa train --log LOG --positions POS`` (byte-identical model for the same settings)."""
 
-def cold_start(model: Model, log_path: _Path) -> Dict[str, Any]:
+def cold_start(
+    model: Model, log_path: _Path, antennas_m: Optional[Sequence[Sequence[float]]] = None
+) -> Dict[str, Any]:
     """Cold start (eq. 9) of the log's nodes, as ``catoa calibrate --log``: ``offsets_s``,
     ``offsets_std_s`` (or None), ``positions_m`` (n, dim), ``dim``, ``converged``, ``iterations``,
-    ``residual_rms_m``, ``nlos_pairs``, ``concerns`` (list of str)."""
+    ``residual_rms_m``, ``nlos_pairs``, ``concerns`` (list of str). With ``antennas_m`` (each
+    antenna's body-frame [x, y], m, in antenna order) the all-antenna cold start, as
+    ``catoa calibrate --antennas-m``: also ``headings_rad`` (n) and ``antenna_offsets_s``
+    (n, antennas)."""
 
 def read_outdoor_static(dir: _Path) -> Dict[str, Any]:
     """Rows of the outdoor static UWB dataset's layout (``height_<cm>cm/<m>m.csv``), imported as

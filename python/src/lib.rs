@@ -3,7 +3,10 @@
 //! (`ValueError` for bad data, `OSError` for files).
 #![forbid(unsafe_code)]
 
-use calib::cold_start::{ColdMeasurement, ColdStartConfig, ReviewConfig, cold_start as calib_cold_start, review};
+use calib::cold_start::{
+    AntennaLayout, ColdMeasurement, ColdStartConfig, ReviewConfig, cold_start as calib_cold_start, cold_start_antennas,
+    review,
+};
 use calib::features::{AntennaRegisters, Prf, antenna_features as calib_antenna_features};
 use calib::log::{LogError, PairOptions, model_pairs, read_log as calib_read_log, read_positions, train_warm};
 use calib::model::{KernelKind, ModelError, ToaSet, TrainSettings, TrainedModel, train_toa as calib_train_toa};
@@ -303,19 +306,49 @@ fn train_log(
 
 /// Cold start (eq. 9) of the nodes in a catoa-log with a saved model, as `catoa calibrate
 /// --log` does: o per node, its standard error, positions, the fit and the quality gate's
-/// concerns.
+/// concerns. With `antennas_m` (every antenna's body-frame [x, y], m, in antenna order) the
+/// all-antenna cold start, as `catoa calibrate --antennas-m`: also `headings_rad` and
+/// `antenna_offsets_s` (nodes × antennas).
 #[pyfunction]
-fn cold_start<'py>(py: Python<'py>, model: &Model, log_path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
-    let (r, concerns) = py.detach(|| -> PyResult<_> {
+#[pyo3(signature = (model, log_path, antennas_m=None))]
+fn cold_start<'py>(
+    py: Python<'py>,
+    model: &Model,
+    log_path: PathBuf,
+    antennas_m: Option<Vec<[f64; 2]>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (r, concerns, antennas) = py.detach(|| -> PyResult<_> {
         let log = calib_read_log(&log_path).map_err(log_error)?;
         let pairs = model_pairs(&model.inner, &log, None, &PairOptions::default()).map_err(value_error)?;
         let data: Vec<ColdMeasurement> = pairs.pairs.iter().map(|p| ColdMeasurement::from(&p.measurement)).collect();
-        let r = calib_cold_start(&model.inner, log.nodes, &data, &ColdStartConfig::default()).map_err(value_error)?;
+        let cfg = ColdStartConfig::default();
+        let (r, antennas) = match antennas_m {
+            None => (calib_cold_start(&model.inner, log.nodes, &data, &cfg).map_err(value_error)?, None),
+            Some(m) => {
+                let found = calib::log::smnr_differences(&log).map_err(log_error)?;
+                let differences: Vec<_> = found.differences.into_iter().map(|(_, d)| d).collect();
+                let layout = AntennaLayout { antennas_m: m, reference: log.reference_antenna };
+                let f = cold_start_antennas(&model.inner, log.nodes, &data, &differences, &layout, &cfg)
+                    .map_err(value_error)?;
+                (f.fit, Some((f.headings_rad, f.antenna_offsets_s)))
+            }
+        };
         let concerns: Vec<String> =
             review(&r, &model.inner, &ReviewConfig::default()).iter().map(|c| c.to_string()).collect();
-        Ok((r, concerns))
+        Ok((r, concerns, antennas))
     })?;
     let out = PyDict::new(py);
+    if let Some((headings, offsets)) = antennas {
+        out.set_item("headings_rad", headings.into_pyarray(py))?;
+        let cols = offsets.first().map_or(0, Vec::len);
+        let mut o = numpy::ndarray::Array2::<f64>::zeros((offsets.len(), cols));
+        for (n, row) in offsets.iter().enumerate() {
+            for (a, v) in row.iter().enumerate() {
+                o[(n, a)] = *v;
+            }
+        }
+        out.set_item("antenna_offsets_s", o.into_pyarray(py))?;
+    }
     out.set_item("offsets_s", r.offsets_s.clone().into_pyarray(py))?;
     out.set_item("offsets_std_s", r.offsets_std_s.clone().map(|v| v.into_pyarray(py)))?;
     let dim = r.dim;

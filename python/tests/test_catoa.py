@@ -112,6 +112,15 @@ def test_cold_start_is_the_cli_calibrate(sim, tmp_path):
     assert np.array_equal(py["offsets_s"], np.array(cli["offsets_s"]))
     assert py["positions_m"].shape == (8, cli["dim"])
     assert py["converged"] == cli["converged"]
+    # Every antenna: the same fit as `catoa calibrate --antennas-m`.
+    layout = [[0.1, 0.1], [-0.1, 0.1], [-0.1, -0.1], [0.1, -0.1]]
+    every = tmp_path / "offsets-antennas.json"
+    run("calibrate", model_file, "--log", sim / "trace.csv", "--out", every, "--antennas-m", " ".join(f"{x},{y}" for x, y in layout))
+    cli = json.loads(every.read_text())
+    py = catoa.cold_start(catoa.Model.load(model_file), sim / "trace.csv", antennas_m=layout)
+    assert np.array_equal(py["offsets_s"], np.array(cli["offsets_s"]))
+    assert np.array_equal(py["headings_rad"], np.array(cli["antennas"]["headings_rad"]))
+    assert np.array_equal(py["antenna_offsets_s"], np.array(cli["antennas"]["offsets_s"]))
 
 
 def test_on_node_calibrator_subtracts_mu_b_plus_o():

@@ -64,8 +64,13 @@ fn main() {
         });
         group.bench_function(format!("N={n} periods={periods} +estimator"), |b| {
             b.iter(|| {
-                let mut central =
-                    CentralRanging::new(&world, &protocol, SmnrOptions::default(), calib::features::Prf::Mhz64);
+                let mut central = CentralRanging::new(
+                    &world,
+                    &protocol,
+                    SmnrOptions::default(),
+                    calib::features::Prf::Mhz64,
+                    calib::features::FeatureSet::Paper,
+                );
                 run(n, periods, &mut central, &world, &protocol, &hw)
             })
         });

@@ -184,6 +184,11 @@ struct TrainFlags {
     /// Seeds the inducing points and minibatch shuffles.
     #[arg(long, default_value_t = 0, requires = "log")]
     seed: u64,
+    /// The features per antenna: paper (P_R, P_F), leading-edge, level-gap, noise or all
+    /// (recorded in the model; `calibrate` and `apply` form theirs under it). A scenario sets
+    /// it as `experiment.model.features`.
+    #[arg(long, default_value = "paper", value_parser = feature_set, requires = "log")]
+    features: calib::features::FeatureSet,
 }
 
 impl TrainFlags {
@@ -426,10 +431,15 @@ fn run(cli: Cli) -> Result<()> {
                 (None, Some(log), Some(positions)) => {
                     let s = settings.settings();
                     let bar = training_bar(s.iterations)?;
-                    let r =
-                        scenarios::log_tools::train_log(&log, &positions, &s, periods.unwrap_or_default(), &out, |p| {
-                            bar.set_position(p.iteration as u64)
-                        });
+                    let r = scenarios::log_tools::train_log(
+                        &log,
+                        &positions,
+                        &s,
+                        settings.features,
+                        periods.unwrap_or_default(),
+                        &out,
+                        |p| bar.set_position(p.iteration as u64),
+                    );
                     bar.finish_and_clear();
                     let r = r?;
                     println!("{}", log_summary(&log, &r.log_report, &r.pairs));
@@ -752,6 +762,7 @@ mod watch {
             &protocol,
             scenarios::run::smnr_options(&s),
             scenarios::build::prf(&s),
+            catoa.as_ref().map_or(calib::features::FeatureSet::Paper, |(m, _)| m.feature_set()),
         );
         let method = catoa.as_ref().map(|(m, o)| calib::baselines::catoa::Catoa {
             model: m.clone(),

@@ -37,7 +37,7 @@ fn a_trace_trains_the_model_its_run_trains() {
     let out = scenarios::run::run_scenario(&sc, Default::default()).unwrap();
     let m: Vec<_> = out.samples.iter().filter_map(|smp| smp.measurement()).collect();
     let mut direct = train_pairwise(&settings.config(), &PairMeasurement::training_set(&m, 5), |_| {}).unwrap();
-    direct.data = Some(DataDescription::dw1000(calib::features::Prf::Mhz64, 4));
+    direct.data = Some(DataDescription::dw1000(calib::features::Prf::Mhz64, 4, calib::features::FeatureSet::Paper));
     // Through the files: trace.csv and nodes.csv as the positions.
     let model = dir.join("model.json");
     run_ok(&[
@@ -322,11 +322,13 @@ fn rx_rows_whose_frame_has_no_tx_stamp_are_counted_by_line() {
 
 /// The log reader forms the all-antenna cold start's differences exactly as the simulator's
 /// observer does from the same frames: the run's trace.csv read back gives the same rows, bit
-/// for bit, and the same count of receptions without one.
+/// for bit, and the same count of receptions without one. ζ's inputs are the richest set's,
+/// so every register the features read goes through the trace and back.
 #[test]
 fn a_logs_antenna_differences_are_the_simulators() {
     let s = load("scenarios/dw1000-smnr.toml", &["periods=6", "radio.cir=\"window\""]);
-    let mut observer = scenarios::observe::antennas::AntennaDifferences::new(8, 0, calib::features::Prf::Mhz64);
+    let all = calib::features::FeatureSet::All;
+    let mut observer = scenarios::observe::antennas::AntennaDifferences::new(8, 0, calib::features::Prf::Mhz64, all);
     let mut trace = Vec::new();
     scenarios::run_scenario(
         &s,
@@ -335,7 +337,7 @@ fn a_logs_antenna_differences_are_the_simulators() {
     .unwrap();
     let text = String::from_utf8(trace).unwrap();
     let log = calib::log::parse_log(&text, "trace.csv").unwrap();
-    let read = calib::log::smnr_differences(&log).unwrap();
+    let read = calib::log::smnr_differences(&log, all).unwrap();
     let key = |d: &(u64, calib::cold_start::AntennaDifference)| (d.0, d.1.tx, d.1.rx, d.1.antenna);
     let mut simulated = observer.differences.clone();
     simulated.sort_by_key(key);
@@ -344,4 +346,5 @@ fn a_logs_antenna_differences_are_the_simulators() {
     assert_eq!(simulated.len(), 6 * 8 * 7 * 3 - observer.missing as usize);
     assert_eq!((from_log.len(), read.missing), (simulated.len(), observer.missing as usize));
     assert!(simulated == from_log, "the log's differences differ from the simulator's");
+    assert_eq!(simulated[0].1.features_reference.len(), 4 * all.per_antenna());
 }

@@ -118,7 +118,15 @@ fn offline_tofs_from_trace(
     let (period, kind, slot, tx_node, tx_ts) =
         (col("period"), col("kind"), col("slot"), col("tx_node"), col("tx_timestamp_ticks"));
     let (rx_node, rx_antenna, rx_ts) = (col("rx_node"), col("rx_antenna"), col("rx_timestamp_ticks"));
-    let regs = [col("cir_pwr"), col("rxpacc"), col("fp_ampl2"), col("std_noise")];
+    let regs = [
+        col("cir_pwr"),
+        col("rxpacc"),
+        col("fp_ampl2"),
+        col("std_noise"),
+        col("fp_ampl1"),
+        col("fp_ampl3"),
+        col("max_noise"),
+    ];
     // (period, slot, receiver) → (antenna, raw stamp, registers), in trace order.
     type Reception = (usize, Option<u64>, AntennaRegisters);
     let mut receptions: std::collections::BTreeMap<(u64, usize, usize), Vec<Reception>> = Default::default();
@@ -129,7 +137,15 @@ fn offline_tofs_from_trace(
         let key = (f[period].parse().unwrap(), f[slot].parse().unwrap());
         tx.insert(key, (f[tx_node].parse().unwrap(), f[tx_ts].parse().unwrap()));
         let v = |k: usize| f[regs[k]].parse::<f64>().unwrap();
-        let r = AntennaRegisters { cir_pwr: v(0), rxpacc: v(1), fp_ampl2: v(2), std_noise: v(3) };
+        let r = AntennaRegisters {
+            cir_pwr: v(0),
+            rxpacc: v(1),
+            fp_ampl2: v(2),
+            std_noise: v(3),
+            fp_ampl1: v(4),
+            fp_ampl3: v(5),
+            max_noise: v(6),
+        };
         receptions.entry((key.0, key.1, f[rx_node].parse().unwrap())).or_default().push((
             f[rx_antenna].parse().unwrap(),
             f[rx_ts].parse().ok(),
@@ -145,8 +161,9 @@ fn offline_tofs_from_trace(
     }
     for (&(p, sl, r), recs) in &receptions {
         let antennas: Vec<AntennaRegisters> = recs.iter().map(|x| x.2).collect();
-        let mut features = vec![0.0; 2 * antennas.len()];
-        frame_features(&antennas, Prf::Mhz64, &mut features).unwrap();
+        let set = model.feature_set();
+        let mut features = vec![0.0; set.per_antenna() * antennas.len()];
+        frame_features(&antennas, Prf::Mhz64, set, &mut features).unwrap();
         let reference = world.nodes[r].reference_antenna;
         let raw = recs.iter().find(|x| x.0 == reference).and_then(|x| x.1).unwrap();
         let c = calibrators[r].calibrate(raw, &features).unwrap().timestamp_ticks;

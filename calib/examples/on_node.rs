@@ -27,13 +27,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .map(|r| r.registers.map(|g| g.antenna_registers()))
         .collect::<Option<_>>()
         .ok_or("no diagnostics")?;
-    let mut features = vec![0.0; 2 * registers.len()];
-    frame_features(&registers, log.prf, &mut features)?;
+    // The features under the model's own set (the paper's P_R, P_F for this model).
+    let set = model.feature_set();
+    let mut features = vec![0.0; set.per_antenna() * registers.len()];
+    frame_features(&registers, log.prf, set, &mut features)?;
     let stamp = rows.iter().find(|r| r.rx == Some((node, log.reference_antenna))).and_then(|r| r.rx_timestamp_ticks);
     let stamp = stamp.ok_or("the reference antenna lost the frame")?;
 
     let c = calibrator.calibrate(stamp, &features)?;
-    println!("features [P_R, P_F] per antenna: {features:.2?}");
+    println!("features ({set}) per antenna: {features:.2?}");
     println!(
         "RX stamp {stamp} ticks -> {:.3} ticks (subtracted {:.3} ns, σ {:.3} ns)",
         c.timestamp_ticks,

@@ -191,6 +191,8 @@ pub struct OnNodeCalibrator {
     g: Precomputed,
     unit_s: f64,
     offset_s: f64,
+    /// The features the model reads per antenna.
+    features: crate::features::FeatureSet,
     /// The widest SIMD this CPU runs (detected once): the loops are compiled for it. The
     /// arithmetic is the same in every width (no fused multiply-adds), so are the bits.
     arch: pulp::Arch,
@@ -215,6 +217,7 @@ impl OnNodeCalibrator {
             g: Precomputed::new(&model.gp.g)?,
             unit_s: model.unit_s,
             offset_s,
+            features: model.feature_set(),
             arch: pulp::Arch::new(),
         })
     }
@@ -222,6 +225,11 @@ impl OnNodeCalibrator {
     /// Features it expects.
     pub fn dim(&self) -> usize {
         self.mean.len()
+    }
+
+    /// The set its features are formed under ([`crate::features::frame_features`]).
+    pub fn feature_set(&self) -> crate::features::FeatureSet {
+        self.features
     }
 
     /// The standardised features scaled by `inv_ls` into `out`.

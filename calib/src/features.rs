@@ -3,7 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
-/// The registers a feature needs from one antenna's reception.
+/// The registers the features read from one antenna's reception: the paper's four (eqs.
+/// 4–5), and the three the richer [`FeatureSet`]s read as well.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AntennaRegisters {
     /// CIR_PWR.
@@ -14,6 +15,13 @@ pub struct AntennaRegisters {
     pub fp_ampl2: f64,
     /// STD_NOISE.
     pub std_noise: f64,
+    /// FP_AMPL1 (the magnitude 3 taps after ⌊FP_INDEX⌋; read by `LeadingEdge`, `LevelGap`,
+    /// `All`).
+    pub fp_ampl1: f64,
+    /// FP_AMPL3 (1 tap after ⌊FP_INDEX⌋; read by the same sets).
+    pub fp_ampl3: f64,
+    /// MAX_NOISE (read by `Noise` and `All`).
+    pub max_noise: f64,
 }
 
 /// Pulse repetition frequency: sets the constant A of eq. (4).
@@ -47,6 +55,14 @@ pub enum FeatureError {
         field: &'static str,
         /// Its value.
         value: f64,
+    },
+    #[error("an antenna's features are {expected} numbers under this set; room was made for {got}")]
+    /// The output has room for another number of one antenna's features.
+    Width {
+        /// The set's features per antenna.
+        expected: usize,
+        /// The room given.
+        got: usize,
     },
     #[error("expected {expected} antennas, got {got}")]
     /// The output has room for another number of antennas.
@@ -83,16 +99,23 @@ pub fn fp_level_dbm(fp_ampl: [f64; 3], rxpacc: f64, prf: Prf) -> f64 {
     10.0 * (power / (rxpacc * rxpacc)).log10() - prf.a_db()
 }
 
-/// The feature vector of one received frame: [P_R, P_F] of antenna 0, then antenna 1, …,
-/// written into `out` (length 2 × antennas) without allocating.
-pub fn frame_features(antennas: &[AntennaRegisters], prf: Prf, out: &mut [f64]) -> Result<(), FeatureError> {
-    if out.len() != 2 * antennas.len() {
-        return Err(FeatureError::Antennas { expected: out.len() / 2, got: antennas.len() });
+/// The feature vector of one received frame under `set`: antenna 0's features, then antenna
+/// 1's, …, written into `out` (length `set.per_antenna()` × antennas) without allocating.
+///
+/// Returns an error if `out` has room for another number of antennas, or a register the set
+/// reads is unusable ([`FeatureSet::antenna`]).
+pub fn frame_features(
+    antennas: &[AntennaRegisters],
+    prf: Prf,
+    set: FeatureSet,
+    out: &mut [f64],
+) -> Result<(), FeatureError> {
+    let per = set.per_antenna();
+    if out.len() != per * antennas.len() {
+        return Err(FeatureError::Antennas { expected: out.len() / per, got: antennas.len() });
     }
-    for (k, r) in antennas.iter().enumerate() {
-        let f = antenna_features(r, prf, k)?;
-        out[2 * k] = f[0];
-        out[2 * k + 1] = f[1];
+    for (k, (r, out)) in antennas.iter().zip(out.chunks_exact_mut(per)).enumerate() {
+        set.antenna(r, prf, k, out)?;
     }
     Ok(())
 }
@@ -121,18 +144,6 @@ pub fn stamping_antenna_first(
     Some(out)
 }
 
-/// What the richer feature sets read from one antenna's reception beyond
-/// [`AntennaRegisters`].
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LeadingEdgeRegisters {
-    /// FP_AMPL1 (the magnitude 3 taps after ⌊FP_INDEX⌋).
-    pub fp_ampl1: f64,
-    /// FP_AMPL3 (1 tap after ⌊FP_INDEX⌋).
-    pub fp_ampl3: f64,
-    /// MAX_NOISE.
-    pub max_noise: f64,
-}
-
 /// The features a model sees per antenna. `Paper` (the default) is eqs. 4–5; the others add,
 /// after P_R and P_F:
 /// - `LeadingEdge`: the leading edge's shape, 20 lg((F1 + 1)/F2) and 20 lg((F3 + 1)/F2), dB
@@ -142,7 +153,8 @@ pub struct LeadingEdgeRegisters {
 /// - `All`: all of these (6 per antenna).
 ///
 /// The + 1 keeps a zero register (an LSB) finite. FP_INDEX's fractional part is not offered:
-/// the outdoor logs this selection runs on do not record it.
+/// the outdoor logs this selection runs on do not record it. A model records its set
+/// ([`crate::model::DataDescription`]), and everything that forms its inputs reads it there.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum FeatureSet {
@@ -195,43 +207,67 @@ impl FeatureSet {
         }
     }
 
-    /// One antenna's features under this set, appended to `out`.
+    /// Features per antenna.
+    pub fn per_antenna(self) -> usize {
+        self.columns().len()
+    }
+
+    /// Whether this is the paper's set (what a model file without a set means).
+    pub fn is_paper(&self) -> bool {
+        *self == FeatureSet::Paper
+    }
+
+    /// One antenna's features under this set, into `out` (`per_antenna()` long).
     ///
-    /// Returns an error if a register the features need is not positive and finite (the
-    /// extra registers may be 0).
-    pub fn antenna_row(
-        self,
-        r: &AntennaRegisters,
-        extra: &LeadingEdgeRegisters,
-        prf: Prf,
-        antenna: usize,
-        out: &mut Vec<f64>,
-    ) -> Result<(), FeatureError> {
+    /// Returns an error if `out` is not `per_antenna()` long, or a register the set reads is
+    /// unusable: the paper's four must be positive and finite, FP_AMPL1, FP_AMPL3 and
+    /// MAX_NOISE (where read) finite and ≥ 0.
+    pub fn antenna(self, r: &AntennaRegisters, prf: Prf, antenna: usize, out: &mut [f64]) -> Result<(), FeatureError> {
         let [p_r, p_f] = antenna_features(r, prf, antenna)?;
-        for (field, value) in
-            [("FP_AMPL1", extra.fp_ampl1), ("FP_AMPL3", extra.fp_ampl3), ("MAX_NOISE", extra.max_noise)]
-        {
-            if !(value >= 0.0 && value.is_finite()) {
-                return Err(FeatureError::BadRegister { antenna, field, value });
+        let usable = |field: &'static str, value: f64| {
+            if value >= 0.0 && value.is_finite() {
+                Ok(value)
+            } else {
+                Err(FeatureError::BadRegister { antenna, field, value })
             }
-        }
-        let shape = [
-            20.0 * ((extra.fp_ampl1 + 1.0) / r.fp_ampl2).log10(),
-            20.0 * ((extra.fp_ampl3 + 1.0) / r.fp_ampl2).log10(),
-        ];
-        let gap = p_r - fp_level_dbm([extra.fp_ampl1, r.fp_ampl2, extra.fp_ampl3], r.rxpacc, prf);
-        let noise = 20.0 * ((extra.max_noise + 1.0) / r.std_noise).log10();
-        out.extend([p_r, p_f]);
-        match self {
-            FeatureSet::Paper => {}
-            FeatureSet::LeadingEdge => out.extend(shape),
-            FeatureSet::LevelGap => out.push(gap),
-            FeatureSet::Noise => out.push(noise),
+        };
+        let shape = || -> Result<[f64; 2], FeatureError> {
+            let (f1, f3) = (usable("FP_AMPL1", r.fp_ampl1)?, usable("FP_AMPL3", r.fp_ampl3)?);
+            Ok([20.0 * ((f1 + 1.0) / r.fp_ampl2).log10(), 20.0 * ((f3 + 1.0) / r.fp_ampl2).log10()])
+        };
+        let gap = || -> Result<f64, FeatureError> {
+            let (f1, f3) = (usable("FP_AMPL1", r.fp_ampl1)?, usable("FP_AMPL3", r.fp_ampl3)?);
+            Ok(p_r - fp_level_dbm([f1, r.fp_ampl2, f3], r.rxpacc, prf))
+        };
+        let noise = || -> Result<f64, FeatureError> {
+            Ok(20.0 * ((usable("MAX_NOISE", r.max_noise)? + 1.0) / r.std_noise).log10())
+        };
+        let mut all = [p_r, p_f, 0.0, 0.0, 0.0, 0.0];
+        let n = match self {
+            FeatureSet::Paper => 2,
+            FeatureSet::LeadingEdge => {
+                [all[2], all[3]] = shape()?;
+                4
+            }
+            FeatureSet::LevelGap => {
+                all[2] = gap()?;
+                3
+            }
+            FeatureSet::Noise => {
+                all[2] = noise()?;
+                3
+            }
             FeatureSet::All => {
-                out.extend(shape);
-                out.extend([gap, noise]);
+                [all[2], all[3]] = shape()?;
+                [all[4], all[5]] = [gap()?, noise()?];
+                6
             }
+        };
+        let values = &all[..n];
+        if out.len() != n {
+            return Err(FeatureError::Width { expected: n, got: out.len() });
         }
+        out.copy_from_slice(values);
         Ok(())
     }
 }
@@ -292,9 +328,20 @@ impl Standardizer {
 mod tests {
     use super::*;
 
+    /// One antenna's registers: F1 = 999, F3 = 1999, MAX_NOISE 399.
+    const REGS: AntennaRegisters = AntennaRegisters {
+        cir_pwr: 10_000.0,
+        rxpacc: 120.0,
+        fp_ampl2: 4000.0,
+        std_noise: 40.0,
+        fp_ampl1: 999.0,
+        fp_ampl3: 1999.0,
+        max_noise: 399.0,
+    };
+
     #[test]
     fn features_by_hand() {
-        let r = AntennaRegisters { cir_pwr: 10_000.0, rxpacc: 120.0, fp_ampl2: 4000.0, std_noise: 40.0 };
+        let r = REGS;
         let [p_r, p_f] = antenna_features(&r, Prf::Mhz64, 0).unwrap();
         assert!((p_r - (-72.1485)).abs() < 1e-3);
         assert!((p_f - 40.0).abs() < 1e-12);
@@ -306,9 +353,9 @@ mod tests {
         // Two antennas land in order: [P_R, P_F] of the first, then of the second. The second
         // by hand: 10 log10(20 000 · 2¹⁷ / 200²) − 121.74 = 10 log10(65 536) − 121.74, and
         // 20 log10(3000 / 60).
-        let r2 = AntennaRegisters { cir_pwr: 20_000.0, rxpacc: 200.0, fp_ampl2: 3000.0, std_noise: 60.0 };
+        let r2 = AntennaRegisters { cir_pwr: 20_000.0, rxpacc: 200.0, fp_ampl2: 3000.0, std_noise: 60.0, ..REGS };
         let mut out = [0.0; 4];
-        frame_features(&[r, r2], Prf::Mhz64, &mut out).unwrap();
+        frame_features(&[r, r2], Prf::Mhz64, FeatureSet::Paper, &mut out).unwrap();
         let want = [-72.1485, 40.0, 10.0 * 65_536f64.log10() - 121.74, 20.0 * 50f64.log10()];
         for (k, (got, want)) in out.iter().zip(want).enumerate() {
             assert!((got - want).abs() < 1e-3, "feature {k}: {got} vs {want}");
@@ -321,11 +368,10 @@ mod tests {
     /// STD_NOISE 40, 20 lg(400/40) = 20 dB.
     #[test]
     fn feature_sets_by_hand() {
-        let r = AntennaRegisters { cir_pwr: 10_000.0, rxpacc: 120.0, fp_ampl2: 4000.0, std_noise: 40.0 };
-        let extra = LeadingEdgeRegisters { fp_ampl1: 999.0, fp_ampl3: 1999.0, max_noise: 399.0 };
+        let r = REGS;
         let row = |set: FeatureSet| {
-            let mut out = Vec::new();
-            set.antenna_row(&r, &extra, Prf::Mhz64, 0, &mut out).unwrap();
+            let mut out = vec![0.0; set.per_antenna()];
+            set.antenna(&r, Prf::Mhz64, 0, &mut out).unwrap();
             out
         };
         let p_r = -72.1485;
@@ -346,9 +392,22 @@ mod tests {
             }
             assert_eq!(FeatureSet::from_name(set.name()), Some(set));
         }
-        let bad = LeadingEdgeRegisters { max_noise: f64::NAN, ..extra };
-        let err = FeatureSet::Noise.antenna_row(&r, &bad, Prf::Mhz64, 1, &mut Vec::new());
+        let bad = AntennaRegisters { max_noise: f64::NAN, ..r };
+        let err = FeatureSet::Noise.antenna(&bad, Prf::Mhz64, 1, &mut [0.0; 3]);
         assert!(matches!(err, Err(FeatureError::BadRegister { antenna: 1, field: "MAX_NOISE", .. })));
+        // The paper's set does not read the extra registers.
+        assert!(FeatureSet::Paper.antenna(&bad, Prf::Mhz64, 1, &mut [0.0; 2]).is_ok());
+        assert!(matches!(
+            FeatureSet::All.antenna(&r, Prf::Mhz64, 0, &mut [0.0; 2]),
+            Err(FeatureError::Width { expected: 6, got: 2 })
+        ));
+        // A frame: each antenna's set of features in antenna order.
+        let r2 = AntennaRegisters { fp_ampl1: 1999.0, fp_ampl3: 999.0, ..r };
+        let mut frame = [0.0; 12];
+        frame_features(&[r, r2], Prf::Mhz64, FeatureSet::All, &mut frame).unwrap();
+        assert_eq!(frame[..6], row(FeatureSet::All)[..]);
+        assert!((frame[8] - shape[1]).abs() < 1e-12 && (frame[9] - shape[0]).abs() < 1e-12);
+        assert!(frame_features(&[r, r2], Prf::Mhz64, FeatureSet::All, &mut [0.0; 8]).is_err());
     }
 
     #[test]

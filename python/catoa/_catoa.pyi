@@ -32,7 +32,7 @@ class Model:
         """o of each training node, s."""
     @property
     def data(self) -> Optional[Dict[str, Any]]:
-        """``{"prf_mhz", "antennas", "features"}`` the model takes, when recorded."""
+        """``{"prf_mhz", "antennas", "feature_set", "features"}`` the model takes, when recorded."""
     def predict(self, features: _F2) -> Tuple[_F1, _F1]:
         """zeta's predictive mean (s) and variance (s^2) per row of ``features`` (n, n_features), eq. 10.
 
@@ -84,9 +84,13 @@ def train_log(
     learning_rate: float = 0.02,
     batch_size: Optional[int] = None,
     seed: int = 0,
+    features: str = "paper",
 ) -> Model:
     """Warm start (eq. 8) on a catoa-log with known reference-antenna positions, as
-    ``catoa train --log LOG --positions POS`` (byte-identical model for the same settings)."""
+    ``catoa train --log LOG --positions POS`` (byte-identical model for the same settings).
+    ``features``: the set per antenna, ``"paper"`` (P_R, P_F), ``"leading-edge"``,
+    ``"level-gap"``, ``"noise"`` or ``"all"``, as ``--features``; the model records it and
+    ``cold_start`` forms the log's features under it."""
 
 def cold_start(
     model: Model, log_path: _Path, antennas_m: Optional[Sequence[Sequence[float]]] = None

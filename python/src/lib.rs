@@ -7,7 +7,7 @@ use calib::cold_start::{
     AntennaLayout, ColdMeasurement, ColdStartConfig, ReviewConfig, cold_start as calib_cold_start, cold_start_antennas,
     review,
 };
-use calib::features::{AntennaRegisters, Prf, antenna_features as calib_antenna_features};
+use calib::features::{AntennaRegisters, FeatureSet, Prf, antenna_features as calib_antenna_features};
 use calib::log::{LogError, PairOptions, model_pairs, read_log as calib_read_log, read_positions, train_warm};
 use calib::model::{KernelKind, ModelError, ToaSet, TrainSettings, TrainedModel, train_toa as calib_train_toa};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
@@ -93,13 +93,15 @@ impl Model {
         self.inner.node_offsets_s.clone().into_pyarray(py)
     }
 
-    /// The PRF (MHz) and antenna count the model takes, if it records them.
+    /// The PRF (MHz), antenna count, feature set and feature names the model takes, if it
+    /// records them.
     #[getter]
     fn data<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
         let Some(d) = &self.inner.data else { return Ok(None) };
         let out = PyDict::new(py);
         out.set_item("prf_mhz", if d.prf == Prf::Mhz16 { 16 } else { 64 })?;
         out.set_item("antennas", d.antennas)?;
+        out.set_item("feature_set", d.feature_set.name())?;
         out.set_item("features", d.features.clone())?;
         Ok(Some(out))
     }
@@ -234,7 +236,16 @@ fn antenna_features<'py>(
     }
     let mut out = numpy::ndarray::Array2::<f64>::zeros((n, 2));
     for k in 0..n {
-        let regs = AntennaRegisters { cir_pwr: c[k], rxpacc: r[k], fp_ampl2: f[k], std_noise: s[k] };
+        // P_R and P_F read these four alone.
+        let regs = AntennaRegisters {
+            cir_pwr: c[k],
+            rxpacc: r[k],
+            fp_ampl2: f[k],
+            std_noise: s[k],
+            fp_ampl1: 0.0,
+            fp_ampl3: 0.0,
+            max_noise: 0.0,
+        };
         let p = calib_antenna_features(&regs, prf, 0).map_err(|e| PyValueError::new_err(format!("row {k}: {e}")))?;
         out[(k, 0)] = p[0];
         out[(k, 1)] = p[1];
@@ -280,9 +291,9 @@ fn train_toa(
 }
 
 /// Warm start (eq. 8) on a catoa-log with known positions: the same model, byte for byte, as
-/// `catoa train --log LOG --positions POS` with the same settings.
+/// `catoa train --log LOG --positions POS` with the same settings (`features` as `--features`).
 #[pyfunction]
-#[pyo3(signature = (log_path, positions_path, *, inducing_b = 16, inducing_g = 8, iterations = 800, learning_rate = 0.02, batch_size = None, seed = 0))]
+#[pyo3(signature = (log_path, positions_path, *, inducing_b = 16, inducing_g = 8, iterations = 800, learning_rate = 0.02, batch_size = None, seed = 0, features = "paper"))]
 #[allow(clippy::too_many_arguments)]
 fn train_log(
     py: Python<'_>,
@@ -294,12 +305,18 @@ fn train_log(
     learning_rate: f64,
     batch_size: Option<usize>,
     seed: u64,
+    features: &str,
 ) -> PyResult<Model> {
     let s = settings(inducing_b, inducing_g, iterations, learning_rate, batch_size, seed);
+    let features = FeatureSet::from_name(features).ok_or_else(|| {
+        let names: Vec<&str> = FeatureSet::ALL.iter().map(|s| s.name()).collect();
+        PyValueError::new_err(format!("features = {features:?}: the sets are {}", names.join(", ")))
+    })?;
     py.detach(|| -> PyResult<Model> {
         let log = calib_read_log(&log_path).map_err(log_error)?;
         let positions = read_positions(&positions_path).map_err(log_error)?;
-        let (inner, _) = train_warm(&log, &positions, &s, &PairOptions::default(), |_| {}).map_err(value_error)?;
+        let options = PairOptions { features, ..Default::default() };
+        let (inner, _) = train_warm(&log, &positions, &s, &options, |_| {}).map_err(value_error)?;
         Ok(Model { inner })
     })
 }
@@ -325,7 +342,7 @@ fn cold_start<'py>(
         let (r, antennas) = match antennas_m {
             None => (calib_cold_start(&model.inner, log.nodes, &data, &cfg).map_err(value_error)?, None),
             Some(m) => {
-                let found = calib::log::smnr_differences(&log).map_err(log_error)?;
+                let found = calib::log::smnr_differences(&log, model.inner.feature_set()).map_err(log_error)?;
                 let differences: Vec<_> = found.differences.into_iter().map(|(_, d)| d).collect();
                 let layout = AntennaLayout { antennas_m: m, reference: log.reference_antenna };
                 let f = cold_start_antennas(&model.inner, log.nodes, &data, &differences, &layout, &cfg)

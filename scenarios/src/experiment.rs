@@ -192,7 +192,7 @@ pub fn run_experiment(
     for t in 0..topologies {
         progress(&format!("simulating topology {}/{topologies}", t + 1));
         let Some(one) = build::with_topology(s, &streams, t) else { break };
-        let out = run_scenario(&one, RunOptions::default())?;
+        let out = run_scenario(&one, RunOptions { features: e.model.features, ..Default::default() })?;
         runs.push(out.summary.clone());
         data.extend(out.samples.iter().filter_map(|smp| smp.measurement()));
     }
@@ -225,7 +225,8 @@ pub fn run_experiment(
                         progress(&format!("training catoa: Adam step {}/{steps}", p.iteration));
                     }
                 })?;
-                trained.data = Some(DataDescription::dw1000(crate::build::prf(s), s.nodes.antennas_m.len()));
+                trained.data =
+                    Some(DataDescription::dw1000(crate::build::prf(s), s.nodes.antennas_m.len(), e.model.features));
                 let catoa = Catoa { offsets_s: trained.node_offsets_s.clone(), offsets_std_s: None, model: trained };
                 let r = score(&catoa, test);
                 model = Some(catoa.model);
@@ -487,7 +488,7 @@ fn cold_start_once(
             // The same nodes (hardware is drawn per node from the seed, whatever the protocol)
             // range by DS-TWR for the test; the training periods before it are SM-NR's, whose
             // every pair and both directions eq. (9) needs.
-            true => Some(run_scenario(&one, RunOptions::default())?),
+            true => Some(run_scenario(&one, RunOptions { features: model.feature_set(), ..Default::default() })?),
             false => None,
         };
         one.periods = if twr { end } else { end + s.periods };
@@ -495,7 +496,8 @@ fn cold_start_once(
             one.protocol = crate::schema::ProtocolSpec { rate_hz: s.protocol.rate_hz, ..Default::default() };
         }
         // The all-antenna cold start reads every antenna's stamps of the training periods.
-        let (out, antennas) = crate::run::run_collecting(&one, e.methods.contains(&Method::CatoaAntennas))?;
+        let (out, antennas) =
+            crate::run::run_collecting(&one, model.feature_set(), e.methods.contains(&Method::CatoaAntennas))?;
         // Ranges are between reference antennas: those are the positions localization finds
         // (a node's heading turns its antenna about the body origin).
         let truth: Vec<Vec<f64>> = (0..nodes)

@@ -63,21 +63,23 @@ pub struct TrainedOnLog {
     pub pairs: PairReport,
 }
 
-/// Warm start (eq. 8) on `log_file` with the reference positions in `positions_file`; the
-/// model goes to `out`.
+/// Warm start (eq. 8) on `log_file` with the reference positions in `positions_file`,
+/// features under `features`; the model goes to `out`.
 ///
 /// Returns an error if either file cannot be read or used, or training fails.
 pub fn train_log(
     log_file: &Path,
     positions_file: &Path,
     settings: &TrainSettings,
+    features: calib::features::FeatureSet,
     periods: PeriodRange,
     out: &Path,
     progress: impl FnMut(Progress),
 ) -> Result<TrainedOnLog, ToolError> {
     let log = read_periods(log_file, periods)?;
     let positions = read_positions(positions_file)?;
-    let (model, pairs) = train_warm(&log, &positions, settings, &PairOptions::default(), progress)?;
+    let (model, pairs) =
+        train_warm(&log, &positions, settings, &PairOptions { features, ..Default::default() }, progress)?;
     write_atomically(out, model.to_json().as_bytes())?;
     Ok(TrainedOnLog { model, log_report: log.report, pairs: pairs.report })
 }
@@ -113,7 +115,7 @@ pub fn calibrate_log(
         Some(m) => {
             let antennas = calib::log::common_antennas(&log)?;
             Some((
-                calib::log::smnr_differences(&log)?,
+                calib::log::smnr_differences(&log, model.feature_set())?,
                 crate::tools::antenna_layout(m, antennas, log.reference_antenna)?,
             ))
         }

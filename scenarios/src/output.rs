@@ -316,7 +316,7 @@ fn run_calibrated_on_nodes(
     if offsets_s.len() != nodes {
         return Err(OutputError::OffsetCount { offsets: offsets_s.len(), nodes });
     }
-    let features = 2 * scenario.nodes.antennas_m.len();
+    let features = model.feature_set().per_antenna() * scenario.nodes.antennas_m.len();
     if model.dim() != features {
         return Err(OutputError::FeatureCount {
             model: model.dim(),
@@ -346,12 +346,26 @@ fn run_calibrated_on_nodes(
             let mut both = (&mut on_nodes, x);
             crate::run::run_scenario(
                 scenario,
-                RunOptions { trace, observer: Some(&mut both), cir_probe, world: Some(world), ..Default::default() },
+                RunOptions {
+                    features: model.feature_set(),
+                    trace,
+                    observer: Some(&mut both),
+                    cir_probe,
+                    world: Some(world),
+                    ..Default::default()
+                },
             )?
         }
         None => crate::run::run_scenario(
             scenario,
-            RunOptions { trace, observer: Some(&mut on_nodes), cir_probe, world: Some(world), ..Default::default() },
+            RunOptions {
+                features: model.feature_set(),
+                trace,
+                observer: Some(&mut on_nodes),
+                cir_probe,
+                world: Some(world),
+                ..Default::default()
+            },
         )?,
     };
     let truth: std::collections::HashMap<(u64, usize, usize), f64> =

@@ -63,9 +63,13 @@ pub fn smnr_options(s: &Scenario) -> SmnrOptions {
     SmnrOptions { skew_compensation: s.protocol.skew_compensation() }
 }
 
-/// What a run does beyond the central estimates. None of it changes a result.
+/// What a run does beyond the central estimates. Only `features` changes a result: the
+/// features its samples carry.
 #[derive(Default)]
 pub struct RunOptions<'t, 'o> {
+    /// The features each ToA's sample carries per antenna: the model's that will read them
+    /// (`TrainedModel::feature_set`), or, for a warm start, the one it will train.
+    pub features: calib::features::FeatureSet,
     /// Receives trace.csv.
     pub trace: Option<&'t mut dyn Write>,
     /// Also run every node's own SM-NR estimator (`RunOutput::distributed`).
@@ -85,7 +89,7 @@ pub struct RunOptions<'t, 'o> {
 /// Returns an error if the scenario cannot be built into a simulation, the simulation fails,
 /// or the trace cannot be written.
 pub fn run_scenario(s: &Scenario, options: RunOptions<'_, '_>) -> Result<RunOutput, RunError> {
-    let RunOptions { trace, distributed, observer: extra, cir_probe, world: given } = options;
+    let RunOptions { features, trace, distributed, observer: extra, cir_probe, world: given } = options;
     let streams = RngStreams::new(s.seed);
     let protocol = build::protocol_of(&s.protocol)?;
     let built;
@@ -103,7 +107,7 @@ pub fn run_scenario(s: &Scenario, options: RunOptions<'_, '_>) -> Result<RunOutp
     }
 
     let options = smnr_options(s);
-    let mut central = CentralRanging::new(world, &protocol, options, build::prf(s));
+    let mut central = CentralRanging::new(world, &protocol, options, build::prf(s), features);
     let mut trace_csv = trace.map(|w| TraceCsv::new(w, build::prf(s), s.nodes.reference_antenna));
     let mut per_node =
         (distributed && s.protocol.kind == ProtocolKind::Smnr).then(|| DistributedSmnr::new(world.len(), options));
@@ -176,12 +180,13 @@ pub fn run_scenario(s: &Scenario, options: RunOptions<'_, '_>) -> Result<RunOutp
     })
 }
 
-/// Run the validated scenario `s`, and with `collect` collect its antenna differences (the
-/// all-antenna cold start's data).
+/// Run the validated scenario `s` with features under `features`, and with `collect` collect
+/// its antenna differences (the all-antenna cold start's data).
 ///
 /// Returns an error if the run fails.
 pub fn run_collecting(
     s: &Scenario,
+    features: calib::features::FeatureSet,
     collect: bool,
 ) -> Result<(RunOutput, Option<crate::observe::antennas::AntennaDifferences>), RunError> {
     let mut collector = collect.then(|| {
@@ -189,10 +194,14 @@ pub fn run_collecting(
             s.nodes.count as usize,
             s.nodes.reference_antenna,
             build::prf(s),
+            features,
         )
     });
-    let options =
-        RunOptions { observer: collector.as_mut().map(|c| c as &mut dyn Observer<Diag>), ..RunOptions::default() };
+    let options = RunOptions {
+        features,
+        observer: collector.as_mut().map(|c| c as &mut dyn Observer<Diag>),
+        ..RunOptions::default()
+    };
     let out = run_scenario(s, options)?;
     Ok((out, collector))
 }

@@ -174,6 +174,11 @@ pub struct ModelSpec {
     pub learning_rate: f64,
     /// Minibatch size; absent for full batch.
     pub batch_size: Option<usize>,
+    /// The features per antenna (`calib::features::FeatureSet`: "paper", the default, or
+    /// "leading-edge", "level-gap", "noise", "all"). A cold start or tracking run forms its
+    /// features under its warm start's model's set; this key is the warm start's.
+    #[serde(default, skip_serializing_if = "calib::features::FeatureSet::is_paper")]
+    pub features: calib::features::FeatureSet,
 }
 
 fn default_train_fraction() -> f64 {
@@ -201,6 +206,7 @@ impl Default for ModelSpec {
             iterations: default_iterations(),
             learning_rate: default_learning_rate(),
             batch_size: None,
+            features: calib::features::FeatureSet::Paper,
         }
     }
 }

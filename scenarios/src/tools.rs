@@ -237,7 +237,7 @@ pub fn calibrate(
             m.node()
         )));
     }
-    let (run, collector) = crate::run::run_collecting(&s, options.antennas_m.is_some())?;
+    let (run, collector) = crate::run::run_collecting(&s, model.feature_set(), options.antennas_m.is_some())?;
     let data: Vec<ColdMeasurement> =
         run.samples.iter().filter_map(|smp| smp.measurement()).map(|m| ColdMeasurement::from(&m)).collect();
     if data.first().is_some_and(|d| d.features_a.len() != model.dim()) {

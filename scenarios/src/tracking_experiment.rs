@@ -112,7 +112,8 @@ pub(crate) fn run(s: &Scenario, e: &ExperimentSpec, warm: &Inherited) -> Result<
     let mut still = s.clone();
     still.nodes.motion.clear();
     still.periods = e.training_periods;
-    let trained = run_scenario(&still, RunOptions::default())?;
+    let features = RunOptions { features: model.feature_set(), ..Default::default() };
+    let trained = run_scenario(&still, features)?;
     let cold: Vec<ColdMeasurement> =
         trained.samples.iter().filter_map(RangeSample::measurement).map(|m| ColdMeasurement::from(&m)).collect();
     let robust = e.cold_start.clone().unwrap_or_default();
@@ -124,7 +125,7 @@ pub(crate) fn run(s: &Scenario, e: &ExperimentSpec, warm: &Inherited) -> Result<
         (std_s.len() == nodes && e.tracker.unwrap_or_default().node_biases)
             .then(|| std_s.iter().map(|s| 0.5 * SPEED_OF_LIGHT_MPS * s).collect::<Vec<f64>>())
     };
-    let test = run_scenario(s, RunOptions::default())?;
+    let test = run_scenario(s, RunOptions { features: model.feature_set(), ..Default::default() })?;
     let world = &test.world;
     let samples: Vec<(&RangeSample, PairMeasurement)> =
         test.samples.iter().filter_map(|smp| smp.measurement().map(|m| (smp, m))).collect();

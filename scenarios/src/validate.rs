@@ -596,5 +596,11 @@ fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
     if m.batch_size == Some(0) {
         return fail("experiment.model.batch_size", "must be at least 1 (or absent for full batch)");
     }
+    if e.kind != ExperimentKind::WarmStart && !m.features.is_paper() {
+        return fail(
+            "experiment.model.features",
+            "this experiment forms its features under its warm start's model's set; set it in the warm start (or here: warm_start_set = [\"experiment.model.features=\\\"all\\\"\"])",
+        );
+    }
     Ok(())
 }

@@ -3,7 +3,7 @@
 //! the log reader both form them here.
 
 use crate::dw1000::TICK_S;
-use crate::features::{AntennaRegisters, Prf, frame_features, stamping_antenna_first};
+use crate::features::{AntennaRegisters, FeatureSet, Prf, frame_features, stamping_antenna_first};
 
 /// One frame as node `rx` stamped it on antenna `antenna`, against its reference antenna.
 #[derive(Clone, Debug, PartialEq)]
@@ -42,28 +42,30 @@ pub fn stamp_difference_ticks(a: u64, b: u64) -> i64 {
 }
 
 /// Append to `out` the differences of node `rx`'s reception of `tx`'s frame, `antennas[a]`
-/// being antenna a's part, and return how many non-reference antennas gave none: all of them
-/// when the reference antenna lost the frame or some antenna's features cannot be formed (ζ
-/// reads every antenna's), else those that lost it.
+/// being antenna a's part, ζ's inputs formed under `set` (the model's), and return how many
+/// non-reference antennas gave none: all of them when the reference antenna lost the frame or
+/// some antenna's features cannot be formed (ζ reads every antenna's), else those that lost
+/// it.
 pub fn reception_differences(
     rx: usize,
     tx: usize,
     antennas: &[AntennaStamp],
     reference: usize,
     prf: Prf,
+    set: FeatureSet,
     out: &mut Vec<AntennaDifference>,
 ) -> usize {
     let others = antennas.len().saturating_sub(1);
     let regs: Option<Vec<AntennaRegisters>> = antennas.iter().map(|a| a.registers).collect();
-    let mut features = vec![0.0; 2 * antennas.len()];
-    let formed = regs.is_some_and(|g| frame_features(&g, prf, &mut features).is_ok());
+    let mut features = vec![0.0; set.per_antenna() * antennas.len()];
+    let formed = regs.is_some_and(|g| frame_features(&g, prf, set, &mut features).is_ok());
     let Some(reference_ticks) = antennas.get(reference).and_then(|a| a.stamp_ticks).filter(|_| formed) else {
         return others;
     };
     let mut missing = 0;
     for (antenna, a) in antennas.iter().enumerate().filter(|(k, _)| *k != reference) {
         let (Some(ticks), Some(features_antenna)) =
-            (a.stamp_ticks, stamping_antenna_first(&features, 2, antenna, reference))
+            (a.stamp_ticks, stamping_antenna_first(&features, set.per_antenna(), antenna, reference))
         else {
             missing += 1;
             continue;
@@ -95,24 +97,75 @@ mod tests {
 
     #[test]
     fn a_reception_gives_one_difference_per_antenna_that_heard_it() {
-        let regs = AntennaRegisters { cir_pwr: 6000.0, rxpacc: 120.0, fp_ampl2: 15000.0, std_noise: 50.0 };
+        let regs = AntennaRegisters {
+            cir_pwr: 6000.0,
+            rxpacc: 120.0,
+            fp_ampl2: 15000.0,
+            std_noise: 50.0,
+            fp_ampl1: 9000.0,
+            fp_ampl3: 12000.0,
+            max_noise: 400.0,
+        };
         let heard = |t: u64| AntennaStamp { stamp_ticks: Some(t), registers: Some(regs) };
         let lost = AntennaStamp { stamp_ticks: None, registers: Some(regs) };
         let mut out = Vec::new();
-        let missing =
-            reception_differences(2, 5, &[heard(1000), heard(1064), lost, heard(990)], 0, Prf::Mhz64, &mut out);
+        let missing = reception_differences(
+            2,
+            5,
+            &[heard(1000), heard(1064), lost, heard(990)],
+            0,
+            Prf::Mhz64,
+            FeatureSet::Paper,
+            &mut out,
+        );
         assert_eq!(missing, 1);
         assert_eq!(out.iter().map(|d| d.antenna).collect::<Vec<_>>(), [1, 3]);
         assert!((out[0].stamp_difference_s - 64.0 * TICK_S).abs() < 1e-21);
         assert!((out[1].stamp_difference_s + 10.0 * TICK_S).abs() < 1e-21);
         assert_eq!((out[0].rx, out[0].tx), (2, 5));
+        assert_eq!(out[0].features_reference.len(), 8);
+        // Under a richer set ζ's inputs are that set's, rotated by whole antennas.
+        let mut rich = Vec::new();
+        reception_differences(
+            2,
+            5,
+            &[heard(1000), heard(1064), lost, heard(990)],
+            0,
+            Prf::Mhz64,
+            FeatureSet::All,
+            &mut rich,
+        );
+        assert_eq!(rich[0].features_reference.len(), 24);
+        assert_eq!(rich[0].features_antenna[..6], rich[0].features_reference[6..12]);
         // The reference antenna lost it: nothing, every other antenna counted.
         out.clear();
-        assert_eq!(reception_differences(2, 5, &[lost, heard(1), heard(2), heard(3)], 0, Prf::Mhz64, &mut out), 3);
+        assert_eq!(
+            reception_differences(
+                2,
+                5,
+                &[lost, heard(1), heard(2), heard(3)],
+                0,
+                Prf::Mhz64,
+                FeatureSet::Paper,
+                &mut out
+            ),
+            3
+        );
         assert!(out.is_empty());
         // An antenna without registers: ζ cannot read the frame, nothing.
         let blind = AntennaStamp { stamp_ticks: Some(7), registers: None };
-        assert_eq!(reception_differences(2, 5, &[heard(1), blind, heard(2), heard(3)], 0, Prf::Mhz64, &mut out), 3);
+        assert_eq!(
+            reception_differences(
+                2,
+                5,
+                &[heard(1), blind, heard(2), heard(3)],
+                0,
+                Prf::Mhz64,
+                FeatureSet::Paper,
+                &mut out
+            ),
+            3
+        );
         assert!(out.is_empty());
     }
 }

@@ -14,9 +14,7 @@
 //! independent: only the channel, not the receiver noise, is taken as shared.
 
 use crate::baselines::PairMeasurement;
-use crate::features::{
-    AntennaRegisters, FeatureSet, LeadingEdgeRegisters, Prf, antenna_features, fp_level_dbm, rx_level_dbm,
-};
+use crate::features::{AntennaRegisters, FeatureSet, Prf, antenna_features, fp_level_dbm, rx_level_dbm};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -68,14 +66,8 @@ pub struct OutdoorRow {
     pub true_range_m: f64,
     /// The device's own range (`Distance`), m.
     pub device_range_m: f64,
-    /// CIR_PWR, RXPACC, FP_AMPL2, STD_NOISE.
+    /// CIR_PWR, RXPACC, FP_AMPL1–3, STD_NOISE, MAX_NOISE.
     pub registers: AntennaRegisters,
-    /// FP_AMPL1 and FP_AMPL3 (FP_AMPL2 is in `registers`), MAX_NOISE.
-    pub fp_ampl1: f64,
-    /// FP_AMPL3.
-    pub fp_ampl3: f64,
-    /// MAX_NOISE.
-    pub max_noise: f64,
     /// Levels from the registers by the user manual's formulas, dBm.
     pub rx_level_dbm: f64,
     /// First-path level from the registers, dBm.
@@ -96,12 +88,10 @@ impl OutdoorRow {
 
     /// This row's features under `set` (`FeatureSet::Paper`: `features`).
     pub fn features_of(&self, set: FeatureSet) -> Vec<f64> {
-        let extra =
-            LeadingEdgeRegisters { fp_ampl1: self.fp_ampl1, fp_ampl3: self.fp_ampl3, max_noise: self.max_noise };
-        let mut out = Vec::with_capacity(set.columns().len());
+        let mut out = vec![0.0; set.per_antenna()];
         // The importer keeps only rows whose registers give features and whose extra registers
         // are finite and ≥ 0, so for an imported row this cannot fail.
-        match set.antenna_row(&self.registers, &extra, PRF, 0, &mut out) {
+        match set.antenna(&self.registers, PRF, 0, &mut out) {
             Ok(()) => out,
             Err(_) => vec![f64::NAN; set.columns().len()],
         }
@@ -365,8 +355,15 @@ pub fn parse_file(
                 continue;
             }
         };
-        let registers =
-            AntennaRegisters { cir_pwr: v[cir_pwr], rxpacc: v[rxpacc], fp_ampl2: v[fp2], std_noise: v[std_noise] };
+        let registers = AntennaRegisters {
+            cir_pwr: v[cir_pwr],
+            rxpacc: v[rxpacc],
+            fp_ampl2: v[fp2],
+            std_noise: v[std_noise],
+            fp_ampl1: v[fp1],
+            fp_ampl3: v[fp3],
+            max_noise: v[max_noise],
+        };
         let Ok(features) = antenna_features(&registers, PRF, 0) else {
             report.skip(rel, SkipReason::BadRegister);
             continue;
@@ -387,9 +384,6 @@ pub fn parse_file(
             true_range_m,
             device_range_m: v[distance],
             registers,
-            fp_ampl1: fp[0],
-            fp_ampl3: fp[2],
-            max_noise: v[max_noise],
             rx_level_dbm: rx_level_dbm(registers.cir_pwr, registers.rxpacc, PRF),
             fp_level_dbm: fp_level,
             logged_rssi_dbm: v[rssi],

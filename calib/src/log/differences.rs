@@ -3,6 +3,7 @@
 
 use super::{Log, LogError, LogFrameKind};
 use crate::cold_start::{AntennaDifference, AntennaStamp, reception_differences};
+use crate::features::FeatureSet;
 use std::collections::BTreeMap;
 
 /// The differences of a log's SM-NR frames.
@@ -16,10 +17,10 @@ pub struct LogDifferences {
 }
 
 /// Every SM-NR slot frame's differences (node 0's second frame, slot N, is left out: one frame
-/// per sender and period, as the pairs).
+/// per sender and period, as the pairs), ζ's inputs formed under `set` (the model's).
 ///
 /// Returns an error if one antenna has two stamps of one frame.
-pub fn smnr_differences(log: &Log) -> Result<LogDifferences, LogError> {
+pub fn smnr_differences(log: &Log, set: FeatureSet) -> Result<LogDifferences, LogError> {
     let n = log.nodes;
     // (period, slot, receiver) → per antenna its stamp and registers, and the line.
     let mut receptions: BTreeMap<(u64, usize, usize), Vec<(AntennaStamp, usize)>> = BTreeMap::new();
@@ -50,7 +51,7 @@ pub fn smnr_differences(log: &Log) -> Result<LogDifferences, LogError> {
     for (&(period, slot, rx), antennas) in &receptions {
         let stamps: Vec<AntennaStamp> = antennas.iter().map(|a| a.0).collect();
         scratch.clear();
-        out.missing += reception_differences(rx, slot, &stamps, log.reference_antenna, log.prf, &mut scratch);
+        out.missing += reception_differences(rx, slot, &stamps, log.reference_antenna, log.prf, set, &mut scratch);
         out.differences.extend(scratch.drain(..).map(|d| (period, d)));
     }
     Ok(out)

@@ -50,7 +50,8 @@ pub fn common_antennas(log: &Log) -> Result<usize, WarmStartError> {
     Ok(first)
 }
 
-/// The pairs of `log` for a saved model: its PRF and antennas must be the model's.
+/// The pairs of `log` for a saved model: its PRF and antennas must be the model's, and the
+/// features are formed under the model's set (whatever `options.features` says).
 ///
 /// Returns an error if nodes differ in antennas, the model takes other data, the pairs cannot
 /// be formed (see [`smnr_pairs`]), or no pair has features on both ToAs.
@@ -64,7 +65,7 @@ pub fn model_pairs(
     model
         .check_data(log.prf, antennas)
         .map_err(|e| WarmStartError::Mismatch { file: log.source.clone(), message: e.to_string() })?;
-    let pairs = smnr_pairs(log, positions, options)?;
+    let pairs = smnr_pairs(log, positions, &PairOptions { features: model.feature_set(), ..*options })?;
     if pairs.pairs.is_empty() {
         return Err(WarmStartError::NoPairs { file: log.source.clone(), report: format!("{:?}", pairs.report) });
     }

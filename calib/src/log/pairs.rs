@@ -6,7 +6,7 @@
 use super::{Log, LogError, LogFrameKind, LogRegisters, LogRow, Positions};
 use crate::SPEED_OF_LIGHT_MPS;
 use crate::baselines::PairMeasurement;
-use crate::features::{AntennaRegisters, fp_level_dbm, frame_features, rx_level_dbm};
+use crate::features::{AntennaRegisters, FeatureSet, fp_level_dbm, frame_features, rx_level_dbm};
 use crate::ranging::{SmnrOptions, SmnrPeriod, smnr_tofs};
 use std::collections::BTreeMap;
 
@@ -15,6 +15,8 @@ use std::collections::BTreeMap;
 pub struct PairOptions {
     /// SM-NR's estimator settings.
     pub smnr: SmnrOptions,
+    /// The features formed per antenna (a saved model's own, in [`super::model_pairs`]).
+    pub features: FeatureSet,
 }
 
 /// One pair of one period.
@@ -162,7 +164,9 @@ pub fn smnr_pairs(log: &Log, positions: Option<&Positions>, options: &PairOption
         report.missing_estimates += n * (n - 1) / 2 - tofs.len();
         for t in tofs {
             // ToA "a": node i's reception of j's frame (slot j); "c": node j's of slot i.
-            let (Some(a), Some(c)) = (toa(&diag, t.j, t.i, log), toa(&diag, t.i, t.j, log)) else {
+            let (Some(a), Some(c)) =
+                (toa(&diag, t.j, t.i, log, options.features), toa(&diag, t.i, t.j, log, options.features))
+            else {
                 report.without_features += 1;
                 continue;
             };
@@ -194,14 +198,14 @@ struct Toa {
     rx_level_dbm: f64,
 }
 
-/// Node `rx`'s reception of slot `slot`: features over all its antennas, and its reference
-/// antenna's levels.
-fn toa(diag: &Receptions, slot: usize, rx: usize, log: &Log) -> Option<Toa> {
+/// Node `rx`'s reception of slot `slot`: features under `set` over all its antennas, and its
+/// reference antenna's levels.
+fn toa(diag: &Receptions, slot: usize, rx: usize, log: &Log, set: FeatureSet) -> Option<Toa> {
     let per_antenna = diag.get(&(slot, rx))?;
     let regs: Option<Vec<AntennaRegisters>> = per_antenna.iter().map(|r| r.map(|r| r.antenna_registers())).collect();
     let regs = regs?;
-    let mut features = vec![0.0; 2 * regs.len()];
-    frame_features(&regs, log.prf, &mut features).ok()?;
+    let mut features = vec![0.0; set.per_antenna() * regs.len()];
+    frame_features(&regs, log.prf, set, &mut features).ok()?;
     let reference = per_antenna.get(log.reference_antenna).copied().flatten()?;
     Some(Toa {
         features,

@@ -65,6 +65,9 @@ impl LogRegisters {
             rxpacc: self.rxpacc,
             fp_ampl2: self.fp_ampl2,
             std_noise: self.std_noise,
+            fp_ampl1: self.fp_ampl1,
+            fp_ampl3: self.fp_ampl3,
+            max_noise: self.max_noise,
         }
     }
 }

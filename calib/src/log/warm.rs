@@ -5,8 +5,8 @@ use super::{Log, PairOptions, Positions, SmnrPairs, WarmStartError, common_anten
 use crate::baselines::PairMeasurement;
 use crate::model::{DataDescription, Progress, TrainSettings, TrainedModel, train_pairwise};
 
-/// Train on `log` with `positions`: the model (with its data description) and the pairs it
-/// was trained on.
+/// Train on `log` with `positions`: the model (with its data description, features under
+/// `options.features`) and the pairs it was trained on.
 ///
 /// Returns an error if the log's pairs cannot be formed (see [`smnr_pairs`]), nodes differ in
 /// antennas, no pair has features on both ToAs, or training fails.
@@ -24,6 +24,6 @@ pub fn train_warm(
     }
     let m: Vec<PairMeasurement> = pairs.pairs.iter().map(|p| p.measurement.clone()).collect();
     let mut model = train_pairwise(&settings.config(), &PairMeasurement::training_set(&m, log.nodes), progress)?;
-    model.data = Some(DataDescription::dw1000(log.prf, antennas));
+    model.data = Some(DataDescription::dw1000(log.prf, antennas, options.features));
     Ok((model, pairs))
 }

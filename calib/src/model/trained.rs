@@ -4,7 +4,7 @@
 
 use super::adam::OptimisationSummary;
 use super::params::KernelKind;
-use crate::features::Standardizer;
+use crate::features::{FeatureSet, Standardizer};
 use crate::gp::GpError;
 use crate::gp::hetero::HeteroSvgp;
 use faer::Mat;
@@ -75,17 +75,28 @@ pub struct DataDescription {
     pub prf: crate::features::Prf,
     /// Antennas per node, in the order their features are concatenated (0, 1, …).
     pub antennas: usize,
-    /// The feature definitions in order: `P_R[k]` (eq. 4) and `P_F[k]` (eq. 5) of antenna k.
+    /// The features per antenna. Absent in files written before sets existed, and for the
+    /// paper's set, which it defaults to.
+    #[serde(default, skip_serializing_if = "FeatureSet::is_paper")]
+    pub feature_set: FeatureSet,
+    /// The feature definitions in order: antenna k's, `P_R[k]` (eq. 4) and `P_F[k]` (eq. 5),
+    /// then the set's others (`FeatureSet::columns`), before antenna k + 1's.
     pub features: Vec<String>,
 }
 
 impl DataDescription {
-    /// The description of catoa's features over `antennas` antennas at `prf`.
-    pub fn dw1000(prf: crate::features::Prf, antennas: usize) -> Self {
+    /// The description of catoa's features under `set` over `antennas` antennas at `prf`.
+    pub fn dw1000(prf: crate::features::Prf, antennas: usize, set: FeatureSet) -> Self {
+        let name = |c: &str, k: usize| match c {
+            "p_r_db" => format!("P_R[{k}]"),
+            "p_f_db" => format!("P_F[{k}]"),
+            other => format!("{other}[{k}]"),
+        };
         DataDescription {
             prf,
             antennas,
-            features: (0..antennas).flat_map(|k| [format!("P_R[{k}]"), format!("P_F[{k}]")]).collect(),
+            feature_set: set,
+            features: (0..antennas).flat_map(|k| set.columns().iter().map(move |c| name(c, k))).collect(),
         }
     }
 }
@@ -144,17 +155,24 @@ pub enum ModelError {
 }
 
 impl TrainedModel {
-    /// Number of raw features (2 × antennas).
+    /// Number of raw features (the set's per antenna × antennas).
     pub fn dim(&self) -> usize {
         self.standardizer.dim()
     }
 
-    /// Check that data of `prf` with `antennas` antennas per node is what the model takes.
+    /// The features it takes per antenna: its description's, or the paper's for a model
+    /// without one.
+    pub fn feature_set(&self) -> FeatureSet {
+        self.data.as_ref().map_or(FeatureSet::Paper, |d| d.feature_set)
+    }
+
+    /// Check that data of `prf` with `antennas` antennas per node is what the model takes
+    /// (its features formed under [`TrainedModel::feature_set`]).
     ///
     /// Returns an error if the PRF, the antenna count or the feature definitions differ; a
     /// model without a description is checked by its feature count (2 per antenna).
     pub fn check_data(&self, prf: crate::features::Prf, antennas: usize) -> Result<(), ModelError> {
-        let data = DataDescription::dw1000(prf, antennas);
+        let data = DataDescription::dw1000(prf, antennas, self.feature_set());
         let show =
             |d: &DataDescription| format!("{:?} with {} antenna(s) ({})", d.prf, d.antennas, d.features.join(", "));
         match &self.data {
@@ -228,11 +246,12 @@ impl TrainedModel {
             return bad("unit_s must be positive");
         }
         if let Some(data) = &model.data
-            && (data.features.len() != d || *data != DataDescription::dw1000(data.prf, data.antennas))
+            && (data.features.len() != d || *data != DataDescription::dw1000(data.prf, data.antennas, data.feature_set))
         {
             return Err(ModelError::Inconsistent(format!(
-                "the data description's features ({}) are not P_R and P_F of {} antenna(s) for {d} inputs",
+                "the data description's features ({}) are not the `{}` set's of {} antenna(s) for {d} inputs",
                 data.features.join(", "),
+                data.feature_set,
                 data.antennas
             )));
         }

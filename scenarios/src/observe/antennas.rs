@@ -3,12 +3,13 @@
 
 use super::{Diag, antenna_registers};
 use calib::cold_start::{AntennaDifference, AntennaStamp, reception_differences};
-use calib::features::Prf;
+use calib::features::{FeatureSet, Prf};
 use sim_core::{Frame, FrameKind, Observer, RxRecord, TxTruth};
 
 /// Collects [`AntennaDifference`]s of every SM-NR slot frame, with the period it was sent in.
 pub struct AntennaDifferences {
     prf: Prf,
+    features: FeatureSet,
     reference: usize,
     /// Slots of one period (node 0's second frame, slot `nodes`, is left out: one frame per
     /// sender and period, as the pair measurements).
@@ -23,9 +24,9 @@ pub struct AntennaDifferences {
 
 impl AntennaDifferences {
     /// A collector for `nodes` nodes whose reference antenna is `reference`, features under
-    /// `prf`.
-    pub fn new(nodes: usize, reference: usize, prf: Prf) -> Self {
-        AntennaDifferences { prf, reference, nodes, differences: Vec::new(), missing: 0, scratch: Vec::new() }
+    /// `prf` and `features` (the model's set).
+    pub fn new(nodes: usize, reference: usize, prf: Prf, features: FeatureSet) -> Self {
+        AntennaDifferences { prf, features, reference, nodes, differences: Vec::new(), missing: 0, scratch: Vec::new() }
     }
 }
 
@@ -44,8 +45,15 @@ impl Observer<Diag> for AntennaDifferences {
             }
             self.scratch.clear();
             let rx = mine[0].receiver;
-            self.missing +=
-                reception_differences(rx, frame.sender, &stamps, self.reference, self.prf, &mut self.scratch) as u64;
+            self.missing += reception_differences(
+                rx,
+                frame.sender,
+                &stamps,
+                self.reference,
+                self.prf,
+                self.features,
+                &mut self.scratch,
+            ) as u64;
             self.differences.extend(self.scratch.drain(..).map(|d| (frame.period, d)));
         }
     }

@@ -59,8 +59,9 @@ impl<'w> CalibratedSmnr<'w> {
         let mine: Vec<&RxRecord<Diag>> = receptions.iter().filter(|x| x.receiver == r).collect();
         let regs: Option<Vec<AntennaRegisters>> = mine.iter().map(|x| antenna_registers(&x.diagnostics)).collect();
         let regs = regs?;
-        let mut features = vec![0.0; 2 * regs.len()];
-        frame_features(&regs, self.prf, &mut features).ok()?;
+        let set = self.calibrators[r].feature_set();
+        let mut features = vec![0.0; set.per_antenna() * regs.len()];
+        frame_features(&regs, self.prf, set, &mut features).ok()?;
         let ts = mine.iter().find(|x| x.antenna == node.reference_antenna)?.rx_timestamp?;
         Some(self.calibrators[r].calibrate(ts, &features).ok()?.timestamp_ticks)
     }

@@ -3,7 +3,7 @@
 
 use super::{Diag, PairDiagnostics, RangeSample, TwrDiagnostics, midpoint, true_range_m};
 use calib::baselines::twr::TwrReception;
-use calib::features::{AntennaRegisters, Prf, frame_features};
+use calib::features::{AntennaRegisters, FeatureSet, Prf, frame_features};
 use calib::ranging::{
     DsTwrTimestamps, SmnrOptions, SmnrPeriod, SsTwrTimestamps, ads_twr_tof_s, smnr_tofs, ss_twr_tof_s,
 };
@@ -16,12 +16,18 @@ type AntennaDiag = Option<radio_model::RxDiagnostics>;
 /// what the receiver made of the poll, the response and the final.
 type Exchange = (DsTwrTimestamps, Option<SimTime>, [Option<(TwrReception, radio_model::RxTruth)>; 3]);
 
-/// One node's reception over all its antennas: features, the reference antenna's first-path
-/// and RX levels and its truth; `None` if an antenna lost the frame or reports nothing.
-fn reception(per_antenna: &[AntennaDiag], reference: usize, prf: Prf) -> Option<(TwrReception, radio_model::RxTruth)> {
-    let mut features = vec![0.0; 2 * per_antenna.len()];
+/// One node's reception over all its antennas: features under `set`, the reference antenna's
+/// first-path and RX levels and its truth; `None` if an antenna lost the frame or reports
+/// nothing.
+fn reception(
+    per_antenna: &[AntennaDiag],
+    reference: usize,
+    prf: Prf,
+    set: FeatureSet,
+) -> Option<(TwrReception, radio_model::RxTruth)> {
+    let mut features = vec![0.0; set.per_antenna() * per_antenna.len()];
     let regs: Option<Vec<AntennaRegisters>> = per_antenna.iter().map(super::antenna_registers).collect();
-    frame_features(&regs?, prf, &mut features).ok()?;
+    frame_features(&regs?, prf, set, &mut features).ok()?;
     let r = per_antenna.get(reference)?.as_ref()?;
     Some((TwrReception { features, fp_power_dbm: r.fp_level_dbm, rx_level_dbm: r.rx_level_dbm }, r.truth))
 }
@@ -31,6 +37,8 @@ pub struct CentralRanging<'w> {
     world: &'w World,
     /// Sets the constant A of the RX-level feature.
     prf: Prf,
+    /// The features per antenna.
+    features: FeatureSet,
     /// This period's diagnostics: [slot][node] → per antenna.
     diag: Vec<Vec<Vec<AntennaDiag>>>,
     options: SmnrOptions,
@@ -50,13 +58,14 @@ pub struct CentralRanging<'w> {
 
 impl<'w> CentralRanging<'w> {
     /// An estimator of `world`'s ranges under `protocol`; `prf` is the receivers' (their
-    /// diagnostics become features under it).
-    pub fn new(world: &'w World, protocol: &Protocol, options: SmnrOptions, prf: Prf) -> Self {
+    /// diagnostics become features under it, the set `features`).
+    pub fn new(world: &'w World, protocol: &Protocol, options: SmnrOptions, prf: Prf, features: FeatureSet) -> Self {
         let n = world.len();
         let pairs = protocol.twr_pairs().to_vec();
         let antennas = world.nodes.iter().map(|nd| nd.antennas_in_body.len()).max().unwrap_or(1);
         CentralRanging {
             prf,
+            features,
             diag: vec![vec![vec![None; antennas]; n]; n + 1],
             world,
             options,
@@ -76,7 +85,7 @@ impl<'w> CentralRanging<'w> {
     fn toa(&self, slot: usize, rx: usize) -> Option<(Vec<f64>, f64, f64, radio_model::RxTruth)> {
         let node = &self.world.nodes[rx];
         let per_antenna = &self.diag[slot][rx][..node.antennas_in_body.len()];
-        let (r, truth) = reception(per_antenna, node.reference_antenna, self.prf)?;
+        let (r, truth) = reception(per_antenna, node.reference_antenna, self.prf, self.features)?;
         Some((r.features, r.fp_power_dbm, r.rx_level_dbm, truth))
     }
 
@@ -89,7 +98,7 @@ impl<'w> CentralRanging<'w> {
                 *cell = r.diagnostics;
             }
         }
-        reception(&per_antenna, node.reference_antenna, self.prf)
+        reception(&per_antenna, node.reference_antenna, self.prf, self.features)
     }
 
     fn pair_diagnostics(&self, i: usize, j: usize) -> Option<PairDiagnostics> {

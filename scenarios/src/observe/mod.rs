@@ -22,6 +22,9 @@ pub fn antenna_registers(d: &Diag) -> Option<calib::features::AntennaRegisters> 
         rxpacc: g.rxpacc as f64,
         fp_ampl2: g.fp_ampl2 as f64,
         std_noise: g.std_noise as f64,
+        fp_ampl1: g.fp_ampl1 as f64,
+        fp_ampl3: g.fp_ampl3 as f64,
+        max_noise: g.max_noise as f64,
     })
 }
 

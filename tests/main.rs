@@ -7,6 +7,7 @@ mod constants;
 mod determinism;
 mod distributed;
 mod ds_twr;
+mod feature_sets;
 mod fidelity;
 mod ideal_smnr;
 mod logs;

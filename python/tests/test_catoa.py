@@ -61,6 +61,22 @@ def test_antenna_features_match_the_formulas():
         catoa.antenna_features(np.ones(2) * 65536, np.ones(2) * 1024, np.ones(2) * 5000, np.array([100.0, 0.0]))
 
 
+def test_a_richer_feature_set_is_the_cli_model_byte_for_byte(sim, tmp_path):
+    cli = tmp_path / "cli-all.json"
+    run("train", "--log", sim / "trace.csv", "--positions", sim / "nodes.csv", "--iterations", "60",
+        "--features", "all", "--out", cli)
+    model = catoa.train_log(sim / "trace.csv", sim / "nodes.csv", iterations=60, features="all")
+    py = tmp_path / "py-all.json"
+    model.save(py)
+    assert py.read_bytes() == cli.read_bytes()
+    assert model.n_features == 24 and model.data["feature_set"] == "all"
+    assert model.data["features"][:3] == ["P_R[0]", "P_F[0]", "f1_over_f2_db[0]"]
+    # The cold start forms the log's features under the model's set.
+    assert len(catoa.cold_start(model, sim / "trace.csv")["offsets_s"]) == 8
+    with pytest.raises(ValueError, match="the sets are paper, leading-edge"):
+        catoa.train_log(sim / "trace.csv", sim / "nodes.csv", iterations=5, features="best")
+
+
 def test_train_log_is_the_cli_model_byte_for_byte(sim, tmp_path):
     cli = tmp_path / "cli.json"
     run("train", "--log", sim / "trace.csv", "--positions", sim / "nodes.csv", "--iterations", "120", "--out", cli)

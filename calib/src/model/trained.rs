@@ -326,4 +326,47 @@ mod tests {
         // A wrong feature count at prediction time is an error, not a panic.
         assert!(m.predict(&[vec![1.0, 2.0, 3.0]]).is_err());
     }
+
+    /// A model records its feature set: the paper's is written as before (no key: files from
+    /// before sets existed read as the paper's), another by name with its columns, and a
+    /// description whose names are not its set's is refused.
+    #[test]
+    fn the_feature_set_is_recorded_and_checked() {
+        let mut m = model();
+        m.data = Some(DataDescription::dw1000(crate::features::Prf::Mhz64, 1, FeatureSet::Paper));
+        let paper = m.to_json();
+        assert!(!paper.contains("feature_set"), "{paper}");
+        assert_eq!(TrainedModel::from_json(&paper).unwrap().feature_set(), FeatureSet::Paper);
+        assert_eq!(m.data.as_ref().unwrap().features, ["P_R[0]", "P_F[0]"]);
+
+        // The same two inputs described as another set's: its columns do not fit 2 inputs.
+        let mut v: serde_json::Value = serde_json::from_str(&paper).unwrap();
+        v["data"]["feature_set"] = serde_json::json!("level-gap");
+        let err = TrainedModel::from_json(&v.to_string()).unwrap_err().to_string();
+        assert!(err.contains("`level-gap` set's"), "{err}");
+
+        // Half an antenna of the level-gap set per feature: a 3-input model on one antenna.
+        let d = DataDescription::dw1000(crate::features::Prf::Mhz64, 1, FeatureSet::LevelGap);
+        assert_eq!(d.features, ["P_R[0]", "P_F[0]", "rx_minus_fp_level_db[0]"]);
+        let d4 = DataDescription::dw1000(crate::features::Prf::Mhz64, 2, FeatureSet::All);
+        assert_eq!((d4.features.len(), d4.features[6].as_str()), (12, "P_R[1]"));
+        v["standardizer"]["mean"] = serde_json::json!([0.0, 0.0, 0.0]);
+        v["standardizer"]["std"] = serde_json::json!([1.0, 1.0, 1.0]);
+        v["data"]["features"] = serde_json::json!(d.features);
+        let mut text = v.to_string();
+        for gp in ["b", "g"] {
+            // Give each GP a third lengthscale and inducing column (values do not matter here).
+            let mut w: serde_json::Value = serde_json::from_str(&text).unwrap();
+            for row in w["gp"][gp]["z"].as_array_mut().unwrap() {
+                row.as_array_mut().unwrap().push(serde_json::json!(0.0));
+            }
+            w["gp"][gp]["kernel"]["lengthscales"].as_array_mut().unwrap().push(serde_json::json!(1.0));
+            text = w.to_string();
+        }
+        let three = TrainedModel::from_json(&text).unwrap();
+        assert_eq!((three.feature_set(), three.dim()), (FeatureSet::LevelGap, 3));
+        assert!(three.to_json().contains("\"feature_set\": \"level-gap\""));
+        assert!(three.check_data(crate::features::Prf::Mhz64, 1).is_ok());
+        assert!(three.check_data(crate::features::Prf::Mhz64, 2).is_err());
+    }
 }

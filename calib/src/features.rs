@@ -154,7 +154,7 @@ pub fn stamping_antenna_first(
 ///
 /// The + 1 keeps a zero register (an LSB) finite. FP_INDEX's fractional part is not offered:
 /// the outdoor logs this selection runs on do not record it. A model records its set
-/// ([`crate::model::DataDescription`]), and everything that forms its inputs reads it there.
+/// (in its data description), and everything that forms its inputs reads it there.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum FeatureSet {

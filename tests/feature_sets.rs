@@ -3,19 +3,8 @@
 //! (a cold start, `calibrate` and `apply` on a log, the nodes' own calibrators) forms them
 //! under it.
 
-use crate::common::{assert_refused, catoa, load, parse_str, scenario_path, scratch_dir};
+use crate::common::{applied_rmse_m, arg, assert_refused, catoa, catoa_ok, load, los_robots, parse_str, scenario_path};
 use calib::features::FeatureSet;
-use std::path::Path;
-
-fn run_ok(args: &[&str]) -> String {
-    let out = catoa().args(args).output().unwrap();
-    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
-    String::from_utf8(out.stdout).unwrap()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 /// A model trained on `all` (six features per antenna) calibrates a log's nodes: the log's
 /// features are formed under the model's set (24 per ToA, not the paper's 8), and the applied
@@ -23,85 +12,37 @@ fn s(p: &Path) -> &str {
 /// does in `logs::a_cold_start_on_a_log_finds_the_offsets_the_experiment_finds`.
 #[test]
 fn a_model_on_a_richer_set_calibrates_a_log_under_its_set() {
-    let dir = scratch_dir("feature-sets-log");
+    let dir = crate::common::scratch_dir("feature-sets-log");
     let model = dir.join("model.json");
-    run_ok(&[
-        "train",
-        s(&scenario_path("scenarios/paper/warm-start.toml")),
-        "--set",
-        "periods=100",
-        "--set",
-        "experiment.model.features=\"all\"",
-        "--out",
-        s(&model),
-    ]);
+    let warm = scenario_path("scenarios/paper/warm-start.toml");
+    let set = "experiment.model.features=\"all\"";
+    catoa_ok(&["train", arg(&warm), "--set", "periods=100", "--set", set, "--out", arg(&model)]);
     let m = calib::model::TrainedModel::load(&model).unwrap();
     assert_eq!((m.feature_set(), m.dim()), (FeatureSet::All, 24));
     let names = &m.data.as_ref().unwrap().features;
     assert_eq!(names[4..8], ["rx_minus_fp_level_db[0]", "max_over_std_noise_db[0]", "P_R[1]", "P_F[1]"]);
 
     let run = dir.join("run");
-    run_ok(&[
-        "run",
-        s(&scenario_path("scenarios/dw1000-smnr.toml")),
-        "--set",
-        "periods=40",
-        "--set",
-        "radio.cir=\"window\"",
-        "--set",
-        "radio.channel.nlos_probability=0.0",
-        "--out",
-        s(&run),
-    ]);
-    let (trace, offsets, ranges) = (run.join("trace.csv"), dir.join("offsets.json"), dir.join("ranges.csv"));
-    run_ok(&["calibrate", s(&model), "--log", s(&trace), "--out", s(&offsets)]);
-    let printed = run_ok(&[
-        "apply",
-        s(&model),
-        "--offsets",
-        s(&offsets),
-        "--log",
-        s(&trace),
-        "--positions",
-        s(&run.join("nodes.csv")),
-        "--out",
-        s(&ranges),
-    ]);
-    let line = printed.lines().find(|l| l.starts_with("against the positions")).unwrap();
-    let nums: Vec<f64> =
-        line.split(|c: char| !(c.is_ascii_digit() || c == '.')).filter_map(|w| w.parse().ok()).collect();
-    let (raw, cal) = (nums[0], nums[2]);
-    assert!(cal < 0.6 * raw, "{line}");
+    los_robots(&run, 40, &[]);
+    let (trace, offsets) = (run.join("trace.csv"), dir.join("offsets.json"));
+    catoa_ok(&["calibrate", arg(&model), "--log", arg(&trace), "--out", arg(&offsets)]);
+    let (raw, cal) = applied_rmse_m(&model, &offsets, &run, &dir.join("ranges.csv"), &[]);
+    assert!(cal < 0.6 * raw, "raw {raw} m, calibrated {cal} m");
 
     // The all-antenna cold start reads ζ for every antenna's stamp under the same set.
     let every = dir.join("offsets-antennas.json");
     let layout = "0.1,0.1 -0.1,0.1 -0.1,-0.1 0.1,-0.1";
-    let printed = run_ok(&["calibrate", s(&model), "--log", s(&trace), "--out", s(&every), "--antennas-m", layout]);
+    let printed =
+        catoa_ok(&["calibrate", arg(&model), "--log", arg(&trace), "--out", arg(&every), "--antennas-m", layout]);
     assert!(printed.contains("every antenna: 168 difference rows"), "{printed}");
 
     // The nodes' own calibrators (the paper's Fig. 4) form their features under it too.
     let on_nodes = dir.join("on-nodes");
-    run_ok(&[
-        "run",
-        s(&scenario_path("scenarios/dw1000-smnr.toml")),
-        "--set",
-        "periods=20",
-        "--set",
-        "radio.cir=\"window\"",
-        "--set",
-        "radio.channel.nlos_probability=0.0",
-        "--model",
-        s(&model),
-        "--offsets",
-        s(&offsets),
-        "--out",
-        s(&on_nodes),
-    ]);
+    los_robots(&on_nodes, 20, &["--model", arg(&model), "--offsets", arg(&offsets)]);
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(on_nodes.join("summary.json")).unwrap()).unwrap();
-    let (raw, cal) =
-        (summary["ranging_rmse_m"]["raw"].as_f64().unwrap(), summary["ranging_rmse_m"]["catoa"].as_f64().unwrap());
-    assert!(cal < 0.6 * raw, "on the nodes: catoa {cal} vs raw {raw}");
+    let rmse = |m: &str| summary["ranging_rmse_m"][m].as_f64().unwrap();
+    assert!(rmse("catoa") < 0.6 * rmse("raw"), "on the nodes: catoa {} vs raw {}", rmse("catoa"), rmse("raw"));
 }
 
 /// A cold start inherits its warm start's set (here through `warm_start_set`), and refuses a

@@ -8,15 +8,7 @@ use calib::baselines::PairMeasurement;
 use calib::model::{DataDescription, TrainSettings, train_pairwise};
 use std::path::Path;
 
-fn run_ok(args: &[&str]) -> String {
-    let out = catoa().args(args).output().unwrap();
-    assert!(out.status.success(), "catoa {args:?}: {}", String::from_utf8_lossy(&out.stderr));
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+use crate::common::{arg as s, catoa_ok as run_ok};
 
 const SMALL: [&str; 2] = ["periods=60", "nodes.count=5"];
 
@@ -137,38 +129,11 @@ fn a_cold_start_on_a_log_finds_the_offsets_the_experiment_finds() {
         s(&model),
     ]);
     let run = dir.join("run");
-    run_ok(&[
-        "run",
-        s(&scenario_path("scenarios/dw1000-smnr.toml")),
-        "--set",
-        "periods=40",
-        "--set",
-        "radio.cir=\"window\"",
-        "--set",
-        "radio.channel.nlos_probability=0.0",
-        "--out",
-        s(&run),
-    ]);
+    crate::common::los_robots(&run, 40, &[]);
     let (trace, offsets, ranges) = (run.join("trace.csv"), dir.join("offsets.json"), dir.join("ranges.csv"));
     run_ok(&["calibrate", s(&model), "--log", s(&trace), "--out", s(&offsets)]);
-    let printed = run_ok(&[
-        "apply",
-        s(&model),
-        "--offsets",
-        s(&offsets),
-        "--log",
-        s(&trace),
-        "--positions",
-        s(&run.join("nodes.csv")),
-        "--out",
-        s(&ranges),
-        "--localize",
-    ]);
-    let line = printed.lines().find(|l| l.starts_with("against the positions")).unwrap();
-    let nums: Vec<f64> =
-        line.split(|c: char| !(c.is_ascii_digit() || c == '.')).filter_map(|w| w.parse().ok()).collect();
-    let (raw, cal) = (nums[0], nums[2]);
-    assert!(cal < 0.6 * raw, "{line}");
+    let (raw, cal) = crate::common::applied_rmse_m(&model, &offsets, &run, &ranges, &["--localize"]);
+    assert!(cal < 0.6 * raw, "raw {raw} m, calibrated {cal} m");
     assert!(dir.join("ranges-positions.csv").is_file());
 
     // Every antenna: the fitted o of each antenna less its node's reference antenna's is that

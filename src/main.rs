@@ -448,10 +448,12 @@ fn run(cli: Cli) -> Result<()> {
                 _ => anyhow::bail!("give a scenario, or --log with --positions"),
             };
             println!(
-                "trained on {} pairs of {} nodes ({} Adam steps) -> {}",
+                "trained on {} pairs of {} nodes ({} Adam steps, features `{}`: {} per ToA) -> {}",
                 model.summary.samples,
                 model.summary.nodes,
                 model.summary.optimisation.iterations,
+                model.feature_set(),
+                model.dim(),
                 out.display()
             );
         }

@@ -16,7 +16,8 @@ fn a_model_on_a_richer_set_calibrates_a_log_under_its_set() {
     let model = dir.join("model.json");
     let warm = scenario_path("scenarios/paper/warm-start.toml");
     let set = "experiment.model.features=\"all\"";
-    catoa_ok(&["train", arg(&warm), "--set", "periods=100", "--set", set, "--out", arg(&model)]);
+    let printed = catoa_ok(&["train", arg(&warm), "--set", "periods=100", "--set", set, "--out", arg(&model)]);
+    assert!(printed.contains("features `all`: 24 per ToA"), "{printed}");
     let m = calib::model::TrainedModel::load(&model).unwrap();
     assert_eq!((m.feature_set(), m.dim()), (FeatureSet::All, 24));
     let names = &m.data.as_ref().unwrap().features;

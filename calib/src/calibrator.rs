@@ -28,8 +28,9 @@ struct Precomputed {
     alpha: Vec<f64>,
     /// Upper triangle of B in panels of four rows, off-diagonal doubled, so that
     /// kᵀBk = Σ_i k_i Σ_{j ≥ i} B'_ij k_j. Panel p holds rows 4p..4p+4 over columns
-    /// 4p..M₄ (M rounded up to 4), column after column (four rows' entries together), zero
-    /// left of the diagonal and past M: one vector of four rows times k_j per column.
+    /// 4p..M₄ (M rounded up to 4) in 4 × 4 blocks, each row-major (a row's four columns
+    /// together), zero left of the diagonal and past M: one vector of a row's four columns
+    /// times the vector k[j..j+4], with no broadcast of k_j.
     b: Vec<f64>,
     mean0: f64,
 }
@@ -58,13 +59,15 @@ impl Precomputed {
         let m4 = m.next_multiple_of(4);
         let mut b = Vec::with_capacity(m4 * (m4 + 4) / 2);
         for p in 0..m4 / 4 {
-            for j in 4 * p..m4 {
+            for block in (4 * p..m4).step_by(4) {
                 for i in 4 * p..4 * p + 4 {
-                    b.push(if i >= m || j >= m || j < i {
-                        0.0
-                    } else {
-                        if i == j { bt[(i, j)] } else { 2.0 * bt[(i, j)] }
-                    });
+                    for j in block..block + 4 {
+                        b.push(if i >= m || j >= m || j < i {
+                            0.0
+                        } else {
+                            if i == j { bt[(i, j)] } else { 2.0 * bt[(i, j)] }
+                        });
+                    }
                 }
             }
         }
@@ -123,31 +126,32 @@ impl Precomputed {
             let (c0, len) = (4 * p, m4 - 4 * p);
             let panel = &self.b[start..start + 4 * len];
             start += 4 * len;
-            // acc[c][r]: row 4p + r's sum over the columns ≡ c (mod 4), four chains.
+            // acc[r][c]: row 4p + r's sum over the columns ≡ c (mod 4), four chains.
             let acc: [[f64; 4]; 4] = if S::F64_LANES == 4 {
-                // One vector per column: the panel's four rows.
-                let (cols, _) = S::as_simd_f64s(panel);
+                // One vector per row of a block: its four columns, against k's four.
+                let (rows, _) = S::as_simd_f64s(panel);
+                let (ks, _) = S::as_simd_f64s(&k[c0..m4]);
                 let z = simd.splat_f64s(0.0);
                 let mut a = [z; 4];
-                for (cols, kv) in cols.chunks_exact(4).zip(k[c0..m4].chunks_exact(4)) {
-                    for c in 0..4 {
-                        a[c] = simd.add_f64s(a[c], simd.mul_f64s(cols[c], simd.splat_f64s(kv[c])));
+                for (rows, kv) in rows.chunks_exact(4).zip(ks) {
+                    for r in 0..4 {
+                        a[r] = simd.add_f64s(a[r], simd.mul_f64s(rows[r], *kv));
                     }
                 }
                 a.map(pulp::bytemuck::cast::<S::f64s, [f64; 4]>)
             } else {
                 let mut a = [[0.0; 4]; 4];
-                for (cols, kv) in panel.chunks_exact(16).zip(k[c0..m4].chunks_exact(4)) {
-                    for (c, a) in a.iter_mut().enumerate() {
-                        for r in 0..4 {
-                            a[r] += cols[4 * c + r] * kv[c];
+                for (block, kv) in panel.chunks_exact(16).zip(k[c0..m4].chunks_exact(4)) {
+                    for (r, a) in a.iter_mut().enumerate() {
+                        for c in 0..4 {
+                            a[c] += block[4 * r + c] * kv[c];
                         }
                     }
                 }
                 a
             };
-            for r in 0..4 {
-                quad += k[c0 + r] * ((acc[0][r] + acc[2][r]) + (acc[1][r] + acc[3][r]));
+            for (r, a) in acc.iter().enumerate() {
+                quad += k[c0 + r] * ((a[0] + a[2]) + (a[1] + a[3]));
             }
         }
         self.prior_variance + quad

@@ -115,12 +115,15 @@ impl Precomputed {
     }
 
     /// The predictive variance σ² = σ²_k + kᵀBk given k (zero past M, to M rounded up to 4).
-    /// Each row's sum runs in the same order whatever the vector width (four chains over the
-    /// columns mod 4, no fused multiply-add), so the bits do not depend on it.
+    /// Each row's sum and the sum over rows run in the same order whatever the vector width
+    /// (four chains over the columns mod 4, four over the rows mod 4, no fused multiply-add),
+    /// so the bits do not depend on it.
     #[inline(always)]
     fn variance<S: pulp::Simd>(&self, simd: S, k: &[f64]) -> f64 {
         let m4 = self.m.next_multiple_of(4);
-        let mut quad = 0.0;
+        // kᵀBk in four chains, rows ≡ r (mod 4), summed (0 + 2) + (1 + 3) at the end: one
+        // chain through every row is M dependent adds (results/perf/README.md).
+        let mut quad = [0.0; 4];
         let mut start = 0;
         for p in 0..m4 / 4 {
             let (c0, len) = (4 * p, m4 - 4 * p);
@@ -151,10 +154,10 @@ impl Precomputed {
                 a
             };
             for (r, a) in acc.iter().enumerate() {
-                quad += k[c0 + r] * ((a[0] + a[2]) + (a[1] + a[3]));
+                quad[r] += k[c0 + r] * ((a[0] + a[2]) + (a[1] + a[3]));
             }
         }
-        self.prior_variance + quad
+        self.prior_variance + ((quad[0] + quad[2]) + (quad[1] + quad[3]))
     }
 }
 

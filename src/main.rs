@@ -850,11 +850,8 @@ fn main() -> ExitCode {
 }
 
 /// A `--features` value: one of the feature sets' names.
-fn feature_set(name: &str) -> Result<calib::features::FeatureSet, String> {
-    calib::features::FeatureSet::from_name(name).ok_or_else(|| {
-        let names: Vec<&str> = calib::features::FeatureSet::ALL.iter().map(|s| s.name()).collect();
-        format!("unknown feature set {name:?}; one of {names:?}")
-    })
+fn feature_set(name: &str) -> Result<calib::features::FeatureSet, calib::features::UnknownFeatureSet> {
+    name.parse()
 }
 
 /// `--antennas-m`'s value: every antenna's body-frame x, y, m.

@@ -223,6 +223,10 @@ impl FeatureSet {
     /// unusable: the paper's four must be positive and finite, FP_AMPL1, FP_AMPL3 and
     /// MAX_NOISE (where read) finite and ≥ 0.
     pub fn antenna(self, r: &AntennaRegisters, prf: Prf, antenna: usize, out: &mut [f64]) -> Result<(), FeatureError> {
+        let n = self.per_antenna();
+        if out.len() != n {
+            return Err(FeatureError::Width { expected: n, got: out.len() });
+        }
         let [p_r, p_f] = antenna_features(r, prf, antenna)?;
         let usable = |field: &'static str, value: f64| {
             if value >= 0.0 && value.is_finite() {
@@ -242,33 +246,42 @@ impl FeatureSet {
         let noise = || -> Result<f64, FeatureError> {
             Ok(20.0 * ((usable("MAX_NOISE", r.max_noise)? + 1.0) / r.std_noise).log10())
         };
+        // In `columns()` order; the first `per_antenna()` are this set's.
         let mut all = [p_r, p_f, 0.0, 0.0, 0.0, 0.0];
-        let n = match self {
-            FeatureSet::Paper => 2,
-            FeatureSet::LeadingEdge => {
-                [all[2], all[3]] = shape()?;
-                4
-            }
-            FeatureSet::LevelGap => {
-                all[2] = gap()?;
-                3
-            }
-            FeatureSet::Noise => {
-                all[2] = noise()?;
-                3
-            }
+        match self {
+            FeatureSet::Paper => {}
+            FeatureSet::LeadingEdge => [all[2], all[3]] = shape()?,
+            FeatureSet::LevelGap => all[2] = gap()?,
+            FeatureSet::Noise => all[2] = noise()?,
             FeatureSet::All => {
                 [all[2], all[3]] = shape()?;
                 [all[4], all[5]] = [gap()?, noise()?];
-                6
             }
-        };
-        let values = &all[..n];
-        if out.len() != n {
-            return Err(FeatureError::Width { expected: n, got: out.len() });
         }
-        out.copy_from_slice(values);
+        out.copy_from_slice(&all[..n]);
         Ok(())
+    }
+}
+
+/// A name that is no [`FeatureSet`]'s.
+#[derive(Debug)]
+pub struct UnknownFeatureSet(pub String);
+
+impl std::fmt::Display for UnknownFeatureSet {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let names: Vec<&str> = FeatureSet::ALL.iter().map(|s| s.name()).collect();
+        write!(f, "unknown feature set {:?}: the sets are {}", self.0, names.join(", "))
+    }
+}
+
+impl std::error::Error for UnknownFeatureSet {}
+
+impl std::str::FromStr for FeatureSet {
+    type Err = UnknownFeatureSet;
+
+    /// The set of a name ([`FeatureSet::name`]).
+    fn from_str(name: &str) -> Result<Self, Self::Err> {
+        FeatureSet::from_name(name).ok_or_else(|| UnknownFeatureSet(name.to_string()))
     }
 }
 

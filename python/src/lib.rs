@@ -308,10 +308,7 @@ fn train_log(
     features: &str,
 ) -> PyResult<Model> {
     let s = settings(inducing_b, inducing_g, iterations, learning_rate, batch_size, seed);
-    let features = FeatureSet::from_name(features).ok_or_else(|| {
-        let names: Vec<&str> = FeatureSet::ALL.iter().map(|s| s.name()).collect();
-        PyValueError::new_err(format!("features = {features:?}: the sets are {}", names.join(", ")))
-    })?;
+    let features: FeatureSet = features.parse().map_err(|e| PyValueError::new_err(format!("features: {e}")))?;
     py.detach(|| -> PyResult<Model> {
         let log = calib_read_log(&log_path).map_err(log_error)?;
         let positions = read_positions(&positions_path).map_err(log_error)?;

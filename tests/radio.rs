@@ -151,6 +151,32 @@ fn full_and_window_cir_agree_in_distribution() {
     }
 }
 
+/// MAX_NOISE is what Decawave's driver reports under that name: LDE_THRESH, the threshold
+/// the detector found the first path against (docs/physics.md §3). So it is the detector's
+/// rule applied to the reported noise, max(NTM × STD_NOISE, PMULT × peak noise) ≥
+/// NTM × STD_NOISE, and the first tap it accepts, ⌊FP_INDEX⌋ + 1 (FP_AMPL3), is at or above
+/// it, as in all 34 414 rows of the outdoor logs. With PMULT = 0 it is NTM × STD_NOISE.
+#[test]
+fn max_noise_is_the_detectors_threshold() {
+    for pmult in [0.0, 1.5] {
+        let mut cfg = Dw1000Config::default();
+        cfg.lde.pmult = pmult;
+        let ntm = cfg.lde.ntm;
+        let rx = receptions(&cfg, 20.0, 0..10, 100);
+        let regs: Vec<Registers> = rx.iter().filter_map(|r| r.registers).collect();
+        assert!(regs.len() > 900, "{} detections", regs.len());
+        for g in &regs {
+            // Registers are rounded to integers: half an LSB each side.
+            let (thr, std) = (g.max_noise as f64, g.std_noise as f64);
+            assert!(thr + 0.5 >= ntm * (std - 0.5), "MAX_NOISE {thr} below NTM × STD_NOISE {std}");
+            if pmult == 0.0 {
+                assert!(thr - 0.5 <= ntm * (std + 0.5), "MAX_NOISE {thr} above NTM × STD_NOISE {std}");
+            }
+            assert!(g.fp_ampl3 + 1 >= g.max_noise, "FP_AMPL3 {} below the threshold {thr}", g.fp_ampl3);
+        }
+    }
+}
+
 /// Below sensitivity the LDE finds nothing and the frame is lost; the extra loss
 /// probability drops detected frames on top.
 #[test]

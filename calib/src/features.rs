@@ -20,7 +20,8 @@ pub struct AntennaRegisters {
     pub fp_ampl1: f64,
     /// FP_AMPL3 (1 tap after ⌊FP_INDEX⌋; read by the same sets).
     pub fp_ampl3: f64,
-    /// MAX_NOISE (read by `Noise` and `All`).
+    /// MAX_NOISE as Decawave's driver reports it: the LDE_THRESH register, the threshold the
+    /// leading-edge detector used (read by `Noise` and `All`).
     pub max_noise: f64,
 }
 
@@ -149,7 +150,8 @@ pub fn stamping_antenna_first(
 /// - `LeadingEdge`: the leading edge's shape, 20 lg((F1 + 1)/F2) and 20 lg((F3 + 1)/F2), dB
 ///   (how steeply the first path rises around the detected tap);
 /// - `LevelGap`: RX level − first-path level (user manual §4.7), dB, the NLOS indicator;
-/// - `Noise`: 20 lg((MAX_NOISE + 1)/STD_NOISE), dB (the noise's peak over its spread);
+/// - `Noise`: 20 lg((MAX_NOISE + 1)/STD_NOISE), dB: the detector's threshold (MAX_NOISE as
+///   Decawave's driver reports it is LDE_THRESH) over the noise's spread;
 /// - `All`: all of these (6 per antenna).
 ///
 /// The + 1 keeps a zero register (an LSB) finite. FP_INDEX's fractional part is not offered:

@@ -1,7 +1,8 @@
 //! `catoa dataset compare REAL TWIN`: real logs and a twin's logs of the same set-up, side by
 //! side (calib::dataset::compare), split into the fitting heights and the held-out validation
 //! heights. Writes OUT: summary.json, cells.csv, distances.csv and the plots
-//! error-vs-distance.png, rssi-vs-distance.png and by-height/height_<cm>cm.png.
+//! error-vs-distance.png, rssi-vs-distance.png, leading-edge-vs-distance.png and
+//! by-height/height_<cm>cm.png.
 
 use crate::plot::{PlotError, Series, line_chart};
 use crate::real_data::RealDataError;
@@ -106,10 +107,20 @@ pub fn compare_to_dir(real: &Path, twin: &Path, out: &Path) -> Result<(CompareSu
     Ok((summary, cmp))
 }
 
-const STATS_HEADER: &str = "rows,mean_error_m,sd_error_m,mean_rssi_dbm,mean_rssi_fp_dbm";
+const STATS_HEADER: &str = "rows,mean_error_m,sd_error_m,mean_rssi_dbm,mean_rssi_fp_dbm,mean_threshold_re_fp2_db,mean_fp3_re_fp2_db,sd_fp3_re_fp2_db";
 
 fn stats(s: &CellStats) -> String {
-    format!("{},{},{},{},{}", s.rows, s.mean_error_m, s.sd_error_m, s.mean_rssi_dbm, s.mean_rssi_fp_dbm)
+    format!(
+        "{},{},{},{},{},{},{},{}",
+        s.rows,
+        s.mean_error_m,
+        s.sd_error_m,
+        s.mean_rssi_dbm,
+        s.mean_rssi_fp_dbm,
+        s.mean_threshold_re_fp2_db,
+        s.mean_fp3_re_fp2_db,
+        s.sd_fp3_re_fp2_db
+    )
 }
 
 fn prefixed(prefix: &str) -> String {
@@ -181,6 +192,18 @@ fn plots(dir: &Path, cmp: &Comparison) -> Result<(), PlotError> {
             side("twin RSSI", twin_color, |r| r.2, |s| s.mean_rssi_dbm, false),
             side("real RSSI_fp", RGBColor(127, 127, 127), |r| r.1, |s| s.mean_rssi_fp_dbm, false),
             side("twin RSSI_fp", RGBColor(255, 127, 14), |r| r.2, |s| s.mean_rssi_fp_dbm, false),
+        ],
+    )?;
+    line_chart(
+        &dir.join("leading-edge-vs-distance.png"),
+        "the leading edge against FP_AMPL2: the detector's threshold and FP_AMPL3, pooled over heights",
+        "horizontal distance (m)",
+        "dB re FP_AMPL2",
+        &[
+            side("real threshold (maxNoise)", real_color, |r| r.1, |s| s.mean_threshold_re_fp2_db, false),
+            side("twin threshold", twin_color, |r| r.2, |s| s.mean_threshold_re_fp2_db, false),
+            side("real FP_AMPL3", RGBColor(127, 127, 127), |r| r.1, |s| s.mean_fp3_re_fp2_db, false),
+            side("twin FP_AMPL3", RGBColor(255, 127, 14), |r| r.2, |s| s.mean_fp3_re_fp2_db, false),
         ],
     )?;
     let by_height = dir.join("by-height");

@@ -20,6 +20,15 @@ pub struct CellStats {
     pub mean_rssi_dbm: f64,
     /// Mean logged RSSI_fp, dBm.
     pub mean_rssi_fp_dbm: f64,
+    /// Mean of 20 lg((MAX_NOISE + 1)/(FP_AMPL2 + 1)), dB: where the detector's threshold
+    /// (LDE_THRESH, logged as `maxNoise`) sits below the first path.
+    pub mean_threshold_re_fp2_db: f64,
+    /// Mean of 20 lg((FP_AMPL3 + 1)/(FP_AMPL2 + 1)), dB: how far up the leading edge the first
+    /// tap the detector accepts already is.
+    pub mean_fp3_re_fp2_db: f64,
+    /// The within-cell standard deviation of that ratio, dB: how much the edge's samples move
+    /// from frame to frame.
+    pub sd_fp3_re_fp2_db: f64,
 }
 
 /// One cell, real and twin.
@@ -102,22 +111,31 @@ fn best_window(values: &[f64], width: f64) -> usize {
     best
 }
 
+/// 20 lg((a + 1)/(b + 1)), dB (the + 1 keeps a zero register finite, as the feature sets do).
+fn ratio_db(a: f64, b: f64) -> f64 {
+    20.0 * ((a + 1.0) / (b + 1.0)).log10()
+}
+
 /// Statistics of a set of rows.
 pub fn cell_stats(rows: &[&OutdoorRow]) -> CellStats {
     let n = rows.len();
     let mean = |f: &dyn Fn(&OutdoorRow) -> f64| rows.iter().map(|r| f(r)).sum::<f64>() / n as f64;
-    let mean_error_m = mean(&|r| r.error_m());
-    let var = if n > 1 {
-        rows.iter().map(|r| (r.error_m() - mean_error_m).powi(2)).sum::<f64>() / (n - 1) as f64
-    } else {
-        0.0
+    // Sample standard deviation about `m`.
+    let sd = |f: &dyn Fn(&OutdoorRow) -> f64, m: f64| {
+        if n > 1 { (rows.iter().map(|r| (f(r) - m).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt() } else { 0.0 }
     };
+    let fp3 = |r: &OutdoorRow| ratio_db(r.registers.fp_ampl3, r.registers.fp_ampl2);
+    let mean_error_m = mean(&|r| r.error_m());
+    let mean_fp3_re_fp2_db = mean(&fp3);
     CellStats {
         rows: n,
         mean_error_m,
-        sd_error_m: var.sqrt(),
+        sd_error_m: sd(&|r| r.error_m(), mean_error_m),
         mean_rssi_dbm: mean(&|r| r.logged_rssi_dbm),
         mean_rssi_fp_dbm: mean(&|r| r.logged_rssi_fp_dbm),
+        mean_threshold_re_fp2_db: mean(&|r| ratio_db(r.registers.max_noise, r.registers.fp_ampl2)),
+        mean_fp3_re_fp2_db,
+        sd_fp3_re_fp2_db: sd(&fp3, mean_fp3_re_fp2_db),
     }
 }
 
@@ -251,7 +269,7 @@ impl Comparison {
     }
 
     /// Per distance, pooled over the heights both sides have: (distance, real, twin) stats
-    /// of all rows, weighted by rows.
+    /// of all rows, weighted by rows (the leading edge's spread within cells only).
     pub fn by_distance(&self) -> Vec<(f64, CellStats, CellStats)> {
         let mut m: BTreeMap<i64, Vec<&CellComparison>> = BTreeMap::new();
         for c in &self.cells {
@@ -278,6 +296,11 @@ impl Comparison {
                 sd_error_m: var.sqrt(),
                 mean_rssi_dbm: w(|s| s.mean_rssi_dbm),
                 mean_rssi_fp_dbm: w(|s| s.mean_rssi_fp_dbm),
+                mean_threshold_re_fp2_db: w(|s| s.mean_threshold_re_fp2_db),
+                mean_fp3_re_fp2_db: w(|s| s.mean_fp3_re_fp2_db),
+                // Within cells only (RMS of the cells' spreads): the frame-to-frame movement,
+                // not the differences between heights.
+                sd_fp3_re_fp2_db: w(|s| s.sd_fp3_re_fp2_db.powi(2)).sqrt(),
             }
         };
         m.values().map(|cells| (cells[0].horizontal_m, pool(cells, |c| c.real), pool(cells, |c| c.twin))).collect()
@@ -300,8 +323,52 @@ mod tests {
     }
 
     fn cell(h: f64, d: f64, mean_error_m: f64, sd_error_m: f64, mean_rssi_dbm: f64) -> CellComparison {
-        let s = CellStats { rows: 10, mean_error_m, sd_error_m, mean_rssi_dbm, mean_rssi_fp_dbm: mean_rssi_dbm };
+        let s = CellStats {
+            rows: 10,
+            mean_error_m,
+            sd_error_m,
+            mean_rssi_dbm,
+            mean_rssi_fp_dbm: mean_rssi_dbm,
+            mean_threshold_re_fp2_db: -20.0,
+            mean_fp3_re_fp2_db: -1.0,
+            sd_fp3_re_fp2_db: 1.0,
+        };
         CellComparison { anchor_height_m: h, horizontal_m: d, real: s, twin: s, ks: 0.0 }
+    }
+
+    /// The leading edge's statistics by hand: FP_AMPL3 + 1 at 10 and 1000 against
+    /// FP_AMPL2 + 1 at 100 gives −20 and +20 dB (mean 0, sample sd 20√2); the threshold + 1
+    /// at 10 against 100 gives −20 dB.
+    #[test]
+    fn leading_edge_statistics_by_hand() {
+        let row = |fp3: f64| OutdoorRow {
+            file: String::new(),
+            line: 1,
+            timestamp_s: 0.0,
+            anchor_height_m: 1.0,
+            horizontal_m: 2.0,
+            true_range_m: 2.0,
+            device_range_m: 2.0,
+            registers: crate::features::AntennaRegisters {
+                cir_pwr: 1000.0,
+                rxpacc: 100.0,
+                fp_ampl2: 99.0,
+                std_noise: 1.0,
+                fp_ampl1: 50.0,
+                fp_ampl3: fp3,
+                max_noise: 9.0,
+            },
+            rx_level_dbm: -80.0,
+            fp_level_dbm: -81.0,
+            logged_rssi_dbm: -80.0,
+            logged_rssi_fp_dbm: -81.0,
+            features: [-80.0, -81.0],
+        };
+        let (a, b) = (row(9.0), row(999.0));
+        let s = cell_stats(&[&a, &b]);
+        assert!((s.mean_threshold_re_fp2_db + 20.0).abs() < 1e-12, "{}", s.mean_threshold_re_fp2_db);
+        assert!(s.mean_fp3_re_fp2_db.abs() < 1e-12, "{}", s.mean_fp3_re_fp2_db);
+        assert!((s.sd_fp3_re_fp2_db - 20.0 * 2f64.sqrt()).abs() < 1e-12, "{}", s.sd_fp3_re_fp2_db);
     }
 
     #[test]

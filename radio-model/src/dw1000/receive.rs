@@ -77,6 +77,8 @@ impl Dw1000Radio {
         let id = link_id((e.sender, e.tx.antenna), (receiver, antenna));
         let cir = self.accumulate(id, &budget, &mut rng, s);
         let (std_noise, max_noise) = self.noise_statistics(budget.sigma, &mut rng, s);
+        let scale = self.self_noise_scale(std_noise, &budget);
+        let (std_noise, max_noise) = (std_noise * scale, max_noise * scale);
         let (detection, clean_detection) = self.detect(e, receiver, antenna, &cir, std_noise, max_noise, &budget, s);
         let hw = &self.hardware[receiver];
         let rays = &self.links[&id].rays;
@@ -107,7 +109,7 @@ impl Dw1000Radio {
             };
             return Reception { arrival: budget.arrival.t, rx_device_ticks: None, diagnostics: Some(diag) };
         };
-        let registers = self.registers(id, &det, &cir, std_noise, max_noise, &budget, &mut rng, s);
+        let registers = self.registers(id, &det, &cir, std_noise, &budget, &mut rng, s);
         let error_s = self.timestamp_error_s(&registers, clean_detection, fp_snr, &budget, &mut truth, &mut rng)
             + truth.agc_delay_s;
         let hw = &self.hardware[receiver];
@@ -251,6 +253,20 @@ impl Dw1000Radio {
         (detection, clean_detection)
     }
 
+    /// The factor the receiver's self-noise puts on the accumulator's noise statistics: it adds
+    /// to the thermal noise in quadrature (receiver::agc, docs/physics.md §3b), in what the
+    /// chip reports and in the threshold its detector sets from them; b.sigma is the thermal
+    /// part at the same gain.
+    fn self_noise_scale(&self, std_noise: f64, b: &Budget) -> f64 {
+        match self.cfg.agc.and_then(|a| a.self_noise_db) {
+            Some(r) if std_noise > 0.0 => {
+                let floor = b.sigma * db_to_power(r + b.input_dbm - self.cfg.noise_dbm).sqrt();
+                (std_noise * std_noise + floor * floor).sqrt() / std_noise
+            }
+            _ => 1.0,
+        }
+    }
+
     /// The diagnostic registers of a detected frame. CIR_PWR sums the channel region after the
     /// detected first path; in window mode the part outside the noisy window is the link's
     /// noise-free energy there plus drawn noise and cross terms.
@@ -261,7 +277,6 @@ impl Dw1000Radio {
         det: &Detection,
         cir: &Cir,
         std_noise: f64,
-        max_noise: f64,
         b: &Budget,
         rng: &mut Rng,
         s: &Scratch,
@@ -291,15 +306,6 @@ impl Dw1000Radio {
                 power += (signal + noise + z * (2.0 * signal).sqrt() * b.sigma).max(0.0);
             }
         }
-        // The self-noise adds to the noise the chip reports, in quadrature (receiver::agc,
-        // docs/physics.md §3b); b.sigma is the thermal part at the same gain.
-        let noise_scale = match self.cfg.agc.and_then(|a| a.self_noise_db) {
-            Some(r) if std_noise > 0.0 => {
-                let floor = b.sigma * db_to_power(r + b.input_dbm - self.cfg.noise_dbm).sqrt();
-                (std_noise * std_noise + floor * floor).sqrt() / std_noise
-            }
-            _ => 1.0,
-        };
         let reg = |x: f64| x.round().min(u16::MAX as f64) as u16;
         // Only the rendered taps: what lies beyond them is another reception's.
         let ampl = |k: usize| reg(if (cir.start..cir.end).contains(&k) { s.mag[k] } else { 0.0 });
@@ -308,8 +314,8 @@ impl Dw1000Radio {
             fp_ampl1: ampl(floor + 3),
             fp_ampl2: ampl(floor + 2),
             fp_ampl3: ampl(floor + 1),
-            std_noise: reg(std_noise * noise_scale),
-            max_noise: reg(max_noise * noise_scale),
+            std_noise: reg(std_noise),
+            max_noise: reg(det.threshold),
             cir_pwr: reg(power / 131_072.0),
             rxpacc: self.cfg.rxpacc,
         }

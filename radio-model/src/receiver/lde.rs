@@ -31,6 +31,9 @@ pub struct Detection {
     pub fp_index: f64,
     /// The peak's tap.
     pub peak_tap: usize,
+    /// The threshold the first path was found against (what the chip reports in LDE_THRESH,
+    /// which Decawave's driver returns as `maxNoise`).
+    pub threshold: f64,
 }
 
 impl LdeParams {
@@ -57,7 +60,7 @@ impl LdeParams {
             let (lo, hi) = (mag[k - 1], mag[k]);
             (k - 1) as f64 + ((threshold - lo) / (hi - lo)).clamp(0.0, 1.0)
         };
-        Some(Detection { fp_index, peak_tap })
+        Some(Detection { fp_index, peak_tap, threshold })
     }
 }
 

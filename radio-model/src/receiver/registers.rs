@@ -15,7 +15,10 @@ pub struct Registers {
     pub fp_ampl3: u16,
     /// STD_NOISE.
     pub std_noise: u16,
-    /// MAX_NOISE.
+    /// MAX_NOISE as Decawave's driver reports it (`dwt_rxdiag_t::maxNoise`): the LDE_THRESH
+    /// register (0x2E:0000), the threshold the leading-edge detector found the first path
+    /// against, so ⌊FP_INDEX⌋ + 1 (FP_AMPL3) is the first tap at or above it
+    /// (docs/physics.md §3).
     pub max_noise: u16,
     /// Σ|CIR|² over the channel region, scaled by 2^-17 (16-bit, saturating).
     pub cir_pwr: u16,

@@ -177,6 +177,53 @@ fn max_noise_is_the_detectors_threshold() {
     }
 }
 
+/// docs/physics.md §3d, each constant against the same receptions without it:
+/// - a locked sampling phase without noise makes a static link's detection the same on every
+///   frame (free-running, the sub-tap phase moves the detector's interpolation error);
+/// - the stamp jitter is the only extra draw, so the ToA errors differ by σ·z: their
+///   difference has sd σ;
+/// - the read-out noise leaves the accumulator as it was, so 20 lg of FP_AMPL2 against the
+///   noiseless register has sd σ (dB).
+#[test]
+fn sampling_phase_stamp_jitter_and_register_noise() {
+    let quiet = Dw1000Config { noise_dbm: -200.0, ..Dw1000Config::default() };
+    let toa = |r: &radio_model::RxDiagnostics| r.truth.detection_bias_s + r.truth.detection_noise_s;
+    let spread = |v: &[f64]| {
+        let m = v.iter().sum::<f64>() / v.len() as f64;
+        (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len() as f64).sqrt()
+    };
+    let errors = |cfg: &Dw1000Config| -> Vec<f64> {
+        receptions(cfg, 20.0, 3..4, 200).iter().filter(|r| r.registers.is_some()).map(toa).collect()
+    };
+    let free = errors(&quiet);
+    let locked = errors(&Dw1000Config { sampling_phase_taps: Some(0.3), ..quiet.clone() });
+    assert!(free.len() > 190 && locked.len() > 190);
+    assert!(spread(&free) > 5e-12, "free-running sampling: ToA error sd {:e} s", spread(&free));
+    assert!(spread(&locked) < 1e-13, "locked sampling: ToA error sd {:e} s", spread(&locked));
+
+    let base = Dw1000Config::default();
+    let sigma_s = 100e-12;
+    let a = receptions(&base, 20.0, 0..10, 100);
+    let b = receptions(&Dw1000Config { stamp_jitter_s: sigma_s, ..base.clone() }, 20.0, 0..10, 100);
+    let diff: Vec<f64> =
+        a.iter().zip(&b).filter(|(x, y)| x.registers.is_some() && y.registers.is_some()).map(|(x, y)| toa(y) - toa(x)).collect();
+    assert!(diff.len() > 900);
+    let sd = spread(&diff);
+    assert!((sd / sigma_s - 1.0).abs() < 0.06, "jitter sd {sd:e} s against {sigma_s:e}");
+
+    let noise_db = 1.5;
+    let c = receptions(&Dw1000Config { fp_ampl_noise_db: noise_db, ..base.clone() }, 20.0, 0..10, 100);
+    let db: Vec<f64> = a
+        .iter()
+        .zip(&c)
+        .filter_map(|(x, y)| Some((x.registers?.fp_ampl2 as f64, y.registers?.fp_ampl2 as f64)))
+        .map(|(x, y)| 20.0 * (y / x).log10())
+        .collect();
+    assert!(db.len() > 900);
+    let sd = spread(&db);
+    assert!((sd / noise_db - 1.0).abs() < 0.06, "FP_AMPL2 read-out noise {sd} dB against {noise_db}");
+}
+
 /// Below sensitivity the LDE finds nothing and the frame is lost; the extra loss
 /// probability drops detected frames on top.
 #[test]

@@ -106,6 +106,18 @@ pub struct Dw1000Config {
     pub antenna_boresight_rad: Vec<f64>,
     /// Noise of the carrier recovery's clock offset estimate, ppm (1σ).
     pub carrier_offset_noise_ppm: f64,
+    /// Where the accumulator's taps fall on the first path, as its sub-tap phase in [0, 1)
+    /// (docs/physics.md §3d). `None`: the tap grid runs on the receiver's clock, so the phase
+    /// is wherever the arrival falls and changes from frame to frame. `Some(φ)`: the
+    /// receiver's timing recovery aligns its sampling to the signal, the phase is φ on every
+    /// frame, and the timestamp carries the grid's own offset.
+    pub sampling_phase_taps: Option<f64>,
+    /// Timestamp jitter the accumulator does not see, s (1σ, per reception; 0: none).
+    pub stamp_jitter_s: f64,
+    /// Noise on each reported first-path amplitude (FP_AMPL1–3), dB (1σ, log-normal per
+    /// register and reception; 0: none): the registers' own read-out noise, which the
+    /// timestamp does not share.
+    pub fp_ampl_noise_db: f64,
 }
 
 impl Default for Dw1000Config {
@@ -133,6 +145,9 @@ impl Default for Dw1000Config {
             pattern: PatternSpec::default(),
             antenna_boresight_rad: Vec::new(),
             carrier_offset_noise_ppm: 0.02,
+            sampling_phase_taps: None,
+            stamp_jitter_s: 0.0,
+            fp_ampl_noise_db: 0.0,
         }
     }
 }

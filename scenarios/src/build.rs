@@ -289,6 +289,9 @@ pub fn dw1000_config(s: &Scenario) -> Dw1000Config {
         pattern: r.antenna.unwrap_or_default(),
         antenna_boresight_rad: antenna_boresights_rad(s),
         carrier_offset_noise_ppm: r.carrier_offset_noise_ppm.unwrap_or(d.carrier_offset_noise_ppm),
+        sampling_phase_taps: r.sampling_phase_taps.or(d.sampling_phase_taps),
+        stamp_jitter_s: r.stamp_jitter_s.unwrap_or(d.stamp_jitter_s),
+        fp_ampl_noise_db: r.fp_ampl_noise_db.unwrap_or(d.fp_ampl_noise_db),
     }
 }
 

@@ -570,6 +570,13 @@ pub struct RadioSpec {
     /// sigma_s }` (default: cos² with the half width of `uwb_channel`'s bandwidth, 2 ns at
     /// 499.2 MHz).
     pub pulse: Option<radio_model::receiver::PulseShape>,
+    /// The first path's sub-tap phase on every frame, taps in [0, 1), when the receiver's
+    /// timing recovery aligns its sampling to the signal (absent: free-running sampling).
+    pub sampling_phase_taps: Option<f64>,
+    /// Timestamp jitter the accumulator does not see, s (1σ; default 0).
+    pub stamp_jitter_s: Option<f64>,
+    /// Read-out noise on each of FP_AMPL1–3, dB (1σ; default 0).
+    pub fp_ampl_noise_db: Option<f64>,
 }
 
 impl RadioSpec {
@@ -597,6 +604,9 @@ impl RadioSpec {
             ("antenna", self.antenna.is_some()),
             ("carrier_offset_noise_ppm", self.carrier_offset_noise_ppm.is_some()),
             ("pulse", self.pulse.is_some()),
+            ("sampling_phase_taps", self.sampling_phase_taps.is_some()),
+            ("stamp_jitter_s", self.stamp_jitter_s.is_some()),
+            ("fp_ampl_noise_db", self.fp_ampl_noise_db.is_some()),
         ];
         present.iter().filter(|(_, p)| *p).map(|(k, _)| *k).collect()
     }

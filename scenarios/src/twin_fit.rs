@@ -4,9 +4,12 @@
 //! overrides; it is simulated (outdoor_log) and compared cell by cell with the real rows
 //! (calib::dataset::compare). The objective is the mean over fitting cells of
 //!
-//! ((Δ mean error) / 3 cm)² + ((Δ RSSI) / 2 dB)² + (ln(sd ratio) / ln 1.4)²,
+//! ((Δ mean error) / 3 cm)² + ((Δ RSSI) / 2 dB)² + (ln(sd ratio) / ln 1.4)²
+//!   + (ln(RSSI_fp sd ratio) / ln 1.4)²,
 //!
-//! the three bounds of results/twin/README.md as one scale. The held-out heights never enter.
+//! the three bounds of results/twin/README.md as one scale, and the first-path level's spread
+//! within the cell on the sd's scale (what fixes the registers' read-out noise,
+//! docs/physics.md §3d). The held-out heights never enter.
 
 use crate::dataset_compare::is_fitting;
 use crate::load::{Override, ScenarioError, load};
@@ -45,20 +48,24 @@ impl FitParam {
 
 /// The constants `catoa twin fit` searches when none are given: link budget, level curve,
 /// self-noise, the gain's delay, receiver noise, the pulse's width, antenna delay and
-/// pattern, and diffuse multipath.
+/// pattern, diffuse multipath, and the sampling phase, stamp jitter and first-path
+/// amplitudes' read-out noise (docs/physics.md §3d).
 pub fn default_params() -> Vec<FitParam> {
     let p = |key: &str, low, high| FitParam { key: key.into(), low, high };
     vec![
         p("radio.tx_power_dbm", -14.0, 4.0),
         p("radio.agc.knee_dbm", -92.0, -74.0),
         p("radio.agc.slope", 0.0, 0.6),
-        p("radio.agc.self_noise_db", -60.0, -35.0),
+        p("radio.agc.self_noise_db", -60.0, -20.0),
         p("radio.agc.delay_ps_per_db", 0.0, 100.0),
-        p("radio.noise_dbm", -120.0, -100.0),
+        p("radio.noise_dbm", -130.0, -100.0),
         p("radio.pulse.sigma_s", 0.3e-9, 1.5e-9),
         p("hardware.antenna_delay_mean_s", 256.0e-9, 258.0e-9),
         p("radio.antenna.delay_cos1_m", 0.0, 0.08),
         p("radio.los_k_factor_db", 0.0, 30.0),
+        p("radio.sampling_phase_taps", 0.0, 0.99),
+        p("radio.stamp_jitter_s", 0.0, 300e-12),
+        p("radio.fp_ampl_noise_db", 0.0, 4.0),
     ]
 }
 
@@ -142,7 +149,8 @@ pub fn objective(real: &[OutdoorRow], twin: &[OutdoorRow]) -> f64 {
             let m = (c.twin.mean_error_m - c.real.mean_error_m) / b.mean_error_m;
             let r = (c.twin.mean_rssi_dbm - c.real.mean_rssi_dbm) / b.rssi_db;
             let s = (c.twin.sd_error_m / c.real.sd_error_m).max(1e-6).ln() / b.sd_ratio.1.ln();
-            m * m + r * r + s * s
+            let f = (c.twin.sd_rssi_fp_db / c.real.sd_rssi_fp_db).max(1e-6).ln() / b.sd_ratio.1.ln();
+            m * m + r * r + s * s + f * f
         })
         .sum();
     (sum + 100.0 * missing) / (cells.len() as f64 + missing).max(1.0)

@@ -349,6 +349,15 @@ fn validate_radio(s: &Scenario) -> Result<(), ValidationError> {
     if r.carrier_offset_noise_ppm.is_some_and(|x| !(x >= 0.0 && x.is_finite())) {
         return fail("radio.carrier_offset_noise_ppm", "must be ≥ 0 and finite");
     }
+    if r.sampling_phase_taps.is_some_and(|x| !(0.0..1.0).contains(&x)) {
+        return fail("radio.sampling_phase_taps", "must be in [0, 1) (a fraction of a tap)");
+    }
+    if r.stamp_jitter_s.is_some_and(|x| !(0.0..=1e-9).contains(&x)) {
+        return fail("radio.stamp_jitter_s", "must be between 0 and 1 ns (in s)");
+    }
+    if r.fp_ampl_noise_db.is_some_and(|x| !(0.0..=20.0).contains(&x)) {
+        return fail("radio.fp_ampl_noise_db", "must be between 0 and 20 dB");
+    }
     if let Some(c) = &r.channel {
         for (key, name, custom) in [("los", &c.los, &c.custom_los), ("nlos", &c.nlos, &c.custom_nlos)] {
             match name.as_deref() {

@@ -110,8 +110,15 @@ impl Dw1000Radio {
             return Reception { arrival: budget.arrival.t, rx_device_ticks: None, diagnostics: Some(diag) };
         };
         let registers = self.registers(id, &det, &cir, std_noise, &budget, &mut rng, s);
-        let error_s = self.timestamp_error_s(&registers, clean_detection, fp_snr, &budget, &mut truth, &mut rng)
-            + truth.agc_delay_s;
+        let mut error_s = self.timestamp_error_s(&registers, clean_detection, fp_snr, &budget, &mut truth, &mut rng);
+        if self.cfg.stamp_jitter_s > 0.0 {
+            // Counted with the detector's noise in the truth's split (docs/physics.md §3d).
+            let z: f64 = StandardNormal.sample(&mut rng);
+            let jitter_s = self.cfg.stamp_jitter_s * z;
+            error_s += jitter_s;
+            truth.detection_noise_s += jitter_s;
+        }
+        let error_s = error_s + truth.agc_delay_s;
         let hw = &self.hardware[receiver];
         let stamp = hw.clock.timestamp(budget.at_stamp_unit.plus_ps(error_s * 1e12));
         let a_db = self.cfg.prf.a_db();
@@ -162,7 +169,11 @@ impl Dw1000Radio {
         let rx_delay_s = hw.rx_delay_at(antenna, arrival.t.as_secs_f64());
         let at_stamp_unit = arrival.plus_ps((rx_delay_s + pattern_delay_s) * 1e12);
         let (whole, frac) = hw.clock.device_ticks(at_stamp_unit);
-        let fp_true = FIRST_PATH_BASE_TAP + ((whole % 64) as f64 + frac) / 64.0;
+        // Free-running sampling: the first path lands where the arrival falls on the tap grid
+        // of the receiver's clock (64 ticks per tap). Timing recovery: at the locked phase; the
+        // stamp still carries the arrival, since the chip knows its grid's offset (§3d).
+        let fp_true = FIRST_PATH_BASE_TAP
+            + self.cfg.sampling_phase_taps.unwrap_or(((whole % 64) as f64 + frac) / 64.0);
         Budget { arrival, los, rx_power_dbm, amplitude, sigma, at_stamp_unit, fp_true, pattern_delay_s, input_dbm }
     }
 
@@ -308,7 +319,16 @@ impl Dw1000Radio {
         }
         let reg = |x: f64| x.round().min(u16::MAX as f64) as u16;
         // Only the rendered taps: what lies beyond them is another reception's.
-        let ampl = |k: usize| reg(if (cir.start..cir.end).contains(&k) { s.mag[k] } else { 0.0 });
+        let noise_db = self.cfg.fp_ampl_noise_db;
+        let mut ampl = |k: usize| {
+            let m = if (cir.start..cir.end).contains(&k) { s.mag[k] } else { 0.0 };
+            if noise_db > 0.0 {
+                let z: f64 = StandardNormal.sample(rng);
+                reg(m * db_to_power(z * noise_db).sqrt())
+            } else {
+                reg(m)
+            }
+        };
         Registers {
             fp_index,
             fp_ampl1: ampl(floor + 3),

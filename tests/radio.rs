@@ -205,8 +205,12 @@ fn sampling_phase_stamp_jitter_and_register_noise() {
     let sigma_s = 100e-12;
     let a = receptions(&base, 20.0, 0..10, 100);
     let b = receptions(&Dw1000Config { stamp_jitter_s: sigma_s, ..base.clone() }, 20.0, 0..10, 100);
-    let diff: Vec<f64> =
-        a.iter().zip(&b).filter(|(x, y)| x.registers.is_some() && y.registers.is_some()).map(|(x, y)| toa(y) - toa(x)).collect();
+    let diff: Vec<f64> = a
+        .iter()
+        .zip(&b)
+        .filter(|(x, y)| x.registers.is_some() && y.registers.is_some())
+        .map(|(x, y)| toa(y) - toa(x))
+        .collect();
     assert!(diff.len() > 900);
     let sd = spread(&diff);
     assert!((sd / sigma_s - 1.0).abs() < 0.06, "jitter sd {sd:e} s against {sigma_s:e}");

@@ -641,7 +641,7 @@ mod tests {
         let streams = RngStreams::new(3);
         let (mut kept_rays, mut all_rays) = (0, 0);
         for (k, params) in [ChannelParams::CM1, ChannelParams::CM3].iter().enumerate() {
-            for shape in [PulseShape::default(), PulseShape::Gaussian { sigma_s: 0.8e-9 }] {
+            for shape in [PulseShape::default(), PulseShape::Gaussian { sigma_s: 0.8e-9, fall_sigma_s: None }] {
                 let pulse = Pulse::of(shape);
                 for link in 0..20u64 {
                     let mut rng = streams.stream(&key!("window-rays", k, link));

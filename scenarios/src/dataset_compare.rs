@@ -108,11 +108,11 @@ pub fn compare_to_dir(real: &Path, twin: &Path, out: &Path) -> Result<(CompareSu
 }
 
 const STATS_HEADER: &str = "rows,mean_error_m,sd_error_m,mean_rssi_dbm,mean_rssi_fp_dbm,sd_rssi_fp_db,\
-mean_threshold_re_fp2_db,mean_fp3_re_fp2_db,sd_fp3_re_fp2_db";
+mean_threshold_re_fp2_db,mean_fp3_re_fp2_db,sd_fp3_re_fp2_db,mean_fp1_re_fp2_db";
 
 fn stats(s: &CellStats) -> String {
     format!(
-        "{},{},{},{},{},{},{},{},{}",
+        "{},{},{},{},{},{},{},{},{},{}",
         s.rows,
         s.mean_error_m,
         s.sd_error_m,
@@ -121,7 +121,8 @@ fn stats(s: &CellStats) -> String {
         s.sd_rssi_fp_db,
         s.mean_threshold_re_fp2_db,
         s.mean_fp3_re_fp2_db,
-        s.sd_fp3_re_fp2_db
+        s.sd_fp3_re_fp2_db,
+        s.mean_fp1_re_fp2_db
     )
 }
 
@@ -198,7 +199,7 @@ fn plots(dir: &Path, cmp: &Comparison) -> Result<(), PlotError> {
     )?;
     line_chart(
         &dir.join("leading-edge-vs-distance.png"),
-        "the leading edge against FP_AMPL2: the detector's threshold and FP_AMPL3, pooled over heights",
+        "the first path against FP_AMPL2: the detector's threshold, FP_AMPL3 and FP_AMPL1, pooled over heights",
         "horizontal distance (m)",
         "dB re FP_AMPL2",
         &[
@@ -206,6 +207,8 @@ fn plots(dir: &Path, cmp: &Comparison) -> Result<(), PlotError> {
             side("twin threshold", twin_color, |r| r.2, |s| s.mean_threshold_re_fp2_db, false),
             side("real FP_AMPL3", RGBColor(127, 127, 127), |r| r.1, |s| s.mean_fp3_re_fp2_db, false),
             side("twin FP_AMPL3", RGBColor(255, 127, 14), |r| r.2, |s| s.mean_fp3_re_fp2_db, false),
+            side("real FP_AMPL1", RGBColor(44, 160, 44), |r| r.1, |s| s.mean_fp1_re_fp2_db, false),
+            side("twin FP_AMPL1", RGBColor(214, 39, 40), |r| r.2, |s| s.mean_fp1_re_fp2_db, false),
         ],
     )?;
     let by_height = dir.join("by-height");

@@ -47,9 +47,13 @@ impl FitParam {
 }
 
 /// The constants `catoa twin fit` searches when none are given: link budget, level curve,
-/// self-noise, the gain's delay, receiver noise, the pulse's width, antenna delay and
-/// pattern, diffuse multipath, and the sampling phase, stamp jitter and first-path
-/// amplitudes' read-out noise (docs/physics.md §3d).
+/// self-noise, the gain's delay, receiver noise, the pulse's rising and falling widths, the
+/// detector's threshold multiplier, antenna delay and pattern, and the sampling phase, stamp
+/// jitter and first-path amplitudes' read-out noise (docs/physics.md §3d). The diffuse
+/// multipath (`radio.los_k_factor_db`) is not among them: freed with the first path's shape
+/// in the objective, the fit drives it to no multipath at all (K = 30 dB), and the twin's
+/// registers then carry none of what the real ones do (results/twin/README.md); pass it
+/// with `--param` to search it.
 pub fn default_params() -> Vec<FitParam> {
     let p = |key: &str, low, high| FitParam { key: key.into(), low, high };
     vec![
@@ -59,10 +63,11 @@ pub fn default_params() -> Vec<FitParam> {
         p("radio.agc.self_noise_db", -60.0, -20.0),
         p("radio.agc.delay_ps_per_db", 0.0, 100.0),
         p("radio.noise_dbm", -130.0, -100.0),
-        p("radio.pulse.sigma_s", 0.3e-9, 1.5e-9),
+        p("radio.pulse.sigma_s", 0.2e-9, 1.5e-9),
+        p("radio.pulse.fall_sigma_s", 0.2e-9, 3.0e-9),
+        p("radio.ntm", 8.0, 40.0),
         p("hardware.antenna_delay_mean_s", 256.0e-9, 258.0e-9),
         p("radio.antenna.delay_cos1_m", 0.0, 0.08),
-        p("radio.los_k_factor_db", 0.0, 30.0),
         p("radio.sampling_phase_taps", 0.0, 0.99),
         p("radio.stamp_jitter_s", 0.0, 300e-12),
         p("radio.fp_ampl_noise_db", 0.0, 4.0),
@@ -150,7 +155,11 @@ pub fn objective(real: &[OutdoorRow], twin: &[OutdoorRow]) -> f64 {
             let r = (c.twin.mean_rssi_dbm - c.real.mean_rssi_dbm) / b.rssi_db;
             let s = (c.twin.sd_error_m / c.real.sd_error_m).max(1e-6).ln() / b.sd_ratio.1.ln();
             let f = (c.twin.sd_rssi_fp_db / c.real.sd_rssi_fp_db).max(1e-6).ln() / b.sd_ratio.1.ln();
-            m * m + r * r + s * s + f * f
+            // The first path's shape: the threshold, the tap before FP_AMPL2 and the one after.
+            let t = (c.twin.mean_threshold_re_fp2_db - c.real.mean_threshold_re_fp2_db) / b.edge_db;
+            let e3 = (c.twin.mean_fp3_re_fp2_db - c.real.mean_fp3_re_fp2_db) / b.edge_db;
+            let e1 = (c.twin.mean_fp1_re_fp2_db - c.real.mean_fp1_re_fp2_db) / b.edge_db;
+            m * m + r * r + s * s + f * f + t * t + e3 * e3 + e1 * e1
         })
         .sum();
     (sum + 100.0 * missing) / (cells.len() as f64 + missing).max(1.0)

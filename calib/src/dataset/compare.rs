@@ -32,6 +32,9 @@ pub struct CellStats {
     /// The within-cell standard deviation of that ratio, dB: how much the edge's samples move
     /// from frame to frame.
     pub sd_fp3_re_fp2_db: f64,
+    /// Mean of 20 lg((FP_AMPL1 + 1)/(FP_AMPL2 + 1)), dB: the tap after FP_AMPL2, where the
+    /// first path falls again.
+    pub mean_fp1_re_fp2_db: f64,
 }
 
 /// One cell, real and twin.
@@ -58,11 +61,14 @@ pub struct Bounds {
     pub sd_ratio: (f64, f64),
     /// |RSSI_twin − RSSI_real| at most this, dB.
     pub rssi_db: f64,
+    /// The first path's shape (threshold, FP_AMPL3 and FP_AMPL1 against FP_AMPL2, cell means)
+    /// within this of the real one, dB.
+    pub edge_db: f64,
 }
 
 impl Default for Bounds {
     fn default() -> Self {
-        Bounds { mean_error_m: 0.03, sd_ratio: (0.7, 1.4), rssi_db: 2.0 }
+        Bounds { mean_error_m: 0.03, sd_ratio: (0.7, 1.4), rssi_db: 2.0, edge_db: 3.0 }
     }
 }
 
@@ -77,6 +83,9 @@ pub struct BoundShares {
     pub sd_ratio: f64,
     /// Share with the mean RSSI within bounds.
     pub rssi: f64,
+    /// Share with the first path's shape within bounds: threshold, FP_AMPL3 and FP_AMPL1
+    /// against FP_AMPL2, all three.
+    pub edge: f64,
     /// Median KS statistic.
     pub median_ks: f64,
     /// RMS of the mean-error differences, m.
@@ -141,6 +150,7 @@ pub fn cell_stats(rows: &[&OutdoorRow]) -> CellStats {
         mean_threshold_re_fp2_db: mean(&|r| ratio_db(r.registers.max_noise, r.registers.fp_ampl2)),
         mean_fp3_re_fp2_db,
         sd_fp3_re_fp2_db: sd(&fp3, mean_fp3_re_fp2_db),
+        mean_fp1_re_fp2_db: mean(&|r| ratio_db(r.registers.fp_ampl1, r.registers.fp_ampl2)),
     }
 }
 
@@ -242,6 +252,16 @@ impl Comparison {
                 r >= bounds.sd_ratio.0 && r <= bounds.sd_ratio.1
             }),
             rssi: share(&|c| (c.twin.mean_rssi_dbm - c.real.mean_rssi_dbm).abs() <= bounds.rssi_db),
+            edge: share(&|c| {
+                let (t, r) = (&c.twin, &c.real);
+                [
+                    t.mean_threshold_re_fp2_db - r.mean_threshold_re_fp2_db,
+                    t.mean_fp3_re_fp2_db - r.mean_fp3_re_fp2_db,
+                    t.mean_fp1_re_fp2_db - r.mean_fp1_re_fp2_db,
+                ]
+                .iter()
+                .all(|d| d.abs() <= bounds.edge_db)
+            }),
             median_ks: if n == 0 { f64::NAN } else { ks[n / 2] },
             rms_mean_error_difference_m: if n == 0 {
                 f64::NAN
@@ -308,6 +328,7 @@ impl Comparison {
                 // The spreads of RSSI_fp and the edge within cells only (RMS of the cells'):
                 // the frame-to-frame movement, not the differences between heights.
                 sd_fp3_re_fp2_db: w(|s| s.sd_fp3_re_fp2_db.powi(2)).sqrt(),
+                mean_fp1_re_fp2_db: w(|s| s.mean_fp1_re_fp2_db),
             }
         };
         m.values().map(|cells| (cells[0].horizontal_m, pool(cells, |c| c.real), pool(cells, |c| c.twin))).collect()
@@ -340,13 +361,14 @@ mod tests {
             mean_threshold_re_fp2_db: -20.0,
             mean_fp3_re_fp2_db: -1.0,
             sd_fp3_re_fp2_db: 1.0,
+            mean_fp1_re_fp2_db: -5.0,
         };
         CellComparison { anchor_height_m: h, horizontal_m: d, real: s, twin: s, ks: 0.0 }
     }
 
     /// The leading edge's statistics by hand: FP_AMPL3 + 1 at 10 and 1000 against
     /// FP_AMPL2 + 1 at 100 gives −20 and +20 dB (mean 0, sample sd 20√2); the threshold + 1
-    /// at 10 against 100 gives −20 dB.
+    /// at 10 against 100 gives −20 dB, and FP_AMPL1 + 1 at 1 gives −40 dB.
     #[test]
     fn leading_edge_statistics_by_hand() {
         let row = |fp3: f64| OutdoorRow {
@@ -362,7 +384,7 @@ mod tests {
                 rxpacc: 100.0,
                 fp_ampl2: 99.0,
                 std_noise: 1.0,
-                fp_ampl1: 50.0,
+                fp_ampl1: 0.0,
                 fp_ampl3: fp3,
                 max_noise: 9.0,
             },
@@ -377,6 +399,7 @@ mod tests {
         assert!((s.mean_threshold_re_fp2_db + 20.0).abs() < 1e-12, "{}", s.mean_threshold_re_fp2_db);
         assert!(s.mean_fp3_re_fp2_db.abs() < 1e-12, "{}", s.mean_fp3_re_fp2_db);
         assert!((s.sd_fp3_re_fp2_db - 20.0 * 2f64.sqrt()).abs() < 1e-12, "{}", s.sd_fp3_re_fp2_db);
+        assert!((s.mean_fp1_re_fp2_db + 40.0).abs() < 1e-12, "{}", s.mean_fp1_re_fp2_db);
     }
 
     #[test]

@@ -172,8 +172,7 @@ impl Dw1000Radio {
         // Free-running sampling: the first path lands where the arrival falls on the tap grid
         // of the receiver's clock (64 ticks per tap). Timing recovery: at the locked phase; the
         // stamp still carries the arrival, since the chip knows its grid's offset (§3d).
-        let fp_true = FIRST_PATH_BASE_TAP
-            + self.cfg.sampling_phase_taps.unwrap_or(((whole % 64) as f64 + frac) / 64.0);
+        let fp_true = FIRST_PATH_BASE_TAP + self.cfg.sampling_phase_taps.unwrap_or(((whole % 64) as f64 + frac) / 64.0);
         Budget { arrival, los, rx_power_dbm, amplitude, sigma, at_stamp_unit, fp_true, pattern_delay_s, input_dbm }
     }
 

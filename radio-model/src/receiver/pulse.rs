@@ -20,10 +20,14 @@ pub enum PulseShape {
         /// W, s.
         half_width_s: f64,
     },
-    /// exp(−t² / 2σ²), cut at ±4.5 σ (−88 dB).
+    /// exp(−t² / 2σ²), cut at ±4.5 σ (−88 dB); with `fall_sigma_s`, a two-sided Gaussian:
+    /// σ before the peak (the leading edge the detector reads) and `fall_sigma_s` after it.
     Gaussian {
-        /// σ, s.
+        /// σ, s (of the rising edge, when `fall_sigma_s` is given).
         sigma_s: f64,
+        /// σ of the falling edge, s (absent: `sigma_s`, a symmetric pulse).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        fall_sigma_s: Option<f64>,
     },
 }
 
@@ -36,11 +40,11 @@ impl Default for PulseShape {
 impl PulseShape {
     /// Whether the width is usable: 0.1–20 ns.
     pub fn is_valid(&self) -> bool {
-        let w = match *self {
-            PulseShape::CosSquared { half_width_s } => half_width_s,
-            PulseShape::Gaussian { sigma_s } => sigma_s,
-        };
-        (0.1e-9..=20e-9).contains(&w)
+        let ok = |w: f64| (0.1e-9..=20e-9).contains(&w);
+        match *self {
+            PulseShape::CosSquared { half_width_s } => ok(half_width_s),
+            PulseShape::Gaussian { sigma_s, fall_sigma_s } => ok(sigma_s) && fall_sigma_s.is_none_or(ok),
+        }
     }
 }
 
@@ -57,8 +61,10 @@ pub struct Pulse {
     shape: PulseShape,
     /// Half width of the support in taps (W, or the Gaussian's cut).
     half_width_taps: f64,
-    /// The Gaussian's σ in taps (0 for cos²).
+    /// The Gaussian's σ in taps before the peak (0 for cos²).
     sigma_taps: f64,
+    /// Its σ in taps after the peak (`sigma_taps` for a symmetric pulse; 0 for cos²).
+    fall_sigma_taps: f64,
     /// Amplitude scale for unit sampled energy.
     scale: f64,
     /// p at `TABLE_STEPS` points per tap over [−W, W], for fast evaluation.
@@ -82,22 +88,25 @@ impl Pulse {
     pub fn of(shape: PulseShape) -> Self {
         match shape {
             PulseShape::CosSquared { half_width_s } => Self::cos_squared(half_width_s),
-            PulseShape::Gaussian { sigma_s } => {
+            PulseShape::Gaussian { sigma_s, fall_sigma_s } => {
                 let sigma = sigma_s / TAP_S;
-                let w = GAUSSIAN_CUT * sigma;
-                // ∫ exp(−t²/σ²) dt = σ √π (in taps).
-                let scale = (1.0 / (sigma * std::f64::consts::PI.sqrt())).sqrt();
+                let fall = fall_sigma_s.unwrap_or(sigma_s) / TAP_S;
+                // The support is symmetric; the narrower side is cut further out than 4.5 σ.
+                let w = GAUSSIAN_CUT * sigma.max(fall);
+                // ∫ p² dt = (σ_rise + σ_fall) √π / 2 (in taps): σ √π when symmetric.
+                let scale = (2.0 / ((sigma + fall) * std::f64::consts::PI.sqrt())).sqrt();
                 let n = (2.0 * w * TABLE_STEPS).ceil() as usize + 2;
                 let table = (0..n)
                     .map(|i| {
                         let t = i as f64 / TABLE_STEPS - w;
-                        (-0.5 * (t / sigma).powi(2)).exp() * scale
+                        Self::gaussian(t, sigma, fall) * scale
                     })
                     .collect();
                 Pulse {
                     shape,
                     half_width_taps: w,
                     sigma_taps: sigma,
+                    fall_sigma_taps: fall,
                     scale,
                     table,
                     phase_table: Vec::new(),
@@ -130,6 +139,7 @@ impl Pulse {
             shape: PulseShape::CosSquared { half_width_s },
             half_width_taps: w,
             sigma_taps: 0.0,
+            fall_sigma_taps: 0.0,
             scale,
             table,
             phase_table,
@@ -185,6 +195,12 @@ impl Pulse {
         }
     }
 
+    /// exp(−t²/2σ²) with σ = `rise` before the peak and `fall` after it.
+    fn gaussian(t: f64, rise: f64, fall: f64) -> f64 {
+        let s = if t < 0.0 { rise } else { fall };
+        (-0.5 * (t / s).powi(2)).exp()
+    }
+
     fn cos2(t: f64, w: f64) -> f64 {
         if t.abs() >= w { 0.0 } else { (std::f64::consts::FRAC_PI_2 * t / w).cos().powi(2) }
     }
@@ -219,23 +235,31 @@ impl Pulse {
                 if t_taps.abs() > self.half_width_taps {
                     0.0
                 } else {
-                    (-0.5 * (t_taps / self.sigma_taps).powi(2)).exp() * self.scale
+                    Self::gaussian(t_taps, self.sigma_taps, self.fall_sigma_taps) * self.scale
                 }
             }
         }
     }
 
     /// RMS bandwidth β of the pulse, Hz: β² = ∫|p'|² / (4π² ∫|p|²): 1 / (12 W²) for cos²,
-    /// 1 / (8π² σ²) for the Gaussian.
+    /// 1 / (8π² σ_rise σ_fall) for the Gaussian (each half contributes √π/(4σ) to ∫|p'|² and
+    /// σ√π/2 to ∫|p|²).
     pub fn rms_bandwidth_hz(&self) -> f64 {
         match self.shape {
             PulseShape::CosSquared { .. } => 1.0 / (12f64.sqrt() * self.half_width_taps * TAP_S),
-            PulseShape::Gaussian { .. } => 1.0 / (2.0 * 2f64.sqrt() * std::f64::consts::PI * self.sigma_taps * TAP_S),
+            PulseShape::Gaussian { .. } => {
+                1.0 / (2.0
+                    * 2f64.sqrt()
+                    * std::f64::consts::PI
+                    * (self.sigma_taps * self.fall_sigma_taps).sqrt()
+                    * TAP_S)
+            }
         }
     }
 
     /// Time (taps, ≤ 0) at which a single pulse of peak amplitude `ratio × threshold` first
-    /// crosses the threshold: `cos²(πt/2W) = 1/ratio`, or `exp(−t²/2σ²) = 1/ratio`.
+    /// crosses the threshold: `cos²(πt/2W) = 1/ratio`, or `exp(−t²/2σ²) = 1/ratio` (σ of the
+    /// rising edge).
     pub fn crossing_lead_taps(&self, ratio: f64) -> f64 {
         if ratio <= 1.0 {
             return 0.0;
@@ -294,7 +318,7 @@ mod tests {
 
     #[test]
     fn gaussian_pulse_has_unit_energy_its_closed_forms_and_adds_rays_exactly() {
-        let p = Pulse::of(PulseShape::Gaussian { sigma_s: 0.7e-9 });
+        let p = Pulse::of(PulseShape::Gaussian { sigma_s: 0.7e-9, fall_sigma_s: None });
         let sigma = 0.7e-9 / TAP_S;
         // Sampled at one tap, σ ≈ 0.7 tap: by Poisson summation the sampled energy is
         // 1 + 2 exp(−π²σ²) cos(2πx) (+ terms of e^{−4π²σ²}) at sub-tap offset x.
@@ -316,6 +340,36 @@ mod tests {
         p.add_ray(&mut taps, 11.3, a, 24);
         for (k, tap) in taps.iter().enumerate() {
             assert!((tap - a * p.exact(k as f64 - 11.3)).norm() < 1e-5 * p.peak());
+        }
+    }
+
+    /// The two-sided Gaussian against its closed forms, by quadrature on a fine grid:
+    /// ∫ p² dt = 1 (in taps), β² = ∫ p'² / (4π² ∫ p²) = 1 / (8π² σ_rise σ_fall), half
+    /// maximum at σ √(2 ln 2) on each side with that side's σ, and the lead on the rising one.
+    #[test]
+    fn two_sided_gaussian_has_unit_energy_and_its_closed_forms() {
+        let (rise_s, fall_s) = (0.4e-9, 1.1e-9);
+        let p = Pulse::of(PulseShape::Gaussian { sigma_s: rise_s, fall_sigma_s: Some(fall_s) });
+        let (rise, fall) = (rise_s / TAP_S, fall_s / TAP_S);
+        let h = 1e-4;
+        let grid: Vec<f64> = (-200_000..=200_000).map(|i| i as f64 * h).collect();
+        let energy: f64 = grid.iter().map(|&t| p.exact(t).powi(2)).sum::<f64>() * h;
+        assert!((energy - 1.0).abs() < 1e-6, "energy {energy}");
+        let slope: f64 =
+            grid.iter().map(|&t| ((p.exact(t + h / 2.0) - p.exact(t - h / 2.0)) / h).powi(2)).sum::<f64>() * h;
+        let beta_taps = (slope / (4.0 * std::f64::consts::PI.powi(2) * energy)).sqrt();
+        let want = 1.0 / (2.0 * 2f64.sqrt() * std::f64::consts::PI * (rise * fall).sqrt());
+        assert!((beta_taps / want - 1.0).abs() < 1e-4, "β {beta_taps} vs {want} per tap");
+        assert!((p.rms_bandwidth_hz() * TAP_S / want - 1.0).abs() < 1e-12);
+        let half = (2.0 * 2f64.ln()).sqrt();
+        assert!((p.exact(-rise * half) / p.peak() - 0.5).abs() < 1e-12);
+        assert!((p.exact(fall * half) / p.peak() - 0.5).abs() < 1e-12);
+        assert!((p.crossing_lead_taps(20.0) + rise * (2.0 * 20f64.ln()).sqrt()).abs() < 1e-12);
+        // A symmetric one is the plain Gaussian.
+        let sym = Pulse::of(PulseShape::Gaussian { sigma_s: 0.7e-9, fall_sigma_s: Some(0.7e-9) });
+        let plain = Pulse::of(PulseShape::Gaussian { sigma_s: 0.7e-9, fall_sigma_s: None });
+        for t in [-2.3, -0.4, 0.0, 0.9, 2.6] {
+            assert_eq!(sym.exact(t), plain.exact(t));
         }
     }
 

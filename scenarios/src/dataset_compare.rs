@@ -175,6 +175,11 @@ fn plots(dir: &Path, cmp: &Comparison) -> Result<(), PlotError> {
         color,
         markers: true,
     };
+    // A quantity's real and twin curves, without bands.
+    let pair = |names: [&'static str; 2], colors: [RGBColor; 2], y: fn(&CellStats) -> f64| {
+        vec![side(names[0], colors[0], |r| r.1, y, false), side(names[1], colors[1], |r| r.2, y, false)]
+    };
+    let second = [RGBColor(127, 127, 127), RGBColor(255, 127, 14)];
     line_chart(
         &dir.join("error-vs-distance.png"),
         "raw ranging error against distance, pooled over heights (band ±1 sd)",
@@ -191,11 +196,12 @@ fn plots(dir: &Path, cmp: &Comparison) -> Result<(), PlotError> {
         "horizontal distance (m)",
         "level (dBm)",
         &[
-            side("real RSSI", real_color, |r| r.1, |s| s.mean_rssi_dbm, false),
-            side("twin RSSI", twin_color, |r| r.2, |s| s.mean_rssi_dbm, false),
-            side("real RSSI_fp", RGBColor(127, 127, 127), |r| r.1, |s| s.mean_rssi_fp_dbm, false),
-            side("twin RSSI_fp", RGBColor(255, 127, 14), |r| r.2, |s| s.mean_rssi_fp_dbm, false),
-        ],
+            pair(["real RSSI", "twin RSSI"], [real_color, twin_color], |s| s.mean_rssi_dbm),
+            pair(["real RSSI_fp", "twin RSSI_fp"], second, |s| s.mean_rssi_fp_dbm),
+        ]
+        .into_iter()
+        .flatten()
+        .collect::<Vec<_>>(),
     )?;
     line_chart(
         &dir.join("leading-edge-vs-distance.png"),
@@ -203,13 +209,17 @@ fn plots(dir: &Path, cmp: &Comparison) -> Result<(), PlotError> {
         "horizontal distance (m)",
         "dB re FP_AMPL2",
         &[
-            side("real threshold (maxNoise)", real_color, |r| r.1, |s| s.mean_threshold_re_fp2_db, false),
-            side("twin threshold", twin_color, |r| r.2, |s| s.mean_threshold_re_fp2_db, false),
-            side("real FP_AMPL3", RGBColor(127, 127, 127), |r| r.1, |s| s.mean_fp3_re_fp2_db, false),
-            side("twin FP_AMPL3", RGBColor(255, 127, 14), |r| r.2, |s| s.mean_fp3_re_fp2_db, false),
-            side("real FP_AMPL1", RGBColor(44, 160, 44), |r| r.1, |s| s.mean_fp1_re_fp2_db, false),
-            side("twin FP_AMPL1", RGBColor(214, 39, 40), |r| r.2, |s| s.mean_fp1_re_fp2_db, false),
-        ],
+            pair(["real threshold (maxNoise)", "twin threshold"], [real_color, twin_color], |s| {
+                s.mean_threshold_re_fp2_db
+            }),
+            pair(["real FP_AMPL3", "twin FP_AMPL3"], second, |s| s.mean_fp3_re_fp2_db),
+            pair(["real FP_AMPL1", "twin FP_AMPL1"], [RGBColor(44, 160, 44), RGBColor(214, 39, 40)], |s| {
+                s.mean_fp1_re_fp2_db
+            }),
+        ]
+        .into_iter()
+        .flatten()
+        .collect::<Vec<_>>(),
     )?;
     let by_height = dir.join("by-height");
     fs::create_dir_all(&by_height)

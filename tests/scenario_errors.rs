@@ -147,4 +147,18 @@ fn fidelity_keys_are_checked_and_located() {
     // Temperature on the ideal radio.
     let m = message(&format!("{GOOD}[temperature]\nambient_c = 30.0\n"), &[]);
     assert!(m.contains("temperature") && m.contains("dw1000"), "{m}");
+    // The receiver's sampling, jitter and read-out noise (docs/physics.md §3d), and the
+    // pulse's falling side.
+    for (line, key, says) in [
+        ("sampling_phase_taps = 1.0", "radio.sampling_phase_taps", "[0, 1)"),
+        ("stamp_jitter_s = -1e-12", "radio.stamp_jitter_s", "between 0 and 1 ns"),
+        ("fp_ampl_noise_db = 25.0", "radio.fp_ampl_noise_db", "between 0 and 20 dB"),
+        ("pulse = { kind = \"gaussian\", sigma_s = 0.5e-9, fall_sigma_s = 30e-9 }", "radio.pulse", "fall_sigma_s"),
+    ] {
+        let m = message(&format!("{dw}{line}\n"), &[]);
+        assert!(m.starts_with("inline.toml:9:") && m.contains(key) && m.contains(says), "{m}");
+    }
+    // On the ideal radio they are DW1000 keys.
+    let m = message(&format!("{GOOD}[radio]\nkind = \"ideal\"\nstamp_jitter_s = 1e-10\n"), &[]);
+    assert!(m.contains("stamp_jitter_s"), "{m}");
 }

@@ -344,7 +344,10 @@ fn validate_radio(s: &Scenario) -> Result<(), ValidationError> {
         return fail("radio.antenna", "values must be finite; spreads and losses ≥ 0");
     }
     if r.pulse.is_some_and(|p| !p.is_valid()) {
-        return fail("radio.pulse", "the width (half_width_s or sigma_s) must be between 0.1 and 20 ns (in s)");
+        return fail(
+            "radio.pulse",
+            "the widths (half_width_s, or sigma_s and fall_sigma_s) must be between 0.1 and 20 ns (in s)",
+        );
     }
     if r.carrier_offset_noise_ppm.is_some_and(|x| !(x >= 0.0 && x.is_finite())) {
         return fail("radio.carrier_offset_noise_ppm", "must be ≥ 0 and finite");

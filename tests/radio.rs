@@ -182,8 +182,8 @@ fn max_noise_is_the_detectors_threshold() {
 ///   frame (free-running, the sub-tap phase moves the detector's interpolation error);
 /// - the stamp jitter is the only extra draw, so the ToA errors differ by σ·z: their
 ///   difference has sd σ;
-/// - the read-out noise leaves the accumulator as it was, so 20 lg of FP_AMPL2 against the
-///   noiseless register has sd σ (dB).
+/// - the read-out noise leaves the accumulator as it was, so 20 lg of FP_AMPL2 (10 lg of
+///   CIR_PWR) against the noiseless register has sd σ (dB).
 #[test]
 fn sampling_phase_stamp_jitter_and_register_noise() {
     let quiet = Dw1000Config { noise_dbm: -200.0, ..Dw1000Config::default() };
@@ -226,6 +226,16 @@ fn sampling_phase_stamp_jitter_and_register_noise() {
     assert!(db.len() > 900);
     let sd = spread(&db);
     assert!((sd / noise_db - 1.0).abs() < 0.06, "FP_AMPL2 read-out noise {sd} dB against {noise_db}");
+    // CIR_PWR's, a power: 10 lg against the noiseless register.
+    let c = receptions(&Dw1000Config { cir_pwr_noise_db: noise_db, ..base.clone() }, 20.0, 0..10, 100);
+    let db: Vec<f64> = a
+        .iter()
+        .zip(&c)
+        .filter_map(|(x, y)| Some((x.registers?.cir_pwr as f64, y.registers?.cir_pwr as f64)))
+        .map(|(x, y)| 10.0 * (y / x).log10())
+        .collect();
+    let sd = spread(&db);
+    assert!(db.len() > 900 && (sd / noise_db - 1.0).abs() < 0.06, "CIR_PWR read-out noise {sd} dB against {noise_db}");
 }
 
 /// Below sensitivity the LDE finds nothing and the frame is lost; the extra loss

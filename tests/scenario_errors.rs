@@ -153,6 +153,7 @@ fn fidelity_keys_are_checked_and_located() {
         ("sampling_phase_taps = 1.0", "radio.sampling_phase_taps", "[0, 1)"),
         ("stamp_jitter_s = -1e-12", "radio.stamp_jitter_s", "between 0 and 1 ns"),
         ("fp_ampl_noise_db = 25.0", "radio.fp_ampl_noise_db", "between 0 and 20 dB"),
+        ("cir_pwr_noise_db = -1.0", "radio.cir_pwr_noise_db", "between 0 and 20 dB"),
         ("pulse = { kind = \"gaussian\", sigma_s = 0.5e-9, fall_sigma_s = 30e-9 }", "radio.pulse", "fall_sigma_s"),
     ] {
         let m = message(&format!("{dw}{line}\n"), &[]);

@@ -118,6 +118,9 @@ pub struct Dw1000Config {
     /// register and reception; 0: none): the registers' own read-out noise, which the
     /// timestamp does not share.
     pub fp_ampl_noise_db: f64,
+    /// Noise on the reported CIR_PWR, dB (1σ, log-normal, per reception; 0: none): the
+    /// received level's read-out noise.
+    pub cir_pwr_noise_db: f64,
 }
 
 impl Default for Dw1000Config {
@@ -148,6 +151,7 @@ impl Default for Dw1000Config {
             sampling_phase_taps: None,
             stamp_jitter_s: 0.0,
             fp_ampl_noise_db: 0.0,
+            cir_pwr_noise_db: 0.0,
         }
     }
 }

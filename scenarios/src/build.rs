@@ -292,6 +292,7 @@ pub fn dw1000_config(s: &Scenario) -> Dw1000Config {
         sampling_phase_taps: r.sampling_phase_taps.or(d.sampling_phase_taps),
         stamp_jitter_s: r.stamp_jitter_s.unwrap_or(d.stamp_jitter_s),
         fp_ampl_noise_db: r.fp_ampl_noise_db.unwrap_or(d.fp_ampl_noise_db),
+        cir_pwr_noise_db: r.cir_pwr_noise_db.unwrap_or(d.cir_pwr_noise_db),
     }
 }
 

@@ -107,16 +107,17 @@ pub fn compare_to_dir(real: &Path, twin: &Path, out: &Path) -> Result<(CompareSu
     Ok((summary, cmp))
 }
 
-const STATS_HEADER: &str = "rows,mean_error_m,sd_error_m,mean_rssi_dbm,mean_rssi_fp_dbm,sd_rssi_fp_db,\
+const STATS_HEADER: &str = "rows,mean_error_m,sd_error_m,mean_rssi_dbm,sd_rssi_db,mean_rssi_fp_dbm,sd_rssi_fp_db,\
 mean_threshold_re_fp2_db,mean_fp3_re_fp2_db,sd_fp3_re_fp2_db,mean_fp1_re_fp2_db";
 
 fn stats(s: &CellStats) -> String {
     format!(
-        "{},{},{},{},{},{},{},{},{},{}",
+        "{},{},{},{},{},{},{},{},{},{},{}",
         s.rows,
         s.mean_error_m,
         s.sd_error_m,
         s.mean_rssi_dbm,
+        s.sd_rssi_db,
         s.mean_rssi_fp_dbm,
         s.sd_rssi_fp_db,
         s.mean_threshold_re_fp2_db,

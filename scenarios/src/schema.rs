@@ -577,6 +577,8 @@ pub struct RadioSpec {
     pub stamp_jitter_s: Option<f64>,
     /// Read-out noise on each of FP_AMPL1–3, dB (1σ; default 0).
     pub fp_ampl_noise_db: Option<f64>,
+    /// Read-out noise on CIR_PWR, dB (1σ; default 0).
+    pub cir_pwr_noise_db: Option<f64>,
 }
 
 impl RadioSpec {
@@ -607,6 +609,7 @@ impl RadioSpec {
             ("sampling_phase_taps", self.sampling_phase_taps.is_some()),
             ("stamp_jitter_s", self.stamp_jitter_s.is_some()),
             ("fp_ampl_noise_db", self.fp_ampl_noise_db.is_some()),
+            ("cir_pwr_noise_db", self.cir_pwr_noise_db.is_some()),
         ];
         present.iter().filter(|(_, p)| *p).map(|(k, _)| *k).collect()
     }

@@ -5,11 +5,12 @@
 //! (calib::dataset::compare). The objective is the mean over fitting cells of
 //!
 //! ((Δ mean error) / 3 cm)² + ((Δ RSSI) / 2 dB)² + (ln(sd ratio) / ln 1.4)²
-//!   + (ln(RSSI_fp sd ratio) / ln 1.4)²,
+//!   + (ln(RSSI sd ratio) / ln 1.4)² + (ln(RSSI_fp sd ratio) / ln 1.4)²
+//!   + Σ ((Δ first-path value) / 3 dB)² (threshold, FP_AMPL3, FP_AMPL1 against FP_AMPL2),
 //!
-//! the three bounds of results/twin/README.md as one scale, and the first-path level's spread
-//! within the cell on the sd's scale (what fixes the registers' read-out noise,
-//! docs/physics.md §3d). The held-out heights never enter.
+//! the three bounds of results/twin/README.md as one scale, the levels' spreads within the
+//! cell on the sd's scale (what fixes the registers' read-out noise, docs/physics.md §3d),
+//! and the first path's shape. The held-out heights never enter.
 
 use crate::dataset_compare::is_fitting;
 use crate::load::{Override, ScenarioError, load};
@@ -49,7 +50,7 @@ impl FitParam {
 /// The constants `catoa twin fit` searches when none are given: link budget, level curve,
 /// self-noise, the gain's delay, receiver noise, the pulse's rising and falling widths, the
 /// detector's threshold multiplier, antenna delay and pattern, and the sampling phase, stamp
-/// jitter and first-path amplitudes' read-out noise (docs/physics.md §3d). The diffuse
+/// jitter and the registers' read-out noise (docs/physics.md §3d). The diffuse
 /// multipath (`radio.los_k_factor_db`) is not among them: freed with the first path's shape
 /// in the objective, the fit drives it to no multipath at all (K = 30 dB), and the twin's
 /// registers then carry none of what the real ones do (results/twin/README.md); pass it
@@ -71,6 +72,7 @@ pub fn default_params() -> Vec<FitParam> {
         p("radio.sampling_phase_taps", 0.0, 0.99),
         p("radio.stamp_jitter_s", 0.0, 300e-12),
         p("radio.fp_ampl_noise_db", 0.0, 4.0),
+        p("radio.cir_pwr_noise_db", 0.0, 4.0),
     ]
 }
 
@@ -155,11 +157,12 @@ pub fn objective(real: &[OutdoorRow], twin: &[OutdoorRow]) -> f64 {
             let r = (c.twin.mean_rssi_dbm - c.real.mean_rssi_dbm) / b.rssi_db;
             let s = (c.twin.sd_error_m / c.real.sd_error_m).max(1e-6).ln() / b.sd_ratio.1.ln();
             let f = (c.twin.sd_rssi_fp_db / c.real.sd_rssi_fp_db).max(1e-6).ln() / b.sd_ratio.1.ln();
+            let g = (c.twin.sd_rssi_db / c.real.sd_rssi_db).max(1e-6).ln() / b.sd_ratio.1.ln();
             // The first path's shape: the threshold, the tap before FP_AMPL2 and the one after.
             let t = (c.twin.mean_threshold_re_fp2_db - c.real.mean_threshold_re_fp2_db) / b.edge_db;
             let e3 = (c.twin.mean_fp3_re_fp2_db - c.real.mean_fp3_re_fp2_db) / b.edge_db;
             let e1 = (c.twin.mean_fp1_re_fp2_db - c.real.mean_fp1_re_fp2_db) / b.edge_db;
-            m * m + r * r + s * s + f * f + t * t + e3 * e3 + e1 * e1
+            m * m + r * r + s * s + f * f + g * g + t * t + e3 * e3 + e1 * e1
         })
         .sum();
     (sum + 100.0 * missing) / (cells.len() as f64 + missing).max(1.0)

@@ -358,8 +358,11 @@ fn validate_radio(s: &Scenario) -> Result<(), ValidationError> {
     if r.stamp_jitter_s.is_some_and(|x| !(0.0..=1e-9).contains(&x)) {
         return fail("radio.stamp_jitter_s", "must be between 0 and 1 ns (in s)");
     }
-    if r.fp_ampl_noise_db.is_some_and(|x| !(0.0..=20.0).contains(&x)) {
-        return fail("radio.fp_ampl_noise_db", "must be between 0 and 20 dB");
+    for (key, value) in [("radio.fp_ampl_noise_db", r.fp_ampl_noise_db), ("radio.cir_pwr_noise_db", r.cir_pwr_noise_db)]
+    {
+        if value.is_some_and(|x| !(0.0..=20.0).contains(&x)) {
+            return fail(key, "must be between 0 and 20 dB");
+        }
     }
     if let Some(c) = &r.channel {
         for (key, name, custom) in [("los", &c.los, &c.custom_los), ("nlos", &c.nlos, &c.custom_nlos)] {

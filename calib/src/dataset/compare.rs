@@ -18,6 +18,8 @@ pub struct CellStats {
     pub sd_error_m: f64,
     /// Mean logged RSSI, dBm.
     pub mean_rssi_dbm: f64,
+    /// Standard deviation of the logged RSSI, dB.
+    pub sd_rssi_db: f64,
     /// Mean logged RSSI_fp, dBm.
     pub mean_rssi_fp_dbm: f64,
     /// Standard deviation of the logged RSSI_fp, dB: how much the first path's level moves
@@ -139,12 +141,14 @@ pub fn cell_stats(rows: &[&OutdoorRow]) -> CellStats {
     let fp3 = |r: &OutdoorRow| ratio_db(r.registers.fp_ampl3, r.registers.fp_ampl2);
     let mean_error_m = mean(&|r| r.error_m());
     let mean_fp3_re_fp2_db = mean(&fp3);
+    let mean_rssi_dbm = mean(&|r| r.logged_rssi_dbm);
     let mean_rssi_fp_dbm = mean(&|r| r.logged_rssi_fp_dbm);
     CellStats {
         rows: n,
         mean_error_m,
         sd_error_m: sd(&|r| r.error_m(), mean_error_m),
-        mean_rssi_dbm: mean(&|r| r.logged_rssi_dbm),
+        mean_rssi_dbm,
+        sd_rssi_db: sd(&|r| r.logged_rssi_dbm, mean_rssi_dbm),
         mean_rssi_fp_dbm,
         sd_rssi_fp_db: sd(&|r| r.logged_rssi_fp_dbm, mean_rssi_fp_dbm),
         mean_threshold_re_fp2_db: mean(&|r| ratio_db(r.registers.max_noise, r.registers.fp_ampl2)),
@@ -294,7 +298,7 @@ impl Comparison {
     }
 
     /// Per distance, pooled over the heights both sides have: (distance, real, twin) stats
-    /// of all rows, weighted by rows (the spreads of RSSI_fp and of the leading edge within
+    /// of all rows, weighted by rows (the spreads of the levels and of the leading edge within
     /// cells only).
     pub fn by_distance(&self) -> Vec<(f64, CellStats, CellStats)> {
         let mut m: BTreeMap<i64, Vec<&CellComparison>> = BTreeMap::new();
@@ -321,11 +325,12 @@ impl Comparison {
                 mean_error_m: mean,
                 sd_error_m: var.sqrt(),
                 mean_rssi_dbm: w(|s| s.mean_rssi_dbm),
+                sd_rssi_db: w(|s| s.sd_rssi_db.powi(2)).sqrt(),
                 mean_rssi_fp_dbm: w(|s| s.mean_rssi_fp_dbm),
                 sd_rssi_fp_db: w(|s| s.sd_rssi_fp_db.powi(2)).sqrt(),
                 mean_threshold_re_fp2_db: w(|s| s.mean_threshold_re_fp2_db),
                 mean_fp3_re_fp2_db: w(|s| s.mean_fp3_re_fp2_db),
-                // The spreads of RSSI_fp and the edge within cells only (RMS of the cells'):
+                // The spreads of the levels and the edge within cells only (RMS of the cells'):
                 // the frame-to-frame movement, not the differences between heights.
                 sd_fp3_re_fp2_db: w(|s| s.sd_fp3_re_fp2_db.powi(2)).sqrt(),
                 mean_fp1_re_fp2_db: w(|s| s.mean_fp1_re_fp2_db),
@@ -356,6 +361,7 @@ mod tests {
             mean_error_m,
             sd_error_m,
             mean_rssi_dbm,
+            sd_rssi_db: 0.3,
             mean_rssi_fp_dbm: mean_rssi_dbm,
             sd_rssi_fp_db: 0.5,
             mean_threshold_re_fp2_db: -20.0,

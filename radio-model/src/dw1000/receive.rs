@@ -328,11 +328,16 @@ impl Dw1000Radio {
                 reg(m)
             }
         };
+        let (fp_ampl1, fp_ampl2, fp_ampl3) = (ampl(floor + 3), ampl(floor + 2), ampl(floor + 1));
+        if self.cfg.cir_pwr_noise_db > 0.0 {
+            let z: f64 = StandardNormal.sample(rng);
+            power *= db_to_power(z * self.cfg.cir_pwr_noise_db);
+        }
         Registers {
             fp_index,
-            fp_ampl1: ampl(floor + 3),
-            fp_ampl2: ampl(floor + 2),
-            fp_ampl3: ampl(floor + 1),
+            fp_ampl1,
+            fp_ampl2,
+            fp_ampl3,
             std_noise: reg(std_noise),
             max_noise: reg(det.threshold),
             cir_pwr: reg(power / 131_072.0),

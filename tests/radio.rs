@@ -215,27 +215,25 @@ fn sampling_phase_stamp_jitter_and_register_noise() {
     let sd = spread(&diff);
     assert!((sd / sigma_s - 1.0).abs() < 0.06, "jitter sd {sd:e} s against {sigma_s:e}");
 
+    // A register's read-out noise in dB against the noiseless one: `per_decade` 20 for an
+    // amplitude (FP_AMPL2), 10 for a power (CIR_PWR).
     let noise_db = 1.5;
-    let c = receptions(&Dw1000Config { fp_ampl_noise_db: noise_db, ..base.clone() }, 20.0, 0..10, 100);
-    let db: Vec<f64> = a
-        .iter()
-        .zip(&c)
-        .filter_map(|(x, y)| Some((x.registers?.fp_ampl2 as f64, y.registers?.fp_ampl2 as f64)))
-        .map(|(x, y)| 20.0 * (y / x).log10())
-        .collect();
-    assert!(db.len() > 900);
-    let sd = spread(&db);
-    assert!((sd / noise_db - 1.0).abs() < 0.06, "FP_AMPL2 read-out noise {sd} dB against {noise_db}");
-    // CIR_PWR's, a power: 10 lg against the noiseless register.
-    let c = receptions(&Dw1000Config { cir_pwr_noise_db: noise_db, ..base.clone() }, 20.0, 0..10, 100);
-    let db: Vec<f64> = a
-        .iter()
-        .zip(&c)
-        .filter_map(|(x, y)| Some((x.registers?.cir_pwr as f64, y.registers?.cir_pwr as f64)))
-        .map(|(x, y)| 10.0 * (y / x).log10())
-        .collect();
-    let sd = spread(&db);
-    assert!(db.len() > 900 && (sd / noise_db - 1.0).abs() < 0.06, "CIR_PWR read-out noise {sd} dB against {noise_db}");
+    let read_out = |cfg: Dw1000Config, register: fn(&Registers) -> f64, per_decade: f64, name: &str| {
+        let c = receptions(&cfg, 20.0, 0..10, 100);
+        let db: Vec<f64> = a
+            .iter()
+            .zip(&c)
+            .filter_map(|(x, y)| Some((register(&x.registers?), register(&y.registers?))))
+            .map(|(x, y)| per_decade * (y / x).log10())
+            .collect();
+        let sd = spread(&db);
+        assert!(
+            db.len() > 900 && (sd / noise_db - 1.0).abs() < 0.06,
+            "{name} read-out noise {sd} dB against {noise_db}"
+        );
+    };
+    read_out(Dw1000Config { fp_ampl_noise_db: noise_db, ..base.clone() }, |g| g.fp_ampl2 as f64, 20.0, "FP_AMPL2");
+    read_out(Dw1000Config { cir_pwr_noise_db: noise_db, ..base.clone() }, |g| g.cir_pwr as f64, 10.0, "CIR_PWR");
 }
 
 /// Below sensitivity the LDE finds nothing and the frame is lost; the extra loss

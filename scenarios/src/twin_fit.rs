@@ -155,13 +155,13 @@ pub fn objective(real: &[OutdoorRow], twin: &[OutdoorRow]) -> f64 {
         .map(|c| {
             let m = (c.twin.mean_error_m - c.real.mean_error_m) / b.mean_error_m;
             let r = (c.twin.mean_rssi_dbm - c.real.mean_rssi_dbm) / b.rssi_db;
-            let s = (c.twin.sd_error_m / c.real.sd_error_m).max(1e-6).ln() / b.sd_ratio.1.ln();
-            let f = (c.twin.sd_rssi_fp_db / c.real.sd_rssi_fp_db).max(1e-6).ln() / b.sd_ratio.1.ln();
-            let g = (c.twin.sd_rssi_db / c.real.sd_rssi_db).max(1e-6).ln() / b.sd_ratio.1.ln();
+            // A spread's ratio on the sd bound's scale.
+            let ratio = |twin: f64, real: f64| (twin / real).max(1e-6).ln() / b.sd_ratio.1.ln();
+            let s = ratio(c.twin.sd_error_m, c.real.sd_error_m);
+            let f = ratio(c.twin.sd_rssi_fp_db, c.real.sd_rssi_fp_db);
+            let g = ratio(c.twin.sd_rssi_db, c.real.sd_rssi_db);
             // The first path's shape: the threshold, the tap before FP_AMPL2 and the one after.
-            let t = (c.twin.mean_threshold_re_fp2_db - c.real.mean_threshold_re_fp2_db) / b.edge_db;
-            let e3 = (c.twin.mean_fp3_re_fp2_db - c.real.mean_fp3_re_fp2_db) / b.edge_db;
-            let e1 = (c.twin.mean_fp1_re_fp2_db - c.real.mean_fp1_re_fp2_db) / b.edge_db;
+            let [t, e3, e1] = c.edge_differences_db().map(|d| d / b.edge_db);
             m * m + r * r + s * s + f * f + g * g + t * t + e3 * e3 + e1 * e1
         })
         .sum();

@@ -54,6 +54,19 @@ pub struct CellComparison {
     pub ks: f64,
 }
 
+impl CellComparison {
+    /// Twin − real of the first path's shape, dB: the threshold, FP_AMPL3 and FP_AMPL1, each
+    /// against FP_AMPL2 (cell means).
+    pub fn edge_differences_db(&self) -> [f64; 3] {
+        let (t, r) = (&self.twin, &self.real);
+        [
+            t.mean_threshold_re_fp2_db - r.mean_threshold_re_fp2_db,
+            t.mean_fp3_re_fp2_db - r.mean_fp3_re_fp2_db,
+            t.mean_fp1_re_fp2_db - r.mean_fp1_re_fp2_db,
+        ]
+    }
+}
+
 /// The bounds a twin cell must meet.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Bounds {
@@ -256,16 +269,7 @@ impl Comparison {
                 r >= bounds.sd_ratio.0 && r <= bounds.sd_ratio.1
             }),
             rssi: share(&|c| (c.twin.mean_rssi_dbm - c.real.mean_rssi_dbm).abs() <= bounds.rssi_db),
-            edge: share(&|c| {
-                let (t, r) = (&c.twin, &c.real);
-                [
-                    t.mean_threshold_re_fp2_db - r.mean_threshold_re_fp2_db,
-                    t.mean_fp3_re_fp2_db - r.mean_fp3_re_fp2_db,
-                    t.mean_fp1_re_fp2_db - r.mean_fp1_re_fp2_db,
-                ]
-                .iter()
-                .all(|d| d.abs() <= bounds.edge_db)
-            }),
+            edge: share(&|c| c.edge_differences_db().iter().all(|d| d.abs() <= bounds.edge_db)),
             median_ks: if n == 0 { f64::NAN } else { ks[n / 2] },
             rms_mean_error_difference_m: if n == 0 {
                 f64::NAN

@@ -18,8 +18,9 @@ pub const MAX_FEATURES: usize = 64;
 struct Precomputed {
     m: usize,
     dim: usize,
-    /// Inducing inputs pre-divided by the lengthscales, feature-major (D × M): the distance
-    /// loop then runs along M, contiguous, and vectorises.
+    /// Inducing inputs pre-divided by the lengthscales, feature-major (D × M₁₆, M rounded up
+    /// to 16, zero past M): the distances of 16 or 32 inducing points then build up in
+    /// registers over the features, from contiguous loads, stored once.
     z_t: Vec<f64>,
     /// ln σ², folded into the exponent: σ² e^a = e^(a + ln σ²).
     log_variance: f64,
@@ -71,11 +72,10 @@ impl Precomputed {
                 }
             }
         }
-        let mut z_t = Vec::with_capacity(m * dim);
+        let m16 = m.next_multiple_of(16);
+        let mut z_t = Vec::with_capacity(m16 * dim);
         for d in 0..dim {
-            for i in 0..m {
-                z_t.push(gp.z[(i, d)] / gp.kernel.lengthscales[d]);
-            }
+            z_t.extend((0..m16).map(|i| if i < m { gp.z[(i, d)] / gp.kernel.lengthscales[d] } else { 0.0 }));
         }
         Ok(Precomputed {
             m,
@@ -89,23 +89,58 @@ impl Precomputed {
         })
     }
 
-    /// k(Z, x) into `k`'s first M entries, and zeros on to M rounded up to 4 (what
+    /// k(Z, x) into `k`'s first M entries, and zeros on to M rounded up to 16 (what
     /// `variance` reads), at standardised, lengthscale-scaled `x`. Returns the first M.
+    /// Each squared distance is summed over the features in order, in every vector width, so
+    /// the bits do not depend on it.
     #[inline(always)]
-    fn kernel_column<'k>(&self, x: &[f64], k: &'k mut [f64]) -> &'k [f64] {
-        let m = self.m;
-        k[..m.next_multiple_of(4)].fill(0.0);
-        let k = &mut k[..m];
-        for (d, &xd) in x.iter().enumerate().take(self.dim) {
-            for (ki, zi) in k.iter_mut().zip(&self.z_t[d * m..(d + 1) * m]) {
-                let t = zi - xd;
-                *ki += t * t;
+    fn kernel_column<'k, S: pulp::Simd>(&self, simd: S, x: &[f64], k: &'k mut [f64]) -> &'k [f64] {
+        let (m, m16) = (self.m, self.m.next_multiple_of(16));
+        let x = &x[..self.dim];
+        if S::F64_LANES == 4 {
+            let (kv, _) = S::as_mut_simd_f64s(&mut k[..m16]);
+            let mut start = 0;
+            // Blocks of eight vectors (32 points), four for a last 16: the accumulators and
+            // their temporaries fit in AVX2's sixteen registers.
+            while start + 32 <= m16 {
+                self.distances::<8, S>(simd, x, start, &mut kv[start / 4..start / 4 + 8]);
+                start += 32;
+            }
+            if start < m16 {
+                self.distances::<4, S>(simd, x, start, &mut kv[start / 4..start / 4 + 4]);
+            }
+        } else {
+            k[..m16].fill(0.0);
+            for (d, &xd) in x.iter().enumerate() {
+                for (ki, zi) in k[..m16].iter_mut().zip(&self.z_t[d * m16..(d + 1) * m16]) {
+                    let t = zi - xd;
+                    *ki += t * t;
+                }
             }
         }
+        k[m..m16].fill(0.0);
+        let k = &mut k[..m];
         for ki in k.iter_mut() {
             *ki = exp(self.log_variance - 0.5 * *ki);
         }
         k
+    }
+
+    /// The squared scaled distances to x of the 4U inducing points from `start`, into `out`:
+    /// U vectors summed over the features in registers.
+    #[inline(always)]
+    fn distances<const U: usize, S: pulp::Simd>(&self, simd: S, x: &[f64], start: usize, out: &mut [S::f64s]) {
+        let m16 = self.m.next_multiple_of(16);
+        let mut a = [simd.splat_f64s(0.0); U];
+        for (d, &xd) in x.iter().enumerate() {
+            let xs = simd.splat_f64s(xd);
+            let (zs, _) = S::as_simd_f64s(&self.z_t[d * m16 + start..d * m16 + start + 4 * U]);
+            for (a, &z) in a.iter_mut().zip(zs) {
+                let t = simd.sub_f64s(z, xs);
+                *a = simd.add_f64s(*a, simd.mul_f64s(t, t));
+            }
+        }
+        out.copy_from_slice(&a);
     }
 
     /// The predictive mean μ = kᵀα + μ0 given k.
@@ -316,12 +351,12 @@ impl Moments<'_> {
     fn run<const N: usize, S: pulp::Simd>(&self, simd: S) -> [f64; 4] {
         let mut k = [0.0; N];
         let (b, g) = (&self.cal.b, &self.cal.g);
-        let mb = b.mean(b.kernel_column(self.xb, &mut k));
+        let mb = b.mean(b.kernel_column(simd, self.xb, &mut k));
         match self.xg {
             None => [mb, 0.0, 0.0, 0.0],
             Some(xg) => {
                 let vb = b.variance(simd, &k);
-                let mg = g.mean(g.kernel_column(xg, &mut k));
+                let mg = g.mean(g.kernel_column(simd, xg, &mut k));
                 [mb, vb, mg, g.variance(simd, &k)]
             }
         }
@@ -366,13 +401,25 @@ pub(crate) mod tests {
     use crate::model::{AdamConfig, ModelConfig, ToaSet, train_toa};
 
     pub(crate) fn small_model() -> TrainedModel {
-        let features: Vec<Vec<f64>> = (0..300).map(|k| vec![-95.0 + 0.1 * k as f64, 20.0 + 0.05 * k as f64]).collect();
+        model_of_size(12, 6, 2)
+    }
+
+    /// Features 0 and 1 as `small_model`'s, any more a slow sine of the row.
+    fn row(k: usize, dim: usize) -> Vec<f64> {
+        let k = k as f64;
+        let mut x = vec![-95.0 + 0.1 * k, 20.0 + 0.05 * k];
+        x.extend((2..dim).map(|d| 3.0 * (0.01 * d as f64 * k).sin()));
+        x
+    }
+
+    fn model_of_size(inducing_b: usize, inducing_g: usize, dim: usize) -> TrainedModel {
+        let features: Vec<Vec<f64>> = (0..300).map(|k| row(k, dim)).collect();
         let error_s =
             features.iter().map(|x| (0.2 * (x[0] / 5.0).sin() + 0.01 * ((x[1] * 37.0).sin())) * 1e-9).collect();
         let node = (0..300).map(|k| k % 3).collect();
         let cfg = ModelConfig {
-            inducing_b: 12,
-            inducing_g: 6,
+            inducing_b,
+            inducing_g,
             adam: AdamConfig { max_iterations: 150, ..AdamConfig::default() },
             ..ModelConfig::default()
         };
@@ -430,13 +477,19 @@ pub(crate) mod tests {
     }
 
     /// The moments' bits do not depend on the vector width: what `pulp` dispatches to here
-    /// (AVX2 on x86-64 with it, NEON on aarch64) against one lane at a time.
+    /// (AVX2 on x86-64 with it, NEON on aarch64) against one lane at a time. The sizes cover
+    /// the kernel column's blocks of 16 and 32 inducing points, alone and together.
     #[test]
     fn every_vector_width_gives_the_same_bits() {
-        let model = small_model();
-        let cal = OnNodeCalibrator::new(&model, 0.0).unwrap();
+        for (mb, mg) in [(12, 6), (40, 20)] {
+            every_vector_width_gives_the_same_bits_at(&model_of_size(mb, mg, 5));
+        }
+    }
+
+    fn every_vector_width_gives_the_same_bits_at(model: &TrainedModel) {
+        let cal = OnNodeCalibrator::new(model, 0.0).unwrap();
         for k in 0..50 {
-            let x = [-96.0 + 0.7 * k as f64, 19.0 + 0.3 * k as f64];
+            let x = row(7 * k, model.dim());
             let (mut xb, mut xg) = ([0.0; MAX_FEATURES], [0.0; MAX_FEATURES]);
             let d = cal.scaled(&x, &cal.inv_ls_b, &mut xb).unwrap();
             cal.scaled(&x, &cal.inv_ls_g, &mut xg).unwrap();

@@ -6,7 +6,7 @@
 
 use crate::dw1000::{COUNTER_MODULUS, TICK_S};
 use crate::gp::GpError;
-use crate::gp::exp::exp;
+use crate::gp::exp::exp_fused;
 use crate::gp::svgp::{Svgp, lower, predictive_factors};
 use crate::model::{ModelError, TrainedModel, ZetaPrediction};
 
@@ -37,7 +37,7 @@ struct Precomputed {
 }
 
 /// Dot product with eight independent accumulators (the sum's dependency chain, not the
-/// multiplies, is what limits a scalar loop).
+/// multiplies, is what limits a scalar loop), each step a fused multiply-add.
 #[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     let mut acc = [0.0; 8];
@@ -45,10 +45,10 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     let (ra, rb) = (ca.remainder(), cb.remainder());
     for (x, y) in ca.zip(cb) {
         for k in 0..8 {
-            acc[k] += x[k] * y[k];
+            acc[k] = x[k].mul_add(y[k], acc[k]);
         }
     }
-    let tail: f64 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
+    let tail = ra.iter().zip(rb).fold(0.0, |s: f64, (x, y)| x.mul_add(*y, s));
     (acc[0] + acc[4]) + (acc[1] + acc[5]) + (acc[2] + acc[6]) + (acc[3] + acc[7]) + tail
 }
 
@@ -114,14 +114,14 @@ impl Precomputed {
             for (d, &xd) in x.iter().enumerate() {
                 for (ki, zi) in k[..m16].iter_mut().zip(&self.z_t[d * m16..(d + 1) * m16]) {
                     let t = zi - xd;
-                    *ki += t * t;
+                    *ki = t.mul_add(t, *ki);
                 }
             }
         }
         k[m..m16].fill(0.0);
         let k = &mut k[..m];
         for ki in k.iter_mut() {
-            *ki = exp(self.log_variance - 0.5 * *ki);
+            *ki = exp_fused((-0.5f64).mul_add(*ki, self.log_variance));
         }
         k
     }
@@ -137,7 +137,7 @@ impl Precomputed {
             let (zs, _) = S::as_simd_f64s(&self.z_t[d * m16 + start..d * m16 + start + 4 * U]);
             for (a, &z) in a.iter_mut().zip(zs) {
                 let t = simd.sub_f64s(z, xs);
-                *a = simd.add_f64s(*a, simd.mul_f64s(t, t));
+                *a = simd.mul_add_f64s(t, t, *a);
             }
         }
         out.copy_from_slice(&a);
@@ -151,7 +151,8 @@ impl Precomputed {
 
     /// The predictive variance σ² = σ²_k + kᵀBk given k (zero past M, to M rounded up to 4).
     /// Each row's sum and the sum over rows run in the same order whatever the vector width
-    /// (four chains over the columns mod 4, four over the rows mod 4, no fused multiply-add),
+    /// (four chains over the columns mod 4, four over the rows mod 4, every step one fused
+    /// multiply-add),
     /// so the bits do not depend on it.
     #[inline(always)]
     fn variance<S: pulp::Simd>(&self, simd: S, k: &[f64]) -> f64 {
@@ -173,7 +174,7 @@ impl Precomputed {
                 let mut a = [z; 4];
                 for (rows, kv) in rows.chunks_exact(4).zip(ks) {
                     for r in 0..4 {
-                        a[r] = simd.add_f64s(a[r], simd.mul_f64s(rows[r], *kv));
+                        a[r] = simd.mul_add_f64s(rows[r], *kv, a[r]);
                     }
                 }
                 a.map(pulp::bytemuck::cast::<S::f64s, [f64; 4]>)
@@ -182,14 +183,14 @@ impl Precomputed {
                 for (block, kv) in panel.chunks_exact(16).zip(k[c0..m4].chunks_exact(4)) {
                     for (r, a) in a.iter_mut().enumerate() {
                         for c in 0..4 {
-                            a[c] += block[4 * r + c] * kv[c];
+                            a[c] = block[4 * r + c].mul_add(kv[c], a[c]);
                         }
                     }
                 }
                 a
             };
             for (r, a) in acc.iter().enumerate() {
-                quad[r] += k[c0 + r] * ((a[0] + a[2]) + (a[1] + a[3]));
+                quad[r] = k[c0 + r].mul_add((a[0] + a[2]) + (a[1] + a[3]), quad[r]);
             }
         }
         self.prior_variance + ((quad[0] + quad[2]) + (quad[1] + quad[3]))
@@ -236,7 +237,8 @@ pub struct OnNodeCalibrator {
     /// The features the model reads per antenna.
     features: crate::features::FeatureSet,
     /// The widest SIMD this CPU runs (detected once): the loops are compiled for it. The
-    /// arithmetic is the same in every width (no fused multiply-adds), so are the bits.
+    /// arithmetic is the same in every width (fused multiply-adds, correctly rounded in every
+    /// width), so are the bits.
     arch: pulp::Arch,
 }
 

@@ -76,6 +76,40 @@ pub fn exp(x: f64) -> f64 {
     }
 }
 
+/// eˣ as [`exp`], each multiply and add fused (`f64::mul_add`): 13 fused operations in
+/// place of 26, for the on-node calibrator, whose exponentials are most of its mean path.
+/// Compiled with FMA (as `pulp` dispatches on x86-64-v3 and aarch64) a loop over it
+/// vectorises to `vfmadd`; without, `mul_add` is the correctly rounded library call, so the
+/// bits are the same either way (not always [`exp`]'s: both are within 1 ulp of libm).
+#[inline(always)]
+pub fn exp_fused(x: f64) -> f64 {
+    let xc = if x < MIN_X { MIN_X } else { x };
+    let xc = if xc > MAX_X { MAX_X } else { xc };
+    let t = xc.mul_add(LOG2_E, ROUND);
+    let n = t - ROUND;
+    let ni = t.to_bits().wrapping_sub(ROUND.to_bits());
+    // n·LN2_HI is exact, so the first reduction is xc − n·LN2_HI to rounding, as in `exp`.
+    let r = n.mul_add(-LN2_HI, xc);
+    let r = n.mul_add(-LN2_LO, r);
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let r8 = r4 * r4;
+    let s0 = C[3].mul_add(r, C[2]).mul_add(r2, C[1].mul_add(r, C[0]));
+    let s1 = C[7].mul_add(r, C[6]).mul_add(r2, C[5].mul_add(r, C[4]));
+    let s2 = C[11].mul_add(r, C[10]).mul_add(r2, C[9].mul_add(r, C[8]));
+    let p = s2.mul_add(r8, s1.mul_add(r4, s0));
+    let er = p.mul_add(r2, r) + 1.0;
+    let scale = f64::from_bits(((ni as i64 + 1022) as u64) << 52);
+    let y = (er * 2.0) * scale;
+    if x < MIN_X {
+        0.0
+    } else if x > MAX_X {
+        f64::INFINITY
+    } else {
+        y
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -98,6 +132,25 @@ mod tests {
             worst = worst.max(ulps(exp(x), x.exp()));
         }
         assert!(worst <= 1, "worst error {worst} ulp");
+    }
+
+    #[test]
+    fn fused_within_one_ulp_of_libm_over_the_normal_range() {
+        let mut worst = 0;
+        let steps = 2_000_000;
+        for k in 0..=steps {
+            let x = MIN_X + (MAX_X - 0.01 - MIN_X) * k as f64 / steps as f64;
+            worst = worst.max(ulps(exp_fused(x), x.exp()));
+        }
+        for k in 0..=steps {
+            let x = -40.0 * k as f64 / steps as f64;
+            worst = worst.max(ulps(exp_fused(x), x.exp()));
+        }
+        assert!(worst <= 1, "worst error {worst} ulp");
+        for (x, e) in [(0.0, 1.0), (-0.0, 1.0), (-800.0, 0.0), (f64::NEG_INFINITY, 0.0), (800.0, f64::INFINITY)] {
+            assert_eq!(exp_fused(x), e, "{x}");
+        }
+        assert!(exp_fused(f64::NAN).is_nan());
     }
 
     #[test]

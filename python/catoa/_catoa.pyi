@@ -44,6 +44,9 @@ class OnNodeCalibrator:
     def __init__(self, model: Model, offset_s: float) -> None: ...
     def calibrate(self, rx_timestamp_s: _F1, features: _F2) -> Tuple[_F1, _F1]:
         """Calibrated timestamps (s) and their variances (s^2), one feature row per timestamp."""
+    def calibrate_mean(self, rx_timestamp_s: _F1, features: _F2) -> _F1:
+        """The calibrated timestamps (s) alone, without the variances: ``calibrate(...)[0]`` to the
+        last bit, about a fifth of the work. Raises ValueError as ``calibrate`` does."""
 
 def read_log(path: _Path) -> Dict[str, Any]:
     """The columns of a catoa-log v1 as numpy arrays.

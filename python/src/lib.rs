@@ -166,6 +166,26 @@ impl OnNodeCalibrator {
         }
         Ok((out.into_pyarray(py), var.into_pyarray(py)))
     }
+
+    /// The calibrated timestamps alone, s (the mean-only path: μ_b without either variance,
+    /// about a fifth of `calibrate`'s work); `calibrate(...)[0]` to the last bit.
+    fn calibrate_mean<'py>(
+        &self,
+        py: Python<'py>,
+        rx_timestamp_s: PyReadonlyArray1<'py, f64>,
+        features: PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let t = rx_timestamp_s.as_array();
+        let rows = rows_of(&features, "features", Some(self.inner.dim()))?;
+        if rows.len() != t.len() {
+            return Err(PyValueError::new_err(format!("{} timestamps but {} feature rows", t.len(), rows.len())));
+        }
+        let mut out = Vec::with_capacity(t.len());
+        for (k, row) in rows.iter().enumerate() {
+            out.push(t[k] - (self.inner.zeta_mean_s(row).map_err(value_error)? + self.offset_s));
+        }
+        Ok(out.into_pyarray(py))
+    }
 }
 
 /// The columns of a catoa-log v1 (docs/catoa-log.md) as numpy arrays.

@@ -150,8 +150,14 @@ def test_on_node_calibrator_subtracts_mu_b_plus_o():
     mean, v = model.predict(x[:2])
     assert np.allclose(ts, t - (mean + 3e-9), rtol=0, atol=1e-18)
     assert np.allclose(var, v, rtol=1e-12)
+    # The mean-only path: the same stamps, bit for bit.
+    assert np.array_equal(cal.calibrate_mean(t, x[:2]), ts)
     with pytest.raises(ValueError, match="columns"):
         cal.calibrate(t, np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="columns"):
+        cal.calibrate_mean(t, np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="timestamps"):
+        cal.calibrate_mean(t[:1], x[:2])
 
 
 def test_bad_inputs_raise_clear_errors(sim, tmp_path):

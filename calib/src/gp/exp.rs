@@ -44,9 +44,7 @@ const C: [f64; 12] = [
 /// eˣ for one value, branch-free so that a loop over it vectorises.
 #[inline(always)]
 pub fn exp(x: f64) -> f64 {
-    // Clamp by selects (not `f64::clamp`, whose NaN handling blocks vectorisation).
-    let xc = if x < MIN_X { MIN_X } else { x };
-    let xc = if xc > MAX_X { MAX_X } else { xc };
+    let xc = clamped(x);
     let t = xc * LOG2_E + ROUND;
     let n = t - ROUND;
     // The integer n sits in t's low mantissa bits; its two's complement survives the
@@ -63,6 +61,20 @@ pub fn exp(x: f64) -> f64 {
     let s2 = (C[8] + C[9] * r) + (C[10] + C[11] * r) * r2;
     let p = (s0 + s1 * r4) + s2 * r8;
     let er = (p * r2 + r) + 1.0;
+    scaled(x, er, ni)
+}
+
+/// x clamped to [MIN_X, MAX_X] by selects (not `f64::clamp`, whose NaN handling blocks
+/// vectorisation).
+#[inline(always)]
+fn clamped(x: f64) -> f64 {
+    let xc = if x < MIN_X { MIN_X } else { x };
+    if xc > MAX_X { MAX_X } else { xc }
+}
+
+/// eʳ · 2ⁿ given eʳ and n's bits, with the ends of the range: 0 below, +∞ above.
+#[inline(always)]
+fn scaled(x: f64, er: f64, ni: u64) -> f64 {
     // 2ⁿ with n in [−1021, 1024]: 2ⁿ⁻¹ = bits (n + 1022) << 52 is normal over that whole
     // range, and (2 eᵣ) 2ⁿ⁻¹ rounds nowhere (eᵣ > 0.7, the product is normal).
     let scale = f64::from_bits(((ni as i64 + 1022) as u64) << 52);
@@ -83,8 +95,7 @@ pub fn exp(x: f64) -> f64 {
 /// bits are the same either way (not always [`exp`]'s: both are within 1 ulp of libm).
 #[inline(always)]
 pub fn exp_fused(x: f64) -> f64 {
-    let xc = if x < MIN_X { MIN_X } else { x };
-    let xc = if xc > MAX_X { MAX_X } else { xc };
+    let xc = clamped(x);
     let t = xc.mul_add(LOG2_E, ROUND);
     let n = t - ROUND;
     let ni = t.to_bits().wrapping_sub(ROUND.to_bits());
@@ -99,15 +110,7 @@ pub fn exp_fused(x: f64) -> f64 {
     let s2 = C[11].mul_add(r, C[10]).mul_add(r2, C[9].mul_add(r, C[8]));
     let p = s2.mul_add(r8, s1.mul_add(r4, s0));
     let er = p.mul_add(r2, r) + 1.0;
-    let scale = f64::from_bits(((ni as i64 + 1022) as u64) << 52);
-    let y = (er * 2.0) * scale;
-    if x < MIN_X {
-        0.0
-    } else if x > MAX_X {
-        f64::INFINITY
-    } else {
-        y
-    }
+    scaled(x, er, ni)
 }
 
 #[cfg(test)]
@@ -118,34 +121,24 @@ mod tests {
         (a.to_bits() as i64 - b.to_bits() as i64).unsigned_abs()
     }
 
+    /// The largest error of `f` against libm's exp, ulp: over the normal range, and finer
+    /// near 0, where the kernels live.
+    fn worst_ulps(f: fn(f64) -> f64) -> u64 {
+        let steps = 2_000_000;
+        let wide = (0..=steps).map(|k| MIN_X + (MAX_X - 0.01 - MIN_X) * k as f64 / steps as f64);
+        let near = (0..=steps).map(|k| -40.0 * k as f64 / steps as f64);
+        wide.chain(near).map(|x| ulps(f(x), x.exp())).max().unwrap_or(0)
+    }
+
     #[test]
     fn within_one_ulp_of_libm_over_the_normal_range() {
-        let mut worst = 0;
-        let steps = 2_000_000;
-        for k in 0..=steps {
-            let x = MIN_X + (MAX_X - 0.01 - MIN_X) * k as f64 / steps as f64;
-            worst = worst.max(ulps(exp(x), x.exp()));
-        }
-        // Near 0, where the kernels live: finer steps.
-        for k in 0..=steps {
-            let x = -40.0 * k as f64 / steps as f64;
-            worst = worst.max(ulps(exp(x), x.exp()));
-        }
+        let worst = worst_ulps(exp);
         assert!(worst <= 1, "worst error {worst} ulp");
     }
 
     #[test]
     fn fused_within_one_ulp_of_libm_over_the_normal_range() {
-        let mut worst = 0;
-        let steps = 2_000_000;
-        for k in 0..=steps {
-            let x = MIN_X + (MAX_X - 0.01 - MIN_X) * k as f64 / steps as f64;
-            worst = worst.max(ulps(exp_fused(x), x.exp()));
-        }
-        for k in 0..=steps {
-            let x = -40.0 * k as f64 / steps as f64;
-            worst = worst.max(ulps(exp_fused(x), x.exp()));
-        }
+        let worst = worst_ulps(exp_fused);
         assert!(worst <= 1, "worst error {worst} ulp");
         for (x, e) in [(0.0, 1.0), (-0.0, 1.0), (-800.0, 0.0), (f64::NEG_INFINITY, 0.0), (800.0, f64::INFINITY)] {
             assert_eq!(exp_fused(x), e, "{x}");

@@ -152,8 +152,7 @@ impl Precomputed {
     /// The predictive variance σ² = σ²_k + kᵀBk given k (zero past M, to M rounded up to 4).
     /// Each row's sum and the sum over rows run in the same order whatever the vector width
     /// (four chains over the columns mod 4, four over the rows mod 4, every step one fused
-    /// multiply-add),
-    /// so the bits do not depend on it.
+    /// multiply-add), so the bits do not depend on it.
     #[inline(always)]
     fn variance<S: pulp::Simd>(&self, simd: S, k: &[f64]) -> f64 {
         let m4 = self.m.next_multiple_of(4);

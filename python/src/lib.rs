@@ -136,6 +136,18 @@ struct OnNodeCalibrator {
     offset_s: f64,
 }
 
+impl OnNodeCalibrator {
+    /// The feature rows, one per timestamp; a ValueError for another column count than the
+    /// model's or another row count.
+    fn rows(&self, timestamps: usize, features: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Vec<f64>>> {
+        let rows = rows_of(features, "features", Some(self.inner.dim()))?;
+        if rows.len() != timestamps {
+            return Err(PyValueError::new_err(format!("{timestamps} timestamps but {} feature rows", rows.len())));
+        }
+        Ok(rows)
+    }
+}
+
 #[pymethods]
 impl OnNodeCalibrator {
     #[new]
@@ -153,10 +165,7 @@ impl OnNodeCalibrator {
         features: PyReadonlyArray2<'py, f64>,
     ) -> PyResult<ArrayPair<'py>> {
         let t = rx_timestamp_s.as_array();
-        let rows = rows_of(&features, "features", Some(self.inner.dim()))?;
-        if rows.len() != t.len() {
-            return Err(PyValueError::new_err(format!("{} timestamps but {} feature rows", t.len(), rows.len())));
-        }
+        let rows = self.rows(t.len(), &features)?;
         let mut out = Vec::with_capacity(t.len());
         let mut var = Vec::with_capacity(t.len());
         for (k, row) in rows.iter().enumerate() {
@@ -176,10 +185,7 @@ impl OnNodeCalibrator {
         features: PyReadonlyArray2<'py, f64>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let t = rx_timestamp_s.as_array();
-        let rows = rows_of(&features, "features", Some(self.inner.dim()))?;
-        if rows.len() != t.len() {
-            return Err(PyValueError::new_err(format!("{} timestamps but {} feature rows", t.len(), rows.len())));
-        }
+        let rows = self.rows(t.len(), &features)?;
         let mut out = Vec::with_capacity(t.len());
         for (k, row) in rows.iter().enumerate() {
             out.push(t[k] - (self.inner.zeta_mean_s(row).map_err(value_error)? + self.offset_s));

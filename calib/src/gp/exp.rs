@@ -88,8 +88,9 @@ fn scaled(x: f64, er: f64, ni: u64) -> f64 {
     }
 }
 
-/// eˣ as [`exp`], each multiply and add fused (`f64::mul_add`): 13 fused operations in
-/// place of 26, for the on-node calibrator, whose exponentials are most of its mean path.
+/// eˣ as [`exp`], each multiply and add fused (`f64::mul_add`): the reduction's three and
+/// the polynomial's twelve multiply-adds are 15 fused operations in place of 30, for the
+/// on-node calibrator, whose exponentials are most of its mean path.
 /// Compiled with FMA (as `pulp` dispatches on x86-64-v3 and aarch64) a loop over it
 /// vectorises to `vfmadd`; without, `mul_add` is the correctly rounded library call, so the
 /// bits are the same either way (not always [`exp`]'s: both are within 1 ulp of libm).

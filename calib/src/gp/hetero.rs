@@ -10,8 +10,10 @@
 //! Predictive (eq. 10): ζ ~ N(μ_b, σ²_b + exp(μ_g + σ²_g/2)).
 
 use super::GpError;
-use super::svgp::{Svgp, SvgpGrad, Workspace};
+use super::svgp::{CHUNK, Chunk, Svgp, SvgpGrad, Workspace, chunk_rows};
 use faer::{Mat, MatRef};
+#[cfg(feature = "parallel")]
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 const LN_2PI: f64 = 1.837_877_066_409_345_5;
@@ -83,6 +85,33 @@ pub struct PairData<'a> {
     pub j: &'a [usize],
 }
 
+/// One chunk's rows of every per-ToA vector of `toa_bound_with`'s sweep.
+struct ToaChunkOut<'a> {
+    mb: &'a mut [f64],
+    vb: &'a mut [f64],
+    mg: &'a mut [f64],
+    vg: &'a mut [f64],
+    dmb: &'a mut [f64],
+    dvb: &'a mut [f64],
+    dmg: &'a mut [f64],
+    dvg: &'a mut [f64],
+    terms: &'a mut [f64],
+}
+
+impl<'a> ToaChunkOut<'a> {
+    /// The vectors (all of one length) cut into chunks of `CHUNK` rows, in order.
+    fn split(vectors: [&'a mut Vec<f64>; 9]) -> Vec<Self> {
+        let mut cut = vectors.map(|v| v.chunks_mut(CHUNK));
+        let mut out = Vec::new();
+        while let [Some(mb), Some(vb), Some(mg), Some(vg), Some(dmb), Some(dvb), Some(dmg), Some(dvg), Some(terms)] =
+            cut.each_mut().map(|c| c.next())
+        {
+            out.push(ToaChunkOut { mb, vb, mg, vg, dmb, dvb, dmg, dvg, terms });
+        }
+        out
+    }
+}
+
 impl HeteroSvgp {
     /// Features.
     pub fn dim(&self) -> usize {
@@ -119,30 +148,58 @@ impl HeteroSvgp {
         ws: &mut BoundWorkspace,
     ) -> Result<(f64, HeteroGrad), GpError> {
         self.check(data.x)?;
-        let mut fb = self.b.marginals_with(data.x, std::mem::take(&mut ws.b))?;
-        let mut fg = self.g.marginals_with(data.x, std::mem::take(&mut ws.g))?;
+        let (fb, fg) = (self.b.factors()?, self.g.factors()?);
         let n = data.w.len();
-        let mut grad = self.zero_grad(o.len());
+        let (mut mb, mut vb, mut mg, mut vg) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         let (mut dmb, mut dvb, mut dmg, mut dvg) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        // Each data term, summed in order after the sweep (the same bits whatever the threads).
+        let mut terms = vec![0.0; n];
+        let chunks = n.div_ceil(CHUNK);
+        let (chb, chg) = (ws.b.chunks(chunks), ws.g.chunks(chunks));
+        // One sweep over the data: per chunk both GPs' marginals, the eq. (12) terms and their
+        // derivatives, then both GPs' backward passes while the chunk's K_mx are in cache.
+        let per_chunk = |c: usize, (chb, chg): (&mut Chunk, &mut Chunk), out: ToaChunkOut<'_>| {
+            let xc = chunk_rows(data.x, c);
+            let start = c * CHUNK;
+            self.b.forward_chunk(&fb, xc, chb, out.mb, out.vb);
+            self.g.forward_chunk(&fg, xc, chg, out.mg, out.vg);
+            for i in 0..xc.nrows() {
+                let k = start + i;
+                let r = (out.mg[i] - 0.5 * out.vg[i]).exp();
+                let e = data.w[k] - out.mb[i] - o[data.node[k]];
+                let q = e * e + out.vb[i];
+                out.terms[i] = -0.5 * (LN_2PI + r.ln()) - q / (2.0 * r) - 0.25 * out.vg[i];
+                out.dmb[i] = weight * e / r;
+                out.dvb[i] = -weight / (2.0 * r);
+                // ∂/∂ log r = −½ + q/(2r); log r = μ_g − σ²_g/2.
+                let dlogr = -0.5 + q / (2.0 * r);
+                out.dmg[i] = weight * dlogr;
+                out.dvg[i] = weight * (-0.5 * dlogr - 0.25);
+            }
+            self.b.backward_chunk(&fb, xc, chb, out.dmb, out.dvb);
+            self.g.backward_chunk(&fg, xc, chg, out.dmg, out.dvg);
+        };
+        let outs = ToaChunkOut::split([
+            &mut mb, &mut vb, &mut mg, &mut vg, &mut dmb, &mut dvb, &mut dmg, &mut dvg, &mut terms,
+        ]);
+        #[cfg(feature = "parallel")]
+        chb.par_iter_mut()
+            .zip(chg.par_iter_mut())
+            .zip(outs)
+            .enumerate()
+            .for_each(|(c, (chs, out))| per_chunk(c, chs, out));
+        #[cfg(not(feature = "parallel"))]
+        chb.iter_mut().zip(chg.iter_mut()).zip(outs).enumerate().for_each(|(c, (chs, out))| per_chunk(c, chs, out));
+        let mut grad = self.zero_grad(o.len());
         let mut value = 0.0;
         for k in 0..n {
-            let r = (fg.mean[k] - 0.5 * fg.var[k]).exp();
-            let e = data.w[k] - fb.mean[k] - o[data.node[k]];
-            let q = e * e + fb.var[k];
-            value += -0.5 * (LN_2PI + r.ln()) - q / (2.0 * r) - 0.25 * fg.var[k];
-            dmb[k] = weight * e / r;
-            grad.o[data.node[k]] += weight * e / r;
-            dvb[k] = -weight / (2.0 * r);
-            // ∂/∂ log r = −½ + q/(2r); log r = μ_g − σ²_g/2.
-            let dlogr = -0.5 + q / (2.0 * r);
-            dmg[k] = weight * dlogr;
-            dvg[k] = weight * (-0.5 * dlogr - 0.25);
+            value += terms[k];
+            grad.o[data.node[k]] += dmb[k];
         }
         let value = weight * value - fb.kl - fg.kl;
-        self.b.backward(data.x, &mut fb, &dmb, &dvb, -1.0, &mut grad.b);
-        self.g.backward(data.x, &mut fg, &dmg, &dvg, -1.0, &mut grad.g);
-        ws.b = fb.into_workspace();
-        ws.g = fg.into_workspace();
+        let sums = |dm: &[f64], dv: &[f64]| (dm.iter().sum::<f64>(), dv.iter().sum::<f64>());
+        self.b.backward_finish(&fb, chb, sums(&dmb, &dvb), -1.0, &mut grad.b);
+        self.g.backward_finish(&fg, chg, sums(&dmg, &dvg), -1.0, &mut grad.g);
         Ok((value, grad))
     }
 

@@ -77,12 +77,14 @@ impl SvgpGrad {
 /// the number of threads.
 pub const CHUNK: usize = 512;
 
-/// Per-chunk buffers, M × chunk each, kept between calls (no allocation in a training loop).
-struct Chunk {
+/// Per-chunk buffers, M × chunk each, and the chunk's share of the gradient, kept between
+/// calls (no allocation in a training loop).
+pub(crate) struct Chunk {
     kmx: Mat<f64>,
     /// B K_mx.
     bk: Mat<f64>,
     tmp: Mat<f64>,
+    grad: ChunkGrad,
 }
 
 /// Reusable buffers for `marginals` and `backward`.
@@ -91,9 +93,27 @@ pub struct Workspace {
     chunks: Vec<Chunk>,
 }
 
+impl Workspace {
+    /// The buffers of `chunks` chunks, and the chunks themselves for a sweep over the data.
+    pub(crate) fn chunks(&mut self, chunks: usize) -> &mut [Chunk] {
+        self.chunks.resize_with(chunks, Chunk::default);
+        &mut self.chunks
+    }
+}
+
 impl Default for Chunk {
     fn default() -> Self {
-        Chunk { kmx: Mat::zeros(0, 0), bk: Mat::zeros(0, 0), tmp: Mat::zeros(0, 0) }
+        Chunk {
+            kmx: Mat::zeros(0, 0),
+            bk: Mat::zeros(0, 0),
+            tmp: Mat::zeros(0, 0),
+            grad: ChunkGrad {
+                kernel: KernelGrad::zeros(0),
+                z: Mat::zeros(0, 0),
+                alpha: Vec::new(),
+                h: Mat::zeros(0, 0),
+            },
+        }
     }
 }
 
@@ -104,13 +124,26 @@ fn ensure(m: &mut Mat<f64>, rows: usize, cols: usize) {
 }
 
 /// What one chunk contributes to the gradient.
-struct ChunkGrad {
+pub(crate) struct ChunkGrad {
     kernel: KernelGrad,
     z: Mat<f64>,
     /// ∂F/∂α = K_mx ∂mean.
     alpha: Vec<f64>,
     /// Lower half of H = ∂F/∂B = K_mx diag(∂var) K_mxᵀ.
     h: Mat<f64>,
+}
+
+/// What every chunk of one evaluation shares: the factorisation and the predictive factors.
+pub(crate) struct Factors {
+    /// KL(q(v) ‖ p(v)).
+    pub(crate) kl: f64,
+    l: Mat<f64>,
+    kmm: Mat<f64>,
+    s: Mat<f64>,
+    /// α = L⁻ᵀ m.
+    alpha: Vec<f64>,
+    /// B = L⁻ᵀ (S Sᵀ − I) L⁻¹, symmetric.
+    b: Mat<f64>,
 }
 
 /// Marginals at a set of inputs and what `backward` needs from the forward pass.
@@ -121,13 +154,7 @@ pub struct Marginals {
     pub var: Vec<f64>,
     /// KL(q(v) ‖ p(v)).
     pub kl: f64,
-    l: Mat<f64>,
-    kmm: Mat<f64>,
-    s: Mat<f64>,
-    /// α = L⁻ᵀ m.
-    alpha: Vec<f64>,
-    /// B = L⁻ᵀ (S Sᵀ − I) L⁻¹, symmetric.
-    b: Mat<f64>,
+    factors: Factors,
     ws: Workspace,
 }
 
@@ -186,39 +213,56 @@ impl Svgp {
     ///
     /// Returns an error if K_mm is not positive definite even with the largest jitter.
     pub fn marginals_with(&self, x: MatRef<'_, f64>, mut ws: Workspace) -> Result<Marginals, GpError> {
+        let factors = self.factors()?;
+        let n = x.nrows();
+        let chunks = ws.chunks(n.div_ceil(CHUNK));
+        let mut mean = vec![0.0; n];
+        let mut var = vec![0.0; n];
+        // Chunks on rayon with the `parallel` feature, in order without: the same bits.
+        #[cfg(feature = "parallel")]
+        let chunked = chunks.par_iter_mut().zip(mean.par_chunks_mut(CHUNK).zip(var.par_chunks_mut(CHUNK)));
+        #[cfg(not(feature = "parallel"))]
+        let chunked = chunks.iter_mut().zip(mean.chunks_mut(CHUNK).zip(var.chunks_mut(CHUNK)));
+        chunked.enumerate().for_each(|(c, (ch, (mean, var)))| {
+            self.forward_chunk(&factors, chunk_rows(x, c), ch, mean, var);
+        });
+        Ok(Marginals { mean, var, kl: factors.kl, factors, ws })
+    }
+
+    /// L, K_mm, α, B and the KL term: what every chunk of one evaluation shares.
+    ///
+    /// Returns an error if K_mm is not positive definite even with the largest jitter.
+    pub(crate) fn factors(&self) -> Result<Factors, GpError> {
         let (l, kmm) = self.cholesky()?;
         let s = lower(self.s.as_ref());
         let (alpha, b) = predictive_factors(l.as_ref(), s.as_ref(), &self.m);
-        let (n, mm) = (x.nrows(), self.inducing());
-        let chunks = n.div_ceil(CHUNK);
-        ws.chunks.resize_with(chunks, Chunk::default);
-        let mut mean = vec![0.0; n];
-        let mut var = vec![0.0; n];
-        let b_ref = b.as_ref();
-        // Chunks on rayon with the `parallel` feature, in order without: the same bits.
-        #[cfg(feature = "parallel")]
-        let chunked = ws.chunks.par_iter_mut().zip(mean.par_chunks_mut(CHUNK).zip(var.par_chunks_mut(CHUNK)));
-        #[cfg(not(feature = "parallel"))]
-        let chunked = ws.chunks.iter_mut().zip(mean.chunks_mut(CHUNK).zip(var.chunks_mut(CHUNK)));
-        chunked.enumerate().for_each(|(c, (ch, (mean, var)))| {
-            let rows = c * CHUNK..(c * CHUNK + CHUNK).min(n);
-            let xc = x.subrows(rows.start, rows.len());
-            let nc = rows.len();
-            ensure(&mut ch.kmx, mm, nc);
-            ensure(&mut ch.bk, mm, nc);
-            self.kernel.cross_into(self.z.as_ref(), xc, &mut ch.kmx, Par::Seq);
-            matmul(ch.bk.as_mut(), Accum::Replace, b_ref, ch.kmx.as_ref(), 1.0, Par::Seq);
-            pulp::Arch::new().dispatch(ColumnMoments {
-                kmx: &ch.kmx,
-                bk: &ch.bk,
-                alpha: &alpha,
-                mean0: self.mean0,
-                variance: self.kernel.variance,
-                mean,
-                var,
-            });
+        Ok(Factors { kl: self.kl(), l, kmm, s, alpha, b })
+    }
+
+    /// The marginals at the rows `xc` of one chunk, into `mean` and `var`; K_mx and B K_mx
+    /// stay in `ch` for `backward_chunk`.
+    pub(crate) fn forward_chunk(
+        &self,
+        f: &Factors,
+        xc: MatRef<'_, f64>,
+        ch: &mut Chunk,
+        mean: &mut [f64],
+        var: &mut [f64],
+    ) {
+        let (mm, nc) = (self.inducing(), xc.nrows());
+        ensure(&mut ch.kmx, mm, nc);
+        ensure(&mut ch.bk, mm, nc);
+        self.kernel.cross_into(self.z.as_ref(), xc, &mut ch.kmx, Par::Seq);
+        matmul(ch.bk.as_mut(), Accum::Replace, f.b.as_ref(), ch.kmx.as_ref(), 1.0, Par::Seq);
+        pulp::Arch::new().dispatch(ColumnMoments {
+            kmx: &ch.kmx,
+            bk: &ch.bk,
+            alpha: &f.alpha,
+            mean0: self.mean0,
+            variance: self.kernel.variance,
+            mean,
+            var,
         });
-        Ok(Marginals { mean, var, kl: self.kl(), l, kmm, s, alpha, b, ws })
     }
 
     /// Add to `grad` the gradient of F = Σ_n (dmean_n · mean_n + dvar_n · var_n) + dkl · KL,
@@ -233,70 +277,78 @@ impl Svgp {
         dkl: f64,
         grad: &mut SvgpGrad,
     ) {
-        let (mm, n, dim) = (self.inducing(), x.nrows(), self.dim());
-        let (l, s) = (fwd.l.as_ref(), fwd.s.as_ref());
-        let alpha = &fwd.alpha;
-        grad.mean0 += dmean.iter().sum::<f64>();
-        grad.kernel.variance += dvar.iter().sum::<f64>();
+        let factors = &fwd.factors;
         #[cfg(feature = "parallel")]
-        let chunks = fwd.ws.chunks.par_iter_mut();
+        let chunks = fwd.ws.chunks.par_iter_mut().zip(dmean.par_chunks(CHUNK).zip(dvar.par_chunks(CHUNK)));
         #[cfg(not(feature = "parallel"))]
-        let chunks = fwd.ws.chunks.iter_mut();
-        let parts: Vec<ChunkGrad> = chunks
-            .enumerate()
-            .map(|(c, ch)| {
-                let rows = c * CHUNK..(c * CHUNK + CHUNK).min(n);
-                let (dm, dv) = (&dmean[rows.clone()], &dvar[rows.clone()]);
-                let xc = x.subrows(rows.start, rows.len());
-                let nc = rows.len();
-                let mut out = ChunkGrad {
-                    kernel: KernelGrad::zeros(dim),
-                    z: Mat::zeros(mm, dim),
-                    alpha: vec![0.0; mm],
-                    h: Mat::zeros(mm, mm),
-                };
-                // ∂F/∂α = K_mx dmean;  tmp = K_mx diag(dvar), H = tmp K_mxᵀ (lower half).
-                ensure(&mut ch.tmp, mm, nc);
-                pulp::Arch::new().dispatch(ScaledColumns {
-                    kmx: &ch.kmx,
-                    dm,
-                    dv,
-                    abar: &mut out.alpha,
-                    tmp: &mut ch.tmp,
-                });
-                matmul_tri(
-                    out.h.as_mut(),
-                    Lower,
-                    Accum::Replace,
-                    ch.tmp.as_ref(),
-                    Rect,
-                    ch.kmx.as_ref().transpose(),
-                    Rect,
-                    1.0,
-                    Par::Seq,
-                );
-                // K̄_mx = α dmeanᵀ + 2 B K_mx diag(dvar);  W = K̄_mx ∘ K_mx drives the kernel
-                // parameters and Z (X held fixed).
-                pulp::Arch::new().dispatch(KernelAdjoint { kmx: &ch.kmx, bk: &ch.bk, alpha, dm, dv, w: &mut ch.tmp });
-                self.kernel.backward_with(
-                    self.z.as_ref(),
-                    xc,
-                    ch.tmp.as_ref(),
-                    false,
-                    &mut out.kernel,
-                    &mut out.z,
-                    Par::Seq,
-                );
-                out
-            })
-            .collect();
+        let chunks = fwd.ws.chunks.iter_mut().zip(dmean.chunks(CHUNK).zip(dvar.chunks(CHUNK)));
+        chunks.enumerate().for_each(|(c, (ch, (dm, dv)))| {
+            self.backward_chunk(factors, chunk_rows(x, c), ch, dm, dv);
+        });
+        let sums = (dmean.iter().sum::<f64>(), dvar.iter().sum::<f64>());
+        self.backward_finish(factors, &fwd.ws.chunks, sums, dkl, grad);
+    }
+
+    /// One chunk's share of `backward`, left in `ch`: its rows `xc`, their upstream
+    /// derivatives `dm` and `dv`, and the K_mx and B K_mx that `forward_chunk` left in `ch`
+    /// (clobbered).
+    pub(crate) fn backward_chunk(&self, f: &Factors, xc: MatRef<'_, f64>, ch: &mut Chunk, dm: &[f64], dv: &[f64]) {
+        let (mm, nc, dim) = (self.inducing(), xc.nrows(), self.dim());
+        let out = &mut ch.grad;
+        out.kernel = KernelGrad::zeros(dim);
+        ensure(&mut out.z, mm, dim);
+        out.z.fill(0.0);
+        out.alpha.clear();
+        out.alpha.resize(mm, 0.0);
+        ensure(&mut out.h, mm, mm);
+        // ∂F/∂α = K_mx dmean;  tmp = K_mx diag(dvar), H = tmp K_mxᵀ (lower half).
+        ensure(&mut ch.tmp, mm, nc);
+        pulp::Arch::new().dispatch(ScaledColumns { kmx: &ch.kmx, dm, dv, abar: &mut out.alpha, tmp: &mut ch.tmp });
+        matmul_tri(
+            out.h.as_mut(),
+            Lower,
+            Accum::Replace,
+            ch.tmp.as_ref(),
+            Rect,
+            ch.kmx.as_ref().transpose(),
+            Rect,
+            1.0,
+            Par::Seq,
+        );
+        // K̄_mx = α dmeanᵀ + 2 B K_mx diag(dvar);  W = K̄_mx ∘ K_mx drives the kernel
+        // parameters and Z (X held fixed).
+        pulp::Arch::new().dispatch(KernelAdjoint { kmx: &ch.kmx, bk: &ch.bk, alpha: &f.alpha, dm, dv, w: &mut ch.tmp });
+        self.kernel.backward_with(self.z.as_ref(), xc, ch.tmp.as_ref(), false, &mut out.kernel, &mut out.z, Par::Seq);
+    }
+
+    /// The rest of `backward` once every chunk's share is in `chunks` (in the order of the
+    /// data's rows): the chunks' sums in chunk order, then the M × M algebra. `sums` are
+    /// Σ dmean and Σ dvar over every row.
+    pub(crate) fn backward_finish(
+        &self,
+        f: &Factors,
+        chunks: &[Chunk],
+        sums: (f64, f64),
+        dkl: f64,
+        grad: &mut SvgpGrad,
+    ) {
+        let (mm, dim) = (self.inducing(), self.dim());
+        let (l, s) = (f.l.as_ref(), f.s.as_ref());
+        let alpha = &f.alpha;
+        grad.mean0 += sums.0;
+        grad.kernel.variance += sums.1;
         let mut abar = vec![0.0; mm];
         let mut hsum = Mat::<f64>::zeros(mm, mm);
-        for part in &parts {
+        for part in chunks.iter().map(|ch| &ch.grad) {
             for i in 0..mm {
                 abar[i] += part.alpha[i];
             }
-            add_assign(hsum.as_mut(), part.h.as_ref());
+            // Only H's lower half is formed.
+            for j in 0..mm {
+                for i in j..mm {
+                    hsum[(i, j)] += part.h[(i, j)];
+                }
+            }
             add_assign(grad.z.as_mut(), part.z.as_ref());
             grad.kernel.variance += part.kernel.variance;
             for d in 0..dim {
@@ -319,7 +371,7 @@ impl Svgp {
         let mut ds = Mat::<f64>::zeros(mm, mm);
         matmul(ds.as_mut(), Accum::Replace, cbar.as_ref(), s, 2.0, Par::Seq);
         let mut lbar = Mat::<f64>::zeros(mm, mm);
-        matmul(lbar.as_mut(), Accum::Replace, fwd.b.as_ref(), y.as_ref().transpose(), -2.0, Par::Seq);
+        matmul(lbar.as_mut(), Accum::Replace, f.b.as_ref(), y.as_ref().transpose(), -2.0, Par::Seq);
         for j in 0..mm {
             for i in 0..mm {
                 lbar[(i, j)] -= alpha[i] * u[(j, 0)];
@@ -341,7 +393,7 @@ impl Svgp {
         solve_upper_triangular_in_place(l.transpose(), p.as_mut(), Par::Seq);
         let mut yt = p.transpose().to_owned();
         solve_upper_triangular_in_place(l.transpose(), yt.as_mut(), Par::Seq);
-        let wm = Mat::from_fn(mm, mm, |i, j| 0.5 * (yt[(i, j)] + yt[(j, i)]) * fwd.kmm[(i, j)]);
+        let wm = Mat::from_fn(mm, mm, |i, j| 0.5 * (yt[(i, j)] + yt[(j, i)]) * f.kmm[(i, j)]);
         self.kernel.backward_with(
             self.z.as_ref(),
             self.z.as_ref(),
@@ -458,6 +510,12 @@ pub(crate) fn predictive_factors(l: MatRef<'_, f64>, s: MatRef<'_, f64>, m: &[f6
     solve_upper_triangular_in_place(l.transpose(), bt.as_mut(), Par::Seq);
     let b = Mat::from_fn(mm, mm, |i, j| 0.5 * (bt[(i, j)] + bt[(j, i)]));
     ((0..mm).map(|i| alpha[(i, 0)]).collect(), b)
+}
+
+/// The rows of `x` in chunk `c`.
+pub(crate) fn chunk_rows(x: MatRef<'_, f64>, c: usize) -> MatRef<'_, f64> {
+    let start = c * CHUNK;
+    x.subrows(start, CHUNK.min(x.nrows() - start))
 }
 
 /// Dot product with four independent accumulators.

@@ -44,13 +44,28 @@ const C: [f64; 12] = [
 /// eˣ for one value, branch-free so that a loop over it vectorises.
 #[inline(always)]
 pub fn exp(x: f64) -> f64 {
+    let (r, ni) = reduce(x);
+    from_reduced(x, r, ni)
+}
+
+/// The first half of [`exp`]: x = n ln 2 + r, as r and n's bits. A loop that stores them and a
+/// second loop over [`from_reduced`] give `exp`'s bits: each half's chain of operations is
+/// short enough, and its constants few enough to stay in registers, that the processor
+/// overlaps many elements, where one loop over the whole of `exp` waits on its latency.
+#[inline(always)]
+pub fn reduce(x: f64) -> (f64, u64) {
     let xc = clamped(x);
     let t = xc * LOG2_E + ROUND;
     let n = t - ROUND;
     // The integer n sits in t's low mantissa bits; its two's complement survives the
     // subtraction of ROUND's bits.
     let ni = t.to_bits().wrapping_sub(ROUND.to_bits());
-    let r = (xc - n * LN2_HI) - n * LN2_LO;
+    ((xc - n * LN2_HI) - n * LN2_LO, ni)
+}
+
+/// The second half of [`exp`]: eˣ from x and [`reduce`]'s r and n.
+#[inline(always)]
+pub fn from_reduced(x: f64, r: f64, ni: u64) -> f64 {
     // Estrin's scheme: a dependency chain of four multiply-adds instead of Horner's twelve,
     // so the loop is not bound by the polynomial's latency.
     let r2 = r * r;

@@ -2,7 +2,7 @@
 //! back-propagation of a gradient on a kernel matrix to σ², ℓ and the inputs.
 
 use super::PAR;
-use super::exp::exp;
+use super::exp::{from_reduced, reduce};
 use super::linalg::matmul;
 use faer::{Accum, Mat, MatRef};
 use serde::{Deserialize, Serialize};
@@ -48,13 +48,26 @@ impl pulp::WithSimd for SquaredExponential<'_> {
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _: S) {
         let k = self.k;
+        // Blocks of a column in two passes: the exponent and its reduction, then the
+        // polynomial (`exp::reduce`, `exp::from_reduced`: the same bits as one pass of `exp`).
+        const BLOCK: usize = 64;
+        let (mut xs, mut rs, mut ns) = ([0.0; BLOCK], [0.0; BLOCK], [0u64; BLOCK]);
         for j in 0..k.ncols() {
             let nbj = self.nb[j];
             // Plain slices: faer's element iterators do not inline into this loop.
-            for (x, nai) in k.col_as_slice_mut(j).iter_mut().zip(self.na) {
-                let d2 = *x + nai + nbj;
-                let d2 = if d2 < 0.0 { 0.0 } else { d2 };
-                *x = self.variance * exp(-0.5 * d2);
+            for (col, na) in k.col_as_slice_mut(j).chunks_mut(BLOCK).zip(self.na.chunks(BLOCK)) {
+                let b = col.len();
+                for (((x, r), n), (kv, nai)) in
+                    xs[..b].iter_mut().zip(&mut rs[..b]).zip(&mut ns[..b]).zip(col.iter().zip(na))
+                {
+                    let d2 = *kv + nai + nbj;
+                    let d2 = if d2 < 0.0 { 0.0 } else { d2 };
+                    *x = -0.5 * d2;
+                    (*r, *n) = reduce(*x);
+                }
+                for (kv, ((x, r), n)) in col.iter_mut().zip(xs[..b].iter().zip(&rs[..b]).zip(&ns[..b])) {
+                    *kv = self.variance * from_reduced(*x, *r, *n);
+                }
             }
         }
     }
@@ -63,6 +76,44 @@ impl pulp::WithSimd for SquaredExponential<'_> {
 /// Rows of `x` divided by the lengthscales.
 fn scaled(x: MatRef<'_, f64>, ls: &[f64]) -> Mat<f64> {
     Mat::from_fn(x.nrows(), x.ncols(), |i, d| x[(i, d)] / ls[d])
+}
+
+/// The row sums and the column sums of `w`, each a sum in index order. Four columns at a
+/// time: their four sums are independent chains (one chain at a time waits on the add's
+/// latency), and each row's sum still takes the columns in order.
+fn row_and_column_sums(w: MatRef<'_, f64>) -> (Vec<f64>, Vec<f64>) {
+    if w.row_stride() != 1 {
+        // Same sums, same order, from a column-major copy.
+        return row_and_column_sums(w.to_owned().as_ref());
+    }
+    let (n, ncols) = (w.nrows(), w.ncols());
+    let mut rows = vec![0.0; n];
+    let mut cols = vec![0.0; ncols];
+    let col = |j: usize| w.col(j).try_as_col_major().map_or(&[][..], |c| c.as_slice());
+    let mut j = 0;
+    while j + 4 <= ncols {
+        let (w0, w1, w2, w3) = (col(j), col(j + 1), col(j + 2), col(j + 3));
+        let mut c = [0.0; 4];
+        for i in 0..n {
+            let x = [w0[i], w1[i], w2[i], w3[i]];
+            rows[i] = (((rows[i] + x[0]) + x[1]) + x[2]) + x[3];
+            for k in 0..4 {
+                c[k] += x[k];
+            }
+        }
+        cols[j..j + 4].copy_from_slice(&c);
+        j += 4;
+    }
+    for (j, cj) in cols.iter_mut().enumerate().skip(j) {
+        let wj = col(j);
+        let mut c = 0.0;
+        for i in 0..n {
+            rows[i] += wj[i];
+            c += wj[i];
+        }
+        *cj = c;
+    }
+    (rows, cols)
 }
 
 impl ArdRbf {
@@ -120,17 +171,7 @@ impl ArdRbf {
     ) {
         let (n, dim) = (a.nrows(), a.ncols());
 
-        let mut rows = vec![0.0; n];
-        let mut cols = vec![0.0; w.ncols()];
-        for j in 0..w.ncols() {
-            let mut c = 0.0;
-            for i in 0..n {
-                let x = w[(i, j)];
-                rows[i] += x;
-                c += x;
-            }
-            cols[j] = c;
-        }
+        let (rows, cols) = row_and_column_sums(w);
         let mut wb = Mat::<f64>::zeros(n, dim);
         matmul(wb.as_mut(), Accum::Replace, w, b, 1.0, par);
         // ∂k/∂σ² = k/σ².
@@ -163,13 +204,33 @@ mod tests {
     #[test]
     fn cross_matches_the_definition() {
         let k = ArdRbf { variance: 0.7, lengthscales: vec![0.5, 2.0] };
-        let a = Mat::from_fn(3, 2, |i, d| (i as f64) * 0.3 - d as f64 * 0.2);
-        let b = Mat::from_fn(4, 2, |i, d| (i as f64) * -0.25 + d as f64 * 0.1);
-        let got = k.cross(a.as_ref(), b.as_ref());
-        for i in 0..3 {
-            for j in 0..4 {
-                let d2: f64 = (0..2).map(|d| ((a[(i, d)] - b[(j, d)]) / k.lengthscales[d]).powi(2)).sum();
-                assert!((got[(i, j)] - 0.7 * (-0.5 * d2).exp()).abs() < 1e-14);
+        // 130 rows: two whole blocks of the exponentials' two passes and a part block.
+        for (na, nb) in [(3, 4), (130, 5)] {
+            let a = Mat::from_fn(na, 2, |i, d| (i as f64) * 0.03 - d as f64 * 0.2);
+            let b = Mat::from_fn(nb, 2, |i, d| (i as f64) * -0.25 + d as f64 * 0.1);
+            let got = k.cross(a.as_ref(), b.as_ref());
+            for i in 0..na {
+                for j in 0..nb {
+                    let d2: f64 = (0..2).map(|d| ((a[(i, d)] - b[(j, d)]) / k.lengthscales[d]).powi(2)).sum();
+                    assert!((got[(i, j)] - 0.7 * (-0.5 * d2).exp()).abs() < 1e-14, "({i}, {j}) of {na} × {nb}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn row_and_column_sums_are_the_sums_in_index_order() {
+        // Eleven columns: two blocks of four and three on their own; and a transposed view.
+        let w = Mat::from_fn(7, 11, |i, j| ((i * 13 + j * 7) % 17) as f64 * 0.1 + 1e-3 * (i as f64).sin());
+        for w in [w.as_ref(), w.as_ref().transpose()] {
+            let (rows, cols) = row_and_column_sums(w);
+            for (i, r) in rows.iter().enumerate() {
+                let want = (0..w.ncols()).fold(0.0, |s, j| s + w[(i, j)]);
+                assert_eq!(r.to_bits(), want.to_bits(), "row {i}");
+            }
+            for (j, c) in cols.iter().enumerate() {
+                let want = (0..w.nrows()).fold(0.0, |s, i| s + w[(i, j)]);
+                assert_eq!(c.to_bits(), want.to_bits(), "column {j}");
             }
         }
     }

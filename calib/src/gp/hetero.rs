@@ -10,6 +10,7 @@
 //! Predictive (eq. 10): ζ ~ N(μ_b, σ²_b + exp(μ_g + σ²_g/2)).
 
 use super::GpError;
+use super::linalg::copy;
 use super::svgp::{CHUNK, Chunk, Svgp, SvgpGrad, Workspace, chunk_rows};
 use faer::{Mat, MatRef};
 #[cfg(feature = "parallel")]
@@ -28,10 +29,33 @@ pub struct HeteroSvgp {
 }
 
 /// Buffers of both GPs, reused across bound evaluations.
-#[derive(Default)]
 pub struct BoundWorkspace {
     b: Workspace,
     g: Workspace,
+    /// Per-row vectors of a bound (marginals, upstream derivatives, data terms).
+    rows: [Vec<f64>; 9],
+    /// The pairwise bound's inputs, both ToAs of every pair.
+    x: Mat<f64>,
+}
+
+impl Default for BoundWorkspace {
+    fn default() -> Self {
+        BoundWorkspace {
+            b: Workspace::default(),
+            g: Workspace::default(),
+            rows: Default::default(),
+            x: Mat::zeros(0, 0),
+        }
+    }
+}
+
+/// The per-row vectors at length `n`, their entries left as they were (every one a bound
+/// reads, it writes first).
+fn rows(rows: &mut [Vec<f64>; 9], n: usize) -> &mut [Vec<f64>; 9] {
+    for v in rows.iter_mut() {
+        v.resize(n, 0.0);
+    }
+    rows
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -133,6 +157,18 @@ impl HeteroSvgp {
         Ok(())
     }
 
+    /// Every part of a training set as long as the first, and every node within the offsets.
+    fn check_lengths(parts: &[(&'static str, usize)], nodes: &[&[usize]], offsets: usize) -> Result<(), GpError> {
+        let expected = parts.first().map_or(0, |p| p.1);
+        if let Some(&(what, got)) = parts.iter().find(|p| p.1 != expected) {
+            return Err(GpError::Length { what, expected, got });
+        }
+        if let Some(&node) = nodes.iter().flat_map(|n| n.iter()).find(|&&n| n >= offsets) {
+            return Err(GpError::Node { node, nodes: offsets });
+        }
+        Ok(())
+    }
+
     /// Eq. (12) and its gradient. `weight` multiplies the data term (N_total / N_batch for
     /// minibatches; 1 for full batch).
     pub fn toa_bound(&self, o: &[f64], data: &ToaData<'_>, weight: f64) -> Result<(f64, HeteroGrad), GpError> {
@@ -148,14 +184,14 @@ impl HeteroSvgp {
         ws: &mut BoundWorkspace,
     ) -> Result<(f64, HeteroGrad), GpError> {
         self.check(data.x)?;
-        let (fb, fg) = (self.b.factors()?, self.g.factors()?);
         let n = data.w.len();
-        let (mut mb, mut vb, mut mg, mut vg) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-        let (mut dmb, mut dvb, mut dmg, mut dvg) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-        // Each data term, summed in order after the sweep (the same bits whatever the threads).
-        let mut terms = vec![0.0; n];
+        Self::check_lengths(&[("w", n), ("x", data.x.nrows()), ("node", data.node.len())], &[data.node], o.len())?;
+        let (fb, fg) = (self.b.factors()?, self.g.factors()?);
         let chunks = n.div_ceil(CHUNK);
         let (chb, chg) = (ws.b.chunks(chunks), ws.g.chunks(chunks));
+        // Marginals, upstream derivatives, and each data term (summed in order after the
+        // sweep: the same bits whatever the threads).
+        let [mb, vb, mg, vg, dmb, dvb, dmg, dvg, terms] = rows(&mut ws.rows, n);
         // One sweep over the data: per chunk both GPs' marginals, the eq. (12) terms and their
         // derivatives, then both GPs' backward passes while the chunk's K_mx are in cache.
         let per_chunk = |c: usize, (chb, chg): (&mut Chunk, &mut Chunk), out: ToaChunkOut<'_>| {
@@ -179,9 +215,7 @@ impl HeteroSvgp {
             self.b.backward_chunk(&fb, xc, chb, out.dmb, out.dvb);
             self.g.backward_chunk(&fg, xc, chg, out.dmg, out.dvg);
         };
-        let outs = ToaChunkOut::split([
-            &mut mb, &mut vb, &mut mg, &mut vg, &mut dmb, &mut dvb, &mut dmg, &mut dvg, &mut terms,
-        ]);
+        let outs = ToaChunkOut::split([mb, vb, mg, vg, dmb, dvb, dmg, dvg, terms]);
         #[cfg(feature = "parallel")]
         chb.par_iter_mut()
             .zip(chg.par_iter_mut())
@@ -198,8 +232,8 @@ impl HeteroSvgp {
         }
         let value = weight * value - fb.kl - fg.kl;
         let sums = |dm: &[f64], dv: &[f64]| (dm.iter().sum::<f64>(), dv.iter().sum::<f64>());
-        self.b.backward_finish(&fb, chb, sums(&dmb, &dvb), -1.0, &mut grad.b);
-        self.g.backward_finish(&fg, chg, sums(&dmg, &dvg), -1.0, &mut grad.g);
+        self.b.backward_finish(&fb, chb, sums(dmb, dvb), -1.0, &mut grad.b);
+        self.g.backward_finish(&fg, chg, sums(dmg, dvg), -1.0, &mut grad.g);
         Ok((value, grad))
     }
 
@@ -219,13 +253,23 @@ impl HeteroSvgp {
         self.check(data.xa)?;
         self.check(data.xc)?;
         let p = data.eps.len();
+        Self::check_lengths(
+            &[("eps", p), ("xa", data.xa.nrows()), ("xc", data.xc.nrows()), ("i", data.i.len()), ("j", data.j.len())],
+            &[data.i, data.j],
+            o.len(),
+        )?;
         // Both ToAs of every pair through one set of marginals (KL counted once).
-        let x = Mat::from_fn(2 * p, self.dim(), |r, d| if r < p { data.xa[(r, d)] } else { data.xc[(r - p, d)] });
-        let mut fb = self.b.marginals_with(x.as_ref(), std::mem::take(&mut ws.b))?;
-        let mut fg = self.g.marginals_with(x.as_ref(), std::mem::take(&mut ws.g))?;
+        let x = &mut ws.x;
+        if x.nrows() != 2 * p || x.ncols() != self.dim() {
+            *x = Mat::zeros(2 * p, self.dim());
+        }
+        copy(x.as_mut().subrows_mut(0, p), data.xa);
+        copy(x.as_mut().subrows_mut(p, p), data.xc);
+        let x = ws.x.as_ref();
+        let mut fb = self.b.marginals_with(x, std::mem::take(&mut ws.b))?;
+        let mut fg = self.g.marginals_with(x, std::mem::take(&mut ws.g))?;
         let mut grad = self.zero_grad(o.len());
-        let (mut dmb, mut dvb, mut dmg, mut dvg) =
-            (vec![0.0; 2 * p], vec![0.0; 2 * p], vec![0.0; 2 * p], vec![0.0; 2 * p]);
+        let [dmb, dvb, dmg, dvg, ..] = rows(&mut ws.rows, 2 * p);
         let mut value = 0.0;
         for k in 0..p {
             let (a, c) = (k, k + p);
@@ -253,8 +297,8 @@ impl HeteroSvgp {
             }
         }
         let value = weight * value - fb.kl - fg.kl;
-        self.b.backward(x.as_ref(), &mut fb, &dmb, &dvb, -1.0, &mut grad.b);
-        self.g.backward(x.as_ref(), &mut fg, &dmg, &dvg, -1.0, &mut grad.g);
+        self.b.backward(x, &mut fb, dmb, dvb, -1.0, &mut grad.b);
+        self.g.backward(x, &mut fg, dmg, dvg, -1.0, &mut grad.g);
         ws.b = fb.into_workspace();
         ws.g = fg.into_workspace();
         Ok((value, grad))
@@ -268,5 +312,108 @@ impl HeteroSvgp {
         let var_zeta =
             fb.var.iter().zip(fg.mean.iter().zip(&fg.var)).map(|(vb, (mg, vg))| vb + (mg + 0.5 * vg).exp()).collect();
         Ok(Predictive { mean_b: fb.mean, var_b: fb.var, mean_g: fg.mean, var_g: fg.var, var_zeta })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gp::kernel::ArdRbf;
+
+    fn gp(m: usize, d: usize, mean0: f64, seed: f64) -> Svgp {
+        let u = |k: usize| ((k as f64 + 1.0) * seed).sin();
+        Svgp {
+            kernel: ArdRbf { variance: 0.7, lengthscales: (0..d).map(|k| 0.8 + 0.5 * u(k).abs()).collect() },
+            z: Mat::from_fn(m, d, |i, j| u(i * d + j + 7)),
+            m: (0..m).map(|k| 0.5 * u(k + 100)).collect(),
+            s: Mat::from_fn(m, m, |i, j| match i.cmp(&j) {
+                std::cmp::Ordering::Equal => 0.5,
+                std::cmp::Ordering::Greater => 0.01 * u(i * m + j + 300),
+                std::cmp::Ordering::Less => 0.0,
+            }),
+            mean0,
+        }
+    }
+
+    fn model() -> HeteroSvgp {
+        HeteroSvgp { b: gp(9, 3, 0.0, 0.37), g: gp(7, 3, -1.0, 0.61) }
+    }
+
+    /// Inputs for both bounds: x (and xc for the pairs' second ToAs), errors, two node lists.
+    struct Set {
+        x: Mat<f64>,
+        xc: Mat<f64>,
+        w: Vec<f64>,
+        i: Vec<usize>,
+        j: Vec<usize>,
+    }
+
+    fn data(n: usize, shift: f64) -> Set {
+        Set {
+            x: Mat::from_fn(n, 3, |i, d| ((i * 3 + d) as f64 * 0.77 + shift).sin() * 1.5),
+            xc: Mat::from_fn(n, 3, |i, d| ((i * 5 + d) as f64 * 0.31 - shift).cos()),
+            w: (0..n).map(|i| (i as f64 * 0.13 + shift).sin()).collect(),
+            i: (0..n).map(|i| i % 4).collect(),
+            j: (0..n).map(|i| (i + 1) % 4).collect(),
+        }
+    }
+
+    fn bits(v: f64, g: &HeteroGrad) -> Vec<u64> {
+        let mut out = vec![v.to_bits()];
+        for s in [&g.b, &g.g] {
+            out.push(s.mean0.to_bits());
+            out.push(s.kernel.variance.to_bits());
+            out.extend(s.kernel.lengthscales.iter().chain(&s.m).map(|x| x.to_bits()));
+            out.extend(
+                (0..s.z.ncols())
+                    .flat_map(|j| (0..s.z.nrows()).map(move |i| (i, j)))
+                    .map(|(i, j)| s.z[(i, j)].to_bits()),
+            );
+            out.extend(
+                (0..s.s.ncols())
+                    .flat_map(|j| (0..s.s.nrows()).map(move |i| (i, j)))
+                    .map(|(i, j)| s.s[(i, j)].to_bits()),
+            );
+        }
+        out.extend(g.o.iter().map(|x| x.to_bits()));
+        out
+    }
+
+    /// The workspace's buffers are reused without being cleared: a bound after others of other
+    /// sizes in the same workspace gives a fresh workspace's bits.
+    #[test]
+    fn a_reused_workspace_gives_a_fresh_ones_bits() {
+        let (model, o) = (model(), [0.01, -0.02, 0.03, 0.0]);
+        let mut ws = BoundWorkspace::default();
+        // 1100 rows: three chunks, the last one part-full.
+        for (n, shift) in [(1100, 0.0), (300, 0.5), (1100, 1.0), (40, 2.0), (1100, 0.25)] {
+            let Set { x, xc, w, i, j } = data(n, shift);
+            let toa = ToaData { x: x.as_ref(), w: &w, node: &i };
+            let (v, g) = model.toa_bound_with(&o, &toa, 1.5, &mut ws).unwrap();
+            let (vf, gf) = model.toa_bound(&o, &toa, 1.5).unwrap();
+            assert_eq!(bits(v, &g), bits(vf, &gf), "per-ToA, {n} rows");
+            let pairs = PairData { xa: x.as_ref(), xc: xc.as_ref(), eps: &w, i: &i, j: &j };
+            let (v, g) = model.pair_bound_with(&o, &pairs, 1.5, &mut ws).unwrap();
+            let (vf, gf) = model.pair_bound(&o, &pairs, 1.5).unwrap();
+            assert_eq!(bits(v, &g), bits(vf, &gf), "pairwise, {n} pairs");
+        }
+    }
+
+    #[test]
+    fn parts_of_other_lengths_and_nodes_beyond_the_offsets_are_typed_errors() {
+        let (model, o) = (model(), [0.0; 4]);
+        let Set { x, xc, w, i, j } = data(20, 0.0);
+        let short = &w[..19];
+        let err = model.toa_bound(&o, &ToaData { x: x.as_ref(), w: short, node: &i }, 1.0).unwrap_err();
+        assert_eq!(err, GpError::Length { what: "x", expected: 19, got: 20 });
+        let err = model.toa_bound(&o[..3], &ToaData { x: x.as_ref(), w: &w, node: &i }, 1.0).unwrap_err();
+        assert_eq!(err, GpError::Node { node: 3, nodes: 3 });
+        let pairs = PairData { xa: x.as_ref(), xc: xc.subrows(0, 19), eps: &w, i: &i, j: &j };
+        assert_eq!(
+            model.pair_bound(&o, &pairs, 1.0).unwrap_err(),
+            GpError::Length { what: "xc", expected: 20, got: 19 }
+        );
+        let pairs = PairData { xa: x.as_ref(), xc: xc.as_ref(), eps: &w, i: &i, j: &j };
+        assert_eq!(model.pair_bound(&o[..3], &pairs, 1.0).unwrap_err(), GpError::Node { node: 3, nodes: 3 });
     }
 }

@@ -32,6 +32,24 @@ pub enum GpError {
         /// The largest jitter tried.
         jitter: f64,
     },
+    #[error("{what} has {got} rows, the data's other parts have {expected}")]
+    /// A training set's parts disagree in length.
+    Length {
+        /// Which part.
+        what: &'static str,
+        /// The length of the first part.
+        expected: usize,
+        /// This part's length.
+        got: usize,
+    },
+    #[error("node {node} is out of range: the bound has offsets for {nodes} nodes")]
+    /// A node index beyond the offsets given.
+    Node {
+        /// The index.
+        node: usize,
+        /// How many offsets.
+        nodes: usize,
+    },
     #[error("input has {got} features, the model expects {expected}")]
     /// Input rows of the wrong width.
     Dimension {

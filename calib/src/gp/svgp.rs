@@ -91,6 +91,9 @@ pub(crate) struct Chunk {
 #[derive(Default)]
 pub struct Workspace {
     chunks: Vec<Chunk>,
+    /// The marginals' vectors, lent to `Marginals` and given back by `into_workspace`.
+    mean: Vec<f64>,
+    var: Vec<f64>,
 }
 
 impl Workspace {
@@ -161,7 +164,7 @@ pub struct Marginals {
 impl Marginals {
     /// Give the buffers back for the next call.
     pub fn into_workspace(self) -> Workspace {
-        self.ws
+        Workspace { mean: self.mean, var: self.var, ..self.ws }
     }
 }
 
@@ -215,9 +218,11 @@ impl Svgp {
     pub fn marginals_with(&self, x: MatRef<'_, f64>, mut ws: Workspace) -> Result<Marginals, GpError> {
         let factors = self.factors()?;
         let n = x.nrows();
+        let (mut mean, mut var) = (std::mem::take(&mut ws.mean), std::mem::take(&mut ws.var));
+        // Every entry is written below.
+        mean.resize(n, 0.0);
+        var.resize(n, 0.0);
         let chunks = ws.chunks(n.div_ceil(CHUNK));
-        let mut mean = vec![0.0; n];
-        let mut var = vec![0.0; n];
         // Chunks on rayon with the `parallel` feature, in order without: the same bits.
         #[cfg(feature = "parallel")]
         let chunked = chunks.par_iter_mut().zip(mean.par_chunks_mut(CHUNK).zip(var.par_chunks_mut(CHUNK)));

@@ -297,8 +297,8 @@ impl HeteroSvgp {
             }
         }
         let value = weight * value - fb.kl - fg.kl;
-        self.b.backward(x, &mut fb, dmb, dvb, -1.0, &mut grad.b);
-        self.g.backward(x, &mut fg, dmg, dvg, -1.0, &mut grad.g);
+        self.b.backward(x, &mut fb, dmb, dvb, -1.0, &mut grad.b)?;
+        self.g.backward(x, &mut fg, dmg, dvg, -1.0, &mut grad.g)?;
         ws.b = fb.into_workspace();
         ws.g = fg.into_workspace();
         Ok((value, grad))
@@ -415,5 +415,12 @@ mod tests {
         );
         let pairs = PairData { xa: x.as_ref(), xc: xc.as_ref(), eps: &w, i: &i, j: &j };
         assert_eq!(model.pair_bound(&o[..3], &pairs, 1.0).unwrap_err(), GpError::Node { node: 3, nodes: 3 });
+        // One GP's backward pass with upstream derivatives for fewer rows than its marginals.
+        let mut fwd = model.b.marginals(x.as_ref()).unwrap();
+        let mut grad = SvgpGrad::zeros(model.b.inducing(), model.dim());
+        let before = grad.clone();
+        let err = model.b.backward(x.as_ref(), &mut fwd, &w, short, 1.0, &mut grad).unwrap_err();
+        assert_eq!(err, GpError::Length { what: "dvar", expected: 20, got: 19 });
+        assert_eq!(grad, before);
     }
 }

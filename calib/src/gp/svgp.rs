@@ -273,6 +273,9 @@ impl Svgp {
     /// Add to `grad` the gradient of F = Σ_n (dmean_n · mean_n + dvar_n · var_n) + dkl · KL,
     /// i.e. back-propagate upstream derivatives through `marginals(x)`. Uses (and clobbers)
     /// the forward pass's buffers.
+    ///
+    /// Returns an error, and leaves `grad` as it was, if `x`, `dmean` and `dvar` do not all
+    /// have as many rows as the marginals.
     pub fn backward(
         &self,
         x: MatRef<'_, f64>,
@@ -281,7 +284,13 @@ impl Svgp {
         dvar: &[f64],
         dkl: f64,
         grad: &mut SvgpGrad,
-    ) {
+    ) -> Result<(), GpError> {
+        let n = fwd.mean.len();
+        for (what, got) in [("x", x.nrows()), ("dmean", dmean.len()), ("dvar", dvar.len())] {
+            if got != n {
+                return Err(GpError::Length { what, expected: n, got });
+            }
+        }
         let factors = &fwd.factors;
         #[cfg(feature = "parallel")]
         let chunks = fwd.ws.chunks.par_iter_mut().zip(dmean.par_chunks(CHUNK).zip(dvar.par_chunks(CHUNK)));
@@ -292,6 +301,7 @@ impl Svgp {
         });
         let sums = (dmean.iter().sum::<f64>(), dvar.iter().sum::<f64>());
         self.backward_finish(factors, &fwd.ws.chunks, sums, dkl, grad);
+        Ok(())
     }
 
     /// One chunk's share of `backward`, left in `ch`: its rows `xc`, their upstream

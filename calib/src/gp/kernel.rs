@@ -82,10 +82,15 @@ fn scaled(x: MatRef<'_, f64>, ls: &[f64]) -> Mat<f64> {
 /// time: their four sums are independent chains (one chain at a time waits on the add's
 /// latency), and each row's sum still takes the columns in order.
 fn row_and_column_sums(w: MatRef<'_, f64>) -> (Vec<f64>, Vec<f64>) {
-    if w.row_stride() != 1 {
-        // Same sums, same order, from a column-major copy.
-        return row_and_column_sums(w.to_owned().as_ref());
-    }
+    // A view with strided columns is summed from a column-major copy: the same sums in the
+    // same order.
+    let owned;
+    let w = if w.row_stride() == 1 {
+        w
+    } else {
+        owned = w.to_owned();
+        owned.as_ref()
+    };
     let (n, ncols) = (w.nrows(), w.ncols());
     let mut rows = vec![0.0; n];
     let mut cols = vec![0.0; ncols];

@@ -231,9 +231,8 @@ impl HeteroSvgp {
             grad.o[data.node[k]] += dmb[k];
         }
         let value = weight * value - fb.kl - fg.kl;
-        let sums = |dm: &[f64], dv: &[f64]| (dm.iter().sum::<f64>(), dv.iter().sum::<f64>());
-        self.b.backward_finish(&fb, chb, sums(dmb, dvb), -1.0, &mut grad.b);
-        self.g.backward_finish(&fg, chg, sums(dmg, dvg), -1.0, &mut grad.g);
+        self.b.backward_finish(&fb, chb, dmb, dvb, -1.0, &mut grad.b);
+        self.g.backward_finish(&fg, chg, dmg, dvg, -1.0, &mut grad.g);
         Ok((value, grad))
     }
 

@@ -299,8 +299,7 @@ impl Svgp {
         chunks.enumerate().for_each(|(c, (ch, (dm, dv)))| {
             self.backward_chunk(factors, chunk_rows(x, c), ch, dm, dv);
         });
-        let sums = (dmean.iter().sum::<f64>(), dvar.iter().sum::<f64>());
-        self.backward_finish(factors, &fwd.ws.chunks, sums, dkl, grad);
+        self.backward_finish(factors, &fwd.ws.chunks, dmean, dvar, dkl, grad);
         Ok(())
     }
 
@@ -337,21 +336,22 @@ impl Svgp {
     }
 
     /// The rest of `backward` once every chunk's share is in `chunks` (in the order of the
-    /// data's rows): the chunks' sums in chunk order, then the M × M algebra. `sums` are
-    /// Σ dmean and Σ dvar over every row.
+    /// data's rows): the sums of `dmean` and `dvar` (every row's), the chunks' sums in chunk
+    /// order, then the M × M algebra.
     pub(crate) fn backward_finish(
         &self,
         f: &Factors,
         chunks: &[Chunk],
-        sums: (f64, f64),
+        dmean: &[f64],
+        dvar: &[f64],
         dkl: f64,
         grad: &mut SvgpGrad,
     ) {
         let (mm, dim) = (self.inducing(), self.dim());
         let (l, s) = (f.l.as_ref(), f.s.as_ref());
         let alpha = &f.alpha;
-        grad.mean0 += sums.0;
-        grad.kernel.variance += sums.1;
+        grad.mean0 += dmean.iter().sum::<f64>();
+        grad.kernel.variance += dvar.iter().sum::<f64>();
         let mut abar = vec![0.0; mm];
         let mut hsum = Mat::<f64>::zeros(mm, mm);
         for part in chunks.iter().map(|ch| &ch.grad) {

@@ -159,6 +159,13 @@ fn fidelity_keys_are_checked_and_located() {
         let m = message(&format!("{dw}{line}\n"), &[]);
         assert!(m.starts_with("inline.toml:9:") && m.contains(key) && m.contains(says), "{m}");
     }
+    // A waypoint path's acceleration must be positive.
+    let motion = "motion = [{ kind = \"waypoints\", node = 1, points_m = [[0.0, 0.0, 1.0], [2.0, 0.0, 1.0]], speed_mps = 0.5, accel_mps2 = -0.5 }]";
+    let m = message(&GOOD.replace("count = 3", &format!("count = 3\n{motion}")), &[]);
+    assert!(
+        m.starts_with("inline.toml:6:") && m.contains("nodes.motion[0].accel_mps2") && m.contains("positive"),
+        "{m}"
+    );
     // On the ideal radio they are DW1000 keys.
     let m = message(&format!("{GOOD}[radio]\nkind = \"ideal\"\nstamp_jitter_s = 1e-10\n"), &[]);
     assert!(m.contains("stamp_jitter_s"), "{m}");

@@ -206,8 +206,8 @@ pub fn world(s: &Scenario, streams: &RngStreams) -> Result<World, BuildError> {
                 let center = center_m.as_ref().map_or(positions[node], vec3);
                 Trajectory::circle(center, *radius_m, *speed_mps, *phase_rad)
             }
-            MotionSpec::Waypoints { points_m, speed_mps, looped, .. } => {
-                Trajectory::waypoints(points_m.iter().map(vec3).collect(), *speed_mps, *looped)
+            MotionSpec::Waypoints { points_m, speed_mps, looped, accel_mps2, .. } => {
+                Trajectory::waypoints(points_m.iter().map(vec3).collect(), *speed_mps, *looped, *accel_mps2)
             }
         };
         nodes[node].trajectory = trajectory.map_err(|source| BuildError::Trajectory { node, source })?;

@@ -370,7 +370,7 @@ pub enum MotionSpec {
         /// Start angle from +x, rad.
         phase_rad: f64,
     },
-    /// Straight segments through the points at constant speed.
+    /// Straight segments through the points, at constant speed or stopping at each point.
     Waypoints {
         /// The node.
         node: usize,
@@ -381,6 +381,10 @@ pub enum MotionSpec {
         #[serde(default)]
         /// Start over after the last point.
         looped: bool,
+        #[serde(default)]
+        /// Brake into and accelerate out of every point at this rate, m/s² (the node stops
+        /// and turns there); absent: constant speed, the velocity turning at a point in no time.
+        accel_mps2: Option<f64>,
     },
 }
 

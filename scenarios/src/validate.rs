@@ -199,7 +199,7 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
                     return fail(key("phase_rad"), "must be finite");
                 }
             }
-            MotionSpec::Waypoints { points_m, speed_mps, .. } => {
+            MotionSpec::Waypoints { points_m, speed_mps, accel_mps2, .. } => {
                 if points_m.len() < 2 {
                     return fail(key("points_m"), "needs at least two points");
                 }
@@ -210,6 +210,9 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
                     return fail(key("points_m"), "consecutive points must differ");
                 }
                 positive(&key("speed_mps"), *speed_mps, "m/s")?;
+                if let Some(a) = accel_mps2 {
+                    positive(&key("accel_mps2"), *a, "m/s²")?;
+                }
             }
         }
     }

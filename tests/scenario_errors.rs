@@ -166,6 +166,10 @@ fn fidelity_keys_are_checked_and_located() {
         m.starts_with("inline.toml:6:") && m.contains("nodes.motion[0].accel_mps2") && m.contains("positive"),
         "{m}"
     );
+    // A turn in place where the node does not stop.
+    let turning = motion.replace("accel_mps2 = -0.5", "turn_rate_dps = 90.0");
+    let m = message(&GOOD.replace("count = 3", &format!("count = 3\n{turning}")), &[]);
+    assert!(m.contains("nodes.motion[0].turn_rate_dps") && m.contains("needs accel_mps2"), "{m}");
     // On the ideal radio they are DW1000 keys.
     let m = message(&format!("{GOOD}[radio]\nkind = \"ideal\"\nstamp_jitter_s = 1e-10\n"), &[]);
     assert!(m.contains("stamp_jitter_s"), "{m}");

@@ -206,8 +206,14 @@ pub fn world(s: &Scenario, streams: &RngStreams) -> Result<World, BuildError> {
                 let center = center_m.as_ref().map_or(positions[node], vec3);
                 Trajectory::circle(center, *radius_m, *speed_mps, *phase_rad)
             }
-            MotionSpec::Waypoints { points_m, speed_mps, looped, accel_mps2, .. } => {
-                Trajectory::waypoints(points_m.iter().map(vec3).collect(), *speed_mps, *looped, *accel_mps2)
+            MotionSpec::Waypoints { points_m, speed_mps, looped, accel_mps2, turn_rate_dps, .. } => {
+                let options = sim_core::WaypointOptions {
+                    speed_mps: *speed_mps,
+                    looped: *looped,
+                    accel_mps2: *accel_mps2,
+                    turn_rate_rad_s: turn_rate_dps.map(f64::to_radians),
+                };
+                Trajectory::waypoints(points_m.iter().map(vec3).collect(), options)
             }
         };
         nodes[node].trajectory = trajectory.map_err(|source| BuildError::Trajectory { node, source })?;

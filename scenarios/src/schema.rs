@@ -385,6 +385,10 @@ pub enum MotionSpec {
         /// Brake into and accelerate out of every point at this rate, m/s² (the node stops
         /// and turns there); absent: constant speed, the velocity turning at a point in no time.
         accel_mps2: Option<f64>,
+        #[serde(default)]
+        /// Turn in place at a stop with this peak yaw rate, °/s (needs `accel_mps2`); absent:
+        /// the heading turns in no time.
+        turn_rate_dps: Option<f64>,
     },
 }
 

@@ -199,7 +199,7 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
                     return fail(key("phase_rad"), "must be finite");
                 }
             }
-            MotionSpec::Waypoints { points_m, speed_mps, accel_mps2, .. } => {
+            MotionSpec::Waypoints { points_m, speed_mps, accel_mps2, turn_rate_dps, .. } => {
                 if points_m.len() < 2 {
                     return fail(key("points_m"), "needs at least two points");
                 }
@@ -212,6 +212,12 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
                 positive(&key("speed_mps"), *speed_mps, "m/s")?;
                 if let Some(a) = accel_mps2 {
                     positive(&key("accel_mps2"), *a, "m/s²")?;
+                }
+                if let Some(w) = turn_rate_dps {
+                    positive(&key("turn_rate_dps"), *w, "°/s")?;
+                    if accel_mps2.is_none() {
+                        return fail(key("turn_rate_dps"), "needs accel_mps2: a node turns in place only where it stops");
+                    }
                 }
             }
         }

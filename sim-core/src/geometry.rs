@@ -32,23 +32,20 @@ pub enum Trajectory {
     /// last point the node stops there, or starts over from the first point (through the
     /// closing segment) when `looped`.
     ///
-    /// Without `accel_mps2` the speed is constant and the velocity turns at a point in no
-    /// time. With it the node stops at every point: it brakes at `accel_mps2` into the point,
-    /// turns there and accelerates at `accel_mps2` out of it, as a ground robot following
-    /// waypoints does (a segment too short to reach `speed_mps` peaks below it).
+    /// Without `stops` the speed is constant, and the velocity and the heading turn at a
+    /// point in no time. With them the node stops at every point as a ground robot following
+    /// waypoints does ([`Stops`]).
     Waypoints {
         /// The points, m.
         points_m: Vec<Vec3>,
-        /// Speed along the path (the cruise speed with `accel_mps2`), m/s.
+        /// Speed along the path (the cruise speed with `stops`), m/s.
         speed_mps: f64,
         /// Start over after the last point.
         looped: bool,
-        /// Acceleration and braking at every point, m/s²; `None`: constant speed throughout.
-        accel_mps2: Option<f64>,
         /// Cumulative arc length at each point, metres (derived once in `waypoints`).
         cumulative_m: Vec<f64>,
-        /// Time of arrival at each point from the first, s (derived once in `waypoints`).
-        cumulative_s: Vec<f64>,
+        /// How the node stops at every point; `None`: constant speed throughout.
+        stops: Option<Stops>,
     },
     /// A horizontal circle about `center_m`, counter-clockwise at `speed_mps`, starting at
     /// angle `phase_rad`; yaw along the tangent.
@@ -79,6 +76,12 @@ pub enum TrajectoryError {
     #[error("acceleration must be positive and finite, got {0} m/s²")]
     /// An acceleration that is not positive and finite.
     BadAcceleration(f64),
+    #[error("turn rate must be positive and finite, got {0} rad/s")]
+    /// A turn rate that is not positive and finite.
+    BadTurnRate(f64),
+    #[error("a turn in place needs the node to stop at the points: set an acceleration")]
+    /// A turn rate without an acceleration.
+    TurnWithoutStops,
     #[error("consecutive waypoints {0} and {1} coincide")]
     /// Two consecutive waypoints coincide.
     RepeatedPoint(usize, usize),
@@ -90,17 +93,14 @@ impl Trajectory {
         Trajectory::Static { position_m, yaw_rad: 0.0 }
     }
 
-    /// Straight segments through `points_m`, at constant speed or, with `accel_mps2`, stopping
-    /// at every point ([`Trajectory::Waypoints`]).
+    /// Straight segments through `points_m`, at constant speed or stopping at every point
+    /// ([`Trajectory::Waypoints`], [`WaypointOptions`]).
     ///
-    /// Returns an error if there are fewer than two points, two consecutive points coincide, or
-    /// the speed or the acceleration is not positive and finite.
-    pub fn waypoints(
-        points_m: Vec<Vec3>,
-        speed_mps: f64,
-        looped: bool,
-        accel_mps2: Option<f64>,
-    ) -> Result<Self, TrajectoryError> {
+    /// Returns an error if there are fewer than two points, two consecutive points coincide,
+    /// the speed, the acceleration or the turn rate is not positive and finite, or a turn rate
+    /// comes without an acceleration.
+    pub fn waypoints(points_m: Vec<Vec3>, options: WaypointOptions) -> Result<Self, TrajectoryError> {
+        let WaypointOptions { speed_mps, looped, accel_mps2, turn_rate_rad_s } = options;
         if points_m.len() < 2 {
             return Err(TrajectoryError::TooFewPoints);
         }
@@ -111,6 +111,14 @@ impl Trajectory {
             && !(a > 0.0 && a.is_finite())
         {
             return Err(TrajectoryError::BadAcceleration(a));
+        }
+        if let Some(w) = turn_rate_rad_s {
+            if !(w > 0.0 && w.is_finite()) {
+                return Err(TrajectoryError::BadTurnRate(w));
+            }
+            if accel_mps2.is_none() {
+                return Err(TrajectoryError::TurnWithoutStops);
+            }
         }
         let mut path = points_m.clone();
         if looped {
@@ -124,16 +132,8 @@ impl Trajectory {
             }
             cumulative_m.push(cumulative_m[k] + len);
         }
-        let mut cumulative_s = vec![0.0];
-        for w in cumulative_m.windows(2) {
-            let len = w[1] - w[0];
-            let duration = match accel_mps2 {
-                None => len / speed_mps,
-                Some(a) => SpeedRamp::new(len, speed_mps, a).duration_s(),
-            };
-            cumulative_s.push(cumulative_s.last().copied().unwrap_or(0.0) + duration);
-        }
-        Ok(Trajectory::Waypoints { points_m: path, speed_mps, looped, accel_mps2, cumulative_m, cumulative_s })
+        let stops = accel_mps2.map(|a| Stops::new(&path, &cumulative_m, speed_mps, a, turn_rate_rad_s, looped));
+        Ok(Trajectory::Waypoints { points_m: path, speed_mps, looped, cumulative_m, stops })
     }
 
     /// A horizontal circle.
@@ -167,23 +167,26 @@ impl Trajectory {
                 let position = center_m + Vec3::new(radius_m * c, radius_m * s, 0.0);
                 pose(position, angle + std::f64::consts::FRAC_PI_2)
             }
-            Trajectory::Waypoints { points_m, speed_mps, looped, accel_mps2: Some(a), cumulative_m, cumulative_s } => {
+            Trajectory::Waypoints { points_m, speed_mps, looped, cumulative_m, stops: Some(stops) } => {
                 let n = points_m.len();
-                let total_s = *cumulative_s.last().unwrap_or(&0.0);
-                let mut t = secs.max(0.0);
-                if *looped {
-                    t %= total_s;
-                } else if t >= total_s {
+                let Some(((k, tau), _)) = stops.locate(secs, *looped) else {
                     let dir = points_m[n - 1] - points_m[n - 2];
                     return pose(points_m[n - 1], dir.y.atan2(dir.x));
-                }
-                let k = cumulative_s.partition_point(|&c| c <= t).saturating_sub(1).min(n - 2);
+                };
                 let len = cumulative_m[k + 1] - cumulative_m[k];
-                let along = SpeedRamp::new(len, *speed_mps, *a).distance_m(t - cumulative_s[k]);
                 let dir = points_m[k + 1] - points_m[k];
-                pose(points_m[k] + dir * (along / len), dir.y.atan2(dir.x))
+                let heading = dir.y.atan2(dir.x);
+                if tau < stops.move_s[k] {
+                    let along = SpeedRamp::new(len, *speed_mps, stops.accel_mps2).distance_m(tau);
+                    pose(points_m[k] + dir * (along / len), heading)
+                } else {
+                    // The turn in place: yaw rate ∝ sin(πu), from rest to rest.
+                    let u = if stops.turn_s[k] > 0.0 { ((tau - stops.move_s[k]) / stops.turn_s[k]).min(1.0) } else { 1.0 };
+                    let turned = stops.turn_rad[k] * 0.5 * (1.0 - (std::f64::consts::PI * u).cos());
+                    pose(points_m[k + 1], heading + turned)
+                }
             }
-            Trajectory::Waypoints { points_m, speed_mps, looped, accel_mps2: None, cumulative_m, .. } => {
+            Trajectory::Waypoints { points_m, speed_mps, looped, cumulative_m, stops: None } => {
                 let total = *cumulative_m.last().unwrap_or(&0.0);
                 let mut s = speed_mps * secs.max(0.0);
                 if *looped {
@@ -208,22 +211,20 @@ impl Trajectory {
         match self {
             Trajectory::Static { .. } => 0.0,
             Trajectory::Circle { speed_mps, .. } => speed_mps * secs,
-            Trajectory::Waypoints { speed_mps, looped, accel_mps2: None, cumulative_m, .. } => {
+            Trajectory::Waypoints { speed_mps, looped, cumulative_m, stops: None, .. } => {
                 let s = speed_mps * secs;
                 if *looped { s } else { s.min(*cumulative_m.last().unwrap_or(&0.0)) }
             }
-            Trajectory::Waypoints { speed_mps, looped, accel_mps2: Some(a), cumulative_m, cumulative_s, .. } => {
-                let (total_m, total_s) = (*cumulative_m.last().unwrap_or(&0.0), *cumulative_s.last().unwrap_or(&0.0));
-                let (laps, t) = if *looped {
-                    ((secs / total_s).floor(), secs.rem_euclid(total_s))
-                } else if secs >= total_s {
-                    return total_m;
-                } else {
-                    (0.0, secs)
-                };
-                let k = cumulative_s.partition_point(|&c| c <= t).saturating_sub(1).min(cumulative_s.len() - 2);
+            Trajectory::Waypoints { speed_mps, looped, cumulative_m, stops: Some(stops), .. } => {
+                let total_m = *cumulative_m.last().unwrap_or(&0.0);
+                let Some(((k, tau), laps)) = stops.locate(secs, *looped) else { return total_m };
                 let len = cumulative_m[k + 1] - cumulative_m[k];
-                laps * total_m + cumulative_m[k] + SpeedRamp::new(len, *speed_mps, *a).distance_m(t - cumulative_s[k])
+                let along = if tau < stops.move_s[k] {
+                    SpeedRamp::new(len, *speed_mps, stops.accel_mps2).distance_m(tau)
+                } else {
+                    len
+                };
+                laps * total_m + cumulative_m[k] + along
             }
         }
     }
@@ -231,6 +232,93 @@ impl Trajectory {
     /// The body origin in the world at `t`.
     pub fn position_in_world(&self, t: SimTime) -> Point {
         self.world_from_body(t) * Point::origin()
+    }
+}
+
+/// How a node follows its waypoints ([`Trajectory::waypoints`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WaypointOptions {
+    /// Speed along the path (the cruise speed when stopping), m/s.
+    pub speed_mps: f64,
+    /// Start over after the last point.
+    pub looped: bool,
+    /// Stop at every point, braking into it and accelerating out of it at this rate, m/s²;
+    /// `None`: constant speed throughout.
+    pub accel_mps2: Option<f64>,
+    /// Turn in place at a stop with this peak yaw rate, rad/s; `None`: the heading turns in
+    /// no time. Needs `accel_mps2`.
+    pub turn_rate_rad_s: Option<f64>,
+}
+
+impl WaypointOptions {
+    /// Constant speed, no stops.
+    pub fn constant_speed(speed_mps: f64, looped: bool) -> Self {
+        WaypointOptions { speed_mps, looped, accel_mps2: None, turn_rate_rad_s: None }
+    }
+}
+
+/// Stops at every waypoint: the node brakes at `accel_mps2` into a point, turns in place to
+/// the next segment's heading and accelerates at `accel_mps2` out of it, as a ground robot
+/// following waypoints does (a segment too short to reach the cruise speed peaks below it).
+/// Its position and its antennas (which sit off the body's origin) then move without jumps.
+/// The turn's yaw rate rises and falls as sin(πu) over u ∈ [0, 1], peaking at
+/// `turn_rate_rad_s`: a turn by Δψ takes |Δψ|·π/(2ω).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Stops {
+    /// Acceleration and braking, m/s².
+    pub accel_mps2: f64,
+    /// Peak yaw rate of a turn in place, rad/s; `None`: the heading turns in no time.
+    pub turn_rate_rad_s: Option<f64>,
+    /// When each segment starts, s from the first point; one more entry for the end of the
+    /// path (or of a lap).
+    pub start_s: Vec<f64>,
+    /// Each segment's time on the move, s.
+    pub move_s: Vec<f64>,
+    /// The turn at each segment's end, to the next segment's heading, rad in (−π, π] (0 at
+    /// the end of a path that is not looped).
+    pub turn_rad: Vec<f64>,
+    /// That turn's time, s.
+    pub turn_s: Vec<f64>,
+}
+
+impl Stops {
+    fn new(path: &[Vec3], cumulative_m: &[f64], speed_mps: f64, accel_mps2: f64, turn_rate: Option<f64>, looped: bool) -> Self {
+        let segments = path.len() - 1;
+        let heading = |k: usize| {
+            let d = path[k + 1] - path[k];
+            d.y.atan2(d.x)
+        };
+        let (mut start_s, mut move_s, mut turn_rad, mut turn_s) = (vec![0.0], vec![], vec![], vec![]);
+        for k in 0..segments {
+            let moving = SpeedRamp::new(cumulative_m[k + 1] - cumulative_m[k], speed_mps, accel_mps2).duration_s();
+            let next = if k + 1 < segments { Some(k + 1) } else if looped { Some(0) } else { None };
+            let turn = next.map_or(0.0, |m| {
+                let d = (heading(m) - heading(k)).rem_euclid(std::f64::consts::TAU);
+                if d > std::f64::consts::PI { d - std::f64::consts::TAU } else { d }
+            });
+            let turning = turn_rate.map_or(0.0, |w| turn.abs() * std::f64::consts::FRAC_PI_2 / w);
+            move_s.push(moving);
+            turn_rad.push(turn);
+            turn_s.push(turning);
+            start_s.push(start_s[k] + moving + turning);
+        }
+        Stops { accel_mps2, turn_rate_rad_s: turn_rate, start_s, move_s, turn_rad, turn_s }
+    }
+
+    /// The segment and the time into it at `secs`, and the laps completed before; `None`
+    /// past the end of a path that is not looped.
+    fn locate(&self, secs: f64, looped: bool) -> Option<((usize, f64), f64)> {
+        let total_s = *self.start_s.last().unwrap_or(&0.0);
+        let secs = secs.max(0.0);
+        let (laps, t) = if looped {
+            ((secs / total_s).floor(), secs.rem_euclid(total_s))
+        } else if secs >= total_s {
+            return None;
+        } else {
+            (0.0, secs)
+        };
+        let k = self.start_s.partition_point(|&c| c <= t).saturating_sub(1).min(self.move_s.len() - 1);
+        Some(((k, t - self.start_s[k]), laps))
     }
 }
 
@@ -289,15 +377,19 @@ mod tests {
     #[test]
     fn waypoints_move_at_speed_and_stop_or_loop() {
         let pts = vec![Vec3::new(0.0, 0.0, 0.0), Vec3::new(4.0, 0.0, 0.0), Vec3::new(4.0, 3.0, 0.0)];
-        let once = Trajectory::waypoints(pts.clone(), 2.0, false, None).unwrap();
+        let once = Trajectory::waypoints(pts.clone(), WaypointOptions::constant_speed(2.0, false)).unwrap();
         assert!((once.position_in_world(at_s(1.0)) - Point::new(2.0, 0.0, 0.0)).norm() < 1e-12);
         assert!((once.position_in_world(at_s(3.0)) - Point::new(4.0, 2.0, 0.0)).norm() < 1e-12);
         assert!((once.position_in_world(at_s(100.0)) - Point::new(4.0, 3.0, 0.0)).norm() < 1e-12);
         // Looped: perimeter 4 + 3 + 5 = 12 m, 6 s per lap; at 7 s we are 2 m into lap two.
-        let looped = Trajectory::waypoints(pts, 2.0, true, None).unwrap();
+        let looped = Trajectory::waypoints(pts, WaypointOptions::constant_speed(2.0, true)).unwrap();
         assert!((looped.position_in_world(at_s(7.0)) - Point::new(2.0, 0.0, 0.0)).norm() < 1e-9);
         // On the closing segment (4,3) -> (0,0) halfway: 9.5 s.
         assert!((looped.position_in_world(at_s(4.75)) - Point::new(2.0, 1.5, 0.0)).norm() < 1e-9);
+    }
+
+    fn stopping(speed_mps: f64, looped: bool, accel_mps2: f64) -> WaypointOptions {
+        WaypointOptions { accel_mps2: Some(accel_mps2), ..WaypointOptions::constant_speed(speed_mps, looped) }
     }
 
     #[test]
@@ -306,7 +398,7 @@ mod tests {
         // all. (10,0) → (10,1): too short for the cruise speed, a peak of √(a·L) = 1 m/s
         // after 1 s, 2 s in all.
         let pts = vec![Vec3::new(0.0, 0.0, 0.0), Vec3::new(10.0, 0.0, 0.0), Vec3::new(10.0, 1.0, 0.0)];
-        let traj = Trajectory::waypoints(pts, 2.0, false, Some(1.0)).unwrap();
+        let traj = Trajectory::waypoints(pts, stopping(2.0, false, 1.0)).unwrap();
         for (t, x, y) in [(1.0, 0.5, 0.0), (2.0, 2.0, 0.0), (4.5, 7.0, 0.0), (6.0, 9.5, 0.0), (7.0, 10.0, 0.0)] {
             assert!((traj.position_in_world(at_s(t)) - Point::new(x, y, 0.0)).norm() < 1e-9, "{t}");
         }
@@ -316,7 +408,7 @@ mod tests {
         assert!((traj.distance_travelled_m(at_s(8.0)) - 10.5).abs() < 1e-9);
         assert!((traj.distance_travelled_m(at_s(100.0)) - 11.0).abs() < 1e-9);
         assert_eq!(
-            Trajectory::waypoints(vec![Vec3::zeros(), Vec3::x()], 1.0, true, Some(0.0)),
+            Trajectory::waypoints(vec![Vec3::zeros(), Vec3::x()], stopping(1.0, true, 0.0)),
             Err(TrajectoryError::BadAcceleration(0.0))
         );
     }
@@ -328,7 +420,7 @@ mod tests {
     fn stopping_waypoints_keep_speed_and_acceleration_bounded() {
         let pts = vec![Vec3::new(0.0, 0.0, 1.0), Vec3::new(3.0, 0.0, 1.0), Vec3::new(3.0, 0.2, 1.0), Vec3::new(1.0, 0.0, 1.0)];
         let (speed, accel) = (0.8, 0.5);
-        let traj = Trajectory::waypoints(pts.clone(), speed, true, Some(accel)).unwrap();
+        let traj = Trajectory::waypoints(pts.clone(), stopping(speed, true, accel)).unwrap();
         let dt = 1e-3;
         let p = |k: usize| traj.position_in_world(at_s(k as f64 * dt)).coords;
         let mut path_m = 0.0;
@@ -343,13 +435,67 @@ mod tests {
         assert!((path_m - traj.distance_travelled_m(at_s((steps - 1) as f64 * dt))).abs() < 1e-6, "{path_m}");
         // At each point, on the third lap: there, at rest (within 1 ms either side, a ramp
         // moves ½·a·t² = 0.25 µm).
-        let Trajectory::Waypoints { cumulative_s, .. } = &traj else { unreachable!() };
+        let Trajectory::Waypoints { stops: Some(stops), .. } = &traj else { unreachable!() };
+        let cumulative_s = &stops.start_s;
         let lap_s = cumulative_s[4];
         assert!(3.0 * lap_s > steps as f64 * dt - lap_s, "fewer than three laps: {lap_s} s each");
         for (q, t) in pts.iter().zip(&cumulative_s[..4]) {
             let at = |dt_s: f64| traj.position_in_world(at_s(2.0 * lap_s + t + dt_s)).coords;
             assert!((at(0.0) - q).norm() < 1e-9 && (at(1e-3) - q).norm() < 1e-6 && (at(-1e-3) - q).norm() < 1e-6, "{q:?}");
         }
+    }
+
+    /// A turn in place at a stop: its time is |Δψ|·π/(2ω), its yaw halfway is halfway, its
+    /// yaw rate never exceeds ω, and an antenna off the body's origin moves without a jump
+    /// (at most ω times its lever arm), where without a turn rate it jumps.
+    #[test]
+    fn turns_in_place_take_their_closed_form_time_and_move_antennas_smoothly() {
+        // A square, counter-clockwise: +90° at every corner, and back to +x after the lap.
+        let pts = vec![Vec3::new(0.0, 0.0, 0.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(2.0, 2.0, 0.0), Vec3::new(0.0, 2.0, 0.0)];
+        let w = 1.0;
+        let options = WaypointOptions { turn_rate_rad_s: Some(w), ..stopping(0.5, true, 0.5) };
+        let traj = Trajectory::waypoints(pts.clone(), options).unwrap();
+        let Trajectory::Waypoints { stops: Some(stops), .. } = &traj else { unreachable!() };
+        let quarter = std::f64::consts::FRAC_PI_2;
+        for k in 0..4 {
+            assert!((stops.turn_rad[k] - quarter).abs() < 1e-12, "{k}");
+            assert!((stops.turn_s[k] - quarter * std::f64::consts::FRAC_PI_2 / w).abs() < 1e-12);
+        }
+        // Segment 0: ramps of 1 s and 0.25 m, cruise 1.5 m in 3 s: 5 s on the move, then the
+        // turn at (2, 0).
+        assert!((stops.move_s[0] - 5.0).abs() < 1e-12);
+        let mid = traj.world_from_body(at_s(5.0 + 0.5 * stops.turn_s[0]));
+        assert!((mid.translation.vector - pts[1]).norm() < 1e-12);
+        assert!((mid.rotation.angle() - 0.5 * quarter).abs() < 1e-9);
+        // A quarter of the way in time, (1 − cos(π/4))/2 of the way in angle: the turn starts
+        // from rest.
+        let early = traj.world_from_body(at_s(5.0 + 0.25 * stops.turn_s[0]));
+        let expect = 0.5 * quarter * (1.0 - std::f64::consts::FRAC_PI_4.cos());
+        assert!((early.rotation.angle() - expect).abs() < 1e-9, "{}", early.rotation.angle());
+        let antenna = Point::new(0.1, 0.1, 0.0);
+        let dt = 1e-3;
+        let lever = antenna.coords.norm();
+        for with_turns in [true, false] {
+            let options = if with_turns { options } else { stopping(0.5, true, 0.5) };
+            let traj = Trajectory::waypoints(pts.clone(), options).unwrap();
+            let at = |k: usize| traj.world_from_body(at_s(k as f64 * dt));
+            let fastest = (1..30_000).map(|k| (at(k) * antenna - at(k - 1) * antenna).norm() / dt).fold(0.0, f64::max);
+            let yaw_rate = (1..30_000).map(|k| at(k).rotation.angle_to(&at(k - 1).rotation) / dt).fold(0.0, f64::max);
+            if with_turns {
+                assert!(fastest <= 0.5 + w * lever + 1e-6, "antenna at {fastest} m/s");
+                assert!(yaw_rate <= w * (1.0 + 1e-6), "yaw rate {yaw_rate}");
+            } else {
+                assert!(fastest * dt > 0.1, "no jump without a turn rate: {fastest}");
+            }
+        }
+        assert_eq!(
+            Trajectory::waypoints(pts.clone(), WaypointOptions { turn_rate_rad_s: Some(1.0), ..WaypointOptions::constant_speed(1.0, true) }),
+            Err(TrajectoryError::TurnWithoutStops)
+        );
+        assert_eq!(
+            Trajectory::waypoints(pts, WaypointOptions { turn_rate_rad_s: Some(-1.0), ..options }),
+            Err(TrajectoryError::BadTurnRate(-1.0))
+        );
     }
 
     #[test]
@@ -363,9 +509,9 @@ mod tests {
 
     #[test]
     fn bad_trajectories_are_rejected() {
-        assert_eq!(Trajectory::waypoints(vec![Vec3::zeros()], 1.0, false, None), Err(TrajectoryError::TooFewPoints));
+        assert_eq!(Trajectory::waypoints(vec![Vec3::zeros()], WaypointOptions::constant_speed(1.0, false)), Err(TrajectoryError::TooFewPoints));
         assert_eq!(
-            Trajectory::waypoints(vec![Vec3::zeros(); 2], 1.0, false, None),
+            Trajectory::waypoints(vec![Vec3::zeros(); 2], WaypointOptions::constant_speed(1.0, false)),
             Err(TrajectoryError::RepeatedPoint(0, 1))
         );
         assert_eq!(Trajectory::circle(Vec3::zeros(), 1.0, -1.0, 0.0), Err(TrajectoryError::BadSpeed(-1.0)));

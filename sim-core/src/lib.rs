@@ -14,7 +14,7 @@ pub mod time;
 
 pub use engine::{NullObserver, Observer, RunStats, SimError, run};
 pub use frame::{Frame, FrameKind, Payload, RxRecord, TIMESTAMP_MASK, Timestamp40, TxTruth};
-pub use geometry::{Point, Pose, Trajectory, Vec3};
+pub use geometry::{Point, Pose, Stops, Trajectory, Vec3, WaypointOptions};
 pub use node::{Node, NodeId, World};
 pub use protocol::{DsTwrSchedule, Protocol, SmnrSchedule, SsTwrSchedule};
 pub use radio::{Emission, Radio, Reception, TxNotBefore, TxPlan};

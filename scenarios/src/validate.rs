@@ -216,7 +216,10 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
                 if let Some(w) = turn_rate_dps {
                     positive(&key("turn_rate_dps"), *w, "°/s")?;
                     if accel_mps2.is_none() {
-                        return fail(key("turn_rate_dps"), "needs accel_mps2: a node turns in place only where it stops");
+                        return fail(
+                            key("turn_rate_dps"),
+                            "needs accel_mps2: a node turns in place only where it stops",
+                        );
                     }
                 }
             }

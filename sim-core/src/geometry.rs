@@ -181,7 +181,8 @@ impl Trajectory {
                     pose(points_m[k] + dir * (along / len), heading)
                 } else {
                     // The turn in place: yaw rate ∝ sin(πu), from rest to rest.
-                    let u = if stops.turn_s[k] > 0.0 { ((tau - stops.move_s[k]) / stops.turn_s[k]).min(1.0) } else { 1.0 };
+                    let u =
+                        if stops.turn_s[k] > 0.0 { ((tau - stops.move_s[k]) / stops.turn_s[k]).min(1.0) } else { 1.0 };
                     let turned = stops.turn_rad[k] * 0.5 * (1.0 - (std::f64::consts::PI * u).cos());
                     pose(points_m[k + 1], heading + turned)
                 }
@@ -282,7 +283,14 @@ pub struct Stops {
 }
 
 impl Stops {
-    fn new(path: &[Vec3], cumulative_m: &[f64], speed_mps: f64, accel_mps2: f64, turn_rate: Option<f64>, looped: bool) -> Self {
+    fn new(
+        path: &[Vec3],
+        cumulative_m: &[f64],
+        speed_mps: f64,
+        accel_mps2: f64,
+        turn_rate: Option<f64>,
+        looped: bool,
+    ) -> Self {
         let segments = path.len() - 1;
         let heading = |k: usize| {
             let d = path[k + 1] - path[k];
@@ -291,7 +299,13 @@ impl Stops {
         let (mut start_s, mut move_s, mut turn_rad, mut turn_s) = (vec![0.0], vec![], vec![], vec![]);
         for k in 0..segments {
             let moving = SpeedRamp::new(cumulative_m[k + 1] - cumulative_m[k], speed_mps, accel_mps2).duration_s();
-            let next = if k + 1 < segments { Some(k + 1) } else if looped { Some(0) } else { None };
+            let next = if k + 1 < segments {
+                Some(k + 1)
+            } else if looped {
+                Some(0)
+            } else {
+                None
+            };
             let turn = next.map_or(0.0, |m| {
                 let d = (heading(m) - heading(k)).rem_euclid(std::f64::consts::TAU);
                 if d > std::f64::consts::PI { d - std::f64::consts::TAU } else { d }
@@ -418,7 +432,12 @@ mod tests {
     /// bound, the node is at rest at every point, and the distance travelled is the path's.
     #[test]
     fn stopping_waypoints_keep_speed_and_acceleration_bounded() {
-        let pts = vec![Vec3::new(0.0, 0.0, 1.0), Vec3::new(3.0, 0.0, 1.0), Vec3::new(3.0, 0.2, 1.0), Vec3::new(1.0, 0.0, 1.0)];
+        let pts = vec![
+            Vec3::new(0.0, 0.0, 1.0),
+            Vec3::new(3.0, 0.0, 1.0),
+            Vec3::new(3.0, 0.2, 1.0),
+            Vec3::new(1.0, 0.0, 1.0),
+        ];
         let (speed, accel) = (0.8, 0.5);
         let traj = Trajectory::waypoints(pts.clone(), stopping(speed, true, accel)).unwrap();
         let dt = 1e-3;
@@ -441,7 +460,10 @@ mod tests {
         assert!(3.0 * lap_s > steps as f64 * dt - lap_s, "fewer than three laps: {lap_s} s each");
         for (q, t) in pts.iter().zip(&cumulative_s[..4]) {
             let at = |dt_s: f64| traj.position_in_world(at_s(2.0 * lap_s + t + dt_s)).coords;
-            assert!((at(0.0) - q).norm() < 1e-9 && (at(1e-3) - q).norm() < 1e-6 && (at(-1e-3) - q).norm() < 1e-6, "{q:?}");
+            assert!(
+                (at(0.0) - q).norm() < 1e-9 && (at(1e-3) - q).norm() < 1e-6 && (at(-1e-3) - q).norm() < 1e-6,
+                "{q:?}"
+            );
         }
     }
 
@@ -451,7 +473,12 @@ mod tests {
     #[test]
     fn turns_in_place_take_their_closed_form_time_and_move_antennas_smoothly() {
         // A square, counter-clockwise: +90° at every corner, and back to +x after the lap.
-        let pts = vec![Vec3::new(0.0, 0.0, 0.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(2.0, 2.0, 0.0), Vec3::new(0.0, 2.0, 0.0)];
+        let pts = vec![
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(2.0, 0.0, 0.0),
+            Vec3::new(2.0, 2.0, 0.0),
+            Vec3::new(0.0, 2.0, 0.0),
+        ];
         let w = 1.0;
         let options = WaypointOptions { turn_rate_rad_s: Some(w), ..stopping(0.5, true, 0.5) };
         let traj = Trajectory::waypoints(pts.clone(), options).unwrap();
@@ -489,7 +516,10 @@ mod tests {
             }
         }
         assert_eq!(
-            Trajectory::waypoints(pts.clone(), WaypointOptions { turn_rate_rad_s: Some(1.0), ..WaypointOptions::constant_speed(1.0, true) }),
+            Trajectory::waypoints(
+                pts.clone(),
+                WaypointOptions { turn_rate_rad_s: Some(1.0), ..WaypointOptions::constant_speed(1.0, true) }
+            ),
             Err(TrajectoryError::TurnWithoutStops)
         );
         assert_eq!(
@@ -509,7 +539,10 @@ mod tests {
 
     #[test]
     fn bad_trajectories_are_rejected() {
-        assert_eq!(Trajectory::waypoints(vec![Vec3::zeros()], WaypointOptions::constant_speed(1.0, false)), Err(TrajectoryError::TooFewPoints));
+        assert_eq!(
+            Trajectory::waypoints(vec![Vec3::zeros()], WaypointOptions::constant_speed(1.0, false)),
+            Err(TrajectoryError::TooFewPoints)
+        );
         assert_eq!(
             Trajectory::waypoints(vec![Vec3::zeros(); 2], WaypointOptions::constant_speed(1.0, false)),
             Err(TrajectoryError::RepeatedPoint(0, 1))

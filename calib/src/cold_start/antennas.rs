@@ -119,7 +119,7 @@ pub fn cold_start_antennas(
     let table = fit::PairTable::new(&per, data, cfg);
     super::determined(&table, nodes, 2)?;
     let prior = cfg.offset_prior_scale.and_then(|k| Prior::from_population(&model.node_offsets_s, k));
-    let pairs = fit::fit(&table, prior, nodes, 2, cfg, None);
+    let pairs = fit::fit(&table, prior, &fit::Sites::single(nodes), 2, cfg, None);
     let diffs = pool(model, differences, cfg)?;
     // A difference row goes with its link: the pair fit's NLOS screen leaves both out.
     let links: Vec<(usize, usize)> = (0..table.len()).map(|k| (table.i[k], table.j[k])).collect();
@@ -140,7 +140,7 @@ pub fn cold_start_antennas(
     pair_fit.weights = solved.pair_weights.clone();
     (pair_fit.iterations, pair_fit.cost, pair_fit.converged) =
         (pair_fit.iterations + solved.iterations, solved.cost, solved.converged);
-    let mut result = pair_fit.into_result(Some(&per), &table, nodes);
+    let mut result = pair_fit.into_result(Some(&per), &table, &fit::Sites::single(nodes));
     let c = SPEED_OF_LIGHT_MPS;
     result.offsets_std_s = std.as_ref().map(|s| (0..nodes).map(|n| s.offset(at.o(n), at.o(n)) / c).collect());
     let antenna_offset = |x: &[f64], n: usize, a: usize| match a == at.reference {

@@ -156,6 +156,18 @@ impl PairTable {
     pub fn len(&self) -> usize {
         self.i.len()
     }
+
+    /// Appends `other`'s rows, its nodes renumbered from `base` (another layout's sites).
+    pub fn append(&mut self, other: &PairTable, base: usize) {
+        self.i.extend(other.i.iter().map(|i| i + base));
+        self.j.extend(other.j.iter().map(|j| j + base));
+        self.count.extend_from_slice(&other.count);
+        self.target_m.extend_from_slice(&other.target_m);
+        self.raw_m.extend_from_slice(&other.raw_m);
+        self.sigma_m.extend_from_slice(&other.sigma_m);
+        self.gap_db.extend_from_slice(&other.gap_db);
+        self.flagged.extend_from_slice(&other.flagged);
+    }
 }
 
 /// The prior on every o (MAP): N(mean, sigma²), in metres (c · o).
@@ -177,44 +189,74 @@ impl Prior {
     }
 }
 
-/// Residuals and, optionally, their Jacobian (columns: the positions node-major, then o in
-/// metres). Rows: per pair √w·(‖p_i − p_j‖ + (o_i + o_j)/2 − t̄)/σ, then with a prior one row
-/// (o_n − μ)/σ_o per node.
+/// What the fit places and what it offsets: one position per site (a node in one layout), one
+/// o per node, which every site of that node shares. A single layout has one site per node.
+#[derive(Clone, Debug, PartialEq)]
+pub(super) struct Sites {
+    /// The node at each site.
+    pub node: Vec<usize>,
+    /// Nodes (offsets).
+    pub nodes: usize,
+    /// Layouts: each fixes its sites' positions only up to its own rigid motion.
+    pub layouts: usize,
+}
+
+impl Sites {
+    /// One layout: site n is node n.
+    pub fn single(nodes: usize) -> Sites {
+        Sites { node: (0..nodes).collect(), nodes, layouts: 1 }
+    }
+
+    pub fn len(&self) -> usize {
+        self.node.len()
+    }
+
+    /// Unknowns: every site's position up to its layout's rigid motion, plus one o per node.
+    pub fn unknowns(&self, dim: usize) -> usize {
+        self.len() * dim - self.layouts * (dim * (dim + 1) / 2) + self.nodes
+    }
+}
+
+/// Residuals and, optionally, their Jacobian (columns: the sites' positions site-major, then
+/// each node's o in metres). Rows: per pair of sites √w·(‖p_i − p_j‖ + (o_n(i) + o_n(j))/2 −
+/// t̄)/σ, then with a prior one row (o_n − μ)/σ_o per node.
 pub(super) fn residuals(
     t: &PairTable,
     weights: &[f64],
     prior: Option<Prior>,
     x: &[f64],
-    nodes: usize,
+    sites: &Sites,
     dim: usize,
     jac: Option<&mut Mat<f64>>,
 ) -> Vec<f64> {
-    let off = nodes * dim;
+    let (off, nodes) = (sites.len() * dim, sites.nodes);
     let mut r = Vec::with_capacity(t.len() + nodes);
     let mut jac = jac;
     for k in 0..t.len() {
         let (i, j) = (t.i[k], t.j[k]);
+        let (oi, oj) = (off + sites.node[i], off + sites.node[j]);
         let diff: Vec<f64> = (0..dim).map(|d| x[i * dim + d] - x[j * dim + d]).collect();
         let dist = diff.iter().map(|v| v * v).sum::<f64>().sqrt();
         let s = t.sigma_m[k] / weights[k].sqrt();
         if !s.is_finite() {
             r.push(0.0);
             if let Some(jm) = jac.as_deref_mut() {
-                for c in [i * dim, j * dim].into_iter().flat_map(|b| b..b + dim).chain([off + i, off + j]) {
+                for c in [i * dim, j * dim].into_iter().flat_map(|b| b..b + dim).chain([oi, oj]) {
                     jm[(k, c)] = 0.0;
                 }
             }
             continue;
         }
-        r.push((dist + 0.5 * (x[off + i] + x[off + j]) - t.target_m[k]) / s);
+        r.push((dist + 0.5 * (x[oi] + x[oj]) - t.target_m[k]) / s);
         if let Some(jm) = jac.as_deref_mut() {
             for d in 0..dim {
                 let u = if dist > 0.0 { diff[d] / dist } else { 0.0 };
                 jm[(k, i * dim + d)] = u / s;
                 jm[(k, j * dim + d)] = -u / s;
             }
-            jm[(k, off + i)] = 0.5 / s;
-            jm[(k, off + j)] = 0.5 / s;
+            // Two sites of one node never share a pair, so the two halves never add.
+            jm[(k, oi)] = 0.5 / s;
+            jm[(k, oj)] = 0.5 / s;
         }
     }
     if let Some(p) = prior {
@@ -229,13 +271,13 @@ pub(super) fn residuals(
 }
 
 /// Rows of the residual vector.
-pub(super) fn rows(t: &PairTable, prior: Option<Prior>, nodes: usize) -> usize {
-    t.len() + if prior.is_some() { nodes } else { 0 }
+pub(super) fn rows(t: &PairTable, prior: Option<Prior>, sites: &Sites) -> usize {
+    t.len() + if prior.is_some() { sites.nodes } else { 0 }
 }
 
 /// The normalised residual (fitted − target)/σ of every pair, weights aside.
-fn normalised(t: &PairTable, x: &[f64], nodes: usize, dim: usize) -> Vec<f64> {
-    residuals(t, &vec![1.0; t.len()], None, x, nodes, dim, None)
+fn normalised(t: &PairTable, x: &[f64], sites: &Sites, dim: usize) -> Vec<f64> {
+    residuals(t, &vec![1.0; t.len()], None, x, sites, dim, None)
 }
 
 /// A finished fit in one dimension.
@@ -251,23 +293,24 @@ pub(super) struct Fit {
     pub nlos_kept: usize,
 }
 
-/// Fit positions in `dim` dimensions and the offsets: least squares from `start` (positions
-/// node-major, then c·o; `None`: the classical-MDS positions and o = 0), then iteratively
-/// reweighted by the robust loss.
+/// Fit the sites' positions in `dim` dimensions and the nodes' offsets: least squares from
+/// `start` (positions site-major, then c·o; `None`: the classical-MDS positions and o = 0,
+/// for a single layout), then iteratively reweighted by the robust loss.
 pub(super) fn fit(
     t: &PairTable,
     prior: Option<Prior>,
-    nodes: usize,
+    sites: &Sites,
     dim: usize,
     cfg: &ColdStartConfig,
     start: Option<&[f64]>,
 ) -> Fit {
+    let nodes = sites.len();
     let mut x: Vec<f64> = match start {
         Some(x) => x.to_vec(),
         None => {
             let raw: Vec<(usize, usize, f64)> = (0..t.len()).map(|k| (t.i[k], t.j[k], t.raw_m[k])).collect();
             let mut x: Vec<f64> = super::classical_mds(nodes, &raw, dim).into_iter().flatten().collect();
-            x.extend(std::iter::repeat_n(0.0, nodes));
+            x.extend(std::iter::repeat_n(0.0, sites.nodes));
             x
         }
     };
@@ -279,22 +322,22 @@ pub(super) fn fit(
         covered[t.j[k]] = true;
     }
     // Without a prior the pairs must fix positions and offsets; with one, the positions alone.
-    let needed = if prior.is_some() { super::unknowns(nodes, dim) - nodes } else { super::unknowns(nodes, dim) };
+    let needed = if prior.is_some() { sites.unknowns(dim) - sites.nodes } else { sites.unknowns(dim) };
     let screen = flagged > 0 && t.len() - flagged > needed && covered.iter().all(|c| *c);
     let base: Vec<f64> = t.flagged.iter().map(|f| if screen && *f { 0.0 } else { 1.0 }).collect();
     let lm = LmConfig { max_iterations: cfg.max_iterations, tolerance: cfg.tolerance };
     let free = vec![true; x.len()];
     let mut weights = base.clone();
     let mut iterations = 0;
-    let mut summary = minimise(&mut x, &free, &lm, |x, jac| residuals(t, &weights, prior, x, nodes, dim, jac));
+    let mut summary = minimise(&mut x, &free, &lm, |x, jac| residuals(t, &weights, prior, x, sites, dim, jac));
     iterations += summary.iterations;
     if cfg.loss != Loss::Squared {
         for _ in 0..cfg.robust_iterations {
-            let u = normalised(t, &x, nodes, dim);
+            let u = normalised(t, &x, sites, dim);
             let next = reweight(cfg, &u, &base);
             let change = next.iter().zip(&weights).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
             weights = next;
-            summary = minimise(&mut x, &free, &lm, |x, jac| residuals(t, &weights, prior, x, nodes, dim, jac));
+            summary = minimise(&mut x, &free, &lm, |x, jac| residuals(t, &weights, prior, x, sites, dim, jac));
             iterations += summary.iterations;
             if change < 1e-4 {
                 break;
@@ -353,19 +396,19 @@ impl Fit {
 
     /// Bayesian information criterion of this fit, its residuals weighted by `weights` (the
     /// same for both dimensions, so the two are compared on the same pairs).
-    pub fn bic(&self, t: &PairTable, weights: &[f64]) -> f64 {
-        let nodes = self.x.len() / (self.dim + 1);
-        let u = normalised(t, &self.x, nodes, self.dim);
+    pub fn bic(&self, t: &PairTable, weights: &[f64], sites: &Sites) -> f64 {
+        let u = normalised(t, &self.x, sites, self.dim);
         let m: f64 = weights.iter().sum();
         let rss: f64 = u.iter().zip(weights).map(|(r, w)| w * r * r).sum::<f64>().max(f64::MIN_POSITIVE);
-        m * (rss / m).ln() + super::unknowns(nodes, self.dim) as f64 * m.ln()
+        m * (rss / m).ln() + sites.unknowns(self.dim) as f64 * m.ln()
     }
 
-    /// The result; per-measurement residuals where the measurements are given (`per`).
-    pub fn into_result(self, per: Option<&PerMeasurement>, t: &PairTable, nodes: usize) -> ColdStartResult {
-        let dim = self.dim;
+    /// The result (positions per site, offsets per node); per-measurement residuals where the
+    /// measurements are given (`per`).
+    pub fn into_result(self, per: Option<&PerMeasurement>, t: &PairTable, sites: &Sites) -> ColdStartResult {
+        let (dim, nodes) = (self.dim, sites.len());
         let off = nodes * dim;
-        let u = normalised(t, &self.x, nodes, dim);
+        let u = normalised(t, &self.x, sites, dim);
         let fitted: Vec<f64> = (0..t.len()).map(|k| t.target_m[k] + u[k] * t.sigma_m[k]).collect();
         let (pair, target): (&[usize], &[f64]) = per.map_or((&[], &[]), |p| (&p.pair, &p.target_m));
         let residuals_m: Vec<f64> = pair.iter().zip(target).map(|(&p, t)| fitted[p] - t).collect();
@@ -383,7 +426,7 @@ impl Fit {
             })
             .collect();
         ColdStartResult {
-            offsets_std_s: standard_errors(t, &self, nodes),
+            offsets_std_s: standard_errors(t, &self, sites),
             offsets_s: self.x[off..].iter().map(|o| o / SPEED_OF_LIGHT_MPS).collect(),
             positions_m: (0..nodes).map(|i| self.x[i * dim..(i + 1) * dim].to_vec()).collect(),
             dim,
@@ -399,19 +442,20 @@ impl Fit {
     }
 }
 
-/// Standard errors of o at the fit (see `ColdStartResult::offsets_std_s`).
-fn standard_errors(t: &PairTable, f: &Fit, nodes: usize) -> Option<Vec<f64>> {
+/// Standard errors of o at the fit (see `ColdStartResult::offsets_std_s`), per node.
+fn standard_errors(t: &PairTable, f: &Fit, sites: &Sites) -> Option<Vec<f64>> {
     let used = f.used_pairs();
     let n = f.x.len();
+    let nodes = sites.nodes;
     let priors = if f.prior.is_some() { nodes } else { 0 };
-    let dof = (used + priors).checked_sub(super::unknowns(nodes, f.dim)).filter(|&d| d > 0)?;
-    let mut jac = Mat::<f64>::zeros(rows(t, f.prior, nodes), n);
-    let r = residuals(t, &f.weights, f.prior, &f.x, nodes, f.dim, Some(&mut jac));
+    let dof = (used + priors).checked_sub(sites.unknowns(f.dim)).filter(|&d| d > 0)?;
+    let mut jac = Mat::<f64>::zeros(rows(t, f.prior, sites), n);
+    let r = residuals(t, &f.weights, f.prior, &f.x, sites, f.dim, Some(&mut jac));
     let s2 = r.iter().map(|v| v * v).sum::<f64>() / dof as f64;
     let jtj = product(jac.transpose(), jac.as_ref());
     let (vals, vecs) = symmetric_eigen(jtj.as_ref())?;
     let largest = vals.iter().copied().fold(0.0, f64::max);
-    let off = nodes * f.dim;
+    let off = sites.len() * f.dim;
     Some(
         (0..nodes)
             .map(|o| {

@@ -22,12 +22,14 @@
 mod antennas;
 mod differences;
 mod fit;
+mod layouts;
 mod mds;
 mod online;
 mod review;
 
 pub use antennas::{AntennaColdStart, AntennaLayout, cold_start_antennas};
 pub use differences::{AntennaDifference, AntennaStamp, reception_differences, stamp_difference_ticks};
+pub use layouts::{LayoutMeasurements, LayoutsColdStart, cold_start_layouts};
 pub use mds::classical_mds;
 pub use online::OnlineColdStart;
 pub use review::{Concern, ReviewConfig, review};
@@ -283,6 +285,25 @@ pub enum ColdStartError {
         /// Distinct senders heard on it.
         senders: usize,
     },
+    /// A cold start over layouts was given none.
+    #[error("a cold start over layouts needs at least one layout")]
+    NoLayouts,
+    /// A layout's list of nodes is malformed.
+    #[error("layout {layout}: {message}")]
+    LayoutNodes {
+        /// The layout's index.
+        layout: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// One layout, fitted alone, is refused.
+    #[error("layout {layout}: {source}")]
+    Layout {
+        /// The layout's index.
+        layout: usize,
+        /// Why it is refused.
+        source: Box<ColdStartError>,
+    },
     /// ζ could not be evaluated.
     #[error(transparent)]
     Gp(#[from] GpError),
@@ -324,16 +345,17 @@ pub fn cold_start(
     determined(&table, nodes, first_dimension(cfg.dim))?;
     let prior = cfg.offset_prior_scale.and_then(|k| fit::Prior::from_population(&model.node_offsets_s, k));
     let best = fit_configured(&table, prior, nodes, cfg);
-    Ok(best.into_result(Some(&per), &table, nodes))
+    Ok(best.into_result(Some(&per), &table, &fit::Sites::single(nodes)))
 }
 
 /// The fit in the configured dimension: with `Auto`, 2-D, then 3-D where it keeps at least two
 /// degrees of freedom on the pairs in use and has the lower BIC.
 fn fit_configured(table: &fit::PairTable, prior: Option<fit::Prior>, nodes: usize, cfg: &ColdStartConfig) -> fit::Fit {
-    let mut best = fit::fit(table, prior, nodes, first_dimension(cfg.dim), cfg, None);
+    let sites = fit::Sites::single(nodes);
+    let mut best = fit::fit(table, prior, &sites, first_dimension(cfg.dim), cfg, None);
     if cfg.dim == Dimension::Auto && best.used_pairs() > unknowns(nodes, 3) + 1 {
-        let space = fit::fit(table, prior, nodes, 3, cfg, None);
-        if space.bic(table, &best.weights) < best.bic(table, &best.weights) {
+        let space = fit::fit(table, prior, &sites, 3, cfg, None);
+        if space.bic(table, &best.weights, &sites) < best.bic(table, &best.weights, &sites) {
             best = space;
         }
     }

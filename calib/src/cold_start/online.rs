@@ -92,7 +92,7 @@ impl<'m> OnlineColdStart<'m> {
         let best = match &self.last {
             Some((x, dim)) => {
                 super::determined(&table, self.nodes, *dim)?;
-                fit::fit(&table, self.prior, self.nodes, *dim, &self.cfg, Some(x))
+                fit::fit(&table, self.prior, &fit::Sites::single(self.nodes), *dim, &self.cfg, Some(x))
             }
             None => {
                 super::determined(&table, self.nodes, super::first_dimension(self.cfg.dim))?;
@@ -100,6 +100,6 @@ impl<'m> OnlineColdStart<'m> {
             }
         };
         self.last = Some((best.x.clone(), best.dim));
-        Ok(best.into_result(None, &table, self.nodes))
+        Ok(best.into_result(None, &table, &fit::Sites::single(self.nodes)))
     }
 }

@@ -1,4 +1,4 @@
-use super::fit::{PairTable, Prior, residuals};
+use super::fit::{PairTable, Prior, Sites, residuals};
 use super::*;
 use faer::Mat;
 use rand::{RngExt, SeedableRng};
@@ -34,23 +34,43 @@ fn prepared(nodes: usize, seed: u64) -> (PairTable, Vec<f64>, Vec<f64>) {
     (t, weights, x)
 }
 
+/// Also over two layouts of the same five nodes (ten sites, the second layout's nodes in
+/// another order), where each o column gathers the pairs of both.
 #[test]
 fn jacobian_and_gradient_match_finite_differences() {
-    for dim in [2usize, 3] {
+    for (dim, layouts) in [(2usize, 1usize), (3, 1), (2, 2)] {
         let nodes = 5;
-        let (p, w, mut x) = prepared(nodes, dim as u64);
-        x.truncate(nodes * (dim + 1));
+        let (mut p, w, mut x) = prepared(nodes, dim as u64);
+        let sites = if layouts == 1 {
+            Sites::single(nodes)
+        } else {
+            let again = p.i.len();
+            let (i, j) = (p.i.clone(), p.j.clone());
+            p.i.extend(i.iter().map(|i| i + nodes));
+            p.j.extend(j.iter().map(|j| j + nodes));
+            for v in [&mut p.target_m, &mut p.raw_m, &mut p.sigma_m] {
+                let first = v.clone();
+                v.extend(first.iter().map(|t| 1.1 * t));
+            }
+            p.count.extend(vec![1; again]);
+            p.gap_db.extend(vec![None; again]);
+            p.flagged.extend(vec![false; again]);
+            Sites { node: vec![0, 1, 2, 3, 4, 3, 0, 4, 1, 2], nodes, layouts: 2 }
+        };
+        let w: Vec<f64> = w.iter().cycle().take(p.len()).copied().collect();
+        x.truncate(sites.len() * dim);
+        x.extend((0..nodes).map(|n| 0.1 * n as f64 - 0.2));
         let prior = Some(Prior { mean_m: 0.3, sigma_m: 0.7 });
         let mut jac = Mat::<f64>::zeros(p.len() + nodes, x.len());
-        let r = residuals(&p, &w, prior, &x, nodes, dim, Some(&mut jac));
-        let f = |x: &[f64]| 0.5 * residuals(&p, &w, prior, x, nodes, dim, None).iter().map(|v| v * v).sum::<f64>();
+        let r = residuals(&p, &w, prior, &x, &sites, dim, Some(&mut jac));
+        let f = |x: &[f64]| 0.5 * residuals(&p, &w, prior, x, &sites, dim, None).iter().map(|v| v * v).sum::<f64>();
         for c in 0..x.len() {
             let h = 1e-6;
             let (mut up, mut dn) = (x.clone(), x.clone());
             up[c] += h;
             dn[c] -= h;
             let (ru, rd) =
-                (residuals(&p, &w, prior, &up, nodes, dim, None), residuals(&p, &w, prior, &dn, nodes, dim, None));
+                (residuals(&p, &w, prior, &up, &sites, dim, None), residuals(&p, &w, prior, &dn, &sites, dim, None));
             for k in 0..r.len() {
                 let fd = (ru[k] - rd[k]) / (2.0 * h);
                 assert!(

@@ -214,7 +214,7 @@ fn each_kind_of_row_is_weighted_by_its_own_residuals() {
     let offsets_m = layout_offsets(&square());
     let at = Layout { nodes: 8, antennas: 4, reference: 0 };
     let p = Problem { pairs: &table, diffs: &d, offsets_m: &offsets_m, prior: None, at };
-    let pair_fit = fit::fit(&table, None, 8, 2, &cfg, None);
+    let pair_fit = fit::fit(&table, None, &fit::Sites::single(8), 2, &cfg, None);
     let (pair_base, diff_base) = (vec![1.0; table.len()], vec![1.0; d.rx.len()]);
     let x0 = start(&pair_fit.x, &d, &diff_base, &offsets_m, at);
     let solved = solve(&p, x0, &pair_base, &diff_base, &cfg);

@@ -49,8 +49,10 @@ fn experiment_keys_are_checked() {
 /// Bounds: the paper's orderings, ranging and localization catoa < shalaby2023 < raw (11.3 <
 /// 16.7 < 24.7 cm ranging, 9.6 < 11.5 < 16.8 cm localization); in ranging the all-antenna
 /// cold start below shalaby2023 as well; catoa's 95 % coverage at least 0.85. catoa/oracle is
-/// a result, not a property of the code (1.8–2.2 here: new links' own biases and the
-/// hull-corner nodes' weakly determined o, results/README.md), so it is printed, not asserted.
+/// a result, not a property of the code (1.8–2.2 here: the hull-corner nodes' weakly
+/// determined o, results/README.md), so it is printed, not asserted. The cold start over all
+/// four topologies at once (catoa-layouts) must meet the bound, catoa/oracle ≤ 1.5,
+/// and the orderings.
 #[test]
 fn cold_start_orderings_hold_for_four_seeds() {
     for seed in [101u64, 102, 103, 104] {
@@ -62,7 +64,7 @@ fn cold_start_orderings_hold_for_four_seeds() {
         let rmse = |n: &str| res.methods.iter().find(|m| m.name == n).map(|m| m.stats.rmse).unwrap();
         let loc = |n: &str| res.localization.iter().find(|m| m.0 == n).map(|m| m.1).unwrap();
         let (raw, shalaby, catoa, oracle) = (rmse("raw"), rmse("shalaby2023"), rmse("catoa"), rmse("oracle"));
-        let antennas = rmse("catoa-antennas");
+        let (antennas, layouts) = (rmse("catoa-antennas"), rmse("catoa-layouts"));
         println!(
             "seed {seed}: ranging raw {raw:.4} shalaby2023 {shalaby:.4} catoa {catoa:.4} catoa-eq9 {:.4} catoa-online {:.4} catoa-antennas {antennas:.4} oracle {oracle:.4} (catoa/oracle {:.2}); localization raw {:.4} shalaby2023 {:.4} catoa {:.4}",
             rmse("catoa-eq9"),
@@ -74,6 +76,13 @@ fn cold_start_orderings_hold_for_four_seeds() {
         );
         assert!(catoa < shalaby && shalaby < raw, "seed {seed}: ranging {catoa} / {shalaby} / {raw}");
         assert!(antennas < shalaby, "seed {seed}: catoa-antennas {antennas} vs shalaby2023 {shalaby}");
+        println!(
+            "seed {seed}: catoa-layouts {layouts:.4} (/oracle {:.3}), localization {:.4}",
+            layouts / oracle,
+            loc("catoa-layouts")
+        );
+        assert!(layouts <= 1.5 * oracle, "seed {seed}: catoa-layouts {layouts} against 1.5 × oracle {oracle}");
+        assert!(loc("catoa-layouts") < loc("shalaby2023"), "seed {seed}: catoa-layouts localization");
         // catoa's σ carries its o's standard errors: at least 85 % of its errors inside
         // ±1.96σ (ζ's variance alone covered 0.66–0.69 at full size).
         let coverage = res.methods.iter().find(|m| m.name == "catoa").and_then(|m| m.uncertainty.as_ref()).unwrap();
@@ -85,8 +94,10 @@ fn cold_start_orderings_hold_for_four_seeds() {
 
 /// Training periods (scenarios/paper/training-periods.toml) at reduced size. What must hold:
 /// estimating o helps (20 periods beat 0 by a factor 3: without o the ranges keep the new
-/// nodes' antenna delays). How flat the curve is by 10 periods is a result (6 % above the
-/// 20-period value at full size, results/README.md), printed, not asserted.
+/// nodes' antenna delays). How flat catoa's curve is by 10 periods is a result (6 % above the
+/// 20-period value at full size, results/README.md), printed, not asserted. The cold start over
+/// all four topologies at once must meet the bound: at 10 periods ≤ 1.05 × its value
+/// at 20.
 #[test]
 fn training_periods_curve_falls() {
     let s = load(
@@ -106,6 +117,9 @@ fn training_periods_curve_falls() {
         catoa[2] / catoa[3]
     );
     assert!(catoa[3] < catoa[0] / 3.0, "{catoa:?}");
+    let layouts = &curve.ranging_rmse_m["catoa-layouts"];
+    println!("catoa-layouts {layouts:?}, 10 vs 20 periods {:.3}", layouts[2] / layouts[3]);
+    assert!(layouts[2] <= 1.05 * layouts[3], "{layouts:?}");
 }
 
 /// `experiment.cold_start` takes the estimator's settings, each checked and named.
@@ -127,6 +141,8 @@ fn cold_start_settings_are_validated_by_name() {
     let m = err("scenarios/paper/warm-start.toml", &["experiment.methods=[\"catoa-online\"]"]);
     assert!(m.contains("experiment.methods[0]") && m.contains("cold-start experiments only"), "{m}");
     let m = err("scenarios/paper/warm-start.toml", &["experiment.methods=[\"raw\", \"catoa-antennas\"]"]);
+    let m2 = err("scenarios/cold-start-swarm.toml", &["experiment.methods=[\"raw\", \"catoa-layouts\"]"]);
+    assert!(m2.contains("experiment.methods[1]") && m2.contains("2 or more topologies"), "{m2}");
     assert!(m.contains("experiment.methods[1]") && m.contains("cold-start experiments only"), "{m}");
     let m = err(cold, &["nodes.antennas_m=[[0.0, 0.0, 0.0]]"]);
     assert!(m.contains("experiment.methods[5]") && m.contains("2 or more antennas"), "{m}");

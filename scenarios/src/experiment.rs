@@ -233,7 +233,11 @@ pub fn run_experiment(
                 r
             }
             // Validation refuses these: real-data cross-validation only, and cold starts only.
-            Method::Constant | Method::CatoaEq9 | Method::CatoaOnline | Method::CatoaAntennas => continue,
+            Method::Constant
+            | Method::CatoaEq9
+            | Method::CatoaOnline
+            | Method::CatoaAntennas
+            | Method::CatoaLayouts => continue,
         };
         methods.push(result);
     }
@@ -457,6 +461,22 @@ fn inherit(
     Ok(cache.lock().unwrap_or_else(|p| p.into_inner()).entry(key).or_insert(inherited).clone())
 }
 
+/// One topology's simulation, as the cold start reads it.
+struct Simulated {
+    /// The reference antennas' positions, m (what localization finds).
+    truth: Vec<Vec<f64>>,
+    /// The training window's pair measurements, by period.
+    train: Vec<(u64, PairMeasurement)>,
+    /// SM-NR's test periods (catoa-online refines o on them).
+    smnr_test: Vec<(u64, PairMeasurement)>,
+    /// The test measurements (SM-NR or DS-TWR), by period.
+    test: Vec<(u64, TestMeasurement)>,
+    /// The training window as the cold start takes it.
+    cold: Vec<calib::cold_start::ColdMeasurement>,
+    /// Every antenna's stamp differences (catoa-antennas only).
+    antennas: Option<crate::observe::antennas::AntennaDifferences>,
+}
+
 /// One cold start of every topology over one window of periods.
 fn cold_start_once(
     s: &Scenario,
@@ -480,6 +500,8 @@ fn cold_start_once(
     let mut offsets_std_s = Vec::new();
     let mut online_checkpoints = Vec::new();
     let mut topology_rmse_m: std::collections::BTreeMap<String, Vec<f64>> = Default::default();
+    // Every topology simulated first: catoa-layouts fits all their training periods at once.
+    let mut simulated: Vec<Simulated> = Vec::with_capacity(topologies);
     for t in 0..topologies {
         progress(&format!("cold start, topology {}/{topologies}", t + 1));
         let Some(mut one) = build::with_topology(s, &streams, t) else { break };
@@ -522,6 +544,21 @@ fn cold_start_once(
         train_pairs += train.len();
         test_pairs += test.len();
         let cold: Vec<ColdMeasurement> = train.iter().map(|(_, m)| ColdMeasurement::from(m)).collect();
+        simulated.push(Simulated { truth, train, smnr_test, test, cold, antennas });
+    }
+    let layouts = match e.methods.contains(&Method::CatoaLayouts) && simulated.iter().all(|t| !t.cold.is_empty()) {
+        true => {
+            let every: Vec<usize> = (0..nodes).collect();
+            let each: Vec<calib::cold_start::LayoutMeasurements> = simulated
+                .iter()
+                .map(|t| calib::cold_start::LayoutMeasurements { nodes: &every, data: &t.cold })
+                .collect();
+            let f = calib::cold_start::cold_start_layouts(model, nodes, &each, &robust)?;
+            Some((f.offsets_s, f.offsets_std_s))
+        }
+        false => None,
+    };
+    for Simulated { truth, train, smnr_test, test, cold, antennas } in simulated {
         let (offsets_s, fit_std_s) = if cold.is_empty() {
             (vec![0.0; nodes], None)
         } else {
@@ -589,6 +626,10 @@ fn cold_start_once(
                         _ => (vec![0.0; nodes], None),
                     };
                     methods.push(Scored::Fixed(Box::new(Named(Method::CatoaAntennas, catoa(o, std)))));
+                }
+                Method::CatoaLayouts => {
+                    let (o, std) = layouts.clone().unwrap_or_else(|| (vec![0.0; nodes], None));
+                    methods.push(Scored::Fixed(Box::new(Named(Method::CatoaLayouts, catoa(o, std)))));
                 }
                 Method::CatoaOnline if cold.is_empty() => {
                     methods.push(Scored::Fixed(Box::new(Named(Method::CatoaOnline, catoa(vec![0.0; nodes], None)))))

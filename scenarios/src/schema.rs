@@ -214,7 +214,7 @@ impl Default for ModelSpec {
 pub use calib::baselines::Method;
 
 /// The calibration methods an experiment can run.
-pub const METHODS: [Method; 8] = [
+pub const METHODS: [Method; 9] = [
     Method::Raw,
     Method::Shalaby2023,
     Method::PerPair,
@@ -223,6 +223,7 @@ pub const METHODS: [Method; 8] = [
     Method::CatoaEq9,
     Method::CatoaOnline,
     Method::CatoaAntennas,
+    Method::CatoaLayouts,
 ];
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -492,8 +492,10 @@ fn validate_tracking(s: &Scenario, e: &crate::schema::ExperimentSpec) -> Result<
             return fail("experiment.tracker.huber_k", "must be positive (inf: the plain EKF)");
         }
     }
-    if let Some(k) =
-        e.methods.iter().position(|m| matches!(m, Method::CatoaOnline | Method::PerPair | Method::CatoaAntennas))
+    if let Some(k) = e
+        .methods
+        .iter()
+        .position(|m| matches!(m, Method::CatoaOnline | Method::PerPair | Method::CatoaAntennas | Method::CatoaLayouts))
     {
         return fail(format!("experiment.methods[{k}]"), format!("{} is not offered for tracking", e.methods[k]));
     }
@@ -535,6 +537,18 @@ fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
         if let Some(c) = &e.cold_start {
             validate_cold_start(c)?;
         }
+        if let Some(k) = e.methods.iter().position(|m| *m == Method::CatoaLayouts) {
+            let layouts = match &s.nodes.placement {
+                crate::schema::PlacementSpec::Topologies { positions_m } => positions_m.len(),
+                _ => 1,
+            };
+            if layouts < 2 {
+                return fail(
+                    format!("experiment.methods[{k}]"),
+                    "catoa-layouts pools the topologies' training periods: it needs a placement of 2 or more topologies",
+                );
+            }
+        }
         if let Some(k) = e.methods.iter().position(|m| *m == Method::CatoaAntennas) {
             if s.nodes.antennas_m.len() < 2 {
                 return fail(format!("experiment.methods[{k}]"), "catoa-antennas needs nodes with 2 or more antennas");
@@ -548,9 +562,9 @@ fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
         }
     } else if e.cold_start.is_some() {
         return fail("experiment.cold_start", "applies to cold-start experiments only");
-    } else if let Some(k) =
-        e.methods.iter().position(|m| matches!(m, Method::CatoaEq9 | Method::CatoaOnline | Method::CatoaAntennas))
-    {
+    } else if let Some(k) = e.methods.iter().position(|m| {
+        matches!(m, Method::CatoaEq9 | Method::CatoaOnline | Method::CatoaAntennas | Method::CatoaLayouts)
+    }) {
         return fail(
             format!("experiment.methods[{k}]"),
             format!("{} estimates new nodes' o: cold-start experiments only", e.methods[k]),

@@ -46,6 +46,10 @@ pub enum Method {
     /// antenna's stamps against the reference antenna's (cold starts).
     #[serde(rename = "catoa-antennas")]
     CatoaAntennas,
+    /// catoa with the new nodes' o from one cold start over every topology's training
+    /// periods: the same nodes in several layouts, one o each (cold starts with topologies).
+    #[serde(rename = "catoa-layouts")]
+    CatoaLayouts,
 }
 
 impl Method {
@@ -61,6 +65,7 @@ impl Method {
             Method::CatoaEq9 => "catoa-eq9",
             Method::CatoaOnline => "catoa-online",
             Method::CatoaAntennas => "catoa-antennas",
+            Method::CatoaLayouts => "catoa-layouts",
         }
     }
 }

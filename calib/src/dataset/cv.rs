@@ -242,7 +242,12 @@ pub fn grouped_cv(
                 // Not in METHODS: one link has no per-pair test data of its own, and the oracle
                 // needs the simulator's truth.
                 // Neither are the cold-start variants of catoa (no new nodes here).
-                Method::PerPair | Method::Oracle | Method::CatoaEq9 | Method::CatoaOnline | Method::CatoaAntennas => {
+                Method::PerPair
+                | Method::Oracle
+                | Method::CatoaEq9
+                | Method::CatoaOnline
+                | Method::CatoaAntennas
+                | Method::CatoaLayouts => {
                     continue;
                 }
                 Method::Catoa => {

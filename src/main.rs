@@ -77,10 +77,12 @@ enum Command {
         /// A plain scenario to simulate (instead of --log).
         #[arg(required_unless_present = "log", conflicts_with = "log")]
         scenario: Option<PathBuf>,
-        /// A catoa-log v1 of the nodes to calibrate.
+        /// A catoa-log v1 of the nodes to calibrate. Repeated (`--log A --log B`): the same
+        /// nodes in several layouts, moved between the logs, node k of each being the same
+        /// node; one o per node from every log at once (docs/cold-start.md, "Several layouts").
         #[arg(long)]
-        log: Option<PathBuf>,
-        /// Only these periods of the log: `A..B` (B excluded), `A..` or `..B`.
+        log: Vec<PathBuf>,
+        /// Only these periods of each log: `A..B` (B excluded), `A..` or `..B`.
         #[arg(long, value_parser = scenarios::log_tools::PeriodRange::parse, requires = "log")]
         periods: Option<scenarios::log_tools::PeriodRange>,
         /// Offsets file to write.
@@ -460,25 +462,27 @@ fn run(cli: Cli) -> Result<()> {
         Command::Calibrate { model, scenario, log, periods, out, set, strict, antennas_m } => {
             let antennas_m = antennas_m.map(|a| a.0);
             let options = scenarios::tools::CalibrateOptions { strict, antennas_m, ..Default::default() };
-            let o = match (scenario, log) {
-                (_, Some(log)) => {
+            let o = match (scenario, log.is_empty()) {
+                (_, false) => {
                     let bar = spinner()?;
                     bar.set_message("cold start (eq. 9)");
                     let r =
-                        scenarios::log_tools::calibrate_log(&model, &log, periods.unwrap_or_default(), &out, &options);
+                        scenarios::log_tools::calibrate_logs(&model, &log, periods.unwrap_or_default(), &out, &options);
                     bar.finish_and_clear();
-                    let (o, pairs) = r?;
-                    println!("{}: {} pairs of {} periods", log.display(), pairs.pairs, pairs.periods);
+                    let (o, reports) = r?;
+                    for (file, pairs) in log.iter().zip(&reports) {
+                        println!("{}: {} pairs of {} periods", file.display(), pairs.pairs, pairs.periods);
+                    }
                     o
                 }
-                (Some(scenario), None) => {
+                (Some(scenario), true) => {
                     let bar = spinner()?;
                     bar.set_message("simulating the new nodes, then the cold start (eq. 9)");
                     let o = scenarios::tools::calibrate(&model, &scenario, &set, &out, &options);
                     bar.finish_and_clear();
                     o?
                 }
-                (None, None) => anyhow::bail!("give a scenario or --log"),
+                (None, true) => anyhow::bail!("give a scenario or --log"),
             };
             print!("{}", scenarios::tools::calibrate_report(&o));
             for c in &o.concerns {

@@ -166,6 +166,78 @@ fn a_cold_start_on_a_log_finds_the_offsets_the_experiment_finds() {
     }
 }
 
+/// The same robots (one seed: the same hardware) logged in two layouts, calibrated from both
+/// logs at once (`--log A --log B`): the offsets file holds each log's positions, which
+/// match that layout's geometry, and the offsets calibrate either log as well as a log's
+/// own cold start is required to (tests above: below 0.6 × raw). With `--antennas-m` two logs
+/// are refused.
+#[test]
+fn two_logs_of_the_same_robots_in_two_layouts_calibrate_together() {
+    let dir = scratch_dir("logs-layouts");
+    let model = dir.join("model.json");
+    run_ok(&[
+        "train",
+        s(&scenario_path("scenarios/paper/warm-start.toml")),
+        "--set",
+        "periods=100",
+        "--out",
+        s(&model),
+    ]);
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    // Both layouts planar (the cold start fits 2-D): a box at one height, and a ring.
+    let flat = "nodes.placement={ kind = \"random_box\", min_m = [0.0, 0.0, 1.0], max_m = [20.0, 12.0, 1.0] }";
+    crate::common::los_robots(&a, 30, &["--set", flat]);
+    let ring: Vec<String> = (0..8)
+        .map(|k| {
+            let t = k as f64 * std::f64::consts::TAU / 8.0;
+            format!("[{:.3}, {:.3}, 1.0]", 10.0 + 7.0 * t.cos(), 6.0 + 5.0 * t.sin())
+        })
+        .collect();
+    let placement = format!("nodes.placement={{ kind = \"explicit\", positions_m = [{}] }}", ring.join(", "));
+    crate::common::los_robots(&b, 30, &["--set", &placement]);
+    let hardware = |run: &Path| std::fs::read_to_string(run.join("antennas.csv")).unwrap();
+    assert_eq!(hardware(&a), hardware(&b), "one seed, the same robots");
+    let offsets = dir.join("offsets.json");
+    let (ta, tb) = (a.join("trace.csv"), b.join("trace.csv"));
+    let printed = run_ok(&["calibrate", s(&model), "--log", s(&ta), "--log", s(&tb), "--out", s(&offsets)]);
+    assert!(
+        printed.contains(&format!("{}:", ta.display())) && printed.contains(&format!("{}:", tb.display())),
+        "{printed}"
+    );
+    let o: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&offsets).unwrap()).unwrap();
+    let layouts = o["layouts"].as_array().unwrap();
+    assert_eq!(layouts.len(), 2);
+    for (layout, run) in layouts.iter().zip([&a, &b]) {
+        let truth = std::fs::read_to_string(run.join("nodes.csv")).unwrap();
+        let p: Vec<[f64; 2]> = truth
+            .lines()
+            .skip(1)
+            .map(|l| {
+                let f: Vec<f64> = l.split(',').skip(3).take(2).map(|v| v.parse().unwrap()).collect();
+                [f[0], f[1]]
+            })
+            .collect();
+        let q =
+            |k: usize| [layout["positions_m"][k][0].as_f64().unwrap(), layout["positions_m"][k][1].as_f64().unwrap()];
+        let d = |u: [f64; 2], v: [f64; 2]| ((u[0] - v[0]).powi(2) + (u[1] - v[1]).powi(2)).sqrt();
+        for i in 0..8 {
+            for j in i + 1..8 {
+                // A few cm of calibrated range error per pair, over 8 nodes' fit.
+                assert!((d(q(i), q(j)) - d(p[i], p[j])).abs() < 0.1, "{}: {i}–{j}", run.display());
+            }
+        }
+    }
+    for run in [&a, &b] {
+        let (raw, cal) = crate::common::applied_rmse_m(&model, &offsets, run, &dir.join("ranges.csv"), &[]);
+        assert!(cal < 0.6 * raw, "{}: raw {raw} m, calibrated {cal} m", run.display());
+    }
+    let layout = "0.1,0.1 -0.1,0.1 -0.1,-0.1 0.1,-0.1";
+    refused(
+        &["calibrate", s(&model), "--log", s(&ta), "--log", s(&tb), "--out", s(&offsets), "--antennas-m", layout],
+        "--antennas-m takes one log",
+    );
+}
+
 fn refused(args: &[&str], expect: &str) {
     crate::common::assert_refused(&catoa().args(args).output().unwrap(), expect);
 }

@@ -129,6 +129,43 @@ pub fn calibrate_log(
     Ok((file, pairs.report))
 }
 
+/// Cold start of the same nodes from several logs, each of one layout (they moved between
+/// the logs): one o per node from every log's pairs at once (`calib::cold_start::
+/// cold_start_layouts`), node k of every log being the same node. One log is
+/// [`calibrate_log`].
+///
+/// Returns an error as [`calibrate_log`] does, if there is no log, or if `--antennas-m` is
+/// given with more than one log (the all-antenna cold start takes one layout).
+pub fn calibrate_logs(
+    model_file: &Path,
+    log_files: &[std::path::PathBuf],
+    periods: PeriodRange,
+    out: &Path,
+    options: &CalibrateOptions,
+) -> Result<(OffsetsFile, Vec<PairReport>), ToolError> {
+    match log_files {
+        [] => Err(ToolError::Usage("calibrate needs a log".into())),
+        [one] => calibrate_log(model_file, one, periods, out, options).map(|(file, report)| (file, vec![report])),
+        _ if options.antennas_m.is_some() => {
+            Err(ToolError::Usage("--antennas-m takes one log: the all-antenna cold start fits one layout".into()))
+        }
+        _ => {
+            let model = TrainedModel::load(model_file)?;
+            let (mut layouts, mut reports) = (Vec::new(), Vec::new());
+            for file in log_files {
+                let (log, pairs) = pairs_for(&model, file, periods, None)?;
+                let data: Vec<ColdMeasurement> =
+                    pairs.pairs.iter().map(|p| ColdMeasurement::from(&p.measurement)).collect();
+                layouts.push((file.display().to_string(), log.nodes, data));
+                reports.push(pairs.report);
+            }
+            let file = crate::tools::layouts_offsets_file(&model, &layouts, options)?;
+            write_offsets(&file, out)?;
+            Ok((file, reports))
+        }
+    }
+}
+
 /// What `apply` wrote.
 #[derive(Clone, Debug, Default)]
 pub struct Applied {

@@ -93,6 +93,22 @@ pub struct OffsetsFile {
     /// --antennas-m`); `offsets_s` is then the reference antennas' o from the same fit.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub antennas: Option<AntennaOffsets>,
+    /// With several logs (`catoa calibrate --log A --log B …`, the same nodes in several
+    /// layouts: docs/cold-start.md, "Several layouts"), each log's positions and links;
+    /// `positions_m` and `links` above are then the first log's.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub layouts: Vec<LayoutFit>,
+}
+
+/// One log's part in a cold start over several logs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LayoutFit {
+    /// The log, as given.
+    pub log: String,
+    /// Its nodes' positions (its own frame), m.
+    pub positions_m: Vec<Vec<f64>>,
+    /// Its pairs' residuals, σ, weights and NLOS flags.
+    pub links: Vec<LinkFit>,
 }
 
 /// What the all-antenna cold start adds to an offsets file.
@@ -311,6 +327,87 @@ pub fn offsets_file(
         nlos_pairs: r.nlos_pairs,
         concerns,
         antennas,
+        layouts: Vec::new(),
+    })
+}
+
+/// The offsets of one cold start over several layouts (`calib::cold_start::cold_start_layouts`):
+/// `layouts` pairs each layout's name (its log) with its measurements, whose node k is node k
+/// of the fit. The quality gate reviews the offsets once and every layout's links.
+///
+/// Returns an error if the cold start fails, or `options.strict` and the quality gate raises
+/// concerns.
+pub fn layouts_offsets_file(
+    model: &TrainedModel,
+    layouts: &[(String, usize, Vec<ColdMeasurement>)],
+    options: &CalibrateOptions,
+) -> Result<OffsetsFile, ToolError> {
+    let nodes = layouts.iter().map(|(_, n, _)| *n).max().unwrap_or(0);
+    let places: Vec<Vec<usize>> = layouts.iter().map(|(_, n, _)| (0..*n).collect()).collect();
+    let each: Vec<calib::cold_start::LayoutMeasurements> = layouts
+        .iter()
+        .zip(&places)
+        .map(|((_, _, data), nodes)| calib::cold_start::LayoutMeasurements { nodes, data })
+        .collect();
+    let f = calib::cold_start::cold_start_layouts(model, nodes, &each, &options.cold_start).map_err(|e| match e {
+        // Name the layout as the user gave it.
+        ColdStartError::Layout { layout, source } => {
+            ToolError::Usage(format!("{}: {source}", layouts.get(layout).map_or("?", |l| l.0.as_str())))
+        }
+        other => ToolError::ColdStart(other),
+    })?;
+    let mut concerns = Vec::new();
+    for (l, links) in f.links.iter().enumerate() {
+        let one = calib::cold_start::ColdStartResult {
+            offsets_s: f.offsets_s.clone(),
+            offsets_std_s: f.offsets_std_s.clone(),
+            positions_m: f.positions_m[l].clone(),
+            dim: f.dim,
+            residuals: Vec::new(),
+            residuals_m: Vec::new(),
+            links: links.clone(),
+            nlos_pairs: 0,
+            nlos_kept: 0,
+            iterations: 0,
+            cost: 0.0,
+            converged: f.converged,
+        };
+        for c in review(&one, model, &options.review) {
+            match c {
+                // The offsets are shared: reviewed once, with the first layout.
+                Concern::Offset { .. } if l > 0 => {}
+                Concern::Link { i, j, residual_m, sigmas, .. } => {
+                    concerns.push(Concern::Link { i, j, residual_m, sigmas, layout: Some(l) })
+                }
+                other => concerns.push(other),
+            }
+        }
+    }
+    if options.strict && !concerns.is_empty() {
+        return Err(ToolError::Concerns(concerns));
+    }
+    let all: Vec<&LinkFit> = f.links.iter().flatten().collect();
+    let rms = (all.iter().map(|l| l.residual_m * l.residual_m).sum::<f64>() / all.len().max(1) as f64).sqrt();
+    Ok(OffsetsFile {
+        format: OFFSETS_FORMAT.into(),
+        format_version: 1,
+        offsets_s: f.offsets_s,
+        offsets_std_s: f.offsets_std_s,
+        positions_m: f.positions_m[0].clone(),
+        iterations: f.iterations,
+        converged: f.converged,
+        residual_rms_m: rms,
+        dim: f.dim,
+        links: f.links[0].clone(),
+        nlos_pairs: f.nlos_pairs,
+        concerns,
+        antennas: None,
+        layouts: layouts
+            .iter()
+            .zip(f.positions_m)
+            .zip(f.links)
+            .map(|(((name, _, _), positions_m), links)| LayoutFit { log: name.clone(), positions_m, links })
+            .collect(),
     })
 }
 
@@ -339,7 +436,7 @@ pub fn calibrate_report(o: &OffsetsFile) -> String {
         o.iterations,
         if o.converged { "" } else { " (not converged)" },
         o.nlos_pairs,
-        o.links.len()
+        if o.layouts.is_empty() { o.links.len() } else { o.layouts.iter().map(|l| l.links.len()).sum() }
     );
     out.push_str("node  o (ns)   ± se (ns)\n");
     for (k, v) in o.offsets_s.iter().enumerate() {
@@ -358,8 +455,24 @@ pub fn calibrate_report(o: &OffsetsFile) -> String {
             out.push_str(&format!("{k:>4}  {:>13.1}  {}\n", h.to_degrees(), per.join("  ")));
         }
     }
+    // Several logs: each one's links under its name.
+    let groups: Vec<(Option<&str>, &[LinkFit])> = match o.layouts.is_empty() {
+        true => vec![(None, &o.links)],
+        false => o.layouts.iter().map(|l| (Some(l.log.as_str()), l.links.as_slice())).collect(),
+    };
+    for (name, links) in groups {
+        if let Some(name) = name {
+            out.push_str(&format!("{name}:\n"));
+        }
+        link_lines(&mut out, links);
+    }
+    out
+}
+
+/// The link table of [`calibrate_report`].
+fn link_lines(out: &mut String, links: &[LinkFit]) {
     out.push_str("link   count  residual (m)  σ (m)   weight  level gap (dB)\n");
-    for l in &o.links {
+    for l in links {
         let gap = l.level_gap_db.map_or("–".to_string(), |g| format!("{g:.1}"));
         out.push_str(&format!(
             "{:>2}–{:<2}  {:>5}  {:>+12.3}  {:>5.3}  {:>6.3}  {gap:>6}{}\n",
@@ -372,5 +485,4 @@ pub fn calibrate_report(o: &OffsetsFile) -> String {
             if l.nlos { "  NLOS, left out" } else { "" }
         ));
     }
-    out
 }

@@ -48,6 +48,9 @@ pub enum Concern {
         residual_m: f64,
         /// The residual over the link's σ.
         sigmas: f64,
+        /// In a cold start over several layouts, the layout the pair belongs to.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        layout: Option<usize>,
     },
 }
 
@@ -58,9 +61,10 @@ impl std::fmt::Display for Concern {
                 f,
                 "node {node}: o = {offset_ns:.3} ns lies {sigmas:.1} σ from the warm-start nodes' mean {population_mean_ns:.3} ns"
             ),
-            Concern::Link { i, j, residual_m, sigmas } => write!(
+            Concern::Link { i, j, residual_m, sigmas, layout } => write!(
                 f,
-                "link {i}–{j}: residual {residual_m:+.3} m is {sigmas:.1} σ (NLOS the level gap did not show, or a faulty link)"
+                "link {i}–{j}{}: residual {residual_m:+.3} m is {sigmas:.1} σ (NLOS the level gap did not show, or a faulty link)",
+                layout.map_or(String::new(), |l| format!(" of layout {l}"))
             ),
         }
     }
@@ -82,7 +86,7 @@ pub fn review(result: &ColdStartResult, model: &TrainedModel, cfg: &ReviewConfig
     for l in result.links.iter().filter(|l| !l.nlos) {
         let sigmas = l.residual_m.abs() / l.sigma_m;
         if sigmas > cfg.residual_sigmas {
-            out.push(Concern::Link { i: l.i, j: l.j, residual_m: l.residual_m, sigmas });
+            out.push(Concern::Link { i: l.i, j: l.j, residual_m: l.residual_m, sigmas, layout: None });
         }
     }
     out

@@ -333,7 +333,8 @@ pub fn offsets_file(
 
 /// The offsets of one cold start over several layouts (`calib::cold_start::cold_start_layouts`):
 /// `layouts` pairs each layout's name (its log) with its measurements, whose node k is node k
-/// of the fit. The quality gate reviews the offsets once and every layout's links.
+/// of the fit. The quality gate reviews the offsets once and every layout's links
+/// (`calib::cold_start::review_layouts`).
 ///
 /// Returns an error if the cold start fails, or `options.strict` and the quality gate raises
 /// concerns.
@@ -356,33 +357,7 @@ pub fn layouts_offsets_file(
         }
         other => ToolError::ColdStart(other),
     })?;
-    let mut concerns = Vec::new();
-    for (l, links) in f.links.iter().enumerate() {
-        let one = calib::cold_start::ColdStartResult {
-            offsets_s: f.offsets_s.clone(),
-            offsets_std_s: f.offsets_std_s.clone(),
-            positions_m: f.positions_m[l].clone(),
-            dim: f.dim,
-            residuals: Vec::new(),
-            residuals_m: Vec::new(),
-            links: links.clone(),
-            nlos_pairs: 0,
-            nlos_kept: 0,
-            iterations: 0,
-            cost: 0.0,
-            converged: f.converged,
-        };
-        for c in review(&one, model, &options.review) {
-            match c {
-                // The offsets are shared: reviewed once, with the first layout.
-                Concern::Offset { .. } if l > 0 => {}
-                Concern::Link { i, j, residual_m, sigmas, .. } => {
-                    concerns.push(Concern::Link { i, j, residual_m, sigmas, layout: Some(l) })
-                }
-                other => concerns.push(other),
-            }
-        }
-    }
+    let concerns = calib::cold_start::review_layouts(&f, model, &options.review);
     if options.strict && !concerns.is_empty() {
         return Err(ToolError::Concerns(concerns));
     }

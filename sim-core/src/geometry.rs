@@ -268,8 +268,6 @@ impl WaypointOptions {
 pub struct Stops {
     /// Acceleration and braking, m/s².
     pub accel_mps2: f64,
-    /// Peak yaw rate of a turn in place, rad/s; `None`: the heading turns in no time.
-    pub turn_rate_rad_s: Option<f64>,
     /// When each segment starts, s from the first point; one more entry for the end of the
     /// path (or of a lap).
     pub start_s: Vec<f64>,
@@ -316,7 +314,7 @@ impl Stops {
             turn_s.push(turning);
             start_s.push(start_s[k] + moving + turning);
         }
-        Stops { accel_mps2, turn_rate_rad_s: turn_rate, start_s, move_s, turn_rad, turn_s }
+        Stops { accel_mps2, start_s, move_s, turn_rad, turn_s }
     }
 
     /// The segment and the time into it at `secs`, and the laps completed before; `None`

@@ -32,7 +32,7 @@ pub use differences::{AntennaDifference, AntennaStamp, reception_differences, st
 pub use layouts::{LayoutMeasurements, LayoutsColdStart, cold_start_layouts};
 pub use mds::classical_mds;
 pub use online::OnlineColdStart;
-pub use review::{Concern, ReviewConfig, review};
+pub use review::{Concern, ReviewConfig, review, review_layouts};
 
 use crate::gp::GpError;
 use crate::model::TrainedModel;

@@ -1,7 +1,7 @@
 //! A quality gate on a finished cold start: offsets far outside the warm-start population,
 //! and links whose residual ζ's σ cannot explain.
 
-use super::ColdStartResult;
+use super::{ColdStartResult, LayoutsColdStart, LinkFit};
 use crate::model::TrainedModel;
 use serde::{Deserialize, Serialize};
 
@@ -72,10 +72,31 @@ impl std::fmt::Display for Concern {
 
 /// The concerns a cold start raises against the model it used.
 pub fn review(result: &ColdStartResult, model: &TrainedModel, cfg: &ReviewConfig) -> Vec<Concern> {
+    let mut out = offset_concerns(&result.offsets_s, result.offsets_std_s.as_deref(), model, cfg);
+    out.extend(link_concerns(&result.links, None, cfg));
+    out
+}
+
+/// The concerns a cold start over several layouts raises: its offsets once, then every
+/// layout's links, each naming its layout.
+pub fn review_layouts(result: &LayoutsColdStart, model: &TrainedModel, cfg: &ReviewConfig) -> Vec<Concern> {
+    let mut out = offset_concerns(&result.offsets_s, result.offsets_std_s.as_deref(), model, cfg);
+    for (layout, links) in result.links.iter().enumerate() {
+        out.extend(link_concerns(links, Some(layout), cfg));
+    }
+    out
+}
+
+fn offset_concerns(
+    offsets_s: &[f64],
+    offsets_std_s: Option<&[f64]>,
+    model: &TrainedModel,
+    cfg: &ReviewConfig,
+) -> Vec<Concern> {
     let mut out = Vec::new();
     if let Some((mean, sd)) = super::population(&model.node_offsets_s) {
-        for (node, o) in result.offsets_s.iter().enumerate() {
-            let se = result.offsets_std_s.as_ref().and_then(|s| s.get(node)).copied().unwrap_or(0.0);
+        for (node, o) in offsets_s.iter().enumerate() {
+            let se = offsets_std_s.and_then(|s| s.get(node)).copied().unwrap_or(0.0);
             let spread = (sd * sd + se * se).sqrt();
             let sigmas = (o - mean).abs() / spread;
             if spread > 0.0 && sigmas > cfg.offset_sigmas {
@@ -83,19 +104,29 @@ pub fn review(result: &ColdStartResult, model: &TrainedModel, cfg: &ReviewConfig
             }
         }
     }
-    for l in result.links.iter().filter(|l| !l.nlos) {
-        let sigmas = l.residual_m.abs() / l.sigma_m;
-        if sigmas > cfg.residual_sigmas {
-            out.push(Concern::Link { i: l.i, j: l.j, residual_m: l.residual_m, sigmas, layout: None });
-        }
-    }
     out
+}
+
+fn link_concerns(links: &[LinkFit], layout: Option<usize>, cfg: &ReviewConfig) -> Vec<Concern> {
+    links
+        .iter()
+        .filter(|l| !l.nlos)
+        .filter_map(|l| {
+            let sigmas = l.residual_m.abs() / l.sigma_m;
+            (sigmas > cfg.residual_sigmas).then_some(Concern::Link {
+                i: l.i,
+                j: l.j,
+                residual_m: l.residual_m,
+                sigmas,
+                layout,
+            })
+        })
+        .collect()
 }
 
 #[cfg(all(test, feature = "train"))]
 mod tests {
     use super::*;
-    use crate::cold_start::LinkFit;
 
     fn link(i: usize, j: usize, residual_m: f64, nlos: bool) -> LinkFit {
         LinkFit { i, j, count: 10, residual_m, sigma_m: 0.03, weight: 1.0, level_gap_db: None, nlos }
@@ -135,5 +166,23 @@ mod tests {
             Concern::Link { i: 0, j: 1, sigmas, .. } => assert!((sigmas - 0.2 / 0.03).abs() < 1e-9),
             other => panic!("{other:?}"),
         }
+        // The same over two layouts: the offsets judged once, each layout's links under its
+        // index (the second layout's bad link is 0–2 there).
+        let layouts = LayoutsColdStart {
+            offsets_s: result.offsets_s.clone(),
+            offsets_std_s: result.offsets_std_s.clone(),
+            positions_m: vec![result.positions_m.clone(); 2],
+            links: vec![result.links.clone(), vec![link(0, 2, 0.2, false), link(1, 2, 0.05, false)]],
+            dim: 2,
+            nlos_pairs: 1,
+            iterations: 1,
+            converged: true,
+        };
+        let concerns = review_layouts(&layouts, &model, &ReviewConfig::default());
+        assert_eq!(concerns.len(), 3, "{concerns:?}");
+        assert!(matches!(concerns[0], Concern::Offset { node: 1, .. }));
+        assert!(matches!(concerns[1], Concern::Link { i: 0, j: 1, layout: Some(0), .. }));
+        assert!(matches!(concerns[2], Concern::Link { i: 0, j: 2, layout: Some(1), .. }));
+        assert!(concerns[2].to_string().contains("link 0–2 of layout 1"), "{}", concerns[2]);
     }
 }

@@ -105,6 +105,13 @@ def cold_start(
     ``catoa calibrate --antennas-m``: also ``headings_rad`` (n) and ``antenna_offsets_s``
     (n, antennas)."""
 
+def cold_start_layouts(model: Model, log_paths: Sequence[_Path]) -> Dict[str, Any]:
+    """Cold start of the same nodes from several logs, each of one layout (moved between the
+    logs; node k of every log is the same node), as ``catoa calibrate --log A --log B``: one
+    o per node from every log at once. ``offsets_s``, ``offsets_std_s`` (or None),
+    ``positions_m`` (one (n, dim) array per log), ``dim``, ``converged``, ``iterations``,
+    ``nlos_pairs``, ``concerns`` (list of str, a link's naming its layout)."""
+
 def read_outdoor_static(dir: _Path) -> Dict[str, Any]:
     """Rows of the outdoor static UWB dataset's layout (``height_<cm>cm/<m>m.csv``), imported as
     ``catoa dataset eval`` imports them: ``anchor_height_m``, ``horizontal_m``, ``true_range_m``,

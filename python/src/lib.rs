@@ -4,8 +4,8 @@
 #![forbid(unsafe_code)]
 
 use calib::cold_start::{
-    AntennaLayout, ColdMeasurement, ColdStartConfig, ReviewConfig, cold_start as calib_cold_start, cold_start_antennas,
-    review,
+    AntennaLayout, ColdMeasurement, ColdStartConfig, LayoutMeasurements, ReviewConfig, cold_start as calib_cold_start,
+    cold_start_antennas, cold_start_layouts as calib_cold_start_layouts, review, review_layouts,
 };
 use calib::features::{AntennaRegisters, FeatureSet, Prf, antenna_features as calib_antenna_features};
 use calib::log::{LogError, PairOptions, model_pairs, read_log as calib_read_log, read_positions, train_warm};
@@ -392,18 +392,62 @@ fn cold_start<'py>(
     out.set_item("offsets_s", r.offsets_s.clone().into_pyarray(py))?;
     out.set_item("offsets_std_s", r.offsets_std_s.clone().map(|v| v.into_pyarray(py)))?;
     let dim = r.dim;
-    let mut pos = numpy::ndarray::Array2::<f64>::zeros((r.positions_m.len(), dim));
-    for (k, p) in r.positions_m.iter().enumerate() {
-        for d in 0..dim.min(p.len()) {
-            pos[(k, d)] = p[d];
-        }
-    }
-    out.set_item("positions_m", pos.into_pyarray(py))?;
+    out.set_item("positions_m", positions_array(py, &r.positions_m, dim))?;
     out.set_item("dim", dim)?;
     out.set_item("converged", r.converged)?;
     out.set_item("iterations", r.iterations)?;
     let rms = (r.residuals_m.iter().map(|x| x * x).sum::<f64>() / r.residuals_m.len().max(1) as f64).sqrt();
     out.set_item("residual_rms_m", rms)?;
+    out.set_item("nlos_pairs", r.nlos_pairs)?;
+    out.set_item("concerns", concerns)?;
+    Ok(out)
+}
+
+/// Positions as an (n, dim) array.
+fn positions_array<'py>(py: Python<'py>, positions_m: &[Vec<f64>], dim: usize) -> Bound<'py, PyArray2<f64>> {
+    let mut pos = numpy::ndarray::Array2::<f64>::zeros((positions_m.len(), dim));
+    for (k, p) in positions_m.iter().enumerate() {
+        for d in 0..dim.min(p.len()) {
+            pos[(k, d)] = p[d];
+        }
+    }
+    pos.into_pyarray(py)
+}
+
+/// Cold start of the same nodes from several catoa-logs, each of one layout (they moved
+/// between the logs), as `catoa calibrate --log A --log B …`: node k of every log is the same
+/// node, one o per node from every log at once (docs/cold-start.md, "Several layouts").
+/// `offsets_s`, `offsets_std_s`, `positions_m` (one (n, dim) array per log), `dim`,
+/// `converged`, `iterations`, `nlos_pairs`, `concerns`.
+#[pyfunction]
+fn cold_start_layouts<'py>(py: Python<'py>, model: &Model, log_paths: Vec<PathBuf>) -> PyResult<Bound<'py, PyDict>> {
+    let (r, concerns) = py.detach(|| -> PyResult<_> {
+        let mut logs = Vec::with_capacity(log_paths.len());
+        for path in &log_paths {
+            let log = calib_read_log(path).map_err(log_error)?;
+            let pairs = model_pairs(&model.inner, &log, None, &PairOptions::default()).map_err(value_error)?;
+            let data: Vec<ColdMeasurement> =
+                pairs.pairs.iter().map(|p| ColdMeasurement::from(&p.measurement)).collect();
+            logs.push(((0..log.nodes).collect::<Vec<usize>>(), data));
+        }
+        let nodes = logs.iter().map(|(n, _)| n.len()).max().unwrap_or(0);
+        let layouts: Vec<LayoutMeasurements> =
+            logs.iter().map(|(nodes, data)| LayoutMeasurements { nodes, data }).collect();
+        let r = calib_cold_start_layouts(&model.inner, nodes, &layouts, &ColdStartConfig::default())
+            .map_err(value_error)?;
+        let concerns: Vec<String> =
+            review_layouts(&r, &model.inner, &ReviewConfig::default()).iter().map(|c| c.to_string()).collect();
+        Ok((r, concerns))
+    })?;
+    let out = PyDict::new(py);
+    out.set_item("offsets_s", r.offsets_s.clone().into_pyarray(py))?;
+    out.set_item("offsets_std_s", r.offsets_std_s.clone().map(|v| v.into_pyarray(py)))?;
+    let positions: Vec<Bound<'py, PyArray2<f64>>> =
+        r.positions_m.iter().map(|p| positions_array(py, p, r.dim)).collect();
+    out.set_item("positions_m", positions)?;
+    out.set_item("dim", r.dim)?;
+    out.set_item("converged", r.converged)?;
+    out.set_item("iterations", r.iterations)?;
     out.set_item("nlos_pairs", r.nlos_pairs)?;
     out.set_item("concerns", concerns)?;
     Ok(out)
@@ -452,6 +496,7 @@ fn _catoa(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(train_toa, m)?)?;
     m.add_function(wrap_pyfunction!(train_log, m)?)?;
     m.add_function(wrap_pyfunction!(cold_start, m)?)?;
+    m.add_function(wrap_pyfunction!(cold_start_layouts, m)?)?;
     m.add_function(wrap_pyfunction!(read_outdoor_static, m)?)?;
     m.add("SPEED_OF_LIGHT_MPS", calib::SPEED_OF_LIGHT_MPS)?;
     Ok(())

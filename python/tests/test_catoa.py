@@ -139,6 +139,36 @@ def test_cold_start_is_the_cli_calibrate(sim, tmp_path):
     assert np.array_equal(py["antenna_offsets_s"], np.array(cli["antennas"]["offsets_s"]))
 
 
+def test_cold_start_layouts_is_the_cli_calibrate_over_two_logs(sim, tmp_path):
+    # The same robots (one seed, one hardware draw) in two layouts, line of sight (so every
+    # node hears the SM-NR reference): a box at one height, and a ring.
+    ring = ", ".join(f"[{10 + 7 * np.cos(k * np.pi / 4):.3f}, {6 + 5 * np.sin(k * np.pi / 4):.3f}, 1.0]" for k in range(8))
+    placements = [
+        'nodes.placement={ kind = "random_box", min_m = [0.0, 0.0, 1.0], max_m = [20.0, 12.0, 1.0] }',
+        f'nodes.placement={{ kind = "explicit", positions_m = [{ring}] }}',
+    ]
+    logs = []
+    for k, placement in enumerate(placements):
+        out = tmp_path / f"layout-{k}"
+        los = ["--set", "radio.channel.nlos_probability=0.0", "--set", 'radio.cir="window"']
+        run("run", REPO / "scenarios/dw1000-smnr.toml", "--set", "periods=40", "--set", placement, *los, "--out", out)
+        logs.append(out / "trace.csv")
+    model_file = tmp_path / "m.json"
+    run("train", "--log", sim / "trace.csv", "--positions", sim / "nodes.csv", "--iterations", "120", "--out", model_file)
+    offsets = tmp_path / "offsets.json"
+    run("calibrate", model_file, "--log", logs[0], "--log", logs[1], "--out", offsets)
+    cli = json.loads(offsets.read_text())
+    py = catoa.cold_start_layouts(catoa.Model.load(model_file), logs)
+    assert np.array_equal(py["offsets_s"], np.array(cli["offsets_s"]))
+    assert np.array_equal(py["offsets_std_s"], np.array(cli["offsets_std_s"]))
+    assert len(py["positions_m"]) == 2
+    for mine, theirs in zip(py["positions_m"], cli["layouts"]):
+        assert np.array_equal(mine, np.array(theirs["positions_m"]))
+    assert len(py["concerns"]) == len(cli["concerns"])
+    with pytest.raises(ValueError, match="at least one layout"):
+        catoa.cold_start_layouts(catoa.Model.load(model_file), [])
+
+
 def test_on_node_calibrator_subtracts_mu_b_plus_o():
     rng = np.random.default_rng(3)
     x = np.column_stack([rng.uniform(-95, -60, 400), rng.uniform(20, 45, 400)])

@@ -54,11 +54,11 @@ pub fn cold_start_layouts(
     layouts: &[LayoutMeasurements],
     cfg: &ColdStartConfig,
 ) -> Result<LayoutsColdStart, ColdStartError> {
-    if !(4..=256).contains(&nodes) {
-        return Err(ColdStartError::Nodes(nodes));
-    }
     if layouts.is_empty() {
         return Err(ColdStartError::NoLayouts);
+    }
+    if !(4..=256).contains(&nodes) {
+        return Err(ColdStartError::Nodes(nodes));
     }
     let mut seen = vec![false; nodes];
     for (l, layout) in layouts.iter().enumerate() {

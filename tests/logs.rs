@@ -119,15 +119,7 @@ fn a_cold_start_on_a_log_finds_the_offsets_the_experiment_finds() {
     // applying the offsets must beat the raw ranges by the margin the simulated cold start
     // does (tests/tools.rs: catoa < raw).
     let dir = scratch_dir("logs-cold-start");
-    let model = dir.join("model.json");
-    run_ok(&[
-        "train",
-        s(&scenario_path("scenarios/paper/warm-start.toml")),
-        "--set",
-        "periods=100",
-        "--out",
-        s(&model),
-    ]);
+    let model = warm_model(&dir);
     let run = dir.join("run");
     crate::common::los_robots(&run, 40, &[]);
     let (trace, offsets, ranges) = (run.join("trace.csv"), dir.join("offsets.json"), dir.join("ranges.csv"));
@@ -174,15 +166,7 @@ fn a_cold_start_on_a_log_finds_the_offsets_the_experiment_finds() {
 #[test]
 fn two_logs_of_the_same_robots_in_two_layouts_calibrate_together() {
     let dir = scratch_dir("logs-layouts");
-    let model = dir.join("model.json");
-    run_ok(&[
-        "train",
-        s(&scenario_path("scenarios/paper/warm-start.toml")),
-        "--set",
-        "periods=100",
-        "--out",
-        s(&model),
-    ]);
+    let model = warm_model(&dir);
     let (a, b) = (dir.join("a"), dir.join("b"));
     // Both layouts planar (the cold start fits 2-D): a box at one height, and a ring.
     let flat = "nodes.placement={ kind = \"random_box\", min_m = [0.0, 0.0, 1.0], max_m = [20.0, 12.0, 1.0] }";
@@ -236,6 +220,14 @@ fn two_logs_of_the_same_robots_in_two_layouts_calibrate_together() {
         &["calibrate", s(&model), "--log", s(&ta), "--log", s(&tb), "--out", s(&offsets), "--antennas-m", layout],
         "--antennas-m takes one log",
     );
+}
+
+/// The paper's warm start at 100 periods per rectangle, trained by `catoa train` into `dir`.
+fn warm_model(dir: &Path) -> std::path::PathBuf {
+    let model = dir.join("model.json");
+    let warm = scenario_path("scenarios/paper/warm-start.toml");
+    run_ok(&["train", s(&warm), "--set", "periods=100", "--out", s(&model)]);
+    model
 }
 
 fn refused(args: &[&str], expect: &str) {

@@ -49,7 +49,7 @@ fn readme_steps_on_the_shipped_scenario_order_catoa_shalaby_raw() {
             .unwrap();
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         // `--strict` refuses exactly when the gate raised a concern, and then writes nothing.
-        let concerns = scenarios::tools::OffsetsFile::load(&offsets).unwrap().concerns.len();
+        let concerns = calib::pipeline::OffsetsFile::load(&offsets).unwrap().concerns.len();
         let strict_path = dir.join(format!("strict-{k}.json"));
         let strict = catoa()
             .arg("calibrate")
@@ -85,7 +85,7 @@ fn readme_steps_on_the_shipped_scenario_order_catoa_shalaby_raw() {
         // The three methods on the same pairs: those whose every antenna detected both frames
         // (the run's on-node figure leaves out the frames a node cannot calibrate, while its
         // raw figure keeps them). The run is deterministic: same scenario, same seed.
-        let o = scenarios::tools::OffsetsFile::load(&offsets).unwrap();
+        let o = calib::pipeline::OffsetsFile::load(&offsets).unwrap();
         let s = load("scenarios/dw1000-smnr.toml", &[seed, nlos, "output.trace=false"]);
         let pairs: Vec<_> = scenarios::run::run_scenario(&s, scenarios::RunOptions::default())
             .unwrap()

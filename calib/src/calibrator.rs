@@ -10,10 +10,7 @@ use crate::gp::exp::exp_fused;
 use crate::gp::svgp::{Svgp, lower, predictive_factors};
 use crate::model::{ModelError, TrainedModel, ZetaPrediction};
 
-/// Largest inducing set and feature count a calibrator takes (its stack buffers).
-pub const MAX_INDUCING: usize = 512;
-/// Most features a model may take for on-node use (the stack buffers' size).
-pub const MAX_FEATURES: usize = 64;
+pub use crate::model::{MAX_FEATURES, MAX_INDUCING};
 
 struct Precomputed {
     m: usize,

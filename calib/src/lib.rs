@@ -16,14 +16,17 @@ pub mod cold_start;
 pub mod dataset;
 pub mod dw1000;
 pub mod features;
+pub mod files;
 pub mod gp;
 pub mod lm;
 pub mod localization;
 pub mod log;
 pub mod metrics;
 pub mod model;
+pub mod pipeline;
 pub mod ranging;
 pub mod spline;
+pub mod text;
 pub mod tracking;
 
 /// The entry types, for `use calib::prelude::*`.

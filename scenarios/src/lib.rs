@@ -6,7 +6,6 @@ pub mod build;
 pub mod dataset_compare;
 pub mod experiment;
 pub mod load;
-pub mod log_tools;
 pub mod method_result;
 pub mod observe;
 pub mod online_refinement;

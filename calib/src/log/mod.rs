@@ -40,6 +40,7 @@ mod csv;
 mod differences;
 mod model_data;
 mod pairs;
+mod periods;
 mod positions;
 mod read;
 #[cfg(feature = "train")]
@@ -48,6 +49,7 @@ mod warm;
 pub use differences::{LogDifferences, smnr_differences};
 pub use model_data::{WarmStartError, common_antennas, model_pairs};
 pub use pairs::{LogPair, PairOptions, PairReport, SmnrPairs, smnr_pairs};
+pub use periods::PeriodRange;
 pub use positions::{Positions, parse_positions, read_positions};
 pub use read::{LogFrameKind, LogRegisters, LogReport, LogRow, parse_log, read_log};
 #[cfg(feature = "train")]
@@ -59,6 +61,12 @@ use std::path::PathBuf;
 pub const LOG_FORMAT: &str = "catoa-log";
 /// The version this reader reads and the simulator writes.
 pub const LOG_VERSION: u32 = 1;
+
+/// Node ids a log may use: `0..MAX_NODES` (a larger id is refused by line and column, so
+/// that a mistyped one cannot make every per-node table a million entries long).
+pub const MAX_NODES: usize = 4096;
+/// Antenna indices a log may use: `0..MAX_ANTENNAS`.
+pub const MAX_ANTENNAS: usize = 64;
 
 /// The first line the simulator writes to a trace (and users may write to their logs).
 pub fn header_comment(prf_mhz: u32, reference_antenna: usize) -> String {

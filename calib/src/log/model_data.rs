@@ -9,7 +9,7 @@ pub enum WarmStartError {
     #[error(transparent)]
     /// The log or the positions cannot be used.
     Log(#[from] LogError),
-    #[error("{file}: nodes have different antenna counts ({counts:?}); one model takes one antenna set")]
+    #[error("{file}: nodes have different antenna counts ({}); one model takes one antenna set", differing(counts))]
     /// Nodes with different antenna counts.
     Antennas {
         /// The log.
@@ -37,6 +37,13 @@ pub enum WarmStartError {
         /// The model's refusal.
         message: String,
     },
+}
+
+/// Node 0's antenna count and the nodes whose count differs, bounded.
+fn differing(counts: &[usize]) -> String {
+    let first = counts.first().copied().unwrap_or(0);
+    let others = counts.iter().enumerate().filter(|(_, a)| **a != first).map(|(n, a)| format!("node {n}: {a}"));
+    format!("node 0: {first}; {}", crate::text::bounded_list(others))
 }
 
 /// The antennas every node of `log` has.

@@ -245,13 +245,16 @@ pub fn parse_log(text: &str, source: &str) -> Result<Log, LogError> {
             v.parse::<u64>().map(Some).map_err(|_| field(k, format!("`{v}` is not a non-negative integer")))
         };
         let need = |k: usize| -> Result<u64, LogError> { int(k)?.ok_or_else(|| field(k, "empty".into())) };
-        let index = |k: usize| -> Result<usize, LogError> {
+        // Ids are bounded so that a mistyped one cannot make the per-node tables huge.
+        let index = |k: usize, limit: usize, what: &str| -> Result<usize, LogError> {
             let v = need(k)?;
             usize::try_from(v)
                 .ok()
-                .filter(|&x| x < 1 << 20)
-                .ok_or_else(|| field(k, format!("{v} is not a node or antenna index")))
+                .filter(|&x| x < limit)
+                .ok_or_else(|| field(k, format!("{v} is not a {what} (at most {}: docs/catoa-log.md)", limit - 1)))
         };
+        let node = |k: usize| index(k, super::MAX_NODES, "node id");
+        let antenna = |k: usize| index(k, super::MAX_ANTENNAS, "antenna index");
         if let Some(pc) = prf_col {
             let p = prf_of(f[pc]).ok_or_else(|| field(pc, format!("`{}`: the DW1000 has 16 or 64 MHz", f[pc])))?;
             match prf {
@@ -269,7 +272,7 @@ pub fn parse_log(text: &str, source: &str) -> Result<Log, LogError> {
             }
             None
         } else {
-            Some((index(req[7])?, index(req[8])?))
+            Some((node(req[7])?, antenna(req[8])?))
         };
         let rx_timestamp_ticks = int(req[9])?;
         let filled = regs.iter().filter(|&&k| !f[k].is_empty()).count();
@@ -305,9 +308,9 @@ pub fn parse_log(text: &str, source: &str) -> Result<Log, LogError> {
             period: need(req[0])?,
             frame: need(req[1])?,
             kind,
-            slot: index(req[3])?,
-            tx_node: index(req[4])?,
-            tx_antenna: index(req[5])?,
+            slot: index(req[3], super::MAX_NODES + 1, "slot")?,
+            tx_node: node(req[4])?,
+            tx_antenna: antenna(req[5])?,
             tx_timestamp_ticks: int(req[6])?,
             rx,
             rx_timestamp_ticks,

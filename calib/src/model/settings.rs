@@ -36,7 +36,32 @@ impl Default for TrainSettings {
     }
 }
 
+/// A training setting out of its bounds.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{field} = {value}: {bound}")]
+pub struct SettingsError {
+    /// The setting (as the Python keyword and the scenario key name it; the CLI flag is the
+    /// same with dashes).
+    pub field: &'static str,
+    /// Its value.
+    pub value: String,
+    /// What it must be.
+    pub bound: String,
+}
+
+/// Adam steps a training may take at most.
+pub const MAX_ITERATIONS: usize = 1_000_000;
+
 impl TrainSettings {
+    /// Check every setting's bounds.
+    ///
+    /// Returns an error naming the first setting out of bounds: an inducing count outside
+    /// 1..=[`super::MAX_INDUCING`], iterations outside 1..=[`MAX_ITERATIONS`], a learning rate
+    /// that is not a finite number above 0, or a batch size of 0.
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        self.config().validate()
+    }
+
     /// The optimiser configuration (Adam's other constants at their defaults).
     pub fn config(&self) -> ModelConfig {
         ModelConfig {

@@ -53,6 +53,39 @@ impl Default for ModelConfig {
     }
 }
 
+impl ModelConfig {
+    /// Check every setting's bounds (the ones a user sets: [`super::TrainSettings::validate`]).
+    ///
+    /// Returns an error naming the first setting out of bounds: an inducing count outside
+    /// 1..=[`super::MAX_INDUCING`], iterations outside 1..=[`super::settings::MAX_ITERATIONS`],
+    /// a learning rate that is not a finite number above 0, a batch size of 0, or a time unit
+    /// that is not a finite number above 0.
+    pub fn validate(&self) -> Result<(), super::SettingsError> {
+        use super::settings::MAX_ITERATIONS;
+        let bad = |field: &'static str, value: String, bound: String| Err(super::SettingsError { field, value, bound });
+        let inducing = format!("an inducing-point count from 1 to {}", super::MAX_INDUCING);
+        if !(1..=super::MAX_INDUCING).contains(&self.inducing_b) {
+            return bad("inducing_b", self.inducing_b.to_string(), inducing);
+        }
+        if !(1..=super::MAX_INDUCING).contains(&self.inducing_g) {
+            return bad("inducing_g", self.inducing_g.to_string(), inducing);
+        }
+        if !(1..=MAX_ITERATIONS).contains(&self.adam.max_iterations) {
+            return bad("iterations", self.adam.max_iterations.to_string(), format!("from 1 to {MAX_ITERATIONS}"));
+        }
+        if !(self.adam.learning_rate.is_finite() && self.adam.learning_rate > 0.0) {
+            return bad("learning_rate", self.adam.learning_rate.to_string(), "a finite number above 0".into());
+        }
+        if self.batch_size == Some(0) {
+            return bad("batch_size", "0".into(), "at least 1 (or none: full batch)".into());
+        }
+        if !(self.unit_s.is_finite() && self.unit_s > 0.0) {
+            return bad("unit_s", self.unit_s.to_string(), "a finite number above 0".into());
+        }
+        Ok(())
+    }
+}
+
 /// ToAs with known errors (per-ToA objective).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct ToaSet {
@@ -102,8 +135,8 @@ pub enum TrainError {
         /// Which input.
         what: &'static str,
     },
-    #[error("{what}[{index}]: {got} features (expected {expected}) or a non-finite value")]
-    /// A feature row of another width, or with a non-finite value.
+    #[error("{what}[{index}]: {got} features, expected {expected} (the first row's)")]
+    /// A feature row of another width.
     BadRow {
         /// Which input.
         what: &'static str,
@@ -114,6 +147,31 @@ pub enum TrainError {
         /// What was expected.
         expected: usize,
     },
+    #[error("{what}[{index}][{feature}] = {value}: features must be finite numbers")]
+    /// A feature that is not a finite number.
+    NonFinite {
+        /// Which input.
+        what: &'static str,
+        /// The row.
+        index: usize,
+        /// The feature.
+        feature: usize,
+        /// Its value.
+        value: f64,
+    },
+    #[error("{what}[{index}] = {value}: training targets must be finite numbers")]
+    /// A training target that is not a finite number.
+    BadTarget {
+        /// Which input.
+        what: &'static str,
+        /// The entry.
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
+    #[error("settings: {0}")]
+    /// A setting out of its bounds.
+    Settings(#[from] super::SettingsError),
     #[error("{0} differ in length")]
     /// Parallel lists of different lengths.
     Lengths(&'static str),
@@ -182,10 +240,13 @@ fn check_rows<R: AsRef<[f64]>>(rows: &[R], what: &'static str) -> Result<usize, 
     if d == 0 {
         return Err(TrainError::EmptyFeatures { what });
     }
-    if let Some((k, r)) =
-        rows.iter().map(AsRef::as_ref).enumerate().find(|(_, r)| r.len() != d || r.iter().any(|v| !v.is_finite()))
-    {
-        return Err(TrainError::BadRow { what, index: k, got: r.len(), expected: d });
+    for (k, r) in rows.iter().map(AsRef::as_ref).enumerate() {
+        if r.len() != d {
+            return Err(TrainError::BadRow { what, index: k, got: r.len(), expected: d });
+        }
+        if let Some(f) = r.iter().position(|v| !v.is_finite()) {
+            return Err(TrainError::NonFinite { what, index: k, feature: f, value: r[f] });
+        }
     }
     Ok(d)
 }
@@ -357,9 +418,13 @@ impl Batches {
 /// assert!((z[1].mean_s + o - 0.02e-9).abs() < 0.05e-9, "{}", z[1].mean_s + o);
 /// ```
 pub fn train_toa(cfg: &ModelConfig, set: &ToaSet, progress: impl FnMut(Progress)) -> Result<TrainedModel, TrainError> {
+    cfg.validate()?;
     let n = set.error_s.len();
     if n == 0 {
         return Err(TrainError::Empty);
+    }
+    if let Some(k) = set.error_s.iter().position(|e| !e.is_finite()) {
+        return Err(TrainError::BadTarget { what: "toa_error_s", index: k, value: set.error_s[k] });
     }
     if set.features.len() != n || set.node.len() != n {
         return Err(TrainError::Lengths("features, errors and nodes"));
@@ -400,11 +465,15 @@ pub fn train_pairwise(
     set: &PairSet,
     progress: impl FnMut(Progress),
 ) -> Result<TrainedModel, TrainError> {
+    cfg.validate()?;
     let n = set.samples.len();
     if n == 0 {
         return Err(TrainError::Empty);
     }
     let s = &set.samples;
+    if let Some(k) = s.iter().position(|p| !p.tof_error_s.is_finite()) {
+        return Err(TrainError::BadTarget { what: "tof_error_s", index: k, value: s[k].tof_error_s });
+    }
     if let Some(k) = (0..n).find(|&k| s[k].i >= set.nodes || s[k].j >= set.nodes || s[k].i == s[k].j) {
         return Err(TrainError::BadPair { index: k, i: s[k].i, j: s[k].j, nodes: set.nodes });
     }

@@ -1,14 +1,15 @@
 //! Calibration experiments: simulate every topology of a scenario, pool the pair
 //! measurements, split them, fit the methods on the training part and score them on the rest.
 
+mod cold_start;
+
 use crate::build;
 pub use crate::method_result::MethodResult;
-use crate::method_result::{Inherited, Named, tally};
+use crate::method_result::{Inherited, tally};
 use crate::oracle::TestMeanTruth;
 use crate::run::{RunError, RunOptions, run_scenario};
 use crate::schema::{ExperimentSpec, Scenario};
 use crate::summary::{Curve, ExperimentSummary, MethodSummary};
-use calib::SPEED_OF_LIGHT_MPS;
 use calib::baselines::catoa::Catoa;
 use calib::baselines::oracle::Oracle;
 use calib::baselines::per_pair::PerPair;
@@ -16,7 +17,6 @@ use calib::baselines::raw::Raw;
 use calib::baselines::shalaby2023::Shalaby2023;
 use calib::baselines::twr::TwrMeasurement;
 use calib::baselines::{Calibration, Corrected, FitError, Method, PairMeasurement, Skip};
-use calib::metrics::{error_stats, uncertainty_stats};
 use calib::model::{DataDescription, ModelConfig, PairSet, TrainError, TrainedModel, train_pairwise};
 use rand::seq::SliceRandom;
 use sim_core::RngStreams;
@@ -48,6 +48,9 @@ pub enum ExperimentError {
     #[error("cold start failed")]
     /// The cold start (eq. 9) failed.
     ColdStart(#[from] calib::cold_start::ColdStartError),
+    #[error("cold start failed")]
+    /// The cold start (eq. 9) through calib's pipeline failed.
+    Pipeline(#[from] calib::pipeline::PipelineError),
     #[error(transparent)]
     /// The tracking experiment failed.
     Tracking(#[from] crate::tracking_experiment::TrackingError),
@@ -321,16 +324,6 @@ impl ExperimentResult {
     }
 }
 
-/// One method's test results pooled over topologies.
-struct Pooled {
-    name: String,
-    errors: Vec<f64>,
-    variances: Vec<f64>,
-    skipped: usize,
-    skipped_by_reason: std::collections::BTreeMap<&'static str, usize>,
-    parameters: usize,
-}
-
 /// Cold start: new nodes (this scenario's own hardware draws), ζ and the shalaby2023 spline
 /// inherited from the warm-start scenario, o of the new nodes from the first
 /// `training_periods` periods of each topology by eq. (9), then `periods` test periods.
@@ -348,19 +341,25 @@ fn cold_start(
         let mut curve = Curve { training_periods: counts.clone(), ranging_rmse_m: std::collections::BTreeMap::new() };
         for &c in counts {
             progress(&format!("training periods {c}"));
-            let r = cold_start_once(s, e, &warm, Window { training_periods: c, end, localization: false }, progress)?;
+            let r = cold_start::cold_start_once(
+                s,
+                e,
+                &warm,
+                Window { training_periods: c, end, localization: false },
+                progress,
+            )?;
             for m in &r.methods {
                 curve.ranging_rmse_m.entry(m.name.clone()).or_default().push(m.stats.rmse);
             }
         }
         let window = Window { training_periods: e.training_periods, end, localization: e.localization };
-        let mut main = cold_start_once(s, e, &warm, window, progress)?;
+        let mut main = cold_start::cold_start_once(s, e, &warm, window, progress)?;
         main.curve = Some(curve);
         main.kind = "training_periods";
         return Ok(main);
     }
     let window = Window { training_periods: e.training_periods, end: e.training_periods, localization: e.localization };
-    cold_start_once(s, e, &warm, window, progress)
+    cold_start::cold_start_once(s, e, &warm, window, progress)
 }
 
 /// The tracking experiment (`crate::tracking_experiment`) with its warm start.
@@ -394,6 +393,7 @@ fn tracking(
 
 /// Periods `end − training_periods .. end` of each topology estimate o; the scenario's
 /// `periods` after `end` test.
+#[derive(Clone, Copy)]
 struct Window {
     training_periods: u64,
     end: u64,
@@ -459,288 +459,4 @@ fn inherit(
     let inherited = std::sync::Arc::new(Inherited { model, spline: warm.shalaby });
     // Two runs may have trained it at once; both trainings are the same, keep the first.
     Ok(cache.lock().unwrap_or_else(|p| p.into_inner()).entry(key).or_insert(inherited).clone())
-}
-
-/// One topology's simulation, as the cold start reads it.
-struct Simulated {
-    /// The reference antennas' positions, m (what localization finds).
-    truth: Vec<Vec<f64>>,
-    /// The training window's pair measurements, by period.
-    train: Vec<(u64, PairMeasurement)>,
-    /// SM-NR's test periods (catoa-online refines o on them).
-    smnr_test: Vec<(u64, PairMeasurement)>,
-    /// The test measurements (SM-NR or DS-TWR), by period.
-    test: Vec<(u64, TestMeasurement)>,
-    /// The training window as the cold start takes it.
-    cold: Vec<calib::cold_start::ColdMeasurement>,
-    /// Every antenna's stamp differences (catoa-antennas only).
-    antennas: Option<crate::observe::antennas::AntennaDifferences>,
-}
-
-/// One cold start of every topology over one window of periods.
-fn cold_start_once(
-    s: &Scenario,
-    e: &ExperimentSpec,
-    warm: &Inherited,
-    window: Window,
-    progress: &mut dyn FnMut(&str),
-) -> Result<ExperimentResult, ExperimentError> {
-    let Window { training_periods: count, end, localization } = window;
-    let robust = e.cold_start.clone().unwrap_or_default();
-    let (model, spline) = (&warm.model, &warm.spline);
-    use calib::cold_start::{ColdMeasurement, ColdStartConfig, cold_start as estimate};
-    use calib::localization::{RangeObservation, aligned_rmse, localize};
-    let nodes = s.nodes.count as usize;
-    let streams = RngStreams::new(s.seed);
-    let topologies = build::topologies(s, &streams).len();
-    // Per method over all topologies; localization as (name, sum, successes, failures).
-    let mut pooled: Vec<Pooled> = Vec::new();
-    let mut loc: Vec<(String, f64, usize, usize)> = Vec::new();
-    let (mut runs, mut train_pairs, mut test_pairs) = (Vec::new(), 0, 0);
-    let mut offsets_std_s = Vec::new();
-    let mut online_checkpoints = Vec::new();
-    let mut topology_rmse_m: std::collections::BTreeMap<String, Vec<f64>> = Default::default();
-    // Every topology simulated first: catoa-layouts fits all their training periods at once.
-    let mut simulated: Vec<Simulated> = Vec::with_capacity(topologies);
-    for t in 0..topologies {
-        progress(&format!("cold start, topology {}/{topologies}", t + 1));
-        let Some(mut one) = build::with_topology(s, &streams, t) else { break };
-        let twr = one.protocol.kind == crate::schema::ProtocolKind::DsTwr;
-        let test_run = match twr {
-            // The same nodes (hardware is drawn per node from the seed, whatever the protocol)
-            // range by DS-TWR for the test; the training periods before it are SM-NR's, whose
-            // every pair and both directions eq. (9) needs.
-            true => Some(run_scenario(&one, RunOptions { features: model.feature_set(), ..Default::default() })?),
-            false => None,
-        };
-        one.periods = if twr { end } else { end + s.periods };
-        if twr {
-            one.protocol = crate::schema::ProtocolSpec { rate_hz: s.protocol.rate_hz, ..Default::default() };
-        }
-        // The all-antenna cold start reads every antenna's stamps of the training periods.
-        let (out, antennas) =
-            crate::run::run_collecting(&one, model.feature_set(), e.methods.contains(&Method::CatoaAntennas))?;
-        // Ranges are between reference antennas: those are the positions localization finds
-        // (a node's heading turns its antenna about the body origin).
-        let truth: Vec<Vec<f64>> = (0..nodes)
-            .map(|n| out.world.reference_in_world(n, sim_core::SimTime::ZERO))
-            .map(|p| vec![p.x, p.y])
-            .collect();
-        // The test run first: the summary's protocol is the first run's.
-        runs.extend(test_run.iter().map(|r| r.summary.clone()));
-        runs.push(out.summary.clone());
-        let with: Vec<(u64, PairMeasurement)> =
-            out.samples.iter().filter_map(|smp| smp.measurement().map(|m| (smp.period, m))).collect();
-        let (train, smnr_test): (Vec<_>, Vec<_>) = with.into_iter().partition(|(p, _)| *p < end);
-        let train: Vec<_> = train.into_iter().filter(|(p, _)| *p + count >= end).collect();
-        let test: Vec<(u64, TestMeasurement)> = match &test_run {
-            Some(r) => r
-                .samples
-                .iter()
-                .filter_map(|smp| smp.twr_measurement().and_then(TestMeasurement::twr).map(|m| (smp.period, m)))
-                .collect(),
-            None => smnr_test.iter().map(|(p, m)| (*p, TestMeasurement::Pair(m.clone()))).collect(),
-        };
-        train_pairs += train.len();
-        test_pairs += test.len();
-        let cold: Vec<ColdMeasurement> = train.iter().map(|(_, m)| ColdMeasurement::from(m)).collect();
-        simulated.push(Simulated { truth, train, smnr_test, test, cold, antennas });
-    }
-    let layouts = match e.methods.contains(&Method::CatoaLayouts) && simulated.iter().all(|t| !t.cold.is_empty()) {
-        true => {
-            let every: Vec<usize> = (0..nodes).collect();
-            let each: Vec<calib::cold_start::LayoutMeasurements> = simulated
-                .iter()
-                .map(|t| calib::cold_start::LayoutMeasurements { nodes: &every, data: &t.cold })
-                .collect();
-            let f = calib::cold_start::cold_start_layouts(model, nodes, &each, &robust)?;
-            Some((f.offsets_s, f.offsets_std_s))
-        }
-        false => None,
-    };
-    for Simulated { truth, train, smnr_test, test, cold, antennas } in simulated {
-        let (offsets_s, fit_std_s) = if cold.is_empty() {
-            (vec![0.0; nodes], None)
-        } else {
-            let fit = estimate(model, nodes, &cold, &robust)?;
-            offsets_std_s.push(fit.offsets_std_s.clone().unwrap_or_default());
-            (fit.offsets_s, fit.offsets_std_s)
-        };
-        let test_only: Vec<PairMeasurement> = test.iter().map(|(_, m)| m.pair().clone()).collect();
-        let mut methods: Vec<Scored> = Vec::new();
-        for method in &e.methods {
-            // Each cold start's o carries its standard errors into the ranges' σ.
-            let catoa = |offsets_s: Vec<f64>, offsets_std_s: Option<Vec<f64>>| Catoa {
-                model: model.clone(),
-                offsets_s,
-                offsets_std_s,
-            };
-            match method {
-                Method::Raw => methods.push(Scored::Fixed(Box::new(Raw))),
-                Method::Shalaby2023 => {
-                    let Some(sp) = &spline else {
-                        return Err(ExperimentError::WarmStartLacks(Method::Shalaby2023));
-                    };
-                    // Its delay model is a range bias ½(d_i + d_j); eq. (9)'s is c·½(o_i + o_j).
-                    let delays_m = offsets_s.iter().map(|o| o * SPEED_OF_LIGHT_MPS).collect();
-                    methods.push(Scored::Fixed(Box::new(sp.with_delays(delays_m))));
-                }
-                Method::Catoa => methods.push(Scored::Fixed(Box::new(catoa(offsets_s.clone(), fit_std_s.clone())))),
-                Method::Oracle => {
-                    methods.push(Scored::Fixed(Box::new(Oracle { truth: TestMeanTruth::from_test(&test_only) })))
-                }
-                Method::CatoaEq9 => {
-                    let (o, std) = match cold.is_empty() {
-                        true => (vec![0.0; nodes], None),
-                        false => {
-                            let f = estimate(model, nodes, &cold, &ColdStartConfig::eq9())?;
-                            (f.offsets_s, f.offsets_std_s)
-                        }
-                    };
-                    methods.push(Scored::Fixed(Box::new(Named(Method::CatoaEq9, catoa(o, std)))));
-                }
-                Method::CatoaAntennas => {
-                    let (o, std) = match (cold.is_empty(), &antennas) {
-                        (false, Some(a)) => {
-                            let differences: Vec<_> = a
-                                .differences
-                                .iter()
-                                .filter(|(p, _)| *p < end && *p + count >= end)
-                                .map(|(_, d)| d.clone())
-                                .collect();
-                            let layout = calib::cold_start::AntennaLayout {
-                                antennas_m: s.nodes.antennas_m.iter().map(|a| [a[0], a[1]]).collect(),
-                                reference: s.nodes.reference_antenna,
-                            };
-                            let f = calib::cold_start::cold_start_antennas(
-                                model,
-                                nodes,
-                                &cold,
-                                &differences,
-                                &layout,
-                                &robust,
-                            )?
-                            .fit;
-                            (f.offsets_s, f.offsets_std_s)
-                        }
-                        _ => (vec![0.0; nodes], None),
-                    };
-                    methods.push(Scored::Fixed(Box::new(Named(Method::CatoaAntennas, catoa(o, std)))));
-                }
-                Method::CatoaLayouts => {
-                    let (o, std) = layouts.clone().unwrap_or_else(|| (vec![0.0; nodes], None));
-                    methods.push(Scored::Fixed(Box::new(Named(Method::CatoaLayouts, catoa(o, std)))));
-                }
-                Method::CatoaOnline if cold.is_empty() => {
-                    methods.push(Scored::Fixed(Box::new(Named(Method::CatoaOnline, catoa(vec![0.0; nodes], None)))))
-                }
-                Method::CatoaOnline => {
-                    let r = crate::online_refinement::refine(model, nodes, &robust, &train, &smnr_test)?;
-                    online_checkpoints.push(r.checkpoints);
-                    let parameters = catoa(offsets_s.clone(), None).parameters();
-                    methods.push(Scored::Online(r.per_period, parameters));
-                }
-                // Validation refuses both for a cold start.
-                Method::PerPair | Method::Constant => {}
-            }
-        }
-        for method in &methods {
-            let r = tally(
-                method.name(),
-                method.parameters(),
-                test.iter().map(|(p, m)| (m.pair().true_range_m, method.correct(*p, m))),
-            );
-            topology_rmse_m.entry(r.name.clone()).or_default().push(r.stats.rmse);
-            let variances: Vec<f64> =
-                test.iter().filter_map(|(p, m)| method.correct(*p, m).ok().and_then(|c| c.variance_m2)).collect();
-            match pooled.iter_mut().find(|p| p.name == r.name) {
-                Some(p) => {
-                    p.errors.extend(r.errors_m);
-                    p.variances.extend(variances);
-                    p.skipped += r.skipped;
-                    for (k, v) in r.skipped_by_reason {
-                        *p.skipped_by_reason.entry(k).or_insert(0) += v;
-                    }
-                }
-                None => pooled.push(Pooled {
-                    name: r.name,
-                    errors: r.errors_m,
-                    variances,
-                    skipped: r.skipped,
-                    skipped_by_reason: r.skipped_by_reason,
-                    parameters: r.parameters,
-                }),
-            }
-            if localization {
-                let mut by_period: std::collections::BTreeMap<u64, Vec<RangeObservation>> =
-                    std::collections::BTreeMap::new();
-                for (p, m) in &test {
-                    if let Ok(c) = method.correct(*p, m) {
-                        by_period.entry(*p).or_default().push(RangeObservation {
-                            i: m.pair().i,
-                            j: m.pair().j,
-                            range_m: c.range_m,
-                            variance_m2: c.variance_m2,
-                        });
-                    }
-                }
-                let (mut sum, mut count, mut failed) = (0.0, 0usize, 0usize);
-                for obs in by_period.values() {
-                    let located = localize(nodes, 2, obs, &[], &calib::lm::LmConfig::default());
-                    match located.map(|l| aligned_rmse(&l.positions_m, &truth)) {
-                        Ok(Ok(err)) => {
-                            sum += err;
-                            count += 1;
-                        }
-                        _ => failed += 1,
-                    }
-                }
-                match loc.iter_mut().find(|l| l.0 == method.name()) {
-                    Some(l) => {
-                        l.1 += sum;
-                        l.2 += count;
-                        l.3 += failed;
-                    }
-                    None => loc.push((method.name().to_string(), sum, count, failed)),
-                }
-            }
-        }
-    }
-    if let Some((name, _, _, failed)) = loc.iter().find(|l| l.2 == 0) {
-        return Err(ExperimentError::Localization { method: name.clone(), periods: *failed });
-    }
-    let methods = pooled
-        .into_iter()
-        .map(|p| {
-            let uncertainty = (!p.variances.is_empty() && p.variances.len() == p.errors.len())
-                .then(|| uncertainty_stats(&p.errors, &p.variances));
-            let stats = error_stats(&p.errors);
-            MethodResult {
-                name: p.name,
-                stats,
-                errors_m: p.errors,
-                uncertainty,
-                skipped: p.skipped,
-                skipped_by_reason: p.skipped_by_reason,
-                parameters: p.parameters,
-            }
-        })
-        .collect();
-    Ok(ExperimentResult {
-        topologies,
-        train_pairs,
-        test_pairs,
-        methods,
-        model: Some(model.clone()),
-        runs,
-        shalaby: spline.clone(),
-        localization: loc.iter().map(|(n, s, c, _)| (n.clone(), s / *c as f64)).collect(),
-        localization_failures: loc.iter().map(|(n, _, _, f)| (n.clone(), *f)).collect(),
-        kind: "cold_start",
-        curve: None,
-        offsets_std_s,
-        topology_rmse_m,
-        online: crate::summary::OnlineCurve::of(&online_checkpoints),
-        tracks: Vec::new(),
-    })
 }

@@ -1,0 +1,383 @@
+//! One cold start of every topology over one window of periods, in three stages: simulate
+//! every topology ([`simulate`]), fit each method's offsets through calib's pipeline
+//! ([`fit_methods`]: the same [`calib::pipeline::calibrate_pairs`] and
+//! [`calib::pipeline::calibrate_layouts`] that `catoa calibrate` and Python call), then score
+//! each method once per test measurement, ranging and localization from the same corrections
+//! ([`score`]).
+
+use super::{ExperimentError, ExperimentResult, Scored, TestMeasurement, Window};
+use crate::build;
+use crate::method_result::{Inherited, MethodResult, Named};
+use crate::oracle::TestMeanTruth;
+use crate::run::{RunOptions, run_scenario};
+use crate::schema::{ExperimentSpec, Method, Scenario};
+use calib::SPEED_OF_LIGHT_MPS;
+use calib::baselines::catoa::Catoa;
+use calib::baselines::oracle::Oracle;
+use calib::baselines::raw::Raw;
+use calib::baselines::{Corrected, PairMeasurement, Skip};
+use calib::cold_start::{ColdMeasurement, ColdStartConfig};
+use calib::localization::{RangeObservation, aligned_rmse};
+use calib::metrics::{error_stats, uncertainty_stats};
+use calib::pipeline::{AntennaData, CalibrateOptions, NamedLayout, PeriodRanges, calibrate_layouts, calibrate_pairs};
+use sim_core::RngStreams;
+use std::collections::BTreeMap;
+
+/// One topology's simulation, as the cold start reads it.
+struct Simulated {
+    /// The reference antennas' positions, m (what localization finds).
+    truth: Vec<Vec<f64>>,
+    /// The training window's pair measurements, by period.
+    train: Vec<(u64, PairMeasurement)>,
+    /// SM-NR's test periods (catoa-online refines o on them).
+    smnr_test: Vec<(u64, PairMeasurement)>,
+    /// The test measurements (SM-NR or DS-TWR), by period.
+    test: Vec<(u64, TestMeasurement)>,
+    /// The training window as the cold start takes it.
+    cold: Vec<ColdMeasurement>,
+    /// Every antenna's stamp differences (catoa-antennas only).
+    antennas: Option<crate::observe::antennas::AntennaDifferences>,
+}
+
+/// Offsets and their standard errors, s.
+type Offsets = (Vec<f64>, Option<Vec<f64>>);
+
+/// One method's test results pooled over topologies, localization included.
+struct Pooled {
+    name: String,
+    errors: Vec<f64>,
+    variances: Vec<f64>,
+    skipped: usize,
+    skipped_by_reason: BTreeMap<&'static str, usize>,
+    parameters: usize,
+    /// Aligned position RMSE summed over the periods localized, their count, and the
+    /// periods that failed.
+    localization: (f64, usize, usize),
+}
+
+/// What every topology adds to the experiment beside the methods' results.
+#[derive(Default)]
+struct Extras {
+    offsets_std_s: Vec<Vec<f64>>,
+    online_checkpoints: Vec<Vec<(u64, f64, f64)>>,
+    topology_rmse_m: BTreeMap<String, Vec<f64>>,
+}
+
+/// One cold start of every topology over one window of periods.
+pub(super) fn cold_start_once(
+    s: &Scenario,
+    e: &ExperimentSpec,
+    warm: &Inherited,
+    window: Window,
+    progress: &mut dyn FnMut(&str),
+) -> Result<ExperimentResult, ExperimentError> {
+    let robust = CalibrateOptions::with_cold_start(e.cold_start.clone().unwrap_or_default());
+    let (simulated, runs) = simulate(s, &warm.model, window, progress)?;
+    let (train_pairs, test_pairs) = simulated.iter().fold((0, 0), |(a, b), t| (a + t.train.len(), b + t.test.len()));
+    let layouts = layouts_offsets(s, e, &warm.model, &simulated, &robust)?;
+    let mut pooled: Vec<Pooled> = Vec::new();
+    let mut extras = Extras::default();
+    for t in &simulated {
+        let methods = fit_methods(s, e, warm, t, &layouts, window, &robust, &mut extras)?;
+        for method in &methods {
+            let p = score(method, t, s.nodes.count as usize, window.localization);
+            extras.topology_rmse_m.entry(p.name.clone()).or_default().push(error_stats(&p.errors).rmse);
+            pool(&mut pooled, p);
+        }
+    }
+    let counts = (simulated.len(), train_pairs, test_pairs);
+    finish(pooled, extras, counts, window.localization, runs, warm)
+}
+
+/// Simulate every topology: its training window (SM-NR) and its test periods (SM-NR, or a
+/// DS-TWR run of the same nodes).
+fn simulate(
+    s: &Scenario,
+    model: &calib::model::TrainedModel,
+    window: Window,
+    progress: &mut dyn FnMut(&str),
+) -> Result<(Vec<Simulated>, Vec<crate::summary::Summary>), ExperimentError> {
+    let Window { training_periods: count, end, .. } = window;
+    let e = s.experiment.as_ref().ok_or(ExperimentError::NoData)?;
+    let nodes = s.nodes.count as usize;
+    let streams = RngStreams::new(s.seed);
+    let topologies = build::topologies(s, &streams).len();
+    let (mut simulated, mut runs) = (Vec::with_capacity(topologies), Vec::new());
+    for t in 0..topologies {
+        progress(&format!("cold start, topology {}/{topologies}", t + 1));
+        let Some(mut one) = build::with_topology(s, &streams, t) else { break };
+        let twr = one.protocol.kind == crate::schema::ProtocolKind::DsTwr;
+        let test_run = match twr {
+            // The same nodes (hardware is drawn per node from the seed, whatever the protocol)
+            // range by DS-TWR for the test; the training periods before it are SM-NR's, whose
+            // every pair and both directions eq. (9) needs.
+            true => Some(run_scenario(&one, RunOptions { features: model.feature_set(), ..Default::default() })?),
+            false => None,
+        };
+        one.periods = if twr { end } else { end + s.periods };
+        if twr {
+            one.protocol = crate::schema::ProtocolSpec { rate_hz: s.protocol.rate_hz, ..Default::default() };
+        }
+        // The all-antenna cold start reads every antenna's stamps of the training periods.
+        let (out, antennas) =
+            crate::run::run_collecting(&one, model.feature_set(), e.methods.contains(&Method::CatoaAntennas))?;
+        // Ranges are between reference antennas: those are the positions localization finds
+        // (a node's heading turns its antenna about the body origin).
+        let truth: Vec<Vec<f64>> = (0..nodes)
+            .map(|n| out.world.reference_in_world(n, sim_core::SimTime::ZERO))
+            .map(|p| vec![p.x, p.y])
+            .collect();
+        // The test run first: the summary's protocol is the first run's.
+        runs.extend(test_run.iter().map(|r| r.summary.clone()));
+        runs.push(out.summary.clone());
+        let with: Vec<(u64, PairMeasurement)> =
+            out.samples.iter().filter_map(|smp| smp.measurement().map(|m| (smp.period, m))).collect();
+        let (train, smnr_test): (Vec<_>, Vec<_>) = with.into_iter().partition(|(p, _)| *p < end);
+        let train: Vec<_> = train.into_iter().filter(|(p, _)| *p + count >= end).collect();
+        let test: Vec<(u64, TestMeasurement)> = match &test_run {
+            Some(r) => r
+                .samples
+                .iter()
+                .filter_map(|smp| smp.twr_measurement().and_then(TestMeasurement::twr).map(|m| (smp.period, m)))
+                .collect(),
+            None => smnr_test.iter().map(|(p, m)| (*p, TestMeasurement::Pair(m.clone()))).collect(),
+        };
+        let cold: Vec<ColdMeasurement> = train.iter().map(|(_, m)| ColdMeasurement::from(m)).collect();
+        simulated.push(Simulated { truth, train, smnr_test, test, cold, antennas });
+    }
+    Ok((simulated, runs))
+}
+
+/// catoa-layouts' offsets: one cold start over every topology's training window, when the
+/// method is asked for and every topology has one.
+fn layouts_offsets(
+    s: &Scenario,
+    e: &ExperimentSpec,
+    model: &calib::model::TrainedModel,
+    simulated: &[Simulated],
+    options: &CalibrateOptions,
+) -> Result<Option<Offsets>, ExperimentError> {
+    if !e.methods.contains(&Method::CatoaLayouts) || simulated.iter().any(|t| t.cold.is_empty()) {
+        return Ok(None);
+    }
+    let every: Vec<usize> = (0..s.nodes.count as usize).collect();
+    let names: Vec<String> = (0..simulated.len()).map(|t| format!("topology {t}")).collect();
+    let each: Vec<NamedLayout> =
+        simulated.iter().zip(&names).map(|(t, name)| NamedLayout { name, nodes: &every, data: &t.cold }).collect();
+    let f = calibrate_layouts(model, &each, options)?;
+    Ok(Some((f.offsets_s, f.offsets_std_s)))
+}
+
+/// Every method of the experiment, fitted on one topology's training window.
+#[allow(clippy::too_many_arguments)]
+fn fit_methods<'m>(
+    s: &Scenario,
+    e: &ExperimentSpec,
+    warm: &'m Inherited,
+    t: &Simulated,
+    layouts: &Option<Offsets>,
+    window: Window,
+    robust: &CalibrateOptions,
+    extras: &mut Extras,
+) -> Result<Vec<Scored<'m>>, ExperimentError> {
+    let (model, nodes) = (&warm.model, s.nodes.count as usize);
+    let none = || (vec![0.0; nodes], None);
+    // Each cold start's o carries its standard errors into the ranges' σ.
+    let catoa = |(offsets_s, offsets_std_s): Offsets| Catoa { model: model.clone(), offsets_s, offsets_std_s };
+    let fitted = |options: &CalibrateOptions, antennas: Option<AntennaData>| -> Result<Offsets, ExperimentError> {
+        let f = calibrate_pairs(model, nodes, &t.cold, antennas, options)?;
+        Ok((f.offsets_s, f.offsets_std_s))
+    };
+    let main = match t.cold.is_empty() {
+        true => none(),
+        false => {
+            let o = fitted(robust, None)?;
+            extras.offsets_std_s.push(o.1.clone().unwrap_or_default());
+            o
+        }
+    };
+    let test_only: Vec<PairMeasurement> = t.test.iter().map(|(_, m)| m.pair().clone()).collect();
+    let mut methods: Vec<Scored> = Vec::new();
+    for method in &e.methods {
+        let named = |m: Method, o: Offsets| Scored::Fixed(Box::new(Named(m, catoa(o))));
+        methods.push(match method {
+            Method::Raw => Scored::Fixed(Box::new(Raw)),
+            Method::Shalaby2023 => {
+                let Some(sp) = &warm.spline else {
+                    return Err(ExperimentError::WarmStartLacks(Method::Shalaby2023));
+                };
+                // Its delay model is a range bias ½(d_i + d_j); eq. (9)'s is c·½(o_i + o_j).
+                let delays_m = main.0.iter().map(|o| o * SPEED_OF_LIGHT_MPS).collect();
+                Scored::Fixed(Box::new(sp.with_delays(delays_m)))
+            }
+            Method::Catoa => Scored::Fixed(Box::new(catoa(main.clone()))),
+            Method::Oracle => Scored::Fixed(Box::new(Oracle { truth: TestMeanTruth::from_test(&test_only) })),
+            Method::CatoaEq9 => {
+                let o = match t.cold.is_empty() {
+                    true => none(),
+                    false => fitted(&CalibrateOptions::with_cold_start(ColdStartConfig::eq9()), None)?,
+                };
+                named(Method::CatoaEq9, o)
+            }
+            Method::CatoaAntennas => named(Method::CatoaAntennas, antennas_offsets(s, t, window, robust, &fitted)?),
+            Method::CatoaLayouts => named(Method::CatoaLayouts, layouts.clone().unwrap_or_else(none)),
+            Method::CatoaOnline if t.cold.is_empty() => named(Method::CatoaOnline, none()),
+            Method::CatoaOnline => {
+                let r = crate::online_refinement::refine(model, nodes, &robust.cold_start, &t.train, &t.smnr_test)?;
+                extras.online_checkpoints.push(r.checkpoints);
+                let parameters = calib::baselines::Calibration::parameters(&catoa((main.0.clone(), None)));
+                Scored::Online(r.per_period, parameters)
+            }
+            // Validation refuses both for a cold start.
+            Method::PerPair | Method::Constant => continue,
+        });
+    }
+    Ok(methods)
+}
+
+/// catoa-antennas' offsets: the all-antenna cold start on the training window's stamp
+/// differences (zeros without a training window or differences).
+fn antennas_offsets(
+    s: &Scenario,
+    t: &Simulated,
+    window: Window,
+    robust: &CalibrateOptions,
+    fitted: &dyn Fn(&CalibrateOptions, Option<AntennaData>) -> Result<Offsets, ExperimentError>,
+) -> Result<Offsets, ExperimentError> {
+    let Window { training_periods: count, end, .. } = window;
+    match (t.cold.is_empty(), &t.antennas) {
+        (false, Some(a)) => {
+            let differences: Vec<_> =
+                a.differences.iter().filter(|(p, _)| *p < end && *p + count >= end).map(|(_, d)| d.clone()).collect();
+            let antennas_m: Vec<[f64; 2]> = s.nodes.antennas_m.iter().map(|a| [a[0], a[1]]).collect();
+            let data = AntennaData {
+                differences: &differences,
+                missing: a.missing as usize,
+                antennas_m: &antennas_m,
+                reference: s.nodes.reference_antenna,
+            };
+            fitted(robust, Some(data))
+        }
+        _ => Ok((vec![0.0; s.nodes.count as usize], None)),
+    }
+}
+
+/// One method on one topology's test measurements: each corrected once, the ranging errors
+/// and variances, and with `localization` every test period localized from the same ranges.
+fn score(method: &Scored, t: &Simulated, nodes: usize, localization: bool) -> Pooled {
+    let corrections: Vec<Result<Corrected, Skip>> = t.test.iter().map(|(p, m)| method.correct(*p, m)).collect();
+    let r: MethodResult = crate::method_result::tally(
+        method.name(),
+        method.parameters(),
+        t.test.iter().zip(&corrections).map(|((_, m), c)| (m.pair().true_range_m, c.clone())),
+    );
+    let variances: Vec<f64> = corrections.iter().filter_map(|c| c.as_ref().ok().and_then(|c| c.variance_m2)).collect();
+    let localization = match localization {
+        true => localize(t, &corrections, nodes),
+        false => (0.0, 0, 0),
+    };
+    Pooled {
+        name: r.name,
+        errors: r.errors_m,
+        variances,
+        skipped: r.skipped,
+        skipped_by_reason: r.skipped_by_reason,
+        parameters: r.parameters,
+        localization,
+    }
+}
+
+/// Every test period localized (calib's [`calib::pipeline::localize_periods`]) and aligned
+/// to the truth: the RMSE summed over the periods localized, their count, and the failures.
+fn localize(t: &Simulated, corrections: &[Result<Corrected, Skip>], nodes: usize) -> (f64, usize, usize) {
+    let mut by_period = PeriodRanges::new();
+    for ((p, m), c) in t.test.iter().zip(corrections) {
+        if let Ok(c) = c {
+            let obs = RangeObservation { i: m.pair().i, j: m.pair().j, range_m: c.range_m, variance_m2: c.variance_m2 };
+            by_period.entry(*p).or_default().push(obs);
+        }
+    }
+    let fixes = calib::pipeline::localize_periods(nodes, 2, &by_period);
+    let (mut sum, mut count, mut failed) = (0.0, 0usize, fixes.failures.len());
+    for (_, l) in &fixes.fixes {
+        match aligned_rmse(&l.positions_m, &t.truth) {
+            Ok(err) => {
+                sum += err;
+                count += 1;
+            }
+            Err(_) => failed += 1,
+        }
+    }
+    (sum, count, failed)
+}
+
+/// Add one topology's results of a method to its pool (methods in first-seen order).
+fn pool(pooled: &mut Vec<Pooled>, r: Pooled) {
+    match pooled.iter_mut().find(|p| p.name == r.name) {
+        Some(p) => {
+            p.errors.extend(r.errors);
+            p.variances.extend(r.variances);
+            p.skipped += r.skipped;
+            for (k, v) in r.skipped_by_reason {
+                *p.skipped_by_reason.entry(k).or_insert(0) += v;
+            }
+            p.localization.0 += r.localization.0;
+            p.localization.1 += r.localization.1;
+            p.localization.2 += r.localization.2;
+        }
+        None => pooled.push(r),
+    }
+}
+
+/// The experiment's result from the pooled methods.
+///
+/// Returns an error if localization was asked for and a method localized no period.
+fn finish(
+    pooled: Vec<Pooled>,
+    extras: Extras,
+    (topologies, train_pairs, test_pairs): (usize, usize, usize),
+    localized: bool,
+    runs: Vec<crate::summary::Summary>,
+    warm: &Inherited,
+) -> Result<ExperimentResult, ExperimentError> {
+    if localized && let Some(p) = pooled.iter().find(|p| p.localization.1 == 0) {
+        return Err(ExperimentError::Localization { method: p.name.clone(), periods: p.localization.2 });
+    }
+    let loc: Vec<(String, f64, usize, usize)> = match localized {
+        true => pooled.iter().map(|p| (p.name.clone(), p.localization.0, p.localization.1, p.localization.2)).collect(),
+        false => Vec::new(),
+    };
+    let methods = pooled
+        .into_iter()
+        .map(|p| {
+            let uncertainty = (!p.variances.is_empty() && p.variances.len() == p.errors.len())
+                .then(|| uncertainty_stats(&p.errors, &p.variances));
+            MethodResult {
+                name: p.name,
+                stats: error_stats(&p.errors),
+                errors_m: p.errors,
+                uncertainty,
+                skipped: p.skipped,
+                skipped_by_reason: p.skipped_by_reason,
+                parameters: p.parameters,
+            }
+        })
+        .collect();
+    Ok(ExperimentResult {
+        topologies,
+        train_pairs,
+        test_pairs,
+        methods,
+        model: Some(warm.model.clone()),
+        runs,
+        shalaby: warm.spline.clone(),
+        localization: loc.iter().map(|(n, s, c, _)| (n.clone(), s / *c as f64)).collect(),
+        localization_failures: loc.iter().map(|(n, _, _, f)| (n.clone(), *f)).collect(),
+        kind: "cold_start",
+        curve: None,
+        offsets_std_s: extras.offsets_std_s,
+        topology_rmse_m: extras.topology_rmse_m,
+        online: crate::summary::OnlineCurve::of(&extras.online_checkpoints),
+        tracks: Vec::new(),
+    })
+}

@@ -19,6 +19,7 @@ use calib::SPEED_OF_LIGHT_MPS;
 use calib::baselines::Calibration;
 
 #[test]
+#[ignore = "long reproduction: the reproduction suite runs it (README, \"Tests\")"]
 fn readme_steps_on_the_shipped_scenario_order_catoa_shalaby_raw() {
     let dir = scratch_dir("cold-start-nlos");
     let warm = load("scenarios/paper/warm-start.toml", &[]);

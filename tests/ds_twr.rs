@@ -90,6 +90,7 @@ fn catoa_on_ds_twr_is_ads_twr_on_the_on_node_calibrated_stamps() {
 /// orderings catoa < shalaby2023 < raw in ranging and localization, with ζ trained on SM-NR
 /// only and o from 20 SM-NR periods of the new nodes.
 #[test]
+#[ignore = "long reproduction: the reproduction suite runs it (README, \"Tests\")"]
 fn a_ds_twr_cold_start_keeps_the_orderings_with_an_smnr_model() {
     for seed in [101u64, 7] {
         let s = load(

@@ -50,6 +50,7 @@ fn a_trace_trains_the_model_its_run_trains() {
 }
 
 #[test]
+#[ignore = "long reproduction: the reproduction suite runs it (README, \"Tests\")"]
 fn the_warm_start_through_logs_scores_as_the_experiment() {
     // The paper's warm start, shortened: the experiment's own catoa RMSE (random 70/30 split)
     // against training on the first 70 % of every topology's periods of its log and applying

@@ -10,6 +10,7 @@ use scenarios::experiment::run_experiment;
 /// - catoa < 0.35 × raw and catoa < shalaby2023: the paper has 8.2 vs 38 and 11.8 cm;
 /// - catoa ≤ 1.5 × oracle (the goal is 1.15; full size gives 0.98–1.01).
 #[test]
+#[ignore = "long reproduction: the reproduction suite runs it (README, \"Tests\")"]
 fn warm_start_orderings_hold_for_four_seeds() {
     for seed in [2u64, 3, 4, 5] {
         let s = load("scenarios/paper/warm-start.toml", &[&format!("seed={seed}"), "periods=150"]);
@@ -54,6 +55,7 @@ fn experiment_keys_are_checked() {
 /// four topologies at once (catoa-layouts) must meet the bound, catoa/oracle ≤ 1.5,
 /// and the orderings.
 #[test]
+#[ignore = "long reproduction: the reproduction suite runs it (README, \"Tests\")"]
 fn cold_start_orderings_hold_for_four_seeds() {
     for seed in [101u64, 102, 103, 104] {
         let s = load(
@@ -99,6 +101,7 @@ fn cold_start_orderings_hold_for_four_seeds() {
 /// all four topologies at once must meet the bound: at 10 periods ≤ 1.05 × its value
 /// at 20.
 #[test]
+#[ignore = "long reproduction: the reproduction suite runs it (README, \"Tests\")"]
 fn training_periods_curve_falls() {
     let s = load(
         "scenarios/paper/training-periods.toml",

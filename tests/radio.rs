@@ -300,6 +300,7 @@ fn moving_links_redraw_fading_static_ones_keep_it() {
 /// 1.2 ns σ per delay, ~36 cm of range each) dominate; what is left after removing them is the
 /// receiver's level-dependent detection bias (±17 cm over 1–60 m, results/radio) and noise.
 #[test]
+#[ignore = "long reproduction: the reproduction suite runs it (README, \"Tests\")"]
 fn warm_start_raw_rmse_is_at_the_papers_scale() {
     let (mut total, mut antenna, mut rest, mut n) = (0.0, 0.0, 0.0, 0usize);
     for seed in 1..=5u64 {

@@ -65,6 +65,14 @@ trace = false
     let mut short: serde_json::Value = serde_json::from_slice(&std::fs::read(&offsets).unwrap()).unwrap();
     short["offsets_s"].as_array_mut().unwrap().truncate(3);
     let short_path = dir.join("short.json");
+    // A file whose parts disagree (3 offsets, 8 standard errors) is refused as such.
+    std::fs::write(&short_path, short.to_string()).unwrap();
+    let run = catoa().arg("run").arg(&scenario).arg("--model").arg(&model).arg("--offsets").arg(&short_path).output();
+    let stderr = String::from_utf8_lossy(&run.as_ref().unwrap().stderr).to_string();
+    assert!(stderr.contains("short.json: 8 standard errors for 3 offsets"), "{stderr}");
+    // A whole file for 3 nodes.
+    short["offsets_std_s"].as_array_mut().unwrap().truncate(3);
+    short["positions_m"].as_array_mut().unwrap().truncate(3);
     std::fs::write(&short_path, short.to_string()).unwrap();
     let run = catoa()
         .arg("run")

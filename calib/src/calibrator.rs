@@ -240,7 +240,15 @@ pub struct OnNodeCalibrator {
 
 impl OnNodeCalibrator {
     /// A calibrator for a node with offset `offset_s` (from training, or from a cold start).
+    ///
+    /// Returns an error if `offset_s` is not finite, or the model has more features or
+    /// inducing points than the calibrator's buffers hold.
     pub fn new(model: &TrainedModel, offset_s: f64) -> Result<Self, ModelError> {
+        if !offset_s.is_finite() {
+            return Err(ModelError::Inconsistent(format!(
+                "offset_s = {offset_s}: the node's o must be a finite number"
+            )));
+        }
         let dim = model.dim();
         let (mb, mg) = (model.gp.b.inducing(), model.gp.g.inducing());
         if dim > MAX_FEATURES || mb > MAX_INDUCING || mg > MAX_INDUCING {
@@ -274,7 +282,7 @@ impl OnNodeCalibrator {
 
     /// The standardised features scaled by `inv_ls` into `out`.
     ///
-    /// Returns an error if `features` is not `dim()` long.
+    /// Returns an error if `features` is not `dim()` long or holds a value that is not finite.
     #[inline]
     fn scaled(&self, features: &[f64], inv_ls: &[f64], out: &mut [f64; MAX_FEATURES]) -> Result<usize, GpError> {
         let d = self.dim();
@@ -284,12 +292,16 @@ impl OnNodeCalibrator {
         for k in 0..d {
             out[k] = (features[k] - self.mean[k]) * self.inv_std[k] * inv_ls[k];
         }
+        // One check over the scaled row: a non-finite feature stays non-finite.
+        if let Some(k) = out[..d].iter().position(|v| !v.is_finite()) {
+            return Err(GpError::NonFinite { row: 0, feature: k, value: features[k] });
+        }
         Ok(d)
     }
 
     /// ζ's moments for one frame's raw features (eq. 10).
     ///
-    /// Returns an error if `features` is not `dim()` long.
+    /// Returns an error if `features` is not `dim()` long or holds a value that is not finite.
     pub fn zeta(&self, features: &[f64]) -> Result<ZetaPrediction, GpError> {
         let (mut xb, mut xg) = ([0.0; MAX_FEATURES], [0.0; MAX_FEATURES]);
         let d = self.scaled(features, &self.inv_ls_b, &mut xb)?;
@@ -303,7 +315,7 @@ impl OnNodeCalibrator {
     /// ζ's mean μ_b alone, s: the bias GP's mean, without either variance or the noise GP
     /// (about a fifth of `zeta`'s work). Equal to `zeta(features)?.mean_s` to the last bit.
     ///
-    /// Returns an error if `features` is not `dim()` long.
+    /// Returns an error if `features` is not `dim()` long or holds a value that is not finite.
     pub fn zeta_mean_s(&self, features: &[f64]) -> Result<f64, GpError> {
         let mut xb = [0.0; MAX_FEATURES];
         let d = self.scaled(features, &self.inv_ls_b, &mut xb)?;
@@ -313,7 +325,7 @@ impl OnNodeCalibrator {
 
     /// Calibrate one RX timestamp (40-bit device ticks): t̂ − (μ_b + o) and its variance.
     ///
-    /// Returns an error if `features` is not `dim()` long.
+    /// Returns an error if `features` is not `dim()` long or holds a value that is not finite.
     pub fn calibrate(&self, rx_timestamp_ticks: u64, features: &[f64]) -> Result<Calibrated, GpError> {
         let z = self.zeta(features)?;
         let correction_s = z.mean_s + self.offset_s;
@@ -327,7 +339,7 @@ impl OnNodeCalibrator {
     /// The calibrated timestamp alone, ticks (mean-only path, for nodes that do not use σ):
     /// `calibrate(..)?.timestamp_ticks` to the last bit, at a fraction of the cost.
     ///
-    /// Returns an error if `features` is not `dim()` long.
+    /// Returns an error if `features` is not `dim()` long or holds a value that is not finite.
     pub fn calibrate_mean(&self, rx_timestamp_ticks: u64, features: &[f64]) -> Result<f64, GpError> {
         let correction_s = self.zeta_mean_s(features)? + self.offset_s;
         Ok(corrected_ticks(rx_timestamp_ticks, correction_s))

@@ -10,15 +10,20 @@ Logs are ``catoa-log`` v1 CSV files (docs/catoa-log.md in the repository); a sim
 
 >>> import catoa
 >>> model = catoa.train_log("trace.csv", "nodes.csv")          # doctest: +SKIP
->>> cold = catoa.cold_start(model, "new-robots.csv")            # doctest: +SKIP
->>> cal = catoa.OnNodeCalibrator(model, cold["offsets_s"][3])   # doctest: +SKIP
+>>> offsets = catoa.calibrate(model, ["new-robots.csv"])        # doctest: +SKIP
+>>> offsets.save("offsets.json")                                # doctest: +SKIP
+>>> ranges = catoa.apply(model, offsets, "new-robots.csv")      # doctest: +SKIP
+>>> cal = catoa.OnNodeCalibrator(model, offsets.offsets_s[3])   # doctest: +SKIP
 """
 
 from ._catoa import (
     SPEED_OF_LIGHT_MPS,
     Model,
+    Offsets,
     OnNodeCalibrator,
     antenna_features,
+    apply,
+    calibrate,
     cold_start,
     cold_start_layouts,
     read_log,
@@ -30,8 +35,11 @@ from ._catoa import (
 __all__ = [
     "SPEED_OF_LIGHT_MPS",
     "Model",
+    "Offsets",
     "OnNodeCalibrator",
     "antenna_features",
+    "apply",
+    "calibrate",
     "cold_start",
     "cold_start_layouts",
     "read_log",

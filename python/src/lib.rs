@@ -3,13 +3,10 @@
 //! (`ValueError` for bad data, `OSError` for files).
 #![forbid(unsafe_code)]
 
-use calib::cold_start::{
-    AntennaLayout, ColdMeasurement, ColdStartConfig, LayoutMeasurements, ReviewConfig, cold_start as calib_cold_start,
-    cold_start_antennas, cold_start_layouts as calib_cold_start_layouts, review, review_layouts,
-};
 use calib::features::{AntennaRegisters, FeatureSet, Prf, antenna_features as calib_antenna_features};
-use calib::log::{LogError, PairOptions, model_pairs, read_log as calib_read_log, read_positions, train_warm};
+use calib::log::{Log, LogError, PairOptions, read_log as calib_read_log, read_positions, train_warm};
 use calib::model::{KernelKind, ModelError, ToaSet, TrainSettings, TrainedModel, train_toa as calib_train_toa};
+use calib::pipeline::{ApplyOptions, CalibrateOptions, OffsetsFile, PipelineError};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
@@ -37,6 +34,15 @@ fn model_error(e: ModelError) -> PyErr {
     }
 }
 
+fn pipeline_error(e: PipelineError) -> PyErr {
+    match e {
+        PipelineError::Log(LogError::Io { .. }) | PipelineError::Offsets(calib::pipeline::OffsetsError::Io { .. }) => {
+            PyOSError::new_err(e.to_string())
+        }
+        other => value_error(other),
+    }
+}
+
 fn prf_of(mhz: u32) -> PyResult<Prf> {
     match mhz {
         16 => Ok(Prf::Mhz16),
@@ -45,13 +51,18 @@ fn prf_of(mhz: u32) -> PyResult<Prf> {
     }
 }
 
-/// Rows of a 2-D float array, checked to have `dim` columns when given.
+/// Rows of a 2-D float array, checked to have `dim` columns when given and finite values.
 fn rows_of(a: &PyReadonlyArray2<'_, f64>, name: &str, dim: Option<usize>) -> PyResult<Vec<Vec<f64>>> {
     let v = a.as_array();
     if let Some(d) = dim
         && v.ncols() != d
     {
         return Err(PyValueError::new_err(format!("{name} has {} columns, the model takes {d}", v.ncols())));
+    }
+    for ((r, c), x) in v.indexed_iter() {
+        if !x.is_finite() {
+            return Err(PyValueError::new_err(format!("{name}[{r}][{c}] = {x}: features must be finite numbers")));
+        }
     }
     Ok(v.rows().into_iter().map(|r| r.to_vec()).collect())
 }
@@ -106,12 +117,44 @@ impl Model {
         Ok(Some(out))
     }
 
-    /// ζ's predictive mean (s) and variance (s²) at each row of `features` (eq. 10).
+    /// ζ's predictive mean (s) and variance (s²) at each row of `features` (eq. 10): ζ
+    /// alone, WITHOUT any node's offset o. A reception's ToA error is ζ + o of its receiver:
+    /// use `toa_error(features, node)` for the whole correction.
     fn predict<'py>(&self, py: Python<'py>, features: PyReadonlyArray2<'py, f64>) -> PyResult<ArrayPair<'py>> {
         let rows = rows_of(&features, "features", Some(self.inner.dim()))?;
         let z = py.detach(|| self.inner.predict(&rows)).map_err(value_error)?;
         let mean: Vec<f64> = z.iter().map(|p| p.mean_s).collect();
         let var: Vec<f64> = z.iter().map(|p| p.var_s2).collect();
+        Ok((mean.into_pyarray(py), var.into_pyarray(py)))
+    }
+
+    /// The whole ToA error of receptions by node `node`: ζ + o_node, s, and its variance,
+    /// s² (eq. 10). o is the model's own (a training node's) or, with `offsets`, a cold
+    /// start's, whose standard error then adds to the variance.
+    #[pyo3(signature = (features, node, offsets = None))]
+    fn toa_error<'py>(
+        &self,
+        py: Python<'py>,
+        features: PyReadonlyArray2<'py, f64>,
+        node: usize,
+        offsets: Option<&Offsets>,
+    ) -> PyResult<ArrayPair<'py>> {
+        let (all, std) = match offsets {
+            Some(o) => (&o.inner.offsets_s, o.inner.offsets_std_s.as_deref()),
+            None => (&self.inner.node_offsets_s, None),
+        };
+        let Some(&o) = all.get(node) else {
+            let whose = if offsets.is_some() { "the offsets" } else { "the model (its training nodes)" };
+            return Err(PyValueError::new_err(format!(
+                "node = {node}: {whose} know nodes 0 to {}",
+                all.len() as i64 - 1
+            )));
+        };
+        let o_var = std.and_then(|s| s.get(node)).map_or(0.0, |s| s * s);
+        let rows = rows_of(&features, "features", Some(self.inner.dim()))?;
+        let z = py.detach(|| self.inner.predict(&rows)).map_err(value_error)?;
+        let mean: Vec<f64> = z.iter().map(|p| p.mean_s + o).collect();
+        let var: Vec<f64> = z.iter().map(|p| p.var_s2 + o_var).collect();
         Ok((mean.into_pyarray(py), var.into_pyarray(py)))
     }
 
@@ -279,6 +322,8 @@ fn antenna_features<'py>(
     Ok(out.into_pyarray(py))
 }
 
+/// Training settings from the keywords, checked by calib: a ValueError naming the keyword
+/// and its bound.
 fn settings(
     inducing_b: usize,
     inducing_g: usize,
@@ -286,13 +331,16 @@ fn settings(
     learning_rate: f64,
     batch_size: Option<usize>,
     seed: u64,
-) -> TrainSettings {
-    TrainSettings { inducing_b, inducing_g, kernel: KernelKind::Ard, iterations, learning_rate, batch_size, seed }
+) -> PyResult<TrainSettings> {
+    let s =
+        TrainSettings { inducing_b, inducing_g, kernel: KernelKind::Ard, iterations, learning_rate, batch_size, seed };
+    s.validate().map_err(value_error)?;
+    Ok(s)
 }
 
 /// Train ζ on ToAs with known errors (eq. 12): `features` (n, D), `toa_error_s` (n,).
 #[pyfunction]
-#[pyo3(signature = (features, toa_error_s, *, inducing_b = 16, inducing_g = 8, iterations = 800, learning_rate = 0.02, batch_size = None, seed = 0))]
+#[pyo3(signature = (features, toa_error_s, *, inducing_b = TrainSettings::default().inducing_b, inducing_g = TrainSettings::default().inducing_g, iterations = TrainSettings::default().iterations, learning_rate = TrainSettings::default().learning_rate, batch_size = None, seed = TrainSettings::default().seed))]
 #[allow(clippy::too_many_arguments)]
 fn train_toa(
     py: Python<'_>,
@@ -311,7 +359,7 @@ fn train_toa(
         return Err(PyValueError::new_err(format!("{} feature rows but {} errors", rows.len(), error_s.len())));
     }
     let set = ToaSet { node: vec![0; rows.len()], features: rows, error_s, nodes: 1 };
-    let cfg = settings(inducing_b, inducing_g, iterations, learning_rate, batch_size, seed).config();
+    let cfg = settings(inducing_b, inducing_g, iterations, learning_rate, batch_size, seed)?.config();
     let inner = py.detach(|| calib_train_toa(&cfg, &set, |_| {})).map_err(value_error)?;
     Ok(Model { inner })
 }
@@ -319,7 +367,7 @@ fn train_toa(
 /// Warm start (eq. 8) on a catoa-log with known positions: the same model, byte for byte, as
 /// `catoa train --log LOG --positions POS` with the same settings (`features` as `--features`).
 #[pyfunction]
-#[pyo3(signature = (log_path, positions_path, *, inducing_b = 16, inducing_g = 8, iterations = 800, learning_rate = 0.02, batch_size = None, seed = 0, features = "paper"))]
+#[pyo3(signature = (log_path, positions_path, *, inducing_b = TrainSettings::default().inducing_b, inducing_g = TrainSettings::default().inducing_g, iterations = TrainSettings::default().iterations, learning_rate = TrainSettings::default().learning_rate, batch_size = None, seed = TrainSettings::default().seed, features = "paper"))]
 #[allow(clippy::too_many_arguments)]
 fn train_log(
     py: Python<'_>,
@@ -333,7 +381,7 @@ fn train_log(
     seed: u64,
     features: &str,
 ) -> PyResult<Model> {
-    let s = settings(inducing_b, inducing_g, iterations, learning_rate, batch_size, seed);
+    let s = settings(inducing_b, inducing_g, iterations, learning_rate, batch_size, seed)?;
     let features: FeatureSet = features.parse().map_err(|e| PyValueError::new_err(format!("features: {e}")))?;
     py.detach(|| -> PyResult<Model> {
         let log = calib_read_log(&log_path).map_err(log_error)?;
@@ -344,11 +392,128 @@ fn train_log(
     })
 }
 
-/// Cold start (eq. 9) of the nodes in a catoa-log with a saved model, as `catoa calibrate
-/// --log` does: o per node, its standard error, positions, the fit and the quality gate's
-/// concerns. With `antennas_m` (every antenna's body-frame [x, y], m, in antenna order) the
-/// all-antenna cold start, as `catoa calibrate --antennas-m`: also `headings_rad` and
-/// `antenna_offsets_s` (nodes × antennas).
+/// A cold start's result, the offsets file `catoa calibrate` writes and `catoa apply` and
+/// `catoa run --offsets` read: each node's o with its standard error, positions, every
+/// link's part in the fit and the quality review's concerns.
+#[pyclass(name = "Offsets", module = "catoa", frozen)]
+struct Offsets {
+    inner: OffsetsFile,
+}
+
+#[pymethods]
+impl Offsets {
+    /// Read an offsets file written by `catoa calibrate` or `save`.
+    #[staticmethod]
+    fn load(path: PathBuf) -> PyResult<Self> {
+        OffsetsFile::load(&path).map(|inner| Offsets { inner }).map_err(|e| pipeline_error(e.into()))
+    }
+
+    /// Write the offsets file (whole or not at all); `catoa apply --offsets` reads it.
+    fn save(&self, path: PathBuf) -> PyResult<()> {
+        self.inner.save(&path).map_err(|e| pipeline_error(e.into()))
+    }
+
+    /// The file's JSON text.
+    fn to_json(&self) -> String {
+        self.inner.to_json()
+    }
+
+    /// o per node, s.
+    #[getter]
+    fn offsets_s<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.inner.offsets_s.clone().into_pyarray(py)
+    }
+
+    /// Each o's standard error, s, or None when the fit left no degree of freedom.
+    #[getter]
+    fn offsets_std_s<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.inner.offsets_std_s.clone().map(|v| v.into_pyarray(py))
+    }
+
+    /// Positions (n, dim), m, in an arbitrary frame (the first log's with several).
+    #[getter]
+    fn positions_m<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        positions_array(py, &self.inner.positions_m, self.inner.dim)
+    }
+
+    /// The dimension fitted (2 or 3).
+    #[getter]
+    fn dim(&self) -> usize {
+        self.inner.dim
+    }
+
+    /// Whether the fit converged.
+    #[getter]
+    fn converged(&self) -> bool {
+        self.inner.converged
+    }
+
+    /// The quality review's concerns, as text.
+    #[getter]
+    fn concerns(&self) -> Vec<String> {
+        self.inner.concerns.iter().map(|c| c.to_string()).collect()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "catoa.Offsets({} nodes, {}-D, link residual {:.3} m RMS, {} concern(s))",
+            self.inner.offsets_s.len(),
+            self.inner.dim,
+            self.inner.link_residual_rms_m,
+            self.inner.concerns.len()
+        )
+    }
+}
+
+/// Read the logs, each whole.
+fn read_logs(paths: &[PathBuf]) -> PyResult<Vec<Log>> {
+    paths.iter().map(|p| calib_read_log(p).map_err(log_error)).collect()
+}
+
+/// Cold start (eq. 9) of the nodes in one or several catoa-logs with a saved model: calib's
+/// pipeline, the one `catoa calibrate --log` runs, so `save` writes the bytes it writes.
+/// Several logs are the same nodes in several layouts (node k of every log the same node).
+/// `antennas_m` (each antenna's body-frame [x, y], m, in antenna order, one log only): the
+/// all-antenna cold start. `strict`: a ValueError when the quality gate raises a concern.
+#[pyfunction]
+#[pyo3(signature = (model, log_paths, *, antennas_m = None, strict = false))]
+fn calibrate(
+    py: Python<'_>,
+    model: &Model,
+    log_paths: Vec<PathBuf>,
+    antennas_m: Option<Vec<[f64; 2]>>,
+    strict: bool,
+) -> PyResult<Offsets> {
+    let mut options = CalibrateOptions::default();
+    options.antennas_m = antennas_m;
+    options.strict = strict;
+    py.detach(|| {
+        let logs = read_logs(&log_paths)?;
+        let r = calib::pipeline::calibrate_logs(&model.inner, &logs, &options).map_err(pipeline_error)?;
+        Ok(Offsets { inner: r.offsets })
+    })
+}
+
+/// The common keys of `cold_start` and `cold_start_layouts`.
+fn offsets_dict<'py>(py: Python<'py>, o: &OffsetsFile) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    out.set_item("offsets_s", o.offsets_s.clone().into_pyarray(py))?;
+    out.set_item("offsets_std_s", o.offsets_std_s.clone().map(|v| v.into_pyarray(py)))?;
+    out.set_item("dim", o.dim)?;
+    out.set_item("converged", o.converged)?;
+    out.set_item("iterations", o.iterations)?;
+    out.set_item("measurement_residual_rms_m", o.measurement_residual_rms_m)?;
+    out.set_item("link_residual_rms_m", o.link_residual_rms_m)?;
+    out.set_item("nlos_pairs", o.nlos_pairs)?;
+    out.set_item("concerns", o.concerns.iter().map(|c| c.to_string()).collect::<Vec<String>>())?;
+    Ok(out)
+}
+
+/// Cold start (eq. 9) of the nodes in a catoa-log, as `calibrate(model, [log_path])`, as a
+/// dict: `offsets_s`, `offsets_std_s`, `positions_m` (n, dim), `dim`, `converged`,
+/// `iterations`, `measurement_residual_rms_m`, `link_residual_rms_m`, `nlos_pairs`,
+/// `concerns`; with `antennas_m` also `headings_rad` and `antenna_offsets_s` (nodes ×
+/// antennas).
 #[pyfunction]
 #[pyo3(signature = (model, log_path, antennas_m=None))]
 fn cold_start<'py>(
@@ -357,49 +522,20 @@ fn cold_start<'py>(
     log_path: PathBuf,
     antennas_m: Option<Vec<[f64; 2]>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let (r, concerns, antennas) = py.detach(|| -> PyResult<_> {
-        let log = calib_read_log(&log_path).map_err(log_error)?;
-        let pairs = model_pairs(&model.inner, &log, None, &PairOptions::default()).map_err(value_error)?;
-        let data: Vec<ColdMeasurement> = pairs.pairs.iter().map(|p| ColdMeasurement::from(&p.measurement)).collect();
-        let cfg = ColdStartConfig::default();
-        let (r, antennas) = match antennas_m {
-            None => (calib_cold_start(&model.inner, log.nodes, &data, &cfg).map_err(value_error)?, None),
-            Some(m) => {
-                let found = calib::log::smnr_differences(&log, model.inner.feature_set()).map_err(log_error)?;
-                let differences: Vec<_> = found.differences.into_iter().map(|(_, d)| d).collect();
-                let layout = AntennaLayout { antennas_m: m, reference: log.reference_antenna };
-                let f = cold_start_antennas(&model.inner, log.nodes, &data, &differences, &layout, &cfg)
-                    .map_err(value_error)?;
-                (f.fit, Some((f.headings_rad, f.antenna_offsets_s)))
-            }
-        };
-        let concerns: Vec<String> =
-            review(&r, &model.inner, &ReviewConfig::default()).iter().map(|c| c.to_string()).collect();
-        Ok((r, concerns, antennas))
-    })?;
-    let out = PyDict::new(py);
-    if let Some((headings, offsets)) = antennas {
-        out.set_item("headings_rad", headings.into_pyarray(py))?;
-        let cols = offsets.first().map_or(0, Vec::len);
-        let mut o = numpy::ndarray::Array2::<f64>::zeros((offsets.len(), cols));
-        for (n, row) in offsets.iter().enumerate() {
-            for (a, v) in row.iter().enumerate() {
-                o[(n, a)] = *v;
+    let o = calibrate(py, model, vec![log_path], antennas_m, false)?.inner;
+    let out = offsets_dict(py, &o)?;
+    out.set_item("positions_m", positions_array(py, &o.positions_m, o.dim))?;
+    if let Some(a) = &o.antennas {
+        out.set_item("headings_rad", a.headings_rad.clone().into_pyarray(py))?;
+        let cols = a.offsets_s.first().map_or(0, Vec::len);
+        let mut m = numpy::ndarray::Array2::<f64>::zeros((a.offsets_s.len(), cols));
+        for (n, row) in a.offsets_s.iter().enumerate() {
+            for (k, v) in row.iter().enumerate().take(cols) {
+                m[(n, k)] = *v;
             }
         }
-        out.set_item("antenna_offsets_s", o.into_pyarray(py))?;
+        out.set_item("antenna_offsets_s", m.into_pyarray(py))?;
     }
-    out.set_item("offsets_s", r.offsets_s.clone().into_pyarray(py))?;
-    out.set_item("offsets_std_s", r.offsets_std_s.clone().map(|v| v.into_pyarray(py)))?;
-    let dim = r.dim;
-    out.set_item("positions_m", positions_array(py, &r.positions_m, dim))?;
-    out.set_item("dim", dim)?;
-    out.set_item("converged", r.converged)?;
-    out.set_item("iterations", r.iterations)?;
-    let rms = (r.residuals_m.iter().map(|x| x * x).sum::<f64>() / r.residuals_m.len().max(1) as f64).sqrt();
-    out.set_item("residual_rms_m", rms)?;
-    out.set_item("nlos_pairs", r.nlos_pairs)?;
-    out.set_item("concerns", concerns)?;
     Ok(out)
 }
 
@@ -414,42 +550,89 @@ fn positions_array<'py>(py: Python<'py>, positions_m: &[Vec<f64>], dim: usize) -
     pos.into_pyarray(py)
 }
 
-/// Cold start of the same nodes from several catoa-logs, each of one layout (they moved
-/// between the logs), as `catoa calibrate --log A --log B …`: node k of every log is the same
-/// node, one o per node from every log at once (docs/cold-start.md, "Several layouts").
-/// `offsets_s`, `offsets_std_s`, `positions_m` (one (n, dim) array per log), `dim`,
-/// `converged`, `iterations`, `nlos_pairs`, `concerns`.
+/// Cold start of the same nodes from several catoa-logs, as `calibrate(model, log_paths)`,
+/// as a dict: the keys of `cold_start`, with `positions_m` one (n, dim) array per log.
 #[pyfunction]
 fn cold_start_layouts<'py>(py: Python<'py>, model: &Model, log_paths: Vec<PathBuf>) -> PyResult<Bound<'py, PyDict>> {
-    let (r, concerns) = py.detach(|| -> PyResult<_> {
-        let mut logs = Vec::with_capacity(log_paths.len());
-        for path in &log_paths {
-            let log = calib_read_log(path).map_err(log_error)?;
-            let pairs = model_pairs(&model.inner, &log, None, &PairOptions::default()).map_err(value_error)?;
-            let data: Vec<ColdMeasurement> =
-                pairs.pairs.iter().map(|p| ColdMeasurement::from(&p.measurement)).collect();
-            logs.push(((0..log.nodes).collect::<Vec<usize>>(), data));
-        }
-        let nodes = logs.iter().map(|(n, _)| n.len()).max().unwrap_or(0);
-        let layouts: Vec<LayoutMeasurements> =
-            logs.iter().map(|(nodes, data)| LayoutMeasurements { nodes, data }).collect();
-        let r = calib_cold_start_layouts(&model.inner, nodes, &layouts, &ColdStartConfig::default())
-            .map_err(value_error)?;
-        let concerns: Vec<String> =
-            review_layouts(&r, &model.inner, &ReviewConfig::default()).iter().map(|c| c.to_string()).collect();
-        Ok((r, concerns))
+    let o = calibrate(py, model, log_paths, None, false)?.inner;
+    let out = offsets_dict(py, &o)?;
+    let positions: Vec<Bound<'py, PyArray2<f64>>> = match o.layouts.is_empty() {
+        true => vec![positions_array(py, &o.positions_m, o.dim)],
+        false => o.layouts.iter().map(|l| positions_array(py, &l.positions_m, o.dim)).collect(),
+    };
+    out.set_item("positions_m", positions)?;
+    Ok(out)
+}
+
+/// Calibrate every pair of a catoa-log with the model and `offsets` (None: the model's own
+/// training nodes'), as `catoa apply` does, to the same bits: a dict of arrays `period`, `i`,
+/// `j`, `raw_range_m`, `calibrated_range_m`, `calibrated_sigma_m` (and `true_range_m` with
+/// `positions_path`), `skipped` (pairs not corrected, by reason), with positions the raw and
+/// calibrated `rmse_m`; with `localize`, `localized` (period, node, x_m, y_m, z_m arrays)
+/// and `localization_failures` (period → why).
+#[pyfunction]
+#[pyo3(signature = (model, offsets, log_path, *, positions_path = None, localize = false))]
+fn apply<'py>(
+    py: Python<'py>,
+    model: &Model,
+    offsets: Option<&Offsets>,
+    log_path: PathBuf,
+    positions_path: Option<PathBuf>,
+    localize: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let r = py.detach(|| -> PyResult<calib::pipeline::Applied> {
+        let log = calib_read_log(&log_path).map_err(log_error)?;
+        let positions = positions_path.as_deref().map(read_positions).transpose().map_err(log_error)?;
+        let o = offsets.map(|o| &o.inner);
+        calib::pipeline::apply(&model.inner, o, &log, positions.as_ref(), &ApplyOptions::localizing(localize))
+            .map_err(pipeline_error)
     })?;
     let out = PyDict::new(py);
-    out.set_item("offsets_s", r.offsets_s.clone().into_pyarray(py))?;
-    out.set_item("offsets_std_s", r.offsets_std_s.clone().map(|v| v.into_pyarray(py)))?;
-    let positions: Vec<Bound<'py, PyArray2<f64>>> =
-        r.positions_m.iter().map(|p| positions_array(py, p, r.dim)).collect();
-    out.set_item("positions_m", positions)?;
-    out.set_item("dim", r.dim)?;
-    out.set_item("converged", r.converged)?;
-    out.set_item("iterations", r.iterations)?;
-    out.set_item("nlos_pairs", r.nlos_pairs)?;
-    out.set_item("concerns", concerns)?;
+    let col = |f: &dyn Fn(&calib::pipeline::AppliedRange) -> f64| r.ranges.iter().map(f).collect::<Vec<f64>>();
+    let int = |f: &dyn Fn(&calib::pipeline::AppliedRange) -> i64| r.ranges.iter().map(f).collect::<Vec<i64>>();
+    out.set_item("period", int(&|x| x.period as i64).into_pyarray(py))?;
+    out.set_item("i", int(&|x| x.i as i64).into_pyarray(py))?;
+    out.set_item("j", int(&|x| x.j as i64).into_pyarray(py))?;
+    out.set_item("raw_range_m", col(&|x| x.raw_range_m).into_pyarray(py))?;
+    out.set_item("calibrated_range_m", col(&|x| x.calibrated_range_m).into_pyarray(py))?;
+    out.set_item("calibrated_sigma_m", col(&|x| x.calibrated_sigma_m).into_pyarray(py))?;
+    if let Some((raw, cal)) = &r.errors {
+        out.set_item("true_range_m", col(&|x| x.true_range_m.unwrap_or(f64::NAN)).into_pyarray(py))?;
+        let rmse = PyDict::new(py);
+        rmse.set_item("raw", raw.rmse)?;
+        rmse.set_item("calibrated", cal.rmse)?;
+        out.set_item("rmse_m", rmse)?;
+    }
+    let skipped = PyDict::new(py);
+    for (reason, n) in &r.skipped {
+        skipped.set_item(*reason, *n)?;
+    }
+    out.set_item("skipped", skipped)?;
+    if let Some(fixes) = &r.localized {
+        let (mut period, mut node, mut xyz) = (Vec::new(), Vec::new(), [Vec::new(), Vec::new(), Vec::new()]);
+        for (p, l) in &fixes.fixes {
+            for (k, pos) in l.positions_m.iter().enumerate() {
+                period.push(*p as i64);
+                node.push(k as i64);
+                for (d, axis) in xyz.iter_mut().enumerate() {
+                    axis.push(pos.get(d).copied().unwrap_or(0.0));
+                }
+            }
+        }
+        let loc = PyDict::new(py);
+        loc.set_item("period", period.into_pyarray(py))?;
+        loc.set_item("node", node.into_pyarray(py))?;
+        let [x, y, z] = xyz;
+        loc.set_item("x_m", x.into_pyarray(py))?;
+        loc.set_item("y_m", y.into_pyarray(py))?;
+        loc.set_item("z_m", z.into_pyarray(py))?;
+        out.set_item("localized", loc)?;
+        let failures = PyDict::new(py);
+        for (p, why) in &fixes.failures {
+            failures.set_item(*p, why)?;
+        }
+        out.set_item("localization_failures", failures)?;
+    }
     Ok(out)
 }
 
@@ -491,6 +674,9 @@ fn read_outdoor_static<'py>(py: Python<'py>, dir: PathBuf) -> PyResult<Bound<'py
 fn _catoa(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Model>()?;
     m.add_class::<OnNodeCalibrator>()?;
+    m.add_class::<Offsets>()?;
+    m.add_function(wrap_pyfunction!(calibrate, m)?)?;
+    m.add_function(wrap_pyfunction!(apply, m)?)?;
     m.add_function(wrap_pyfunction!(read_log, m)?)?;
     m.add_function(wrap_pyfunction!(antenna_features, m)?)?;
     m.add_function(wrap_pyfunction!(train_toa, m)?)?;

@@ -165,7 +165,7 @@ def test_cold_start_layouts_is_the_cli_calibrate_over_two_logs(sim, tmp_path):
     for mine, theirs in zip(py["positions_m"], cli["layouts"]):
         assert np.array_equal(mine, np.array(theirs["positions_m"]))
     assert len(py["concerns"]) == len(cli["concerns"])
-    with pytest.raises(ValueError, match="at least one layout"):
+    with pytest.raises(ValueError, match="at least one log"):
         catoa.cold_start_layouts(catoa.Model.load(model_file), [])
 
 
@@ -204,3 +204,104 @@ def test_bad_inputs_raise_clear_errors(sim, tmp_path):
         catoa.train_log(sim / "trace.csv", few, iterations=5)
     with pytest.raises(ValueError, match="feature rows but"):
         catoa.train_toa(np.zeros((3, 2)), np.zeros(2))
+
+
+@pytest.fixture(scope="module")
+def trained(sim, tmp_path_factory):
+    """A model trained by the CLI on the simulated run (few steps: the tests compare paths)."""
+    d = tmp_path_factory.mktemp("trained")
+    model_file = d / "m.json"
+    run("train", "--log", sim / "trace.csv", "--positions", sim / "nodes.csv", "--iterations", "120", "--out", model_file)
+    return model_file
+
+
+def read_csv_floats(path):
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+
+
+def test_python_offsets_are_read_by_catoa_apply_and_apply_is_the_cli_bit_for_bit(sim, trained, tmp_path):
+    model = catoa.Model.load(trained)
+    offsets = catoa.calibrate(model, [sim / "trace.csv"])
+    py_file = tmp_path / "py-offsets.json"
+    offsets.save(py_file)
+    # The same pipeline: Python's file is the CLI's, byte for byte.
+    cli_file = tmp_path / "cli-offsets.json"
+    run("calibrate", trained, "--log", sim / "trace.csv", "--out", cli_file)
+    assert py_file.read_bytes() == cli_file.read_bytes()
+    assert np.array_equal(catoa.Offsets.load(py_file).offsets_s, offsets.offsets_s)
+    # catoa apply reads Python's offsets file; catoa.apply gives its ranges bit for bit.
+    out = tmp_path / "ranges.csv"
+    run("apply", trained, "--offsets", py_file, "--log", sim / "trace.csv", "--positions", sim / "nodes.csv", "--out", out, "--localize")
+    cli = read_csv_floats(out)
+    py = catoa.apply(model, offsets, sim / "trace.csv", positions_path=sim / "nodes.csv", localize=True)
+    assert len(py["period"]) == len(cli["period"]) > 0
+    for k in ["period", "i", "j", "raw_range_m", "calibrated_range_m", "calibrated_sigma_m", "true_range_m"]:
+        assert np.array_equal(py[k].astype(float), cli[k]), k
+    positions = read_csv_floats(tmp_path / "ranges-positions.csv")
+    for k in ["period", "node", "x_m", "y_m", "z_m"]:
+        assert np.array_equal(py["localized"][k].astype(float), positions[k]), k
+    assert py["rmse_m"]["calibrated"] < py["rmse_m"]["raw"]
+    # Another model's offsets: the same file read back gives other ranges (the test can fail).
+    shifted = json.loads(py_file.read_text())
+    shifted["offsets_s"] = [o + 1e-9 for o in shifted["offsets_s"]]
+    other = tmp_path / "shifted.json"
+    other.write_text(json.dumps(shifted))
+    moved = catoa.apply(model, catoa.Offsets.load(other), sim / "trace.csv")
+    assert not np.array_equal(moved["calibrated_range_m"], py["calibrated_range_m"])
+
+
+def test_toa_error_is_zeta_plus_the_node_offset(sim, trained):
+    model = catoa.Model.load(trained)
+    x = np.array([[-80.0, 30.0] * 4, [-85.0, 25.0] * 4])
+    mean, var = model.predict(x)
+    for node in range(len(model.node_offsets_s)):
+        e, v = model.toa_error(x, node)
+        assert np.array_equal(e, mean + model.node_offsets_s[node])
+        assert np.array_equal(v, var)
+    offsets = catoa.calibrate(model, [sim / "trace.csv"])
+    e, v = model.toa_error(x, 3, offsets)
+    assert np.array_equal(e, mean + offsets.offsets_s[3])
+    assert np.array_equal(v, var + offsets.offsets_std_s[3] ** 2)
+    with pytest.raises(ValueError, match="node = 8: the offsets know nodes 0 to 7"):
+        model.toa_error(x, 8, offsets)
+
+
+@pytest.mark.parametrize(
+    "keywords, message",
+    [
+        ({"batch_size": 0}, "batch_size = 0: at least 1"),
+        ({"iterations": 0}, "iterations = 0: from 1 to 1000000"),
+        ({"learning_rate": -0.02}, "learning_rate = -0.02: a finite number above 0"),
+        ({"learning_rate": float("nan")}, "learning_rate = NaN: a finite number above 0"),
+        ({"inducing_b": 0}, "inducing_b = 0: an inducing-point count from 1 to 512"),
+        ({"inducing_b": 100000}, "inducing_b = 100000: an inducing-point count from 1 to 512"),
+        ({"inducing_g": 513}, "inducing_g = 513: an inducing-point count from 1 to 512"),
+    ],
+)
+def test_training_settings_out_of_bounds_are_value_errors_naming_them(keywords, message):
+    x = np.column_stack([np.linspace(-95, -60, 50), np.linspace(20, 45, 50)])
+    with pytest.raises(ValueError, match=message):
+        catoa.train_toa(x, np.zeros(50), **keywords)
+
+
+def test_non_finite_inputs_are_value_errors_naming_the_entry(trained):
+    x = np.column_stack([np.linspace(-95, -60, 50), np.linspace(20, 45, 50)])
+    err = np.zeros(50)
+    err[7] = np.inf
+    with pytest.raises(ValueError, match=r"toa_error_s\[7\] = inf: training targets must be finite"):
+        catoa.train_toa(x, err)
+    x[4, 1] = np.nan
+    with pytest.raises(ValueError, match=r"features\[4\]\[1\] = NaN: features must be finite"):
+        catoa.train_toa(x, np.zeros(50))
+    model = catoa.Model.load(trained)
+    rows = np.full((2, model.n_features), -80.0)
+    rows[1, 0] = np.nan
+    with pytest.raises(ValueError, match=r"features\[1\]\[0\] = NaN"):
+        model.predict(rows)
+    with pytest.raises(ValueError, match="offset_s = NaN"):
+        catoa.OnNodeCalibrator(model, float("nan"))
+    cal = catoa.OnNodeCalibrator(model, 0.0)
+    with pytest.raises(ValueError, match=r"features\[1\]\[0\] = NaN: features must be finite"):
+        cal.calibrate(np.array([1.0, 2.0]), rows)

@@ -54,7 +54,7 @@ pub fn log_summary(log: &Path, r: &calib::log::LogReport, p: &calib::log::PairRe
         if p.frames_without_tx_lines.is_empty() {
             String::new()
         } else {
-            format!(" (lines {})", calib::text::bounded_list(&p.frames_without_tx_lines))
+            format!(" (lines {:?})", p.frames_without_tx_lines)
         },
         p.other_kinds
     )

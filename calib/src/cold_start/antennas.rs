@@ -253,7 +253,9 @@ fn pool(
     let n = keys.len();
     let (mut sum_m, mut noise_m2, mut bias_m2, mut count) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0usize; n]);
     for (k, x) in d.iter().enumerate() {
-        let r = keys.binary_search(&key(x)).unwrap_or_default();
+        // `keys` holds every difference's key (made from the same data): the first key not
+        // below it is its own.
+        let r = keys.partition_point(|k| *k < key(x));
         let (a, b) = (z[2 * k], z[2 * k + 1]);
         sum_m[r] += c * (x.stamp_difference_s - (a.mean_s - b.mean_s));
         noise_m2[r] += c * c * ((a.var_s2 - a.bias_var_s2) + (b.var_s2 - b.bias_var_s2)).max(0.0);
@@ -303,8 +305,8 @@ fn start(pair_x: &[f64], d: &DifferenceTable, base: &[f64], offsets_m: &[[f64; 2
     for k in 0..d.rx.len() {
         rows_of[d.rx[k]][d.antenna[k]].push(k);
     }
-    let mut best: Option<(f64, Vec<f64>)> = None;
-    for mirror in [false, true] {
+    // The pair fit's positions and their mirror image, each with its headings and Δ.
+    let [plain, mirrored] = [false, true].map(|mirror| {
         let mut x = vec![0.0; at.len()];
         x[..3 * n].copy_from_slice(&pair_x[..3 * n]);
         if mirror {
@@ -327,11 +329,9 @@ fn start(pair_x: &[f64], d: &DifferenceTable, base: &[f64], offsets_m: &[[f64; 2
                 x[at.delta(node, a)] = delta;
             }
         }
-        if best.as_ref().is_none_or(|(c, _)| total < *c) {
-            best = Some((total, x));
-        }
-    }
-    best.map(|(_, x)| x).unwrap_or_default()
+        (total, x)
+    });
+    if mirrored.0 < plain.0 { mirrored.1 } else { plain.1 }
 }
 
 /// The weighted squared residuals of one node's difference rows at `heading`, each antenna's

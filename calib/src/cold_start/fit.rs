@@ -57,7 +57,9 @@ pub(super) fn prepare(
         p.bias_var_m2.push(c * c * bias);
         p.noise_var_m2.push(c * c * (total - bias).max(0.0));
         let key = (d.i.min(d.j), d.i.max(d.j));
-        p.pair.push(keys.binary_search(&key).unwrap_or_default());
+        // `keys` holds every measurement's key (made from the same data): the first key not
+        // below it is its own.
+        p.pair.push(keys.partition_point(|k| *k < key));
     }
     Ok(p)
 }

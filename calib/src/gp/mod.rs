@@ -50,6 +50,16 @@ pub enum GpError {
         /// How many offsets.
         nodes: usize,
     },
+    #[error("features[{row}][{feature}] = {value}: features must be finite numbers")]
+    /// An input feature that is not a finite number.
+    NonFinite {
+        /// The row.
+        row: usize,
+        /// The feature.
+        feature: usize,
+        /// Its value.
+        value: f64,
+    },
     #[error("input has {got} features, the model expects {expected}")]
     /// Input rows of the wrong width.
     Dimension {

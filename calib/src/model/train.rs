@@ -659,10 +659,30 @@ mod determinism {
         assert_eq!(train_toa(&cfg, &ToaSet::default(), |_| {}).unwrap_err(), TrainError::Empty);
         let set =
             ToaSet { features: vec![vec![1.0], vec![f64::NAN]], error_s: vec![0.0, 0.0], node: vec![0, 0], nodes: 1 };
+        // The cause is named: a non-finite value, not the width.
+        let e = train_toa(&cfg, &set, |_| {}).unwrap_err();
+        assert!(matches!(e, TrainError::NonFinite { what: "features", index: 1, feature: 0, value } if value.is_nan()));
+        assert_eq!(e.to_string(), "features[1][0] = NaN: features must be finite numbers");
+        let set = ToaSet { features: vec![vec![1.0], vec![1.0, 2.0]], ..set };
         assert_eq!(
             train_toa(&cfg, &set, |_| {}).unwrap_err(),
-            TrainError::BadRow { what: "features", index: 1, got: 1, expected: 1 }
+            TrainError::BadRow { what: "features", index: 1, got: 2, expected: 1 }
         );
+        let set = ToaSet { features: vec![vec![1.0], vec![2.0]], error_s: vec![0.0, f64::INFINITY], ..set };
+        assert!(matches!(train_toa(&cfg, &set, |_| {}).unwrap_err(), TrainError::BadTarget { index: 1, .. }));
+        // Settings out of their bounds, each named (the Python keyword and scenario key).
+        for (bad, field) in [
+            (ModelConfig { inducing_b: 0, ..cfg.clone() }, "inducing_b"),
+            (ModelConfig { inducing_g: crate::model::MAX_INDUCING + 1, ..cfg.clone() }, "inducing_g"),
+            (ModelConfig { batch_size: Some(0), ..cfg.clone() }, "batch_size"),
+            (ModelConfig { adam: AdamConfig { max_iterations: 0, ..cfg.adam }, ..cfg.clone() }, "iterations"),
+            (ModelConfig { adam: AdamConfig { learning_rate: -0.02, ..cfg.adam }, ..cfg.clone() }, "learning_rate"),
+        ] {
+            match train_toa(&bad, &set, |_| {}).unwrap_err() {
+                TrainError::Settings(e) => assert_eq!(e.field, field),
+                other => panic!("{field}: {other}"),
+            }
+        }
         let set = ToaSet { features: vec![vec![1.0]], error_s: vec![0.0], node: vec![3], nodes: 1 };
         assert_eq!(
             train_toa(&cfg, &set, |_| {}).unwrap_err(),

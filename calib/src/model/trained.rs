@@ -186,14 +186,26 @@ impl TrainedModel {
     }
 
     /// Standardised copies of raw feature rows, as a matrix.
+    ///
+    /// Returns an error if a row is not [`TrainedModel::dim`] long or holds a value that is
+    /// not a finite number.
     pub fn standardise(&self, rows: &[Vec<f64>]) -> Result<Mat<f64>, GpError> {
-        if let Some(r) = rows.iter().find(|r| r.len() != self.dim()) {
-            return Err(GpError::Dimension { expected: self.dim(), got: r.len() });
+        for (row, r) in rows.iter().enumerate() {
+            if r.len() != self.dim() {
+                return Err(GpError::Dimension { expected: self.dim(), got: r.len() });
+            }
+            if let Some(feature) = r.iter().position(|v| !v.is_finite()) {
+                return Err(GpError::NonFinite { row, feature, value: r[feature] });
+            }
         }
         Ok(Mat::from_fn(rows.len(), self.dim(), |i, d| self.standardizer.standardise(d, rows[i][d])))
     }
 
-    /// ζ's moments at raw feature rows.
+    /// ζ's moments at raw feature rows (eq. 10): ζ alone, without any node's o. A node's
+    /// whole ToA error is ζ + o (`crate::pipeline` and the calibrators add it).
+    ///
+    /// Returns an error if a row is not [`TrainedModel::dim`] long or holds a value that is
+    /// not a finite number.
     pub fn predict(&self, rows: &[Vec<f64>]) -> Result<Vec<ZetaPrediction>, GpError> {
         let x = self.standardise(rows)?;
         let p = self.gp.predictive(x.as_ref())?;
@@ -209,8 +221,9 @@ impl TrainedModel {
 
     /// The model as JSON (floats round-trip exactly).
     pub fn to_json(&self) -> String {
-        // Plain data: serialisation cannot fail.
-        serde_json::to_string_pretty(self).unwrap_or_default()
+        // Plain data with string keys: serde_json cannot fail on it (non-finite floats are
+        // written as null, which `from_json` then refuses).
+        serde_json::to_string_pretty(self).expect("a model serialises")
     }
 
     /// Parse and check a model: format, version, and that every part has the dimensions the
@@ -260,10 +273,10 @@ impl TrainedModel {
 
     /// Write the model file.
     ///
-    /// Returns an error if the file cannot be written.
+    /// Returns an error if the file cannot be written; it is written whole or not at all.
     pub fn save(&self, path: &Path) -> Result<(), ModelError> {
-        std::fs::write(path, self.to_json())
-            .map_err(|source| ModelError::Io { path: path.display().to_string(), source })
+        crate::files::write_atomically(path, self.to_json().as_bytes())
+            .map_err(|(p, source)| ModelError::Io { path: p.display().to_string(), source })
     }
 
     /// Read a model file.

@@ -378,3 +378,34 @@ fn a_logs_antenna_differences_are_the_simulators() {
     assert!(simulated == from_log, "the log's differences differ from the simulator's");
     assert_eq!(simulated[0].1.features_reference.len(), 4 * all.per_antenna());
 }
+
+/// A 5-period log with one row's `rx_node` mistyped: one error under 1 KiB naming the line
+/// and column (an id past the limit), or the nodes it lacks (an id below it, which makes
+/// thousands of nodes with no antenna) without listing them all.
+#[test]
+fn a_mistyped_node_id_gets_one_short_error_naming_line_and_column() {
+    let dir = scratch_dir("logs-node-id");
+    let run = dir.join("run");
+    run_ok(&["run", s(&scenario_path("scenarios/dw1000-smnr.toml")), "--set", "periods=5", "--out", s(&run)]);
+    let trace = std::fs::read_to_string(run.join("trace.csv")).unwrap();
+    let model = warm_model(&dir);
+    let lines: Vec<String> = trace.lines().map(String::from).collect();
+    let header: Vec<String> = lines[1].split(',').map(String::from).collect();
+    let rx = header.iter().position(|h| h == "rx_node").unwrap();
+    for (id, expect) in [
+        ("1048575", ":7: column `rx_node`: 1048575 is not a node id (at most 4095".to_string()),
+        ("4000", "nodes have different antenna counts (node 0: 4; node 8: 0, node 9: 0".to_string()),
+    ] {
+        let mut f: Vec<String> = lines[6].split(',').map(String::from).collect();
+        f[rx] = id.into();
+        let mut bad = lines.clone();
+        bad[6] = f.join(",");
+        let log = dir.join(format!("node-{id}.csv"));
+        std::fs::write(&log, bad.join("\n") + "\n").unwrap();
+        let out = catoa().args(["calibrate", s(&model), "--log", s(&log), "--out", s(&dir.join("o.json"))]).output();
+        let out = out.unwrap();
+        crate::common::assert_refused(&out, &expect);
+        assert!(out.stderr.len() < 1024, "{id}: {} bytes of error", out.stderr.len());
+        assert!(!dir.join("o.json").exists());
+    }
+}

@@ -6,7 +6,7 @@
 use calib::ranging::SmnrOptions;
 use criterion::Throughput;
 use radio_model::{AnyRadio, ClockConfig, IdealRadio, NodeHardware};
-use scenarios::observe::central::CentralRanging;
+use scenarios::simulate::observe::central::CentralRanging;
 use sim_core::{
     Node, NullObserver, Observer, Protocol, RngStreams, SimDuration, SmnrSchedule, Trajectory, Vec3, World,
 };
@@ -42,7 +42,7 @@ fn setup(n: usize, periods: u64) -> (World, Protocol, Vec<NodeHardware>) {
 fn run(
     n: usize,
     periods: u64,
-    observer: &mut dyn Observer<scenarios::observe::Diag>,
+    observer: &mut dyn Observer<scenarios::simulate::observe::Diag>,
     world: &World,
     protocol: &Protocol,
     hw: &[NodeHardware],

@@ -10,8 +10,8 @@ use calib::baselines::{Calibration, PairMeasurement};
 use calib::model::{AdamConfig, ModelConfig, train_pairwise};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
-use scenarios::oracle::TestMeanTruth;
 use scenarios::run_scenario;
+use scenarios::simulate::oracle::TestMeanTruth;
 
 /// Four rectangle sizes of the warm-start geometry, the same four nodes.
 fn warm_start_measurements() -> Vec<PairMeasurement> {
@@ -78,8 +78,8 @@ fn oracle_beats_raw_per_pair_and_shalaby2023() {
 
 /// Per-pair models need 2 parameters and training data for every one of the N(N−1)/2 pairs;
 /// CATOA one offset per node beside a shared ζ whose size does not depend on N. CATOA's count
-/// is checked against what its optimiser actually fits: the length of the parameter vector
-/// Adam updates for a model trained on N nodes.
+/// is the length of the parameter vector Adam updates (calib's
+/// `baselines::catoa::tests::parameters_are_the_optimisers_vector`).
 #[test]
 fn per_pair_grows_as_n_squared_catoa_as_n() {
     let cfg = ModelConfig {
@@ -112,14 +112,9 @@ fn per_pair_grows_as_n_squared_catoa_as_n() {
         }
         let per_pair = PerPair::fit(&train).unwrap();
         let model = train_pairwise(&cfg, &scenarios::experiment::pair_set(&train, n), |_| {}).unwrap();
-        let fitted = calib::model::params::pack(
-            &model.gp,
-            &model.node_offsets_s,
-            calib::model::params::Layout { kernel: cfg.kernel, learn_o: true },
-        )
-        .len();
+        // calib's own tests check this count against the optimiser's vector.
         let catoa = Catoa { offsets_s: model.node_offsets_s.clone(), offsets_std_s: None, model };
-        assert_eq!(catoa.parameters(), fitted, "N = {n}: CATOA's count against its optimiser's vector");
+        let fitted = catoa.parameters();
         rows.push((n, per_pair.parameters(), train.len(), fitted));
         assert_eq!(per_pair.parameters(), n * (n - 1));
         // A new node: per-pair has nothing for it, CATOA only needs its o.
@@ -142,8 +137,9 @@ fn per_frame_systematic_oracle_is_at_least_as_good_on_static_links() {
     );
     let out = run_scenario(&s, scenarios::RunOptions::default()).unwrap();
     let test: Vec<PairMeasurement> = out.samples.iter().filter_map(|s| s.measurement()).collect();
-    let per_frame =
-        Oracle { truth: scenarios::oracle::SystematicTruth::from_run(&out.samples, &out.hardware, &out.world) };
+    let per_frame = Oracle {
+        truth: scenarios::simulate::oracle::SystematicTruth::from_run(&out.samples, &out.hardware, &out.world),
+    };
     let mean = Oracle { truth: TestMeanTruth::from_test(&test) };
     let (a, b) = (rmse(&per_frame, &test), rmse(&mean, &test));
     println!("oracle per frame {a:.4} m, per-link mean {b:.4} m, raw {:.4} m", rmse(&Raw, &test));

@@ -88,7 +88,7 @@ fn readme_steps_on_the_shipped_scenario_order_catoa_shalaby_raw() {
         // raw figure keeps them). The run is deterministic: same scenario, same seed.
         let o = calib::pipeline::OffsetsFile::load(&offsets).unwrap();
         let s = load("scenarios/dw1000-smnr.toml", &[seed, nlos, "output.trace=false"]);
-        let pairs: Vec<_> = scenarios::run::run_scenario(&s, scenarios::RunOptions::default())
+        let pairs: Vec<_> = scenarios::simulate::run::run_scenario(&s, scenarios::RunOptions::default())
             .unwrap()
             .samples
             .iter()

@@ -26,8 +26,8 @@ fn ds_twr_run(periods: u64) -> scenarios::RunOutput {
         "tests/scenarios/warm-start-raw.toml",
         &[&format!("periods={periods}"), "nodes.placement.width_m=6.6", "nodes.placement.height_m=4.95"],
     );
-    s.protocol = scenarios::schema::ProtocolSpec {
-        kind: scenarios::schema::ProtocolKind::DsTwr,
+    s.protocol = scenarios::scenario::schema::ProtocolSpec {
+        kind: scenarios::scenario::schema::ProtocolKind::DsTwr,
         pairs: Some(vec![[0, 1], [2, 0], [0, 3], [1, 2], [3, 1], [2, 3]]),
         ..Default::default()
     };

@@ -167,8 +167,8 @@ fn twin_logs_read_back_by_the_real_importer_identically_at_any_thread_count() {
         ["periods=12", "nodes.placement.anchor_heights_m=[0.5, 1.375]", "nodes.placement.distances_m=[2, 30, 58]"];
     let s = load("scenarios/twins/outdoor-static.toml", &sets);
     let pool = |n| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap();
-    let one = pool(1).install(|| scenarios::outdoor_log::simulate_cells(&s)).unwrap();
-    let three = pool(3).install(|| scenarios::outdoor_log::simulate_cells(&s)).unwrap();
+    let one = pool(1).install(|| scenarios::twin::outdoor_log::simulate_cells(&s)).unwrap();
+    let three = pool(3).install(|| scenarios::twin::outdoor_log::simulate_cells(&s)).unwrap();
     assert_eq!(one.len(), 6);
     for (a, b) in one.iter().zip(&three) {
         assert_eq!(a.csv, b.csv, "cell {} m / {} m differs between thread counts", a.anchor_height_m, a.distance_m);

@@ -26,7 +26,7 @@ fn a_trace_trains_the_model_its_run_trains() {
     let settings = TrainSettings { iterations: 150, ..TrainSettings::default() };
     // In memory: the run's own samples, as the experiments train on them.
     let sc = load("scenarios/dw1000-smnr.toml", &SMALL);
-    let out = scenarios::run::run_scenario(&sc, Default::default()).unwrap();
+    let out = scenarios::simulate::run::run_scenario(&sc, Default::default()).unwrap();
     let m: Vec<_> = out.samples.iter().filter_map(|smp| smp.measurement()).collect();
     let mut direct = train_pairwise(&settings.config(), &PairMeasurement::training_set(&m, 5), |_| {}).unwrap();
     direct.data = Some(DataDescription::dw1000(calib::features::Prf::Mhz64, 4, calib::features::FeatureSet::Paper));
@@ -358,7 +358,8 @@ fn rx_rows_whose_frame_has_no_tx_stamp_are_counted_by_line() {
 fn a_logs_antenna_differences_are_the_simulators() {
     let s = load("scenarios/dw1000-smnr.toml", &["periods=6", "radio.cir=\"window\""]);
     let all = calib::features::FeatureSet::All;
-    let mut observer = scenarios::observe::antennas::AntennaDifferences::new(8, 0, calib::features::Prf::Mhz64, all);
+    let mut observer =
+        scenarios::simulate::observe::antennas::AntennaDifferences::new(8, 0, calib::features::Prf::Mhz64, all);
     let mut trace = Vec::new();
     scenarios::run_scenario(
         &s,

@@ -19,8 +19,8 @@
 //! node that closes on node 0 at 2 m/s over T = 30 ms changes Δd_0m by up to 6 cm.
 
 use crate::common::load;
-use scenarios::observe::RangeSample;
 use scenarios::run_scenario;
+use scenarios::simulate::observe::RangeSample;
 use sim_core::{SimTime, World};
 
 fn rms(v: impl Iterator<Item = f64>) -> f64 {

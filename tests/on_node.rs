@@ -7,7 +7,7 @@ use calib::baselines::Calibration;
 use calib::calibrator::OnNodeCalibrator;
 use calib::features::Prf;
 use calib::model::{AdamConfig, ModelConfig, train_pairwise};
-use scenarios::observe::calibrated::{CalibratedSmnr, bytes_per_node_per_period};
+use scenarios::simulate::observe::calibrated::{CalibratedSmnr, bytes_per_node_per_period};
 use std::collections::HashMap;
 
 /// A model and offsets from a short warm start (tests/scenarios/warm-start-raw.toml, the
@@ -39,7 +39,7 @@ fn on_node_calibration_equals_offline_calibration_of_the_trace() {
         &["periods=40", "nodes.placement.width_m=6.6", "nodes.placement.height_m=4.95", "seed=11"],
     );
     let streams = sim_core::RngStreams::new(s.seed);
-    let world = scenarios::build::world(&s, &streams).unwrap();
+    let world = scenarios::scenario::build::world(&s, &streams).unwrap();
     let calibrators = model.node_offsets_s.iter().map(|&o| OnNodeCalibrator::new(&model, o).unwrap()).collect();
     let mut cal = CalibratedSmnr::new(&world, Prf::Mhz64, calib::ranging::SmnrOptions::default(), calibrators);
     let mut trace = Vec::new();

@@ -2,7 +2,7 @@
 //! in scenarios/README.md, and their refusals.
 
 use crate::common::parse_str;
-use scenarios::build::placements;
+use scenarios::scenario::build::placements;
 use sim_core::{RngStreams, Vec3};
 
 fn scenario(count: u32, placement: &str, seed: u64) -> scenarios::Scenario {

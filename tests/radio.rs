@@ -343,9 +343,14 @@ fn warm_start_raw_rmse_is_at_the_papers_scale() {
 }
 
 /// Collects every reception of a run.
-struct Collect(Vec<sim_core::RxRecord<scenarios::observe::Diag>>);
-impl sim_core::Observer<scenarios::observe::Diag> for Collect {
-    fn on_frame(&mut self, _f: &sim_core::Frame, _tx: &TxTruth, rx: &[sim_core::RxRecord<scenarios::observe::Diag>]) {
+struct Collect(Vec<sim_core::RxRecord<scenarios::simulate::observe::Diag>>);
+impl sim_core::Observer<scenarios::simulate::observe::Diag> for Collect {
+    fn on_frame(
+        &mut self,
+        _f: &sim_core::Frame,
+        _tx: &TxTruth,
+        rx: &[sim_core::RxRecord<scenarios::simulate::observe::Diag>],
+    ) {
         self.0.extend_from_slice(rx);
     }
 }
@@ -356,9 +361,9 @@ impl sim_core::Observer<scenarios::observe::Diag> for Collect {
 fn every_antenna_has_registers_and_the_error_parts_add_up() {
     let s = load("tests/scenarios/warm-start-raw.toml", &["periods=5"]);
     let streams = RngStreams::new(s.seed);
-    let world = scenarios::build::world(&s, &streams).unwrap();
-    let protocol = scenarios::build::protocol_of(&s.protocol).unwrap();
-    let mut radio = scenarios::build::radio(&s, &streams, 1.0).unwrap();
+    let world = scenarios::scenario::build::world(&s, &streams).unwrap();
+    let protocol = scenarios::scenario::build::protocol_of(&s.protocol).unwrap();
+    let mut radio = scenarios::scenario::build::radio(&s, &streams, 1.0).unwrap();
     let mut seen = Collect(Vec::new());
     sim_core::run(&world, &mut radio, &protocol, s.periods, &mut seen).unwrap();
     let hardware = radio.hardware().to_vec();

@@ -20,7 +20,7 @@ fn the_minimal_scenario_is_accepted_with_defaults() {
     let s = parse_str(GOOD, &[]).unwrap();
     assert_eq!(s.seed, 0);
     assert!(s.output.trace);
-    assert_eq!(s.protocol, scenarios::schema::ProtocolSpec::default());
+    assert_eq!(s.protocol, scenarios::scenario::schema::ProtocolSpec::default());
 }
 
 #[test]

@@ -8,7 +8,7 @@ use calib::features::Standardizer;
 use calib::gp::hetero::HeteroSvgp;
 use calib::gp::kernel::ArdRbf;
 use calib::gp::svgp::Svgp;
-use calib::model::adam::OptimisationSummary;
+use calib::model::OptimisationSummary;
 use calib::model::trained::{MODEL_FORMAT, MODEL_FORMAT_VERSION, TrainingSummary};
 use calib::model::{KernelKind, TrainedModel};
 use faer::Mat;

@@ -18,7 +18,7 @@ pub mod dw1000;
 pub mod features;
 pub mod files;
 pub mod gp;
-pub mod lm;
+pub(crate) mod lm;
 pub mod localization;
 pub mod log;
 pub mod metrics;

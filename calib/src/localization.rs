@@ -4,7 +4,8 @@
 
 use crate::cold_start::classical_mds;
 use crate::gp::linalg::{product, svd_uv};
-use crate::lm::{LmConfig, LmSummary, minimise};
+use crate::lm::minimise;
+pub use crate::lm::{LmConfig, LmSummary};
 use faer::Mat;
 
 /// One range between two nodes, with an optional variance (weight 1/variance).

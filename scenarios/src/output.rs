@@ -1,9 +1,9 @@
 //! Writing a run's directory: everything goes to a hidden sibling first and is renamed into
 //! place at the end, so a failed run leaves no half-written output.
 
-use crate::load::{Override, ScenarioError, load};
-use crate::run::{RunError, RunOptions, run_scenario};
-use crate::summary::Summary;
+use crate::scenario::load::{Override, ScenarioError, load};
+use crate::simulate::run::{RunError, RunOptions, run_scenario};
+use crate::simulate::summary::Summary;
 use std::fs;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -100,17 +100,18 @@ pub const EXPERIMENT_NODES_HEADER: &str = "topology,node,skew_ppm,offset_ticks,x
 /// scenario's seed whatever the topology).
 fn experiment_truth(scenario: &crate::Scenario) -> Result<(String, String), OutputError> {
     let streams = sim_core::RngStreams::new(scenario.seed);
-    let protocol = crate::build::protocol_of(&scenario.protocol).map_err(|e| OutputError::Run(RunError::Build(e)))?;
+    let protocol =
+        crate::scenario::build::protocol_of(&scenario.protocol).map_err(|e| OutputError::Run(RunError::Build(e)))?;
     let duration_s = protocol.period().as_secs_f64() * scenario.periods as f64;
-    let radio =
-        crate::build::radio(scenario, &streams, duration_s).map_err(|e| OutputError::Run(RunError::Build(e)))?;
+    let radio = crate::scenario::build::radio(scenario, &streams, duration_s)
+        .map_err(|e| OutputError::Run(RunError::Build(e)))?;
     let hardware = radio.hardware();
     let mut nodes = String::from(EXPERIMENT_NODES_HEADER);
     nodes.push('\n');
-    let build = |e: crate::build::BuildError| OutputError::Run(RunError::Build(e));
-    for t in 0..crate::build::topologies(scenario, &streams).len() {
-        let Some(one) = crate::build::with_topology(scenario, &streams, t) else { break };
-        let world = crate::build::world(&one, &streams).map_err(build)?;
+    let build = |e: crate::scenario::build::BuildError| OutputError::Run(RunError::Build(e));
+    for t in 0..crate::scenario::build::topologies(scenario, &streams).len() {
+        let Some(one) = crate::scenario::build::with_topology(scenario, &streams, t) else { break };
+        let world = crate::scenario::build::world(&one, &streams).map_err(build)?;
         for (k, hw) in hardware.iter().enumerate() {
             nodes.push_str(&format!("{t},{}", node_row(k, hw, &world)));
         }
@@ -126,14 +127,14 @@ fn experiment_log(scenario: &crate::Scenario) -> Result<(String, String), Output
     let streams = sim_core::RngStreams::new(scenario.seed);
     let mut trace = String::new();
     let mut positions = String::from("period,node,x_m,y_m,z_m\n");
-    let build = |e: crate::build::BuildError| OutputError::Run(RunError::Build(e));
-    let topologies = crate::build::topologies(scenario, &streams).len() as u64;
+    let build = |e: crate::scenario::build::BuildError| OutputError::Run(RunError::Build(e));
+    let topologies = crate::scenario::build::topologies(scenario, &streams).len() as u64;
     let mut rows: Vec<(u64, u64, String)> = Vec::new();
     let mut places: Vec<(u64, String)> = Vec::new();
     for t in 0..topologies as usize {
-        let Some(one) = crate::build::with_topology(scenario, &streams, t) else { break };
+        let Some(one) = crate::scenario::build::with_topology(scenario, &streams, t) else { break };
         let mut bytes = Vec::new();
-        crate::run::run_scenario(&one, RunOptions { trace: Some(&mut bytes), ..Default::default() })?;
+        crate::simulate::run::run_scenario(&one, RunOptions { trace: Some(&mut bytes), ..Default::default() })?;
         let text = String::from_utf8(bytes)
             .map_err(|e| OutputError::Io { path: PathBuf::from("trace.csv"), source: std::io::Error::other(e) })?;
         // The comment and header once; then each row with its period renumbered.
@@ -152,7 +153,7 @@ fn experiment_log(scenario: &crate::Scenario) -> Result<(String, String), Output
             })?;
             rows.push((period * topologies + t as u64, k as u64, rest.to_string()));
         }
-        let world = crate::build::world(&one, &streams).map_err(build)?;
+        let world = crate::scenario::build::world(&one, &streams).map_err(build)?;
         for p in 0..scenario.periods {
             for k in 0..world.len() {
                 let q = world.reference_in_world(k, sim_core::SimTime::ZERO);
@@ -185,7 +186,7 @@ pub struct DirOptions<'a> {
     /// nodes' offsets (s); summary.json then gains the method "catoa".
     pub catoa: Option<(calib::model::TrainedModel, Vec<f64>)>,
     /// One more observer of the run (e.g. a viewer's logger). Experiments take none.
-    pub observer: Option<&'a mut dyn sim_core::Observer<crate::observe::Diag>>,
+    pub observer: Option<&'a mut dyn sim_core::Observer<crate::simulate::observe::Diag>>,
     /// A CIR probe for the DW1000 radio. Experiments take none.
     pub cir_probe: Option<radio_model::CirProbe>,
     /// The scenario's world, when the caller has built it already (see `RunOptions::world`).
@@ -233,7 +234,7 @@ pub fn run_to_dir(
             };
             let trace = trace_file.as_mut().map(|w| w as &mut dyn Write);
             let output = match &catoa {
-                None => crate::run::run_scenario(
+                None => crate::simulate::run::run_scenario(
                     &scenario,
                     RunOptions {
                         trace,
@@ -251,7 +252,7 @@ pub fn run_to_dir(
                     output.summary.ranging_rmse_m.insert("catoa".into(), st.rmse);
                     output.summary.ranging_mean_error_m.insert("catoa".into(), st.mean);
                     output.summary.ranging_max_abs_error_m.insert("catoa".into(), st.max_abs);
-                    let (cal, central) = crate::observe::calibrated::bytes_per_node_per_period(
+                    let (cal, central) = crate::simulate::observe::calibrated::bytes_per_node_per_period(
                         scenario.nodes.count as usize,
                         scenario.nodes.antennas_m.len(),
                     );
@@ -291,7 +292,7 @@ pub fn run_to_dir(
 
 /// What a caller of `run_to_dir` hands on to the calibrated run.
 struct Given<'a> {
-    observer: Option<&'a mut dyn sim_core::Observer<crate::observe::Diag>>,
+    observer: Option<&'a mut dyn sim_core::Observer<crate::simulate::observe::Diag>>,
     cir_probe: Option<radio_model::CirProbe>,
     world: Option<&'a sim_core::World>,
 }
@@ -308,7 +309,7 @@ fn run_calibrated_on_nodes(
     given: Given<'_>,
 ) -> Result<(crate::RunOutput, Vec<f64>), OutputError> {
     let Given { observer: extra, cir_probe, world: given_world } = given;
-    use crate::schema::{ProtocolKind, RadioKind};
+    use crate::scenario::schema::{ProtocolKind, RadioKind};
     let nodes = scenario.nodes.count as usize;
     if scenario.protocol.kind != ProtocolKind::Smnr || scenario.radio.kind != RadioKind::Dw1000 {
         return Err(OutputError::CalibrationNeedsSmnrDw1000);
@@ -334,17 +335,22 @@ fn run_calibrated_on_nodes(
         Some(w) => w,
         None => {
             let streams = sim_core::RngStreams::new(scenario.seed);
-            built = crate::build::world(scenario, &streams).map_err(|e| OutputError::Run(RunError::Build(e)))?;
+            built =
+                crate::scenario::build::world(scenario, &streams).map_err(|e| OutputError::Run(RunError::Build(e)))?;
             &built
         }
     };
-    let prf = crate::build::prf(scenario);
-    let mut on_nodes =
-        crate::observe::calibrated::CalibratedSmnr::new(world, prf, crate::run::smnr_options(scenario), calibrators);
+    let prf = crate::scenario::build::prf(scenario);
+    let mut on_nodes = crate::simulate::observe::calibrated::CalibratedSmnr::new(
+        world,
+        prf,
+        crate::simulate::run::smnr_options(scenario),
+        calibrators,
+    );
     let output = match extra {
         Some(x) => {
             let mut both = (&mut on_nodes, x);
-            crate::run::run_scenario(
+            crate::simulate::run::run_scenario(
                 scenario,
                 RunOptions {
                     features: model.feature_set(),
@@ -356,7 +362,7 @@ fn run_calibrated_on_nodes(
                 },
             )?
         }
-        None => crate::run::run_scenario(
+        None => crate::simulate::run::run_scenario(
             scenario,
             RunOptions {
                 features: model.feature_set(),
@@ -383,15 +389,15 @@ const COLORS: [(u8, u8, u8); 5] = [(127, 127, 127), (214, 39, 40), (255, 127, 14
 /// An outdoor-layout run: `dataset/LOS/height_<cm>cm/<m>m.csv` per cell, summary.json and
 /// scenario.toml.
 fn write_outdoor_dataset(scenario: &crate::Scenario, dir: &Path) -> Result<Summary, OutputError> {
-    let cells = crate::outdoor_log::simulate_cells(scenario)?;
+    let cells = crate::twin::outdoor_log::simulate_cells(scenario)?;
     for c in &cells {
-        let path = dir.join("dataset").join(crate::outdoor_log::cell_path(c.anchor_height_m, c.distance_m));
+        let path = dir.join("dataset").join(crate::twin::outdoor_log::cell_path(c.anchor_height_m, c.distance_m));
         if let Some(parent) = path.parent() {
             fs::create_dir_all(parent).map_err(io(parent))?;
         }
         fs::write(&path, &c.csv).map_err(io(&path))?;
     }
-    let summary = crate::outdoor_log::summary(scenario, &cells);
+    let summary = crate::twin::outdoor_log::summary(scenario, &cells);
     let mut json = serde_json::to_string_pretty(&summary).map_err(|e| io(&dir.join("summary.json"))(e.into()))?;
     json.push('\n');
     let path = dir.join("summary.json");
@@ -440,7 +446,7 @@ fn write_experiment(
         write("model.json", model.to_json())?;
     }
     if scenario.output.trace
-        && scenario.experiment.as_ref().is_some_and(|e| e.kind == crate::schema::ExperimentKind::WarmStart)
+        && scenario.experiment.as_ref().is_some_and(|e| e.kind == crate::scenario::schema::ExperimentKind::WarmStart)
     {
         let (trace, positions) = experiment_log(scenario)?;
         write("trace.csv", trace)?;
@@ -505,7 +511,7 @@ fn write_experiment(
         &hist,
     )?;
     if !res.tracks.is_empty() {
-        write("tracks.csv", crate::tracking_experiment::tracks_csv(&res.tracks))?;
+        write("tracks.csv", crate::experiment::tracking::tracks_csv(&res.tracks))?;
         let series: Vec<Series<'_>> = res
             .tracks
             .iter()

@@ -63,7 +63,7 @@ pub fn run(a: Args) -> Result<()> {
         }
         (Some(scenario), true) => {
             bar.set_message("simulating the new nodes, then the cold start (eq. 9)");
-            let o = scenarios::tools::calibrate(&model, &scenario, &a.set, &options);
+            let o = scenarios::experiment::tools::calibrate(&model, &scenario, &a.set, &options);
             bar.finish_and_clear();
             o?
         }

@@ -75,7 +75,8 @@ pub fn run(c: Command) -> Result<()> {
 /// `dataset eval`.
 fn eval(dir: PathBuf, out: PathBuf, folds: usize, features: calib::features::FeatureSet) -> Result<()> {
     let bar = spinner()?;
-    let s = scenarios::real_data::eval_to_dir(&dir, &out, folds, features, |line| bar.set_message(line.to_string()));
+    let s =
+        scenarios::twin::real_data::eval_to_dir(&dir, &out, folds, features, |line| bar.set_message(line.to_string()));
     bar.finish_and_clear();
     let s = s?;
     let skipped: usize = s.skipped.values().sum();
@@ -115,7 +116,9 @@ fn select(
     model.adam.max_iterations = iterations.unwrap_or(model.adam.max_iterations);
     model.validate().map_err(|e| anyhow::anyhow!("--{} = {}: {}", e.field.replace('_', "-"), e.value, e.bound))?;
     let bar = spinner()?;
-    let s = scenarios::real_data::select_features(&dir, &out, folds, &model, |line| bar.set_message(line.to_string()));
+    let s = scenarios::twin::real_data::select_features(&dir, &out, folds, &model, |line| {
+        bar.set_message(line.to_string())
+    });
     bar.finish_and_clear();
     let s = s?;
     println!("{}: {} rows, {} folds by anchor height; catoa per feature set:", s.dataset, s.rows, s.folds);
@@ -138,7 +141,7 @@ fn select(
 
 /// `dataset compare`.
 fn compare(real: PathBuf, twin: PathBuf, out: PathBuf) -> Result<()> {
-    let (s, _) = scenarios::dataset_compare::compare_to_dir(&real, &twin, &out)?;
+    let (s, _) = scenarios::twin::compare::compare_to_dir(&real, &twin, &out)?;
     println!(
         "{} real rows vs {} twin rows, {} cells in both ({} only real, {} only twin)",
         s.real_import.rows_imported,

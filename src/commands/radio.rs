@@ -31,15 +31,15 @@ pub fn run(c: Command) -> Result<()> {
     let cfg = match scenario {
         Some(file) => {
             let s = scenarios::load(&file, &set)?;
-            if s.radio.kind != scenarios::schema::RadioKind::Dw1000 {
+            if s.radio.kind != scenarios::scenario::schema::RadioKind::Dw1000 {
                 anyhow::bail!("{}: radio.kind must be \"dw1000\" for a bias sweep", file.display());
             }
-            scenarios::build::dw1000_config(&s)
+            scenarios::scenario::build::dw1000_config(&s)
         }
         None if !set.is_empty() => anyhow::bail!("--set needs --scenario"),
         None => radio_model::Dw1000Config::default(),
     };
-    let points = scenarios::radio_report::write_bias_sweep(&out, &cfg, seed)?;
+    let points = scenarios::simulate::radio_report::write_bias_sweep(&out, &cfg, seed)?;
     for p in &points {
         println!(
             "{:5.1} m  RX level {:7.2} dBm  FP level {:7.2} dBm  ToA error {:+.3} ± {:.3} m",

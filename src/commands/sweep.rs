@@ -21,8 +21,8 @@ pub struct Args {
     #[arg(long = "set", value_name = "KEY=VALUE", value_parser = scenarios::Override::parse)]
     set: Vec<scenarios::Override>,
     /// Run only task K of N (K from 1): the runs whose index i has i mod N = K − 1.
-    #[arg(long, value_name = "K/N", value_parser = scenarios::sweep_store::Shard::parse)]
-    shard: Option<scenarios::sweep_store::Shard>,
+    #[arg(long, value_name = "K/N", value_parser = scenarios::sweep::store::Shard::parse)]
+    shard: Option<scenarios::sweep::store::Shard>,
 }
 
 #[derive(Subcommand)]
@@ -41,7 +41,7 @@ enum SweepCommand {
 }
 
 /// One line per grid point: the ranging RMSE per method with its 95 % interval.
-fn print_aggregates(points: &[scenarios::sweep_aggregate::PointAggregate]) {
+fn print_aggregates(points: &[scenarios::sweep::aggregate::PointAggregate]) {
     for p in points {
         let at: Vec<String> = p.values.iter().map(|(k, v)| format!("{k}={v}")).collect();
         let cells: Vec<String> = p
@@ -59,7 +59,7 @@ fn print_aggregates(points: &[scenarios::sweep_aggregate::PointAggregate]) {
 /// Sweep, or merge.
 pub fn run(a: Args) -> Result<()> {
     if let Some(SweepCommand::Merge { out, shards }) = a.command {
-        let points = scenarios::sweep_dir::merge_into(&out, &shards)?;
+        let points = scenarios::sweep::dir::merge_into(&out, &shards)?;
         eprintln!("merged {} shard directories", shards.len());
         print_aggregates(&points);
         println!("-> {}", out.join("aggregate.csv").display());
@@ -68,14 +68,14 @@ pub fn run(a: Args) -> Result<()> {
     let file = a.sweep.context("a sweep file is needed")?;
     let shard = match a.shard {
         Some(s) => Some(s),
-        None => scenarios::sweep_store::Shard::from_env(|k| std::env::var(k).ok()).map_err(anyhow::Error::msg)?,
+        None => scenarios::sweep::store::Shard::from_env(|k| std::env::var(k).ok()).map_err(anyhow::Error::msg)?,
     };
     let sweep = scenarios::sweep::load_sweep(&file, &a.set)?;
     let overrides: Vec<String> = a.set.iter().map(|o| o.origin.clone()).collect();
-    let dir = a.out.unwrap_or_else(|| scenarios::sweep_dir::default_dir(&sweep, shard.filter(|s| s.n > 1)));
+    let dir = a.out.unwrap_or_else(|| scenarios::sweep::dir::default_dir(&sweep, shard.filter(|s| s.n > 1)));
     let points = sweep.runs.last().map_or(0, |r| r.point + 1);
     let bar = super::progress::runs_bar()?;
-    let outcome = scenarios::sweep_dir::run_into(
+    let outcome = scenarios::sweep::dir::run_into(
         &sweep,
         &overrides,
         shard,

@@ -81,7 +81,7 @@ pub fn run(a: Args) -> Result<()> {
     let model = match (a.scenario, a.log, a.positions) {
         (Some(scenario), _, _) => {
             let bar = spinner()?;
-            let m = scenarios::tools::train(&scenario, &a.set, |line| bar.set_message(line.to_string()));
+            let m = scenarios::experiment::tools::train(&scenario, &a.set, |line| bar.set_message(line.to_string()));
             bar.finish_and_clear();
             m?
         }

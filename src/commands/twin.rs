@@ -20,9 +20,9 @@ pub enum Command {
         #[arg(long)]
         out: PathBuf,
         /// A constant to fit, `key=low:high` (repeatable; default: the eight of
-        /// scenarios::twin_fit::default_params).
-        #[arg(long = "param", value_parser = scenarios::twin_fit::FitParam::parse)]
-        params: Vec<scenarios::twin_fit::FitParam>,
+        /// scenarios::twin::fit::default_params).
+        #[arg(long = "param", value_parser = scenarios::twin::fit::FitParam::parse)]
+        params: Vec<scenarios::twin::fit::FitParam>,
         /// Exchanges per cell while fitting.
         #[arg(long, default_value_t = 24)]
         periods: u64,
@@ -35,13 +35,13 @@ pub enum Command {
 /// Fit and write OUT/fit.json.
 pub fn run(c: Command) -> Result<()> {
     let Command::Fit { scenario, real, out, params, periods, sweeps } = c;
-    let params = if params.is_empty() { scenarios::twin_fit::default_params() } else { params };
+    let params = if params.is_empty() { scenarios::twin::fit::default_params() } else { params };
     let mut start = Vec::with_capacity(params.len());
     for p in &params {
-        let v = scenarios::twin_fit::current_value(&scenario, &p.key)?.unwrap_or(0.5 * (p.low + p.high));
+        let v = scenarios::twin::fit::current_value(&scenario, &p.key)?.unwrap_or(0.5 * (p.low + p.high));
         start.push(v.clamp(p.low, p.high));
     }
-    let r = scenarios::twin_fit::fit(&scenario, &real, &params, &start, periods, sweeps, |l| eprintln!("{l}"))?;
+    let r = scenarios::twin::fit::fit(&scenario, &real, &params, &start, periods, sweeps, |l| eprintln!("{l}"))?;
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let path = out.join("fit.json");
     super::write(&path, (serde_json::to_string_pretty(&r)? + "\n").as_bytes())?;

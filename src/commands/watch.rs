@@ -17,7 +17,8 @@ mod with_rerun {
     ) -> Result<(PathBuf, scenarios::Summary)> {
         let sink: viz::logger::Sink = sink.parse()?;
         let s = scenarios::load(scenario_file, overrides)?;
-        let tracking = s.experiment.as_ref().map(|e| e.kind) == Some(scenarios::schema::ExperimentKind::Tracking);
+        let tracking =
+            s.experiment.as_ref().map(|e| e.kind) == Some(scenarios::scenario::schema::ExperimentKind::Tracking);
         if tracking {
             if cir.is_some() {
                 anyhow::bail!("--rerun-cir: a tracking experiment logs its tracks, not a link's CIR");
@@ -32,8 +33,8 @@ mod with_rerun {
             );
         }
         let streams = sim_core::RngStreams::new(s.seed);
-        let world = scenarios::build::world(&s, &streams)?;
-        let protocol = scenarios::build::protocol_of(&s.protocol)?;
+        let world = scenarios::scenario::build::world(&s, &streams)?;
+        let protocol = scenarios::scenario::build::protocol_of(&s.protocol)?;
         let probe = match cir {
             Some(link) => {
                 let (tx, rx) = viz::logger::parse_link(link, world.len())?;
@@ -41,11 +42,11 @@ mod with_rerun {
             }
             None => None,
         };
-        let central = scenarios::observe::central::CentralRanging::new(
+        let central = scenarios::simulate::observe::central::CentralRanging::new(
             &world,
             &protocol,
-            scenarios::run::smnr_options(&s),
-            scenarios::build::prf(&s),
+            scenarios::simulate::run::smnr_options(&s),
+            scenarios::scenario::build::prf(&s),
             catoa.as_ref().map_or(calib::features::FeatureSet::Paper, |(m, _)| m.feature_set()),
         );
         let method = catoa.as_ref().map(|(m, o)| calib::baselines::catoa::Catoa {

@@ -8,8 +8,8 @@ use calib::baselines::catoa::Catoa;
 use calib::localization::{RangeObservation, kabsch, localize};
 use radio_model::{CapturedCir, CirProbe};
 use rerun::{Color, LineStrips2D, LineStrips3D, Points2D, Points3D, RecordingStream, Scalars, TextDocument};
-use scenarios::observe::Diag;
-use scenarios::observe::central::CentralRanging;
+use scenarios::simulate::observe::Diag;
+use scenarios::simulate::observe::central::CentralRanging;
 use sim_core::{Frame, NodeId, Observer, Protocol, RxRecord, SimDuration, SimTime, TxTruth, World};
 use std::path::PathBuf;
 
@@ -359,7 +359,7 @@ impl<'w> RerunLogger<'w> {
             .filter(|r| r.range_m.is_finite() && r.range_m > 0.0)
             .map(|r| RangeObservation { i: r.i, j: r.j, range_m: r.range_m, variance_m2: r.sigma_m.map(|s| s * s) })
             .collect();
-        let l = localize(n, dim, &obs, &[], &calib::lm::LmConfig::default()).ok()?;
+        let l = localize(n, dim, &obs, &[], &calib::localization::LmConfig::default()).ok()?;
         let target: Vec<Vec<f64>> = truth.iter().map(|p| p[..dim].to_vec()).collect();
         let mirror: Vec<Vec<f64>> = l
             .positions_m
@@ -410,7 +410,7 @@ impl Observer<Diag> for RerunLogger<'_> {
     }
 }
 
-/// Log a tracking experiment's tracks (its `tracks.csv`, as `scenarios::tracking_experiment`
+/// Log a tracking experiment's tracks (its `tracks.csv`, as `scenarios::experiment::tracking`
 /// writes it) on the `period` timeline: each tracked node's truth at `world/nodes/<i>/truth`
 /// and each method's estimate at `world/nodes/<i>/track/<method>`, a point whose radius is
 /// its position σ (the mean of the two axes'), then flush. Returns the rows logged.

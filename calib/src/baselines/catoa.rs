@@ -105,6 +105,20 @@ impl Calibration for Catoa {
 mod tests {
     use super::*;
     use crate::baselines::twr::TwrReception;
+
+    /// CATOA's parameter count is the length of the vector its optimiser updates: every GP
+    /// parameter and one o per node, for any node count.
+    #[test]
+    fn parameters_are_the_optimisers_vector() {
+        let model = crate::calibrator::tests::small_model();
+        for nodes in [1usize, 3, 17] {
+            let offsets_s = vec![0.0; nodes];
+            let layout = crate::model::params::Layout { kernel: model.kernel, learn_o: true };
+            let fitted = crate::model::params::pack(&model.gp, &offsets_s, layout).len();
+            let catoa = Catoa { model: model.clone(), offsets_s, offsets_std_s: None };
+            assert_eq!(catoa.parameters(), fitted, "{nodes} nodes");
+        }
+    }
     use crate::dw1000::TICK_S;
     use crate::ranging::{DsTwrTimestamps, ads_twr_tof_s};
 

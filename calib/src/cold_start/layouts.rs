@@ -54,6 +54,7 @@ pub fn cold_start_layouts(
     layouts: &[LayoutMeasurements],
     cfg: &ColdStartConfig,
 ) -> Result<LayoutsColdStart, ColdStartError> {
+    cfg.validate()?;
     if layouts.is_empty() {
         return Err(ColdStartError::NoLayouts);
     }

@@ -161,7 +161,57 @@ impl Default for ColdStartConfig {
     }
 }
 
+/// A cold-start setting out of its bounds: the field (as a scenario's
+/// `experiment.cold_start` names it) and what it must be.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{field} {message}")]
+pub struct ConfigError {
+    /// The setting.
+    pub field: &'static str,
+    /// What it must be, with the value.
+    pub message: String,
+}
+
 impl ColdStartConfig {
+    /// Check every setting's bounds.
+    ///
+    /// Returns an error naming the first setting out of bounds: `max_iterations` outside
+    /// 1..=100 000, `tolerance` outside (0, 1), a `sigma_floor_m` or `loss_scale` that is not
+    /// a finite number above 0, a negative or non-finite `link_sigma_m`, `robust_iterations`
+    /// above 1000, a non-finite `nlos_gap_db`, or a negative or non-finite
+    /// `offset_prior_scale`.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |field: &'static str, message: String| Err(ConfigError { field, message });
+        let positive = |x: f64| x > 0.0 && x.is_finite();
+        let at_least_zero = |x: f64| x >= 0.0 && x.is_finite();
+        if !(1..=100_000).contains(&self.max_iterations) {
+            return bad("max_iterations", format!("must be 1 to 100000, got {}", self.max_iterations));
+        }
+        if !(self.tolerance > 0.0 && self.tolerance < 1.0) {
+            return bad("tolerance", format!("must be in (0, 1), got {}", self.tolerance));
+        }
+        if !positive(self.sigma_floor_m) {
+            return bad("sigma_floor_m", format!("must be positive and finite (m), got {}", self.sigma_floor_m));
+        }
+        if !at_least_zero(self.link_sigma_m) {
+            return bad("link_sigma_m", format!("must be ≥ 0 and finite (m), got {}", self.link_sigma_m));
+        }
+        if !positive(self.loss_scale) {
+            let got = self.loss_scale;
+            return bad("loss_scale", format!("must be positive and finite (standard deviations), got {got}"));
+        }
+        if self.robust_iterations > 1000 {
+            return bad("robust_iterations", format!("must be at most 1000, got {}", self.robust_iterations));
+        }
+        if let Some(g) = self.nlos_gap_db.filter(|g| !g.is_finite()) {
+            return bad("nlos_gap_db", format!("must be finite (dB), got {g}"));
+        }
+        if let Some(k) = self.offset_prior_scale.filter(|k| !at_least_zero(*k)) {
+            return bad("offset_prior_scale", format!("must be ≥ 0 and finite (0: no prior), got {k}"));
+        }
+        Ok(())
+    }
+
     /// Eq. (9) as printed: least squares, no link term, no NLOS screen, no prior, 2-D.
     pub fn eq9() -> Self {
         ColdStartConfig {
@@ -304,6 +354,9 @@ pub enum ColdStartError {
         /// Why it is refused.
         source: Box<ColdStartError>,
     },
+    /// A setting is out of its bounds.
+    #[error("cold-start settings: {0}")]
+    Config(#[from] ConfigError),
     /// ζ could not be evaluated.
     #[error(transparent)]
     Gp(#[from] GpError),
@@ -328,7 +381,8 @@ pub fn unknowns(nodes: usize, dim: usize) -> usize {
 
 /// Estimate the new nodes' o and positions (eq. 9, robust by default: see the module docs).
 ///
-/// Returns an error if a measurement names a node outside `0..nodes` or has a non-finite ToF,
+/// Returns an error if a setting is out of its bounds ([`ColdStartConfig::validate`]), a
+/// measurement names a node outside `0..nodes` or has a non-finite ToF,
 /// a node has no measurement, there are no more distinct pairs than unknowns, or ζ cannot be
 /// evaluated on the features.
 pub fn cold_start(
@@ -337,6 +391,7 @@ pub fn cold_start(
     data: &[ColdMeasurement],
     cfg: &ColdStartConfig,
 ) -> Result<ColdStartResult, ColdStartError> {
+    cfg.validate()?;
     if !(4..=256).contains(&nodes) {
         return Err(ColdStartError::Nodes(nodes));
     }

@@ -41,7 +41,9 @@ const C: [f64; 12] = [
     1.0 / 6_227_020_800.0,
 ];
 
-/// eˣ for one value, branch-free so that a loop over it vectorises.
+/// eˣ for one value, branch-free so that a loop over it vectorises (the slices' passes are
+/// its two halves; the tests check it whole).
+#[cfg(test)]
 #[inline(always)]
 pub fn exp(x: f64) -> f64 {
     let (r, ni) = reduce(x);

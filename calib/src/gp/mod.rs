@@ -1,9 +1,9 @@
 //! Gaussian-process machinery: the ARD kernel, whitened SVGPs, the heteroscedastic model.
 
-pub mod exp;
+pub(crate) mod exp;
 pub mod hetero;
 pub mod kernel;
-pub mod linalg;
+pub(crate) mod linalg;
 pub mod svgp;
 
 use faer::Par;

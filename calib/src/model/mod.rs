@@ -1,9 +1,9 @@
 //! Training the CATOA ToA-error model and using it.
 
-pub mod adam;
+pub(crate) mod adam;
 #[cfg(feature = "train")]
-pub mod init;
-pub mod params;
+pub(crate) mod init;
+pub(crate) mod params;
 #[cfg(feature = "train")]
 pub mod settings;
 #[cfg(feature = "train")]

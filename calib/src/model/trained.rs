@@ -202,7 +202,7 @@ impl TrainedModel {
     }
 
     /// ζ's moments at raw feature rows (eq. 10): ζ alone, without any node's o. A node's
-    /// whole ToA error is ζ + o (`crate::pipeline` and the calibrators add it).
+    /// whole ToA error is ζ + o (the pipeline's apply and the calibrators add it).
     ///
     /// Returns an error if a row is not [`TrainedModel::dim`] long or holds a value that is
     /// not a finite number.

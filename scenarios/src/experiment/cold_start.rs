@@ -6,11 +6,11 @@
 //! ([`score`]).
 
 use super::{ExperimentError, ExperimentResult, Scored, TestMeasurement, Window};
-use crate::build;
-use crate::method_result::{Inherited, MethodResult, Named};
-use crate::oracle::TestMeanTruth;
-use crate::run::{RunOptions, run_scenario};
-use crate::schema::{ExperimentSpec, Method, Scenario};
+use crate::experiment::method_result::{Inherited, MethodResult, Named};
+use crate::scenario::build;
+use crate::scenario::schema::{ExperimentSpec, Method, Scenario};
+use crate::simulate::oracle::TestMeanTruth;
+use crate::simulate::run::{RunOptions, run_scenario};
 use calib::SPEED_OF_LIGHT_MPS;
 use calib::baselines::catoa::Catoa;
 use calib::baselines::oracle::Oracle;
@@ -36,11 +36,14 @@ struct Simulated {
     /// The training window as the cold start takes it.
     cold: Vec<ColdMeasurement>,
     /// Every antenna's stamp differences (catoa-antennas only).
-    antennas: Option<crate::observe::antennas::AntennaDifferences>,
+    antennas: Option<crate::simulate::observe::antennas::AntennaDifferences>,
 }
 
 /// Offsets and their standard errors, s.
 type Offsets = (Vec<f64>, Option<Vec<f64>>);
+
+/// A cold start of one topology's training window with these options (and the antennas').
+type FitOffsets<'a> = dyn Fn(&CalibrateOptions, Option<AntennaData>) -> Result<Offsets, ExperimentError> + 'a;
 
 /// One method's test results pooled over topologies, localization included.
 struct Pooled {
@@ -96,7 +99,7 @@ fn simulate(
     model: &calib::model::TrainedModel,
     window: Window,
     progress: &mut dyn FnMut(&str),
-) -> Result<(Vec<Simulated>, Vec<crate::summary::Summary>), ExperimentError> {
+) -> Result<(Vec<Simulated>, Vec<crate::simulate::summary::Summary>), ExperimentError> {
     let Window { training_periods: count, end, .. } = window;
     let e = s.experiment.as_ref().ok_or(ExperimentError::NoData)?;
     let nodes = s.nodes.count as usize;
@@ -106,7 +109,7 @@ fn simulate(
     for t in 0..topologies {
         progress(&format!("cold start, topology {}/{topologies}", t + 1));
         let Some(mut one) = build::with_topology(s, &streams, t) else { break };
-        let twr = one.protocol.kind == crate::schema::ProtocolKind::DsTwr;
+        let twr = one.protocol.kind == crate::scenario::schema::ProtocolKind::DsTwr;
         let test_run = match twr {
             // The same nodes (hardware is drawn per node from the seed, whatever the protocol)
             // range by DS-TWR for the test; the training periods before it are SM-NR's, whose
@@ -116,11 +119,14 @@ fn simulate(
         };
         one.periods = if twr { end } else { end + s.periods };
         if twr {
-            one.protocol = crate::schema::ProtocolSpec { rate_hz: s.protocol.rate_hz, ..Default::default() };
+            one.protocol = crate::scenario::schema::ProtocolSpec { rate_hz: s.protocol.rate_hz, ..Default::default() };
         }
         // The all-antenna cold start reads every antenna's stamps of the training periods.
-        let (out, antennas) =
-            crate::run::run_collecting(&one, model.feature_set(), e.methods.contains(&Method::CatoaAntennas))?;
+        let (out, antennas) = crate::simulate::run::run_collecting(
+            &one,
+            model.feature_set(),
+            e.methods.contains(&Method::CatoaAntennas),
+        )?;
         // Ranges are between reference antennas: those are the positions localization finds
         // (a node's heading turns its antenna about the body origin).
         let truth: Vec<Vec<f64>> = (0..nodes)
@@ -223,7 +229,13 @@ fn fit_methods<'m>(
             Method::CatoaLayouts => named(Method::CatoaLayouts, layouts.clone().unwrap_or_else(none)),
             Method::CatoaOnline if t.cold.is_empty() => named(Method::CatoaOnline, none()),
             Method::CatoaOnline => {
-                let r = crate::online_refinement::refine(model, nodes, &robust.cold_start, &t.train, &t.smnr_test)?;
+                let r = crate::experiment::online_refinement::refine(
+                    model,
+                    nodes,
+                    &robust.cold_start,
+                    &t.train,
+                    &t.smnr_test,
+                )?;
                 extras.online_checkpoints.push(r.checkpoints);
                 let parameters = calib::baselines::Calibration::parameters(&catoa((main.0.clone(), None)));
                 Scored::Online(r.per_period, parameters)
@@ -242,7 +254,7 @@ fn antennas_offsets(
     t: &Simulated,
     window: Window,
     robust: &CalibrateOptions,
-    fitted: &dyn Fn(&CalibrateOptions, Option<AntennaData>) -> Result<Offsets, ExperimentError>,
+    fitted: &FitOffsets,
 ) -> Result<Offsets, ExperimentError> {
     let Window { training_periods: count, end, .. } = window;
     match (t.cold.is_empty(), &t.antennas) {
@@ -266,7 +278,7 @@ fn antennas_offsets(
 /// and variances, and with `localization` every test period localized from the same ranges.
 fn score(method: &Scored, t: &Simulated, nodes: usize, localization: bool) -> Pooled {
     let corrections: Vec<Result<Corrected, Skip>> = t.test.iter().map(|(p, m)| method.correct(*p, m)).collect();
-    let r: MethodResult = crate::method_result::tally(
+    let r: MethodResult = crate::experiment::method_result::tally(
         method.name(),
         method.parameters(),
         t.test.iter().zip(&corrections).map(|((_, m), c)| (m.pair().true_range_m, c.clone())),
@@ -337,7 +349,7 @@ fn finish(
     extras: Extras,
     (topologies, train_pairs, test_pairs): (usize, usize, usize),
     localized: bool,
-    runs: Vec<crate::summary::Summary>,
+    runs: Vec<crate::simulate::summary::Summary>,
     warm: &Inherited,
 ) -> Result<ExperimentResult, ExperimentError> {
     if localized && let Some(p) = pooled.iter().find(|p| p.localization.1 == 0) {
@@ -377,7 +389,7 @@ fn finish(
         curve: None,
         offsets_std_s: extras.offsets_std_s,
         topology_rmse_m: extras.topology_rmse_m,
-        online: crate::summary::OnlineCurve::of(&extras.online_checkpoints),
+        online: crate::simulate::summary::OnlineCurve::of(&extras.online_checkpoints),
         tracks: Vec::new(),
     })
 }

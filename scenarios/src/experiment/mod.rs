@@ -2,14 +2,18 @@
 //! measurements, split them, fit the methods on the training part and score them on the rest.
 
 mod cold_start;
+pub mod method_result;
+pub mod online_refinement;
+pub mod tools;
+pub mod tracking;
 
-use crate::build;
-pub use crate::method_result::MethodResult;
-use crate::method_result::{Inherited, tally};
-use crate::oracle::TestMeanTruth;
-use crate::run::{RunError, RunOptions, run_scenario};
-use crate::schema::{ExperimentSpec, Scenario};
-use crate::summary::{Curve, ExperimentSummary, MethodSummary};
+pub use crate::experiment::method_result::MethodResult;
+use crate::experiment::method_result::{Inherited, tally};
+use crate::scenario::build;
+use crate::scenario::schema::{ExperimentSpec, Scenario};
+use crate::simulate::oracle::TestMeanTruth;
+use crate::simulate::run::{RunError, RunOptions, run_scenario};
+use crate::simulate::summary::{Curve, ExperimentSummary, MethodSummary};
 use calib::baselines::catoa::Catoa;
 use calib::baselines::oracle::Oracle;
 use calib::baselines::per_pair::PerPair;
@@ -38,7 +42,7 @@ pub enum ExperimentError {
     Train(#[from] TrainError),
     #[error("warm-start scenario")]
     /// The warm-start scenario does not load.
-    WarmScenario(#[from] crate::load::ScenarioError),
+    WarmScenario(#[from] crate::scenario::load::ScenarioError),
     #[error("{0}: not a warm-start experiment")]
     /// The named warm-start scenario is not a warm start.
     NotWarmStart(std::path::PathBuf),
@@ -53,7 +57,7 @@ pub enum ExperimentError {
     Pipeline(#[from] calib::pipeline::PipelineError),
     #[error(transparent)]
     /// The tracking experiment failed.
-    Tracking(#[from] crate::tracking_experiment::TrackingError),
+    Tracking(#[from] crate::experiment::tracking::TrackingError),
     #[error("{method}: no test period could be localized ({periods} failed)")]
     /// No test period could be localized.
     Localization {
@@ -78,7 +82,7 @@ pub struct ExperimentResult {
     /// The trained CATOA model, when catoa ran.
     pub model: Option<TrainedModel>,
     /// The summary of each topology's simulation.
-    pub runs: Vec<crate::summary::Summary>,
+    pub runs: Vec<crate::simulate::summary::Summary>,
     /// The fitted shalaby2023 (a cold start inherits its bias spline).
     pub shalaby: Option<Shalaby2023>,
     /// Mean localization RMSE per method (cold start), m.
@@ -94,23 +98,13 @@ pub struct ExperimentResult {
     /// Cold start: ranging RMSE per method and topology, m.
     pub topology_rmse_m: std::collections::BTreeMap<String, Vec<f64>>,
     /// Cold start with `catoa-online`: the o error against the periods used.
-    pub online: Option<crate::summary::OnlineCurve>,
+    pub online: Option<crate::simulate::summary::OnlineCurve>,
     /// Tracking: each method's track.
-    pub tracks: Vec<crate::tracking_experiment::Track>,
+    pub tracks: Vec<crate::experiment::tracking::Track>,
 }
 
 fn model_config(e: &ExperimentSpec, seed: u64) -> ModelConfig {
-    let m = &e.model;
-    calib::model::TrainSettings {
-        inducing_b: m.inducing_b,
-        inducing_g: m.inducing_g,
-        kernel: m.kernel,
-        iterations: m.iterations,
-        learning_rate: m.learning_rate,
-        batch_size: m.batch_size,
-        seed,
-    }
-    .config()
+    e.model.settings(seed).config()
 }
 
 /// The warm-start training set of pair measurements with known ranges.
@@ -148,7 +142,7 @@ impl TestMeasurement {
 /// (`catoa-online`) each period with the o of the periods before it, and its parameter count.
 enum Scored<'m> {
     Fixed(Box<dyn Calibration + 'm>),
-    Online(crate::online_refinement::PerPeriod<'m>, usize),
+    Online(crate::experiment::online_refinement::PerPeriod<'m>, usize),
 }
 
 impl Scored<'_> {
@@ -184,9 +178,9 @@ pub fn run_experiment(
 ) -> Result<ExperimentResult, ExperimentError> {
     let Some(e) = &s.experiment else { return Err(ExperimentError::NoData) };
     match e.kind {
-        crate::schema::ExperimentKind::ColdStart => return cold_start(s, e, base_dir, &mut progress),
-        crate::schema::ExperimentKind::Tracking => return tracking(s, e, base_dir, &mut progress),
-        crate::schema::ExperimentKind::WarmStart => {}
+        crate::scenario::schema::ExperimentKind::ColdStart => return cold_start(s, e, base_dir, &mut progress),
+        crate::scenario::schema::ExperimentKind::Tracking => return tracking(s, e, base_dir, &mut progress),
+        crate::scenario::schema::ExperimentKind::WarmStart => {}
     }
     let streams = RngStreams::new(s.seed);
     let topologies = build::topologies(s, &streams).len();
@@ -228,8 +222,11 @@ pub fn run_experiment(
                         progress(&format!("training catoa: Adam step {}/{steps}", p.iteration));
                     }
                 })?;
-                trained.data =
-                    Some(DataDescription::dw1000(crate::build::prf(s), s.nodes.antennas_m.len(), e.model.features));
+                trained.data = Some(DataDescription::dw1000(
+                    crate::scenario::build::prf(s),
+                    s.nodes.antennas_m.len(),
+                    e.model.features,
+                ));
                 let catoa = Catoa { offsets_s: trained.node_offsets_s.clone(), offsets_std_s: None, model: trained };
                 let r = score(&catoa, test);
                 model = Some(catoa.model);
@@ -362,7 +359,7 @@ fn cold_start(
     cold_start::cold_start_once(s, e, &warm, window, progress)
 }
 
-/// The tracking experiment (`crate::tracking_experiment`) with its warm start.
+/// The tracking experiment (`crate::experiment::tracking`) with its warm start.
 fn tracking(
     s: &Scenario,
     e: &ExperimentSpec,
@@ -371,7 +368,7 @@ fn tracking(
 ) -> Result<ExperimentResult, ExperimentError> {
     let warm = inherit(e, base_dir, progress)?;
     progress("tracking");
-    let r = crate::tracking_experiment::run(s, e, &warm)?;
+    let r = crate::experiment::tracking::run(s, e, &warm)?;
     Ok(ExperimentResult {
         topologies: 1,
         train_pairs: r.pairs.0,
@@ -427,7 +424,9 @@ pub fn train_warm_start(
     mut progress: impl FnMut(&str),
 ) -> Result<(), ExperimentError> {
     match &s.experiment {
-        Some(e) if e.kind == crate::schema::ExperimentKind::ColdStart => inherit(e, base_dir, &mut progress).map(drop),
+        Some(e) if e.kind == crate::scenario::schema::ExperimentKind::ColdStart => {
+            inherit(e, base_dir, &mut progress).map(drop)
+        }
         _ => Ok(()),
     }
 }
@@ -440,9 +439,10 @@ fn inherit(
     progress: &mut dyn FnMut(&str),
 ) -> Result<std::sync::Arc<Inherited>, ExperimentError> {
     let warm_file = base_dir.join(e.warm_start.as_deref().unwrap_or_default());
-    let overrides = e.warm_start_set.iter().map(|a| crate::load::Override::parse(a)).collect::<Result<Vec<_>, _>>()?;
-    let warm_s = crate::load::load(&warm_file, &overrides)?;
-    if warm_s.experiment.as_ref().map(|w| w.kind) != Some(crate::schema::ExperimentKind::WarmStart) {
+    let overrides =
+        e.warm_start_set.iter().map(|a| crate::scenario::load::Override::parse(a)).collect::<Result<Vec<_>, _>>()?;
+    let warm_s = crate::scenario::load::load(&warm_file, &overrides)?;
+    if warm_s.experiment.as_ref().map(|w| w.kind) != Some(crate::scenario::schema::ExperimentKind::WarmStart) {
         return Err(ExperimentError::NotWarmStart(warm_file));
     }
     // `load` has just read the file; should a second read fail, the key only misses.

@@ -7,10 +7,10 @@
 //! with the carrier integrator's reading of the clock offset). Lost exchanges log nothing and
 //! are counted in summary.json.
 
-use crate::build;
-use crate::run::RunError;
-use crate::schema::{PlacementSpec, Scenario};
-use crate::summary::Summary;
+use crate::scenario::build;
+use crate::scenario::schema::{PlacementSpec, Scenario};
+use crate::simulate::run::RunError;
+use crate::simulate::summary::Summary;
 use calib::ranging::ss_twr::{
     SsTwrTimestamps, clock_offset_ratio_from_integrator, decawave_distance_m, integrator_from_clock_offset_ratio,
     round_trip_ticks_u32,
@@ -59,12 +59,15 @@ struct OutdoorLogger {
     errors_m: Vec<f64>,
 }
 
-fn reference_rx(receptions: &[RxRecord<crate::observe::Diag>], node: usize) -> Option<&RxRecord<crate::observe::Diag>> {
+fn reference_rx(
+    receptions: &[RxRecord<crate::simulate::observe::Diag>],
+    node: usize,
+) -> Option<&RxRecord<crate::simulate::observe::Diag>> {
     receptions.iter().find(|r| r.receiver == node && r.antenna == 0)
 }
 
-impl Observer<crate::observe::Diag> for OutdoorLogger {
-    fn on_frame(&mut self, frame: &Frame, tx: &TxTruth, receptions: &[RxRecord<crate::observe::Diag>]) {
+impl Observer<crate::simulate::observe::Diag> for OutdoorLogger {
+    fn on_frame(&mut self, frame: &Frame, tx: &TxTruth, receptions: &[RxRecord<crate::simulate::observe::Diag>]) {
         self.lost += receptions.iter().filter(|r| r.rx_timestamp.is_none()).count() as u64;
         match frame.kind {
             FrameKind::Poll { .. } => {

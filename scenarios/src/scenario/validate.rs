@@ -1,8 +1,8 @@
 //! Semantic checks beyond types: ranges, units, cross-references. Each failure names the
 //! dotted key it is about, so the loader can point at its line.
 
-use crate::build::protocol_of;
-use crate::schema::{Method, MotionSpec, PlacementSpec, ProtocolKind, RadioKind, Scenario};
+use crate::scenario::build::protocol_of;
+use crate::scenario::schema::{Method, MotionSpec, PlacementSpec, ProtocolKind, RadioKind, Scenario};
 
 #[derive(Debug, Clone, PartialEq)]
 /// A scenario that parses but cannot run: the key and why.
@@ -433,33 +433,13 @@ fn validate_radio(s: &Scenario) -> Result<(), ValidationError> {
     Ok(())
 }
 
+/// The estimator's settings, checked by calib (`ColdStartConfig::validate`).
 fn validate_cold_start(c: &calib::cold_start::ColdStartConfig) -> Result<(), ValidationError> {
-    let key = |k: &str| format!("experiment.cold_start.{k}");
-    if c.max_iterations == 0 || c.max_iterations > 100_000 {
-        return fail(key("max_iterations"), "must be 1 to 100000");
-    }
-    if !(c.tolerance > 0.0 && c.tolerance < 1.0) {
-        return fail(key("tolerance"), "must be in (0, 1)");
-    }
-    positive(&key("sigma_floor_m"), c.sigma_floor_m, "m")?;
-    if !(c.link_sigma_m >= 0.0 && c.link_sigma_m.is_finite()) {
-        return fail(key("link_sigma_m"), "must be ≥ 0 and finite (m)");
-    }
-    positive(&key("loss_scale"), c.loss_scale, "standard deviations")?;
-    if c.robust_iterations > 1000 {
-        return fail(key("robust_iterations"), "must be at most 1000");
-    }
-    if c.nlos_gap_db.is_some_and(|g| !g.is_finite()) {
-        return fail(key("nlos_gap_db"), "must be finite (dB)");
-    }
-    if c.offset_prior_scale.is_some_and(|k| !(k >= 0.0 && k.is_finite())) {
-        return fail(key("offset_prior_scale"), "must be ≥ 0 and finite (0: no prior)");
-    }
-    Ok(())
+    c.validate().map_err(|e| ValidationError { key: format!("experiment.cold_start.{}", e.field), message: e.message })
 }
 
 /// A tracking experiment's anchors, tracker, methods and layout.
-fn validate_tracking(s: &Scenario, e: &crate::schema::ExperimentSpec) -> Result<(), ValidationError> {
+fn validate_tracking(s: &Scenario, e: &crate::scenario::schema::ExperimentSpec) -> Result<(), ValidationError> {
     let n = s.nodes.count as usize;
     if e.anchors.len() < 3 {
         return fail("experiment.anchors", "tracking needs at least 3 anchors (nodes at known positions)");
@@ -499,7 +479,7 @@ fn validate_tracking(s: &Scenario, e: &crate::schema::ExperimentSpec) -> Result<
     {
         return fail(format!("experiment.methods[{k}]"), format!("{} is not offered for tracking", e.methods[k]));
     }
-    if matches!(s.nodes.placement, crate::schema::PlacementSpec::Topologies { .. }) {
+    if matches!(s.nodes.placement, crate::scenario::schema::PlacementSpec::Topologies { .. }) {
         return fail("nodes.placement", "tracking runs one layout (the robots' start), not a list of topologies");
     }
     if e.training_periods_curve.is_some() {
@@ -510,7 +490,7 @@ fn validate_tracking(s: &Scenario, e: &crate::schema::ExperimentSpec) -> Result<
 
 fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
     let Some(e) = &s.experiment else { return Ok(()) };
-    use crate::schema::ExperimentKind;
+    use crate::scenario::schema::ExperimentKind;
     if e.kind == ExperimentKind::Tracking {
         validate_tracking(s, e)?;
     } else if !e.anchors.is_empty() {
@@ -539,7 +519,7 @@ fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
         }
         if let Some(k) = e.methods.iter().position(|m| *m == Method::CatoaLayouts) {
             let layouts = match &s.nodes.placement {
-                crate::schema::PlacementSpec::Topologies { positions_m } => positions_m.len(),
+                crate::scenario::schema::PlacementSpec::Topologies { positions_m } => positions_m.len(),
                 _ => 1,
             };
             if layouts < 2 {
@@ -584,12 +564,12 @@ fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
             format!("must be strictly between 0 and 1, got {}", e.train_fraction),
         );
     }
-    let names: Vec<&str> = crate::schema::METHODS.iter().map(|m| m.name()).collect();
+    let names: Vec<&str> = crate::scenario::schema::METHODS.iter().map(|m| m.name()).collect();
     if e.methods.is_empty() {
         return fail("experiment.methods", format!("name at least one of {names:?}"));
     }
     for (k, m) in e.methods.iter().enumerate() {
-        if !crate::schema::METHODS.contains(m) {
+        if !crate::scenario::schema::METHODS.contains(m) {
             return fail(
                 format!("experiment.methods[{k}]"),
                 format!("\"{m}\" is for real-data cross-validation; an experiment takes one of {names:?}"),
@@ -627,16 +607,11 @@ fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
         }
     }
     let m = &e.model;
-    if m.inducing_b == 0 || m.inducing_g == 0 || m.inducing_b > 512 || m.inducing_g > 512 {
-        return fail("experiment.model", "inducing_b and inducing_g must be between 1 and 512");
-    }
-    if m.iterations == 0 {
-        return fail("experiment.model.iterations", "must be at least 1");
-    }
-    positive("experiment.model.learning_rate", m.learning_rate, "")?;
-    if m.batch_size == Some(0) {
-        return fail("experiment.model.batch_size", "must be at least 1 (or absent for full batch)");
-    }
+    // calib's bounds, named as the scenario names them.
+    m.settings(0).validate().map_err(|e| ValidationError {
+        key: format!("experiment.model.{}", e.field),
+        message: format!("must be {}, got {}", e.bound, e.value),
+    })?;
     if e.kind != ExperimentKind::WarmStart && !m.features.is_paper() {
         return fail(
             "experiment.model.features",

@@ -1,6 +1,6 @@
 //! Scenario → simulator inputs: world, protocol, hardware.
 
-use crate::schema::{MotionSpec, PlacementSpec, ProtocolKind, ProtocolSpec, RadioKind, Scenario};
+use crate::scenario::schema::{MotionSpec, PlacementSpec, ProtocolKind, ProtocolSpec, RadioKind, Scenario};
 use radio_model::channel::ChannelParams;
 use radio_model::receiver::{LdeParams, Prf, PulseShape};
 use radio_model::{

@@ -1,7 +1,7 @@
 //! A sweep's aggregate: per grid point and metric, the mean over the seeds with its two-sided
 //! 95 % Student-t interval.
 
-use crate::sweep_store::RunRecord;
+use crate::sweep::store::RunRecord;
 use serde::Serialize;
 use std::collections::BTreeMap;
 

@@ -3,8 +3,8 @@
 //! ([`calib::pipeline::calibrate_pairs`], the one every front end calls).
 
 use crate::experiment::{ExperimentError, run_experiment};
-use crate::load::{Override, ScenarioError, load};
-use crate::run::RunError;
+use crate::scenario::load::{Override, ScenarioError, load};
+use crate::simulate::run::RunError;
 use calib::cold_start::{AntennaDifference, ColdMeasurement};
 use calib::model::{ModelError, TrainedModel};
 use calib::pipeline::{AntennaData, CalibrateOptions, OffsetsFile, PipelineError, calibrate_pairs};
@@ -45,7 +45,8 @@ pub fn train(
 ) -> Result<TrainedModel, ToolError> {
     let s = load(scenario_file, overrides)?;
     let is_warm = s.experiment.as_ref().is_some_and(|e| {
-        e.kind == crate::schema::ExperimentKind::WarmStart && e.methods.contains(&crate::schema::Method::Catoa)
+        e.kind == crate::scenario::schema::ExperimentKind::WarmStart
+            && e.methods.contains(&crate::scenario::schema::Method::Catoa)
     });
     if !is_warm {
         return Err(ToolError::Usage(format!(
@@ -75,7 +76,9 @@ pub fn calibrate(
             scenario_file.display()
         )));
     }
-    if s.radio.kind != crate::schema::RadioKind::Dw1000 || s.protocol.kind != crate::schema::ProtocolKind::Smnr {
+    if s.radio.kind != crate::scenario::schema::RadioKind::Dw1000
+        || s.protocol.kind != crate::scenario::schema::ProtocolKind::Smnr
+    {
         return Err(ToolError::Usage(format!(
             "{}: `calibrate` needs the \"dw1000\" radio (its diagnostics are the model's features) and SM-NR",
             scenario_file.display()
@@ -88,7 +91,7 @@ pub fn calibrate(
             m.node()
         )));
     }
-    let (run, collector) = crate::run::run_collecting(&s, model.feature_set(), options.antennas_m.is_some())?;
+    let (run, collector) = crate::simulate::run::run_collecting(&s, model.feature_set(), options.antennas_m.is_some())?;
     let data: Vec<ColdMeasurement> =
         run.samples.iter().filter_map(|smp| smp.measurement()).map(|m| ColdMeasurement::from(&m)).collect();
     let nodes = s.nodes.count as usize;

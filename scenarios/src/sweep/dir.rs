@@ -2,9 +2,9 @@
 //! of a sweep, or one shard's share), store each run as it ends, and write the outputs once
 //! every run is there; merge shard directories into the directory the unsharded sweep writes.
 
+use crate::sweep::aggregate::{PointAggregate, aggregate_points};
+use crate::sweep::store::{RunRecord, Shard, SweepIdentity, SweepState, gather, open, store, write_durably};
 use crate::sweep::{Sweep, SweepError, run_sweep, write_outputs};
-use crate::sweep_aggregate::{PointAggregate, aggregate_points};
-use crate::sweep_store::{RunRecord, Shard, SweepIdentity, SweepState, gather, open, store, write_durably};
 use std::path::{Path, PathBuf};
 
 /// What a sweep command did.
@@ -84,7 +84,7 @@ pub fn run_into(
 pub fn merge_into(out: &Path, shards: &[PathBuf]) -> Result<Vec<PointAggregate>, SweepError> {
     let (state, records) = gather(shards)?;
     if out.exists() && !out.join("sweep-state.json").is_file() {
-        return Err(crate::sweep_store::StoreError::NotOurs(out.to_path_buf()).into());
+        return Err(crate::sweep::store::StoreError::NotOurs(out.to_path_buf()).into());
     }
     let whole = SweepState { shard: None, ..state };
     crate::staged::write_dir(

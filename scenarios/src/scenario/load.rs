@@ -3,8 +3,8 @@
 //! Every error names the file and the dotted key, with the line and column where the key is
 //! in the file, or the `--set` argument that supplied it.
 
-use crate::schema::Scenario;
-use crate::validate::validate;
+use crate::scenario::schema::Scenario;
+use crate::scenario::validate::validate;
 use std::path::{Path, PathBuf};
 use toml::de::{DeTable, DeValue};
 

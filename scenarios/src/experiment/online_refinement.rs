@@ -15,7 +15,7 @@ use calib::cold_start::{ColdMeasurement, ColdStartConfig, ColdStartError, Online
 use calib::model::TrainedModel;
 use std::collections::BTreeMap;
 
-pub use crate::summary::OnlineCurve;
+pub use crate::simulate::summary::OnlineCurve;
 
 /// o per test period, refined online.
 pub struct PerPeriod<'m> {

@@ -54,7 +54,7 @@ impl SystematicTruth {
     /// the gain control's delay; e_tx = configured − true TX
     /// delay (the reference antenna).
     pub fn from_run(
-        samples: &[crate::observe::RangeSample],
+        samples: &[crate::simulate::observe::RangeSample],
         hardware: &[radio_model::NodeHardware],
         world: &sim_core::World,
     ) -> Self {

@@ -1,12 +1,12 @@
 //! Running one scenario: build, simulate, estimate, summarise.
 
-use crate::build;
-use crate::observe::central::CentralRanging;
-use crate::observe::distributed::{DistributedSmnr, NodeEstimate};
-use crate::observe::trace_csv::TraceCsv;
-use crate::observe::{Diag, RangeSample};
-use crate::schema::{ProtocolKind, RadioKind, Scenario};
-use crate::summary::Summary;
+use crate::scenario::build;
+use crate::scenario::schema::{ProtocolKind, RadioKind, Scenario};
+use crate::simulate::observe::central::CentralRanging;
+use crate::simulate::observe::distributed::{DistributedSmnr, NodeEstimate};
+use crate::simulate::observe::trace_csv::TraceCsv;
+use crate::simulate::observe::{Diag, RangeSample};
+use crate::simulate::summary::Summary;
 use calib::ranging::SmnrOptions;
 use radio_model::{COUNTER_MODULUS, FineTime, NodeHardware};
 use sim_core::{Frame, NodeId, Observer, RngStreams, RunStats, RxRecord, SimTime, TxTruth, World};
@@ -18,7 +18,7 @@ use std::io::Write;
 pub enum RunError {
     #[error("cannot build the scenario")]
     /// The scenario cannot be built.
-    Build(#[from] crate::build::BuildError),
+    Build(#[from] crate::scenario::build::BuildError),
     #[error("simulation failed")]
     /// The simulation stopped.
     Sim(#[from] sim_core::SimError),
@@ -188,9 +188,9 @@ pub fn run_collecting(
     s: &Scenario,
     features: calib::features::FeatureSet,
     collect: bool,
-) -> Result<(RunOutput, Option<crate::observe::antennas::AntennaDifferences>), RunError> {
+) -> Result<(RunOutput, Option<crate::simulate::observe::antennas::AntennaDifferences>), RunError> {
     let mut collector = collect.then(|| {
-        crate::observe::antennas::AntennaDifferences::new(
+        crate::simulate::observe::antennas::AntennaDifferences::new(
             s.nodes.count as usize,
             s.nodes.reference_antenna,
             build::prf(s),

@@ -184,17 +184,33 @@ pub struct ModelSpec {
 fn default_train_fraction() -> f64 {
     0.7
 }
+// The training defaults are calib's (`TrainSettings::default`), the CLI's and Python's.
 fn default_inducing_b() -> usize {
-    16
+    calib::model::TrainSettings::default().inducing_b
 }
 fn default_inducing_g() -> usize {
-    8
+    calib::model::TrainSettings::default().inducing_g
 }
 fn default_iterations() -> usize {
-    800
+    calib::model::TrainSettings::default().iterations
 }
 fn default_learning_rate() -> f64 {
-    0.02
+    calib::model::TrainSettings::default().learning_rate
+}
+
+impl ModelSpec {
+    /// calib's training settings with `seed`.
+    pub fn settings(&self, seed: u64) -> calib::model::TrainSettings {
+        calib::model::TrainSettings {
+            inducing_b: self.inducing_b,
+            inducing_g: self.inducing_g,
+            kernel: self.kernel,
+            iterations: self.iterations,
+            learning_rate: self.learning_rate,
+            batch_size: self.batch_size,
+            seed,
+        }
+    }
 }
 
 impl Default for ModelSpec {

@@ -12,9 +12,9 @@
 //! cell on the sd's scale (what fixes the registers' read-out noise, docs/physics.md §3d),
 //! and the first path's shape. The held-out heights never enter.
 
-use crate::dataset_compare::is_fitting;
-use crate::load::{Override, ScenarioError, load};
-use crate::real_data::RealDataError;
+use crate::scenario::load::{Override, ScenarioError, load};
+use crate::twin::compare::is_fitting;
+use crate::twin::real_data::RealDataError;
 use calib::dataset::compare::{Bounds, compare};
 use calib::dataset::outdoor::{ImportReport, OutdoorRow, import_dir, parse_file};
 use serde::Serialize;
@@ -104,7 +104,7 @@ pub enum FitError {
     Real(#[from] RealDataError),
     /// A candidate's simulation failed.
     #[error(transparent)]
-    Run(#[from] crate::run::RunError),
+    Run(#[from] crate::simulate::run::RunError),
     /// The scenario does not write the outdoor layout.
     #[error("{0}: not an outdoor-layout twin (needs output.dataset = \"outdoor_static\")")]
     NotATwin(std::path::PathBuf),
@@ -128,11 +128,11 @@ pub fn twin_rows(file: &Path, set: &[Override]) -> Result<Vec<OutdoorRow>, FitEr
     if s.output.dataset.is_none() {
         return Err(FitError::NotATwin(file.to_path_buf()));
     }
-    let cells = crate::outdoor_log::simulate_cells(&s)?;
+    let cells = crate::twin::outdoor_log::simulate_cells(&s)?;
     let mut report = ImportReport::default();
     let mut rows = Vec::new();
     for c in &cells {
-        let rel = crate::outdoor_log::cell_path(c.anchor_height_m, c.distance_m);
+        let rel = crate::twin::outdoor_log::cell_path(c.anchor_height_m, c.distance_m);
         let text = c.csv.as_str();
         let rel_s = rel.display().to_string();
         // Our own writer's rows: an import error here is a bug worth surfacing.

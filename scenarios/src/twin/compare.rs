@@ -5,7 +5,7 @@
 //! by-height/height_<cm>cm.png.
 
 use crate::plot::{PlotError, Series, line_chart};
-use crate::real_data::RealDataError;
+use crate::twin::real_data::RealDataError;
 use calib::dataset::compare::{BoundShares, Bounds, Ceiling, CellStats, Comparison, compare};
 use calib::dataset::outdoor::{ImportReport, import_dir};
 use plotters::style::RGBColor;
@@ -98,7 +98,7 @@ pub fn compare_to_dir(real: &Path, twin: &Path, out: &Path) -> Result<(CompareSu
         only_real: cmp.only_real.clone(),
         only_twin: cmp.only_twin.clone(),
     };
-    crate::real_data::write_staged(out, &summary, |staging, write| {
+    crate::twin::real_data::write_staged(out, &summary, |staging, write| {
         write("cells.csv", cells_csv(&cmp))?;
         write("distances.csv", distances_csv(&cmp))?;
         plots(staging, &cmp)?;

@@ -4,12 +4,21 @@
 //! Every run is an independent scenario (its own seed, its own streams), so the rows do not
 //! depend on how rayon schedules them; they are collected in expansion order.
 
-use crate::load::{Override, ScenarioError, location_of, location_of_segments, parse_toml};
+//!
+//! Its parts: the durable run store and shards (`store`), output directories, resume and
+//! merge (`dir`), the Student-t aggregates (`aggregate`) and the `[plot]` charts (`plot`).
+
+pub mod aggregate;
+pub mod dir;
+pub mod plot;
+pub mod store;
+
 use crate::output::{OutputError, run_summary};
-use crate::schema::Scenario;
-use crate::summary::Summary;
-use crate::sweep_aggregate::aggregate_points;
-use crate::sweep_store::{RunRecord, write_durably};
+use crate::scenario::load::{Override, ScenarioError, location_of, location_of_segments, parse_toml};
+use crate::scenario::schema::Scenario;
+use crate::simulate::summary::Summary;
+use crate::sweep::aggregate::aggregate_points;
+use crate::sweep::store::{RunRecord, write_durably};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -43,7 +52,7 @@ pub enum SweepError {
     },
     #[error(transparent)]
     /// The sweep directory cannot be used (another sweep, a shard problem, a bad file).
-    Store(#[from] crate::sweep_store::StoreError),
+    Store(#[from] crate::sweep::store::StoreError),
 }
 
 /// The sweep file as written.
@@ -60,8 +69,8 @@ struct SweepFile {
     /// The grid: dotted keys (or nested tables) → arrays of values; runs are the product.
     #[serde(default)]
     grid: toml::Table,
-    /// Charts of the aggregate (see [`crate::sweep_plot`]).
-    plot: Option<crate::sweep_plot::PlotSpec>,
+    /// Charts of the aggregate (see [`crate::sweep::plot`]).
+    plot: Option<crate::sweep::plot::PlotSpec>,
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -234,7 +243,7 @@ pub fn load_sweep(file: &Path, overrides: &[Override]) -> Result<Sweep, Scenario
                 "seed",
                 toml::Value::Integer(seed as i64),
             )?);
-            let scenario = crate::load::load(&scenario_file, &all)?;
+            let scenario = crate::scenario::load::load(&scenario_file, &all)?;
             runs.push(SweepRun { index: runs.len(), point, values: values.clone(), seed, scenario });
         }
     }
@@ -320,7 +329,7 @@ fn record_of(r: &SweepRun, summary: Summary, sweep_hash: &str) -> Result<RunReco
     let json = serde_json::to_string_pretty(&row)
         .map_err(|e| SweepError::Io { path: PathBuf::from("rows.json"), source: std::io::Error::other(e) })?;
     Ok(RunRecord {
-        format: crate::sweep_store::RUN_FORMAT.into(),
+        format: crate::sweep::store::RUN_FORMAT.into(),
         sweep_hash: sweep_hash.into(),
         run: r.index,
         point: r.point,
@@ -421,9 +430,9 @@ pub fn write_outputs(dir: &Path, keys: &[String], sweep_text: &str, rows: &[RunR
     let json = serde_json::to_string_pretty(&points)
         .map_err(|e| SweepError::Io { path: dir.join("aggregate.json"), source: std::io::Error::other(e) })?;
     write("aggregate.json", json + "\n")?;
-    if let Some(plot) = crate::sweep_plot::spec_of(sweep_text) {
+    if let Some(plot) = crate::sweep::plot::spec_of(sweep_text) {
         let name = sweep_text.parse::<toml::Table>().ok().and_then(|t| t.get("name")?.as_str().map(String::from));
-        crate::sweep_plot::draw(dir, name.as_deref().unwrap_or("sweep"), &plot, &points)
+        crate::sweep::plot::draw(dir, name.as_deref().unwrap_or("sweep"), &plot, &points)
             .map_err(|e| SweepError::Io { path: PathBuf::from(&e.path), source: std::io::Error::other(e.message) })?;
     }
     write("sweep.toml", sweep_text.to_string())

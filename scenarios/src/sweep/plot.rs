@@ -12,7 +12,7 @@
 //! metric that no run reports (localization outside cold starts) gets none.
 
 use crate::plot::{PlotError, Series, line_chart};
-use crate::sweep_aggregate::{Aggregate, PointAggregate};
+use crate::sweep::aggregate::{Aggregate, PointAggregate};
 use plotters::style::RGBColor;
 use serde::Deserialize;
 use std::path::Path;

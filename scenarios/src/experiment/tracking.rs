@@ -16,11 +16,11 @@
 //!    simulator's truth (their reference antennas, at the time of each period's last range),
 //!    and the filter's consistency (NEES per period, NIS per range).
 
-use crate::method_result::{Inherited, MethodResult, Named, tally};
-use crate::observe::RangeSample;
-use crate::run::{RunError, RunOptions, run_scenario};
-use crate::schema::{ExperimentSpec, Scenario};
-pub use crate::summary::TrackSummary;
+use crate::experiment::method_result::{Inherited, MethodResult, Named, tally};
+use crate::scenario::schema::{ExperimentSpec, Scenario};
+use crate::simulate::observe::RangeSample;
+use crate::simulate::run::{RunError, RunOptions, run_scenario};
+pub use crate::simulate::summary::TrackSummary;
 use calib::SPEED_OF_LIGHT_MPS;
 use calib::baselines::catoa::Catoa;
 use calib::baselines::oracle::Oracle;
@@ -91,7 +91,7 @@ pub struct TrackingResult {
     /// Per method, its track.
     pub tracks: Vec<Track>,
     /// The runs: the test run, then the training run.
-    pub runs: Vec<crate::summary::Summary>,
+    pub runs: Vec<crate::simulate::summary::Summary>,
     /// Training and test pair measurements.
     pub pairs: (usize, usize),
     /// The o standard errors of the cold start, s.
@@ -129,7 +129,7 @@ pub(crate) fn run(s: &Scenario, e: &ExperimentSpec, warm: &Inherited) -> Result<
     let world = &test.world;
     let samples: Vec<(&RangeSample, PairMeasurement)> =
         test.samples.iter().filter_map(|smp| smp.measurement().map(|m| (smp, m))).collect();
-    let oracle_truth = crate::oracle::SystematicTruth::from_run(&test.samples, &test.hardware, world);
+    let oracle_truth = crate::simulate::oracle::SystematicTruth::from_run(&test.samples, &test.hardware, world);
     // The tracker carries the offsets' uncertainty as bias states, not in the ranges' σ.
     let catoa = |o: Vec<f64>| Catoa { model: model.clone(), offsets_s: o, offsets_std_s: None };
     let mut methods = Vec::new();
@@ -172,7 +172,7 @@ pub(crate) fn run(s: &Scenario, e: &ExperimentSpec, warm: &Inherited) -> Result<
 }
 
 /// The oracle's truth by reference (the truth is built once for every method's run).
-struct SystematicTruthRef<'t>(&'t crate::oracle::SystematicTruth);
+struct SystematicTruthRef<'t>(&'t crate::simulate::oracle::SystematicTruth);
 
 impl calib::baselines::oracle::OracleTruth for SystematicTruthRef<'_> {
     fn systematic_error_m(&self, m: &PairMeasurement) -> Option<f64> {
@@ -210,7 +210,7 @@ fn track(
     };
     let obs: Vec<RangeObservation> = first.iter().map(|(_, o)| *o).collect();
     let anchor_vecs: Vec<(usize, Vec<f64>)> = anchors.iter().map(|(a, p)| (*a, p.to_vec())).collect();
-    let start = localize(nodes, 2, &obs, &anchor_vecs, &calib::lm::LmConfig::default())
+    let start = localize(nodes, 2, &obs, &anchor_vecs, &calib::localization::LmConfig::default())
         .map_err(|_| TrackingError::Start { method: name.to_string() })?;
     let initial: Vec<[f64; 2]> = start.positions_m.iter().map(|p| [p[0], p[1]]).collect();
     let cfg = e.tracker.unwrap_or_default();

@@ -12,6 +12,7 @@ mod fidelity;
 mod ideal_smnr;
 mod logs;
 mod motion;
+mod mutations;
 mod on_node;
 mod paper;
 mod placements;

@@ -104,12 +104,8 @@ fn survive(kind: &str, text: &str, csv: bool, seed: u64, check: &dyn Fn(&str) ->
 /// A small simulated log (8 single-antenna DW1000 nodes, 12 periods) with its positions, the
 /// model trained on it and the offsets of its cold start.
 fn small_files(dir: &Path) -> (String, String, String, String) {
-    let sets = [
-        "periods=12",
-        "nodes.antennas_m=[[0.0, 0.0, 0.0]]",
-        "radio.channel.nlos_probability=0.0",
-        "output.trace=true",
-    ];
+    let sets =
+        ["periods=12", "nodes.antennas_m=[[0.0, 0.0, 0.0]]", "radio.channel.nlos_probability=0.0", "output.trace=true"];
     let overrides: Vec<scenarios::Override> = sets.iter().map(|s| scenarios::Override::parse(s).unwrap()).collect();
     let file = repo().join("scenarios/dw1000-smnr.toml");
     let (out, _) = scenarios::run_to_dir(&file, &overrides, Some(&dir.join("run")), Default::default()).unwrap();
@@ -118,8 +114,7 @@ fn small_files(dir: &Path) -> (String, String, String, String) {
     let log = calib::log::parse_log(&log_text, "trace.csv").unwrap();
     let positions = calib::log::parse_positions(&positions_text, "nodes.csv").unwrap();
     let settings = calib::model::TrainSettings { iterations: 30, ..Default::default() };
-    let (model, _) =
-        calib::log::train_warm(&log, &positions, &settings, &Default::default(), |_| {}).unwrap();
+    let (model, _) = calib::log::train_warm(&log, &positions, &settings, &Default::default(), |_| {}).unwrap();
     let offsets = calib::pipeline::calibrate_logs(&model, &[log], &Default::default()).unwrap().offsets;
     (log_text, positions_text, model.to_json(), offsets.to_json())
 }
@@ -132,9 +127,17 @@ fn mutated_user_files_are_accepted_or_refused_in_one_bounded_message_never_a_pan
     let log = calib::log::parse_log(&log_text, "trace.csv").unwrap();
     let text = |e: &dyn std::fmt::Display| e.to_string();
     let results = [
-        survive("scenario", &std::fs::read_to_string(repo().join("scenarios/paper/cold-start.toml")).unwrap(), false, 1, &|t| {
-            scenarios::parse(t, &repo().join("scenarios/paper/cold-start.toml"), &[]).map(drop).map_err(|e| text(&e))
-        }),
+        survive(
+            "scenario",
+            &std::fs::read_to_string(repo().join("scenarios/paper/cold-start.toml")).unwrap(),
+            false,
+            1,
+            &|t| {
+                scenarios::parse(t, &repo().join("scenarios/paper/cold-start.toml"), &[])
+                    .map(drop)
+                    .map_err(|e| text(&e))
+            },
+        ),
         survive("sweep", &sweep_text(), false, 2, &|t| {
             let path = dir.join("sweep.toml");
             std::fs::write(&path, t).unwrap();
@@ -159,7 +162,8 @@ fn mutated_user_files_are_accepted_or_refused_in_one_bounded_message_never_a_pan
         }),
     ];
     // Each reader both accepts and refuses some copies: the mutations reach past the syntax.
-    for (kind, (accepted, refused)) in ["scenario", "sweep", "log", "positions", "model", "offsets"].iter().zip(results) {
+    for (kind, (accepted, refused)) in ["scenario", "sweep", "log", "positions", "model", "offsets"].iter().zip(results)
+    {
         assert!(accepted > 0 && refused > 0, "{kind}: {accepted} accepted, {refused} refused");
     }
 }

@@ -79,9 +79,8 @@ impl Observer<()> for RangeCheck {
 
 fn main() -> Result<(), sim_core::SimError> {
     // Three robots standing still on a 3-4-5 triangle, one antenna each.
-    let at = |x: f64, y: f64| {
-        Node::single_antenna(Trajectory::Static { position_m: Vec3::new(x, y, 1.0), yaw_rad: 0.0 })
-    };
+    let at =
+        |x: f64, y: f64| Node::single_antenna(Trajectory::Static { position_m: Vec3::new(x, y, 1.0), yaw_rad: 0.0 });
     let world = World::new(vec![at(0.0, 0.0), at(3.0, 0.0), at(0.0, 4.0)]);
     // SM-NR: node s in slot s, node 0 again in slot N; 1 ms slots, one period per 10 ms.
     let protocol = Protocol::Smnr(SmnrSchedule {

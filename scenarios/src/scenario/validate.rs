@@ -30,7 +30,7 @@ pub const MAX_NODES: u32 = 1024;
 /// Longest simulated span, s (SimTime holds ±106 days; keep well inside).
 pub const MAX_DURATION_S: f64 = 30.0 * 86_400.0;
 
-/// Check a parsed scenario.
+/// Check a parsed scenario, one validator per section, in file order.
 ///
 /// Returns an error naming the first key whose value cannot run.
 pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
@@ -43,11 +43,24 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
     if s.periods == 0 {
         return fail("periods", "must be at least 1");
     }
+    let n = validate_nodes(s)?;
+    validate_placement(&s.nodes.placement, n)?;
+    validate_headings(s, n)?;
+    validate_motion(s, n)?;
+    validate_protocol(s, n)?;
+    validate_radio(s)?;
+    validate_experiment(s)?;
+    validate_temperature(s)?;
+    validate_dataset_output(s)?;
+    validate_clocks(&s.clocks)
+}
+
+/// `nodes`: the count, antennas and reference antenna; the node count.
+fn validate_nodes(s: &Scenario) -> Result<usize, ValidationError> {
     let n = s.nodes.count;
     if !(2..=MAX_NODES).contains(&n) {
         return fail("nodes.count", format!("must be between 2 and {MAX_NODES}, got {n}"));
     }
-    let n = n as usize;
     if s.nodes.antennas_m.is_empty() || s.nodes.antennas_m.len() > 8 {
         return fail("nodes.antennas_m", "needs 1 to 8 antenna offsets");
     }
@@ -60,7 +73,12 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
             format!("must index nodes.antennas_m (0..{})", s.nodes.antennas_m.len()),
         );
     }
-    match &s.nodes.placement {
+    Ok(n as usize)
+}
+
+/// `nodes.placement` for `n` nodes.
+fn validate_placement(placement: &PlacementSpec, n: usize) -> Result<(), ValidationError> {
+    match placement {
         PlacementSpec::Explicit { positions_m } => {
             if positions_m.len() != n {
                 return fail(
@@ -156,6 +174,11 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
             }
         }
     }
+    Ok(())
+}
+
+/// `nodes.headings_deg` and `nodes.antenna_boresight_deg`.
+fn validate_headings(s: &Scenario, n: usize) -> Result<(), ValidationError> {
     if let Some(h) = &s.nodes.headings_deg {
         if h.len() != n {
             return fail("nodes.headings_deg", format!("has {} headings for {n} nodes", h.len()));
@@ -178,6 +201,11 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
             format!("needs one finite yaw per antenna ({}), got {}", s.nodes.antennas_m.len(), b.len()),
         );
     }
+    Ok(())
+}
+
+/// `nodes.motion`: one motion per node at most, each well formed.
+fn validate_motion(s: &Scenario, n: usize) -> Result<(), ValidationError> {
     let mut moving = vec![false; n];
     for (k, m) in s.nodes.motion.iter().enumerate() {
         let key = |field: &str| format!("nodes.motion[{k}].{field}");
@@ -225,6 +253,11 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
             }
         }
     }
+    Ok(())
+}
+
+/// `protocol` and the run's length.
+fn validate_protocol(s: &Scenario, n: usize) -> Result<(), ValidationError> {
     let p = &s.protocol;
     if let Some(key) = p.foreign_keys().first() {
         let kind = p.kind.name();
@@ -259,8 +292,11 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
     let protocol =
         protocol_of(&s.protocol).map_err(|e| ValidationError { key: "protocol".into(), message: e.to_string() })?;
     protocol.validate(n).map_err(|e| ValidationError { key: "protocol".into(), message: e.to_string() })?;
-    validate_radio(s)?;
-    validate_experiment(s)?;
+    Ok(())
+}
+
+/// `temperature`.
+fn validate_temperature(s: &Scenario) -> Result<(), ValidationError> {
     if let Some(t) = &s.temperature {
         if s.radio.kind == RadioKind::Ideal {
             return fail("temperature", "applies to radio kind \"dw1000\" only");
@@ -269,6 +305,11 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
             return fail("temperature", "every value must be finite and node_std_c ≥ 0");
         }
     }
+    Ok(())
+}
+
+/// `output.dataset`: the outdoor layout's requirements.
+fn validate_dataset_output(s: &Scenario) -> Result<(), ValidationError> {
     if s.output.dataset.is_some() {
         if s.radio.kind != RadioKind::Dw1000 {
             return fail("output.dataset", "the dataset layout logs DW1000 registers: needs radio kind \"dw1000\"");
@@ -286,7 +327,11 @@ pub fn validate(s: &Scenario) -> Result<(), ValidationError> {
             return fail("output.dataset", "the outdoor layout logs one antenna per node");
         }
     }
-    let c = &s.clocks;
+    Ok(())
+}
+
+/// `clocks`.
+fn validate_clocks(c: &crate::scenario::schema::ClocksSpec) -> Result<(), ValidationError> {
     if !(0.0..1000.0).contains(&c.skew_ppm_max) {
         return fail("clocks.skew_ppm_max", format!("must be in [0, 1000) ppm, got {}", c.skew_ppm_max));
     }

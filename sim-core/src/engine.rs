@@ -1,10 +1,11 @@
 //! The run loop: protocol schedule → delayed transmissions → receptions → deliveries.
 
-use crate::frame::{CarriedRx, Frame, FrameKind, Payload, RxRecord, TIMESTAMP_MASK, Timestamp40, TxTruth};
+use crate::frame::{Frame, FrameKind, RxRecord, TIMESTAMP_MASK, Timestamp40, TxTruth};
 use crate::node::{NodeId, World};
-use crate::protocol::{DsTwrSchedule, Protocol, SsTwrSchedule};
+use crate::protocol::Protocol;
 use crate::queue::EventQueue;
-use crate::radio::{Emission, Radio, TxNotBefore, TxPlan};
+use crate::radio::{Emission, Radio, TxPlan};
+use crate::rules::{Planned, ProtocolRules};
 use crate::time::{SimDuration, SimTime};
 use std::rc::Rc;
 
@@ -121,24 +122,11 @@ enum Event {
     RunEnd,
 }
 
-/// Per-node protocol memory.
-#[derive(Clone, Default)]
-struct NodeState {
-    /// SM-NR RX timestamps of this period and the previous one, by slot.
-    rx_current: Vec<Option<Timestamp40>>,
-    rx_previous: Vec<Option<Timestamp40>>,
-}
-
-/// Two-way ranging exchange memory: the initiator's poll TX and response RX stamps, and the
-/// responder's poll RX stamp (carried in an SS-TWR response).
-#[derive(Clone, Copy, Default)]
-struct ExchangeState {
-    poll_tx: Option<Timestamp40>,
-    response_rx: Option<Timestamp40>,
-    poll_rx: Option<Timestamp40>,
-}
-
 /// Run `periods` periods of `protocol` over `world` through `radio`, reporting to `observer`.
+///
+/// Returns an error if the protocol does not fit the nodes, a node names an antenna it does
+/// not have, the run overflows the clock, or the radio puts an arrival before its emission or
+/// an emission in the past.
 pub fn run<R: Radio + ?Sized>(
     world: &World,
     radio: &mut R,
@@ -159,192 +147,146 @@ pub fn run<R: Radio + ?Sized>(
     let Some(end) = end else {
         return Err(SimError::TooLong { periods, period_s: period.as_secs_f64() });
     };
-
-    let slots = n + 1;
-    let mut state = vec![NodeState { rx_current: vec![None; slots], rx_previous: vec![None; slots] }; n];
-    let mut exchanges = match protocol {
-        Protocol::DsTwr(_) | Protocol::SsTwr(_) => vec![ExchangeState::default(); protocol.twr_pairs().len()],
-        Protocol::Smnr(_) => Vec::new(),
+    let mut state = Run {
+        world,
+        radio,
+        rules: protocol.rules(n),
+        observer,
+        period,
+        periods,
+        queue: EventQueue::with_capacity(4 * n * n + 16),
+        stats: RunStats::default(),
+        scratch: Vec::with_capacity(n * 4),
+        targets: Vec::with_capacity(n * 4),
+        sent_this_period: vec![0; n],
+        next_frame_id: 0,
     };
-    let mut queue: EventQueue<Event> = EventQueue::with_capacity(4 * n * n + 16);
-    let mut stats = RunStats::default();
-    let mut scratch: Vec<RxRecord<R::Diagnostics>> = Vec::with_capacity(n * 4);
-    let mut targets: Vec<(NodeId, usize)> = Vec::with_capacity(n * 4);
-    // Frames each node has sent this period, for `Emission::sender_seq`.
-    let mut sent_this_period = vec![0u32; n];
-    let mut next_frame_id = 0u64;
-
-    let at = |p: u64| SimTime::ZERO + SimDuration::from_ps(period.as_ps() * p as i64);
     if periods > 0 {
-        schedule(&mut queue, SimTime::ZERO, Event::PeriodStart(0))?;
+        schedule(&mut state.queue, SimTime::ZERO, Event::PeriodStart(0))?;
     }
-    schedule(&mut queue, end, Event::RunEnd)?;
-
-    while let Some((now, event)) = queue.pop() {
-        stats.events += 1;
+    schedule(&mut state.queue, end, Event::RunEnd)?;
+    while let Some((now, event)) = state.queue.pop() {
+        state.stats.events += 1;
         match event {
-            Event::PeriodStart(p) => {
-                if p > 0 {
-                    for st in &mut state {
-                        std::mem::swap(&mut st.rx_current, &mut st.rx_previous);
-                        st.rx_current.fill(None);
-                    }
-                    observer.on_period_end(p - 1);
-                }
-                exchanges.fill(ExchangeState::default());
-                sent_this_period.fill(0);
-                let start = at(p);
-                match protocol {
-                    Protocol::Smnr(s) => {
-                        for slot in 0..slots {
-                            let sender = if slot == n { 0 } else { slot };
-                            let t = start + SimDuration::from_ps(s.slot.as_ps() * slot as i64);
-                            let antenna = world.nodes[sender].reference_antenna;
-                            let plan = radio.plan_tx(sender, antenna, TxNotBefore::TrueTime(t));
-                            let kind = FrameKind::Smnr { slot: slot as u32 };
-                            schedule_tx(&mut queue, now, p, kind, sender, plan)?;
-                        }
-                    }
-                    Protocol::DsTwr(DsTwrSchedule { exchange_spacing, .. })
-                    | Protocol::SsTwr(SsTwrSchedule { exchange_spacing, .. }) => {
-                        for (k, &(initiator, _)) in protocol.twr_pairs().iter().enumerate() {
-                            let t = start + SimDuration::from_ps(exchange_spacing.as_ps() * k as i64);
-                            let antenna = world.nodes[initiator].reference_antenna;
-                            let plan = radio.plan_tx(initiator, antenna, TxNotBefore::TrueTime(t));
-                            let kind = FrameKind::Poll { exchange: k as u32 };
-                            schedule_tx(&mut queue, now, p, kind, initiator, plan)?;
-                        }
-                    }
-                }
-                if p + 1 < periods {
-                    schedule(&mut queue, at(p + 1), Event::PeriodStart(p + 1))?;
-                }
-            }
-            Event::Transmit { period: p, kind, sender, plan } => {
-                let tx_timestamp = plan.tx_device_ticks & TIMESTAMP_MASK;
-                let payload = match kind {
-                    FrameKind::Smnr { .. } => Payload::PreviousPeriodRx(
-                        state[sender]
-                            .rx_previous
-                            .iter()
-                            .enumerate()
-                            .filter_map(|(slot, ts)| {
-                                ts.map(|rx_timestamp| CarriedRx { slot: slot as u32, rx_timestamp })
-                            })
-                            .collect(),
-                    ),
-                    FrameKind::Final { exchange } => {
-                        let ex = exchanges[exchange as usize];
-                        match (ex.poll_tx, ex.response_rx) {
-                            (Some(poll_tx), Some(response_rx)) => Payload::FinalTimestamps { poll_tx, response_rx },
-                            _ => Payload::None,
-                        }
-                    }
-                    FrameKind::Poll { exchange } => {
-                        exchanges[exchange as usize].poll_tx = Some(tx_timestamp);
-                        Payload::None
-                    }
-                    FrameKind::Response { exchange } => match (protocol, exchanges[exchange as usize].poll_rx) {
-                        (Protocol::SsTwr(_), Some(poll_rx)) => Payload::PollRx { poll_rx },
-                        _ => Payload::None,
-                    },
-                };
-                let frame = Rc::new(Frame { id: next_frame_id, period: p, kind, sender, tx_timestamp, payload });
-                next_frame_id += 1;
-                stats.frames += 1;
-                let antenna = world.nodes[sender].reference_antenna;
-                let tx = TxTruth {
-                    antenna,
-                    emission: plan.emission,
-                    antenna_in_world: world.antenna_in_world(sender, antenna, plan.emission),
-                };
-                let sender_seq = sent_this_period[sender];
-                sent_this_period[sender] += 1;
-                let emission = Emission { frame_id: frame.id, period: p, sender, sender_seq, tx };
-                scratch.clear();
-                targets.clear();
-                for (receiver, node) in world.nodes.iter().enumerate() {
-                    if receiver != sender {
-                        targets.extend((0..node.antennas_in_body.len()).map(|antenna| (receiver, antenna)));
-                    }
-                }
-                let receptions = radio.receive_all(world, &emission, &targets);
-                for (&(receiver, antenna), rx) in targets.iter().zip(receptions) {
-                    let node = &world.nodes[receiver];
-                    {
-                        let rx_ticks = rx.rx_device_ticks;
-                        stats.receptions += 1;
-                        if rx.arrival < plan.emission {
-                            return Err(SimError::ArrivalBeforeEmission {
-                                arrival: rx.arrival,
-                                emission: plan.emission,
-                            });
-                        }
-                        scratch.push(RxRecord {
-                            receiver,
-                            antenna,
-                            rx_timestamp: rx.rx_device_ticks.map(|t| t & TIMESTAMP_MASK),
-                            arrival: rx.arrival,
-                            antenna_in_world: node.antenna_in_world(antenna, rx.arrival),
-                            diagnostics: rx.diagnostics,
-                        });
-                        if let (true, Some(rx_device_ticks)) = (antenna == node.reference_antenna, rx_ticks) {
-                            let deliver = Event::Deliver { frame: Rc::clone(&frame), receiver, rx_device_ticks };
-                            schedule(&mut queue, rx.arrival, deliver)?;
-                        }
-                    }
-                }
-                observer.on_frame(&frame, &tx, &scratch);
-            }
+            Event::PeriodStart(p) => state.period_start(now, p)?,
+            Event::Transmit { period: p, kind, sender, plan } => state.transmit(p, kind, sender, plan)?,
             Event::Deliver { frame, receiver, rx_device_ticks } => {
-                let rx_timestamp = rx_device_ticks & TIMESTAMP_MASK;
-                match (protocol, frame.kind) {
-                    (Protocol::Smnr(_), FrameKind::Smnr { slot }) => {
-                        state[receiver].rx_current[slot as usize] = Some(rx_timestamp);
-                    }
-                    (
-                        Protocol::DsTwr(DsTwrSchedule { response_delay, .. })
-                        | Protocol::SsTwr(SsTwrSchedule { response_delay, .. }),
-                        FrameKind::Poll { exchange },
-                    ) if protocol.twr_pairs()[exchange as usize].1 == receiver => {
-                        exchanges[exchange as usize].poll_rx = Some(rx_timestamp);
-                        let not_before =
-                            TxNotBefore::AfterDeviceTicks { base_ticks: rx_device_ticks, delay: *response_delay };
-                        let antenna = world.nodes[receiver].reference_antenna;
-                        let plan = radio.plan_tx(receiver, antenna, not_before);
-                        let kind = FrameKind::Response { exchange };
-                        schedule_tx(&mut queue, now, frame.period, kind, receiver, plan)?;
-                    }
-                    (Protocol::SsTwr(d), FrameKind::Response { exchange })
-                        if d.pairs[exchange as usize].0 == receiver =>
-                    {
-                        exchanges[exchange as usize].response_rx = Some(rx_timestamp);
-                    }
-                    (Protocol::DsTwr(d), FrameKind::Response { exchange })
-                        if d.pairs[exchange as usize].0 == receiver =>
-                    {
-                        exchanges[exchange as usize].response_rx = Some(rx_timestamp);
-                        let not_before =
-                            TxNotBefore::AfterDeviceTicks { base_ticks: rx_device_ticks, delay: d.final_delay };
-                        let antenna = world.nodes[receiver].reference_antenna;
-                        let plan = radio.plan_tx(receiver, antenna, not_before);
-                        let kind = FrameKind::Final { exchange };
-                        schedule_tx(&mut queue, now, frame.period, kind, receiver, plan)?;
-                    }
-                    _ => {}
-                }
-                observer.on_deliver(receiver, &frame, rx_timestamp);
+                state.deliver(now, &frame, receiver, rx_device_ticks)?
             }
             Event::RunEnd => {
                 if periods > 0 {
-                    observer.on_period_end(periods - 1);
+                    state.observer.on_period_end(periods - 1);
                 }
-                stats.end_time = now;
+                state.stats.end_time = now;
                 break;
             }
         }
     }
-    Ok(stats)
+    Ok(state.stats)
+}
+
+/// A run in progress: what the loop's three stages share.
+struct Run<'a, R: Radio + ?Sized> {
+    world: &'a World,
+    radio: &'a mut R,
+    rules: Box<dyn ProtocolRules + 'a>,
+    observer: &'a mut dyn Observer<R::Diagnostics>,
+    period: SimDuration,
+    periods: u64,
+    queue: EventQueue<Event>,
+    stats: RunStats,
+    /// Every reception of the frame being emitted, for the observer.
+    scratch: Vec<RxRecord<R::Diagnostics>>,
+    /// Every (receiver, antenna) of the frame being emitted.
+    targets: Vec<(NodeId, usize)>,
+    /// Frames each node has sent this period, for `Emission::sender_seq`.
+    sent_this_period: Vec<u32>,
+    next_frame_id: u64,
+}
+
+impl<R: Radio + ?Sized> Run<'_, R> {
+    /// Fix `plan`'s delayed transmission at the sender's reference antenna and schedule it.
+    fn plan(&mut self, now: SimTime, period: u64, planned: Planned) -> Result<(), SimError> {
+        let antenna = self.world.nodes[planned.sender].reference_antenna;
+        let plan = self.radio.plan_tx(planned.sender, antenna, planned.not_before);
+        schedule_tx(&mut self.queue, now, period, planned.kind, planned.sender, plan)
+    }
+
+    /// A period starts: the previous one ends, and the protocol's transmissions are planned.
+    fn period_start(&mut self, now: SimTime, p: u64) -> Result<(), SimError> {
+        if p > 0 {
+            self.observer.on_period_end(p - 1);
+        }
+        self.sent_this_period.fill(0);
+        let start = SimTime::ZERO + SimDuration::from_ps(self.period.as_ps() * p as i64);
+        for planned in self.rules.period_start(p, start) {
+            self.plan(now, p, planned)?;
+        }
+        if p + 1 < self.periods {
+            let next = SimTime::ZERO + SimDuration::from_ps(self.period.as_ps() * (p + 1) as i64);
+            schedule(&mut self.queue, next, Event::PeriodStart(p + 1))?;
+        }
+        Ok(())
+    }
+
+    /// A frame leaves: every other antenna's reception, a delivery at each reference antenna
+    /// that stamped it, and the frame to the observer.
+    fn transmit(&mut self, p: u64, kind: FrameKind, sender: NodeId, plan: TxPlan) -> Result<(), SimError> {
+        let tx_timestamp = plan.tx_device_ticks & TIMESTAMP_MASK;
+        let payload = self.rules.transmit(kind, sender, tx_timestamp);
+        let frame = Rc::new(Frame { id: self.next_frame_id, period: p, kind, sender, tx_timestamp, payload });
+        self.next_frame_id += 1;
+        self.stats.frames += 1;
+        let world = self.world;
+        let antenna = world.nodes[sender].reference_antenna;
+        let tx = TxTruth {
+            antenna,
+            emission: plan.emission,
+            antenna_in_world: world.antenna_in_world(sender, antenna, plan.emission),
+        };
+        let sender_seq = self.sent_this_period[sender];
+        self.sent_this_period[sender] += 1;
+        let emission = Emission { frame_id: frame.id, period: p, sender, sender_seq, tx };
+        self.scratch.clear();
+        self.targets.clear();
+        for (receiver, node) in world.nodes.iter().enumerate() {
+            if receiver != sender {
+                self.targets.extend((0..node.antennas_in_body.len()).map(|antenna| (receiver, antenna)));
+            }
+        }
+        let receptions = self.radio.receive_all(world, &emission, &self.targets);
+        for (&(receiver, antenna), rx) in self.targets.iter().zip(receptions) {
+            let node = &world.nodes[receiver];
+            self.stats.receptions += 1;
+            if rx.arrival < plan.emission {
+                return Err(SimError::ArrivalBeforeEmission { arrival: rx.arrival, emission: plan.emission });
+            }
+            self.scratch.push(RxRecord {
+                receiver,
+                antenna,
+                rx_timestamp: rx.rx_device_ticks.map(|t| t & TIMESTAMP_MASK),
+                arrival: rx.arrival,
+                antenna_in_world: node.antenna_in_world(antenna, rx.arrival),
+                diagnostics: rx.diagnostics,
+            });
+            if let (true, Some(rx_device_ticks)) = (antenna == node.reference_antenna, rx.rx_device_ticks) {
+                let deliver = Event::Deliver { frame: Rc::clone(&frame), receiver, rx_device_ticks };
+                schedule(&mut self.queue, rx.arrival, deliver)?;
+            }
+        }
+        self.observer.on_frame(&frame, &tx, &self.scratch);
+        Ok(())
+    }
+
+    /// A frame reaches a node's reference antenna: the protocol's reply, then the observer.
+    fn deliver(&mut self, now: SimTime, frame: &Frame, receiver: NodeId, rx_device_ticks: u64) -> Result<(), SimError> {
+        let rx_timestamp = rx_device_ticks & TIMESTAMP_MASK;
+        if let Some(reply) = self.rules.deliver(receiver, frame, rx_timestamp, rx_device_ticks) {
+            self.plan(now, frame.period, reply)?;
+        }
+        self.observer.on_deliver(receiver, frame, rx_timestamp);
+        Ok(())
+    }
 }
 
 /// Every caller schedules at or after `now` (period starts lie ahead, arrivals were checked
@@ -370,10 +312,12 @@ fn schedule_tx(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::frame::Payload;
     use crate::geometry::{Trajectory, Vec3};
     use crate::node::Node;
     use crate::protocol::{DsTwrSchedule, SmnrSchedule};
     use crate::radio::Reception;
+    use crate::radio::TxNotBefore;
 
     /// Device ticks = true picoseconds; 10 ns flight; drops the (receiver, frame id) pairs in `lose`.
     struct MockRadio {

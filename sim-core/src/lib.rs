@@ -10,6 +10,7 @@ pub mod protocol;
 pub mod queue;
 pub mod radio;
 pub mod rng;
+pub mod rules;
 pub mod time;
 
 pub use engine::{NullObserver, Observer, RunStats, SimError, run};
@@ -19,4 +20,5 @@ pub use node::{Node, NodeId, World};
 pub use protocol::{DsTwrSchedule, Protocol, SmnrSchedule, SsTwrSchedule};
 pub use radio::{Emission, Radio, Reception, TxNotBefore, TxPlan};
 pub use rng::{RngStreams, StreamKey};
+pub use rules::{Planned, ProtocolRules};
 pub use time::{SimDuration, SimTime};

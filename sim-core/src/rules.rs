@@ -44,8 +44,8 @@ impl Protocol {
     pub fn rules(&self, nodes: usize) -> Box<dyn ProtocolRules + '_> {
         match self {
             Protocol::Smnr(s) => Box::new(Smnr::new(s, nodes)),
-            Protocol::DsTwr(d) => Box::new(DsTwr { schedule: d, exchanges: vec![Exchange::default(); d.pairs.len()] }),
-            Protocol::SsTwr(d) => Box::new(SsTwr { schedule: d, exchanges: vec![Exchange::default(); d.pairs.len()] }),
+            Protocol::DsTwr(d) => Box::new(Twr::ds(d)),
+            Protocol::SsTwr(d) => Box::new(Twr::ss(d)),
         }
     }
 }
@@ -129,26 +129,54 @@ fn reply(sender: NodeId, kind: FrameKind, rx_device_ticks: u64, delay: SimDurati
     Planned { sender, kind, not_before: TxNotBefore::AfterDeviceTicks { base_ticks: rx_device_ticks, delay } }
 }
 
-/// Asymmetric DS-TWR: poll, response after `response_delay`, final after `final_delay`; the
-/// final carries the initiator's poll TX and response RX stamps.
-struct DsTwr<'a> {
-    schedule: &'a DsTwrSchedule,
+/// Two-way ranging between listed (initiator, responder) pairs: poll, then the response
+/// `response_delay` after its reception; asymmetric DS-TWR adds the final `final_delay`
+/// after the response's (it carries the initiator's poll TX and response RX stamps), SS-TWR's
+/// response carries the responder's poll RX stamp instead.
+struct Twr<'a> {
+    pairs: &'a [(NodeId, NodeId)],
+    exchange_spacing: SimDuration,
+    response_delay: SimDuration,
+    /// DS-TWR's; `None` for SS-TWR.
+    final_delay: Option<SimDuration>,
     exchanges: Vec<Exchange>,
 }
 
-impl ProtocolRules for DsTwr<'_> {
+impl<'a> Twr<'a> {
+    fn ds(d: &'a DsTwrSchedule) -> Self {
+        let (pairs, exchange_spacing, response_delay) = (&d.pairs[..], d.exchange_spacing, d.response_delay);
+        let exchanges = vec![Exchange::default(); pairs.len()];
+        Twr { pairs, exchange_spacing, response_delay, final_delay: Some(d.final_delay), exchanges }
+    }
+    fn ss(d: &'a SsTwrSchedule) -> Self {
+        let (pairs, exchange_spacing, response_delay) = (&d.pairs[..], d.exchange_spacing, d.response_delay);
+        Twr {
+            pairs,
+            exchange_spacing,
+            response_delay,
+            final_delay: None,
+            exchanges: vec![Exchange::default(); pairs.len()],
+        }
+    }
+}
+
+impl ProtocolRules for Twr<'_> {
     fn period_start(&mut self, _period: u64, start: SimTime) -> Vec<Planned> {
         self.exchanges.fill(Exchange::default());
-        polls(&self.schedule.pairs, self.schedule.exchange_spacing, start)
+        polls(self.pairs, self.exchange_spacing, start)
     }
 
     fn transmit(&mut self, kind: FrameKind, _sender: NodeId, tx_timestamp: Timestamp40) -> Payload {
-        match kind {
-            FrameKind::Poll { exchange } => {
+        match (kind, self.final_delay) {
+            (FrameKind::Poll { exchange }, _) => {
                 self.exchanges[exchange as usize].poll_tx = Some(tx_timestamp);
                 Payload::None
             }
-            FrameKind::Final { exchange } => match self.exchanges[exchange as usize] {
+            (FrameKind::Response { exchange }, None) => match self.exchanges[exchange as usize].poll_rx {
+                Some(poll_rx) => Payload::PollRx { poll_rx },
+                None => Payload::None,
+            },
+            (FrameKind::Final { exchange }, Some(_)) => match self.exchanges[exchange as usize] {
                 Exchange { poll_tx: Some(poll_tx), response_rx: Some(response_rx), .. } => {
                     Payload::FinalTimestamps { poll_tx, response_rx }
                 }
@@ -159,58 +187,14 @@ impl ProtocolRules for DsTwr<'_> {
     }
 
     fn deliver(&mut self, receiver: NodeId, frame: &Frame, rx: Timestamp40, rx_ticks: u64) -> Option<Planned> {
-        let d = self.schedule;
         match frame.kind {
-            FrameKind::Poll { exchange } if d.pairs[exchange as usize].1 == receiver => {
+            FrameKind::Poll { exchange } if self.pairs[exchange as usize].1 == receiver => {
                 self.exchanges[exchange as usize].poll_rx = Some(rx);
-                Some(reply(receiver, FrameKind::Response { exchange }, rx_ticks, d.response_delay))
+                Some(reply(receiver, FrameKind::Response { exchange }, rx_ticks, self.response_delay))
             }
-            FrameKind::Response { exchange } if d.pairs[exchange as usize].0 == receiver => {
+            FrameKind::Response { exchange } if self.pairs[exchange as usize].0 == receiver => {
                 self.exchanges[exchange as usize].response_rx = Some(rx);
-                Some(reply(receiver, FrameKind::Final { exchange }, rx_ticks, d.final_delay))
-            }
-            _ => None,
-        }
-    }
-}
-
-/// SS-TWR: poll, then the response `response_delay` after its reception, carrying the
-/// responder's poll RX stamp.
-struct SsTwr<'a> {
-    schedule: &'a SsTwrSchedule,
-    exchanges: Vec<Exchange>,
-}
-
-impl ProtocolRules for SsTwr<'_> {
-    fn period_start(&mut self, _period: u64, start: SimTime) -> Vec<Planned> {
-        self.exchanges.fill(Exchange::default());
-        polls(&self.schedule.pairs, self.schedule.exchange_spacing, start)
-    }
-
-    fn transmit(&mut self, kind: FrameKind, _sender: NodeId, tx_timestamp: Timestamp40) -> Payload {
-        match kind {
-            FrameKind::Poll { exchange } => {
-                self.exchanges[exchange as usize].poll_tx = Some(tx_timestamp);
-                Payload::None
-            }
-            FrameKind::Response { exchange } => match self.exchanges[exchange as usize].poll_rx {
-                Some(poll_rx) => Payload::PollRx { poll_rx },
-                None => Payload::None,
-            },
-            _ => Payload::None,
-        }
-    }
-
-    fn deliver(&mut self, receiver: NodeId, frame: &Frame, rx: Timestamp40, rx_ticks: u64) -> Option<Planned> {
-        let d = self.schedule;
-        match frame.kind {
-            FrameKind::Poll { exchange } if d.pairs[exchange as usize].1 == receiver => {
-                self.exchanges[exchange as usize].poll_rx = Some(rx);
-                Some(reply(receiver, FrameKind::Response { exchange }, rx_ticks, d.response_delay))
-            }
-            FrameKind::Response { exchange } if d.pairs[exchange as usize].0 == receiver => {
-                self.exchanges[exchange as usize].response_rx = Some(rx);
-                None
+                self.final_delay.map(|d| reply(receiver, FrameKind::Final { exchange }, rx_ticks, d))
             }
             _ => None,
         }

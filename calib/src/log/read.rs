@@ -198,10 +198,10 @@ fn header_comment(line: &str, n: usize, file: &str, h: &mut HeaderComment) -> Re
 ///
 /// Returns an error naming file, line and column if a required column is missing, a field
 /// is not what its column holds (a stamp that is not a non-negative integer, a kind that is
-/// none of smnr/poll/response/final, a register that is not a finite number, a diagnostics
-/// group half filled), a line has another field count than the header, the header comment
-/// is malformed or of another version, the PRF is given nowhere or twice differently, or the
-/// log has no data line.
+/// none of smnr/poll/response/final, a node id or antenna index above the limits, a register
+/// that is not a finite number, a diagnostics group half filled), a line has another field
+/// count than the header, the header comment is malformed or of another version, the PRF is
+/// given nowhere or twice differently, or the log has no data line.
 pub fn parse_log(text: &str, source: &str) -> Result<Log, LogError> {
     let file = source.to_string();
     let mut comment = HeaderComment::default();
@@ -214,21 +214,8 @@ pub fn parse_log(text: &str, source: &str) -> Result<Log, LogError> {
             Some((n, l)) => break (n, l.split(',').map(str::trim).collect::<Vec<&str>>()),
         }
     };
-    let col = |name: &'static str| {
-        header.iter().position(|h| *h == name).ok_or(LogError::MissingColumn {
-            file: file.clone(),
-            line: header_line,
-            column: name,
-        })
-    };
-    let req: Vec<usize> = REQUIRED.iter().map(|c| col(c)).collect::<Result<_, _>>()?;
-    let regs: Vec<usize> = REGISTERS.iter().map(|c| col(c)).collect::<Result<_, _>>()?;
-    let prf_col = header.iter().position(|h| *h == "prf_mhz");
-    let mut used: Vec<usize> = req.iter().chain(&regs).copied().collect();
-    used.extend(prf_col);
-    let unused_columns =
-        header.iter().enumerate().filter(|(k, _)| !used.contains(k)).map(|(_, h)| h.to_string()).collect();
-    let mut report = LogReport { unused_columns, ..LogReport::default() };
+    let cols = Columns::find(&header, &file, header_line)?;
+    let mut report = LogReport { unused_columns: cols.unused(&header), ..LogReport::default() };
     let mut rows = Vec::new();
     let mut prf = comment.prf.map(|(p, _)| p);
     for (n, line) in lines {
@@ -236,7 +223,64 @@ pub fn parse_log(text: &str, source: &str) -> Result<Log, LogError> {
             continue;
         }
         let f = super::csv::fields(&file, n, line, &header)?;
-        let field = |k: usize, message: String| super::csv::field_error(&file, n, &header, k, message);
+        let (row, row_prf) = cols.row(&f, &file, n, &header, prf)?;
+        prf = row_prf.or(prf);
+        report.count(&row, f[cols.required[2]]);
+        rows.push(row);
+    }
+    finish(file, rows, prf, comment, report)
+}
+
+/// Where the columns are.
+struct Columns {
+    /// `REQUIRED`'s, in its order.
+    required: Vec<usize>,
+    /// `REGISTERS`', in its order.
+    registers: Vec<usize>,
+    /// The optional `prf_mhz`.
+    prf: Option<usize>,
+}
+
+impl Columns {
+    /// Find every column by name in `header` (on line `line`).
+    ///
+    /// Returns an error naming the first required column missing.
+    fn find(header: &[&str], file: &str, line: usize) -> Result<Self, LogError> {
+        let col = |name: &'static str| {
+            header.iter().position(|h| *h == name).ok_or(LogError::MissingColumn {
+                file: file.into(),
+                line,
+                column: name,
+            })
+        };
+        Ok(Columns {
+            required: REQUIRED.iter().map(|c| col(c)).collect::<Result<_, _>>()?,
+            registers: REGISTERS.iter().map(|c| col(c)).collect::<Result<_, _>>()?,
+            prf: header.iter().position(|h| *h == "prf_mhz"),
+        })
+    }
+
+    /// The header's columns nobody reads.
+    fn unused(&self, header: &[&str]) -> Vec<String> {
+        let mut used: Vec<usize> = self.required.iter().chain(&self.registers).copied().collect();
+        used.extend(self.prf);
+        header.iter().enumerate().filter(|(k, _)| !used.contains(k)).map(|(_, h)| h.to_string()).collect()
+    }
+
+    /// Line `n`'s row from its fields, and its PRF when the log has the column (`known`: the
+    /// PRF given before).
+    ///
+    /// Returns an error naming the line and column of the first field that is not what its
+    /// column holds, or of a PRF other than `known`.
+    fn row(
+        &self,
+        f: &[&str],
+        file: &str,
+        n: usize,
+        header: &[&str],
+        known: Option<Prf>,
+    ) -> Result<(LogRow, Option<Prf>), LogError> {
+        let field = |k: usize, message: String| super::csv::field_error(file, n, header, k, message);
         let int = |k: usize| -> Result<Option<u64>, LogError> {
             let v = f[k];
             if v.is_empty() {
@@ -255,15 +299,17 @@ pub fn parse_log(text: &str, source: &str) -> Result<Log, LogError> {
         };
         let node = |k: usize| index(k, super::MAX_NODES, "node id");
         let antenna = |k: usize| index(k, super::MAX_ANTENNAS, "antenna index");
-        if let Some(pc) = prf_col {
-            let p = prf_of(f[pc]).ok_or_else(|| field(pc, format!("`{}`: the DW1000 has 16 or 64 MHz", f[pc])))?;
-            match prf {
-                Some(q) if q != p => {
+        let prf = match self.prf {
+            Some(pc) => {
+                let p = prf_of(f[pc]).ok_or_else(|| field(pc, format!("`{}`: the DW1000 has 16 or 64 MHz", f[pc])))?;
+                if let Some(q) = known.filter(|q| *q != p) {
                     return Err(field(pc, format!("{p:?} differs from the PRF given before ({q:?})")));
                 }
-                _ => prf = Some(p),
+                Some(p)
             }
-        }
+            None => None,
+        };
+        let req = &self.required;
         let kind = LogFrameKind::parse(f[req[2]])
             .ok_or_else(|| field(req[2], format!("`{}` is none of smnr, poll, response, final", f[req[2]])))?;
         let rx = if f[req[7]].is_empty() {
@@ -275,34 +321,7 @@ pub fn parse_log(text: &str, source: &str) -> Result<Log, LogError> {
             Some((node(req[7])?, antenna(req[8])?))
         };
         let rx_timestamp_ticks = int(req[9])?;
-        let filled = regs.iter().filter(|&&k| !f[k].is_empty()).count();
-        let registers = match filled {
-            0 => None,
-            8 => {
-                let mut v = [0.0; 8];
-                for (slot, &k) in v.iter_mut().zip(&regs) {
-                    *slot = f[k]
-                        .parse::<f64>()
-                        .ok()
-                        .filter(|x| x.is_finite())
-                        .ok_or_else(|| field(k, format!("`{}` is not a finite number", f[k])))?;
-                }
-                Some(LogRegisters {
-                    fp_index: v[0],
-                    fp_ampl1: v[1],
-                    fp_ampl2: v[2],
-                    fp_ampl3: v[3],
-                    std_noise: v[4],
-                    max_noise: v[5],
-                    cir_pwr: v[6],
-                    rxpacc: v[7],
-                })
-            }
-            _ => {
-                let empty = regs.iter().find(|&&k| f[k].is_empty()).copied().unwrap_or(regs[0]);
-                return Err(field(empty, format!("empty while {filled} of the 8 diagnostics are given")));
-            }
-        };
+        let registers = self.registers(f, &field)?;
         let row = LogRow {
             line: n,
             period: need(req[0])?,
@@ -316,20 +335,78 @@ pub fn parse_log(text: &str, source: &str) -> Result<Log, LogError> {
             rx_timestamp_ticks,
             registers,
         };
-        report.rows += 1;
-        *report.by_kind.entry(f[req[2]].to_string()).or_default() += 1;
+        Ok((row, prf))
+    }
+
+    /// The diagnostics: all eight registers or none.
+    ///
+    /// Returns an error naming the column of a register that is not a finite number, or of
+    /// an empty one while others are given.
+    fn registers(
+        &self,
+        f: &[&str],
+        field: &dyn Fn(usize, String) -> LogError,
+    ) -> Result<Option<LogRegisters>, LogError> {
+        let regs = &self.registers;
+        let filled = regs.iter().filter(|&&k| !f[k].is_empty()).count();
+        match filled {
+            0 => Ok(None),
+            8 => {
+                let mut v = [0.0; 8];
+                for (slot, &k) in v.iter_mut().zip(regs) {
+                    *slot = f[k]
+                        .parse::<f64>()
+                        .ok()
+                        .filter(|x| x.is_finite())
+                        .ok_or_else(|| field(k, format!("`{}` is not a finite number", f[k])))?;
+                }
+                Ok(Some(LogRegisters {
+                    fp_index: v[0],
+                    fp_ampl1: v[1],
+                    fp_ampl2: v[2],
+                    fp_ampl3: v[3],
+                    std_noise: v[4],
+                    max_noise: v[5],
+                    cir_pwr: v[6],
+                    rxpacc: v[7],
+                }))
+            }
+            _ => {
+                let empty = regs.iter().find(|&&k| f[k].is_empty()).copied().unwrap_or(regs[0]);
+                Err(field(empty, format!("empty while {filled} of the 8 diagnostics are given")))
+            }
+        }
+    }
+}
+
+impl LogReport {
+    /// Count one row (`kind` as written).
+    fn count(&mut self, row: &LogRow, kind: &str) {
+        self.rows += 1;
+        *self.by_kind.entry(kind.to_string()).or_default() += 1;
         match (row.rx, row.rx_timestamp_ticks) {
-            (None, _) => report.tx_only += 1,
-            (Some(_), None) => report.lost += 1,
+            (None, _) => self.tx_only += 1,
+            (Some(_), None) => self.lost += 1,
             (Some(_), Some(_)) => {
-                report.received += 1;
+                self.received += 1;
                 if row.registers.is_none() {
-                    report.without_diagnostics += 1;
+                    self.without_diagnostics += 1;
                 }
             }
         }
-        rows.push(row);
     }
+}
+
+/// The log from its rows: nodes and antennas from the ids used.
+///
+/// Returns an error if there is no row or no PRF.
+fn finish(
+    file: String,
+    rows: Vec<LogRow>,
+    prf: Option<Prf>,
+    comment: HeaderComment,
+    report: LogReport,
+) -> Result<Log, LogError> {
     if rows.is_empty() {
         return Err(LogError::File { file, message: "no data line after the header".into() });
     }

@@ -57,6 +57,7 @@ pub struct OptimisationSummary {
     pub converged: bool,
 }
 
+#[cfg(feature = "train")]
 /// Maximise `f` from `x`. `f(x, iteration)` returns the bound and its gradient (it may
 /// change its minibatch with the iteration); an error stops the run.
 pub fn maximise<E>(
@@ -97,7 +98,7 @@ pub fn maximise<E>(
     })
 }
 
-#[cfg(test)]
+#[cfg(all(test, feature = "train"))]
 mod tests {
     use super::*;
 

@@ -5,20 +5,9 @@
 //! triangle of S with its diagonal as log S_ii (so S keeps a positive diagonal), and μ0 for
 //! g; then the per-node offsets o.
 
+use super::KernelKind;
 use crate::gp::hetero::{HeteroGrad, HeteroSvgp};
 use crate::gp::svgp::{Svgp, SvgpGrad};
-use serde::{Deserialize, Serialize};
-
-/// The paper uses an isotropic unit-variance kernel; ARD with a learned variance is the default.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum KernelKind {
-    #[default]
-    /// ARD: a variance and one lengthscale per input.
-    Ard,
-    /// The paper's: unit variance, one lengthscale.
-    IsotropicUnit,
-}
 
 fn pack_gp(gp: &Svgp, kind: KernelKind, with_mean0: bool, out: &mut Vec<f64>) {
     if kind == KernelKind::Ard {

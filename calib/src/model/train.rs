@@ -1,9 +1,10 @@
 //! Fitting the model: per-ToA (eq. 12) or warm-start pairwise (eq. 8), Adam over every GP
 //! parameter and the per-node offsets, full batch or minibatch.
 
+use super::KernelKind;
 use super::adam::{AdamConfig, Progress, maximise};
 use super::init::kmeans_pp;
-use super::params::{KernelKind, Layout, pack, pack_gradient, unpack};
+use super::params::{Layout, pack, pack_gradient, unpack};
 use super::trained::{MODEL_FORMAT, MODEL_FORMAT_VERSION, TrainedModel, TrainingSummary};
 use crate::features::Standardizer;
 use crate::gp::GpError;

@@ -2,8 +2,8 @@
 //! per-node offsets of the training nodes, and a training summary. Serialised as JSON with a
 //! format version.
 
+use super::KernelKind;
 use super::adam::OptimisationSummary;
-use super::params::KernelKind;
 use crate::features::{FeatureSet, Standardizer};
 use crate::gp::GpError;
 use crate::gp::hetero::HeteroSvgp;

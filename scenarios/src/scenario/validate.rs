@@ -342,6 +342,7 @@ fn validate_clocks(c: &crate::scenario::schema::ClocksSpec) -> Result<(), Valida
     Ok(())
 }
 
+/// `radio` (the DW1000's receiver settings, its channel) and `hardware`.
 fn validate_radio(s: &Scenario) -> Result<(), ValidationError> {
     let r = &s.radio;
     if r.kind == RadioKind::Ideal {
@@ -422,58 +423,69 @@ fn validate_radio(s: &Scenario) -> Result<(), ValidationError> {
         }
     }
     if let Some(c) = &r.channel {
-        for (key, name, custom) in [("los", &c.los, &c.custom_los), ("nlos", &c.nlos, &c.custom_nlos)] {
-            match name.as_deref() {
-                None | Some("hall" | "cm1" | "cm2" | "cm3" | "cm4") => {}
-                Some("custom") => match custom {
-                    None => {
-                        return fail(
-                            format!("radio.channel.{key}"),
-                            format!("\"custom\" needs radio.channel.custom_{key}"),
-                        );
-                    }
-                    Some(p) => p
-                        .check()
-                        .map_err(|m| ValidationError { key: format!("radio.channel.custom_{key}"), message: m })?,
-                },
-                Some(other) => {
+        validate_channel(c, s.nodes.count as usize)?;
+    }
+    if let Some(h) = &s.hardware {
+        validate_hardware(h)?;
+    }
+    Ok(())
+}
+
+/// `radio.channel` for `n` nodes.
+fn validate_channel(c: &crate::scenario::schema::ChannelSpec, n: usize) -> Result<(), ValidationError> {
+    for (key, name, custom) in [("los", &c.los, &c.custom_los), ("nlos", &c.nlos, &c.custom_nlos)] {
+        match name.as_deref() {
+            None | Some("hall" | "cm1" | "cm2" | "cm3" | "cm4") => {}
+            Some("custom") => match custom {
+                None => {
                     return fail(
                         format!("radio.channel.{key}"),
-                        format!("unknown set \"{other}\": expected hall, cm1, cm2, cm3, cm4 or custom"),
+                        format!("\"custom\" needs radio.channel.custom_{key}"),
                     );
                 }
-            }
-            if name.as_deref() == Some("hall") && key == "nlos" {
-                return fail("radio.channel.nlos", "\"hall\" is a LOS set");
-            }
-        }
-        if !(0.0..=1.0).contains(&c.nlos_probability) {
-            return fail("radio.channel.nlos_probability", "must be in [0, 1]");
-        }
-        let n = s.nodes.count as usize;
-        for (key, pairs) in [("nlos_pairs", &c.nlos_pairs), ("los_pairs", &c.los_pairs)] {
-            if let Some(p) = pairs.iter().find(|p| p[0] >= n || p[1] >= n || p[0] == p[1]) {
+                Some(p) => {
+                    p.check().map_err(|m| ValidationError { key: format!("radio.channel.custom_{key}"), message: m })?
+                }
+            },
+            Some(other) => {
                 return fail(
                     format!("radio.channel.{key}"),
-                    format!("pair [{}, {}] is not two distinct nodes of 0..{n}", p[0], p[1]),
+                    format!("unknown set \"{other}\": expected hall, cm1, cm2, cm3, cm4 or custom"),
                 );
             }
         }
+        if name.as_deref() == Some("hall") && key == "nlos" {
+            return fail("radio.channel.nlos", "\"hall\" is a LOS set");
+        }
     }
-    if let Some(h) = &s.hardware {
-        for (key, v) in [
-            ("antenna_delay_mean_s", h.antenna_delay_mean_s),
-            ("antenna_delay_std_s", h.antenna_delay_std_s),
-            ("rx_gain_std_db", h.rx_gain_std_db),
-            ("ntm_std", h.ntm_std),
-        ] {
-            if !(v >= 0.0 && v.is_finite()) {
-                return fail(format!("hardware.{key}"), "must be finite and ≥ 0");
-            }
+    if !(0.0..=1.0).contains(&c.nlos_probability) {
+        return fail("radio.channel.nlos_probability", "must be in [0, 1]");
+    }
+    for (key, pairs) in [("nlos_pairs", &c.nlos_pairs), ("los_pairs", &c.los_pairs)] {
+        if let Some(p) = pairs.iter().find(|p| p[0] >= n || p[1] >= n || p[0] == p[1]) {
+            return fail(
+                format!("radio.channel.{key}"),
+                format!("pair [{}, {}] is not two distinct nodes of 0..{n}", p[0], p[1]),
+            );
         }
-        if h.antenna_delay_mean_s > 1e-6 {
-            return fail("hardware.antenna_delay_mean_s", "is in seconds: a DW1000 antenna delay is ≈ 257e-9");
+    }
+    Ok(())
+}
+
+/// `hardware`: the spread of the units.
+fn validate_hardware(h: &crate::scenario::schema::HardwareSpec) -> Result<(), ValidationError> {
+    for (key, v) in [
+        ("antenna_delay_mean_s", h.antenna_delay_mean_s),
+        ("antenna_delay_std_s", h.antenna_delay_std_s),
+        ("rx_gain_std_db", h.rx_gain_std_db),
+        ("ntm_std", h.ntm_std),
+    ] {
+        if !(v >= 0.0 && v.is_finite()) {
+            return fail(format!("hardware.{key}"), "must be finite and ≥ 0");
         }
+    }
+    if h.antenna_delay_mean_s > 1e-6 {
+        return fail("hardware.antenna_delay_mean_s", "is in seconds: a DW1000 antenna delay is ≈ 257e-9");
     }
     Ok(())
 }
@@ -533,6 +545,8 @@ fn validate_tracking(s: &Scenario, e: &crate::scenario::schema::ExperimentSpec) 
     Ok(())
 }
 
+/// `experiment`, one check per concern: tracking's keys, the cold start's or the warm
+/// start's methods, the curve and split, the method names, radio and protocol, the model.
 fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
     let Some(e) = &s.experiment else { return Ok(()) };
     use crate::scenario::schema::ExperimentKind;
@@ -543,57 +557,9 @@ fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
     } else if e.tracker.is_some() {
         return fail("experiment.tracker", "applies to tracking experiments only");
     }
-    if e.kind != ExperimentKind::WarmStart {
-        if e.warm_start.is_none() {
-            return fail("experiment.warm_start", "a cold start names the warm-start scenario it inherits ζ from");
-        }
-        if let Some(k) = e.methods.iter().position(|m| *m == Method::PerPair) {
-            return fail(
-                format!("experiment.methods[{k}]"),
-                "per-pair has no model for new nodes (it needs known ranges on every pair)",
-            );
-        }
-        if s.nodes.count < 4 {
-            return fail("nodes.count", "a cold start needs at least 4 nodes");
-        }
-        if e.kind == ExperimentKind::Tracking && e.training_periods == 0 {
-            return fail("experiment.training_periods", "the robots' o needs at least 1 period at rest");
-        }
-        if let Some(c) = &e.cold_start {
-            validate_cold_start(c)?;
-        }
-        if let Some(k) = e.methods.iter().position(|m| *m == Method::CatoaLayouts) {
-            let layouts = match &s.nodes.placement {
-                crate::scenario::schema::PlacementSpec::Topologies { positions_m } => positions_m.len(),
-                _ => 1,
-            };
-            if layouts < 2 {
-                return fail(
-                    format!("experiment.methods[{k}]"),
-                    "catoa-layouts pools the topologies' training periods: it needs a placement of 2 or more topologies",
-                );
-            }
-        }
-        if let Some(k) = e.methods.iter().position(|m| *m == Method::CatoaAntennas) {
-            if s.nodes.antennas_m.len() < 2 {
-                return fail(format!("experiment.methods[{k}]"), "catoa-antennas needs nodes with 2 or more antennas");
-            }
-            if e.cold_start.as_ref().is_some_and(|c| c.dim != calib::cold_start::Dimension::Two) {
-                return fail(
-                    "experiment.cold_start.dim",
-                    "catoa-antennas fits in 2-D (headings are yaws): set \"two\"",
-                );
-            }
-        }
-    } else if e.cold_start.is_some() {
-        return fail("experiment.cold_start", "applies to cold-start experiments only");
-    } else if let Some(k) = e.methods.iter().position(|m| {
-        matches!(m, Method::CatoaEq9 | Method::CatoaOnline | Method::CatoaAntennas | Method::CatoaLayouts)
-    }) {
-        return fail(
-            format!("experiment.methods[{k}]"),
-            format!("{} estimates new nodes' o: cold-start experiments only", e.methods[k]),
-        );
+    match e.kind {
+        ExperimentKind::WarmStart => validate_warm_methods(e)?,
+        _ => validate_inheriting(s, e)?,
     }
     if let Some(curve) = &e.training_periods_curve {
         if e.kind != ExperimentKind::ColdStart {
@@ -609,6 +575,72 @@ fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
             format!("must be strictly between 0 and 1, got {}", e.train_fraction),
         );
     }
+    validate_method_names(e)?;
+    validate_experiment_radio(s, e)?;
+    validate_model(e)
+}
+
+/// A cold start or tracking run: its warm start, node count and methods.
+fn validate_inheriting(s: &Scenario, e: &crate::scenario::schema::ExperimentSpec) -> Result<(), ValidationError> {
+    use crate::scenario::schema::ExperimentKind;
+    if e.warm_start.is_none() {
+        return fail("experiment.warm_start", "a cold start names the warm-start scenario it inherits ζ from");
+    }
+    if let Some(k) = e.methods.iter().position(|m| *m == Method::PerPair) {
+        return fail(
+            format!("experiment.methods[{k}]"),
+            "per-pair has no model for new nodes (it needs known ranges on every pair)",
+        );
+    }
+    if s.nodes.count < 4 {
+        return fail("nodes.count", "a cold start needs at least 4 nodes");
+    }
+    if e.kind == ExperimentKind::Tracking && e.training_periods == 0 {
+        return fail("experiment.training_periods", "the robots' o needs at least 1 period at rest");
+    }
+    if let Some(c) = &e.cold_start {
+        validate_cold_start(c)?;
+    }
+    if let Some(k) = e.methods.iter().position(|m| *m == Method::CatoaLayouts) {
+        let layouts = match &s.nodes.placement {
+            crate::scenario::schema::PlacementSpec::Topologies { positions_m } => positions_m.len(),
+            _ => 1,
+        };
+        if layouts < 2 {
+            return fail(
+                format!("experiment.methods[{k}]"),
+                "catoa-layouts pools the topologies' training periods: it needs a placement of 2 or more topologies",
+            );
+        }
+    }
+    if let Some(k) = e.methods.iter().position(|m| *m == Method::CatoaAntennas) {
+        if s.nodes.antennas_m.len() < 2 {
+            return fail(format!("experiment.methods[{k}]"), "catoa-antennas needs nodes with 2 or more antennas");
+        }
+        if e.cold_start.as_ref().is_some_and(|c| c.dim != calib::cold_start::Dimension::Two) {
+            return fail("experiment.cold_start.dim", "catoa-antennas fits in 2-D (headings are yaws): set \"two\"");
+        }
+    }
+    Ok(())
+}
+
+/// A warm start takes neither cold-start settings nor the methods that estimate new nodes' o.
+fn validate_warm_methods(e: &crate::scenario::schema::ExperimentSpec) -> Result<(), ValidationError> {
+    if e.cold_start.is_some() {
+        return fail("experiment.cold_start", "applies to cold-start experiments only");
+    } else if let Some(k) = e.methods.iter().position(|m| {
+        matches!(m, Method::CatoaEq9 | Method::CatoaOnline | Method::CatoaAntennas | Method::CatoaLayouts)
+    }) {
+        return fail(
+            format!("experiment.methods[{k}]"),
+            format!("{} estimates new nodes' o: cold-start experiments only", e.methods[k]),
+        );
+    }
+    Ok(())
+}
+
+/// At least one method, each an experiment's.
+fn validate_method_names(e: &crate::scenario::schema::ExperimentSpec) -> Result<(), ValidationError> {
     let names: Vec<&str> = crate::scenario::schema::METHODS.iter().map(|m| m.name()).collect();
     if e.methods.is_empty() {
         return fail("experiment.methods", format!("name at least one of {names:?}"));
@@ -621,6 +653,12 @@ fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
             );
         }
     }
+    Ok(())
+}
+
+/// The DW1000 radio, and a protocol the experiment can range by.
+fn validate_experiment_radio(s: &Scenario, e: &crate::scenario::schema::ExperimentSpec) -> Result<(), ValidationError> {
+    use crate::scenario::schema::ExperimentKind;
     if s.radio.kind != RadioKind::Dw1000 {
         return fail(
             "radio.kind",
@@ -651,6 +689,12 @@ fn validate_experiment(s: &Scenario) -> Result<(), ValidationError> {
             );
         }
     }
+    Ok(())
+}
+
+/// `experiment.model`: calib's training bounds, and the feature set's owner.
+fn validate_model(e: &crate::scenario::schema::ExperimentSpec) -> Result<(), ValidationError> {
+    use crate::scenario::schema::ExperimentKind;
     let m = &e.model;
     // calib's bounds, named as the scenario names them.
     m.settings(0).validate().map_err(|e| ValidationError {

@@ -75,7 +75,8 @@ pub(super) fn cold_start_once(
     progress: &mut dyn FnMut(&str),
 ) -> Result<ExperimentResult, ExperimentError> {
     let robust = CalibrateOptions::with_cold_start(e.cold_start.clone().unwrap_or_default());
-    let (simulated, runs) = simulate(s, &warm.model, window, progress)?;
+    let antennas = e.methods.contains(&Method::CatoaAntennas);
+    let (simulated, runs) = simulate(s, &warm.model, window, antennas, progress)?;
     let (train_pairs, test_pairs) = simulated.iter().fold((0, 0), |(a, b), t| (a + t.train.len(), b + t.test.len()));
     let layouts = layouts_offsets(s, e, &warm.model, &simulated, &robust)?;
     let mut pooled: Vec<Pooled> = Vec::new();
@@ -93,15 +94,15 @@ pub(super) fn cold_start_once(
 }
 
 /// Simulate every topology: its training window (SM-NR) and its test periods (SM-NR, or a
-/// DS-TWR run of the same nodes).
+/// DS-TWR run of the same nodes); with `collect_antennas`, every antenna's stamp differences.
 fn simulate(
     s: &Scenario,
     model: &calib::model::TrainedModel,
     window: Window,
+    collect_antennas: bool,
     progress: &mut dyn FnMut(&str),
 ) -> Result<(Vec<Simulated>, Vec<crate::simulate::summary::Summary>), ExperimentError> {
     let Window { training_periods: count, end, .. } = window;
-    let e = s.experiment.as_ref().ok_or(ExperimentError::NoData)?;
     let nodes = s.nodes.count as usize;
     let streams = RngStreams::new(s.seed);
     let topologies = build::topologies(s, &streams).len();
@@ -122,11 +123,7 @@ fn simulate(
             one.protocol = crate::scenario::schema::ProtocolSpec { rate_hz: s.protocol.rate_hz, ..Default::default() };
         }
         // The all-antenna cold start reads every antenna's stamps of the training periods.
-        let (out, antennas) = crate::simulate::run::run_collecting(
-            &one,
-            model.feature_set(),
-            e.methods.contains(&Method::CatoaAntennas),
-        )?;
+        let (out, antennas) = crate::simulate::run::run_collecting(&one, model.feature_set(), collect_antennas)?;
         // Ranges are between reference antennas: those are the positions localization finds
         // (a node's heading turns its antenna about the body origin).
         let truth: Vec<Vec<f64>> = (0..nodes)

@@ -69,23 +69,41 @@ type Receptions = BTreeMap<(usize, usize), Vec<Option<LogRegisters>>>;
 /// one antenna two stamps, or `positions` lacks a node of the log (naming the node and the
 /// line it first appears on).
 pub fn smnr_pairs(log: &Log, positions: Option<&Positions>, options: &PairOptions) -> Result<SmnrPairs, LogError> {
-    let n = log.nodes;
-    let file = &log.source;
     if let Some(p) = positions {
-        for node in 0..n {
-            if !p.knows(node) {
-                let line = log.rows.iter().find(|r| r.tx_node == node || r.rx.is_some_and(|x| x.0 == node));
-                return Err(LogError::File {
-                    file: p.source.clone(),
-                    message: format!(
-                        "node {node} (in {file}{}) has no position",
-                        line.map_or(String::new(), |r| format!(", first on line {}", r.line))
-                    ),
-                });
-            }
-        }
+        check_positions(log, p)?;
     }
-    let mut report = PairReport::default();
+    let mut out = SmnrPairs { nodes: log.nodes, pairs: Vec::new(), report: PairReport::default() };
+    let by_period = smnr_periods(log, &mut out.report)?;
+    out.report.periods = by_period.len();
+    let mut table = SmnrPeriod::new(log.nodes);
+    for (&period, rows) in &by_period {
+        let stamps = PeriodStamps::gather(log, period, rows)?;
+        stamps.count_frames_without_tx(rows, &mut out.report);
+        stamps.fill(&mut table, log.nodes);
+        period_pairs(log, period, &stamps, &table, positions, options, &mut out);
+    }
+    out.report.pairs = out.pairs.len();
+    Ok(out)
+}
+
+/// Refuses `positions` that lack a node of the log, naming the line it first appears on.
+fn check_positions(log: &Log, positions: &Positions) -> Result<(), LogError> {
+    let Some(node) = (0..log.nodes).find(|&node| !positions.knows(node)) else { return Ok(()) };
+    let line = log.rows.iter().find(|r| r.tx_node == node || r.rx.is_some_and(|x| x.0 == node));
+    Err(LogError::File {
+        file: positions.source.clone(),
+        message: format!(
+            "node {node} (in {}{}) has no position",
+            log.source,
+            line.map_or(String::new(), |r| format!(", first on line {}", r.line))
+        ),
+    })
+}
+
+/// The SM-NR rows by period, each checked to come from its slot's sender; rows of other kinds
+/// are counted in `report`.
+fn smnr_periods<'a>(log: &'a Log, report: &mut PairReport) -> Result<BTreeMap<u64, Vec<&'a LogRow>>, LogError> {
+    let n = log.nodes;
     let mut by_period: BTreeMap<u64, Vec<&LogRow>> = BTreeMap::new();
     for r in &log.rows {
         if r.kind != LogFrameKind::Smnr {
@@ -95,7 +113,7 @@ pub fn smnr_pairs(log: &Log, positions: Option<&Positions>, options: &PairOption
         let sender = if r.slot == n { Some(0) } else { (r.slot < n).then_some(r.slot) };
         if sender != Some(r.tx_node) {
             return Err(LogError::Line {
-                file: file.clone(),
+                file: log.source.clone(),
                 line: r.line,
                 message: format!(
                     "SM-NR slot {} is sent by node {} here; with {n} nodes slot s is node s's and slot {n} node 0's",
@@ -105,91 +123,115 @@ pub fn smnr_pairs(log: &Log, positions: Option<&Positions>, options: &PairOption
         }
         by_period.entry(r.period).or_default().push(r);
     }
-    report.periods = by_period.len();
-    let mut pairs = Vec::new();
-    let mut table = SmnrPeriod::new(n);
-    for (&period, rows) in &by_period {
-        table.clear();
-        let mut tx: BTreeMap<usize, (u64, usize)> = BTreeMap::new();
-        let mut rx: BTreeMap<(usize, usize), (u64, usize)> = BTreeMap::new();
-        let mut diag: Receptions = BTreeMap::new();
+    Ok(by_period)
+}
+
+/// One period's stamps, each with the line that gave it, and its receptions' registers.
+struct PeriodStamps {
+    /// Per slot, the TX stamp.
+    tx: BTreeMap<usize, (u64, usize)>,
+    /// Per (slot, receiver), the reference antenna's RX stamp.
+    rx: BTreeMap<(usize, usize), (u64, usize)>,
+    diag: Receptions,
+}
+
+impl PeriodStamps {
+    /// Returns an error if two rows of one frame give different TX stamps, or one antenna two
+    /// RX stamps.
+    fn gather(log: &Log, period: u64, rows: &[&LogRow]) -> Result<Self, LogError> {
+        let mut stamps = PeriodStamps { tx: BTreeMap::new(), rx: BTreeMap::new(), diag: BTreeMap::new() };
+        let at = |r: &LogRow, message: String| LogError::Line { file: log.source.clone(), line: r.line, message };
         for r in rows {
             if let Some(ts) = r.tx_timestamp_ticks {
-                if let Some(&(other, line)) = tx.get(&r.slot).filter(|(t, _)| *t != ts) {
-                    return Err(LogError::Line {
-                        file: file.clone(),
-                        line: r.line,
-                        message: format!(
-                            "period {period} slot {}: TX stamp {ts} differs from {other} on line {line}",
-                            r.slot
-                        ),
-                    });
+                if let Some(&(other, line)) = stamps.tx.get(&r.slot).filter(|(t, _)| *t != ts) {
+                    let message =
+                        format!("period {period} slot {}: TX stamp {ts} differs from {other} on line {line}", r.slot);
+                    return Err(at(r, message));
                 }
-                tx.insert(r.slot, (ts, r.line));
+                stamps.tx.insert(r.slot, (ts, r.line));
             }
             let Some((node, antenna)) = r.rx else { continue };
             if antenna == log.reference_antenna
                 && let Some(ts) = r.rx_timestamp_ticks
             {
-                if let Some(&(_, line)) = rx.get(&(r.slot, node)) {
-                    return Err(LogError::Line {
-                        file: file.clone(),
-                        line: r.line,
-                        message: format!(
-                            "period {period} slot {}: node {node} antenna {antenna} already has a stamp (line {line})",
-                            r.slot
-                        ),
-                    });
+                if let Some(&(_, line)) = stamps.rx.get(&(r.slot, node)) {
+                    let message = format!(
+                        "period {period} slot {}: node {node} antenna {antenna} already has a stamp (line {line})",
+                        r.slot
+                    );
+                    return Err(at(r, message));
                 }
-                rx.insert((r.slot, node), (ts, r.line));
+                stamps.rx.insert((r.slot, node), (ts, r.line));
             }
-            let cell = diag.entry((r.slot, node)).or_insert_with(|| vec![None; log.antennas[node]]);
+            let cell = stamps.diag.entry((r.slot, node)).or_insert_with(|| vec![None; log.antennas[node]]);
             cell[antenna] = r.registers;
         }
-        for r in rows.iter().filter(|r| !tx.contains_key(&r.slot)) {
+        Ok(stamps)
+    }
+
+    /// Counts the rows of frames no row gives the TX stamp of (and keeps the first lines).
+    fn count_frames_without_tx(&self, rows: &[&LogRow], report: &mut PairReport) {
+        for r in rows.iter().filter(|r| !self.tx.contains_key(&r.slot)) {
             report.frames_without_tx += 1;
             if report.frames_without_tx_lines.len() < 20 {
                 report.frames_without_tx_lines.push(r.line);
             }
         }
-        for (&slot, &(ts, _)) in &tx {
+    }
+
+    /// The period's timestamp table: TX stamps, and RX stamps of frames whose TX is known.
+    fn fill(&self, table: &mut SmnrPeriod, n: usize) {
+        table.clear();
+        for (&slot, &(ts, _)) in &self.tx {
             table.set(slot, if slot == n { 0 } else { slot }, ts);
         }
-        for (&(slot, node), &(ts, _)) in &rx {
-            if tx.contains_key(&slot) {
+        for (&(slot, node), &(ts, _)) in &self.rx {
+            if self.tx.contains_key(&slot) {
                 table.set(slot, node, ts);
             }
         }
-        let tofs = smnr_tofs(&table, options.smnr);
-        report.missing_estimates += n * (n - 1) / 2 - tofs.len();
-        for t in tofs {
-            // ToA "a": node i's reception of j's frame (slot j); "c": node j's of slot i.
-            let (Some(a), Some(c)) =
-                (toa(&diag, t.j, t.i, log, options.features), toa(&diag, t.i, t.j, log, options.features))
-            else {
-                report.without_features += 1;
-                continue;
-            };
-            let true_range_m = positions.and_then(|p| p.range_m(period, t.i, t.j)).unwrap_or(f64::NAN);
-            pairs.push(LogPair {
-                period,
-                measurement: PairMeasurement {
-                    i: t.i,
-                    j: t.j,
-                    raw_range_m: t.tof_s * SPEED_OF_LIGHT_MPS,
-                    features_a: a.features,
-                    features_c: c.features,
-                    fp_power_a_dbm: a.fp_level_dbm,
-                    fp_power_c_dbm: c.fp_level_dbm,
-                    rx_level_a_dbm: a.rx_level_dbm,
-                    rx_level_c_dbm: c.rx_level_dbm,
-                    true_range_m,
-                },
-            });
-        }
     }
-    report.pairs = pairs.len();
-    Ok(SmnrPairs { nodes: n, pairs, report })
+}
+
+/// Eqs. (1)–(2) on one period's table, each estimate with both ToAs' features, pushed onto
+/// `out`; what has no estimate or no features is counted in its report.
+fn period_pairs(
+    log: &Log,
+    period: u64,
+    stamps: &PeriodStamps,
+    table: &SmnrPeriod,
+    positions: Option<&Positions>,
+    options: &PairOptions,
+    out: &mut SmnrPairs,
+) {
+    let n = log.nodes;
+    let tofs = smnr_tofs(table, options.smnr);
+    out.report.missing_estimates += n * (n - 1) / 2 - tofs.len();
+    for t in tofs {
+        // ToA "a": node i's reception of j's frame (slot j); "c": node j's of slot i.
+        let (Some(a), Some(c)) =
+            (toa(&stamps.diag, t.j, t.i, log, options.features), toa(&stamps.diag, t.i, t.j, log, options.features))
+        else {
+            out.report.without_features += 1;
+            continue;
+        };
+        let true_range_m = positions.and_then(|p| p.range_m(period, t.i, t.j)).unwrap_or(f64::NAN);
+        out.pairs.push(LogPair {
+            period,
+            measurement: PairMeasurement {
+                i: t.i,
+                j: t.j,
+                raw_range_m: t.tof_s * SPEED_OF_LIGHT_MPS,
+                features_a: a.features,
+                features_c: c.features,
+                fp_power_a_dbm: a.fp_level_dbm,
+                fp_power_c_dbm: c.fp_level_dbm,
+                rx_level_a_dbm: a.rx_level_dbm,
+                rx_level_c_dbm: c.rx_level_dbm,
+                true_range_m,
+            },
+        });
+    }
 }
 
 struct Toa {

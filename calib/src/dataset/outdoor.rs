@@ -280,6 +280,9 @@ pub fn import_dir(dir: &Path) -> Result<(Vec<OutdoorRow>, ImportReport), Dataset
 }
 
 /// Parse one file's text (`path` for errors, `rel` for the report and rows).
+///
+/// Returns an error if the header lacks a column the rows need; rows that cannot be used are
+/// counted in `report` by reason.
 pub fn parse_file(
     text: &str,
     path: &Path,
@@ -296,105 +299,123 @@ pub fn parse_file(
         return Ok(Vec::new());
     };
     let header: Vec<&str> = header.trim_start_matches('\u{feff}').split(',').map(str::trim).collect();
-    let mut at = [0usize; COLUMNS.len()];
-    for (k, column) in COLUMNS.iter().enumerate() {
-        at[k] = header
-            .iter()
-            .position(|h| h == column)
-            .ok_or(DatasetError::MissingColumn { file: path.to_path_buf(), column })?;
-    }
-    let col = |name: &str| at[COLUMNS.iter().position(|c| *c == name).expect("a listed column")];
-    // Where the fields the rows need sit in this file, looked up once.
-    let [ts, max_noise, distance, fp1, fp2, fp3, cir_pwr, rxpacc, std_noise, rssi, rssi_fp] = [
-        "timestamp",
-        "maxNoise",
-        "Distance",
-        "FirstPathAmp1",
-        "FirstPathAmp2",
-        "FirstPathAmp3",
-        "Max Growth CIR",
-        "Rx Preamble Count",
-        "Standard Noise",
-        "RSSI(dBm)",
-        "RSSI_fp(dBm)",
-    ]
-    .map(col);
-    let true_range_m = (horizontal_m.powi(2) + (anchor_height_m - TAG_HEIGHT_M).powi(2)).sqrt();
+    let at = Columns::locate(&header, path)?;
+    let cell = Cell { rel, anchor_height_m, horizontal_m };
     let mut rows = Vec::new();
     let mut data_lines = 0;
-    for (line, l) in lines {
-        if l.trim().is_empty() {
-            continue;
-        }
+    for (line, l) in lines.filter(|(_, l)| !l.trim().is_empty()) {
         data_lines += 1;
         report.rows_read += 1;
-        let fields: Vec<&str> = l.split(',').map(str::trim).collect();
-        let reason = if fields.len() != header.len() {
-            Some(SkipReason::FieldCount)
-        } else if fields.iter().any(|f| f.is_empty()) {
-            Some(SkipReason::EmptyField)
-        } else {
-            None
-        };
-        if let Some(r) = reason {
-            report.skip(rel, r);
-            continue;
+        match values(l, header.len()).and_then(|v| at.row(&v, &cell, line)) {
+            Ok(row) => rows.push(row),
+            Err(reason) => report.skip(rel, reason),
         }
-        let values: Result<Vec<f64>, SkipReason> = fields
-            .iter()
-            .map(|f| match f.parse::<f64>() {
-                Ok(v) if v.is_finite() => Ok(v),
-                Ok(_) => Err(SkipReason::NonFinite),
-                Err(_) => Err(SkipReason::NotANumber),
-            })
-            .collect();
-        let v = match values {
-            Ok(v) => v,
-            Err(r) => {
-                report.skip(rel, r);
-                continue;
-            }
-        };
-        let registers = AntennaRegisters {
-            cir_pwr: v[cir_pwr],
-            rxpacc: v[rxpacc],
-            fp_ampl2: v[fp2],
-            std_noise: v[std_noise],
-            fp_ampl1: v[fp1],
-            fp_ampl3: v[fp3],
-            max_noise: v[max_noise],
-        };
-        let Ok(features) = antenna_features(&registers, PRF, 0) else {
-            report.skip(rel, SkipReason::BadRegister);
-            continue;
-        };
-        let fp = [v[fp1], registers.fp_ampl2, v[fp3]];
-        let fp_level = fp_level_dbm(fp, registers.rxpacc, PRF);
-        // The richer feature sets read FP_AMPL1, FP_AMPL3 and MAX_NOISE too (unsigned registers).
-        if !fp_level.is_finite() || [v[fp1], v[fp3], v[max_noise]].iter().any(|x| *x < 0.0) {
-            report.skip(rel, SkipReason::BadRegister);
-            continue;
-        }
-        rows.push(OutdoorRow {
-            file: rel.to_string(),
-            line,
-            timestamp_s: v[ts],
-            anchor_height_m,
-            horizontal_m,
-            true_range_m,
-            device_range_m: v[distance],
-            registers,
-            rx_level_dbm: rx_level_dbm(registers.cir_pwr, registers.rxpacc, PRF),
-            fp_level_dbm: fp_level,
-            logged_rssi_dbm: v[rssi],
-            logged_rssi_fp_dbm: v[rssi_fp],
-            features,
-        });
     }
     if data_lines == 0 {
         report.empty_files.push(rel.to_string());
     }
     Ok(rows)
+}
+
+/// A row's fields as numbers, or why it cannot be read.
+fn values(line: &str, columns: usize) -> Result<Vec<f64>, SkipReason> {
+    let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+    if fields.len() != columns {
+        return Err(SkipReason::FieldCount);
+    }
+    if fields.iter().any(|f| f.is_empty()) {
+        return Err(SkipReason::EmptyField);
+    }
+    fields
+        .iter()
+        .map(|f| match f.parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            Ok(_) => Err(SkipReason::NonFinite),
+            Err(_) => Err(SkipReason::NotANumber),
+        })
+        .collect()
+}
+
+/// The file a row comes from: its path in the report, and its cell's geometry.
+struct Cell<'a> {
+    rel: &'a str,
+    anchor_height_m: f64,
+    horizontal_m: f64,
+}
+
+/// Where the fields the rows need sit in one file, looked up once.
+struct Columns {
+    timestamp: usize,
+    max_noise: usize,
+    distance: usize,
+    fp: [usize; 3],
+    cir_pwr: usize,
+    rxpacc: usize,
+    std_noise: usize,
+    rssi: usize,
+    rssi_fp: usize,
+}
+
+impl Columns {
+    /// Returns an error naming the first of [`COLUMNS`] the header lacks.
+    fn locate(header: &[&str], path: &Path) -> Result<Self, DatasetError> {
+        let col = |column: &'static str| {
+            header
+                .iter()
+                .position(|h| *h == column)
+                .ok_or(DatasetError::MissingColumn { file: path.to_path_buf(), column })
+        };
+        for column in COLUMNS {
+            col(column)?;
+        }
+        Ok(Columns {
+            timestamp: col("timestamp")?,
+            max_noise: col("maxNoise")?,
+            distance: col("Distance")?,
+            fp: [col("FirstPathAmp1")?, col("FirstPathAmp2")?, col("FirstPathAmp3")?],
+            cir_pwr: col("Max Growth CIR")?,
+            rxpacc: col("Rx Preamble Count")?,
+            std_noise: col("Standard Noise")?,
+            rssi: col("RSSI(dBm)")?,
+            rssi_fp: col("RSSI_fp(dBm)")?,
+        })
+    }
+
+    /// One row from its values, or why its registers cannot give the features.
+    fn row(&self, v: &[f64], cell: &Cell<'_>, line: usize) -> Result<OutdoorRow, SkipReason> {
+        let [fp1, fp2, fp3] = self.fp.map(|k| v[k]);
+        let registers = AntennaRegisters {
+            cir_pwr: v[self.cir_pwr],
+            rxpacc: v[self.rxpacc],
+            fp_ampl2: fp2,
+            std_noise: v[self.std_noise],
+            fp_ampl1: fp1,
+            fp_ampl3: fp3,
+            max_noise: v[self.max_noise],
+        };
+        let features = antenna_features(&registers, PRF, 0).map_err(|_| SkipReason::BadRegister)?;
+        let fp_level = fp_level_dbm([fp1, fp2, fp3], registers.rxpacc, PRF);
+        // The richer feature sets read FP_AMPL1, FP_AMPL3 and MAX_NOISE too (unsigned registers).
+        if !fp_level.is_finite() || [fp1, fp3, registers.max_noise].iter().any(|x| *x < 0.0) {
+            return Err(SkipReason::BadRegister);
+        }
+        let (h, d) = (cell.anchor_height_m, cell.horizontal_m);
+        Ok(OutdoorRow {
+            file: cell.rel.to_string(),
+            line,
+            timestamp_s: v[self.timestamp],
+            anchor_height_m: h,
+            horizontal_m: d,
+            true_range_m: (d.powi(2) + (h - TAG_HEIGHT_M).powi(2)).sqrt(),
+            device_range_m: v[self.distance],
+            registers,
+            rx_level_dbm: rx_level_dbm(registers.cir_pwr, registers.rxpacc, PRF),
+            fp_level_dbm: fp_level,
+            logged_rssi_dbm: v[self.rssi],
+            logged_rssi_fp_dbm: v[self.rssi_fp],
+            features,
+        })
+    }
 }
 
 #[cfg(test)]

@@ -146,34 +146,24 @@ fn flatten(table: &toml::Table, prefix: &[String], out: &mut Vec<Entry>) {
 
 /// Read a sweep file and load every run's scenario (so a bad key or value fails before any
 /// run starts). `overrides` (from `--set`) apply to every run, after the file's `[set]`.
+///
+/// Returns an error naming the file, line and key of the first bad entry, or the scenario's
+/// own error for the first run that does not load.
 pub fn load_sweep(file: &Path, overrides: &[Override]) -> Result<Sweep, ScenarioError> {
     let text = fs::read_to_string(file).map_err(|source| ScenarioError::Io { file: file.to_path_buf(), source })?;
     let (spanned, table) = parse_toml(&text, file)?;
-    let invalid = |key: &str, message: String| ScenarioError::Invalid {
-        location: location_of(&text, spanned.get_ref(), file, key),
-        key: key.to_string(),
-        message,
-    };
+    let at = Located { text: &text, spanned: spanned.get_ref(), file };
     let sweep: SweepFile = serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
         let message = match e.path().to_string().as_str() {
             "seeds" => "expected a list of seeds, e.g. [1, 2, 3], or { first = 1, count = 10 }".to_string(),
             _ => e.inner().message().to_string(),
         };
-        invalid(&e.path().to_string(), message)
+        at.invalid(&e.path().to_string(), message)
     })?;
     if sweep.name.is_empty() || sweep.name.contains(['/', '\\']) {
-        return Err(invalid("name", "must be a non-empty name without path separators".into()));
+        return Err(at.invalid("name", "must be a non-empty name without path separators".into()));
     }
-    let seeds: Vec<u64> = match &sweep.seeds {
-        Seeds::List(v) => v.clone(),
-        Seeds::Range(r) => (0..r.count).map(|k| r.first.saturating_add(k)).collect(),
-    };
-    if seeds.is_empty() {
-        return Err(invalid("seeds", "at least one seed".into()));
-    }
-    if let Some(dup) = seeds.iter().enumerate().find(|(k, s)| seeds[..*k].contains(s)) {
-        return Err(invalid("seeds", format!("seed {} is listed twice", dup.1)));
-    }
+    let seeds = seeds_of(&sweep, &at)?;
     if let Some(o) = overrides.iter().find(|o| o.path == ["seed"]) {
         return Err(ScenarioError::BadOverride {
             origin: o.origin.clone(),
@@ -182,83 +172,156 @@ pub fn load_sweep(file: &Path, overrides: &[Override]) -> Result<Sweep, Scenario
     }
     let base = file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let scenario_file = base.join(&sweep.scenario);
-    let origin = |segments: &[String]| location_of_segments(&text, spanned.get_ref(), file, segments);
-    let invalid_at = |e: &Entry, message: &str| ScenarioError::Invalid {
-        location: origin(&e.segments),
-        key: e.segments.join("."),
-        message: message.to_string(),
-    };
-
-    let mut fixed = Vec::new();
-    flatten(&sweep.set, &["set".to_string()], &mut fixed);
-    let mut grid = Vec::new();
-    flatten(&sweep.grid, &["grid".to_string()], &mut grid);
-    let mut fixed_overrides = Vec::new();
-    for e in &fixed {
-        if e.key == "seed" {
-            return Err(invalid_at(e, "seeds come from `seeds`"));
-        }
-        let at = format!("{}: set `{}` = {}", origin(&e.segments), e.key, e.value);
-        fixed_overrides.push(Override::at(at, &e.key, e.value.clone())?);
-    }
-    let mut axes: Vec<(String, String, Vec<toml::Value>)> = Vec::new();
-    for e in grid {
-        if e.key == "seed" {
-            return Err(invalid_at(&e, "seeds come from `seeds`, not the grid"));
-        }
-        let toml::Value::Array(values) = &e.value else {
-            return Err(invalid_at(&e, "a grid key takes an array of values"));
-        };
-        if values.is_empty() {
-            return Err(invalid_at(&e, "an empty list of values gives no runs"));
-        }
-        axes.push((e.key.clone(), origin(&e.segments), values.clone()));
-    }
-
+    let fixed = fixed_overrides(&sweep, &at)?;
+    let axes = grid_axes(&sweep, &at)?;
     if let Some(plot) = &sweep.plot {
-        let values: Vec<(String, Vec<toml::Value>)> = axes.iter().map(|a| (a.0.clone(), a.2.clone())).collect();
+        let values: Vec<(String, Vec<toml::Value>)> = axes.iter().map(|a| (a.key.clone(), a.values.clone())).collect();
         if let Some((key, message)) = plot.check(&values) {
-            return Err(invalid(&format!("plot.{key}"), message));
+            return Err(at.invalid(&format!("plot.{key}"), message));
         }
     }
-    // The grid's product, last key fastest, then seeds innermost.
-    let points: usize = axes.iter().map(|a| a.2.len()).product();
-    let mut runs = Vec::with_capacity(points * seeds.len());
-    for point in 0..points {
-        let mut rest = point;
-        let mut values = Vec::with_capacity(axes.len());
-        let mut point_overrides = fixed_overrides.clone();
-        for (key, at, vals) in axes.iter().rev() {
-            let v = vals[rest % vals.len()].clone();
-            rest /= vals.len();
-            point_overrides.push(Override::at(format!("{at}: grid `{key}` = {v}"), key, v.clone())?);
-            values.push((key.clone(), v));
-        }
-        values.reverse();
-        point_overrides.extend_from_slice(overrides);
-        for &seed in &seeds {
-            let mut all = point_overrides.clone();
-            all.push(Override::at(
-                format!("{}: seed {seed}", origin(&["seeds".to_string()])),
-                "seed",
-                toml::Value::Integer(seed as i64),
-            )?);
-            let scenario = crate::scenario::load::load(&scenario_file, &all)?;
-            runs.push(SweepRun { index: runs.len(), point, values: values.clone(), seed, scenario });
-        }
-    }
+    let seed_origin = at.origin(&["seeds".to_string()]);
+    let runs = expand(&axes, &fixed, overrides, &seeds, &seed_origin, &scenario_file)?;
     let scenario_text = fs::read_to_string(&scenario_file)
         .map_err(|source| ScenarioError::Io { file: scenario_file.clone(), source })?;
     Ok(Sweep {
         name: sweep.name,
         file: file.to_path_buf(),
         scenario_file,
-        keys: axes.into_iter().map(|a| a.0).collect(),
+        keys: axes.into_iter().map(|a| a.key).collect(),
         seeds,
         runs,
         text,
         scenario_text,
     })
+}
+
+/// A sweep file's text and spans, to name where a key sits.
+struct Located<'a> {
+    text: &'a str,
+    spanned: &'a toml::de::DeTable<'a>,
+    file: &'a Path,
+}
+
+impl Located<'_> {
+    /// An invalid value at the dotted `key`.
+    fn invalid(&self, key: &str, message: String) -> ScenarioError {
+        ScenarioError::Invalid {
+            location: location_of(self.text, self.spanned, self.file, key),
+            key: key.to_string(),
+            message,
+        }
+    }
+
+    /// "file:line:column" of the entry these TOML keys lead to.
+    fn origin(&self, segments: &[String]) -> String {
+        location_of_segments(self.text, self.spanned, self.file, segments)
+    }
+
+    /// An invalid `[set]` or `[grid]` entry.
+    fn invalid_entry(&self, e: &Entry, message: &str) -> ScenarioError {
+        ScenarioError::Invalid {
+            location: self.origin(&e.segments),
+            key: e.segments.join("."),
+            message: message.into(),
+        }
+    }
+}
+
+/// The sweep's seeds: a list, or `{ first, count }`; at least one, none twice.
+fn seeds_of(sweep: &SweepFile, at: &Located<'_>) -> Result<Vec<u64>, ScenarioError> {
+    let seeds: Vec<u64> = match &sweep.seeds {
+        Seeds::List(v) => v.clone(),
+        Seeds::Range(r) => (0..r.count).map(|k| r.first.saturating_add(k)).collect(),
+    };
+    if seeds.is_empty() {
+        return Err(at.invalid("seeds", "at least one seed".into()));
+    }
+    if let Some(dup) = seeds.iter().enumerate().find(|(k, s)| seeds[..*k].contains(s)) {
+        return Err(at.invalid("seeds", format!("seed {} is listed twice", dup.1)));
+    }
+    Ok(seeds)
+}
+
+/// `[set]` as overrides, each naming where it sits in the sweep file.
+fn fixed_overrides(sweep: &SweepFile, at: &Located<'_>) -> Result<Vec<Override>, ScenarioError> {
+    let mut fixed = Vec::new();
+    flatten(&sweep.set, &["set".to_string()], &mut fixed);
+    let mut out = Vec::new();
+    for e in &fixed {
+        if e.key == "seed" {
+            return Err(at.invalid_entry(e, "seeds come from `seeds`"));
+        }
+        let origin = format!("{}: set `{}` = {}", at.origin(&e.segments), e.key, e.value);
+        out.push(Override::at(origin, &e.key, e.value.clone())?);
+    }
+    Ok(out)
+}
+
+/// One key of `[grid]`: its values, and where it sits in the sweep file.
+struct Axis {
+    key: String,
+    origin: String,
+    values: Vec<toml::Value>,
+}
+
+/// `[grid]`'s keys, each with a non-empty array of values.
+fn grid_axes(sweep: &SweepFile, at: &Located<'_>) -> Result<Vec<Axis>, ScenarioError> {
+    let mut grid = Vec::new();
+    flatten(&sweep.grid, &["grid".to_string()], &mut grid);
+    let mut axes = Vec::new();
+    for e in grid {
+        if e.key == "seed" {
+            return Err(at.invalid_entry(&e, "seeds come from `seeds`, not the grid"));
+        }
+        let toml::Value::Array(values) = &e.value else {
+            return Err(at.invalid_entry(&e, "a grid key takes an array of values"));
+        };
+        if values.is_empty() {
+            return Err(at.invalid_entry(&e, "an empty list of values gives no runs"));
+        }
+        axes.push(Axis { key: e.key.clone(), origin: at.origin(&e.segments), values: values.clone() });
+    }
+    Ok(axes)
+}
+
+/// Every run: the grid's product (last key fastest), then the seeds innermost; each run's
+/// overrides are `[set]`, its grid point, `--set`, then its seed.
+fn expand(
+    axes: &[Axis],
+    fixed: &[Override],
+    overrides: &[Override],
+    seeds: &[u64],
+    seed_origin: &str,
+    scenario_file: &Path,
+) -> Result<Vec<SweepRun>, ScenarioError> {
+    let points: usize = axes.iter().map(|a| a.values.len()).product();
+    let mut runs = Vec::with_capacity(points * seeds.len());
+    for point in 0..points {
+        let mut rest = point;
+        let mut values = Vec::with_capacity(axes.len());
+        let mut point_overrides = fixed.to_vec();
+        for axis in axes.iter().rev() {
+            let v = axis.values[rest % axis.values.len()].clone();
+            rest /= axis.values.len();
+            point_overrides.push(Override::at(
+                format!("{}: grid `{}` = {v}", axis.origin, axis.key),
+                &axis.key,
+                v.clone(),
+            )?);
+            values.push((axis.key.clone(), v));
+        }
+        values.reverse();
+        point_overrides.extend_from_slice(overrides);
+        for &seed in seeds {
+            let mut all = point_overrides.clone();
+            let origin = format!("{seed_origin}: seed {seed}");
+            all.push(Override::at(origin, "seed", toml::Value::Integer(seed as i64))?);
+            let scenario = crate::scenario::load::load(scenario_file, &all)?;
+            runs.push(SweepRun { index: runs.len(), point, values: values.clone(), seed, scenario });
+        }
+    }
+    Ok(runs)
 }
 
 /// One run's result.

@@ -5,7 +5,7 @@
 mod receive;
 
 use crate::antenna::{AntennaPattern, PatternSpec, angles};
-use crate::channel::{ChannelParams, Ray, Surfaces, UwbChannel, realize};
+use crate::channel::{ChannelParams, Ray, Realization, Surfaces, UwbChannel, realize};
 use crate::hardware::NodeHardware;
 use crate::ideal::plan_delayed_tx;
 use crate::receiver::accumulator::render;
@@ -418,101 +418,133 @@ impl Dw1000Radio {
             world.nodes[a.0].trajectory.distance_travelled_m(t) + world.nodes[b.0].trajectory.distance_travelled_m(t);
         let epoch = (travelled / self.cfg.coherence_distance_m).floor() as u64;
         let id = (a.0, a.1, b.0, b.1);
-        // The link's place: both antennas' starting positions to the centimetre. The same
-        // placement keeps its channel from run to run; nodes put somewhere else (another
-        // rectangle of an experiment) get a new one, as moving real nodes would.
-        let place = {
-            let (pa, pb) = (
-                world.antenna_in_world(a.0, a.1, sim_core::SimTime::ZERO),
-                world.antenna_in_world(b.0, b.1, sim_core::SimTime::ZERO),
-            );
-            let cm = |v: f64| (v * 100.0).round() as i64 as u64;
-            [pa.x, pa.y, pa.z, pb.x, pb.y, pb.z]
-                .iter()
-                .fold(0xcbf2_9ce4_8422_2325u64, |h, &v| (h ^ cm(v)).wrapping_mul(0x0000_0100_0000_01b3))
+        if self.links.get(&id).is_none_or(|l| l.epoch != epoch) {
+            let link = self.draw_link(world, a, b, t, epoch);
+            self.links.insert(id, link);
+        }
+        &self.links[&id]
+    }
+
+    /// A new realisation of the link between antennas `a` ≤ `b` for this epoch. Its LOS state
+    /// and shadowing stay those of the link's first draw.
+    fn draw_link(
+        &self,
+        world: &World,
+        a: (NodeId, usize),
+        b: (NodeId, usize),
+        t: sim_core::SimTime,
+        epoch: u64,
+    ) -> Link {
+        let place = place_of(world, a, b);
+        let before = self.links.get(&(a.0, a.1, b.0, b.1));
+        let los = before.map_or_else(|| self.is_los(a.0, b.0), |l| l.los);
+        let params = if los { self.cfg.los } else { self.cfg.nlos };
+        let shadowing_db = before.map_or_else(
+            || {
+                let mut rng = self.streams.stream(&key!("shadowing", a.0, a.1, b.0, b.1, place));
+                let z: f64 = StandardNormal.sample(&mut rng);
+                z * params.sigma_s_db
+            },
+            |l| l.shadowing_db,
+        );
+        let mut rng = self.streams.stream(&key!("multipath", a.0, a.1, b.0, b.1, place, epoch));
+        // Rays beyond the accumulator's end (≈ 270 ns after the first path) never show.
+        let max_delay_ns = (self.cfg.prf.taps() as f64 - FIRST_PATH_BASE_TAP) * TAP_S * 1e9;
+        let mut drawn = realize(&params, &mut rng);
+        if let (true, Some(k_db)) = (los, self.cfg.los_k_factor_db) {
+            set_k_factor(&mut drawn, k_db);
+        }
+        let mut realization = drawn.normalise(RAY_FLOOR, max_delay_ns);
+        let (pa, pb) = (world.antenna_in_world(a.0, a.1, t), world.antenna_in_world(b.0, b.1, t));
+        let direct = pb - pa;
+        let (pattern_gain_db, pattern_delay_s) = match self.cfg.pattern.is_isotropic() {
+            true => (0.0, 0.0),
+            false => self.pattern_terms(world, a, b, direct, -direct, t),
         };
-        let stale = self.links.get(&id).is_none_or(|l| l.epoch != epoch);
-        if stale {
-            let los = match self.links.get(&id) {
-                Some(l) => l.los,
-                None => self.is_los(a.0, b.0),
-            };
-            let params = if los { self.cfg.los } else { self.cfg.nlos };
-            let shadowing_db = match self.links.get(&id) {
-                Some(l) => l.shadowing_db,
-                None => {
-                    let mut rng = self.streams.stream(&key!("shadowing", a.0, a.1, b.0, b.1, place));
-                    let z: f64 = StandardNormal.sample(&mut rng);
-                    z * params.sigma_s_db
-                }
-            };
-            let mut rng = self.streams.stream(&key!("multipath", a.0, a.1, b.0, b.1, place, epoch));
-            // Rays beyond the accumulator's end (≈ 270 ns after the first path) never show.
-            let max_delay_ns = (self.cfg.prf.taps() as f64 - FIRST_PATH_BASE_TAP) * TAP_S * 1e9;
-            let mut drawn = realize(&params, &mut rng);
-            if let (true, Some(k_db)) = (los, self.cfg.los_k_factor_db) {
-                // Rescale the direct ray (delay 0, drawn first) to K × the rest's energy.
-                if let Some(direct) = drawn.rays.iter_mut().find(|r| r.delay_ns == 0.0) {
-                    let rest = drawn.energy - direct.amplitude.norm_sqr();
-                    let want = db_to_power(k_db) * rest;
-                    let have = direct.amplitude.norm_sqr();
-                    if have > 0.0 {
-                        direct.amplitude *= (want / have).sqrt();
-                    }
-                    drawn.energy = rest + want;
-                }
-            }
-            let mut realization = drawn.normalise(RAY_FLOOR, max_delay_ns);
-            let (pa, pb) = (world.antenna_in_world(a.0, a.1, t), world.antenna_in_world(b.0, b.1, t));
-            let direct = pb - pa;
-            let isotropic = self.cfg.pattern.is_isotropic();
-            let (pattern_gain_db, pattern_delay_s) =
-                if isotropic { (0.0, 0.0) } else { self.pattern_terms(world, a, b, direct, -direct, t) };
-            let mut input_energy_ratio = 1.0;
-            let specular = self.cfg.surfaces.paths(pa.coords, pb.coords, self.cfg.uwb_channel.centre_hz());
-            if !specular.is_empty() {
-                let direct_amplitude = realization
-                    .rays
-                    .iter()
-                    .find(|r| r.delay_ns == 0.0)
-                    .map_or(Complex64::new(0.0, 0.0), |r| r.amplitude);
-                let before = coherent_energy(&realization.rays, &self.pulse);
-                for p in specular {
-                    let (g, d) = if isotropic {
-                        (0.0, 0.0)
-                    } else {
-                        self.pattern_terms(world, a, b, p.departure, p.arrival_from, t)
-                    };
-                    let extra_s = p.excess_length_m / crate::SPEED_OF_LIGHT_MPS + d - pattern_delay_s;
-                    let delay_ns = extra_s * 1e9;
-                    if delay_ns > max_delay_ns {
-                        continue;
-                    }
-                    let amplitude = direct_amplitude * p.relative_amplitude * db_to_power(g - pattern_gain_db).sqrt();
-                    realization.rays.push(Ray { delay_ns: delay_ns.max(0.0), amplitude, cluster: u16::MAX });
-                }
-                // Stable: the direct ray stays first among equal delays.
-                realization.rays.sort_by(|x, y| x.delay_ns.total_cmp(&y.delay_ns));
-                input_energy_ratio = coherent_energy(&realization.rays, &self.pulse) / before.max(f64::MIN_POSITIVE);
-            }
-            let profile = if self.cfg.cir == CirMode::Window {
+        let ends = Ends { world, a, b, t, pattern_gain_db, pattern_delay_s };
+        let input_energy_ratio = self.add_specular(&mut realization, &ends, max_delay_ns);
+        let profile = match self.cfg.cir {
+            CirMode::Window => {
                 let len = PROFILE_LEAD + POWER_AFTER + 2 * WINDOW_AFTER;
                 let mut taps = vec![Complex64::new(0.0, 0.0); len];
                 render(&mut taps, &realization.rays, &self.pulse, PROFILE_LEAD as f64, 1.0, len);
                 taps.iter().map(|t| t.norm_sqr()).collect()
-            } else {
-                Vec::new()
-            };
-            let rays = match self.cfg.cir {
-                CirMode::Window => window_rays(realization.rays, self.pulse.half_width_taps()),
-                CirMode::Full => realization.rays,
-            };
-            self.links.insert(
-                id,
-                Link { los, shadowing_db, epoch, rays, profile, pattern_gain_db, pattern_delay_s, input_energy_ratio },
-            );
+            }
+            CirMode::Full => Vec::new(),
+        };
+        let rays = match self.cfg.cir {
+            CirMode::Window => window_rays(realization.rays, self.pulse.half_width_taps()),
+            CirMode::Full => realization.rays,
+        };
+        Link { los, shadowing_db, epoch, rays, profile, pattern_gain_db, pattern_delay_s, input_energy_ratio }
+    }
+
+    /// Adds the surfaces' specular reflections to `realization` (each relative to the direct
+    /// ray, with both antennas' pattern along it) and returns the coherent energy against
+    /// the realisation without them: 1 when there are none.
+    fn add_specular(&self, realization: &mut Realization, ends: &Ends<'_>, max_delay_ns: f64) -> f64 {
+        let Ends { world, a, b, t, pattern_gain_db, pattern_delay_s } = *ends;
+        let (pa, pb) = (world.antenna_in_world(a.0, a.1, t), world.antenna_in_world(b.0, b.1, t));
+        let specular = self.cfg.surfaces.paths(pa.coords, pb.coords, self.cfg.uwb_channel.centre_hz());
+        if specular.is_empty() {
+            return 1.0;
         }
-        &self.links[&id]
+        let isotropic = self.cfg.pattern.is_isotropic();
+        let direct_amplitude =
+            realization.rays.iter().find(|r| r.delay_ns == 0.0).map_or(Complex64::new(0.0, 0.0), |r| r.amplitude);
+        let before = coherent_energy(&realization.rays, &self.pulse);
+        for p in specular {
+            let (g, d) =
+                if isotropic { (0.0, 0.0) } else { self.pattern_terms(world, a, b, p.departure, p.arrival_from, t) };
+            let extra_s = p.excess_length_m / crate::SPEED_OF_LIGHT_MPS + d - pattern_delay_s;
+            let delay_ns = extra_s * 1e9;
+            if delay_ns > max_delay_ns {
+                continue;
+            }
+            let amplitude = direct_amplitude * p.relative_amplitude * db_to_power(g - pattern_gain_db).sqrt();
+            realization.rays.push(Ray { delay_ns: delay_ns.max(0.0), amplitude, cluster: u16::MAX });
+        }
+        // Stable: the direct ray stays first among equal delays.
+        realization.rays.sort_by(|x, y| x.delay_ns.total_cmp(&y.delay_ns));
+        coherent_energy(&realization.rays, &self.pulse) / before.max(f64::MIN_POSITIVE)
+    }
+}
+
+/// A link's two antennas at one instant, with the pattern's terms along the direct path.
+#[derive(Clone, Copy)]
+struct Ends<'a> {
+    world: &'a World,
+    a: (NodeId, usize),
+    b: (NodeId, usize),
+    t: sim_core::SimTime,
+    pattern_gain_db: f64,
+    pattern_delay_s: f64,
+}
+
+/// The link's place: both antennas' starting positions to the centimetre, hashed (FNV-1a).
+/// The same placement keeps its channel from run to run; nodes put somewhere else (another
+/// rectangle of an experiment) get a new one, as moving real nodes would.
+fn place_of(world: &World, a: (NodeId, usize), b: (NodeId, usize)) -> u64 {
+    let (pa, pb) = (
+        world.antenna_in_world(a.0, a.1, sim_core::SimTime::ZERO),
+        world.antenna_in_world(b.0, b.1, sim_core::SimTime::ZERO),
+    );
+    let cm = |v: f64| (v * 100.0).round() as i64 as u64;
+    [pa.x, pa.y, pa.z, pb.x, pb.y, pb.z]
+        .iter()
+        .fold(0xcbf2_9ce4_8422_2325u64, |h, &v| (h ^ cm(v)).wrapping_mul(0x0000_0100_0000_01b3))
+}
+
+/// Rescales the direct ray (delay 0, drawn first) to `k_db` × the other rays' energy.
+fn set_k_factor(drawn: &mut Realization, k_db: f64) {
+    if let Some(direct) = drawn.rays.iter_mut().find(|r| r.delay_ns == 0.0) {
+        let rest = drawn.energy - direct.amplitude.norm_sqr();
+        let want = db_to_power(k_db) * rest;
+        let have = direct.amplitude.norm_sqr();
+        if have > 0.0 {
+            direct.amplitude *= (want / have).sqrt();
+        }
+        drawn.energy = rest + want;
     }
 }
 

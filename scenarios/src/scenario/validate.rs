@@ -99,62 +99,27 @@ fn validate_placement(placement: &PlacementSpec, n: usize) -> Result<(), Validat
             if k.is_empty() || k.contains(&0) {
                 return fail("nodes.placement.k", "needs one or more positive multiples of base_m");
             }
-            if !z_m.is_finite() {
-                return fail("nodes.placement.z_m", "must be finite");
-            }
+            finite_z(*z_m)?;
         }
-        PlacementSpec::Topologies { positions_m } => {
-            if positions_m.is_empty() {
-                return fail("nodes.placement.positions_m", "needs at least one topology");
-            }
-            for (t, list) in positions_m.iter().enumerate() {
-                if list.len() != n {
-                    return fail(
-                        format!("nodes.placement.positions_m[{t}]"),
-                        format!("has {} positions for {n} nodes", list.len()),
-                    );
-                }
-                for (k, p) in list.iter().enumerate() {
-                    finite3(&format!("nodes.placement.positions_m[{t}][{k}]"), p)?;
-                }
-            }
-        }
+        PlacementSpec::Topologies { positions_m } => validate_topologies(positions_m, n)?,
         PlacementSpec::Rectangle { width_m, height_m, z_m } => {
             if n != 4 {
                 return fail("nodes.count", format!("a rectangle placement places 4 nodes, got {n}"));
             }
             positive("nodes.placement.width_m", *width_m, "m")?;
             positive("nodes.placement.height_m", *height_m, "m")?;
-            if !z_m.is_finite() {
-                return fail("nodes.placement.z_m", "must be finite");
-            }
+            finite_z(*z_m)?;
         }
         PlacementSpec::Cells { tag_m, anchor_heights_m, distances_m, mount_yaw_std_deg } => {
-            if !(*mount_yaw_std_deg >= 0.0 && mount_yaw_std_deg.is_finite()) {
-                return fail("nodes.placement.mount_yaw_std_deg", "must be ≥ 0 and finite");
-            }
-            if n != 2 {
-                return fail("nodes.count", format!("a cells placement places 2 nodes (tag, anchor), got {n}"));
-            }
-            finite3("nodes.placement.tag_m", tag_m)?;
-            if anchor_heights_m.is_empty() || anchor_heights_m.iter().any(|h| !h.is_finite()) {
-                return fail("nodes.placement.anchor_heights_m", "needs one or more finite heights");
-            }
-            if distances_m.is_empty() || distances_m.iter().any(|d| !(*d > 0.0 && d.is_finite())) {
-                return fail("nodes.placement.distances_m", "needs one or more positive, finite distances");
-            }
+            validate_cells(n, tag_m, anchor_heights_m, distances_m, *mount_yaw_std_deg)?;
         }
         PlacementSpec::Grid { spacing_m, z_m } | PlacementSpec::Ring { spacing_m, z_m } => {
             positive("nodes.placement.spacing_m", *spacing_m, "m")?;
-            if !z_m.is_finite() {
-                return fail("nodes.placement.z_m", "must be finite");
-            }
+            finite_z(*z_m)?;
         }
         PlacementSpec::Scatter { spacing_m, min_separation_m, z_m } => {
             positive("nodes.placement.spacing_m", *spacing_m, "m")?;
-            if !z_m.is_finite() {
-                return fail("nodes.placement.z_m", "must be finite");
-            }
+            finite_z(*z_m)?;
             // Random sequential placement of discs stalls near 55 % cover; at 0.7 spacing
             // the discs cover 38 %, so a free spot is always found.
             if let Some(d) = min_separation_m
@@ -173,6 +138,57 @@ fn validate_placement(placement: &PlacementSpec, n: usize) -> Result<(), Validat
                 return fail("nodes.placement.max_m", "must be ≥ min_m on every axis");
             }
         }
+    }
+    Ok(())
+}
+
+/// A placement's height: finite.
+fn finite_z(z_m: f64) -> Result<(), ValidationError> {
+    if !z_m.is_finite() {
+        return fail("nodes.placement.z_m", "must be finite");
+    }
+    Ok(())
+}
+
+/// `nodes.placement` of kind "topologies": at least one list, each of `n` finite positions.
+fn validate_topologies(positions_m: &[Vec<[f64; 3]>], n: usize) -> Result<(), ValidationError> {
+    if positions_m.is_empty() {
+        return fail("nodes.placement.positions_m", "needs at least one topology");
+    }
+    for (t, list) in positions_m.iter().enumerate() {
+        if list.len() != n {
+            return fail(
+                format!("nodes.placement.positions_m[{t}]"),
+                format!("has {} positions for {n} nodes", list.len()),
+            );
+        }
+        for (k, p) in list.iter().enumerate() {
+            finite3(&format!("nodes.placement.positions_m[{t}][{k}]"), p)?;
+        }
+    }
+    Ok(())
+}
+
+/// `nodes.placement` of kind "cells": a tag and an anchor, finite heights, positive distances.
+fn validate_cells(
+    n: usize,
+    tag_m: &[f64; 3],
+    anchor_heights_m: &[f64],
+    distances_m: &[f64],
+    mount_yaw_std_deg: f64,
+) -> Result<(), ValidationError> {
+    if !(mount_yaw_std_deg >= 0.0 && mount_yaw_std_deg.is_finite()) {
+        return fail("nodes.placement.mount_yaw_std_deg", "must be ≥ 0 and finite");
+    }
+    if n != 2 {
+        return fail("nodes.count", format!("a cells placement places 2 nodes (tag, anchor), got {n}"));
+    }
+    finite3("nodes.placement.tag_m", tag_m)?;
+    if anchor_heights_m.is_empty() || anchor_heights_m.iter().any(|h| !h.is_finite()) {
+        return fail("nodes.placement.anchor_heights_m", "needs one or more finite heights");
+    }
+    if distances_m.is_empty() || distances_m.iter().any(|d| !(*d > 0.0 && d.is_finite())) {
+        return fail("nodes.placement.distances_m", "needs one or more positive, finite distances");
     }
     Ok(())
 }

@@ -155,9 +155,18 @@ fn distances_csv(cmp: &Comparison) -> String {
     s
 }
 
+const REAL_COLOR: RGBColor = RGBColor(0, 0, 0);
+const TWIN_COLOR: RGBColor = RGBColor(31, 119, 180);
+
+/// The pooled charts against distance, then one error chart per height.
 fn plots(dir: &Path, cmp: &Comparison) -> Result<(), PlotError> {
-    let real_color = RGBColor(0, 0, 0);
-    let twin_color = RGBColor(31, 119, 180);
+    pooled_plots(dir, cmp)?;
+    height_plots(&dir.join("by-height"), cmp)
+}
+
+/// Error, RSSI and the leading edge against distance, pooled over heights, real beside twin.
+fn pooled_plots(dir: &Path, cmp: &Comparison) -> Result<(), PlotError> {
+    let (real_color, twin_color) = (REAL_COLOR, TWIN_COLOR);
     let by_d = cmp.by_distance();
     let side = |name: &'static str,
                 color,
@@ -222,8 +231,13 @@ fn plots(dir: &Path, cmp: &Comparison) -> Result<(), PlotError> {
         .flatten()
         .collect::<Vec<_>>(),
     )?;
-    let by_height = dir.join("by-height");
-    fs::create_dir_all(&by_height)
+    Ok(())
+}
+
+/// `height_<cm>cm.png` in `by_height`: each height's error against distance, real beside
+/// twin, with ±1 sd bands.
+fn height_plots(by_height: &Path, cmp: &Comparison) -> Result<(), PlotError> {
+    fs::create_dir_all(by_height)
         .map_err(|e| PlotError { path: by_height.display().to_string(), message: e.to_string() })?;
     let mut heights: Vec<f64> = cmp.cells.iter().map(|c| c.anchor_height_m).collect();
     heights.dedup();
@@ -251,7 +265,7 @@ fn plots(dir: &Path, cmp: &Comparison) -> Result<(), PlotError> {
             &format!("anchor at {:.1} cm ({split}): raw error against distance (band ±1 sd)", h * 100.0),
             "horizontal distance (m)",
             "Distance − true range (m)",
-            &[line("real", real_color, |c| c.real), line("twin", twin_color, |c| c.twin)],
+            &[line("real", REAL_COLOR, |c| c.real), line("twin", TWIN_COLOR, |c| c.twin)],
         )?;
     }
     Ok(())

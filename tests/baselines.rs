@@ -7,7 +7,7 @@ use calib::baselines::per_pair::PerPair;
 use calib::baselines::raw::Raw;
 use calib::baselines::shalaby2023::Shalaby2023;
 use calib::baselines::{Calibration, PairMeasurement};
-use calib::model::{AdamConfig, ModelConfig, train_pairwise};
+use calib::model::{ModelConfig, train_pairwise};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use scenarios::run_scenario;
@@ -53,12 +53,9 @@ fn oracle_beats_raw_per_pair_and_shalaby2023() {
     let per_pair = PerPair::fit(train).unwrap();
     let oracle = Oracle { truth: TestMeanTruth::from_test(test) };
     let set = scenarios::experiment::pair_set(train, 4);
-    let cfg = ModelConfig {
-        inducing_b: 16,
-        inducing_g: 8,
-        adam: AdamConfig { max_iterations: 800, learning_rate: 0.02, ..AdamConfig::default() },
-        ..ModelConfig::default()
-    };
+    let mut cfg = ModelConfig::default();
+    (cfg.inducing_b, cfg.inducing_g) = (16, 8);
+    (cfg.adam.max_iterations, cfg.adam.learning_rate) = (800, 0.02);
     let model = train_pairwise(&cfg, &set, |_| {}).unwrap();
     let catoa = Catoa { offsets_s: model.node_offsets_s.clone(), offsets_std_s: None, model };
 
@@ -82,12 +79,9 @@ fn oracle_beats_raw_per_pair_and_shalaby2023() {
 /// `baselines::catoa::tests::parameters_are_the_optimisers_vector`).
 #[test]
 fn per_pair_grows_as_n_squared_catoa_as_n() {
-    let cfg = ModelConfig {
-        inducing_b: 8,
-        inducing_g: 4,
-        adam: AdamConfig { max_iterations: 5, ..AdamConfig::default() },
-        ..ModelConfig::default()
-    };
+    let mut cfg = ModelConfig::default();
+    (cfg.inducing_b, cfg.inducing_g) = (8, 4);
+    cfg.adam.max_iterations = 5;
     let mut rows = Vec::new();
     for n in [4usize, 8, 16, 32] {
         // Two levels per pair: the least data a per-pair line can be fitted on.

@@ -23,7 +23,8 @@ fn a_trace_trains_the_model_its_run_trains() {
     args.extend(["--out".into(), s(&run).into()]);
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     run_ok(&args);
-    let settings = TrainSettings { iterations: 150, ..TrainSettings::default() };
+    let mut settings = TrainSettings::default();
+    settings.iterations = 150;
     // In memory: the run's own samples, as the experiments train on them.
     let sc = load("scenarios/dw1000-smnr.toml", &SMALL);
     let out = scenarios::simulate::run::run_scenario(&sc, Default::default()).unwrap();

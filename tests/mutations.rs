@@ -113,7 +113,8 @@ fn small_files(dir: &Path) -> (String, String, String, String) {
     let positions_text = std::fs::read_to_string(out.join("nodes.csv")).unwrap();
     let log = calib::log::parse_log(&log_text, "trace.csv").unwrap();
     let positions = calib::log::parse_positions(&positions_text, "nodes.csv").unwrap();
-    let settings = calib::model::TrainSettings { iterations: 30, ..Default::default() };
+    let mut settings = calib::model::TrainSettings::default();
+    settings.iterations = 30;
     let (model, _) = calib::log::train_warm(&log, &positions, &settings, &Default::default(), |_| {}).unwrap();
     let offsets = calib::pipeline::calibrate_logs(&model, &[log], &Default::default()).unwrap().offsets;
     (log_text, positions_text, model.to_json(), offsets.to_json())

@@ -6,7 +6,7 @@ use crate::common::load;
 use calib::baselines::Calibration;
 use calib::calibrator::OnNodeCalibrator;
 use calib::features::Prf;
-use calib::model::{AdamConfig, ModelConfig, train_pairwise};
+use calib::model::{ModelConfig, train_pairwise};
 use scenarios::simulate::observe::calibrated::{CalibratedSmnr, bytes_per_node_per_period};
 use std::collections::HashMap;
 
@@ -20,12 +20,9 @@ pub fn small_warm_start_model() -> calib::model::TrainedModel {
     let out = scenarios::run_scenario(&train, scenarios::RunOptions::default()).unwrap();
     let m: Vec<_> = out.samples.iter().filter_map(|s| s.measurement()).collect();
     let set = scenarios::experiment::pair_set(&m, 4);
-    let cfg = ModelConfig {
-        inducing_b: 12,
-        inducing_g: 6,
-        adam: AdamConfig { max_iterations: 300, learning_rate: 0.02, ..AdamConfig::default() },
-        ..ModelConfig::default()
-    };
+    let mut cfg = ModelConfig::default();
+    (cfg.inducing_b, cfg.inducing_g) = (12, 6);
+    (cfg.adam.max_iterations, cfg.adam.learning_rate) = (300, 0.02);
     train_pairwise(&cfg, &set, |_| {}).unwrap()
 }
 

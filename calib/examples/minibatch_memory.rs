@@ -6,7 +6,7 @@
 //! `cargo run -p calib --release --example minibatch_memory -- N [ITERATIONS]`
 //! (Linux: the peak is /proc/self/status's VmHWM.)
 
-use calib::model::{AdamConfig, ModelConfig, ToaSet, train_toa};
+use calib::model::{ModelConfig, ToaSet, train_toa};
 
 /// A line of /proc/self/status in MB (Linux), or NaN.
 fn status_mb(field: &str) -> f64 {
@@ -28,13 +28,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .collect();
     let error_s = features.iter().map(|x| 0.2e-9 * ((x[0] + 80.0) / 5.0).sin()).collect();
     let set = ToaSet { node: (0..n).map(|k| k % 8).collect(), features, error_s, nodes: 8 };
-    let cfg = ModelConfig {
-        inducing_b: 100,
-        inducing_g: 50,
-        batch_size: Some(4096),
-        adam: AdamConfig { max_iterations: iterations, ..AdamConfig::default() },
-        ..ModelConfig::default()
-    };
+    let mut cfg = ModelConfig::default();
+    (cfg.inducing_b, cfg.inducing_g, cfg.batch_size) = (100, 50, Some(4096));
+    cfg.adam.max_iterations = iterations;
     let resident = status_mb("VmRSS:");
     let model = train_toa(&cfg, &set, |_| {})?;
     let peak = status_mb("VmHWM:");

@@ -19,7 +19,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     let positions = read_positions(&data.join("positions.csv"))?;
 
-    let settings = TrainSettings { iterations: 400, ..TrainSettings::default() };
+    let mut settings = TrainSettings::default();
+    settings.iterations = 400;
     let (model, pairs) = train_warm(&log, &positions, &settings, &PairOptions::default(), |_| {})?;
     println!(
         "trained on {} pairs of {} periods ({} Adam steps); o = {:?} ns",

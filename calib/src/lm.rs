@@ -5,6 +5,7 @@ use faer::Mat;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 /// Levenberg–Marquardt settings.
+#[non_exhaustive]
 pub struct LmConfig {
     /// Accepted steps at most.
     pub max_iterations: usize,

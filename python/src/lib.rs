@@ -332,8 +332,9 @@ fn settings(
     batch_size: Option<usize>,
     seed: u64,
 ) -> PyResult<TrainSettings> {
-    let s =
-        TrainSettings { inducing_b, inducing_g, kernel: KernelKind::Ard, iterations, learning_rate, batch_size, seed };
+    let mut s = TrainSettings::default();
+    (s.inducing_b, s.inducing_g, s.kernel) = (inducing_b, inducing_g, KernelKind::Ard);
+    (s.iterations, s.learning_rate, s.batch_size, s.seed) = (iterations, learning_rate, batch_size, seed);
     s.validate().map_err(value_error)?;
     Ok(s)
 }
@@ -386,7 +387,8 @@ fn train_log(
     py.detach(|| -> PyResult<Model> {
         let log = calib_read_log(&log_path).map_err(log_error)?;
         let positions = read_positions(&positions_path).map_err(log_error)?;
-        let options = PairOptions { features, ..Default::default() };
+        let mut options = PairOptions::default();
+        options.features = features;
         let (inner, _) = train_warm(&log, &positions, &s, &options, |_| {}).map_err(value_error)?;
         Ok(Model { inner })
     })

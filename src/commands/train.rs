@@ -62,15 +62,13 @@ struct TrainFlags {
 impl TrainFlags {
     /// The settings, checked by calib.
     fn settings(&self) -> Result<TrainSettings> {
-        let s = TrainSettings {
-            inducing_b: self.inducing_b,
-            inducing_g: self.inducing_g,
-            iterations: self.iterations,
-            learning_rate: self.learning_rate,
-            batch_size: self.batch_size,
-            seed: self.seed,
-            ..Default::default()
-        };
+        let mut s = TrainSettings::default();
+        s.inducing_b = self.inducing_b;
+        s.inducing_g = self.inducing_g;
+        s.iterations = self.iterations;
+        s.learning_rate = self.learning_rate;
+        s.batch_size = self.batch_size;
+        s.seed = self.seed;
         s.validate().map_err(|e| anyhow::anyhow!("--{} = {}: {}", e.field.replace('_', "-"), e.value, e.bound))?;
         Ok(s)
     }
@@ -90,7 +88,8 @@ pub fn run(a: Args) -> Result<()> {
             let log = super::read_log(&log_file, a.periods)?;
             let positions = calib::log::read_positions(&positions)?;
             let bar = training_bar(s.iterations)?;
-            let options = calib::log::PairOptions { features: a.settings.features, ..Default::default() };
+            let mut options = calib::log::PairOptions::default();
+            options.features = a.settings.features;
             let r = calib::log::train_warm(&log, &positions, &s, &options, |p| bar.set_position(p.iteration as u64));
             bar.finish_and_clear();
             let (model, pairs) = r?;

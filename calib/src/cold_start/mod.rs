@@ -112,6 +112,7 @@ impl Dimension {
 /// pair with ζ's bias variance not averaging: `docs/cold-start.md`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
+#[non_exhaustive]
 pub struct ColdStartConfig {
     /// Positions in 2-D, 3-D or whichever fits better.
     pub dim: Dimension,

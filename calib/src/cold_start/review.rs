@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 
 /// Thresholds of [`review`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct ReviewConfig {
     /// An offset is suspect when it lies more than this many combined standard deviations
     /// (the population's spread and the offset's standard error) from the training nodes' mean.

@@ -94,15 +94,15 @@ pub struct Log {
 
 /// Why a log or positions file cannot be used. Each names the file, and where it applies the
 /// line (1-based, as an editor shows it) and the column.
-#[derive(Debug, thiserror::Error, PartialEq)]
+#[derive(Debug, thiserror::Error)]
 pub enum LogError {
-    #[error("{path}: {message}")]
+    #[error("{}: {source}", path.display())]
     /// The file could not be read.
     Io {
         /// The path.
         path: PathBuf,
-        /// The cause, as text (io::Error is not comparable).
-        message: String,
+        /// The cause.
+        source: std::io::Error,
     },
     #[error("{file}: the header (line {line}) lacks the column `{column}`")]
     /// A required column is missing.

@@ -4,7 +4,7 @@ use super::{Log, LogError, PairOptions, Positions, SmnrPairs, smnr_pairs};
 use crate::model::TrainedModel;
 
 /// Why a log cannot train a model or be used with one.
-#[derive(Debug, thiserror::Error, PartialEq)]
+#[derive(Debug, thiserror::Error)]
 pub enum WarmStartError {
     #[error(transparent)]
     /// The log or the positions cannot be used.

@@ -12,6 +12,7 @@ use std::collections::BTreeMap;
 
 /// How a log becomes pairs.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[non_exhaustive]
 pub struct PairOptions {
     /// SM-NR's estimator settings.
     pub smnr: SmnrOptions,

@@ -52,8 +52,7 @@ impl Positions {
 ///
 /// Returns an error if it cannot be read or parsed (see [`parse_positions`]).
 pub fn read_positions(path: &Path) -> Result<Positions, LogError> {
-    let text =
-        std::fs::read_to_string(path).map_err(|e| LogError::Io { path: path.to_path_buf(), message: e.to_string() })?;
+    let text = std::fs::read_to_string(path).map_err(|e| LogError::Io { path: path.to_path_buf(), source: e })?;
     parse_positions(&text, &path.display().to_string())
 }
 

@@ -138,8 +138,7 @@ const REGISTERS: [&str; 8] =
 /// Returns an error if the file cannot be read or is not a valid `catoa-log` v1 (see
 /// [`parse_log`]).
 pub fn read_log(path: &Path) -> Result<Log, LogError> {
-    let text =
-        std::fs::read_to_string(path).map_err(|e| LogError::Io { path: path.to_path_buf(), message: e.to_string() })?;
+    let text = std::fs::read_to_string(path).map_err(|e| LogError::Io { path: path.to_path_buf(), source: e })?;
     parse_log(&text, &path.display().to_string())
 }
 

@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 /// Adam's settings and the stopping rule.
+#[non_exhaustive]
 pub struct AdamConfig {
     /// Step size.
     pub learning_rate: f64,

@@ -5,6 +5,7 @@ use super::{AdamConfig, KernelKind, ModelConfig};
 
 /// Training settings, with the defaults the CLI, the Python package and scenarios share.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
 pub struct TrainSettings {
     /// Inducing points of b.
     pub inducing_b: usize,

@@ -20,6 +20,7 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 /// How ζ is trained.
+#[non_exhaustive]
 pub struct ModelConfig {
     /// Inducing points of b and of g.
     pub inducing_b: usize,
@@ -410,7 +411,9 @@ impl Batches {
 /// let features: Vec<Vec<f64>> = (0..300).map(|k| vec![-95.0 + 0.1 * k as f64, 15.0 + 0.1 * k as f64]).collect();
 /// let error_s = features.iter().map(|x| 0.3e-9 * (45.0 - x[1]) / 30.0).collect();
 /// let set = ToaSet { node: vec![0; 300], features, error_s, nodes: 1 };
-/// let cfg = TrainSettings { iterations: 300, ..TrainSettings::default() }.config();
+/// let mut settings = TrainSettings::default();
+/// settings.iterations = 300;
+/// let cfg = settings.config();
 /// let model = train_toa(&cfg, &set, |_| {}).unwrap();
 /// let z = model.predict(&[vec![-90.0, 20.0], vec![-67.0, 43.0]]).unwrap();
 /// let o = model.node_offsets_s[0];

@@ -64,6 +64,7 @@ impl<T: Copy> StampGrid<T> {
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 /// How SM-NR estimates.
+#[non_exhaustive]
 pub struct SmnrOptions {
     /// Estimate each node's skew from node 0's two frames (true) or take α = 1 (false).
     pub skew_compensation: bool,

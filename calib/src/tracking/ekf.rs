@@ -6,6 +6,7 @@ use crate::localization::RangeObservation;
 
 /// The tracker's settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
 pub struct TrackerConfig {
     /// Standard deviation of the white acceleration that drives the constant-velocity model
     /// (piecewise constant over a step: Bar-Shalom, Li and Kirubarajan 2001, §6.3.3), m/s².

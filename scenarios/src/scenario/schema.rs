@@ -125,14 +125,14 @@ impl Default for TrackerSpec {
 impl TrackerSpec {
     /// The filter's settings.
     pub fn filter(&self) -> calib::tracking::TrackerConfig {
-        calib::tracking::TrackerConfig {
-            accel_std_mps2: self.accel_std_mps2,
-            initial_position_std_m: self.initial_position_std_m,
-            initial_velocity_std_mps: self.initial_velocity_std_mps,
-            range_std_without_variance_m: self.range_std_without_variance_m,
-            link_std_m: self.link_std_m,
-            huber_k: self.huber_k,
-        }
+        let mut c = calib::tracking::TrackerConfig::default();
+        c.accel_std_mps2 = self.accel_std_mps2;
+        c.initial_position_std_m = self.initial_position_std_m;
+        c.initial_velocity_std_mps = self.initial_velocity_std_mps;
+        c.range_std_without_variance_m = self.range_std_without_variance_m;
+        c.link_std_m = self.link_std_m;
+        c.huber_k = self.huber_k;
+        c
     }
 }
 
@@ -201,15 +201,15 @@ fn default_learning_rate() -> f64 {
 impl ModelSpec {
     /// calib's training settings with `seed`.
     pub fn settings(&self, seed: u64) -> calib::model::TrainSettings {
-        calib::model::TrainSettings {
-            inducing_b: self.inducing_b,
-            inducing_g: self.inducing_g,
-            kernel: self.kernel,
-            iterations: self.iterations,
-            learning_rate: self.learning_rate,
-            batch_size: self.batch_size,
-            seed,
-        }
+        let mut s = calib::model::TrainSettings::default();
+        s.inducing_b = self.inducing_b;
+        s.inducing_g = self.inducing_g;
+        s.kernel = self.kernel;
+        s.iterations = self.iterations;
+        s.learning_rate = self.learning_rate;
+        s.batch_size = self.batch_size;
+        s.seed = seed;
+        s
     }
 }
 

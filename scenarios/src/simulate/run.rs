@@ -60,7 +60,9 @@ impl Observer<Diag> for Fanout<'_> {
 
 /// The SM-NR estimator's settings of a scenario.
 pub fn smnr_options(s: &Scenario) -> SmnrOptions {
-    SmnrOptions { skew_compensation: s.protocol.skew_compensation() }
+    let mut options = SmnrOptions::default();
+    options.skew_compensation = s.protocol.skew_compensation();
+    options
 }
 
 /// What a run does beyond the central estimates. Only `features` changes a result: the

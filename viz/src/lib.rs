@@ -4,6 +4,8 @@
 
 #[cfg(feature = "rerun")]
 pub mod logger;
+#[cfg(feature = "rerun")]
+pub mod watch;
 
 /// `world/nodes/<id>/truth`
 pub fn node_truth(node: usize) -> String {

@@ -41,6 +41,9 @@ pub struct AntennaData<'a> {
     pub missing: usize,
     /// Every antenna's body-frame x and y, m, in antenna order.
     pub antennas_m: &'a [[f64; 2]],
+    /// The antennas each node has (the log's or the scenario's): `antennas_m` must give
+    /// as many.
+    pub node_antennas: usize,
     /// The antenna whose stamps range.
     pub reference: usize,
 }
@@ -91,16 +94,13 @@ pub fn calibrate_logs(
             let offsets = match &options.antennas_m {
                 None => calibrate_pairs(model, log.nodes, &data, None, options)?,
                 Some(m) => {
-                    let antennas = common_antennas(log)?;
-                    if m.len() != antennas {
-                        return Err(PipelineError::AntennaCount { given: m.len(), nodes: antennas });
-                    }
                     let found = smnr_differences(log, model.feature_set())?;
                     let differences: Vec<AntennaDifference> = found.differences.into_iter().map(|(_, d)| d).collect();
                     let a = AntennaData {
                         differences: &differences,
                         missing: found.missing,
                         antennas_m: m,
+                        node_antennas: common_antennas(log)?,
                         reference: log.reference_antenna,
                     };
                     calibrate_pairs(model, log.nodes, &data, Some(a), options)?
@@ -129,8 +129,9 @@ pub fn calibrate_logs(
 /// The cold start (eq. 9) of `nodes` nodes from their pair measurements, with `antennas` the
 /// all-antenna one, judged by the quality gate.
 ///
-/// Returns an error if the features are not the model's, the cold start refuses the data, or
-/// `options.strict` and the gate raises concerns.
+/// Returns an error if the features are not the model's, `antennas` gives another antenna
+/// count than the nodes have, the cold start refuses the data, or `options.strict` and the
+/// gate raises concerns.
 pub fn calibrate_pairs(
     model: &TrainedModel,
     nodes: usize,
@@ -141,6 +142,9 @@ pub fn calibrate_pairs(
     check_features(model, data)?;
     let (r, antennas) = match antennas {
         None => (cold_start(model, nodes, data, &options.cold_start)?, None),
+        Some(a) if a.antennas_m.len() != a.node_antennas => {
+            return Err(PipelineError::AntennaCount { given: a.antennas_m.len(), nodes: a.node_antennas });
+        }
         Some(a) => {
             let layout = AntennaLayout { antennas_m: a.antennas_m.to_vec(), reference: a.reference };
             let f = cold_start_antennas(model, nodes, data, a.differences, &layout, &options.cold_start)?;

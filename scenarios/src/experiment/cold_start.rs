@@ -263,6 +263,7 @@ fn antennas_offsets(
                 differences: &differences,
                 missing: a.missing as usize,
                 antennas_m: &antennas_m,
+                node_antennas: s.nodes.antennas_m.len(),
                 reference: s.nodes.reference_antenna,
             };
             fitted(robust, Some(data))
@@ -382,7 +383,7 @@ fn finish(
         shalaby: warm.spline.clone(),
         localization: loc.iter().map(|(n, s, c, _)| (n.clone(), s / *c as f64)).collect(),
         localization_failures: loc.iter().map(|(n, _, _, f)| (n.clone(), *f)).collect(),
-        kind: "cold_start",
+        kind: crate::simulate::summary::ResultKind::ColdStart,
         curve: None,
         offsets_std_s: extras.offsets_std_s,
         topology_rmse_m: extras.topology_rmse_m,

@@ -13,7 +13,7 @@ use crate::scenario::build;
 use crate::scenario::schema::{ExperimentSpec, Scenario};
 use crate::simulate::oracle::TestMeanTruth;
 use crate::simulate::run::{RunError, RunOptions, run_scenario};
-use crate::simulate::summary::{Curve, ExperimentSummary, MethodSummary};
+use crate::simulate::summary::{Curve, ExperimentSummary, MethodSummary, ResultKind};
 use calib::baselines::catoa::Catoa;
 use calib::baselines::oracle::Oracle;
 use calib::baselines::per_pair::PerPair;
@@ -89,8 +89,8 @@ pub struct ExperimentResult {
     pub localization: Vec<(String, f64)>,
     /// Test periods whose localization failed, per method (cold start).
     pub localization_failures: Vec<(String, usize)>,
-    /// "warm_start", "cold_start" or "training_periods".
-    pub kind: &'static str,
+    /// Which experiment ran.
+    pub kind: ResultKind,
     /// Training-periods experiments: cold-start RMSE per method against the count.
     pub curve: Option<Curve>,
     /// Cold start: per topology, the standard error of each new node's o from eq. (9), s.
@@ -251,7 +251,7 @@ pub fn run_experiment(
         shalaby: shalaby_fit,
         localization: Vec::new(),
         localization_failures: Vec::new(),
-        kind: "warm_start",
+        kind: ResultKind::WarmStart,
         curve: None,
         offsets_std_s: Vec::new(),
         topology_rmse_m: Default::default(),
@@ -352,7 +352,7 @@ fn cold_start(
         let window = Window { training_periods: e.training_periods, end, localization: e.localization };
         let mut main = cold_start::cold_start_once(s, e, &warm, window, progress)?;
         main.curve = Some(curve);
-        main.kind = "training_periods";
+        main.kind = ResultKind::TrainingPeriods;
         return Ok(main);
     }
     let window = Window { training_periods: e.training_periods, end: e.training_periods, localization: e.localization };
@@ -379,7 +379,7 @@ fn tracking(
         shalaby: warm.spline.clone(),
         localization: Vec::new(),
         localization_failures: Vec::new(),
-        kind: "tracking",
+        kind: ResultKind::Tracking,
         curve: None,
         offsets_std_s: vec![r.offsets_std_s],
         topology_rmse_m: Default::default(),

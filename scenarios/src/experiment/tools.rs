@@ -98,14 +98,12 @@ pub fn calibrate(
     let antennas_given = s.nodes.antennas_m.len();
     match (&options.antennas_m, &collector) {
         (Some(m), Some(c)) => {
-            if m.len() != antennas_given {
-                return Err(PipelineError::AntennaCount { given: m.len(), nodes: antennas_given }.into());
-            }
             let differences: Vec<AntennaDifference> = c.differences.iter().map(|(_, d)| d.clone()).collect();
             let a = AntennaData {
                 differences: &differences,
                 missing: c.missing as usize,
                 antennas_m: m,
+                node_antennas: antennas_given,
                 reference: s.nodes.reference_antenna,
             };
             Ok(calibrate_pairs(model, nodes, &data, Some(a), options)?)

@@ -145,7 +145,7 @@ pub enum ExperimentKind {
     /// New nodes, ζ inherited, positions unknown: o from the first `training_periods`.
     ColdStart,
     /// Robots that move, tracked with k anchors: o from `training_periods` at rest, then
-    /// each method's ranges through an EKF (scenarios/src/tracking_experiment.rs).
+    /// each method's ranges through an EKF (scenarios/src/experiment/tracking.rs).
     Tracking,
 }
 

@@ -67,11 +67,25 @@ pub struct Curve {
     pub ranging_rmse_m: std::collections::BTreeMap<String, Vec<f64>>,
 }
 
+/// Which experiment a result is of, as summary.json names it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ResultKind {
+    /// `experiment.kind = "warm_start"`.
+    WarmStart,
+    /// `experiment.kind = "cold_start"`.
+    ColdStart,
+    /// A cold start over a list of `training_periods`: its curve.
+    TrainingPeriods,
+    /// `experiment.kind = "tracking"`.
+    Tracking,
+}
+
 /// What summary.json records of an experiment beside the per-method RMSE.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct ExperimentSummary {
-    /// "warm_start", "cold_start" or "training_periods".
-    pub kind: &'static str,
+    /// Which experiment ran.
+    pub kind: ResultKind,
     /// Topologies simulated.
     pub topologies: usize,
     /// Training pairs.

@@ -23,5 +23,6 @@ mod sweep;
 mod sweep_shards;
 mod tools;
 mod tracking;
+mod twr_logs;
 #[cfg(feature = "rerun")]
 mod viz;

@@ -1,5 +1,5 @@
-//! `catoa-log` v1: the one log format catoa trains, calibrates and ranges from
-//! (docs/catoa-log.md).
+//! `catoa-log` (v1, and v2 with two-way exchanges): the one log format catoa trains,
+//! calibrates and ranges from (docs/catoa-log.md).
 //!
 //! A CSV file, one row per (frame, receiving antenna), columns found by name in the header:
 //!
@@ -15,7 +15,8 @@
 //!
 //! A simulated trace.csv is such a log. [`read_log`] parses one with a counted skip report;
 //! [`smnr_pairs`] turns its SM-NR periods into the pair measurements every calibration method
-//! takes; [`Positions`] gives their reference ranges for a warm start.
+//! takes; [`twr_exchanges`] ranges its SS-TWR and DS-TWR exchanges (v2); [`Positions`]
+//! gives their reference ranges for a warm start.
 //!
 //! ```
 //! use calib::log::{parse_log, smnr_pairs, PairOptions};
@@ -43,6 +44,7 @@ mod pairs;
 mod periods;
 mod positions;
 mod read;
+mod twr;
 #[cfg(feature = "train")]
 mod warm;
 
@@ -52,6 +54,7 @@ pub use pairs::{LogPair, PairOptions, PairReport, SmnrPairs, smnr_pairs};
 pub use periods::PeriodRange;
 pub use positions::{Positions, parse_positions, read_positions};
 pub use read::{LogFrameKind, LogRegisters, LogReport, LogRow, parse_log, read_log};
+pub use twr::{LogExchange, TwrExchanges, TwrForm, TwrReport, twr_exchanges};
 #[cfg(feature = "train")]
 pub use warm::train_warm;
 
@@ -59,8 +62,9 @@ use std::path::PathBuf;
 
 /// The format name in a log's first line.
 pub const LOG_FORMAT: &str = "catoa-log";
-/// The version this reader reads and the simulator writes.
-pub const LOG_VERSION: u32 = 1;
+/// The newest version this reader reads (it reads every one before): v2 ranges the two-way
+/// exchanges' rows and adds the optional `clock_offset_ppm`.
+pub const LOG_VERSION: u32 = 2;
 
 /// Node ids a log may use: `0..MAX_NODES` (a larger id is refused by line and column, so
 /// that a mistyped one cannot make every per-node table a million entries long).
@@ -68,9 +72,10 @@ pub const MAX_NODES: usize = 4096;
 /// Antenna indices a log may use: `0..MAX_ANTENNAS`.
 pub const MAX_ANTENNAS: usize = 64;
 
-/// The first line the simulator writes to a trace (and users may write to their logs).
-pub fn header_comment(prf_mhz: u32, reference_antenna: usize) -> String {
-    format!("# {LOG_FORMAT} v{LOG_VERSION} prf_mhz={prf_mhz} reference_antenna={reference_antenna}")
+/// The first line the simulator writes to a trace (and users may write to their logs):
+/// `version` 1 for SM-NR alone, 2 for two-way exchanges.
+pub fn header_comment(version: u32, prf_mhz: u32, reference_antenna: usize) -> String {
+    format!("# {LOG_FORMAT} v{version} prf_mhz={prf_mhz} reference_antenna={reference_antenna}")
 }
 
 /// A log as read: its rows, what it says of itself, and what was skipped.

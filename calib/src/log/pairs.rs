@@ -61,7 +61,7 @@ pub struct SmnrPairs {
 }
 
 /// One (slot, receiver)'s antennas: registers as logged.
-type Receptions = BTreeMap<(usize, usize), Vec<Option<LogRegisters>>>;
+pub(super) type Receptions = BTreeMap<(usize, usize), Vec<Option<LogRegisters>>>;
 
 /// Form every SM-NR period's pairs; with `positions`, each gets its reference range.
 ///
@@ -235,15 +235,15 @@ fn period_pairs(
     }
 }
 
-struct Toa {
-    features: Vec<f64>,
-    fp_level_dbm: f64,
-    rx_level_dbm: f64,
+pub(super) struct Toa {
+    pub(super) features: Vec<f64>,
+    pub(super) fp_level_dbm: f64,
+    pub(super) rx_level_dbm: f64,
 }
 
 /// Node `rx`'s reception of slot `slot`: features under `set` over all its antennas, and its
 /// reference antenna's levels.
-fn toa(diag: &Receptions, slot: usize, rx: usize, log: &Log, set: FeatureSet) -> Option<Toa> {
+pub(super) fn toa(diag: &Receptions, slot: usize, rx: usize, log: &Log, set: FeatureSet) -> Option<Toa> {
     let per_antenna = diag.get(&(slot, rx))?;
     let regs: Option<Vec<AntennaRegisters>> = per_antenna.iter().map(|r| r.map(|r| r.antenna_registers())).collect();
     let regs = regs?;

@@ -97,6 +97,9 @@ pub struct LogRow {
     pub rx_timestamp_ticks: Option<u64>,
     /// Diagnostics; `None` if the radio reported none.
     pub registers: Option<LogRegisters>,
+    /// v2's optional `clock_offset_ppm`: the sender's clock rate over the receiver's, less
+    /// one, in ppm, as the receiver's carrier integrator measured it (SS-TWR's correction).
+    pub clock_offset_ppm: Option<f64>,
 }
 
 /// What a read found, beside the rows.
@@ -166,10 +169,10 @@ fn header_comment(line: &str, n: usize, file: &str, h: &mut HeaderComment) -> Re
     }
     let bad = |message: String| LogError::Line { file: file.into(), line: n, message };
     match words.next() {
-        Some(v) if v == format!("v{LOG_VERSION}") => {}
+        Some(v) if (1..=LOG_VERSION).any(|k| v == format!("v{k}")) => {}
         other => {
             return Err(bad(format!(
-                "`{LOG_FORMAT}` version {} is not v{LOG_VERSION}, the one this catoa reads",
+                "`{LOG_FORMAT}` version {} is not one this catoa reads (v1 to v{LOG_VERSION})",
                 other.unwrap_or("(none)")
             )));
         }
@@ -238,6 +241,8 @@ struct Columns {
     registers: Vec<usize>,
     /// The optional `prf_mhz`.
     prf: Option<usize>,
+    /// The optional `clock_offset_ppm` (v2).
+    clock_offset: Option<usize>,
 }
 
 impl Columns {
@@ -256,6 +261,7 @@ impl Columns {
             required: REQUIRED.iter().map(|c| col(c)).collect::<Result<_, _>>()?,
             registers: REGISTERS.iter().map(|c| col(c)).collect::<Result<_, _>>()?,
             prf: header.iter().position(|h| *h == "prf_mhz"),
+            clock_offset: header.iter().position(|h| *h == "clock_offset_ppm"),
         })
     }
 
@@ -263,6 +269,7 @@ impl Columns {
     fn unused(&self, header: &[&str]) -> Vec<String> {
         let mut used: Vec<usize> = self.required.iter().chain(&self.registers).copied().collect();
         used.extend(self.prf);
+        used.extend(self.clock_offset);
         header.iter().enumerate().filter(|(k, _)| !used.contains(k)).map(|(_, h)| h.to_string()).collect()
     }
 
@@ -321,6 +328,15 @@ impl Columns {
         };
         let rx_timestamp_ticks = int(req[9])?;
         let registers = self.registers(f, &field)?;
+        let clock_offset_ppm = match self.clock_offset.filter(|&k| !f[k].is_empty()) {
+            Some(k) => Some(
+                f[k].parse::<f64>()
+                    .ok()
+                    .filter(|x| x.is_finite())
+                    .ok_or_else(|| field(k, format!("`{}` is not a finite number of ppm", f[k])))?,
+            ),
+            None => None,
+        };
         let row = LogRow {
             line: n,
             period: need(req[0])?,
@@ -333,6 +349,7 @@ impl Columns {
             rx,
             rx_timestamp_ticks,
             registers,
+            clock_offset_ppm,
         };
         Ok((row, prf))
     }

@@ -77,9 +77,11 @@ fn other_malformed_lines_are_refused() {
         "bad.csv:1: prf_mhz = 32: the DW1000 has 16 or 64"
     );
     assert_eq!(
-        err(&two_node_log().replace(" v1 ", " v2 ")),
-        "bad.csv:1: `catoa-log` version v2 is not v1, the one this catoa reads"
+        err(&two_node_log().replace(" v1 ", " v3 ")),
+        "bad.csv:1: `catoa-log` version v3 is not one this catoa reads (v1 to v2)"
     );
+    // v2 reads every v1 file.
+    assert!(parse_log(&two_node_log().replace(" v1 ", " v2 "), "v2.csv").is_ok());
     assert!(err(&two_node_log().replace("# catoa-log v1 prf_mhz=64\n", "")).contains("the PRF is given nowhere"));
     assert!(err(&format!("# catoa-log v1 prf_mhz=64\n{HEADER}\n")).contains("no data line"));
 }

@@ -110,7 +110,9 @@ pub fn run_scenario(s: &Scenario, options: RunOptions<'_, '_>) -> Result<RunOutp
 
     let options = smnr_options(s);
     let mut central = CentralRanging::new(world, &protocol, options, build::prf(s), features);
-    let mut trace_csv = trace.map(|w| TraceCsv::new(w, build::prf(s), s.nodes.reference_antenna));
+    // SM-NR traces are catoa-log v1; two-way exchanges are v2's.
+    let version = if s.protocol.kind == crate::scenario::schema::ProtocolKind::Smnr { 1 } else { 2 };
+    let mut trace_csv = trace.map(|w| TraceCsv::new(w, version, build::prf(s), s.nodes.reference_antenna));
     let mut per_node =
         (distributed && s.protocol.kind == ProtocolKind::Smnr).then(|| DistributedSmnr::new(world.len(), options));
     let stats = {

@@ -1,5 +1,6 @@
 //! trace.csv: one row per (frame, receiving antenna), documented in scenarios/README.md: a
-//! `catoa-log` v1 (docs/catoa-log.md) with the simulator's truth columns.
+//! `catoa-log` (docs/catoa-log.md: v1 for SM-NR, v2 for two-way exchanges) with the
+//! simulator's truth columns.
 
 use super::Diag;
 use sim_core::{Frame, Observer, RxRecord, TxTruth};
@@ -10,7 +11,7 @@ pub const TRACE_HEADER: &str = "period,frame,kind,slot,tx_node,tx_antenna,tx_tim
 rx_node,rx_antenna,rx_timestamp_ticks,rx_true_ps,rx_x_m,rx_y_m,rx_z_m,\
 fp_index,fp_ampl1,fp_ampl2,fp_ampl3,std_noise,max_noise,cir_pwr,rxpacc,rx_level_dbm,fp_level_dbm,\
 los,rx_power_true_dbm,fp_snr_true_db,antenna_delay_error_s,detection_bias_s,detection_noise_s,\
-pattern_delay_s,agc_delay_s";
+pattern_delay_s,agc_delay_s,clock_offset_ppm";
 
 /// Streams the trace to `out`. An I/O error stops writing and is kept for `finish`.
 pub struct TraceCsv<W: Write> {
@@ -21,14 +22,15 @@ pub struct TraceCsv<W: Write> {
 }
 
 impl<W: Write> TraceCsv<W> {
-    /// Write trace.csv to `out`: a `catoa-log` v1 (calib::log) whose first line gives the
-    /// receivers' PRF and the nodes' reference antenna.
-    pub fn new(mut out: W, prf: calib::features::Prf, reference_antenna: usize) -> Self {
+    /// Write trace.csv to `out`: a `catoa-log` of `version` (calib::log: 1 for SM-NR, 2 for
+    /// two-way exchanges) whose first line gives the receivers' PRF and the nodes' reference
+    /// antenna.
+    pub fn new(mut out: W, version: u32, prf: calib::features::Prf, reference_antenna: usize) -> Self {
         let mhz = match prf {
             calib::features::Prf::Mhz16 => 16,
             calib::features::Prf::Mhz64 => 64,
         };
-        let comment = calib::log::header_comment(mhz, reference_antenna);
+        let comment = calib::log::header_comment(version, mhz, reference_antenna);
         let error = writeln!(out, "{comment}\n{TRACE_HEADER}").err();
         TraceCsv { out, error, rows: 0 }
     }
@@ -67,7 +69,7 @@ impl<W: Write> TraceCsv<W> {
         }
         write!(self.out, ",{},{},{},{}", r.arrival.as_ps(), q.x, q.y, q.z)?;
         match &r.diagnostics {
-            None => writeln!(self.out, ",,,,,,,,,,,,,,,,,,"),
+            None => writeln!(self.out, ",,,,,,,,,,,,,,,,,,,"),
             Some(d) => {
                 match &d.registers {
                     Some(g) => write!(
@@ -90,7 +92,7 @@ impl<W: Write> TraceCsv<W> {
                 let opt = |x: f64| if x.is_finite() { format!("{x:e}") } else { String::new() };
                 writeln!(
                     self.out,
-                    ",{},{},{},{},{},{},{},{}",
+                    ",{},{},{},{},{},{},{},{},{}",
                     u8::from(t.los),
                     t.rx_power_dbm,
                     t.fp_snr_db,
@@ -98,7 +100,8 @@ impl<W: Write> TraceCsv<W> {
                     opt(t.detection_bias_s),
                     opt(t.detection_noise_s),
                     t.pattern_delay_s,
-                    t.agc_delay_s
+                    t.agc_delay_s,
+                    opt(d.clock_offset_ratio * 1e6)
                 )
             }
         }

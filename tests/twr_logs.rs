@@ -1,0 +1,88 @@
+//! Two-way exchanges in catoa-log v2: a simulated DS-TWR or SS-TWR run's trace.csv is a log
+//! whose exchanges range exactly as the simulator's own estimator ranged them.
+
+use crate::common::parse_str;
+use calib::log::{PairOptions, TwrForm, parse_log, twr_exchanges};
+
+/// Four DW1000 nodes, every pair by two-way ranging, lopsided reply times.
+fn twr_scenario(kind: &str) -> String {
+    let final_delay = if kind == "ds_twr" { "final_delay_s = 0.0031\n" } else { "" };
+    format!(
+        r#"name = "twr-log"
+seed = 5
+periods = 12
+[nodes]
+count = 4
+placement = {{ kind = "explicit", positions_m = [[0.0, 0.0, 0.0], [7.0, 0.0, 0.5], [7.0, 5.0, 1.0], [0.0, 5.0, 0.2]] }}
+[protocol]
+kind = "{kind}"
+rate_hz = 10.0
+pairs = [[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]]
+exchange_spacing_s = 0.008
+response_delay_s = 0.0004
+{final_delay}[radio]
+kind = "dw1000"
+"#
+    )
+}
+
+/// The run's range estimates by (period, i, j), and its trace as read back.
+fn run_and_read(kind: &str) -> (std::collections::BTreeMap<(u64, usize, usize), f64>, calib::log::Log) {
+    let sc = parse_str(&twr_scenario(kind), &[]).unwrap();
+    let mut bytes = Vec::new();
+    let options = scenarios::RunOptions { trace: Some(&mut bytes), ..Default::default() };
+    let out = scenarios::run_scenario(&sc, options).unwrap();
+    let text = String::from_utf8(bytes).unwrap();
+    assert!(text.starts_with("# catoa-log v2 "), "{}", text.lines().next().unwrap());
+    let ranges = out.samples.iter().map(|s| ((s.period, s.i, s.j), s.tof_s * calib::SPEED_OF_LIGHT_MPS)).collect();
+    (ranges, parse_log(&text, "trace.csv").unwrap())
+}
+
+fn exchanges_range_as_the_simulator(kind: &str, form: TwrForm, tolerance_m: f64) {
+    let (ranges, log) = run_and_read(kind);
+    let found = twr_exchanges(&log, None, &PairOptions::default()).unwrap();
+    assert_eq!(found.report.exchanges, 12 * 6);
+    assert!(found.report.overheard_rows > 0, "every frame is a broadcast the other two nodes hear");
+    assert!(!ranges.is_empty());
+    assert_eq!(found.exchanges.len(), ranges.len(), "{:?}", found.report);
+    for e in &found.exchanges {
+        assert_eq!(e.form, form);
+        let (i, j) = (e.initiator.min(e.responder), e.initiator.max(e.responder));
+        let sim = ranges[&(e.period, i, j)];
+        assert!((e.raw_range_m - sim).abs() <= tolerance_m, "{kind} {e:?}: {} against {sim}", e.raw_range_m);
+        let receptions = e.receptions.iter().flatten().count();
+        assert_eq!(receptions, if form == TwrForm::DoubleSided { 3 } else { 2 });
+    }
+}
+
+#[test]
+fn a_ds_twr_trace_ranges_as_the_simulator() {
+    // The same integer intervals through the same formula: the same bits.
+    exchanges_range_as_the_simulator("ds_twr", TwrForm::DoubleSided, 0.0);
+}
+
+#[test]
+fn an_ss_twr_trace_ranges_as_the_simulator_with_its_logged_clock_offset() {
+    // The clock offset goes through the trace in ppm: a rounding of 1e-16 relative at most.
+    exchanges_range_as_the_simulator("ss_twr", TwrForm::SingleSided, 1e-9);
+    // Without the column, the reply time goes uncorrected: ½·r·D_b of error, at these
+    // nodes' few-ppm offsets and a 0.4 ms reply some centimetres.
+    let (ranges, log) = run_and_read("ss_twr");
+    let text: String = {
+        let sc = parse_str(&twr_scenario("ss_twr"), &[]).unwrap();
+        let mut bytes = Vec::new();
+        scenarios::run_scenario(&sc, scenarios::RunOptions { trace: Some(&mut bytes), ..Default::default() }).unwrap();
+        let text = String::from_utf8(bytes).unwrap();
+        text.replace(",clock_offset_ppm", ",ignored")
+    };
+    let blind = twr_exchanges(&parse_log(&text, "blind.csv").unwrap(), None, &PairOptions::default()).unwrap();
+    let with = twr_exchanges(&log, None, &PairOptions::default()).unwrap();
+    let worst = blind
+        .exchanges
+        .iter()
+        .zip(&with.exchanges)
+        .map(|(b, w)| (b.raw_range_m - w.raw_range_m).abs())
+        .fold(0.0, f64::max);
+    assert!(worst > 0.005, "the clock offset's correction changed the ranges by at most {worst} m");
+    assert!(!ranges.is_empty());
+}

@@ -86,3 +86,62 @@ fn an_ss_twr_trace_ranges_as_the_simulator_with_its_logged_clock_offset() {
     assert!(worst > 0.005, "the clock offset's correction changed the ranges by at most {worst} m");
     assert!(!ranges.is_empty());
 }
+
+/// A model trained on an SM-NR log of four nodes calibrates the same nodes' DS-TWR and SS-TWR
+/// logs through `catoa apply` (ζ is per reception): the calibrated ranges beat the raw ones
+/// against the positions, and every exchange is ranged.
+#[test]
+fn a_model_trained_on_smnr_calibrates_the_same_nodes_two_way_logs() {
+    use crate::common::{arg as s, catoa_ok as run_ok, scratch_dir};
+    let dir = scratch_dir("twr-apply");
+    let smnr = twr_scenario("ds_twr")
+        .replace("kind = \"ds_twr\"", "kind = \"smnr\"")
+        .replace("periods = 12", "periods = 200")
+        .lines()
+        .filter(|l| {
+            !["rate_hz", "pairs", "exchange_spacing_s", "response_delay_s", "final_delay_s"]
+                .iter()
+                .any(|k| l.starts_with(k))
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let write = |name: &str, text: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    let smnr_file = write("smnr.toml", &(smnr + "\n[output]\ntrace = true\n"));
+    run_ok(&["run", s(&smnr_file), "--out", s(&dir.join("smnr"))]);
+    let model = dir.join("model.json");
+    let (trace, nodes) = (dir.join("smnr/trace.csv"), dir.join("smnr/nodes.csv"));
+    run_ok(&["train", "--log", s(&trace), "--positions", s(&nodes), "--iterations", "300", "--out", s(&model)]);
+    for kind in ["ds_twr", "ss_twr"] {
+        let text = twr_scenario(kind).replace("periods = 12", "periods = 40") + "[output]\ntrace = true\n";
+        let file = write(&format!("{kind}.toml"), &text);
+        let run = dir.join(kind);
+        run_ok(&["run", s(&file), "--out", s(&run)]);
+        let ranges = run.join("ranges.csv");
+        let printed = run_ok(&[
+            "apply",
+            s(&model),
+            "--log",
+            s(&run.join("trace.csv")),
+            "--positions",
+            s(&nodes),
+            "--out",
+            s(&ranges),
+        ]);
+        assert!(printed.contains("two-way exchanges: 240 of 240 ranged"), "{kind}: {printed}");
+        let rows: Vec<Vec<f64>> = std::fs::read_to_string(&ranges)
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+            .collect();
+        assert_eq!(rows.len(), 240);
+        let rms = |k: usize| (rows.iter().map(|r| (r[k] - r[6]).powi(2)).sum::<f64>() / rows.len() as f64).sqrt();
+        let (raw, calibrated) = (rms(3), rms(4));
+        println!("{kind}: raw RMSE {raw:.4} m, calibrated {calibrated:.4} m");
+        assert!(calibrated < 0.5 * raw, "{kind}: calibrated {calibrated} m against raw {raw} m");
+    }
+}

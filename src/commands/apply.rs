@@ -1,4 +1,4 @@
-//! `catoa apply`: calibrate every pair of a log with a model and the nodes' offsets; writes
+//! `catoa apply`: calibrate every pair and exchange of a log with a model and the nodes' offsets; writes
 //! ranges.csv and, with `--localize`, the positions of every period.
 
 use anyhow::Result;
@@ -13,7 +13,7 @@ pub struct Args {
     /// Offsets file from `catoa calibrate`; without it, the model's own warm-start nodes'.
     #[arg(long)]
     offsets: Option<PathBuf>,
-    /// The catoa-log v1 to calibrate.
+    /// The catoa-log to calibrate (SM-NR pairs, SS-TWR and DS-TWR exchanges alike).
     #[arg(long)]
     log: PathBuf,
     /// Reference positions: ranges.csv gains true_range_m and the errors are printed.
@@ -60,6 +60,12 @@ pub fn run(a: Args) -> Result<()> {
         r.pairs.missing_estimates,
         r.pairs.without_features
     );
+    if let Some(x) = &r.exchanges {
+        println!(
+            "two-way exchanges: {} of {} ranged ({} missing a stamp, {} degenerate, {} without features on every reception; {} overheard rows unused)",
+            x.ranged, x.exchanges, x.missing_stamp, x.degenerate, x.without_features, x.overheard_rows
+        );
+    }
     if let Some((raw, cal)) = &r.errors {
         println!(
             "against the positions: raw RMSE {:.4} m (mean {:+.4}), calibrated RMSE {:.4} m (mean {:+.4})",

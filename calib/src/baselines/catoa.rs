@@ -5,11 +5,11 @@
 //! A DS-TWR exchange has each of its three RX stamps corrected on its receiver instead
 //! ([`calibrated_twr_range`]): the same ζ and o, whichever protocol trained them.
 
-use super::twr::TwrMeasurement;
+use super::twr::{SsTwrMeasurement, TwrMeasurement};
 use super::{Calibration, Corrected, Method, PairMeasurement, Skip};
 use crate::SPEED_OF_LIGHT_MPS;
 use crate::model::TrainedModel;
-use crate::ranging::{RxCorrections, ads_twr_corrected_tof_s};
+use crate::ranging::{RxCorrections, ads_twr_corrected_tof_s, ss_twr_corrected_tof_s};
 
 /// CATOA: the shared ToA-error model ζ and one offset per node.
 pub struct Catoa {
@@ -74,6 +74,30 @@ pub fn calibrated_twr_range(
     let w = t.weights;
     let offsets_var_s2 = (w[0] + w[2]).powi(2) * var_b + w[1] * w[1] * var_a;
     let variance_s2: f64 = w.iter().zip(&z).map(|(w, p)| w * w * p.var_s2).sum::<f64>() + offsets_var_s2;
+    Ok(Corrected { range_m: c * t.tof_s, variance_m2: Some(c * c * variance_s2) })
+}
+
+/// The range of SS-TWR exchange `m` from its two RX stamps each corrected on its receiver by
+/// μ_b(P) + o (eq. 10), with the variance c² Σ w² (σ²_ζ + s²_o) over the stamps' weights
+/// ½(1 − r) and ½ ([`ss_twr_corrected_tof_s`]).
+///
+/// Returns an error (a [`Skip`]) if a node has no offset (or no standard error, when they are
+/// given), ζ cannot be evaluated on the features, or the corrected stamps give no ToF.
+pub fn calibrated_ss_twr_range(
+    model: &TrainedModel,
+    offsets_s: &[f64],
+    offsets_std_s: Option<&[f64]>,
+    m: &SsTwrMeasurement,
+) -> Result<Corrected, Skip> {
+    let oa = *offsets_s.get(m.initiator).ok_or(Skip::UnknownNode(m.initiator))?;
+    let ob = *offsets_s.get(m.responder).ok_or(Skip::UnknownNode(m.responder))?;
+    let (var_a, var_b) = (offset_var_s2(offsets_std_s, m.initiator)?, offset_var_s2(offsets_std_s, m.responder)?);
+    let z = model.predict(&[m.poll.features.clone(), m.response.features.clone()])?;
+    let t = ss_twr_corrected_tof_s(&m.stamps, m.clock_offset_ratio, z[0].mean_s + ob, z[1].mean_s + oa)
+        .ok_or(Skip::Exchange)?;
+    let [w_poll, w_response] = t.weights;
+    let variance_s2 = w_poll * w_poll * (z[0].var_s2 + var_b) + w_response * w_response * (z[1].var_s2 + var_a);
+    let c = SPEED_OF_LIGHT_MPS;
     Ok(Corrected { range_m: c * t.tof_s, variance_m2: Some(c * c * variance_s2) })
 }
 

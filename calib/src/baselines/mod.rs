@@ -165,6 +165,9 @@ pub enum Skip {
     /// A DS-TWR exchange's stamps (after correction) give no ToF.
     #[error("the exchange's stamps give no ToF (missing, or degenerate intervals)")]
     Exchange,
+    /// A reception of the exchange has no features (its receiver logged no diagnostics).
+    #[error("a reception of the exchange has no features")]
+    NoFeatures,
 }
 
 impl Skip {
@@ -177,6 +180,7 @@ impl Skip {
             Skip::Model(_) => "model_error",
             Skip::NotForTwr(_) => "not_for_twr",
             Skip::Exchange => "degenerate_exchange",
+            Skip::NoFeatures => "no_features",
         }
     }
 }

@@ -7,7 +7,7 @@
 use super::PairMeasurement;
 use super::shalaby2023::lifted;
 use crate::SPEED_OF_LIGHT_MPS;
-use crate::ranging::{DsTwrTimestamps, ads_twr_tof_s};
+use crate::ranging::{DsTwrTimestamps, SsTwrTimestamps, ads_twr_tof_s};
 
 /// What a receiver reports of one reception: the model's features (all its antennas) and its
 /// reference antenna's levels.
@@ -81,6 +81,26 @@ impl TwrMeasurement {
             true_range_m: self.true_range_m,
         })
     }
+}
+
+/// One SS-TWR exchange: initiator A polls, responder B responds; A's carrier integrator
+/// gives B's clock offset.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SsTwrMeasurement {
+    /// A.
+    pub initiator: usize,
+    /// B.
+    pub responder: usize,
+    /// The four stamps (40-bit ticks).
+    pub stamps: SsTwrTimestamps,
+    /// B's clock rate over A's, less one (0 when not measured).
+    pub clock_offset_ratio: f64,
+    /// B's reception of the poll.
+    pub poll: TwrReception,
+    /// A's reception of the response.
+    pub response: TwrReception,
+    /// Reference distance; NaN where unknown.
+    pub true_range_m: f64,
 }
 
 #[cfg(test)]

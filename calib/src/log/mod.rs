@@ -49,12 +49,12 @@ mod twr;
 mod warm;
 
 pub use differences::{LogDifferences, smnr_differences};
-pub use model_data::{WarmStartError, common_antennas, model_pairs};
+pub use model_data::{WarmStartError, common_antennas, model_exchanges, model_pairs};
 pub use pairs::{LogPair, PairOptions, PairReport, SmnrPairs, smnr_pairs};
 pub use periods::PeriodRange;
 pub use positions::{Positions, parse_positions, read_positions};
 pub use read::{LogFrameKind, LogRegisters, LogReport, LogRow, parse_log, read_log};
-pub use twr::{LogExchange, TwrExchanges, TwrForm, TwrReport, twr_exchanges};
+pub use twr::{LogExchange, TwrExchange, TwrExchanges, TwrForm, TwrReport, twr_exchanges};
 #[cfg(feature = "train")]
 pub use warm::train_warm;
 

@@ -1,6 +1,6 @@
 //! Using a log with a saved model: the checks that it is the model's data, and its pairs.
 
-use super::{Log, LogError, PairOptions, Positions, SmnrPairs, smnr_pairs};
+use super::{Log, LogError, PairOptions, Positions, SmnrPairs, TwrExchanges, smnr_pairs, twr_exchanges};
 use crate::model::TrainedModel;
 
 /// Why a log cannot train a model or be used with one.
@@ -68,13 +68,37 @@ pub fn model_pairs(
     positions: Option<&Positions>,
     options: &PairOptions,
 ) -> Result<SmnrPairs, WarmStartError> {
-    let antennas = common_antennas(log)?;
-    model
-        .check_data(log.prf, antennas)
-        .map_err(|e| WarmStartError::Mismatch { file: log.source.clone(), message: e.to_string() })?;
+    check_model_data(model, log)?;
     let pairs = smnr_pairs(log, positions, &PairOptions { features: model.feature_set(), ..*options })?;
     if pairs.pairs.is_empty() {
         return Err(WarmStartError::NoPairs { file: log.source.clone(), report: format!("{:?}", pairs.report) });
     }
     Ok(pairs)
+}
+
+/// The log's PRF and antennas are the model's.
+fn check_model_data(model: &TrainedModel, log: &Log) -> Result<(), WarmStartError> {
+    let antennas = common_antennas(log)?;
+    model
+        .check_data(log.prf, antennas)
+        .map_err(|e| WarmStartError::Mismatch { file: log.source.clone(), message: e.to_string() })
+}
+
+/// The two-way exchanges of `log` for a saved model, with the model's features (see
+/// [`twr_exchanges`]).
+///
+/// Returns an error if nodes differ in antennas, the model takes other data, the exchanges
+/// cannot be formed, or none is ranged.
+pub fn model_exchanges(
+    model: &TrainedModel,
+    log: &Log,
+    positions: Option<&Positions>,
+) -> Result<TwrExchanges, WarmStartError> {
+    check_model_data(model, log)?;
+    let options = PairOptions { features: model.feature_set(), ..Default::default() };
+    let found = twr_exchanges(log, positions, &options)?;
+    if found.exchanges.is_empty() {
+        return Err(WarmStartError::NoPairs { file: log.source.clone(), report: format!("{:?}", found.report) });
+    }
+    Ok(found)
 }

@@ -88,7 +88,7 @@ pub fn smnr_pairs(log: &Log, positions: Option<&Positions>, options: &PairOption
 }
 
 /// Refuses `positions` that lack a node of the log, naming the line it first appears on.
-fn check_positions(log: &Log, positions: &Positions) -> Result<(), LogError> {
+pub(super) fn check_positions(log: &Log, positions: &Positions) -> Result<(), LogError> {
     let Some(node) = (0..log.nodes).find(|&node| !positions.knows(node)) else { return Ok(()) };
     let line = log.rows.iter().find(|r| r.tx_node == node || r.rx.is_some_and(|x| x.0 == node));
     Err(LogError::File {

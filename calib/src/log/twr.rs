@@ -3,10 +3,10 @@
 //! initiator A, the response's the responder B; a final (from A) makes it DS-TWR, none
 //! SS-TWR. Receptions by any other node (a broadcast overheard) are counted, not used.
 
-use super::pairs::{Receptions, toa};
+use super::pairs::{Receptions, check_positions, toa};
 use super::{Log, LogError, LogFrameKind, LogRow, PairOptions, Positions};
 use crate::SPEED_OF_LIGHT_MPS;
-use crate::baselines::twr::TwrReception;
+use crate::baselines::twr::{SsTwrMeasurement, TwrMeasurement, TwrReception};
 use crate::ranging::{DsTwrTimestamps, SsTwrTimestamps, ads_twr_tof_s, ss_twr_tof_s};
 use std::collections::BTreeMap;
 
@@ -47,6 +47,50 @@ pub struct LogExchange {
     pub true_range_m: f64,
 }
 
+/// An exchange as the calibration methods take it.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TwrExchange {
+    /// SS-TWR.
+    Single(SsTwrMeasurement),
+    /// DS-TWR.
+    Double(TwrMeasurement),
+}
+
+impl LogExchange {
+    /// The exchange with every reception's features, or `None` when a receiver logged no
+    /// diagnostics (the range stays raw).
+    pub fn measurement(&self) -> Option<TwrExchange> {
+        let [poll, response, final_] = self.receptions.clone();
+        let (poll, response) = (poll?, response?);
+        let (initiator, responder, true_range_m) = (self.initiator, self.responder, self.true_range_m);
+        Some(match self.form {
+            TwrForm::SingleSided => TwrExchange::Single(SsTwrMeasurement {
+                initiator,
+                responder,
+                stamps: SsTwrTimestamps {
+                    poll_tx: self.stamps.poll_tx,
+                    poll_rx: self.stamps.poll_rx,
+                    response_tx: self.stamps.response_tx,
+                    response_rx: self.stamps.response_rx,
+                },
+                clock_offset_ratio: self.clock_offset_ppm.unwrap_or(0.0) * 1e-6,
+                poll,
+                response,
+                true_range_m,
+            }),
+            TwrForm::DoubleSided => TwrExchange::Double(TwrMeasurement {
+                initiator,
+                responder,
+                stamps: self.stamps,
+                poll,
+                response,
+                final_: final_?,
+                true_range_m,
+            }),
+        })
+    }
+}
+
 /// What became of a log's exchanges.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct TwrReport {
@@ -81,12 +125,16 @@ pub struct TwrExchanges {
 ///
 /// Returns an error naming the line if an exchange has a response or final but no poll,
 /// two frames of one kind, a response from its initiator or a final from another node than
-/// its initiator, or two rows of one frame give different TX stamps.
+/// its initiator, or two rows of one frame give different TX stamps; or if `positions` lack
+/// a node of the log.
 pub fn twr_exchanges(
     log: &Log,
     positions: Option<&Positions>,
     options: &PairOptions,
 ) -> Result<TwrExchanges, LogError> {
+    if let Some(p) = positions {
+        check_positions(log, p)?;
+    }
     let mut by_exchange: BTreeMap<(u64, usize), Vec<&LogRow>> = BTreeMap::new();
     for r in log.rows.iter().filter(|r| r.kind != LogFrameKind::Smnr) {
         by_exchange.entry((r.period, r.slot)).or_default().push(r);

@@ -1,12 +1,16 @@
-//! Applying a model and the nodes' offsets to a log: every pair's calibrated range with its
-//! σ (the correction of [`crate::baselines::catoa`]), and with `localize` every period's
-//! positions.
+//! Applying a model and the nodes' offsets to a log: every SM-NR pair's and every two-way
+//! exchange's calibrated range with its σ (the corrections of [`crate::baselines::catoa`]:
+//! ζ is per reception, so one model serves every protocol), and with `localize` every
+//! period's positions.
 
 use super::localize::{PeriodFixes, PeriodRanges, localize_periods};
 use super::{OffsetsFile, PipelineError};
-use crate::baselines::catoa::calibrated_range;
+use crate::baselines::catoa::{calibrated_range, calibrated_ss_twr_range, calibrated_twr_range};
+use crate::baselines::{Corrected, Skip};
 use crate::localization::RangeObservation;
-use crate::log::{Log, PairOptions, PairReport, Positions, model_pairs};
+use crate::log::{
+    Log, LogFrameKind, PairOptions, PairReport, Positions, TwrExchange, TwrReport, model_exchanges, model_pairs,
+};
 use crate::metrics::{ErrorStats, error_stats};
 use crate::model::TrainedModel;
 use std::collections::BTreeMap;
@@ -48,7 +52,8 @@ pub struct AppliedRange {
 /// What [`apply`] gives.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Applied {
-    /// Every calibrated range, in period then pair order.
+    /// Every calibrated range: the SM-NR pairs in period then pair order, then the
+    /// exchanges in period then exchange order.
     pub ranges: Vec<AppliedRange>,
     /// Pairs the model could not correct, by reason.
     pub skipped: BTreeMap<&'static str, usize>,
@@ -58,8 +63,10 @@ pub struct Applied {
     pub localized: Option<PeriodFixes>,
     /// With positions: the raw and the calibrated errors' statistics over the ranges.
     pub errors: Option<(ErrorStats, ErrorStats)>,
-    /// What became of the log's pairs.
+    /// What became of the log's SM-NR pairs (empty when it has none).
     pub pairs: PairReport,
+    /// What became of its two-way exchanges, when it has any.
+    pub exchanges: Option<TwrReport>,
 }
 
 /// ranges.csv's header, without the reference range.
@@ -67,12 +74,12 @@ pub const RANGES_HEADER: &str = "period,i,j,raw_range_m,calibrated_range_m,calib
 /// The positions file's header.
 pub const LOCALIZED_HEADER: &str = "period,node,x_m,y_m,z_m";
 
-/// Calibrate every pair of `log` with the model and `offsets` (a cold start's, whose standard
-/// errors enter every σ; `None` takes the model's own warm-start nodes', taken as known).
-/// With `positions`, every range gets its reference and the errors are reported.
+/// Calibrate every pair and exchange of `log` with the model and `offsets` (a cold start's,
+/// whose standard errors enter every σ; `None` takes the model's own warm-start nodes', taken
+/// as known). With `positions`, every range gets its reference and the errors are reported.
 ///
-/// Returns an error if the log is not the model's data or gives no pair, the positions lack a
-/// node of the log, or there are fewer offsets than nodes in the log.
+/// Returns an error if the log is not the model's data or gives no pair or exchange, the
+/// positions lack a node of the log, or there are fewer offsets than nodes in the log.
 pub fn apply(
     model: &TrainedModel,
     offsets: Option<&OffsetsFile>,
@@ -93,29 +100,27 @@ pub fn apply(
             from_model,
         });
     }
-    let pairs = model_pairs(model, log, positions, &PairOptions::default())?;
-    let mut out = Applied { dim, pairs: pairs.report.clone(), ..Applied::default() };
+    let mut out = Applied { dim, ..Applied::default() };
     let mut by_period = PeriodRanges::new();
-    for p in &pairs.pairs {
-        let m = &p.measurement;
-        match calibrated_range(model, offsets_s, offsets_std_s, m) {
-            Ok(c) => {
-                let true_range_m = positions.map(|_| m.true_range_m);
-                let sigma = c.variance_m2.map_or(f64::NAN, f64::sqrt);
-                out.ranges.push(AppliedRange {
-                    period: p.period,
-                    i: m.i,
-                    j: m.j,
-                    raw_range_m: m.raw_range_m,
-                    calibrated_range_m: c.range_m,
-                    calibrated_sigma_m: sigma,
-                    true_range_m,
-                });
-                let obs = RangeObservation { i: m.i, j: m.j, range_m: c.range_m, variance_m2: c.variance_m2 };
-                by_period.entry(p.period).or_default().push(obs);
-            }
-            Err(skip) => *out.skipped.entry(skip.reason()).or_default() += 1,
+    let correct = Correct { model, offsets_s, offsets_std_s, positions: positions.is_some() };
+    let has_twr = log.rows.iter().any(|r| r.kind != LogFrameKind::Smnr);
+    if !has_twr || log.rows.iter().any(|r| r.kind == LogFrameKind::Smnr) {
+        let pairs = model_pairs(model, log, positions, &PairOptions::default())?;
+        for p in &pairs.pairs {
+            let m = &p.measurement;
+            let c = calibrated_range(model, offsets_s, offsets_std_s, m);
+            correct.push(&mut out, &mut by_period, (p.period, m.i, m.j), (m.raw_range_m, m.true_range_m), c);
         }
+        out.pairs = pairs.report;
+    }
+    if has_twr {
+        let found = model_exchanges(model, log, positions)?;
+        for e in &found.exchanges {
+            let (i, j) = (e.initiator.min(e.responder), e.initiator.max(e.responder));
+            let c = correct.exchange(e.measurement());
+            correct.push(&mut out, &mut by_period, (e.period, i, j), (e.raw_range_m, e.true_range_m), c);
+        }
+        out.exchanges = Some(found.report);
     }
     if positions.is_some() {
         let raw: Vec<f64> = out.ranges.iter().map(|r| r.raw_range_m - r.true_range_m.unwrap_or(f64::NAN)).collect();
@@ -127,6 +132,55 @@ pub fn apply(
         out.localized = Some(localize_periods(log.nodes, dim, &by_period));
     }
     Ok(out)
+}
+
+/// The correction's inputs, shared by every range.
+struct Correct<'a> {
+    model: &'a TrainedModel,
+    offsets_s: &'a [f64],
+    offsets_std_s: Option<&'a [f64]>,
+    /// Whether the ranges have references.
+    positions: bool,
+}
+
+impl Correct<'_> {
+    /// An exchange's calibrated range (SS-TWR or DS-TWR), or why there is none.
+    fn exchange(&self, m: Option<TwrExchange>) -> Result<Corrected, Skip> {
+        let (model, o, s) = (self.model, self.offsets_s, self.offsets_std_s);
+        match m {
+            None => Err(Skip::NoFeatures),
+            Some(TwrExchange::Single(m)) => calibrated_ss_twr_range(model, o, s, &m),
+            Some(TwrExchange::Double(m)) => calibrated_twr_range(model, o, s, &m),
+        }
+    }
+
+    /// Records one range `(period, i, j)` with its `(raw, true)` ranges and its correction
+    /// (or the reason it has none).
+    fn push(
+        &self,
+        out: &mut Applied,
+        by_period: &mut PeriodRanges,
+        (period, i, j): (u64, usize, usize),
+        (raw_range_m, true_range_m): (f64, f64),
+        corrected: Result<Corrected, Skip>,
+    ) {
+        match corrected {
+            Ok(c) => {
+                out.ranges.push(AppliedRange {
+                    period,
+                    i,
+                    j,
+                    raw_range_m,
+                    calibrated_range_m: c.range_m,
+                    calibrated_sigma_m: c.variance_m2.map_or(f64::NAN, f64::sqrt),
+                    true_range_m: self.positions.then_some(true_range_m),
+                });
+                let obs = RangeObservation { i, j, range_m: c.range_m, variance_m2: c.variance_m2 };
+                by_period.entry(period).or_default().push(obs);
+            }
+            Err(skip) => *out.skipped.entry(skip.reason()).or_default() += 1,
+        }
+    }
 }
 
 impl Applied {

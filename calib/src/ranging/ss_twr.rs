@@ -35,6 +35,36 @@ pub fn ss_twr_tof_s(t: &SsTwrTimestamps, clock_offset_ratio: f64) -> Option<f64>
     Some(0.5 * (ra - db * (1.0 - clock_offset_ratio)) * TICK_S)
 }
 
+/// An SS-TWR ToF from corrected RX stamps, with the weight of each stamp's error in it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CorrectedSsTof {
+    /// The ToF, s.
+    pub tof_s: f64,
+    /// ∂T̂/∂ε of the poll's and the response's RX errors: ½(1 − r) and ½ (docs/physics.md,
+    /// "A two-way range's error"). A stamp variance σ² adds w²σ² to the ToF's.
+    pub weights: [f64; 2],
+}
+
+/// The SS-TWR ToF after subtracting `poll_rx_s` from B's poll stamp and `response_rx_s` from
+/// A's response stamp: T̂ = ½ [(R_a − ε_response) − (D_b + ε_poll)(1 − r)].
+///
+/// Returns `None` if a timestamp is missing or the corrected intervals are degenerate.
+pub fn ss_twr_corrected_tof_s(
+    t: &SsTwrTimestamps,
+    clock_offset_ratio: f64,
+    poll_rx_s: f64,
+    response_rx_s: f64,
+) -> Option<CorrectedSsTof> {
+    let ra = wrapping_delta(t.response_rx?, t.poll_tx?) as f64 * TICK_S - response_rx_s;
+    let db = wrapping_delta(t.response_tx?, t.poll_rx?) as f64 * TICK_S + poll_rx_s;
+    let scale = 1.0 - clock_offset_ratio;
+    if !(ra > 0.0 && db > 0.0 && ra >= db * scale) {
+        return None;
+    }
+    let tof_s = 0.5 * (ra - db * scale);
+    tof_s.is_finite().then_some(CorrectedSsTof { tof_s, weights: [0.5 * scale, 0.5] })
+}
+
 /// The speed of light Decawave's examples use (in air), m/s.
 pub const DECAWAVE_SPEED_OF_LIGHT_MPS: f64 = 299_702_547.0;
 
@@ -77,6 +107,36 @@ pub fn round_trip_ticks_u32(t: &SsTwrTimestamps) -> Option<(u32, u32)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Injected RX errors removed by equal corrections; the weights against central
+    /// differences of the corrections.
+    #[test]
+    fn corrections_remove_injected_rx_errors_and_the_weights_are_the_derivatives() {
+        let r = 3.5e-6;
+        let clean = SsTwrTimestamps {
+            poll_tx: Some(1_000),
+            poll_rx: Some(900_000),
+            response_tx: Some(900_000 + 64_000_000),
+            response_rx: Some(1_000 + 64_000_000 + 2_000),
+        };
+        let (e_poll, e_response) = (41u64, 17u64);
+        let dirty = SsTwrTimestamps {
+            poll_rx: clean.poll_rx.map(|t| t + e_poll),
+            response_rx: clean.response_rx.map(|t| t + e_response),
+            ..clean
+        };
+        let expect = ss_twr_tof_s(&clean, r).unwrap();
+        let none = ss_twr_corrected_tof_s(&dirty, r, 0.0, 0.0).unwrap();
+        assert!((none.tof_s - ss_twr_tof_s(&dirty, r).unwrap()).abs() < 1e-6 * TICK_S);
+        let fixed = ss_twr_corrected_tof_s(&dirty, r, e_poll as f64 * TICK_S, e_response as f64 * TICK_S).unwrap();
+        assert!((fixed.tof_s - expect).abs() < 1e-6 * TICK_S, "{} vs {expect}", fixed.tof_s);
+        let h = 1e-12;
+        let at = |dp: f64, dr: f64| ss_twr_corrected_tof_s(&dirty, r, dp, dr).unwrap().tof_s;
+        let numeric = [(at(-h, 0.0) - at(h, 0.0)) / (2.0 * h), (at(0.0, -h) - at(0.0, h)) / (2.0 * h)];
+        for (w, n) in none.weights.iter().zip(numeric) {
+            assert!((w - n).abs() < 1e-6, "weights {:?} vs {numeric:?}", none.weights);
+        }
+    }
 
     #[test]
     fn ss_twr_recovers_a_hand_computed_exchange_with_offset() {

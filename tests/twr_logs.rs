@@ -6,25 +6,47 @@ use calib::log::{PairOptions, TwrForm, parse_log, twr_exchanges};
 
 /// Four DW1000 nodes, every pair by two-way ranging, lopsided reply times.
 fn twr_scenario(kind: &str) -> String {
+    network(kind, &[[0.0, 0.0, 0.0], [7.0, 0.0, 0.5], [7.0, 5.0, 1.0], [0.0, 5.0, 0.2]])
+}
+
+/// DW1000 nodes at `positions_m`, every pair by two-way ranging, lopsided reply times.
+fn network(kind: &str, positions_m: &[[f64; 3]]) -> String {
     let final_delay = if kind == "ds_twr" { "final_delay_s = 0.0031\n" } else { "" };
+    let n = positions_m.len();
+    let pairs: Vec<String> = (0..n).flat_map(|i| (i + 1..n).map(move |j| format!("[{i}, {j}]"))).collect();
+    let places: Vec<String> = positions_m.iter().map(|p| format!("[{:?}, {:?}, {:?}]", p[0], p[1], p[2])).collect();
     format!(
         r#"name = "twr-log"
 seed = 5
 periods = 12
 [nodes]
-count = 4
-placement = {{ kind = "explicit", positions_m = [[0.0, 0.0, 0.0], [7.0, 0.0, 0.5], [7.0, 5.0, 1.0], [0.0, 5.0, 0.2]] }}
+count = {n}
+placement = {{ kind = "explicit", positions_m = [{}] }}
 [protocol]
 kind = "{kind}"
-rate_hz = 10.0
-pairs = [[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]]
-exchange_spacing_s = 0.008
+rate_hz = 5.0
+pairs = [{}]
+exchange_spacing_s = 0.006
 response_delay_s = 0.0004
 {final_delay}[radio]
 kind = "dw1000"
-"#
+"#,
+        places.join(", "),
+        pairs.join(", ")
     )
 }
+
+/// Eight nodes in a plane, irregular: enough pairs (28) for a cold start's 23 unknowns.
+const EIGHT: [[f64; 3]; 8] = [
+    [0.0, 0.0, 0.0],
+    [6.1, 0.4, 0.0],
+    [11.8, 1.2, 0.0],
+    [1.3, 5.2, 0.0],
+    [7.4, 6.3, 0.0],
+    [12.2, 7.9, 0.0],
+    [2.2, 11.1, 0.0],
+    [9.0, 12.4, 0.0],
+];
 
 /// The run's range estimates by (period, i, j), and its trace as read back.
 fn run_and_read(kind: &str) -> (std::collections::BTreeMap<(u64, usize, usize), f64>, calib::log::Log) {
@@ -94,17 +116,7 @@ fn an_ss_twr_trace_ranges_as_the_simulator_with_its_logged_clock_offset() {
 fn a_model_trained_on_smnr_calibrates_the_same_nodes_two_way_logs() {
     use crate::common::{arg as s, catoa_ok as run_ok, scratch_dir};
     let dir = scratch_dir("twr-apply");
-    let smnr = twr_scenario("ds_twr")
-        .replace("kind = \"ds_twr\"", "kind = \"smnr\"")
-        .replace("periods = 12", "periods = 200")
-        .lines()
-        .filter(|l| {
-            !["rate_hz", "pairs", "exchange_spacing_s", "response_delay_s", "final_delay_s"]
-                .iter()
-                .any(|k| l.starts_with(k))
-        })
-        .collect::<Vec<_>>()
-        .join("\n");
+    let smnr = smnr_scenario(&twr_scenario("ds_twr"), 200);
     let write = |name: &str, text: &str| {
         let p = dir.join(name);
         std::fs::write(&p, text).unwrap();
@@ -144,4 +156,80 @@ fn a_model_trained_on_smnr_calibrates_the_same_nodes_two_way_logs() {
         println!("{kind}: raw RMSE {raw:.4} m, calibrated {calibrated:.4} m");
         assert!(calibrated < 0.5 * raw, "{kind}: calibrated {calibrated} m against raw {raw} m");
     }
+}
+
+/// `catoa calibrate MODEL --log` on eight nodes' DS-TWR and SS-TWR logs (positions unknown),
+/// then `catoa apply --offsets` on the same log against the positions: the cold start's
+/// offsets calibrate the ranges to under a quarter of the raw error, and within 1.5 × what
+/// the cold start of an SM-NR log of the same nodes gives on that log (the protocol is not
+/// what limits a cold start).
+#[test]
+fn a_cold_start_on_two_way_logs_calibrates_them_as_an_smnr_cold_start_does() {
+    use crate::common::{arg as s, catoa_ok as run_ok, scratch_dir};
+    let dir = scratch_dir("twr-calibrate");
+    let write = |name: &str, text: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    let smnr = smnr_scenario(&network("ds_twr", &EIGHT), 300) + "\n[output]\ntrace = true\n";
+    run_ok(&["run", s(&write("smnr.toml", &smnr)), "--out", s(&dir.join("smnr"))]);
+    let model = dir.join("model.json");
+    let (trace, nodes) = (dir.join("smnr/trace.csv"), dir.join("smnr/nodes.csv"));
+    run_ok(&["train", "--log", s(&trace), "--positions", s(&nodes), "--iterations", "300", "--out", s(&model)]);
+    let smnr_offsets = dir.join("smnr-offsets.json");
+    run_ok(&["calibrate", s(&model), "--log", s(&trace), "--out", s(&smnr_offsets)]);
+    // Calibrated RMSE of `log` with `offsets`, and the raw one.
+    let rmse = |log: &std::path::Path, offsets: &std::path::Path| {
+        let out = dir.join("ranges.csv");
+        let printed = run_ok(&[
+            "apply",
+            s(&model),
+            "--offsets",
+            s(offsets),
+            "--log",
+            s(log),
+            "--positions",
+            s(&nodes),
+            "--out",
+            s(&out),
+        ]);
+        let rows: Vec<Vec<f64>> = std::fs::read_to_string(&out)
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+            .collect();
+        let at = |k: usize| (rows.iter().map(|r| (r[k] - r[6]).powi(2)).sum::<f64>() / rows.len() as f64).sqrt();
+        (at(3), at(4), printed)
+    };
+    for kind in ["ds_twr", "ss_twr"] {
+        let text = network(kind, &EIGHT).replace("periods = 12", "periods = 40") + "[output]\ntrace = true\n";
+        let run = dir.join(kind);
+        run_ok(&["run", s(&write(&format!("{kind}.toml"), &text)), "--out", s(&run)]);
+        let offsets = run.join("offsets.json");
+        let log = run.join("trace.csv");
+        let printed = run_ok(&["calibrate", s(&model), "--log", s(&log), "--out", s(&offsets)]);
+        assert!(printed.contains("1120 of 1120 two-way exchanges ranged"), "{kind}: {printed}");
+        let (raw, own, shown) = rmse(&log, &offsets);
+        assert!(shown.contains("two-way exchanges: 1120 of 1120 ranged"), "{kind}: {shown}");
+        let (_, from_smnr, _) = rmse(&log, &smnr_offsets);
+        println!("{kind}: raw {raw:.4} m, its own cold start {own:.4} m, the SM-NR log's cold start {from_smnr:.4} m");
+        assert!(own < 0.25 * raw, "{kind}: cold-started {own} m against raw {raw} m");
+        assert!(own < 1.5 * from_smnr, "{kind}: {own} m against the SM-NR cold start's {from_smnr} m");
+    }
+}
+
+/// The SM-NR scenario of a network's nodes (same seed, so the same hardware).
+fn smnr_scenario(twr: &str, periods: u64) -> String {
+    twr.replace("kind = \"ds_twr\"", "kind = \"smnr\"")
+        .replace("periods = 12", &format!("periods = {periods}"))
+        .lines()
+        .filter(|l| {
+            !["rate_hz", "pairs", "exchange_spacing_s", "response_delay_s", "final_delay_s"]
+                .iter()
+                .any(|k| l.starts_with(k))
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
 }

@@ -20,16 +20,27 @@ fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
 
+/// An error and its causes, each once: "what: why: why's cause".
+fn chain(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        text.push_str(&format!(": {c}"));
+        cause = c.source();
+    }
+    text
+}
+
 fn log_error(e: LogError) -> PyErr {
     match e {
-        LogError::Io { .. } => PyOSError::new_err(e.to_string()),
+        LogError::Io { .. } => PyOSError::new_err(chain(&e)),
         other => value_error(other),
     }
 }
 
 fn model_error(e: ModelError) -> PyErr {
     match e {
-        ModelError::Io { .. } => PyOSError::new_err(e.to_string()),
+        ModelError::Io { .. } => PyOSError::new_err(chain(&e)),
         other => value_error(other),
     }
 }
@@ -37,7 +48,7 @@ fn model_error(e: ModelError) -> PyErr {
 fn pipeline_error(e: PipelineError) -> PyErr {
     match e {
         PipelineError::Log(LogError::Io { .. }) | PipelineError::Offsets(calib::pipeline::OffsetsError::Io { .. }) => {
-            PyOSError::new_err(e.to_string())
+            PyOSError::new_err(chain(&e))
         }
         other => value_error(other),
     }

@@ -56,8 +56,19 @@ pub fn run(a: Args) -> Result<()> {
             let r = logs.and_then(|logs| Ok(calib::pipeline::calibrate_logs(&model, &logs, &options)?));
             bar.finish_and_clear();
             let r = r?;
-            for (file, pairs) in a.log.iter().zip(&r.pairs) {
-                println!("{}: {} pairs of {} periods", file.display(), pairs.pairs, pairs.periods);
+            for ((file, pairs), exchanges) in a.log.iter().zip(&r.pairs).zip(&r.exchanges) {
+                match exchanges {
+                    None => println!("{}: {} pairs of {} periods", file.display(), pairs.pairs, pairs.periods),
+                    Some(x) => println!(
+                        "{}: {} pairs of {} SM-NR periods; {} of {} two-way exchanges ranged ({} without features on every reception)",
+                        file.display(),
+                        pairs.pairs,
+                        pairs.periods,
+                        x.ranged,
+                        x.exchanges,
+                        x.without_features
+                    ),
+                }
             }
             r.offsets
         }

@@ -49,7 +49,7 @@ pub enum WatchError {
     #[error("the scenario as TOML: {0}")]
     Toml(#[from] toml::ser::Error),
     /// The tracking experiment's tracks.csv cannot be read back.
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io {
         /// The file.
         path: PathBuf,

@@ -37,7 +37,14 @@ pub(super) fn prepare(
             return Err(ColdStartError::Measurement { index, message: "level gap is not finite".into() });
         }
     }
-    let rows: Vec<Vec<f64>> = data.iter().flat_map(|d| [d.features_a.clone(), d.features_c.clone()]).collect();
+    // Each measurement's rows: a, c, and c's second reception when it has one.
+    let mut rows: Vec<Vec<f64>> = Vec::with_capacity(2 * data.len());
+    let mut first = Vec::with_capacity(data.len());
+    for d in data {
+        first.push(rows.len());
+        rows.extend([d.features_a.clone(), d.features_c.clone()]);
+        rows.extend(d.second_c.as_ref().map(|(f, _)| f.clone()));
+    }
     let z = model.predict(&rows)?;
     let c = SPEED_OF_LIGHT_MPS;
     let mut p = PerMeasurement {
@@ -50,7 +57,15 @@ pub(super) fn prepare(
     keys.sort_unstable();
     keys.dedup();
     for (k, d) in data.iter().enumerate() {
-        let (a, b) = (z[2 * k], z[2 * k + 1]);
+        let (a, mut b) = (z[first[k]], z[first[k] + 1]);
+        if let Some((_, share)) = d.second_c {
+            // B's two receptions share its half: μ = (1 − λ) μ_poll + λ μ_final.
+            let b2 = z[first[k] + 2];
+            let keep = 1.0 - share;
+            b.mean_s = keep * b.mean_s + share * b2.mean_s;
+            b.var_s2 = keep * keep * b.var_s2 + share * share * b2.var_s2;
+            b.bias_var_s2 = keep * keep * b.bias_var_s2 + share * share * b2.bias_var_s2;
+        }
         p.target_m.push(c * (d.tof_s - 0.5 * (a.mean_s + b.mean_s)));
         let bias = 0.25 * (a.bias_var_s2 + b.bias_var_s2);
         let total = 0.25 * (a.var_s2 + b.var_s2);

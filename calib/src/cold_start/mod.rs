@@ -56,6 +56,10 @@ pub struct ColdMeasurement {
     /// Received level minus first-path level of the two ToAs, averaged, dB (the DW1000's NLOS
     /// indicator); `None` when the log has no levels.
     pub level_gap_db: Option<f64>,
+    /// DS-TWR: node j's second reception (the final; `features_c` is the poll), with its share
+    /// λ of j's half of the correction (docs/physics.md, "A two-way range's error"); `None`
+    /// for SM-NR pairs and SS-TWR exchanges.
+    pub second_c: Option<(Vec<f64>, f64)>,
 }
 
 impl From<&crate::baselines::PairMeasurement> for ColdMeasurement {
@@ -68,7 +72,51 @@ impl From<&crate::baselines::PairMeasurement> for ColdMeasurement {
             features_a: m.features_a.clone(),
             features_c: m.features_c.clone(),
             level_gap_db: gap.is_finite().then_some(gap),
+            second_c: None,
         }
+    }
+}
+
+impl ColdMeasurement {
+    /// A DS-TWR exchange: i the initiator A, j the responder B; ToA "a" A's reception of the
+    /// response, "c" B's of the poll, and B's of the final second, sharing B's half of the
+    /// correction by the stamps' weights (λ = w_final / (w_poll + w_final)).
+    ///
+    /// Returns `None` if the stamps give no ToF.
+    pub fn from_ds_twr(m: &crate::baselines::twr::TwrMeasurement) -> Option<Self> {
+        let t = crate::ranging::ads_twr_corrected_tof_s(&m.stamps, &Default::default())?;
+        let [w_poll, _, w_final] = t.weights;
+        let gap = |r: &crate::baselines::twr::TwrReception| r.rx_level_dbm - r.fp_power_dbm;
+        let gap_c = (1.0 - w_final / (w_poll + w_final)) * gap(&m.poll) + w_final / (w_poll + w_final) * gap(&m.final_);
+        let gap = 0.5 * (gap(&m.response) + gap_c);
+        Some(ColdMeasurement {
+            i: m.initiator,
+            j: m.responder,
+            tof_s: t.tof_s,
+            features_a: m.response.features.clone(),
+            features_c: m.poll.features.clone(),
+            level_gap_db: gap.is_finite().then_some(gap),
+            second_c: Some((m.final_.features.clone(), w_final / (w_poll + w_final))),
+        })
+    }
+
+    /// An SS-TWR exchange: i the initiator A, j the responder B; ToA "a" A's reception of the
+    /// response, "c" B's of the poll (weights ½ and ½(1 − r): r of a few ppm leaves them ½).
+    ///
+    /// Returns `None` if the stamps give no ToF.
+    pub fn from_ss_twr(m: &crate::baselines::twr::SsTwrMeasurement) -> Option<Self> {
+        let tof_s = crate::ranging::ss_twr_tof_s(&m.stamps, m.clock_offset_ratio)?;
+        let gap =
+            0.5 * ((m.response.rx_level_dbm - m.response.fp_power_dbm) + (m.poll.rx_level_dbm - m.poll.fp_power_dbm));
+        Some(ColdMeasurement {
+            i: m.initiator,
+            j: m.responder,
+            tof_s,
+            features_a: m.response.features.clone(),
+            features_c: m.poll.features.clone(),
+            level_gap_db: gap.is_finite().then_some(gap),
+            second_c: None,
+        })
     }
 }
 

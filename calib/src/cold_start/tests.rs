@@ -154,6 +154,7 @@ fn cold_start_recovers_offsets_of_eight_nodes_from_ten_periods() {
                     features_a: fa,
                     features_c: fc,
                     level_gap_db: None,
+                    second_c: None,
                 });
             }
         }
@@ -205,6 +206,7 @@ fn offset_standard_errors_match_monte_carlo_and_show_the_corner_weakness() {
                         features_a: f.clone(),
                         features_c: f,
                         level_gap_db: None,
+                        second_c: None,
                     });
                 }
             }
@@ -241,6 +243,7 @@ fn bad_inputs_are_refused() {
         features_a: vec![-70.0, 30.0],
         features_c: vec![-70.0, 30.0],
         level_gap_db: None,
+        second_c: None,
     };
     assert_eq!(
         cold_start(&model, 3, std::slice::from_ref(&m), &ColdStartConfig::default()).unwrap_err(),
@@ -271,6 +274,7 @@ fn too_few_pairs_for_positions_and_offsets_are_refused() {
                 features_a: vec![-70.0, 30.0],
                 features_c: vec![-70.0, 30.0],
                 level_gap_db: None,
+                second_c: None,
             })
             .collect()
     };
@@ -317,6 +321,7 @@ fn ring_periods(periods: usize, bias_m: f64, noise_m: f64, seed: u64) -> (Vec<Ve
                     features_a: f.clone(),
                     features_c: f,
                     level_gap_db: Some(1.0),
+                    second_c: None,
                 });
             }
         }

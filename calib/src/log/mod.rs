@@ -101,7 +101,7 @@ pub struct Log {
 /// line (1-based, as an editor shows it) and the column.
 #[derive(Debug, thiserror::Error)]
 pub enum LogError {
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     /// The file could not be read.
     Io {
         /// The path.

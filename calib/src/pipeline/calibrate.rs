@@ -1,5 +1,5 @@
-//! The cold start a user runs: pairs (from one log, several logs, or a simulation) → eq. (9)
-//! → the quality review → an [`OffsetsFile`].
+//! The cold start a user runs: pairs and two-way exchanges (from one log, several logs, or a
+//! simulation) → eq. (9) → the quality review → an [`OffsetsFile`].
 
 use super::offsets::{AntennaOffsets, LayoutFit, OFFSETS_FORMAT, OFFSETS_VERSION};
 use super::{OffsetsFile, PipelineError};
@@ -7,7 +7,10 @@ use crate::cold_start::{
     AntennaDifference, AntennaLayout, ColdMeasurement, ColdStartConfig, ColdStartError, Concern, LayoutMeasurements,
     LinkFit, ReviewConfig, cold_start, cold_start_antennas, cold_start_layouts, review, review_layouts,
 };
-use crate::log::{Log, PairOptions, PairReport, SmnrPairs, common_antennas, model_pairs, smnr_differences};
+use crate::log::{
+    Log, LogFrameKind, PairOptions, PairReport, SmnrPairs, TwrExchange, TwrReport, common_antennas, model_exchanges,
+    model_pairs, smnr_differences,
+};
 use crate::model::TrainedModel;
 
 /// How a cold start fits and judges.
@@ -65,13 +68,45 @@ pub fn cold_measurements(pairs: &SmnrPairs) -> Vec<ColdMeasurement> {
     pairs.pairs.iter().map(|p| ColdMeasurement::from(&p.measurement)).collect()
 }
 
-/// A cold start on logs and what became of their pairs.
+/// A cold start on logs and what became of their pairs and exchanges.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Calibrated {
     /// The offsets file.
     pub offsets: OffsetsFile,
-    /// Each log's pairs report, in the logs' order.
+    /// Each log's SM-NR pairs report, in the logs' order (empty for a log without SM-NR).
     pub pairs: Vec<PairReport>,
+    /// Each log's two-way exchanges report, for the logs that have exchanges.
+    pub exchanges: Vec<Option<TwrReport>>,
+}
+
+/// A log's cold-start measurements: its SM-NR pairs, then its two-way exchanges with features
+/// on every reception (an exchange without is counted in its report's `without_features`).
+///
+/// Returns an error if the log is not the model's data or gives neither pairs nor exchanges.
+pub fn log_measurements(
+    model: &TrainedModel,
+    log: &Log,
+) -> Result<(Vec<ColdMeasurement>, PairReport, Option<TwrReport>), PipelineError> {
+    let has_twr = log.rows.iter().any(|r| r.kind != LogFrameKind::Smnr);
+    let mut data = Vec::new();
+    let mut pairs = PairReport::default();
+    if !has_twr || log.rows.iter().any(|r| r.kind == LogFrameKind::Smnr) {
+        let found = model_pairs(model, log, None, &PairOptions::default())?;
+        data = cold_measurements(&found);
+        pairs = found.report;
+    }
+    let exchanges = match has_twr {
+        false => None,
+        true => {
+            let found = model_exchanges(model, log, None)?;
+            data.extend(found.exchanges.iter().filter_map(|e| match e.measurement()? {
+                TwrExchange::Single(m) => ColdMeasurement::from_ss_twr(&m),
+                TwrExchange::Double(m) => ColdMeasurement::from_ds_twr(&m),
+            }));
+            Some(found.report)
+        }
+    };
+    Ok((data, pairs, exchanges))
 }
 
 /// Cold start of the nodes in `logs` with a saved model: one log is [`calibrate_pairs`] on its
@@ -89,8 +124,7 @@ pub fn calibrate_logs(
     match logs {
         [] => Err(PipelineError::NoLog),
         [log] => {
-            let pairs = model_pairs(model, log, None, &PairOptions::default())?;
-            let data = cold_measurements(&pairs);
+            let (data, pairs, exchanges) = log_measurements(model, log)?;
             let offsets = match &options.antennas_m {
                 None => calibrate_pairs(model, log.nodes, &data, None, options)?,
                 Some(m) => {
@@ -106,22 +140,23 @@ pub fn calibrate_logs(
                     calibrate_pairs(model, log.nodes, &data, Some(a), options)?
                 }
             };
-            Ok(Calibrated { offsets, pairs: vec![pairs.report] })
+            Ok(Calibrated { offsets, pairs: vec![pairs], exchanges: vec![exchanges] })
         }
         _ if options.antennas_m.is_some() => Err(PipelineError::AntennasWithLayouts),
         _ => {
             let mut each = Vec::with_capacity(logs.len());
             for log in logs {
-                let pairs = model_pairs(model, log, None, &PairOptions::default())?;
-                each.push(((0..log.nodes).collect::<Vec<usize>>(), cold_measurements(&pairs), pairs.report));
+                let (data, pairs, exchanges) = log_measurements(model, log)?;
+                each.push(((0..log.nodes).collect::<Vec<usize>>(), data, pairs, exchanges));
             }
             let layouts: Vec<NamedLayout> = logs
                 .iter()
                 .zip(&each)
-                .map(|(log, (nodes, data, _))| NamedLayout { name: &log.source, nodes, data })
+                .map(|(log, (nodes, data, _, _))| NamedLayout { name: &log.source, nodes, data })
                 .collect();
             let offsets = calibrate_layouts(model, &layouts, options)?;
-            Ok(Calibrated { offsets, pairs: each.into_iter().map(|(_, _, r)| r).collect() })
+            let (pairs, exchanges) = each.into_iter().map(|(_, _, p, x)| (p, x)).unzip();
+            Ok(Calibrated { offsets, pairs, exchanges })
         }
     }
 }
@@ -241,10 +276,14 @@ fn gate(concerns: Vec<Concern>, options: &CalibrateOptions) -> Result<Vec<Concer
 
 /// Returns an error if a measurement's features are not the model's count.
 fn check_features(model: &TrainedModel, data: &[ColdMeasurement]) -> Result<(), PipelineError> {
-    match data.iter().find(|d| d.features_a.len() != model.dim() || d.features_c.len() != model.dim()) {
-        Some(d) => {
-            Err(PipelineError::Features { model: model.dim(), data: d.features_a.len().max(d.features_c.len()) })
-        }
+    let widths = |d: &ColdMeasurement| {
+        [d.features_a.len(), d.features_c.len(), d.second_c.as_ref().map_or(model.dim(), |(f, _)| f.len())]
+    };
+    match data.iter().map(widths).find(|w| w.iter().any(|&n| n != model.dim())) {
+        Some(w) => Err(PipelineError::Features {
+            model: model.dim(),
+            data: w.into_iter().find(|&n| n != model.dim()).unwrap_or(0),
+        }),
         None => Ok(()),
     }
 }

@@ -14,7 +14,7 @@ pub const OFFSETS_VERSION: u32 = 1;
 #[derive(Debug, thiserror::Error)]
 pub enum OffsetsError {
     /// The file could not be read or written.
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io {
         /// The path.
         path: PathBuf,

@@ -82,6 +82,7 @@ fn scene(
                     features_a: a.0.clone(),
                     features_c: cc.0.clone(),
                     level_gap_db: None,
+                    second_c: None,
                 });
             }
         }

@@ -40,6 +40,7 @@ fn layout_data(
                     features_a: f.clone(),
                     features_c: f,
                     level_gap_db: Some(1.0),
+                    second_c: None,
                 });
             }
         }

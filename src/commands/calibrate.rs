@@ -15,7 +15,7 @@ pub struct Args {
     /// A plain scenario to simulate (instead of --log).
     #[arg(required_unless_present = "log", conflicts_with = "log")]
     scenario: Option<PathBuf>,
-    /// A catoa-log v1 of the nodes to calibrate. Repeated (`--log A --log B`): the same
+    /// A catoa-log (SM-NR pairs, SS-TWR or DS-TWR exchanges) of the nodes to calibrate. Repeated (`--log A --log B`): the same
     /// nodes in several layouts, moved between the logs, node k of each being the same
     /// node; one o per node from every log at once (docs/cold-start.md, "Several layouts").
     #[arg(long)]

@@ -12,7 +12,7 @@ pub struct Args {
     /// A warm-start experiment scenario (instead of --log).
     #[arg(required_unless_present = "log", conflicts_with_all = ["log", "positions"])]
     scenario: Option<PathBuf>,
-    /// A catoa-log v1 (docs/catoa-log.md; a simulated trace.csv is one).
+    /// A catoa-log with SM-NR periods (docs/catoa-log.md; a simulated SM-NR trace.csv is one).
     #[arg(long, requires = "positions")]
     log: Option<PathBuf>,
     /// Reference-antenna positions: `node,x_m,y_m,z_m` (or with `period` first, per

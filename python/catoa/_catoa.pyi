@@ -60,7 +60,7 @@ class OnNodeCalibrator:
         last bit, about a fifth of the work. Raises ValueError as ``calibrate`` does."""
 
 def read_log(path: _Path) -> Dict[str, Any]:
-    """The columns of a catoa-log v1 as numpy arrays.
+    """The columns of a catoa-log (v1 or v2) as numpy arrays.
 
     Integer columns are int64, with -1 where the log leaves a field empty (``tx_timestamp_ticks``,
     ``rx_node``, ``rx_antenna``, ``rx_timestamp_ticks``); registers are float64, NaN where the
@@ -145,7 +145,8 @@ def calibrate(
     antennas_m: Optional[Sequence[Sequence[float]]] = None,
     strict: bool = False,
 ) -> Offsets:
-    """Cold start (eq. 9) of the nodes in one or several catoa-logs: the pipeline
+    """Cold start (eq. 9) of the nodes in one or several catoa-logs (SM-NR pairs, SS-TWR and
+    DS-TWR exchanges alike): the pipeline
     ``catoa calibrate --log`` runs, so ``save`` writes the bytes it writes. Several logs are
     the same nodes in several layouts (node k of every log the same node). ``antennas_m``
     (one log only): the all-antenna cold start. ``strict``: ValueError when the quality gate
@@ -173,7 +174,7 @@ def apply(
     positions_path: Optional[_Path] = None,
     localize: bool = False,
 ) -> Dict[str, Any]:
-    """Calibrate every pair of a catoa-log with the model and the offsets (None: the model's
+    """Calibrate every pair and two-way exchange of a catoa-log with the model and the offsets (None: the model's
     own training nodes'), as ``catoa apply`` does, to the same bits: arrays ``period``, ``i``,
     ``j``, ``raw_range_m``, ``calibrated_range_m``, ``calibrated_sigma_m`` (and
     ``true_range_m`` and ``rmse_m`` {"raw", "calibrated"} with ``positions_path``),

@@ -248,7 +248,7 @@ impl OnNodeCalibrator {
     }
 }
 
-/// The columns of a catoa-log v1 (docs/catoa-log.md) as numpy arrays.
+/// The columns of a catoa-log (v1 or v2; docs/catoa-log.md) as numpy arrays.
 #[pyfunction]
 fn read_log<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
     let log = py.detach(|| calib_read_log(&path)).map_err(log_error)?;

@@ -305,3 +305,40 @@ def test_non_finite_inputs_are_value_errors_naming_the_entry(trained):
     cal = catoa.OnNodeCalibrator(model, 0.0)
     with pytest.raises(ValueError, match=r"features\[1\]\[0\] = NaN: features must be finite"):
         cal.calibrate(np.array([1.0, 2.0]), rows)
+
+
+@pytest.fixture(scope="module")
+def ds_twr(tmp_path_factory):
+    """The same eight robots ranging every pair by DS-TWR: its trace is a catoa-log v2."""
+    d = tmp_path_factory.mktemp("ds")
+    text = (REPO / "scenarios/dw1000-smnr.toml").read_text()
+    pairs = ", ".join(f"[{i}, {j}]" for i in range(8) for j in range(i + 1, 8))
+    protocol = (
+        '[protocol]\nkind = "ds_twr"\nrate_hz = 2.0\n'
+        f"pairs = [{pairs}]\nexchange_spacing_s = 0.006\nresponse_delay_s = 0.0004\nfinal_delay_s = 0.0031\n"
+    )
+    text = text.replace('[protocol]\nkind = "smnr"\nrate_hz = 10.0\nslot_s = 0.001\n', protocol)
+    assert 'kind = "ds_twr"' in text
+    (d / "ds.toml").write_text(text)
+    run("run", d / "ds.toml", "--set", "periods=30", "--out", d / "run")
+    return d / "run"
+
+
+def test_calibrate_and_apply_take_a_ds_twr_log_as_the_cli_does(trained, ds_twr, tmp_path):
+    with open(ds_twr / "trace.csv") as f:
+        assert f.readline().startswith("# catoa-log v2 prf_mhz=64")
+    model = catoa.Model.load(trained)
+    log = ds_twr / "trace.csv"
+    offsets = catoa.calibrate(model, [log])
+    py_file, cli_file = tmp_path / "py.json", tmp_path / "cli.json"
+    offsets.save(py_file)
+    run("calibrate", trained, "--log", log, "--out", cli_file)
+    assert py_file.read_bytes() == cli_file.read_bytes()
+    out = tmp_path / "ranges.csv"
+    run("apply", trained, "--offsets", cli_file, "--log", log, "--positions", ds_twr / "nodes.csv", "--out", out)
+    cli = read_csv_floats(out)
+    py = catoa.apply(model, offsets, log, positions_path=ds_twr / "nodes.csv")
+    assert len(py["period"]) == len(cli["period"]) == 30 * 28
+    for k in ["period", "i", "j", "raw_range_m", "calibrated_range_m", "calibrated_sigma_m", "true_range_m"]:
+        assert np.array_equal(py[k].astype(float), cli[k]), k
+    assert py["rmse_m"]["calibrated"] < 0.5 * py["rmse_m"]["raw"]

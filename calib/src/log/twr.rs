@@ -67,12 +67,7 @@ impl LogExchange {
             TwrForm::SingleSided => TwrExchange::Single(SsTwrMeasurement {
                 initiator,
                 responder,
-                stamps: SsTwrTimestamps {
-                    poll_tx: self.stamps.poll_tx,
-                    poll_rx: self.stamps.poll_rx,
-                    response_tx: self.stamps.response_tx,
-                    response_rx: self.stamps.response_rx,
-                },
+                stamps: ss_stamps(&self.stamps),
                 clock_offset_ratio: self.clock_offset_ppm.unwrap_or(0.0) * 1e-6,
                 poll,
                 response,
@@ -274,54 +269,21 @@ impl Frames {
             final_tx: self.frames[2].and_then(|f| f.tx),
             final_rx: self.rx.get(&(2, b)).copied(),
         };
-        let complete = match form {
-            TwrForm::SingleSided => {
-                [stamps.poll_tx, stamps.poll_rx, stamps.response_tx, stamps.response_rx].iter().all(Option::is_some)
-            }
-            TwrForm::DoubleSided => [
-                stamps.poll_tx,
-                stamps.poll_rx,
-                stamps.response_tx,
-                stamps.response_rx,
-                stamps.final_tx,
-                stamps.final_rx,
-            ]
-            .iter()
-            .all(Option::is_some),
-        };
-        if !complete {
-            report.missing_stamp += 1;
-            return None;
-        }
         // A's carrier integrator measured B's clock against its own on the response.
         let clock_offset_ppm = self.clock_offset_ppm.get(&a).copied().flatten();
-        let tof_s = match form {
-            TwrForm::SingleSided => {
-                let ss = SsTwrTimestamps {
-                    poll_tx: stamps.poll_tx,
-                    poll_rx: stamps.poll_rx,
-                    response_tx: stamps.response_tx,
-                    response_rx: stamps.response_rx,
-                };
-                ss_twr_tof_s(&ss, clock_offset_ppm.unwrap_or(0.0) * 1e-6)
+        let tof_s = match tof_of(form, &stamps, clock_offset_ppm) {
+            Ok(t) => t,
+            Err(Unranged::MissingStamp) => {
+                report.missing_stamp += 1;
+                return None;
             }
-            TwrForm::DoubleSided => ads_twr_tof_s(&stamps).filter(|_| replies_positive(&stamps)),
+            Err(Unranged::Degenerate) => {
+                report.degenerate += 1;
+                return None;
+            }
         };
-        let Some(tof_s) = tof_s.filter(|t| t.is_finite()) else {
-            report.degenerate += 1;
-            return None;
-        };
-        let reception = |k: usize, node: usize| {
-            toa(&self.diag, k, node, log, options.features).map(|t| TwrReception {
-                features: t.features,
-                fp_power_dbm: t.fp_level_dbm,
-                rx_level_dbm: t.rx_level_dbm,
-            })
-        };
-        let receptions =
-            [reception(0, b), reception(1, a), if form == TwrForm::DoubleSided { reception(2, b) } else { None }];
-        let wanted = if form == TwrForm::DoubleSided { 3 } else { 2 };
-        if receptions.iter().flatten().count() < wanted {
+        let receptions = self.receptions(log, (a, b), form, options);
+        if receptions.iter().flatten().count() < if form == TwrForm::DoubleSided { 3 } else { 2 } {
             report.without_features += 1;
         }
         Some(LogExchange {
@@ -337,6 +299,51 @@ impl Frames {
             true_range_m: positions.and_then(|p| p.range_m(period, a, b)).unwrap_or(f64::NAN),
         })
     }
+
+    /// B's reception of the poll, A's of the response and (DS-TWR) B's of the final, each with
+    /// its features when its receiver logged diagnostics on every antenna.
+    fn receptions(
+        &self,
+        log: &Log,
+        (a, b): (usize, usize),
+        form: TwrForm,
+        options: &PairOptions,
+    ) -> [Option<TwrReception>; 3] {
+        let reception = |k: usize, node: usize| {
+            toa(&self.diag, k, node, log, options.features).map(|t| TwrReception {
+                features: t.features,
+                fp_power_dbm: t.fp_level_dbm,
+                rx_level_dbm: t.rx_level_dbm,
+            })
+        };
+        [reception(0, b), reception(1, a), if form == TwrForm::DoubleSided { reception(2, b) } else { None }]
+    }
+}
+
+/// Why an exchange is not ranged.
+enum Unranged {
+    MissingStamp,
+    Degenerate,
+}
+
+/// The uncorrected ToF of an exchange of `form`, s.
+fn tof_of(form: TwrForm, stamps: &DsTwrTimestamps, clock_offset_ppm: Option<f64>) -> Result<f64, Unranged> {
+    let ss = ss_stamps(stamps);
+    let complete = [ss.poll_tx, ss.poll_rx, ss.response_tx, ss.response_rx].iter().all(Option::is_some)
+        && (form == TwrForm::SingleSided || (stamps.final_tx.is_some() && stamps.final_rx.is_some()));
+    if !complete {
+        return Err(Unranged::MissingStamp);
+    }
+    let tof_s = match form {
+        TwrForm::SingleSided => ss_twr_tof_s(&ss, clock_offset_ppm.unwrap_or(0.0) * 1e-6),
+        TwrForm::DoubleSided => ads_twr_tof_s(stamps).filter(|_| replies_positive(stamps)),
+    };
+    tof_s.filter(|t| t.is_finite()).ok_or(Unranged::Degenerate)
+}
+
+/// The poll's and the response's stamps.
+fn ss_stamps(t: &DsTwrTimestamps) -> SsTwrTimestamps {
+    SsTwrTimestamps { poll_tx: t.poll_tx, poll_rx: t.poll_rx, response_tx: t.response_tx, response_rx: t.response_rx }
 }
 
 /// Both reply times of a DS-TWR exchange are positive (a reply of 0 ticks is no reply: the

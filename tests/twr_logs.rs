@@ -144,15 +144,8 @@ fn a_model_trained_on_smnr_calibrates_the_same_nodes_two_way_logs() {
             s(&ranges),
         ]);
         assert!(printed.contains("two-way exchanges: 240 of 240 ranged"), "{kind}: {printed}");
-        let rows: Vec<Vec<f64>> = std::fs::read_to_string(&ranges)
-            .unwrap()
-            .lines()
-            .skip(1)
-            .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
-            .collect();
-        assert_eq!(rows.len(), 240);
-        let rms = |k: usize| (rows.iter().map(|r| (r[k] - r[6]).powi(2)).sum::<f64>() / rows.len() as f64).sqrt();
-        let (raw, calibrated) = (rms(3), rms(4));
+        let (rows, raw, calibrated) = ranges_rmse(&ranges);
+        assert_eq!(rows, 240);
         println!("{kind}: raw RMSE {raw:.4} m, calibrated {calibrated:.4} m");
         assert!(calibrated < 0.5 * raw, "{kind}: calibrated {calibrated} m against raw {raw} m");
     }
@@ -194,14 +187,8 @@ fn a_cold_start_on_two_way_logs_calibrates_them_as_an_smnr_cold_start_does() {
             "--out",
             s(&out),
         ]);
-        let rows: Vec<Vec<f64>> = std::fs::read_to_string(&out)
-            .unwrap()
-            .lines()
-            .skip(1)
-            .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
-            .collect();
-        let at = |k: usize| (rows.iter().map(|r| (r[k] - r[6]).powi(2)).sum::<f64>() / rows.len() as f64).sqrt();
-        (at(3), at(4), printed)
+        let (_, raw, calibrated) = ranges_rmse(&out);
+        (raw, calibrated, printed)
     };
     for kind in ["ds_twr", "ss_twr"] {
         let text = network(kind, &EIGHT).replace("periods = 12", "periods = 40") + "[output]\ntrace = true\n";
@@ -232,4 +219,16 @@ fn smnr_scenario(twr: &str, periods: u64) -> String {
         })
         .collect::<Vec<_>>()
         .join("\n")
+}
+
+/// A ranges.csv with true ranges: its rows, and the raw and calibrated RMSE against them, m.
+fn ranges_rmse(path: &std::path::Path) -> (usize, f64, f64) {
+    let rows: Vec<Vec<f64>> = std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    let at = |k: usize| (rows.iter().map(|r| (r[k] - r[6]).powi(2)).sum::<f64>() / rows.len() as f64).sqrt();
+    (rows.len(), at(3), at(4))
 }

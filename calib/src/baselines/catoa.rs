@@ -28,6 +28,14 @@ fn offset_var_s2(std_s: Option<&[f64]>, n: usize) -> Result<f64, Skip> {
     std_s.map_or(Ok(0.0), |s| s.get(n).map(|v| v * v).ok_or(Skip::UnknownNode(n)))
 }
 
+/// Node `n`'s offset, s, and its variance, s² (0 without standard errors).
+///
+/// Returns an error (a [`Skip`]) if `n` has no offset, or no standard error when they are given.
+fn offset(offsets_s: &[f64], offsets_std_s: Option<&[f64]>, n: usize) -> Result<(f64, f64), Skip> {
+    let o = *offsets_s.get(n).ok_or(Skip::UnknownNode(n))?;
+    Ok((o, offset_var_s2(offsets_std_s, n)?))
+}
+
 /// The range of `m` calibrated by ζ of `model` and the nodes' `offsets_s` (the correction
 /// above), with ζ's variance and, given `offsets_std_s`, the offsets'.
 ///
@@ -63,9 +71,8 @@ pub fn calibrated_twr_range(
     offsets_std_s: Option<&[f64]>,
     m: &TwrMeasurement,
 ) -> Result<Corrected, Skip> {
-    let oa = *offsets_s.get(m.initiator).ok_or(Skip::UnknownNode(m.initiator))?;
-    let ob = *offsets_s.get(m.responder).ok_or(Skip::UnknownNode(m.responder))?;
-    let (var_a, var_b) = (offset_var_s2(offsets_std_s, m.initiator)?, offset_var_s2(offsets_std_s, m.responder)?);
+    let ((oa, var_a), (ob, var_b)) =
+        (offset(offsets_s, offsets_std_s, m.initiator)?, offset(offsets_s, offsets_std_s, m.responder)?);
     let z = model.predict(&[m.poll.features.clone(), m.response.features.clone(), m.final_.features.clone()])?;
     let corrections =
         RxCorrections { poll_rx_s: z[0].mean_s + ob, response_rx_s: z[1].mean_s + oa, final_rx_s: z[2].mean_s + ob };
@@ -89,9 +96,8 @@ pub fn calibrated_ss_twr_range(
     offsets_std_s: Option<&[f64]>,
     m: &SsTwrMeasurement,
 ) -> Result<Corrected, Skip> {
-    let oa = *offsets_s.get(m.initiator).ok_or(Skip::UnknownNode(m.initiator))?;
-    let ob = *offsets_s.get(m.responder).ok_or(Skip::UnknownNode(m.responder))?;
-    let (var_a, var_b) = (offset_var_s2(offsets_std_s, m.initiator)?, offset_var_s2(offsets_std_s, m.responder)?);
+    let ((oa, var_a), (ob, var_b)) =
+        (offset(offsets_s, offsets_std_s, m.initiator)?, offset(offsets_s, offsets_std_s, m.responder)?);
     let z = model.predict(&[m.poll.features.clone(), m.response.features.clone()])?;
     let t = ss_twr_corrected_tof_s(&m.stamps, m.clock_offset_ratio, z[0].mean_s + ob, z[1].mean_s + oa)
         .ok_or(Skip::Exchange)?;

@@ -132,6 +132,24 @@ fn a_model_trained_on_smnr_calibrates_the_same_nodes_two_way_logs() {
         let file = write(&format!("{kind}.toml"), &text);
         let run = dir.join(kind);
         run_ok(&["run", s(&file), "--out", s(&run)]);
+        // The warm start does not take a two-way log yet, and says so.
+        let refused = crate::common::catoa()
+            .args([
+                "train",
+                "--log",
+                s(&run.join("trace.csv")),
+                "--positions",
+                s(&nodes),
+                "--out",
+                s(&dir.join("no.json")),
+            ])
+            .output()
+            .unwrap();
+        crate::common::assert_refused(
+            &refused,
+            "two-way rows and no SM-NR period: the warm start trains on SM-NR pairs only",
+        );
+        assert!(!dir.join("no.json").exists());
         let ranges = run.join("ranges.csv");
         let printed = run_ok(&[
             "apply",

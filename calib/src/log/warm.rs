@@ -19,6 +19,9 @@ pub fn train_warm(
 ) -> Result<(TrainedModel, SmnrPairs), WarmStartError> {
     let antennas = common_antennas(log)?;
     let pairs = smnr_pairs(log, Some(positions), options)?;
+    if pairs.report.periods == 0 && pairs.report.other_kinds > 0 {
+        return Err(WarmStartError::OnlyTwoWay { file: log.source.clone(), rows: pairs.report.other_kinds });
+    }
     if pairs.pairs.is_empty() {
         return Err(WarmStartError::NoPairs { file: log.source.clone(), report: format!("{:?}", pairs.report) });
     }

@@ -48,8 +48,8 @@ const EIGHT: [[f64; 3]; 8] = [
     [9.0, 12.4, 0.0],
 ];
 
-/// The run's range estimates by (period, i, j), and its trace as read back.
-fn run_and_read(kind: &str) -> (std::collections::BTreeMap<(u64, usize, usize), f64>, calib::log::Log) {
+/// The run's range estimates by (period, i, j), and its trace's text.
+fn run_and_read(kind: &str) -> (std::collections::BTreeMap<(u64, usize, usize), f64>, String) {
     let sc = parse_str(&twr_scenario(kind), &[]).unwrap();
     let mut bytes = Vec::new();
     let options = scenarios::RunOptions { trace: Some(&mut bytes), ..Default::default() };
@@ -57,11 +57,12 @@ fn run_and_read(kind: &str) -> (std::collections::BTreeMap<(u64, usize, usize), 
     let text = String::from_utf8(bytes).unwrap();
     assert!(text.starts_with("# catoa-log v2 "), "{}", text.lines().next().unwrap());
     let ranges = out.samples.iter().map(|s| ((s.period, s.i, s.j), s.tof_s * calib::SPEED_OF_LIGHT_MPS)).collect();
-    (ranges, parse_log(&text, "trace.csv").unwrap())
+    (ranges, text)
 }
 
 fn exchanges_range_as_the_simulator(kind: &str, form: TwrForm, tolerance_m: f64) {
-    let (ranges, log) = run_and_read(kind);
+    let (ranges, text) = run_and_read(kind);
+    let log = parse_log(&text, "trace.csv").unwrap();
     let found = twr_exchanges(&log, None, &PairOptions::default()).unwrap();
     assert_eq!(found.report.exchanges, 12 * 6);
     assert!(found.report.overheard_rows > 0, "every frame is a broadcast the other two nodes hear");
@@ -89,14 +90,9 @@ fn an_ss_twr_trace_ranges_as_the_simulator_with_its_logged_clock_offset() {
     exchanges_range_as_the_simulator("ss_twr", TwrForm::SingleSided, 1e-9);
     // Without the column, the reply time goes uncorrected: ½·r·D_b of error, at these
     // nodes' few-ppm offsets and a 0.4 ms reply some centimetres.
-    let (ranges, log) = run_and_read("ss_twr");
-    let text: String = {
-        let sc = parse_str(&twr_scenario("ss_twr"), &[]).unwrap();
-        let mut bytes = Vec::new();
-        scenarios::run_scenario(&sc, scenarios::RunOptions { trace: Some(&mut bytes), ..Default::default() }).unwrap();
-        let text = String::from_utf8(bytes).unwrap();
-        text.replace(",clock_offset_ppm", ",ignored")
-    };
+    let (_, text) = run_and_read("ss_twr");
+    let log = parse_log(&text, "trace.csv").unwrap();
+    let text = text.replace(",clock_offset_ppm", ",ignored");
     let blind = twr_exchanges(&parse_log(&text, "blind.csv").unwrap(), None, &PairOptions::default()).unwrap();
     let with = twr_exchanges(&log, None, &PairOptions::default()).unwrap();
     let worst = blind
@@ -106,7 +102,6 @@ fn an_ss_twr_trace_ranges_as_the_simulator_with_its_logged_clock_offset() {
         .map(|(b, w)| (b.raw_range_m - w.raw_range_m).abs())
         .fold(0.0, f64::max);
     assert!(worst > 0.005, "the clock offset's correction changed the ranges by at most {worst} m");
-    assert!(!ranges.is_empty());
 }
 
 /// A model trained on an SM-NR log of four nodes calibrates the same nodes' DS-TWR and SS-TWR

@@ -86,8 +86,9 @@ impl ColdMeasurement {
     pub fn from_ds_twr(m: &crate::baselines::twr::TwrMeasurement) -> Option<Self> {
         let t = crate::ranging::ads_twr_corrected_tof_s(&m.stamps, &Default::default())?;
         let [w_poll, _, w_final] = t.weights;
+        let share = w_final / (w_poll + w_final);
         let gap = |r: &crate::baselines::twr::TwrReception| r.rx_level_dbm - r.fp_power_dbm;
-        let gap_c = (1.0 - w_final / (w_poll + w_final)) * gap(&m.poll) + w_final / (w_poll + w_final) * gap(&m.final_);
+        let gap_c = (1.0 - share) * gap(&m.poll) + share * gap(&m.final_);
         let gap = 0.5 * (gap(&m.response) + gap_c);
         Some(ColdMeasurement {
             i: m.initiator,
@@ -96,7 +97,7 @@ impl ColdMeasurement {
             features_a: m.response.features.clone(),
             features_c: m.poll.features.clone(),
             level_gap_db: gap.is_finite().then_some(gap),
-            second_c: Some((m.final_.features.clone(), w_final / (w_poll + w_final))),
+            second_c: Some((m.final_.features.clone(), share)),
         })
     }
 

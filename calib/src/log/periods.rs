@@ -47,6 +47,16 @@ impl std::fmt::Display for PeriodRange {
 }
 
 impl Log {
+    /// Whether the log has SM-NR rows.
+    pub fn has_smnr(&self) -> bool {
+        self.rows.iter().any(|r| r.kind == super::LogFrameKind::Smnr)
+    }
+
+    /// Whether the log has two-way rows (poll, response, final).
+    pub fn has_two_way(&self) -> bool {
+        self.rows.iter().any(|r| r.kind != super::LogFrameKind::Smnr)
+    }
+
     /// Keep only the rows of the periods `periods` takes.
     ///
     /// Returns an error naming the file if no row is left.

@@ -170,7 +170,7 @@ struct Frames {
     frames: [Option<Frame>; 3],
     rx: BTreeMap<(usize, usize), u64>,
     diag: Receptions,
-    clock_offset_ppm: BTreeMap<usize, Option<f64>>,
+    clock_offset_ppm: BTreeMap<usize, f64>,
 }
 
 impl Frames {
@@ -208,8 +208,11 @@ impl Frames {
             {
                 return Err(at(r, format!("node {node} antenna {antenna} already has a stamp of this frame")));
             }
-            if k == 1 && antenna == log.reference_antenna && r.clock_offset_ppm.is_some() {
-                f.clock_offset_ppm.insert(node, r.clock_offset_ppm);
+            if k == 1
+                && antenna == log.reference_antenna
+                && let Some(ppm) = r.clock_offset_ppm
+            {
+                f.clock_offset_ppm.insert(node, ppm);
             }
             let cell = f.diag.entry((k, node)).or_insert_with(|| vec![None; log.antennas[node]]);
             cell[antenna] = r.registers;
@@ -270,7 +273,7 @@ impl Frames {
             final_rx: self.rx.get(&(2, b)).copied(),
         };
         // A's carrier integrator measured B's clock against its own on the response.
-        let clock_offset_ppm = self.clock_offset_ppm.get(&a).copied().flatten();
+        let clock_offset_ppm = self.clock_offset_ppm.get(&a).copied();
         let tof_s = match tof_of(form, &stamps, clock_offset_ppm) {
             Ok(t) => t,
             Err(Unranged::MissingStamp) => {

@@ -8,9 +8,7 @@ use super::{OffsetsFile, PipelineError};
 use crate::baselines::catoa::{calibrated_range, calibrated_ss_twr_range, calibrated_twr_range};
 use crate::baselines::{Corrected, Skip};
 use crate::localization::RangeObservation;
-use crate::log::{
-    Log, LogFrameKind, PairOptions, PairReport, Positions, TwrExchange, TwrReport, model_exchanges, model_pairs,
-};
+use crate::log::{Log, PairOptions, PairReport, Positions, TwrExchange, TwrReport, model_exchanges, model_pairs};
 use crate::metrics::{ErrorStats, error_stats};
 use crate::model::TrainedModel;
 use std::collections::BTreeMap;
@@ -103,8 +101,7 @@ pub fn apply(
     let mut out = Applied { dim, ..Applied::default() };
     let mut by_period = PeriodRanges::new();
     let correct = Correct { model, offsets_s, offsets_std_s, positions: positions.is_some() };
-    let has_twr = log.rows.iter().any(|r| r.kind != LogFrameKind::Smnr);
-    if !has_twr || log.rows.iter().any(|r| r.kind == LogFrameKind::Smnr) {
+    if log.has_smnr() {
         let pairs = model_pairs(model, log, positions, &PairOptions::default())?;
         for p in &pairs.pairs {
             let m = &p.measurement;
@@ -113,7 +110,7 @@ pub fn apply(
         }
         out.pairs = pairs.report;
     }
-    if has_twr {
+    if log.has_two_way() {
         let found = model_exchanges(model, log, positions)?;
         for e in &found.exchanges {
             let (i, j) = (e.initiator.min(e.responder), e.initiator.max(e.responder));

@@ -8,8 +8,8 @@ use crate::cold_start::{
     LinkFit, ReviewConfig, cold_start, cold_start_antennas, cold_start_layouts, review, review_layouts,
 };
 use crate::log::{
-    Log, LogFrameKind, PairOptions, PairReport, SmnrPairs, TwrExchange, TwrReport, common_antennas, model_exchanges,
-    model_pairs, smnr_differences,
+    Log, PairOptions, PairReport, SmnrPairs, TwrExchange, TwrReport, common_antennas, model_exchanges, model_pairs,
+    smnr_differences,
 };
 use crate::model::TrainedModel;
 
@@ -87,15 +87,14 @@ pub fn log_measurements(
     model: &TrainedModel,
     log: &Log,
 ) -> Result<(Vec<ColdMeasurement>, PairReport, Option<TwrReport>), PipelineError> {
-    let has_twr = log.rows.iter().any(|r| r.kind != LogFrameKind::Smnr);
     let mut data = Vec::new();
     let mut pairs = PairReport::default();
-    if !has_twr || log.rows.iter().any(|r| r.kind == LogFrameKind::Smnr) {
+    if log.has_smnr() {
         let found = model_pairs(model, log, None, &PairOptions::default())?;
         data = cold_measurements(&found);
         pairs = found.report;
     }
-    let exchanges = match has_twr {
+    let exchanges = match log.has_two_way() {
         false => None,
         true => {
             let found = model_exchanges(model, log, None)?;

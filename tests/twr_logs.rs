@@ -106,7 +106,8 @@ fn an_ss_twr_trace_ranges_as_the_simulator_with_its_logged_clock_offset() {
 
 /// A model trained on an SM-NR log of four nodes calibrates the same nodes' DS-TWR and SS-TWR
 /// logs through `catoa apply` (ζ is per reception): the calibrated ranges beat the raw ones
-/// against the positions, and every exchange is ranged.
+/// against the positions, and every exchange is ranged. And the other way round: a model
+/// trained on either two-way log calibrates the SM-NR log.
 #[test]
 fn a_model_trained_on_smnr_calibrates_the_same_nodes_two_way_logs() {
     use crate::common::{arg as s, catoa_ok as run_ok, scratch_dir};
@@ -127,24 +128,6 @@ fn a_model_trained_on_smnr_calibrates_the_same_nodes_two_way_logs() {
         let file = write(&format!("{kind}.toml"), &text);
         let run = dir.join(kind);
         run_ok(&["run", s(&file), "--out", s(&run)]);
-        // The warm start does not take a two-way log yet, and says so.
-        let refused = crate::common::catoa()
-            .args([
-                "train",
-                "--log",
-                s(&run.join("trace.csv")),
-                "--positions",
-                s(&nodes),
-                "--out",
-                s(&dir.join("no.json")),
-            ])
-            .output()
-            .unwrap();
-        crate::common::assert_refused(
-            &refused,
-            "two-way rows and no SM-NR period: the warm start trains on SM-NR pairs only",
-        );
-        assert!(!dir.join("no.json").exists());
         let ranges = run.join("ranges.csv");
         let printed = run_ok(&[
             "apply",
@@ -161,7 +144,62 @@ fn a_model_trained_on_smnr_calibrates_the_same_nodes_two_way_logs() {
         assert_eq!(rows, 240);
         println!("{kind}: raw RMSE {raw:.4} m, calibrated {calibrated:.4} m");
         assert!(calibrated < 0.5 * raw, "{kind}: calibrated {calibrated} m against raw {raw} m");
+        // The other way round: a model trained on the two-way log calibrates the SM-NR one.
+        let twr_model = run.join("model.json");
+        let log = run.join("trace.csv");
+        run_ok(&["train", "--log", s(&log), "--positions", s(&nodes), "--iterations", "300", "--out", s(&twr_model)]);
+        let smnr_ranges = run.join("smnr-ranges.csv");
+        let args = ["apply", s(&twr_model), "--log", s(&trace), "--positions", s(&nodes), "--out", s(&smnr_ranges)];
+        run_ok(&args);
+        let (_, raw, calibrated) = ranges_rmse(&smnr_ranges);
+        println!("SM-NR log, model trained on {kind}: raw RMSE {raw:.4} m, calibrated {calibrated:.4} m");
+        assert!(calibrated < 0.5 * raw, "{kind} model on SM-NR: calibrated {calibrated} m against raw {raw} m");
     }
+}
+
+/// A DS-TWR or SS-TWR trace trains, through `catoa train --log --positions`, the model the
+/// run's own exchanges train in memory, byte for byte; the model records its protocol.
+fn a_two_way_trace_trains_the_model_its_run_trains(kind: &str, protocol: calib::ranging::Protocol) {
+    use crate::common::{arg as s, catoa_ok as run_ok, scratch_dir};
+    use calib::model::{DataDescription, PairSet, TrainSettings, train_pairwise};
+    let dir = scratch_dir(&format!("twr-round-trip-{kind}"));
+    let file = dir.join("net.toml");
+    std::fs::write(&file, twr_scenario(kind) + "[output]\ntrace = true\n").unwrap();
+    run_ok(&["run", s(&file), "--out", s(&dir.join("run"))]);
+    let model = dir.join("model.json");
+    let (trace, nodes) = (dir.join("run/trace.csv"), dir.join("run/nodes.csv"));
+    let printed =
+        run_ok(&["train", "--log", s(&trace), "--positions", s(&nodes), "--iterations", "150", "--out", s(&model)]);
+    assert!(printed.contains("two-way exchanges: 72 of 72 ranged"), "{printed}");
+    // In memory: the run's own exchanges.
+    let out = scenarios::run_scenario(&parse_str(&twr_scenario(kind), &[]).unwrap(), Default::default()).unwrap();
+    let exchanges: Vec<_> = out.samples.iter().filter_map(|smp| smp.twr_exchange()).collect();
+    assert_eq!(exchanges.len(), 72);
+    assert!(exchanges.iter().all(|x| x.protocol() == protocol));
+    let samples = exchanges.iter().filter_map(|x| x.training_sample()).collect();
+    let mut settings = TrainSettings::default();
+    settings.iterations = 150;
+    let mut direct = train_pairwise(&settings.config(), &PairSet { samples, nodes: 4 }, |_| {}).unwrap();
+    let paper = calib::features::FeatureSet::Paper;
+    direct.data = Some(DataDescription::dw1000(calib::features::Prf::Mhz64, 1, paper).trained_on(vec![protocol]));
+    let from_log = std::fs::read_to_string(&model).unwrap();
+    assert!(
+        from_log.contains(&format!("\"protocols\": [\n      \"{protocol}\"")),
+        "{}",
+        &from_log[from_log.len() - 400..]
+    );
+    assert_eq!(direct.summary.samples, 72);
+    assert!(from_log == direct.to_json(), "{kind}: the model from the trace differs from the run's");
+}
+
+#[test]
+fn a_ds_twr_trace_trains_the_model_its_run_trains() {
+    a_two_way_trace_trains_the_model_its_run_trains("ds_twr", calib::ranging::Protocol::DsTwr);
+}
+
+#[test]
+fn an_ss_twr_trace_trains_the_model_its_run_trains() {
+    a_two_way_trace_trains_the_model_its_run_trains("ss_twr", calib::ranging::Protocol::SsTwr);
 }
 
 /// `catoa calibrate MODEL --log` on eight nodes' DS-TWR and SS-TWR logs (positions unknown),

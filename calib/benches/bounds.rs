@@ -46,7 +46,8 @@ fn main() {
         let node2: Vec<usize> = (0..n).map(|k| (k + 1) % 8).collect();
         let mut ws = calib::gp::hetero::BoundWorkspace::default();
         if pairs {
-            let data = PairData { xa: x.as_ref(), xc: xc.as_ref(), eps: &w, i: &node, j: &node2 };
+            let data =
+                PairData { xa: x.as_ref(), xc: xc.as_ref(), eps: &w, i: &node, j: &node2, weights: None, xd: None };
             group.bench_function(format!("pairwise N={n} M={m}"), |b| {
                 b.iter(|| black_box(model.pair_bound_with(&o, &data, 1.0, &mut ws).unwrap()))
             });

@@ -21,7 +21,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     let mut settings = TrainSettings::default();
     settings.iterations = 400;
-    let (model, pairs) = train_warm(&log, &positions, &settings, &PairOptions::default(), |_| {})?;
+    let (model, trained_on) = train_warm(&log, &positions, &settings, &PairOptions::default(), |_| {})?;
+    let pairs = trained_on.pairs;
     println!(
         "trained on {} pairs of {} periods ({} Adam steps); o = {:?} ns",
         pairs.report.pairs,

@@ -132,13 +132,42 @@ fn svgp_bounds_gradients_and_predictive_match_the_oracle() {
         let q = &g["pair"];
         let (xa, xc) = (mat(&q["xa"]), mat(&q["xc"]));
         let (eps, i, j) = (vec(&q["eps"]), idx(&q["i"]), idx(&q["j"]));
-        let data = PairData { xa: xa.as_ref(), xc: xc.as_ref(), eps: &eps, i: &i, j: &j };
+        let data = PairData { xa: xa.as_ref(), xc: xc.as_ref(), eps: &eps, i: &i, j: &j, weights: None, xd: None };
         let (value, grad) = model.pair_bound(&o, &data, 1.0).unwrap();
         c.value("pair value", value, q["value"].as_f64().unwrap());
         c.svgp_grad("pair.b", &grad.b, &q["grad"]["b"], false);
         c.svgp_grad("pair.g", &grad.g, &q["grad"]["g"], true);
         for (k, want) in vec(&q["grad"]["o"]).iter().enumerate() {
             c.gradient(&format!("pair.o[{k}]"), grad.o[k], *want);
+        }
+
+        let q = &g["weighted"];
+        let (xa, xc, xd) = (mat(&q["xa"]), mat(&q["xc"]), mat(&q["xd"]));
+        let (eps, i, j) = (vec(&q["eps"]), idx(&q["i"]), idx(&q["j"]));
+        let weights: Vec<[f64; 3]> = q["weights"]
+            .as_array()
+            .expect("rows")
+            .iter()
+            .map(|w| {
+                let w = vec(w);
+                [w[0], w[1], w[2]]
+            })
+            .collect();
+        let data = PairData {
+            xa: xa.as_ref(),
+            xc: xc.as_ref(),
+            eps: &eps,
+            i: &i,
+            j: &j,
+            weights: Some(&weights),
+            xd: Some(xd.as_ref()),
+        };
+        let (value, grad) = model.pair_bound(&o, &data, 1.0).unwrap();
+        c.value("weighted value", value, q["value"].as_f64().unwrap());
+        c.svgp_grad("weighted.b", &grad.b, &q["grad"]["b"], false);
+        c.svgp_grad("weighted.g", &grad.g, &q["grad"]["g"], true);
+        for (k, want) in vec(&q["grad"]["o"]).iter().enumerate() {
+            c.gradient(&format!("weighted.o[{k}]"), grad.o[k], *want);
         }
 
         let pr = &g["predictive"];

@@ -61,10 +61,7 @@ pub fn run(a: Args) -> Result<()> {
         r.pairs.without_features
     );
     if let Some(x) = &r.exchanges {
-        println!(
-            "two-way exchanges: {} of {} ranged ({} missing a stamp, {} degenerate, {} without features on every reception; {} overheard rows unused)",
-            x.ranged, x.exchanges, x.missing_stamp, x.degenerate, x.without_features, x.overheard_rows
-        );
+        println!("{}", super::exchange_summary(x));
     }
     if let Some((raw, cal)) = &r.errors {
         println!(

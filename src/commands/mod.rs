@@ -36,6 +36,14 @@ pub fn write(path: &Path, bytes: &[u8]) -> Result<()> {
         .map_err(|(p, e)| anyhow::Error::new(e).context(format!("writing {}", p.display())))
 }
 
+/// One line on what became of a log's two-way exchanges.
+pub fn exchange_summary(x: &calib::log::TwrReport) -> String {
+    format!(
+        "two-way exchanges: {} of {} ranged ({} missing a stamp, {} degenerate, {} without features on every reception; {} overheard rows unused)",
+        x.ranged, x.exchanges, x.missing_stamp, x.degenerate, x.without_features, x.overheard_rows
+    )
+}
+
 /// One paragraph on what a log held and what became of it.
 pub fn log_summary(log: &Path, r: &calib::log::LogReport, p: &calib::log::PairReport) -> String {
     format!(

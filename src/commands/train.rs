@@ -92,16 +92,25 @@ pub fn run(a: Args) -> Result<()> {
             options.features = a.settings.features;
             let r = calib::log::train_warm(&log, &positions, &s, &options, |p| bar.set_position(p.iteration as u64));
             bar.finish_and_clear();
-            let (model, pairs) = r?;
-            println!("{}", super::log_summary(&log_file, &log.report, &pairs.report));
+            let (model, on) = r?;
+            println!("{}", super::log_summary(&log_file, &log.report, &on.pairs.report));
+            if let Some(x) = &on.exchanges {
+                println!("{}", super::exchange_summary(&x.report));
+            }
             model
         }
         _ => anyhow::bail!("give a scenario, or --log with --positions"),
     };
     model.save(&a.out)?;
     println!(
-        "trained on {} pairs of {} nodes ({} Adam steps, features `{}`: {} per ToA) -> {}",
+        "trained on {} ranges ({}) of {} nodes ({} Adam steps, features `{}`: {} per ToA) -> {}",
         model.summary.samples,
+        model.data.as_ref().map_or("smnr".into(), |d| d
+            .protocols
+            .iter()
+            .map(|p| p.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")),
         model.summary.nodes,
         model.summary.optimisation.iterations,
         model.feature_set(),

@@ -116,6 +116,7 @@ impl PairMeasurement {
                 features_a: m.features_a.clone(),
                 features_c: m.features_c.clone(),
                 tof_error_s: (m.raw_range_m - m.true_range_m) / c,
+                form: crate::model::PairForm::Smnr,
             })
             .collect();
         crate::model::PairSet { samples, nodes }

@@ -103,6 +103,62 @@ pub struct SsTwrMeasurement {
     pub true_range_m: f64,
 }
 
+/// A two-way exchange as the calibration methods take it.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TwrExchange {
+    /// SS-TWR.
+    Single(SsTwrMeasurement),
+    /// DS-TWR.
+    Double(TwrMeasurement),
+}
+
+impl TwrExchange {
+    /// Its protocol.
+    pub fn protocol(&self) -> crate::ranging::Protocol {
+        match self {
+            TwrExchange::Single(_) => crate::ranging::Protocol::SsTwr,
+            TwrExchange::Double(_) => crate::ranging::Protocol::DsTwr,
+        }
+    }
+
+    /// The exchange as a warm-start sample (docs/physics.md §2a): ToA "a" the initiator's
+    /// reception of the response, "c" the responder's of the poll and, in DS-TWR, the
+    /// responder's of the final as the second c; each weighted by ∂T̂/∂ε, and ε = T̂ − d/c.
+    ///
+    /// Returns `None` if the stamps give no ToF or the reference range is unknown (NaN).
+    #[cfg(feature = "train")]
+    pub fn training_sample(&self) -> Option<crate::model::PairSample> {
+        use crate::model::{PairForm, PairSample};
+        let c = SPEED_OF_LIGHT_MPS;
+        let (i, j, tof_s, true_range_m, form, features_a, features_c) = match self {
+            TwrExchange::Single(m) => {
+                let t = crate::ranging::ss_twr_corrected_tof_s(&m.stamps, m.clock_offset_ratio, 0.0, 0.0)?;
+                let [weight_c, weight_a] = t.weights;
+                let form = PairForm::TwoWay { weight_a, weight_c, second_c: None };
+                (m.initiator, m.responder, t.tof_s, m.true_range_m, form, &m.response, &m.poll)
+            }
+            TwrExchange::Double(m) => {
+                let t = crate::ranging::ads_twr_corrected_tof_s(&m.stamps, &Default::default())?;
+                let [weight_c, weight_a, w_final] = t.weights;
+                let form =
+                    PairForm::TwoWay { weight_a, weight_c, second_c: Some((m.final_.features.clone(), w_final)) };
+                (m.initiator, m.responder, t.tof_s, m.true_range_m, form, &m.response, &m.poll)
+            }
+        };
+        if !true_range_m.is_finite() {
+            return None;
+        }
+        Some(PairSample {
+            i,
+            j,
+            features_a: features_a.features.clone(),
+            features_c: features_c.features.clone(),
+            tof_error_s: tof_s - true_range_m / c,
+            form,
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

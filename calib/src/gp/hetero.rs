@@ -7,6 +7,12 @@
 //! Pairwise bound (eq. 8), pair p = (i, j) with ToA a received at i and c received at j:
 //!   Σ_p [ log N(ε_p | (μ_b,a + o_i + μ_b,c + o_j)/2, (r_a + r_c)/4)
 //!         − (σ²_g,a + σ²_g,c)/4 − (σ²_b,a/r_a + σ²_b,c/r_c)/2 ] − KL_b − KL_g.
+//! Weighted (two-way ranging, docs/physics.md §2a), receptions a at i and c, d at j with
+//! weights w_a, w_c, w_d (eq. 8 is w = (½, ½, 0)):
+//!   Σ_p [ log N(ε_p | Σ_k w_k (μ_b,k + o_k), Σ_k w_k² r_k)
+//!         − Σ_{k: w_k ≠ 0} (σ²_g,k/4 + σ²_b,k/(2 r_k)) ] − KL_b − KL_g.
+//! The penalties are eq. 8's per reception: the b term is the bound E[1/V] ≤ 1/(w_k² r_k)
+//! eq. 8 takes, whatever the weight; a reception of weight 0 is not in ε and drops out.
 //! Predictive (eq. 10): ζ ~ N(μ_b, σ²_b + exp(μ_g + σ²_g/2)).
 
 use super::GpError;
@@ -107,6 +113,12 @@ pub struct PairData<'a> {
     pub i: &'a [usize],
     /// Second node of each pair.
     pub j: &'a [usize],
+    /// Each sample's weights on its receptions a, c and d; `None`: every sample is an SM-NR
+    /// pair, (½, ½, 0).
+    pub weights: Option<&'a [[f64; 3]]>,
+    /// Features of a second reception at j (DS-TWR's final), one row per sample; rows of
+    /// samples whose w_d is 0 are not read.
+    pub xd: Option<MatRef<'a, f64>>,
 }
 
 /// One chunk's rows of every per-ToA vector of `toa_bound_with`'s sweep.
@@ -252,48 +264,74 @@ impl HeteroSvgp {
         self.check(data.xa)?;
         self.check(data.xc)?;
         let p = data.eps.len();
-        Self::check_lengths(
-            &[("eps", p), ("xa", data.xa.nrows()), ("xc", data.xc.nrows()), ("i", data.i.len()), ("j", data.j.len())],
-            &[data.i, data.j],
-            o.len(),
-        )?;
-        // Both ToAs of every pair through one set of marginals (KL counted once).
+        let mut parts = vec![("eps", p), ("xa", data.xa.nrows()), ("xc", data.xc.nrows())];
+        parts.extend([("i", data.i.len()), ("j", data.j.len())]);
+        if let Some(xd) = data.xd {
+            self.check(xd)?;
+            parts.push(("xd", xd.nrows()));
+        }
+        parts.extend(data.weights.map(|w| ("weights", w.len())));
+        Self::check_lengths(&parts, &[data.i, data.j], o.len())?;
+        // Every reception of every sample through one set of marginals (KL counted once).
+        let receptions = if data.xd.is_some() { 3 } else { 2 };
         let x = &mut ws.x;
-        if x.nrows() != 2 * p || x.ncols() != self.dim() {
-            *x = Mat::zeros(2 * p, self.dim());
+        if x.nrows() != receptions * p || x.ncols() != self.dim() {
+            *x = Mat::zeros(receptions * p, self.dim());
         }
         copy(x.as_mut().subrows_mut(0, p), data.xa);
         copy(x.as_mut().subrows_mut(p, p), data.xc);
+        if let Some(xd) = data.xd {
+            copy(x.as_mut().subrows_mut(2 * p, p), xd);
+        }
         let x = ws.x.as_ref();
         let mut fb = self.b.marginals_with(x, std::mem::take(&mut ws.b))?;
         let mut fg = self.g.marginals_with(x, std::mem::take(&mut ws.g))?;
         let mut grad = self.zero_grad(o.len());
-        let [dmb, dvb, dmg, dvg, ..] = rows(&mut ws.rows, 2 * p);
+        let [dmb, dvb, dmg, dvg, ..] = rows(&mut ws.rows, receptions * p);
+        let r = |idx: usize| (fg.mean[idx] - 0.5 * fg.var[idx]).exp();
         let mut value = 0.0;
         for k in 0..p {
-            let (a, c) = (k, k + p);
-            let ra = (fg.mean[a] - 0.5 * fg.var[a]).exp();
-            let rc = (fg.mean[c] - 0.5 * fg.var[c]).exp();
-            let mean = 0.5 * (fb.mean[a] + o[data.i[k]] + fb.mean[c] + o[data.j[k]]);
-            let v = 0.25 * (ra + rc);
+            let (a, c, d) = (k, k + p, k + 2 * p);
+            let (ra, rc) = (r(a), r(c));
+            let w = data.weights.map_or([0.5, 0.5, 0.0], |w| w[k]);
+            let rd = if w[2] != 0.0 { r(d) } else { 0.0 };
+            let (mean, v) = match data.weights {
+                // Eq. (8) as printed (the SM-NR bits).
+                None => (0.5 * (fb.mean[a] + o[data.i[k]] + fb.mean[c] + o[data.j[k]]), 0.25 * (ra + rc)),
+                Some(_) => {
+                    let mut mean = w[0] * (fb.mean[a] + o[data.i[k]]) + w[1] * (fb.mean[c] + o[data.j[k]]);
+                    let mut v = w[0] * w[0] * ra + w[1] * w[1] * rc;
+                    if w[2] != 0.0 {
+                        mean += w[2] * (fb.mean[d] + o[data.j[k]]);
+                        v += w[2] * w[2] * rd;
+                    }
+                    (mean, v)
+                }
+            };
             let e = data.eps[k] - mean;
-            value += -0.5 * (LN_2PI + v.ln())
-                - e * e / (2.0 * v)
-                - 0.25 * (fg.var[a] + fg.var[c])
-                - 0.5 * (fb.var[a] / ra + fb.var[c] / rc);
             let dmean = e / v;
-            dmb[a] = weight * 0.5 * dmean;
-            dmb[c] = weight * 0.5 * dmean;
-            grad.o[data.i[k]] += weight * 0.5 * dmean;
-            grad.o[data.j[k]] += weight * 0.5 * dmean;
-            dvb[a] = -weight * 0.5 / ra;
-            dvb[c] = -weight * 0.5 / rc;
             let dv = -0.5 / v + e * e / (2.0 * v * v);
-            for (idx, r, vb) in [(a, ra, fb.var[a]), (c, rc, fb.var[c])] {
-                let dr = 0.25 * dv + 0.5 * vb / (r * r);
-                dmg[idx] = weight * r * dr;
-                dvg[idx] = weight * (-0.5 * r * dr - 0.25);
+            let fit = -0.5 * (LN_2PI + v.ln()) - e * e / (2.0 * v);
+            let nodes = [data.i[k], data.j[k], data.j[k]];
+            let mut penalty = 0.0;
+            for (slot, (idx, rr)) in [(a, ra), (c, rc), (d, rd)].into_iter().enumerate().take(receptions) {
+                if w[slot] == 0.0 {
+                    // Not in ε: no data term, and its row's derivatives are zero.
+                    (dmb[idx], dvb[idx], dmg[idx], dvg[idx]) = (0.0, 0.0, 0.0, 0.0);
+                    continue;
+                }
+                penalty += 0.25 * fg.var[idx] + 0.5 * fb.var[idx] / rr;
+                dmb[idx] = weight * w[slot] * dmean;
+                grad.o[nodes[slot]] += weight * w[slot] * dmean;
+                dvb[idx] = -weight * 0.5 / rr;
+                let dr = w[slot] * w[slot] * dv + 0.5 * fb.var[idx] / (rr * rr);
+                dmg[idx] = weight * rr * dr;
+                dvg[idx] = weight * (-0.5 * rr * dr - 0.25);
             }
+            value += match data.weights {
+                None => fit - 0.25 * (fg.var[a] + fg.var[c]) - 0.5 * (fb.var[a] / ra + fb.var[c] / rc),
+                Some(_) => fit - penalty,
+            };
         }
         let value = weight * value - fb.kl - fg.kl;
         self.b.backward(x, &mut fb, dmb, dvb, -1.0, &mut grad.b)?;
@@ -391,7 +429,7 @@ mod tests {
             let (v, g) = model.toa_bound_with(&o, &toa, 1.5, &mut ws).unwrap();
             let (vf, gf) = model.toa_bound(&o, &toa, 1.5).unwrap();
             assert_eq!(bits(v, &g), bits(vf, &gf), "per-ToA, {n} rows");
-            let pairs = PairData { xa: x.as_ref(), xc: xc.as_ref(), eps: &w, i: &i, j: &j };
+            let pairs = PairData { xa: x.as_ref(), xc: xc.as_ref(), eps: &w, i: &i, j: &j, weights: None, xd: None };
             let (v, g) = model.pair_bound_with(&o, &pairs, 1.5, &mut ws).unwrap();
             let (vf, gf) = model.pair_bound(&o, &pairs, 1.5).unwrap();
             assert_eq!(bits(v, &g), bits(vf, &gf), "pairwise, {n} pairs");
@@ -407,12 +445,12 @@ mod tests {
         assert_eq!(err, GpError::Length { what: "x", expected: 19, got: 20 });
         let err = model.toa_bound(&o[..3], &ToaData { x: x.as_ref(), w: &w, node: &i }, 1.0).unwrap_err();
         assert_eq!(err, GpError::Node { node: 3, nodes: 3 });
-        let pairs = PairData { xa: x.as_ref(), xc: xc.subrows(0, 19), eps: &w, i: &i, j: &j };
+        let pairs = PairData { xa: x.as_ref(), xc: xc.subrows(0, 19), eps: &w, i: &i, j: &j, weights: None, xd: None };
         assert_eq!(
             model.pair_bound(&o, &pairs, 1.0).unwrap_err(),
             GpError::Length { what: "xc", expected: 20, got: 19 }
         );
-        let pairs = PairData { xa: x.as_ref(), xc: xc.as_ref(), eps: &w, i: &i, j: &j };
+        let pairs = PairData { xa: x.as_ref(), xc: xc.as_ref(), eps: &w, i: &i, j: &j, weights: None, xd: None };
         assert_eq!(model.pair_bound(&o[..3], &pairs, 1.0).unwrap_err(), GpError::Node { node: 3, nodes: 3 });
         // One GP's backward pass with upstream derivatives for fewer rows than its marginals.
         let mut fwd = model.b.marginals(x.as_ref()).unwrap();

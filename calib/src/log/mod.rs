@@ -56,7 +56,7 @@ pub use positions::{Positions, parse_positions, read_positions};
 pub use read::{LogFrameKind, LogRegisters, LogReport, LogRow, parse_log, read_log};
 pub use twr::{LogExchange, TwrExchange, TwrExchanges, TwrForm, TwrReport, twr_exchanges};
 #[cfg(feature = "train")]
-pub use warm::train_warm;
+pub use warm::{TrainedOn, train_warm};
 
 use std::path::PathBuf;
 

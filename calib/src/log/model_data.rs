@@ -17,16 +17,6 @@ pub enum WarmStartError {
         /// Antennas per node.
         counts: Vec<usize>,
     },
-    #[error(
-        "{file}: {rows} two-way rows and no SM-NR period: the warm start trains on SM-NR pairs only (docs/catoa-log.md); `calibrate` and `apply` take two-way logs"
-    )]
-    /// A warm start on a log of two-way exchanges alone.
-    OnlyTwoWay {
-        /// The log.
-        file: String,
-        /// Its poll, response and final rows.
-        rows: usize,
-    },
     #[error("{file}: no pair with features on both ToAs ({report})")]
     /// Nothing to train on.
     NoPairs {

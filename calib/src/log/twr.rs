@@ -6,6 +6,7 @@
 use super::pairs::{Receptions, check_positions, toa};
 use super::{Log, LogError, LogFrameKind, LogRow, PairOptions, Positions};
 use crate::SPEED_OF_LIGHT_MPS;
+pub use crate::baselines::twr::TwrExchange;
 use crate::baselines::twr::{SsTwrMeasurement, TwrMeasurement, TwrReception};
 use crate::ranging::{DsTwrTimestamps, SsTwrTimestamps, ads_twr_tof_s, ss_twr_tof_s};
 use std::collections::BTreeMap;
@@ -45,15 +46,6 @@ pub struct LogExchange {
     pub raw_range_m: f64,
     /// The reference range from the positions; NaN without them.
     pub true_range_m: f64,
-}
-
-/// An exchange as the calibration methods take it.
-#[derive(Clone, Debug, PartialEq)]
-pub enum TwrExchange {
-    /// SS-TWR.
-    Single(SsTwrMeasurement),
-    /// DS-TWR.
-    Double(TwrMeasurement),
 }
 
 impl LogExchange {

@@ -33,5 +33,5 @@ pub use adam::{AdamConfig, OptimisationSummary, Progress};
 #[cfg(feature = "train")]
 pub use settings::{SettingsError, TrainSettings};
 #[cfg(feature = "train")]
-pub use train::{ModelConfig, PairSample, PairSet, ToaSet, TrainError, train_pairwise, train_toa};
+pub use train::{ModelConfig, PairForm, PairSample, PairSet, ToaSet, TrainError, train_pairwise, train_toa};
 pub use trained::{DataDescription, ModelError, TrainedModel, ZetaPrediction};

@@ -114,6 +114,38 @@ pub struct PairSample {
     pub features_c: Vec<f64>,
     /// ToF error ε = T̂ − d/c, s.
     pub tof_error_s: f64,
+    /// How the receptions enter ε.
+    pub form: PairForm,
+}
+
+/// How a sample's receptions enter its ToF error (docs/physics.md §2a).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub enum PairForm {
+    /// SM-NR (eq. 8): ε = ½ ε_a + ½ ε_c.
+    #[default]
+    Smnr,
+    /// Two-way ranging: ε = w_a ε_a + w_c ε_c, plus w_d ε_d for B's second reception
+    /// (DS-TWR's final; its features and weight in `second_c`).
+    TwoWay {
+        /// Weight of ToA "a" (the initiator's reception of the response).
+        weight_a: f64,
+        /// Weight of ToA "c" (the responder's reception of the poll).
+        weight_c: f64,
+        /// DS-TWR: the responder's reception of the final, its features and weight.
+        second_c: Option<(Vec<f64>, f64)>,
+    },
+}
+
+impl PairForm {
+    /// The weights on ToAs a, c and the second c (0 where there is none).
+    pub fn weights(&self) -> [f64; 3] {
+        match self {
+            PairForm::Smnr => [0.5, 0.5, 0.0],
+            PairForm::TwoWay { weight_a, weight_c, second_c } => {
+                [*weight_a, *weight_c, second_c.as_ref().map_or(0.0, |s| s.1)]
+            }
+        }
+    }
 }
 
 /// The warm-start training set (eq. 8): pairs and the number of nodes whose o are fitted.
@@ -174,6 +206,14 @@ pub enum TrainError {
     #[error("settings: {0}")]
     /// A setting out of its bounds.
     Settings(#[from] super::SettingsError),
+    #[error("pair {index}: weights {weights:?} must be finite and not all zero")]
+    /// A two-way sample whose reception weights cannot weigh it.
+    BadWeights {
+        /// The offending entry.
+        index: usize,
+        /// Its weights on ToAs a, c and the second c.
+        weights: [f64; 3],
+    },
     #[error("{0} differ in length")]
     /// Parallel lists of different lengths.
     Lengths(&'static str),
@@ -481,17 +521,10 @@ pub fn train_pairwise(
     if let Some(k) = (0..n).find(|&k| s[k].i >= set.nodes || s[k].j >= set.nodes || s[k].i == s[k].j) {
         return Err(TrainError::BadPair { index: k, i: s[k].i, j: s[k].j, nodes: set.nodes });
     }
-    // The bound works on columns; the rows stay the caller's (views, no copy).
-    let features_a: Vec<&[f64]> = s.iter().map(|p| p.features_a.as_slice()).collect();
-    let features_c: Vec<&[f64]> = s.iter().map(|p| p.features_c.as_slice()).collect();
-    let (ii, jj): (Vec<usize>, Vec<usize>) = s.iter().map(|p| (p.i, p.j)).unzip();
-    let da = check_rows(&features_a, "features_a")?;
-    let dc = check_rows(&features_c, "features_c")?;
-    if da != dc {
-        return Err(TrainError::FeatureCounts { a: da, c: dc });
-    }
+    let c = PairColumns::gather(s)?;
     let eps: Vec<f64> = s.iter().map(|p| p.tof_error_s / cfg.unit_s).collect();
-    let all: Vec<&[f64]> = features_a.iter().chain(&features_c).copied().collect();
+    let mut all: Vec<&[f64]> = c.features_a.iter().chain(&c.features_c).copied().collect();
+    all.extend(c.second.iter().flatten().zip(&c.weights).filter(|(_, w)| w[2] != 0.0).map(|(x, _)| *x));
     // ε carries half of each ToA error: scale the target spread accordingly for the priors.
     let doubled: Vec<f64> = eps.iter().map(|e| 2.0 * e).collect();
     let fit = Fit::new(cfg, &all, &doubled, set.nodes);
@@ -499,28 +532,84 @@ pub fn train_pairwise(
     // As in train_toa: the full batch standardised once, minibatches as they are drawn.
     let standardizer = fit.standardizer.clone();
     let full = batches.size.is_none();
-    let xa = if full { rows_mat(&features_a, None, &standardizer) } else { Mat::zeros(0, 0) };
-    let xc = if full { rows_mat(&features_c, None, &standardizer) } else { Mat::zeros(0, 0) };
+    let whole = |rows: &[&[f64]]| if full { rows_mat(rows, None, &standardizer) } else { Mat::zeros(0, 0) };
+    let (xa, xc, xd) = (whole(&c.features_a), whole(&c.features_c), c.second.as_deref().map(whole));
     let mut ws = BoundWorkspace::default();
     fit.run(
         move |model, o, it| {
+            let weights = c.weighted.then_some(c.weights.as_slice());
             let Some(idx) = batches.indices(it) else {
-                let data = PairData { xa: xa.as_ref(), xc: xc.as_ref(), eps: &eps, i: &ii, j: &jj };
+                let xd = xd.as_ref().map(Mat::as_ref);
+                let data = PairData { xa: xa.as_ref(), xc: xc.as_ref(), eps: &eps, i: &c.i, j: &c.j, weights, xd };
                 return model.pair_bound_with(o, &data, 1.0, &mut ws);
             };
             let weight = n as f64 / idx.len() as f64;
-            let xab = rows_mat(&features_a, Some(idx), &standardizer);
-            let xcb = rows_mat(&features_c, Some(idx), &standardizer);
+            let xab = rows_mat(&c.features_a, Some(idx), &standardizer);
+            let xcb = rows_mat(&c.features_c, Some(idx), &standardizer);
+            let xdb = c.second.as_deref().map(|rows| rows_mat(rows, Some(idx), &standardizer));
+            let pick = |v: &[usize]| -> Vec<usize> { idx.iter().map(|&k| v[k]).collect() };
+            let (ib, jb) = (pick(&c.i), pick(&c.j));
             let eb: Vec<f64> = idx.iter().map(|&k| eps[k]).collect();
-            let ib: Vec<usize> = idx.iter().map(|&k| ii[k]).collect();
-            let jb: Vec<usize> = idx.iter().map(|&k| jj[k]).collect();
-            let data = PairData { xa: xab.as_ref(), xc: xcb.as_ref(), eps: &eb, i: &ib, j: &jb };
+            let wb: Vec<[f64; 3]> = idx.iter().map(|&k| c.weights[k]).collect();
+            let weights = c.weighted.then_some(wb.as_slice());
+            let xd = xdb.as_ref().map(Mat::as_ref);
+            let data = PairData { xa: xab.as_ref(), xc: xcb.as_ref(), eps: &eb, i: &ib, j: &jb, weights, xd };
             model.pair_bound_with(o, &data, weight, &mut ws)
         },
         "pairwise",
         n,
         progress,
     )
+}
+
+/// A pair set as the bound takes it, in columns (the rows stay the caller's: views, no copy).
+struct PairColumns<'s> {
+    features_a: Vec<&'s [f64]>,
+    features_c: Vec<&'s [f64]>,
+    /// The second c reception's features, where any sample has one (others repeat c, weight 0).
+    second: Option<Vec<&'s [f64]>>,
+    i: Vec<usize>,
+    j: Vec<usize>,
+    weights: Vec<[f64; 3]>,
+    /// Whether any sample is not SM-NR.
+    weighted: bool,
+}
+
+impl<'s> PairColumns<'s> {
+    /// Returns an error if the rows differ in width or hold a non-finite feature, or a weight
+    /// is not finite or a sample's weights are all zero.
+    fn gather(s: &'s [PairSample]) -> Result<Self, TrainError> {
+        let features_a: Vec<&[f64]> = s.iter().map(|p| p.features_a.as_slice()).collect();
+        let features_c: Vec<&[f64]> = s.iter().map(|p| p.features_c.as_slice()).collect();
+        let (i, j): (Vec<usize>, Vec<usize>) = s.iter().map(|p| (p.i, p.j)).unzip();
+        let da = check_rows(&features_a, "features_a")?;
+        let dc = check_rows(&features_c, "features_c")?;
+        if da != dc {
+            return Err(TrainError::FeatureCounts { a: da, c: dc });
+        }
+        let weights: Vec<[f64; 3]> = s.iter().map(|p| p.form.weights()).collect();
+        if let Some(index) =
+            weights.iter().position(|w| w.iter().any(|x| !x.is_finite()) || w.iter().all(|&x| x == 0.0))
+        {
+            return Err(TrainError::BadWeights { index, weights: weights[index] });
+        }
+        let second_of = |p: &'s PairSample| match &p.form {
+            PairForm::TwoWay { second_c: Some((x, _)), .. } => Some(x.as_slice()),
+            _ => None,
+        };
+        let second = s
+            .iter()
+            .any(|p| second_of(p).is_some())
+            .then(|| s.iter().zip(&features_c).map(|(p, c)| second_of(p).unwrap_or(c)).collect::<Vec<_>>());
+        if let Some(rows) = &second {
+            let dd = check_rows(rows, "second_c")?;
+            if dd != da {
+                return Err(TrainError::FeatureCounts { a: da, c: dd });
+            }
+        }
+        let weighted = s.iter().any(|p| p.form != PairForm::Smnr);
+        Ok(PairColumns { features_a, features_c, second, i, j, weights, weighted })
+    }
 }
 
 #[cfg(test)]
@@ -718,7 +807,14 @@ mod warm_start {
                     let fc = vec![fa[0] + rng.random_range(-2.0..2.0)];
                     let n: f64 = StandardNormal.sample(&mut rng);
                     let eps = 0.5 * (b(&fa) + o_ns[i] + b(&fc) + o_ns[j]) + 0.03 * n;
-                    set.samples.push(PairSample { i, j, features_a: fa, features_c: fc, tof_error_s: eps * 1e-9 });
+                    set.samples.push(PairSample {
+                        i,
+                        j,
+                        features_a: fa,
+                        features_c: fc,
+                        tof_error_s: eps * 1e-9,
+                        ..Default::default()
+                    });
                 }
             }
         }

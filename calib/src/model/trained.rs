@@ -82,6 +82,18 @@ pub struct DataDescription {
     /// The feature definitions in order: antenna k's, `P_R[k]` (eq. 4) and `P_F[k]` (eq. 5),
     /// then the set's others (`FeatureSet::columns`), before antenna k + 1's.
     pub features: Vec<String>,
+    /// The protocols whose ranges trained it, in order. Absent in files written before
+    /// two-way logs trained models (all SM-NR), and for SM-NR alone, which it defaults to.
+    #[serde(default = "smnr_only", skip_serializing_if = "is_smnr_only")]
+    pub protocols: Vec<crate::ranging::Protocol>,
+}
+
+fn smnr_only() -> Vec<crate::ranging::Protocol> {
+    vec![crate::ranging::Protocol::Smnr]
+}
+
+fn is_smnr_only(p: &[crate::ranging::Protocol]) -> bool {
+    p == [crate::ranging::Protocol::Smnr]
 }
 
 impl DataDescription {
@@ -97,7 +109,16 @@ impl DataDescription {
             antennas,
             feature_set: set,
             features: (0..antennas).flat_map(|k| set.columns().iter().map(move |c| name(c, k))).collect(),
+            protocols: smnr_only(),
         }
+    }
+
+    /// The same description, trained on `protocols` (sorted, each once).
+    pub fn trained_on(mut self, mut protocols: Vec<crate::ranging::Protocol>) -> Self {
+        protocols.sort();
+        protocols.dedup();
+        self.protocols = protocols;
+        self
     }
 }
 
@@ -176,7 +197,10 @@ impl TrainedModel {
         let show =
             |d: &DataDescription| format!("{:?} with {} antenna(s) ({})", d.prf, d.antennas, d.features.join(", "));
         match &self.data {
-            Some(m) if *m != data => Err(ModelError::Mismatch { model: show(m), data: show(&data) }),
+            // ζ is per reception: the protocols it was trained on do not restrict it.
+            Some(m) if *m != data.clone().trained_on(m.protocols.clone()) => {
+                Err(ModelError::Mismatch { model: show(m), data: show(&data) })
+            }
             None if self.dim() != 2 * antennas => Err(ModelError::Mismatch {
                 model: format!("{} features", self.dim()),
                 data: format!("{antennas} antenna(s), {} features", 2 * antennas),
@@ -259,7 +283,10 @@ impl TrainedModel {
             return bad("unit_s must be positive");
         }
         if let Some(data) = &model.data
-            && (data.features.len() != d || *data != DataDescription::dw1000(data.prf, data.antennas, data.feature_set))
+            && (data.features.len() != d
+                || *data
+                    != DataDescription::dw1000(data.prf, data.antennas, data.feature_set)
+                        .trained_on(data.protocols.clone()))
         {
             return Err(ModelError::Inconsistent(format!(
                 "the data description's features ({}) are not the `{}` set's of {} antenna(s) for {d} inputs",

@@ -221,8 +221,9 @@ impl Observer<Diag> for CentralRanging<'_> {
         } else {
             for (k, &(a, b)) in self.pairs.iter().enumerate() {
                 let (ts, at, [poll, response, final_]) = std::mem::take(&mut self.exchanges[k]);
-                let tof = match &mut self.ss_twr_offsets {
-                    Some(offsets) => offsets[k].take().and_then(|r| {
+                let ratio = self.ss_twr_offsets.as_mut().and_then(|offsets| offsets[k].take());
+                let tof = match (&self.ss_twr_offsets, ratio) {
+                    (Some(_), r) => r.and_then(|r| {
                         let ss = SsTwrTimestamps {
                             poll_tx: ts.poll_tx,
                             poll_rx: ts.poll_rx,
@@ -231,23 +232,28 @@ impl Observer<Diag> for CentralRanging<'_> {
                         };
                         ss_twr_tof_s(&ss, r)
                     }),
-                    None => ads_twr_tof_s(&ts),
+                    (None, _) => ads_twr_tof_s(&ts),
                 };
                 match (tof, at) {
                     (Some(tof_s), Some(truth_time)) => {
                         let true_range_m = true_range_m(self.world, a, b, truth_time);
                         let (i, j) = (a.min(b), a.max(b));
-                        // DS-TWR (SS-TWR has no final) with every reception heard on every antenna.
-                        let exchange = match (self.ss_twr_offsets.is_none(), poll, response, final_) {
-                            (true, Some(poll), Some(response), Some(final_)) => Some(Box::new(TwrDiagnostics {
-                                initiator: a,
-                                responder: b,
-                                stamps: ts,
-                                poll: poll.0,
-                                response: response.0,
-                                final_: final_.0,
-                                truths: [poll.1, response.1, final_.1],
-                            })),
+                        // Every reception heard on every antenna (SS-TWR has no final).
+                        let single = self.ss_twr_offsets.is_some();
+                        let exchange = match (poll, response, final_) {
+                            (Some(poll), Some(response), final_) if single || final_.is_some() => {
+                                let (final_, final_truth) = final_.filter(|_| !single).unzip();
+                                Some(Box::new(TwrDiagnostics {
+                                    initiator: a,
+                                    responder: b,
+                                    stamps: ts,
+                                    poll: poll.0,
+                                    response: response.0,
+                                    final_,
+                                    truths: [Some(poll.1), Some(response.1), final_truth],
+                                    clock_offset_ratio: ratio.filter(|_| single),
+                                }))
+                            }
                             _ => None,
                         };
                         self.samples.push(RangeSample {

@@ -51,8 +51,9 @@ pub struct PairDiagnostics {
     pub truth_c: radio_model::RxTruth,
 }
 
-/// What a DS-TWR exchange reports (DW1000 radio, every reception heard on every antenna):
-/// its stamps, and the receiver's view and the truth of the poll, the response and the final.
+/// What a two-way exchange reports (DW1000 radio, every reception heard on every antenna):
+/// its stamps, and the receiver's view and the truth of the poll, the response and (DS-TWR)
+/// the final.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TwrDiagnostics {
     /// The initiator A.
@@ -65,10 +66,12 @@ pub struct TwrDiagnostics {
     pub poll: calib::baselines::twr::TwrReception,
     /// A's reception of the response.
     pub response: calib::baselines::twr::TwrReception,
-    /// B's reception of the final.
-    pub final_: calib::baselines::twr::TwrReception,
-    /// The truth of the poll's, the response's and the final's reception.
-    pub truths: [radio_model::RxTruth; 3],
+    /// B's reception of the final; `None` in SS-TWR.
+    pub final_: Option<calib::baselines::twr::TwrReception>,
+    /// The truth of the poll's, the response's and (DS-TWR) the final's reception.
+    pub truths: [Option<radio_model::RxTruth>; 3],
+    /// SS-TWR: B's clock rate over A's less one, as A's carrier integrator measured it.
+    pub clock_offset_ratio: Option<f64>,
 }
 
 /// One range estimate beside its truth.
@@ -89,7 +92,8 @@ pub struct RangeSample {
     /// ToA "a" is node i's reception of j's frame, "c" node j's of i's (SM-NR, DW1000 radio,
     /// every antenna detected); `None` otherwise.
     pub diagnostics: Option<PairDiagnostics>,
-    /// DS-TWR with the DW1000 radio, every reception heard on every antenna; `None` otherwise.
+    /// Two-way ranging with the DW1000 radio, every reception heard on every antenna; `None`
+    /// otherwise.
     pub exchange: Option<Box<TwrDiagnostics>>,
 }
 
@@ -113,15 +117,42 @@ impl RangeSample {
 
     /// The calib view of a DS-TWR sample's exchange.
     pub fn twr_measurement(&self) -> Option<calib::baselines::twr::TwrMeasurement> {
+        match self.twr_exchange()? {
+            calib::baselines::twr::TwrExchange::Double(m) => Some(m),
+            calib::baselines::twr::TwrExchange::Single(_) => None,
+        }
+    }
+
+    /// The calib view of a two-way sample's exchange, as its trace's rows give it (the clock
+    /// offset through ppm, the trace's unit).
+    pub fn twr_exchange(&self) -> Option<calib::baselines::twr::TwrExchange> {
+        use calib::baselines::twr::{SsTwrMeasurement, TwrExchange, TwrMeasurement};
         let x = self.exchange.as_ref()?;
-        Some(calib::baselines::twr::TwrMeasurement {
-            initiator: x.initiator,
-            responder: x.responder,
-            stamps: x.stamps,
-            poll: x.poll.clone(),
-            response: x.response.clone(),
-            final_: x.final_.clone(),
-            true_range_m: self.true_range_m,
+        let (initiator, responder, true_range_m) = (x.initiator, x.responder, self.true_range_m);
+        Some(match (&x.final_, x.clock_offset_ratio) {
+            (Some(final_), _) => TwrExchange::Double(TwrMeasurement {
+                initiator,
+                responder,
+                stamps: x.stamps,
+                poll: x.poll.clone(),
+                response: x.response.clone(),
+                final_: final_.clone(),
+                true_range_m,
+            }),
+            (None, ratio) => TwrExchange::Single(SsTwrMeasurement {
+                initiator,
+                responder,
+                stamps: calib::ranging::SsTwrTimestamps {
+                    poll_tx: x.stamps.poll_tx,
+                    poll_rx: x.stamps.poll_rx,
+                    response_tx: x.stamps.response_tx,
+                    response_rx: x.stamps.response_rx,
+                },
+                clock_offset_ratio: ratio.map_or(0.0, |r| r * 1e6 * 1e-6),
+                poll: x.poll.clone(),
+                response: x.response.clone(),
+                true_range_m,
+            }),
         })
     }
 

@@ -32,7 +32,8 @@ class Model:
         """o of each training node, s."""
     @property
     def data(self) -> Optional[Dict[str, Any]]:
-        """``{"prf_mhz", "antennas", "feature_set", "features"}`` the model takes, when recorded."""
+        """``{"prf_mhz", "antennas", "feature_set", "features"}`` the model takes, and ``"protocols"``
+        it was trained on (``"smnr"``, ``"ss_twr"``, ``"ds_twr"``), when recorded."""
     def predict(self, features: _F2) -> Tuple[_F1, _F1]:
         """zeta's predictive mean (s) and variance (s^2) per row of ``features`` (n, n_features), eq. 10.
 
@@ -65,7 +66,8 @@ def read_log(path: _Path) -> Dict[str, Any]:
     Integer columns are int64, with -1 where the log leaves a field empty (``tx_timestamp_ticks``,
     ``rx_node``, ``rx_antenna``, ``rx_timestamp_ticks``); registers are float64, NaN where the
     radio gave no diagnostics; ``kind`` is a list of str; ``line`` is each row's line in the file;
-    ``prf_mhz`` and ``reference_antenna`` are ints. Raises ValueError naming file, line and
+    ``clock_offset_ppm`` (v2) is float64, NaN where not logged; ``prf_mhz`` and
+    ``reference_antenna`` are ints. Raises ValueError naming file, line and
     column for a malformed log, OSError if it cannot be read."""
 
 def antenna_features(

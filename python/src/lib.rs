@@ -115,8 +115,8 @@ impl Model {
         self.inner.node_offsets_s.clone().into_pyarray(py)
     }
 
-    /// The PRF (MHz), antenna count, feature set and feature names the model takes, if it
-    /// records them.
+    /// The PRF (MHz), antenna count, feature set and feature names the model takes, and the
+    /// protocols it was trained on, if it records them.
     #[getter]
     fn data<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
         let Some(d) = &self.inner.data else { return Ok(None) };
@@ -125,6 +125,7 @@ impl Model {
         out.set_item("antennas", d.antennas)?;
         out.set_item("feature_set", d.feature_set.name())?;
         out.set_item("features", d.features.clone())?;
+        out.set_item("protocols", d.protocols.iter().map(|p| p.to_string()).collect::<Vec<_>>())?;
         Ok(Some(out))
     }
 
@@ -287,6 +288,8 @@ fn read_log<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>>
     out.set_item("max_noise", reg(&|g| g.max_noise).into_pyarray(py))?;
     out.set_item("cir_pwr", reg(&|g| g.cir_pwr).into_pyarray(py))?;
     out.set_item("rxpacc", reg(&|g| g.rxpacc).into_pyarray(py))?;
+    let ppm: Vec<f64> = rows.iter().map(|r| r.clock_offset_ppm.unwrap_or(f64::NAN)).collect();
+    out.set_item("clock_offset_ppm", ppm.into_pyarray(py))?;
     out.set_item("prf_mhz", if log.prf == Prf::Mhz16 { 16 } else { 64 })?;
     out.set_item("reference_antenna", log.reference_antenna)?;
     Ok(out)

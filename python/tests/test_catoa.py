@@ -347,3 +347,23 @@ def test_calibrate_and_apply_take_a_ds_twr_log_as_the_cli_does(trained, ds_twr, 
     # The fixture model trained 120 steps on 40 periods: it compares paths, not accuracy
     # (tests/twr_logs.rs holds the accuracy bounds).
     assert py["rmse_m"]["calibrated"] < py["rmse_m"]["raw"]
+
+
+def test_read_log_train_log_calibrate_and_apply_on_a_ds_twr_log(ds_twr, tmp_path):
+    log, nodes = ds_twr / "trace.csv", ds_twr / "nodes.csv"
+    columns = catoa.read_log(log)
+    assert {"poll", "response", "final"} <= set(columns["kind"])
+    assert len(columns["clock_offset_ppm"]) == len(columns["kind"])
+    # The warm start on the two-way log alone is the CLI's, byte for byte.
+    model = catoa.train_log(log, nodes, iterations=60)
+    assert model.data["protocols"] == ["ds_twr"]
+    py_file, cli_file = tmp_path / "py.json", tmp_path / "cli.json"
+    model.save(py_file)
+    printed = run("train", "--log", log, "--positions", nodes, "--iterations", "60", "--out", cli_file)
+    assert "two-way exchanges:" in printed
+    assert py_file.read_bytes() == cli_file.read_bytes()
+    # Its cold start and apply run on the same log.
+    offsets = catoa.calibrate(model, [log])
+    out = catoa.apply(model, offsets, log, positions_path=nodes)
+    assert len(out["period"]) > 0.5 * 840
+    assert out["rmse_m"]["calibrated"] < out["rmse_m"]["raw"]

@@ -283,3 +283,55 @@ fn ranges_rmse(path: &std::path::Path) -> (usize, f64, f64) {
     let at = |k: usize| (rows.iter().map(|r| (r[k] - r[6]).powi(2)).sum::<f64>() / rows.len() as f64).sqrt();
     (rows.len(), at(3), at(4))
 }
+
+/// Six static nodes at varied headings ranging every pair by DS-TWR in the hall, with the
+/// antenna section `antenna` (empty: isotropic antennas).
+fn headed_network(antenna: &str) -> String {
+    let positions =
+        [[0.0, 0.0, 1.0], [8.0, 0.5, 1.2], [8.5, 6.0, 0.9], [0.5, 6.5, 1.1], [4.0, 2.5, 0.3], [3.5, 4.5, 0.4]];
+    network("ds_twr", &positions)
+        .replace("periods = 12", "periods = 60")
+        .replace("[protocol]", "headings_deg = [10.0, 130.0, 250.0, 40.0, 300.0, 170.0]\n[protocol]")
+        + antenna
+        + "[output]\ntrace = true\n"
+}
+
+/// The closure gate: with strong per-unit antenna patterns (8 cm per delay coefficient, peaks
+/// of ±15–20 cm, the top of what DWM1000 units measure), links do not close and `catoa train` warns, naming the
+/// worst cycle with its residual and σ; `--strict` refuses and writes nothing. With isotropic
+/// antennas it stays silent.
+#[test]
+fn the_closure_gate_fires_on_antenna_patterns_and_not_without() {
+    use crate::common::{arg as s, catoa, catoa_ok as run_ok, scratch_dir};
+    let dir = scratch_dir("twr-closure");
+    let train = |name: &str, text: &str, strict: bool| {
+        let file = dir.join(format!("{name}.toml"));
+        std::fs::write(&file, text).unwrap();
+        let run = dir.join(name);
+        run_ok(&["run", s(&file), "--out", s(&run)]);
+        let model = run.join("model.json");
+        let (log, nodes) = (run.join("trace.csv"), run.join("nodes.csv"));
+        let mut args =
+            vec!["train", "--log", s(&log), "--positions", s(&nodes), "--iterations", "300", "--out", s(&model)];
+        if strict {
+            args.push("--strict");
+        }
+        (catoa().args(&args).output().unwrap(), model)
+    };
+    let (plain, model) = train("isotropic", &headed_network(""), true);
+    let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
+    assert!(plain.status.success(), "{}", text(&plain.stderr));
+    assert!(text(&plain.stdout).contains("closure: all 45 4-cycles close within 4 σ"), "{}", text(&plain.stdout));
+    assert!(model.exists());
+    let patterned = headed_network("[radio.antenna]\ndelay_cos1_m = 0.04\nunit_delay_std_m = 0.08\n");
+    let (warned, model) = train("patterned", &patterned, false);
+    assert!(warned.status.success());
+    let err = text(&warned.stderr);
+    assert!(err.contains("4-cycles do not close within 4 σ; the worst is cycle "), "{err}");
+    assert!(err.contains(" m against σ ") && err.contains("per-pair calibration or antenna patterns"), "{err}");
+    assert!(model.exists());
+    std::fs::remove_file(&model).unwrap();
+    let (refused, model) = train("patterned", &patterned, true);
+    crate::common::assert_refused(&refused, "strict: closure: ");
+    assert!(!model.exists(), "strict wrote the model");
+}

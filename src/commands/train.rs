@@ -12,7 +12,8 @@ pub struct Args {
     /// A warm-start experiment scenario (instead of --log).
     #[arg(required_unless_present = "log", conflicts_with_all = ["log", "positions"])]
     scenario: Option<PathBuf>,
-    /// A catoa-log with SM-NR periods (docs/catoa-log.md; a simulated SM-NR trace.csv is one).
+    /// A catoa-log of SM-NR periods, SS-TWR or DS-TWR exchanges (docs/catoa-log.md; a
+    /// simulated run's trace.csv is one).
     #[arg(long, requires = "positions")]
     log: Option<PathBuf>,
     /// Reference-antenna positions: `node,x_m,y_m,z_m` (or with `period` first, per
@@ -27,6 +28,10 @@ pub struct Args {
     /// Only these periods of the log: `A..B` (B excluded), `A..` or `..B`.
     #[arg(long, value_parser = calib::log::PeriodRange::parse, requires = "log")]
     periods: Option<calib::log::PeriodRange>,
+    /// Refuse, writing nothing, when the links do not close: per-node offsets cannot serve
+    /// the network (docs/cold-start.md, "When per-node offsets cannot serve").
+    #[arg(long, requires = "log")]
+    strict: bool,
     #[command(flatten)]
     settings: TrainFlags,
 }
@@ -96,6 +101,12 @@ pub fn run(a: Args) -> Result<()> {
             println!("{}", super::log_summary(&log_file, &log.report, &on.pairs.report));
             if let Some(x) = &on.exchanges {
                 println!("{}", super::exchange_summary(&x.report));
+            }
+            if !on.closure.closes() {
+                anyhow::ensure!(!a.strict, "strict: {}; nothing written", on.closure);
+                eprintln!("warning: {}", on.closure);
+            } else {
+                println!("{}", on.closure);
             }
             model
         }

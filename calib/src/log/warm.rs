@@ -5,7 +5,9 @@ use super::{
     Log, PairOptions, Positions, SmnrPairs, TwrExchanges, WarmStartError, common_antennas, smnr_pairs, twr_exchanges,
 };
 use crate::baselines::PairMeasurement;
-use crate::model::{DataDescription, PairSample, Progress, TrainSettings, TrainedModel, train_pairwise};
+use crate::model::{
+    Closure, ClosureConfig, DataDescription, PairSample, Progress, TrainSettings, TrainedModel, closure, train_pairwise,
+};
 use crate::ranging::Protocol;
 
 /// What a warm start on a log trained on: its SM-NR pairs, and its two-way exchanges when it
@@ -16,6 +18,9 @@ pub struct TrainedOn {
     pub pairs: SmnrPairs,
     /// The two-way exchanges; `None` when the log has no poll, response or final row.
     pub exchanges: Option<TwrExchanges>,
+    /// The closure gate on the trained samples (`crate::model::closure`): whether per-node
+    /// offsets explain every link.
+    pub closure: Closure,
 }
 
 /// Train on `log` with `positions`: the model (with its data description, features under
@@ -45,7 +50,8 @@ pub fn train_warm(
     let set = crate::model::PairSet { samples, nodes: log.nodes };
     let mut model = train_pairwise(&settings.config(), &set, progress)?;
     model.data = Some(DataDescription::dw1000(log.prf, antennas, options.features).trained_on(protocols));
-    Ok((model, TrainedOn { pairs, exchanges }))
+    let closure = closure(&model, &set, &ClosureConfig::default()).map_err(crate::model::TrainError::from)?;
+    Ok((model, TrainedOn { pairs, exchanges, closure }))
 }
 
 /// The training samples, pairs first and then exchanges in log order, and their protocols.

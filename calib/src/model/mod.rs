@@ -2,6 +2,8 @@
 
 pub(crate) mod adam;
 #[cfg(feature = "train")]
+pub mod closure;
+#[cfg(feature = "train")]
 pub(crate) mod init;
 #[cfg(feature = "train")]
 pub(crate) mod params;
@@ -30,6 +32,8 @@ pub const MAX_INDUCING: usize = 512;
 pub const MAX_FEATURES: usize = 64;
 
 pub use adam::{AdamConfig, OptimisationSummary, Progress};
+#[cfg(feature = "train")]
+pub use closure::{Closure, ClosureConfig, Cycle, LinkResidual, closure};
 #[cfg(feature = "train")]
 pub use settings::{SettingsError, TrainSettings};
 #[cfg(feature = "train")]

@@ -104,12 +104,15 @@ def train_log(
     batch_size: Optional[int] = None,
     seed: int = 0,
     features: str = "paper",
+    strict: bool = False,
 ) -> Model:
     """Warm start (eq. 8) on a catoa-log with known reference-antenna positions, as
     ``catoa train --log LOG --positions POS`` (byte-identical model for the same settings).
     ``features``: the set per antenna, ``"paper"`` (P_R, P_F), ``"leading-edge"``,
     ``"level-gap"``, ``"noise"`` or ``"all"``, as ``--features``; the model records it and
-    ``calibrate`` forms the log's features under it. Settings are checked as in ``train_toa``."""
+    ``calibrate`` forms the log's features under it. Settings are checked as in ``train_toa``.
+    ``strict``: a ValueError when the links do not close (the closure gate, docs/cold-start.md:
+    per-node offsets cannot serve the network), as ``--strict``."""
 
 class Offsets:
     """A cold start's result, the offsets file ``catoa calibrate`` writes and ``catoa apply``

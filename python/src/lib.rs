@@ -380,9 +380,10 @@ fn train_toa(
 }
 
 /// Warm start (eq. 8) on a catoa-log with known positions: the same model, byte for byte, as
-/// `catoa train --log LOG --positions POS` with the same settings (`features` as `--features`).
+/// `catoa train --log LOG --positions POS` with the same settings (`features` as `--features`,
+/// `strict` as `--strict`: a ValueError when the links do not close).
 #[pyfunction]
-#[pyo3(signature = (log_path, positions_path, *, inducing_b = TrainSettings::default().inducing_b, inducing_g = TrainSettings::default().inducing_g, iterations = TrainSettings::default().iterations, learning_rate = TrainSettings::default().learning_rate, batch_size = None, seed = TrainSettings::default().seed, features = "paper"))]
+#[pyo3(signature = (log_path, positions_path, *, inducing_b = TrainSettings::default().inducing_b, inducing_g = TrainSettings::default().inducing_g, iterations = TrainSettings::default().iterations, learning_rate = TrainSettings::default().learning_rate, batch_size = None, seed = TrainSettings::default().seed, features = "paper", strict = false))]
 #[allow(clippy::too_many_arguments)]
 fn train_log(
     py: Python<'_>,
@@ -395,6 +396,7 @@ fn train_log(
     batch_size: Option<usize>,
     seed: u64,
     features: &str,
+    strict: bool,
 ) -> PyResult<Model> {
     let s = settings(inducing_b, inducing_g, iterations, learning_rate, batch_size, seed)?;
     let features: FeatureSet = features.parse().map_err(|e| PyValueError::new_err(format!("features: {e}")))?;
@@ -403,7 +405,10 @@ fn train_log(
         let positions = read_positions(&positions_path).map_err(log_error)?;
         let mut options = PairOptions::default();
         options.features = features;
-        let (inner, _) = train_warm(&log, &positions, &s, &options, |_| {}).map_err(value_error)?;
+        let (inner, on) = train_warm(&log, &positions, &s, &options, |_| {}).map_err(value_error)?;
+        if strict && !on.closure.closes() {
+            return Err(PyValueError::new_err(format!("strict: {}", on.closure)));
+        }
         Ok(Model { inner })
     })
 }

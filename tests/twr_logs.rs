@@ -335,3 +335,85 @@ fn the_closure_gate_fires_on_antenna_patterns_and_not_without() {
     crate::common::assert_refused(&refused, "strict: closure: ");
     assert!(!model.exists(), "strict wrote the model");
 }
+
+/// Bad two-way logs through `catoa train`: a final without its poll and an SM-NR row inside an
+/// exchange are one error naming the line, and no model is written; a lost stamp and a reply
+/// of 0 ticks are counted skips, the rest trains.
+#[test]
+fn bad_two_way_logs_get_one_error_or_a_counted_skip_and_nothing_half_written() {
+    use crate::common::{arg as s, catoa, catoa_ok as run_ok, scratch_dir};
+    let dir = scratch_dir("twr-bad-logs");
+    let file = dir.join("net.toml");
+    std::fs::write(&file, twr_scenario("ds_twr") + "[output]\ntrace = true\n").unwrap();
+    run_ok(&["run", s(&file), "--out", s(&dir.join("run"))]);
+    let text = std::fs::read_to_string(dir.join("run/trace.csv")).unwrap();
+    let nodes = dir.join("run/nodes.csv");
+    let (head, rows): (Vec<&str>, Vec<&str>) =
+        text.lines().partition(|l| l.starts_with('#') || l.starts_with("period"));
+    let header: Vec<&str> = head.last().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (rx_node, rx_stamp) = (col("rx_node"), col("rx_timestamp_ticks"));
+    // Period 3's first exchange: (period, slot) 3, 0.
+    let of = |l: &str, kind: &str| {
+        l.starts_with("3,") && l.split(',').nth(2) == Some(kind) && l.split(',').nth(3) == Some("0")
+    };
+    let write = |name: &str, rows: Vec<String>| {
+        let path = dir.join(name);
+        std::fs::write(&path, head.join("\n") + "\n" + &rows.join("\n") + "\n").unwrap();
+        path
+    };
+    let train = |log: &std::path::Path| {
+        let out = dir.join("model.json");
+        let _ = std::fs::remove_file(&out);
+        let o = catoa()
+            .args(["train", "--log", s(log), "--positions", s(&nodes), "--iterations", "20", "--out", s(&out)])
+            .output()
+            .unwrap();
+        (o, out.exists())
+    };
+    let no_poll = write("no-poll.csv", rows.iter().filter(|l| !of(l, "poll")).map(|l| l.to_string()).collect());
+    let (o, written) = train(&no_poll);
+    crate::common::assert_refused(&o, "period 3 exchange 0: a response or final without a poll");
+    assert!(!written);
+    // B's row of the poll marked SM-NR (node 0's slot 0 is a valid SM-NR slot).
+    let to_b = |l: &str| l.split(',').nth(rx_node) == Some("1");
+    let mixed: Vec<String> = rows
+        .iter()
+        .map(|l| if of(l, "poll") && to_b(l) { l.replacen(",poll,", ",smnr,", 1) } else { l.to_string() })
+        .collect();
+    let (o, written) = train(&write("mixed.csv", mixed));
+    crate::common::assert_refused(&o, "an SM-NR row in a two-way exchange");
+    assert!(!written);
+    // The response's RX stamps emptied at A: a missing stamp, counted.
+    let lost: Vec<String> = rows
+        .iter()
+        .map(|l| {
+            let mut f: Vec<String> = l.split(',').map(str::to_string).collect();
+            if of(l, "response") {
+                f[rx_stamp] = String::new();
+            }
+            f.join(",")
+        })
+        .collect();
+    let (o, written) = train(&write("lost.csv", lost));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success() && written, "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.contains("two-way exchanges: 71 of 72 ranged (1 missing a stamp, 0 degenerate"), "{out}");
+    // B replies in the tick it received the poll: the response's TX stamp is the poll's RX.
+    let poll_rx: String =
+        rows.iter().find(|l| of(l, "poll") && to_b(l)).unwrap().split(',').nth(rx_stamp).unwrap().into();
+    let zero: Vec<String> = rows
+        .iter()
+        .map(|l| {
+            let mut f: Vec<String> = l.split(',').map(str::to_string).collect();
+            if of(l, "response") {
+                f[6] = poll_rx.clone();
+            }
+            f.join(",")
+        })
+        .collect();
+    let (o, written) = train(&write("zero.csv", zero));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success() && written, "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.contains("two-way exchanges: 71 of 72 ranged (0 missing a stamp, 1 degenerate"), "{out}");
+}

@@ -110,7 +110,8 @@ pub struct TwrExchanges {
 
 /// Range every exchange of `log`; with `positions`, each gets its reference range.
 ///
-/// Returns an error naming the line if an exchange has a response or final but no poll,
+/// Returns an error naming the line if an SM-NR row shares an exchange's (period, slot), if
+/// an exchange has a response or final but no poll,
 /// two frames of one kind, a response from its initiator or a final from another node than
 /// its initiator, or two rows of one frame give different TX stamps; or if `positions` lack
 /// a node of the log.
@@ -125,6 +126,20 @@ pub fn twr_exchanges(
     let mut by_exchange: BTreeMap<(u64, usize), Vec<&LogRow>> = BTreeMap::new();
     for r in log.rows.iter().filter(|r| r.kind != LogFrameKind::Smnr) {
         by_exchange.entry((r.period, r.slot)).or_default().push(r);
+    }
+    // An SM-NR slot is one node's broadcast, an exchange a poll's: one (period, slot) is not both.
+    if let Some(r) =
+        log.rows.iter().find(|r| r.kind == LogFrameKind::Smnr && by_exchange.contains_key(&(r.period, r.slot)))
+    {
+        let first = by_exchange[&(r.period, r.slot)][0].line;
+        return Err(LogError::Line {
+            file: log.source.clone(),
+            line: r.line,
+            message: format!(
+                "period {} slot {}: an SM-NR row in a two-way exchange (its first row is line {first}); one slot holds one protocol",
+                r.period, r.slot
+            ),
+        });
     }
     let mut out = TwrExchanges { nodes: log.nodes, exchanges: Vec::new(), report: TwrReport::default() };
     for (&(period, slot), rows) in &by_exchange {
@@ -415,6 +430,11 @@ mod tests {
         assert!(m.contains(":5: ") && m.contains("the final is sent by node 1, the poll by node 0"), "{m}");
         let m = message(&[("poll", 0, 10_000, 1, 50_200, ""), ("poll", 0, 10_500, 1, 50_700, "")]);
         assert!(m.contains(":4: ") && m.contains("a second poll (frame 1)"), "{m}");
+        let m = message(&[("poll", 0, 10_000, 1, 50_200, ""), ("smnr", 1, 51_200, 0, 11_400, "")]);
+        assert!(
+            m.starts_with("t.csv:4: period 0 slot 0: an SM-NR row in a two-way exchange (its first row is line 3)"),
+            "{m}"
+        );
     }
 
     #[test]

@@ -68,7 +68,7 @@ fn catoa_on_ds_twr_is_ads_twr_on_the_on_node_calibrated_stamps() {
         let rb = interval(final_rx, stamp(t.response_tx));
         let da = interval(stamp(t.final_tx), response_rx);
         let expect_m = (ra * rb - da * db) / (ra + rb + da + db) * tick * radio_model::SPEED_OF_LIGHT_MPS;
-        let got = catoa.correct_twr(&m).unwrap();
+        let got = catoa.correct_exchange(&calib::baselines::twr::TwrExchange::Double(m.clone())).unwrap();
         assert!(
             (got.range_m - expect_m).abs() < 1e-5,
             "({a}, {b}) period {}: {} vs {expect_m}",
@@ -125,6 +125,32 @@ fn ds_twr_experiments_refuse_what_they_cannot_do() {
     };
     let m = err(&["experiment.methods=[\"raw\", \"catoa-online\"]"]);
     assert!(m.contains("experiment.methods[1]") && m.contains("DS-TWR"), "{m}");
-    let m = err(&["experiment.kind=\"warm_start\"", "experiment.methods=[\"raw\"]"]);
-    assert!(m.contains("protocol.kind") && m.contains("SM-NR"), "{m}");
+    let m = err(&["protocol.kind=\"ss_twr\""]);
+    assert!(m.contains("protocol.kind") && m.contains("SS-TWR is a warm start's"), "{m}");
+}
+
+/// scenarios/beyond/twr-network.toml and its SS-TWR twin, warm start on 70 % of the exchanges,
+/// the default seed and 3 others: on the held-out exchanges catoa < shalaby2023 < raw in
+/// ranging RMSE, and catoa's 95 % interval covers 0.90–0.98 of them.
+#[test]
+#[ignore = "long reproduction: the reproduction suite runs it (README, \"Tests\")"]
+fn a_two_way_network_warm_start_keeps_the_orderings_on_held_out_exchanges() {
+    for file in ["scenarios/beyond/twr-network.toml", "scenarios/beyond/twr-network-ss.toml"] {
+        for seed in [11u64, 1, 2, 3] {
+            let s = load(file, &[&format!("seed={seed}")]);
+            let res =
+                scenarios::experiment::run_experiment(&s, &crate::common::scenario_path("scenarios/beyond"), |_| {})
+                    .unwrap();
+            assert_eq!((res.train_pairs, res.test_pairs), (6300, 2700), "{file} seed {seed}: every exchange kept");
+            let method = |n: &str| res.methods.iter().find(|m| m.name == n).unwrap();
+            let rmse = |n: &str| method(n).stats.rmse;
+            let (raw, shalaby, catoa, oracle) = (rmse("raw"), rmse("shalaby2023"), rmse("catoa"), rmse("oracle"));
+            let coverage = method("catoa").uncertainty.as_ref().unwrap().coverage_95;
+            println!(
+                "{file} seed {seed}: raw {raw:.4} shalaby2023 {shalaby:.4} catoa {catoa:.4} oracle {oracle:.4} m; catoa 95 % coverage {coverage:.3}"
+            );
+            assert!(catoa < shalaby && shalaby < raw, "{file} seed {seed}");
+            assert!((0.90..=0.98).contains(&coverage), "{file} seed {seed}: coverage {coverage}");
+        }
+    }
 }

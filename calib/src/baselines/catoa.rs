@@ -5,7 +5,7 @@
 //! A DS-TWR exchange has each of its three RX stamps corrected on its receiver instead
 //! ([`calibrated_twr_range`]): the same ζ and o, whichever protocol trained them.
 
-use super::twr::{SsTwrMeasurement, TwrMeasurement};
+use super::twr::{SsTwrMeasurement, TwrExchange, TwrMeasurement};
 use super::{Calibration, Corrected, Method, PairMeasurement, Skip};
 use crate::SPEED_OF_LIGHT_MPS;
 use crate::model::TrainedModel;
@@ -114,8 +114,12 @@ impl Calibration for Catoa {
     fn correct(&self, m: &PairMeasurement) -> Result<Corrected, Skip> {
         calibrated_range(&self.model, &self.offsets_s, self.offsets_std_s.as_deref(), m)
     }
-    fn correct_twr(&self, m: &TwrMeasurement) -> Result<Corrected, Skip> {
-        calibrated_twr_range(&self.model, &self.offsets_s, self.offsets_std_s.as_deref(), m)
+    fn correct_exchange(&self, m: &TwrExchange) -> Result<Corrected, Skip> {
+        let (o, s) = (&self.offsets_s, self.offsets_std_s.as_deref());
+        match m {
+            TwrExchange::Single(m) => calibrated_ss_twr_range(&self.model, o, s, m),
+            TwrExchange::Double(m) => calibrated_twr_range(&self.model, o, s, m),
+        }
     }
     fn parameters(&self) -> usize {
         // One o per node; ζ is shared, its size independent of the node count. Per GP: Z, m,

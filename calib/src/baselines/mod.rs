@@ -199,12 +199,12 @@ pub trait Calibration: Send + Sync {
     /// Returns an error (a [`Skip`]) when the method cannot serve this pair: a pair or node it
     /// never saw in training, or a model that cannot be evaluated on its features.
     fn correct(&self, m: &PairMeasurement) -> Result<Corrected, Skip>;
-    /// The corrected range of a DS-TWR exchange ([`twr`]); range-level methods correct its
-    /// [`twr::TwrMeasurement::pair_view`].
+    /// The corrected range of an SS-TWR or DS-TWR exchange ([`twr`]); range-level methods
+    /// correct its [`twr::TwrExchange::pair_view`].
     ///
     /// Returns an error (a [`Skip`]) as [`Calibration::correct`] does, or if the method has no
-    /// DS-TWR form or the stamps give no ToF.
-    fn correct_twr(&self, m: &twr::TwrMeasurement) -> Result<Corrected, Skip> {
+    /// two-way form or the stamps give no ToF.
+    fn correct_exchange(&self, m: &twr::TwrExchange) -> Result<Corrected, Skip> {
         self.correct(&m.pair_view().ok_or(Skip::Exchange)?)
     }
     /// Number of fitted parameters (for the scaling comparison).

@@ -113,6 +113,43 @@ pub enum TwrExchange {
 }
 
 impl TwrExchange {
+    /// The exchange as a pair measurement (i < j) for the methods that correct ranges, not
+    /// stamps ([`TwrMeasurement::pair_view`]; SS-TWR: the initiator's side its reception of
+    /// the response, the responder's its reception of the poll).
+    ///
+    /// Returns `None` if the raw range cannot be formed.
+    pub fn pair_view(&self) -> Option<PairMeasurement> {
+        let m = match self {
+            TwrExchange::Double(m) => return m.pair_view(),
+            TwrExchange::Single(m) => m,
+        };
+        let raw_range_m = crate::ranging::ss_twr_tof_s(&m.stamps, m.clock_offset_ratio)? * SPEED_OF_LIGHT_MPS;
+        let (a, c) = match m.initiator < m.responder {
+            true => (&m.response, &m.poll),
+            false => (&m.poll, &m.response),
+        };
+        Some(PairMeasurement {
+            i: m.initiator.min(m.responder),
+            j: m.initiator.max(m.responder),
+            raw_range_m,
+            features_a: a.features.clone(),
+            features_c: c.features.clone(),
+            fp_power_a_dbm: a.fp_power_dbm,
+            fp_power_c_dbm: c.fp_power_dbm,
+            rx_level_a_dbm: a.rx_level_dbm,
+            rx_level_c_dbm: c.rx_level_dbm,
+            true_range_m: m.true_range_m,
+        })
+    }
+
+    /// The reference range; NaN where unknown.
+    pub fn true_range_m(&self) -> f64 {
+        match self {
+            TwrExchange::Single(m) => m.true_range_m,
+            TwrExchange::Double(m) => m.true_range_m,
+        }
+    }
+
     /// Its protocol.
     pub fn protocol(&self) -> crate::ranging::Protocol {
         match self {

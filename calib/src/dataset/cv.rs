@@ -50,7 +50,7 @@ impl Calibration for SingleLinkCatoa {
         let o = self.model.node_offsets_s.first().copied().unwrap_or(0.0);
         Ok(Corrected { range_m: m.raw_range_m - c * (z[0].mean_s + o), variance_m2: Some(c * c * z[0].var_s2) })
     }
-    fn correct_twr(&self, _: &crate::baselines::twr::TwrMeasurement) -> Result<Corrected, Skip> {
+    fn correct_exchange(&self, _: &crate::baselines::twr::TwrExchange) -> Result<Corrected, Skip> {
         // One link's one-sided model: it knows the tag's receptions only.
         Err(Skip::NotForTwr(Method::Catoa))
     }

@@ -141,7 +141,7 @@ fn simulate(
             Some(r) => r
                 .samples
                 .iter()
-                .filter_map(|smp| smp.twr_measurement().and_then(TestMeasurement::twr).map(|m| (smp.period, m)))
+                .filter_map(|smp| smp.twr_exchange().and_then(TestMeasurement::twr).map(|m| (smp.period, m)))
                 .collect(),
             None => smnr_test.iter().map(|(p, m)| (*p, TestMeasurement::Pair(m.clone()))).collect(),
         };

@@ -3,7 +3,7 @@
 
 use calib::baselines::catoa::Catoa;
 use calib::baselines::shalaby2023::Shalaby2023;
-use calib::baselines::twr::TwrMeasurement;
+use calib::baselines::twr::TwrExchange;
 use calib::baselines::{Calibration, Corrected, Method, PairMeasurement, Skip};
 use calib::metrics::{ErrorStats, UncertaintyStats, error_stats, uncertainty_stats};
 use calib::model::TrainedModel;
@@ -77,8 +77,8 @@ impl Calibration for Named {
     fn correct(&self, m: &PairMeasurement) -> Result<Corrected, Skip> {
         self.1.correct(m)
     }
-    fn correct_twr(&self, m: &TwrMeasurement) -> Result<Corrected, Skip> {
-        self.1.correct_twr(m)
+    fn correct_exchange(&self, m: &TwrExchange) -> Result<Corrected, Skip> {
+        self.1.correct_exchange(m)
     }
     fn parameters(&self) -> usize {
         self.1.parameters()

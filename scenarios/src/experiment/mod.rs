@@ -19,7 +19,7 @@ use calib::baselines::oracle::Oracle;
 use calib::baselines::per_pair::PerPair;
 use calib::baselines::raw::Raw;
 use calib::baselines::shalaby2023::Shalaby2023;
-use calib::baselines::twr::TwrMeasurement;
+use calib::baselines::twr::TwrExchange;
 use calib::baselines::{Calibration, Corrected, FitError, Method, PairMeasurement, Skip};
 use calib::model::{DataDescription, ModelConfig, PairSet, TrainError, TrainedModel, train_pairwise};
 use rand::seq::SliceRandom;
@@ -112,21 +112,25 @@ pub fn pair_set(train: &[PairMeasurement], nodes: usize) -> PairSet {
     PairMeasurement::training_set(train, nodes)
 }
 
-fn score(method: &dyn Calibration, test: &[PairMeasurement]) -> MethodResult {
-    tally(method.name(), method.parameters(), test.iter().map(|m| (m.true_range_m, method.correct(m))))
+fn score(method: &dyn Calibration, test: &[TestMeasurement]) -> MethodResult {
+    let correct = |m: &TestMeasurement| match m {
+        TestMeasurement::Pair(p) => method.correct(p),
+        TestMeasurement::Twr(x, _) => method.correct_exchange(x),
+    };
+    tally(method.name(), method.parameters(), test.iter().map(|m| (m.pair().true_range_m, correct(m))))
 }
 
-/// A cold start's test measurement: an SM-NR pair, or a DS-TWR exchange (`protocol.kind =
-/// "ds_twr"`: the test periods range by DS-TWR, the training periods by SM-NR).
+/// An experiment's measurement: an SM-NR pair, or an SS-TWR or DS-TWR exchange (a warm start
+/// on a two-way network; a cold start's DS-TWR test periods, its training periods by SM-NR).
 enum TestMeasurement {
     Pair(PairMeasurement),
-    Twr(Box<TwrMeasurement>, PairMeasurement),
+    Twr(Box<TwrExchange>, PairMeasurement),
 }
 
 impl TestMeasurement {
     /// The exchange with its pair view (the range-level methods' and the oracle's), if it has
     /// a raw range.
-    fn twr(m: TwrMeasurement) -> Option<Self> {
+    fn twr(m: TwrExchange) -> Option<Self> {
         let view = m.pair_view()?;
         Some(TestMeasurement::Twr(Box::new(m), view))
     }
@@ -161,7 +165,7 @@ impl Scored<'_> {
     fn correct(&self, period: u64, m: &TestMeasurement) -> Result<Corrected, Skip> {
         match (self, m) {
             (Scored::Fixed(c), TestMeasurement::Pair(m)) => c.correct(m),
-            (Scored::Fixed(c), TestMeasurement::Twr(m, _)) => c.correct_twr(m),
+            (Scored::Fixed(c), TestMeasurement::Twr(m, _)) => c.correct_exchange(m),
             (Scored::Online(per_period, _), TestMeasurement::Pair(m)) => per_period.correct(period, m),
             // Validation refuses catoa-online for DS-TWR.
             (Scored::Online(..), TestMeasurement::Twr(..)) => Err(Skip::NotForTwr(Method::CatoaOnline)),
@@ -182,6 +186,17 @@ pub fn run_experiment(
         crate::scenario::schema::ExperimentKind::Tracking => return tracking(s, e, base_dir, &mut progress),
         crate::scenario::schema::ExperimentKind::WarmStart => {}
     }
+    warm_start(s, e, &mut progress)
+}
+
+/// Warm start: every topology simulated, its measurements (SM-NR pairs, or SS-TWR or DS-TWR
+/// exchanges) shuffled and split into training and held-out test measurements, each method
+/// fitted on the first and scored on the second.
+fn warm_start(
+    s: &Scenario,
+    e: &ExperimentSpec,
+    progress: &mut impl FnMut(&str),
+) -> Result<ExperimentResult, ExperimentError> {
     let streams = RngStreams::new(s.seed);
     let topologies = build::topologies(s, &streams).len();
     let mut data = Vec::new();
@@ -191,7 +206,10 @@ pub fn run_experiment(
         let Some(one) = build::with_topology(s, &streams, t) else { break };
         let out = run_scenario(&one, RunOptions { features: e.model.features, ..Default::default() })?;
         runs.push(out.summary.clone());
-        data.extend(out.samples.iter().filter_map(|smp| smp.measurement()));
+        data.extend(out.samples.iter().filter_map(|smp| match smp.measurement() {
+            Some(m) => Some(TestMeasurement::Pair(m)),
+            None => smp.twr_exchange().and_then(TestMeasurement::twr),
+        }));
     }
     if data.is_empty() {
         return Err(ExperimentError::NoData);
@@ -199,6 +217,8 @@ pub fn run_experiment(
     data.shuffle(&mut RngStreams::new(e.split_seed).stream(&sim_core::key!("split")));
     let cut = ((data.len() as f64 * e.train_fraction).round() as usize).clamp(1, data.len() - 1);
     let (train, test) = data.split_at(cut);
+    let views: Vec<PairMeasurement> = train.iter().map(|m| m.pair().clone()).collect();
+    let test_views: Vec<PairMeasurement> = test.iter().map(|m| m.pair().clone()).collect();
     let nodes = s.nodes.count as usize;
     let mut methods = Vec::new();
     let mut model = None;
@@ -208,26 +228,15 @@ pub fn run_experiment(
         let result = match method {
             Method::Raw => score(&Raw, test),
             Method::Shalaby2023 => {
-                let fit = Shalaby2023::fit(nodes, train)?;
+                let fit = Shalaby2023::fit(nodes, &views)?;
                 let r = score(&fit, test);
                 shalaby_fit = Some(fit);
                 r
             }
-            Method::PerPair => score(&PerPair::fit(train)?, test),
-            Method::Oracle => score(&Oracle { truth: TestMeanTruth::from_test(test) }, test),
+            Method::PerPair => score(&PerPair::fit(&views)?, test),
+            Method::Oracle => score(&Oracle { truth: TestMeanTruth::from_test(&test_views) }, test),
             Method::Catoa => {
-                let steps = e.model.iterations;
-                let mut trained = train_pairwise(&model_config(e, s.seed), &pair_set(train, nodes), |p| {
-                    if p.iteration % 20 == 0 {
-                        progress(&format!("training catoa: Adam step {}/{steps}", p.iteration));
-                    }
-                })?;
-                trained.data = Some(DataDescription::dw1000(
-                    crate::scenario::build::prf(s),
-                    s.nodes.antennas_m.len(),
-                    e.model.features,
-                ));
-                let catoa = Catoa { offsets_s: trained.node_offsets_s.clone(), offsets_std_s: None, model: trained };
+                let catoa = train_catoa(s, e, train, progress)?;
                 let r = score(&catoa, test);
                 model = Some(catoa.model);
                 r
@@ -258,6 +267,40 @@ pub fn run_experiment(
         online: None,
         tracks: Vec::new(),
     })
+}
+
+/// The warm start's catoa (eq. 8): pairs as [`PairMeasurement::training_set`] takes them,
+/// exchanges with their receptions' weights ([`TwrExchange::training_sample`]).
+fn train_catoa(
+    s: &Scenario,
+    e: &ExperimentSpec,
+    train: &[TestMeasurement],
+    progress: &mut impl FnMut(&str),
+) -> Result<Catoa, ExperimentError> {
+    let nodes = s.nodes.count as usize;
+    let mut protocols = Vec::new();
+    let mut samples = Vec::with_capacity(train.len());
+    for m in train {
+        match m {
+            TestMeasurement::Pair(p) => {
+                protocols.push(calib::ranging::Protocol::Smnr);
+                samples.extend(PairMeasurement::training_set(std::slice::from_ref(p), nodes).samples);
+            }
+            TestMeasurement::Twr(x, _) => {
+                protocols.push(x.protocol());
+                samples.extend(x.training_sample());
+            }
+        }
+    }
+    let steps = e.model.iterations;
+    let mut trained = train_pairwise(&model_config(e, s.seed), &PairSet { samples, nodes }, |p| {
+        if p.iteration % 20 == 0 {
+            progress(&format!("training catoa: Adam step {}/{steps}", p.iteration));
+        }
+    })?;
+    let data = DataDescription::dw1000(crate::scenario::build::prf(s), s.nodes.antennas_m.len(), e.model.features);
+    trained.data = Some(data.trained_on(protocols));
+    Ok(Catoa { offsets_s: trained.node_offsets_s.clone(), offsets_std_s: None, model: trained })
 }
 
 impl ExperimentResult {

@@ -692,16 +692,16 @@ fn validate_experiment_radio(s: &Scenario, e: &crate::scenario::schema::Experime
                 );
             }
         }
-        ProtocolKind::DsTwr if e.kind == ExperimentKind::Tracking => {
+        ProtocolKind::DsTwr | ProtocolKind::SsTwr if e.kind == ExperimentKind::Tracking => {
             return fail("protocol.kind", "tracking ranges by SM-NR");
         }
-        ProtocolKind::DsTwr => {
-            return fail("protocol.kind", "a warm start trains on SM-NR; DS-TWR is tested by a cold start");
-        }
+        // A warm start trains on and tests either two-way form (docs/physics.md §2a).
+        ProtocolKind::DsTwr | ProtocolKind::SsTwr if e.kind == ExperimentKind::WarmStart => {}
+        ProtocolKind::DsTwr => {}
         ProtocolKind::SsTwr => {
             return fail(
                 "protocol.kind",
-                "calibration experiments use SM-NR, or DS-TWR in a cold start's test periods",
+                "a cold start trains on SM-NR and tests SM-NR or DS-TWR; SS-TWR is a warm start's",
             );
         }
     }

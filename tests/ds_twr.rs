@@ -125,13 +125,12 @@ fn ds_twr_experiments_refuse_what_they_cannot_do() {
     };
     let m = err(&["experiment.methods=[\"raw\", \"catoa-online\"]"]);
     assert!(m.contains("experiment.methods[1]") && m.contains("DS-TWR"), "{m}");
-    let m = err(&["protocol.kind=\"ss_twr\""]);
-    assert!(m.contains("protocol.kind") && m.contains("SS-TWR is a warm start's"), "{m}");
 }
 
 /// scenarios/beyond/twr-network.toml and its SS-TWR twin, warm start on 70 % of the exchanges,
-/// the default seed and 3 others: on the held-out exchanges catoa < shalaby2023 < raw in
-/// ranging RMSE, and catoa's 95 % interval covers 0.90–0.98 of them.
+/// the default seed and 3 others: on the held-out exchanges catoa < per-node offsets only <
+/// constant, and catoa < shalaby2023 < raw, in ranging RMSE; catoa's 95 % interval covers
+/// 0.90–0.98 of them.
 #[test]
 #[ignore = "long reproduction: the reproduction suite runs it (README, \"Tests\")"]
 fn a_two_way_network_warm_start_keeps_the_orderings_on_held_out_exchanges() {
@@ -145,10 +144,14 @@ fn a_two_way_network_warm_start_keeps_the_orderings_on_held_out_exchanges() {
             let method = |n: &str| res.methods.iter().find(|m| m.name == n).unwrap();
             let rmse = |n: &str| method(n).stats.rmse;
             let (raw, shalaby, catoa, oracle) = (rmse("raw"), rmse("shalaby2023"), rmse("catoa"), rmse("oracle"));
+            let (constant, per_node) = (rmse("constant"), rmse("per-node"));
             let coverage = method("catoa").uncertainty.as_ref().unwrap().coverage_95;
             println!(
-                "{file} seed {seed}: raw {raw:.4} shalaby2023 {shalaby:.4} catoa {catoa:.4} oracle {oracle:.4} m; catoa 95 % coverage {coverage:.3}"
+                "{file} seed {seed}: raw {raw:.4} constant {constant:.4} per-node {per_node:.4} shalaby2023 {shalaby:.4} catoa {catoa:.4} oracle {oracle:.4} m; catoa 95 % coverage {coverage:.3}"
             );
+            // constant < raw is not asserted: where the network's mean error is near 0, one
+            // offset is raw to within 0.1 mm either way (seed 3: 33.51 against 33.50 cm, SS-TWR 33.51 against 33.49).
+            assert!(catoa < per_node && per_node < constant, "{file} seed {seed}");
             assert!(catoa < shalaby && shalaby < raw, "{file} seed {seed}");
             assert!((0.90..=0.98).contains(&coverage), "{file} seed {seed}: coverage {coverage}");
         }

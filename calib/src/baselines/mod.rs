@@ -8,6 +8,7 @@
 pub mod catoa;
 pub mod constant;
 pub mod oracle;
+pub mod per_node;
 pub mod per_pair;
 pub mod raw;
 pub mod shalaby2023;
@@ -28,6 +29,9 @@ pub enum Method {
     /// A line per pair: the O(N²) family.
     #[serde(rename = "per-pair")]
     PerPair,
+    /// One offset per node and no level model: catoa without ζ (warm starts).
+    #[serde(rename = "per-node")]
+    PerNode,
     /// The shared ζ and one o per node.
     #[serde(rename = "catoa")]
     Catoa,
@@ -60,6 +64,7 @@ impl Method {
             Method::Constant => "constant",
             Method::Shalaby2023 => "shalaby2023",
             Method::PerPair => "per-pair",
+            Method::PerNode => "per-node",
             Method::Catoa => "catoa",
             Method::Oracle => "oracle",
             Method::CatoaEq9 => "catoa-eq9",

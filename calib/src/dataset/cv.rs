@@ -243,6 +243,7 @@ pub fn grouped_cv(
                 // needs the simulator's truth.
                 // Neither are the cold-start variants of catoa (no new nodes here).
                 Method::PerPair
+                | Method::PerNode
                 | Method::Oracle
                 | Method::CatoaEq9
                 | Method::CatoaOnline

@@ -238,7 +238,7 @@ fn fit_methods<'m>(
                 Scored::Online(r.per_period, parameters)
             }
             // Validation refuses both for a cold start.
-            Method::PerPair | Method::Constant => continue,
+            Method::PerPair | Method::Constant | Method::PerNode => continue,
         });
     }
     Ok(methods)

@@ -234,6 +234,8 @@ fn warm_start(
                 r
             }
             Method::PerPair => score(&PerPair::fit(&views)?, test),
+            Method::Constant => score(&calib::baselines::constant::Constant::fit(&views), test),
+            Method::PerNode => score(&calib::baselines::per_node::PerNode::fit(nodes, &views)?, test),
             Method::Oracle => score(&Oracle { truth: TestMeanTruth::from_test(&test_views) }, test),
             Method::Catoa => {
                 let catoa = train_catoa(s, e, train, progress)?;
@@ -241,12 +243,8 @@ fn warm_start(
                 model = Some(catoa.model);
                 r
             }
-            // Validation refuses these: real-data cross-validation only, and cold starts only.
-            Method::Constant
-            | Method::CatoaEq9
-            | Method::CatoaOnline
-            | Method::CatoaAntennas
-            | Method::CatoaLayouts => continue,
+            // Validation refuses these: cold starts only.
+            Method::CatoaEq9 | Method::CatoaOnline | Method::CatoaAntennas | Method::CatoaLayouts => continue,
         };
         methods.push(result);
     }

@@ -230,8 +230,10 @@ impl Default for ModelSpec {
 pub use calib::baselines::Method;
 
 /// The calibration methods an experiment can run.
-pub const METHODS: [Method; 9] = [
+pub const METHODS: [Method; 11] = [
     Method::Raw,
+    Method::Constant,
+    Method::PerNode,
     Method::Shalaby2023,
     Method::PerPair,
     Method::Catoa,

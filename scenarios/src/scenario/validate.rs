@@ -545,11 +545,17 @@ fn validate_tracking(s: &Scenario, e: &crate::scenario::schema::ExperimentSpec) 
             return fail("experiment.tracker.huber_k", "must be positive (inf: the plain EKF)");
         }
     }
-    if let Some(k) = e
-        .methods
-        .iter()
-        .position(|m| matches!(m, Method::CatoaOnline | Method::PerPair | Method::CatoaAntennas | Method::CatoaLayouts))
-    {
+    if let Some(k) = e.methods.iter().position(|m| {
+        matches!(
+            m,
+            Method::CatoaOnline
+                | Method::PerPair
+                | Method::CatoaAntennas
+                | Method::CatoaLayouts
+                | Method::Constant
+                | Method::PerNode
+        )
+    }) {
         return fail(format!("experiment.methods[{k}]"), format!("{} is not offered for tracking", e.methods[k]));
     }
     if matches!(s.nodes.placement, crate::scenario::schema::PlacementSpec::Topologies { .. }) {
@@ -602,10 +608,10 @@ fn validate_inheriting(s: &Scenario, e: &crate::scenario::schema::ExperimentSpec
     if e.warm_start.is_none() {
         return fail("experiment.warm_start", "a cold start names the warm-start scenario it inherits ζ from");
     }
-    if let Some(k) = e.methods.iter().position(|m| *m == Method::PerPair) {
+    if let Some(k) = e.methods.iter().position(|m| matches!(m, Method::PerPair | Method::Constant | Method::PerNode)) {
         return fail(
             format!("experiment.methods[{k}]"),
-            "per-pair has no model for new nodes (it needs known ranges on every pair)",
+            format!("{} has no model for new nodes (it needs known ranges): warm starts only", e.methods[k]),
         );
     }
     if s.nodes.count < 4 {

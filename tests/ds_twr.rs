@@ -125,6 +125,10 @@ fn ds_twr_experiments_refuse_what_they_cannot_do() {
     };
     let m = err(&["experiment.methods=[\"raw\", \"catoa-online\"]"]);
     assert!(m.contains("experiment.methods[1]") && m.contains("DS-TWR"), "{m}");
+    for method in ["constant", "per-node", "per-pair"] {
+        let m = err(&[&format!("experiment.methods=[\"raw\", \"{method}\"]")]);
+        assert!(m.contains("experiment.methods[1]") && m.contains("warm starts only"), "{m}");
+    }
 }
 
 /// scenarios/beyond/twr-network.toml and its SS-TWR twin, warm start on 70 % of the exchanges,

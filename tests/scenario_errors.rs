@@ -46,9 +46,6 @@ fn unknown_and_misplaced_methods_are_named_with_their_line() {
     let m = message(&text, &[]);
     assert!(m.starts_with("inline.toml:11:"), "{m}");
     assert!(m.contains("experiment.methods[1]") && m.contains("catao") && m.contains("`catoa`"), "{m}");
-    // A real-data method is a known name but not an experiment's.
-    let m = message(&text.replace("catao", "constant"), &[]);
-    assert!(m.contains("experiment.methods[1]") && m.contains("real-data cross-validation"), "{m}");
 }
 
 #[test]

@@ -253,14 +253,10 @@ impl HeteroSvgp {
         self.pair_bound_with(o, data, weight, &mut BoundWorkspace::default())
     }
 
-    /// `pair_bound` reusing `ws`.
-    pub fn pair_bound_with(
-        &self,
-        o: &[f64],
-        data: &PairData<'_>,
-        weight: f64,
-        ws: &mut BoundWorkspace,
-    ) -> Result<(f64, HeteroGrad), GpError> {
+    /// Checks a pair set against the model and the offsets, and stacks every reception of
+    /// every sample into `x` (a, then c, then d when given): one set of marginals for all,
+    /// the KL counted once. Returns the receptions per sample.
+    fn stack_receptions(&self, o: &[f64], data: &PairData<'_>, x: &mut Mat<f64>) -> Result<usize, GpError> {
         self.check(data.xa)?;
         self.check(data.xc)?;
         let p = data.eps.len();
@@ -272,9 +268,7 @@ impl HeteroSvgp {
         }
         parts.extend(data.weights.map(|w| ("weights", w.len())));
         Self::check_lengths(&parts, &[data.i, data.j], o.len())?;
-        // Every reception of every sample through one set of marginals (KL counted once).
         let receptions = if data.xd.is_some() { 3 } else { 2 };
-        let x = &mut ws.x;
         if x.nrows() != receptions * p || x.ncols() != self.dim() {
             *x = Mat::zeros(receptions * p, self.dim());
         }
@@ -283,6 +277,19 @@ impl HeteroSvgp {
         if let Some(xd) = data.xd {
             copy(x.as_mut().subrows_mut(2 * p, p), xd);
         }
+        Ok(receptions)
+    }
+
+    /// `pair_bound` reusing `ws`.
+    pub fn pair_bound_with(
+        &self,
+        o: &[f64],
+        data: &PairData<'_>,
+        weight: f64,
+        ws: &mut BoundWorkspace,
+    ) -> Result<(f64, HeteroGrad), GpError> {
+        let receptions = self.stack_receptions(o, data, &mut ws.x)?;
+        let p = data.eps.len();
         let x = ws.x.as_ref();
         let mut fb = self.b.marginals_with(x, std::mem::take(&mut ws.b))?;
         let mut fg = self.g.marginals_with(x, std::mem::take(&mut ws.g))?;

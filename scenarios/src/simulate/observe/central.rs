@@ -188,87 +188,99 @@ impl Observer<Diag> for CentralRanging<'_> {
     }
 
     fn on_period_end(&mut self, period: u64) {
-        let n = self.world.len();
         if self.pairs.is_empty() {
-            let tofs = smnr_tofs(&self.smnr, self.options);
-            self.missing += (n * (n - 1) / 2 - tofs.len()) as u64;
-            for t in tofs {
-                // Both emissions exist whenever an estimate does.
-                let (Some(ei), Some(ej)) = (self.slot_emission[t.i], self.slot_emission[t.j]) else {
-                    continue;
-                };
-                let truth_time = midpoint(ei, ej);
-                let true_range_m = true_range_m(self.world, t.i, t.j, truth_time);
-                let diagnostics = self.pair_diagnostics(t.i, t.j);
-                self.samples.push(RangeSample {
-                    period,
-                    i: t.i,
-                    j: t.j,
-                    tof_s: t.tof_s,
-                    true_range_m,
-                    truth_time,
-                    diagnostics,
-                    exchange: None,
-                });
-            }
-            self.smnr.clear();
-            self.slot_emission.fill(None);
-            for per_slot in &mut self.diag {
-                for per_node in per_slot {
-                    per_node.fill(None);
-                }
-            }
+            self.end_smnr_period(period);
         } else {
-            for (k, &(a, b)) in self.pairs.iter().enumerate() {
-                let (ts, at, [poll, response, final_]) = std::mem::take(&mut self.exchanges[k]);
-                let ratio = self.ss_twr_offsets.as_mut().and_then(|offsets| offsets[k].take());
-                let tof = match (&self.ss_twr_offsets, ratio) {
-                    (Some(_), r) => r.and_then(|r| {
-                        let ss = SsTwrTimestamps {
-                            poll_tx: ts.poll_tx,
-                            poll_rx: ts.poll_rx,
-                            response_tx: ts.response_tx,
-                            response_rx: ts.response_rx,
-                        };
-                        ss_twr_tof_s(&ss, r)
-                    }),
-                    (None, _) => ads_twr_tof_s(&ts),
-                };
-                match (tof, at) {
-                    (Some(tof_s), Some(truth_time)) => {
-                        let true_range_m = true_range_m(self.world, a, b, truth_time);
-                        let (i, j) = (a.min(b), a.max(b));
-                        // Every reception heard on every antenna (SS-TWR has no final).
-                        let single = self.ss_twr_offsets.is_some();
-                        let exchange = match (poll, response, final_) {
-                            (Some(poll), Some(response), final_) if single || final_.is_some() => {
-                                let (final_, final_truth) = final_.filter(|_| !single).unzip();
-                                Some(Box::new(TwrDiagnostics {
-                                    initiator: a,
-                                    responder: b,
-                                    stamps: ts,
-                                    poll: poll.0,
-                                    response: response.0,
-                                    final_,
-                                    truths: [Some(poll.1), Some(response.1), final_truth],
-                                    clock_offset_ratio: ratio.filter(|_| single),
-                                }))
-                            }
-                            _ => None,
-                        };
-                        self.samples.push(RangeSample {
-                            period,
-                            i,
-                            j,
-                            tof_s,
-                            true_range_m,
-                            truth_time,
-                            diagnostics: None,
-                            exchange,
-                        });
-                    }
-                    _ => self.missing += 1,
+            self.end_exchanges(period);
+        }
+    }
+}
+
+impl CentralRanging<'_> {
+    /// An SM-NR period's pairs from its stamp table, each with its truth and diagnostics.
+    fn end_smnr_period(&mut self, period: u64) {
+        let n = self.world.len();
+        let tofs = smnr_tofs(&self.smnr, self.options);
+        self.missing += (n * (n - 1) / 2 - tofs.len()) as u64;
+        for t in tofs {
+            // Both emissions exist whenever an estimate does.
+            let (Some(ei), Some(ej)) = (self.slot_emission[t.i], self.slot_emission[t.j]) else {
+                continue;
+            };
+            let truth_time = midpoint(ei, ej);
+            let true_range_m = true_range_m(self.world, t.i, t.j, truth_time);
+            let diagnostics = self.pair_diagnostics(t.i, t.j);
+            self.samples.push(RangeSample {
+                period,
+                i: t.i,
+                j: t.j,
+                tof_s: t.tof_s,
+                true_range_m,
+                truth_time,
+                diagnostics,
+                exchange: None,
+            });
+        }
+        self.smnr.clear();
+        self.slot_emission.fill(None);
+        for per_slot in &mut self.diag {
+            for per_node in per_slot {
+                per_node.fill(None);
+            }
+        }
+    }
+
+    /// Every exchange of the period ranged by its form, with its truth and receptions.
+    fn end_exchanges(&mut self, period: u64) {
+        for (k, &(a, b)) in self.pairs.iter().enumerate() {
+            let (ts, at, [poll, response, final_]) = std::mem::take(&mut self.exchanges[k]);
+            let ratio = self.ss_twr_offsets.as_mut().and_then(|offsets| offsets[k].take());
+            let tof = match (&self.ss_twr_offsets, ratio) {
+                (Some(_), r) => r.and_then(|r| {
+                    let ss = SsTwrTimestamps {
+                        poll_tx: ts.poll_tx,
+                        poll_rx: ts.poll_rx,
+                        response_tx: ts.response_tx,
+                        response_rx: ts.response_rx,
+                    };
+                    ss_twr_tof_s(&ss, r)
+                }),
+                (None, _) => ads_twr_tof_s(&ts),
+            };
+            match (tof, at) {
+                (Some(tof_s), Some(truth_time)) => {
+                    let true_range_m = true_range_m(self.world, a, b, truth_time);
+                    let (i, j) = (a.min(b), a.max(b));
+                    // Every reception heard on every antenna (SS-TWR has no final).
+                    let single = self.ss_twr_offsets.is_some();
+                    let exchange = match (poll, response, final_) {
+                        (Some(poll), Some(response), final_) if single || final_.is_some() => {
+                            let (final_, final_truth) = final_.filter(|_| !single).unzip();
+                            Some(Box::new(TwrDiagnostics {
+                                initiator: a,
+                                responder: b,
+                                stamps: ts,
+                                poll: poll.0,
+                                response: response.0,
+                                final_,
+                                truths: [Some(poll.1), Some(response.1), final_truth],
+                                clock_offset_ratio: ratio.filter(|_| single),
+                            }))
+                        }
+                        _ => None,
+                    };
+                    self.samples.push(RangeSample {
+                        period,
+                        i,
+                        j,
+                        tof_s,
+                        true_range_m,
+                        truth_time,
+                        diagnostics: None,
+                        exchange,
+                    });
                 }
+                _ => self.missing += 1,
             }
         }
     }

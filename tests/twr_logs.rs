@@ -384,36 +384,25 @@ fn bad_two_way_logs_get_one_error_or_a_counted_skip_and_nothing_half_written() {
     let (o, written) = train(&write("mixed.csv", mixed));
     crate::common::assert_refused(&o, "an SM-NR row in a two-way exchange");
     assert!(!written);
+    // The exchange's response rows with field `column` set to `value`.
+    let responses_with = |column: usize, value: &str| -> Vec<String> {
+        let edit = |l: &&str| {
+            let mut f: Vec<&str> = l.split(',').collect();
+            f[column] = value;
+            f.join(",")
+        };
+        rows.iter().map(|l| if of(l, "response") { edit(l) } else { l.to_string() }).collect()
+    };
+    // A log that trains, with `report` among what it prints.
+    let trains = |name: &str, rows: Vec<String>, report: &str| {
+        let (o, written) = train(&write(name, rows));
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert!(o.status.success() && written, "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(out.contains(&format!("two-way exchanges: 71 of 72 ranged ({report}")), "{out}");
+    };
     // The response's RX stamps emptied at A: a missing stamp, counted.
-    let lost: Vec<String> = rows
-        .iter()
-        .map(|l| {
-            let mut f: Vec<String> = l.split(',').map(str::to_string).collect();
-            if of(l, "response") {
-                f[rx_stamp] = String::new();
-            }
-            f.join(",")
-        })
-        .collect();
-    let (o, written) = train(&write("lost.csv", lost));
-    let out = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success() && written, "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(out.contains("two-way exchanges: 71 of 72 ranged (1 missing a stamp, 0 degenerate"), "{out}");
+    trains("lost.csv", responses_with(rx_stamp, ""), "1 missing a stamp, 0 degenerate");
     // B replies in the tick it received the poll: the response's TX stamp is the poll's RX.
-    let poll_rx: String =
-        rows.iter().find(|l| of(l, "poll") && to_b(l)).unwrap().split(',').nth(rx_stamp).unwrap().into();
-    let zero: Vec<String> = rows
-        .iter()
-        .map(|l| {
-            let mut f: Vec<String> = l.split(',').map(str::to_string).collect();
-            if of(l, "response") {
-                f[6] = poll_rx.clone();
-            }
-            f.join(",")
-        })
-        .collect();
-    let (o, written) = train(&write("zero.csv", zero));
-    let out = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success() && written, "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(out.contains("two-way exchanges: 71 of 72 ranged (0 missing a stamp, 1 degenerate"), "{out}");
+    let poll_rx = rows.iter().find(|l| of(l, "poll") && to_b(l)).unwrap().split(',').nth(rx_stamp).unwrap();
+    trains("zero.csv", responses_with(col("tx_timestamp_ticks"), poll_rx), "0 missing a stamp, 1 degenerate");
 }

@@ -3,6 +3,13 @@
 
 use serde::Serialize;
 
+/// The variance of a link's mean over `n` measurements (docs/cold-start.md): their noise
+/// (summed, m²) averages as 1/n², ζ's bias uncertainty (summed) is the same every period and
+/// does not, nor does the link's own static multipath `link_sigma_m`.
+pub fn link_variance_m2(noise_var_sum_m2: f64, bias_var_sum_m2: f64, n: f64, link_sigma_m: f64) -> f64 {
+    noise_var_sum_m2 / n / n + bias_var_sum_m2 / n + link_sigma_m * link_sigma_m
+}
+
 /// Quantile levels reported for |error|.
 pub const QUANTILES: [f64; 5] = [0.5, 0.68, 0.9, 0.95, 0.99];
 

@@ -112,19 +112,19 @@ impl PairMeasurement {
     /// The warm-start training set (eq. 8) of measurements with reference ranges: each pair's
     /// ToF error is (raw range − reference range) / c.
     pub fn training_set(measurements: &[PairMeasurement], nodes: usize) -> crate::model::PairSet {
-        let c = crate::SPEED_OF_LIGHT_MPS;
-        let samples = measurements
-            .iter()
-            .map(|m| crate::model::PairSample {
-                i: m.i,
-                j: m.j,
-                features_a: m.features_a.clone(),
-                features_c: m.features_c.clone(),
-                tof_error_s: (m.raw_range_m - m.true_range_m) / c,
-                form: crate::model::PairForm::Smnr,
-            })
-            .collect();
-        crate::model::PairSet { samples, nodes }
+        crate::model::PairSet { samples: measurements.iter().map(PairMeasurement::training_sample).collect(), nodes }
+    }
+
+    /// The pair as a warm-start sample (eq. 8): its ToF error is (raw − reference range) / c.
+    pub fn training_sample(&self) -> crate::model::PairSample {
+        crate::model::PairSample {
+            i: self.i,
+            j: self.j,
+            features_a: self.features_a.clone(),
+            features_c: self.features_c.clone(),
+            tof_error_s: (self.raw_range_m - self.true_range_m) / crate::SPEED_OF_LIGHT_MPS,
+            form: crate::model::PairForm::Smnr,
+        }
     }
 }
 

@@ -157,9 +157,7 @@ impl PairTable {
             (t.i[p], t.j[p], t.count[p]) = (*i, *j, s.count);
             t.target_m[p] = s.target_m / n;
             t.raw_m[p] = s.raw_m / n;
-            // Noise averages over the n periods; ζ's bias uncertainty and the link's own bias
-            // are the same every period and do not (docs/cold-start.md).
-            let var = s.noise_var_m2 / n / n + s.bias_var_m2 / n + cfg.link_sigma_m * cfg.link_sigma_m;
+            let var = crate::metrics::link_variance_m2(s.noise_var_m2, s.bias_var_m2, n, cfg.link_sigma_m);
             t.sigma_m[p] = var.sqrt().max(cfg.sigma_floor_m);
             t.gap_db[p] = (s.gaps > 0).then(|| s.gap_db / s.gaps as f64);
             t.flagged[p] = match (cfg.nlos_gap_db, t.gap_db[p]) {

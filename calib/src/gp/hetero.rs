@@ -268,6 +268,10 @@ impl HeteroSvgp {
         }
         parts.extend(data.weights.map(|w| ("weights", w.len())));
         Self::check_lengths(&parts, &[data.i, data.j], o.len())?;
+        if data.xd.is_none() && data.weights.is_some_and(|w| w.iter().any(|w| w[2] != 0.0)) {
+            // A weight on the second c reception needs its features.
+            return Err(GpError::Length { what: "xd", expected: p, got: 0 });
+        }
         let receptions = if data.xd.is_some() { 3 } else { 2 };
         if x.nrows() != receptions * p || x.ncols() != self.dim() {
             *x = Mat::zeros(receptions * p, self.dim());
@@ -459,6 +463,13 @@ mod tests {
         );
         let pairs = PairData { xa: x.as_ref(), xc: xc.as_ref(), eps: &w, i: &i, j: &j, weights: None, xd: None };
         assert_eq!(model.pair_bound(&o[..3], &pairs, 1.0).unwrap_err(), GpError::Node { node: 3, nodes: 3 });
+        // A weight on a second reception whose features are not given.
+        let weights = vec![[0.5, 0.3, 0.2]; 20];
+        let pairs = PairData { weights: Some(&weights), ..pairs };
+        assert_eq!(
+            model.pair_bound(&o, &pairs, 1.0).unwrap_err(),
+            GpError::Length { what: "xd", expected: 20, got: 0 }
+        );
         // One GP's backward pass with upstream derivatives for fewer rows than its marginals.
         let mut fwd = model.b.marginals(x.as_ref()).unwrap();
         let mut grad = SvgpGrad::zeros(model.b.inducing(), model.dim());

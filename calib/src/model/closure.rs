@@ -215,12 +215,11 @@ fn link_residuals(model: &TrainedModel, set: &PairSet, cfg: &ClosureConfig) -> R
         e.2 += c * c * (total - bias).max(0.0);
         e.3 += c * c * bias;
     }
-    let link2 = cfg.link_sigma_m * cfg.link_sigma_m;
     Ok(sums
         .into_iter()
         .map(|((i, j), (count, r, noise, bias))| {
             let n = count as f64;
-            let sigma_m = (noise / n / n + bias / n + link2).sqrt();
+            let sigma_m = crate::metrics::link_variance_m2(noise, bias, n, cfg.link_sigma_m).sqrt();
             LinkResidual { i, j, count, residual_m: r / n, sigma_m }
         })
         .collect())

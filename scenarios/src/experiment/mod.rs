@@ -282,7 +282,7 @@ fn train_catoa(
         match m {
             TestMeasurement::Pair(p) => {
                 protocols.push(calib::ranging::Protocol::Smnr);
-                samples.extend(PairMeasurement::training_set(std::slice::from_ref(p), nodes).samples);
+                samples.push(p.training_sample());
             }
             TestMeasurement::Twr(x, _) => {
                 protocols.push(x.protocol());

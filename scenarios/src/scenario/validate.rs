@@ -661,19 +661,12 @@ fn validate_warm_methods(e: &crate::scenario::schema::ExperimentSpec) -> Result<
     Ok(())
 }
 
-/// At least one method, each an experiment's.
+/// At least one method (every method is an experiment's; which kinds take it is checked by
+/// kind).
 fn validate_method_names(e: &crate::scenario::schema::ExperimentSpec) -> Result<(), ValidationError> {
-    let names: Vec<&str> = crate::scenario::schema::METHODS.iter().map(|m| m.name()).collect();
     if e.methods.is_empty() {
+        let names: Vec<&str> = crate::scenario::schema::METHODS.iter().map(|m| m.name()).collect();
         return fail("experiment.methods", format!("name at least one of {names:?}"));
-    }
-    for (k, m) in e.methods.iter().enumerate() {
-        if !crate::scenario::schema::METHODS.contains(m) {
-            return fail(
-                format!("experiment.methods[{k}]"),
-                format!("\"{m}\" is for real-data cross-validation; an experiment takes one of {names:?}"),
-            );
-        }
     }
     Ok(())
 }
@@ -701,15 +694,14 @@ fn validate_experiment_radio(s: &Scenario, e: &crate::scenario::schema::Experime
         ProtocolKind::DsTwr | ProtocolKind::SsTwr if e.kind == ExperimentKind::Tracking => {
             return fail("protocol.kind", "tracking ranges by SM-NR");
         }
-        // A warm start trains on and tests either two-way form (docs/physics.md §2a).
-        ProtocolKind::DsTwr | ProtocolKind::SsTwr if e.kind == ExperimentKind::WarmStart => {}
-        ProtocolKind::DsTwr => {}
-        ProtocolKind::SsTwr => {
+        ProtocolKind::SsTwr if cold => {
             return fail(
                 "protocol.kind",
                 "a cold start trains on SM-NR and tests SM-NR or DS-TWR; SS-TWR is a warm start's",
             );
         }
+        // A warm start trains on and tests either two-way form (docs/physics.md §2a).
+        ProtocolKind::DsTwr | ProtocolKind::SsTwr => {}
     }
     Ok(())
 }

@@ -264,7 +264,7 @@ impl CentralRanging<'_> {
                                 response: response.0,
                                 final_,
                                 truths: [Some(poll.1), Some(response.1), final_truth],
-                                clock_offset_ratio: ratio.filter(|_| single),
+                                clock_offset_ratio: ratio,
                             }))
                         }
                         _ => None,

@@ -5,7 +5,7 @@
 mod commands;
 
 use clap::{Parser, Subcommand};
-use commands::{apply, calibrate, dataset, radio, run, sweep, train, twin};
+use commands::{apply, calibrate, dataset, eval, radio, run, sweep, train, twin};
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -36,6 +36,10 @@ enum Command {
     /// Indexed Job's variables) runs one share; `catoa sweep merge` joins the shards.
     #[command(args_conflicts_with_subcommands = true)]
     Sweep(sweep::Args),
+    /// Grouped K-fold cross-validation of raw, constant, per-node offsets, shalaby2023 and
+    /// catoa on a log with positions (`--log LOG --positions POS --group-by COLUMN`): writes
+    /// OUT/summary.json, folds.csv, predictions.csv and error-vs-level.png.
+    Eval(eval::Args),
     /// Real measurement logs.
     Dataset {
         #[command(subcommand)]
@@ -60,6 +64,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Command::Calibrate(a) => calibrate::run(a),
         Command::Apply(a) => apply::run(a),
         Command::Sweep(a) => sweep::run(a),
+        Command::Eval(a) => eval::run(a),
         Command::Dataset { command } => dataset::run(command),
         Command::Twin { command } => twin::run(command),
         Command::Radio { command } => radio::run(command),

@@ -64,14 +64,14 @@ fn dataset_eval_writes_its_outputs_and_refuses_other_layouts() {
         assert!(s["ranging_rmse_m"][m].as_f64().unwrap() > 0.0, "{m}");
     }
     assert!(s["nll"].get("raw").is_none() && s["coverage_95"].get("raw").is_none(), "raw has no variance");
-    for m in ["constant", "shalaby2023", "catoa"] {
+    for m in ["constant", "per-node", "shalaby2023", "catoa"] {
         let c = s["coverage_95"][m].as_f64().unwrap();
         assert!((0.0..=1.0).contains(&c) && s["nll"][m].as_f64().unwrap().is_finite(), "{m}");
     }
     let folds = std::fs::read_to_string(out.join("folds.csv")).unwrap();
-    assert_eq!(folds.lines().count(), 1 + 3 * 4, "3 folds × 4 methods");
+    assert_eq!(folds.lines().count(), 1 + 3 * 5, "3 folds × 5 methods");
     // Grouped: no anchor height is in two folds' test sets.
-    let heights: Vec<&str> = folds.lines().skip(1).step_by(4).map(|l| l.split(',').nth(1).unwrap()).collect();
+    let heights: Vec<&str> = folds.lines().skip(1).step_by(5).map(|l| l.split(',').nth(1).unwrap()).collect();
     assert_eq!(heights, ["0.5", "1", "2"]);
     assert!(std::fs::metadata(out.join("error-vs-level.png")).unwrap().len() > 10_000);
 
@@ -120,14 +120,8 @@ fn real_los_logs_order_the_methods_catoa_shalaby_constant_raw() {
     assert_eq!(report.skipped.get("empty_field"), Some(&1));
     assert_eq!(report.skipped.get("not_a_number"), Some(&1));
     assert_eq!(report.empty_files.len(), 4);
-    let cv = calib::dataset::cv::grouped_cv(
-        &rows,
-        5,
-        &calib::dataset::cv::default_model_config(),
-        calib::features::FeatureSet::Paper,
-        |_| {},
-    )
-    .unwrap();
+    let data = calib::dataset::cv::CvData::from_outdoor(&rows, calib::features::FeatureSet::Paper);
+    let cv = calib::dataset::cv::grouped_cv(&data, 5, &calib::dataset::cv::default_model_config(), |_| {}).unwrap();
     let get = |m: &str| cv.pooled.iter().find(|s| s.method == m).unwrap();
     let (raw, constant, shalaby, cat) = (get("raw"), get("constant"), get("shalaby2023"), get("catoa"));
     println!(
@@ -144,6 +138,48 @@ fn real_los_logs_order_the_methods_catoa_shalaby_constant_raw() {
     // ~7 000 held-out rows that are correlated within a cell (96 exchanges of one link).
     let c = cat.coverage_95.unwrap();
     assert!((0.90..=0.98).contains(&c), "catoa coverage {c}");
+}
+
+/// `catoa dataset convert` writes the whole LOS data as one catoa-log v2; `catoa eval
+/// --group-by session` on it scores every method as `catoa dataset eval` does on the
+/// directory, to 0.1 mm of RMSE. (Not to the bit: the log's SS-TWR range comes from the
+/// stamps and the recovered clock offset, within 1e-10 m of the device's `Distance`, and
+/// catoa's Adam steps carry that on.)
+#[test]
+fn the_converted_outdoor_log_evaluates_as_dataset_eval_does() {
+    use crate::common::{arg as s, catoa_ok};
+    let dir = scratch_dir("convert");
+    let data = real_data();
+    let log = dir.join("outdoor.csv");
+    let printed = catoa_ok(&["dataset", "convert", s(&data), "--out", s(&log)]);
+    assert!(printed.contains("34413 exchanges, 385 periods"), "{printed}");
+    let positions = dir.join("outdoor-positions.csv");
+    let eval = dir.join("eval");
+    let args = ["eval", "--log", s(&log), "--positions", s(&positions), "--group-by", "session", "--out", s(&eval)];
+    let printed = catoa_ok(&args);
+    assert!(printed.contains("34413 measurements in 13 groups of `session`"), "{printed}");
+    assert!(printed.contains("34413 with one side's"), "{printed}");
+    catoa_ok(&["dataset", "eval", s(&data), "--out", s(&dir.join("dataset-eval"))]);
+    let read = |p: &std::path::Path| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(p.join("summary.json")).unwrap()).unwrap()
+    };
+    let (a, b) = (read(&eval), read(&dir.join("dataset-eval")));
+    let methods = b["ranging_rmse_m"].as_object().unwrap();
+    assert_eq!(methods.len(), 5, "{methods:?}");
+    for (m, want) in methods {
+        let got = a["ranging_rmse_m"][m].as_f64().unwrap();
+        let want = want.as_f64().unwrap();
+        println!("{m:12} catoa eval {got:.6} m, dataset eval {want:.6} m");
+        assert!((got - want).abs() < 1e-4, "{m}: {got} against {want}");
+    }
+    // A log's folds group by its column; more folds than sessions is refused by name.
+    let args = ["eval", "--log", s(&log), "--positions", s(&positions), "--group-by", "session", "--folds", "14"];
+    let bad = catoa().args(args).args(["--out", s(&dir.join("bad"))]).output().unwrap();
+    crate::common::assert_refused(&bad, "14 folds need at least 14 groups of `session`; the data has 13");
+    let args = ["eval", "--log", s(&log), "--positions", s(&positions), "--group-by", "day"];
+    let bad = catoa().args(args).args(["--out", s(&dir.join("bad"))]).output().unwrap();
+    crate::common::assert_refused(&bad, "has no column `day` to group by");
+    assert!(!dir.join("bad").exists());
 }
 
 /// The richer features of a real row against the formulas on its CSV fields, computed here

@@ -406,3 +406,31 @@ fn bad_two_way_logs_get_one_error_or_a_counted_skip_and_nothing_half_written() {
     let poll_rx = rows.iter().find(|l| of(l, "poll") && to_b(l)).unwrap().split(',').nth(rx_stamp).unwrap();
     trains("zero.csv", responses_with(col("tx_timestamp_ticks"), poll_rx), "0 missing a stamp, 1 degenerate");
 }
+
+/// `catoa eval` on a simulated DS-TWR network's trace, grouped by period: the exchanges have
+/// both sides' diagnostics, so catoa is the warm start (the weighted bound) and corrects each
+/// reception; every method is scored on held-out periods against the simulator's truth.
+#[test]
+fn a_two_way_log_evaluates_by_grouped_cross_validation() {
+    use crate::common::{arg as s, catoa_ok as run_ok, scratch_dir};
+    let dir = scratch_dir("twr-eval");
+    let file = dir.join("net.toml");
+    let text = network("ds_twr", &EIGHT).replace("periods = 12", "periods = 20") + "[output]\ntrace = true\n";
+    std::fs::write(&file, text).unwrap();
+    run_ok(&["run", s(&file), "--out", s(&dir.join("run"))]);
+    let (trace, nodes) = (dir.join("run/trace.csv"), dir.join("run/nodes.csv"));
+    let out = dir.join("eval");
+    let args = ["eval", "--log", s(&trace), "--positions", s(&nodes), "--group-by", "period", "--out", s(&out)];
+    let printed = run_ok(&args);
+    println!("{printed}");
+    assert!(printed.contains("560 measurements in 20 groups of `period`"), "{printed}");
+    assert!(printed.contains("560 two-way exchanges with both sides' diagnostics, 0 with one side's"), "{printed}");
+    let summary: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let rmse = |m: &str| summary["ranging_rmse_m"][m].as_f64().unwrap();
+    let (raw, constant, per_node, catoa) = (rmse("raw"), rmse("constant"), rmse("per-node"), rmse("catoa"));
+    assert!(catoa < per_node && per_node < constant && constant < raw, "{}", summary["ranging_rmse_m"]);
+    let coverage = summary["coverage_95"]["catoa"].as_f64().unwrap();
+    assert!((0.90..=0.98).contains(&coverage), "catoa coverage {coverage}");
+    let predictions = std::fs::read_to_string(out.join("predictions.csv")).unwrap();
+    assert_eq!(predictions.lines().filter(|l| l.contains(",two_way,")).count(), 5 * 560);
+}

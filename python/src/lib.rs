@@ -280,7 +280,7 @@ fn read_log<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>>
     let reg = |f: &dyn Fn(&calib::log::LogRegisters) -> f64| {
         rows.iter().map(|r| r.registers.as_ref().map_or(f64::NAN, f)).collect::<Vec<f64>>()
     };
-    out.set_item("fp_index", reg(&|g| g.fp_index).into_pyarray(py))?;
+    out.set_item("fp_index", reg(&|g| g.fp_index.unwrap_or(f64::NAN)).into_pyarray(py))?;
     out.set_item("fp_ampl1", reg(&|g| g.fp_ampl1).into_pyarray(py))?;
     out.set_item("fp_ampl2", reg(&|g| g.fp_ampl2).into_pyarray(py))?;
     out.set_item("fp_ampl3", reg(&|g| g.fp_ampl3).into_pyarray(py))?;

@@ -1,4 +1,4 @@
-//! `catoa dataset eval`, `features` and `compare`: real DW1000 logs in the outdoor static
+//! `catoa dataset eval`, `features`, `convert` and `compare`: real DW1000 logs in the outdoor static
 //! dataset's layout, their grouped cross-validation, and real against twin.
 
 use super::progress::spinner;
@@ -47,6 +47,17 @@ pub enum Command {
         #[arg(long)]
         iterations: Option<usize>,
     },
+    /// Write a directory of the outdoor dataset's layout as one catoa-log v2 (OUT: one SS-TWR
+    /// exchange per imported row, a `session` column holding the anchor height in m) and its
+    /// positions beside it (OUT with `-positions.csv` for `.csv`: the anchor per period, one
+    /// period per file). `catoa eval --log OUT --positions … --group-by session` then gives
+    /// `dataset eval`'s figures.
+    Convert {
+        dir: PathBuf,
+        /// The log to write (`.csv`).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Real logs against a twin's logs of the same layout, per (height, distance) cell and
     /// per distance, on the fitting heights and the held-out ones: writes OUT/summary.json,
     /// cells.csv, distances.csv and plots.
@@ -69,7 +80,35 @@ pub fn run(c: Command) -> Result<()> {
             select(dir, out, folds, inducing_b, inducing_g, iterations)
         }
         Command::Compare { real, twin, out } => compare(real, twin, out),
+        Command::Convert { dir, out } => convert(dir, out),
     }
+}
+
+/// `dataset convert`.
+fn convert(dir: PathBuf, out: PathBuf) -> Result<()> {
+    let Some(stem) = out.to_str().and_then(|s| s.strip_suffix(".csv")) else {
+        anyhow::bail!("--out {}: the log's name must end in .csv (its positions go beside it)", out.display());
+    };
+    let positions = PathBuf::from(format!("{stem}-positions.csv"));
+    let (rows, report) = calib::dataset::outdoor::import_dir(&dir)?;
+    if rows.is_empty() {
+        anyhow::bail!("{}: no row could be imported (skipped: {:?})", dir.display(), report.skipped);
+    }
+    let c = calib::dataset::convert::outdoor_to_log(&rows);
+    super::write(&positions, c.positions_csv.as_bytes())?;
+    super::write(&out, c.log_csv.as_bytes())?;
+    println!(
+        "{}: {} rows read, {} imported, {} skipped {:?}, {} files ({} empty)",
+        dir.display(),
+        report.rows_read,
+        rows.len(),
+        report.skipped_total(),
+        report.skipped,
+        report.files,
+        report.empty_files.len()
+    );
+    println!("-> {} ({} exchanges, {} periods), {}", out.display(), c.exchanges, c.periods, positions.display());
+    Ok(())
 }
 
 /// `dataset eval`.

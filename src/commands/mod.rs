@@ -5,6 +5,7 @@
 pub mod apply;
 pub mod calibrate;
 pub mod dataset;
+pub mod eval;
 pub mod progress;
 pub mod radio;
 pub mod run;

@@ -93,37 +93,29 @@ fn solve_dense(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
 }
 
 impl Shalaby2023 {
-    /// Fit delays and the bias spline on `train` (positions known).
+    /// Fit delays and the bias spline on `train` (positions known) of `nodes` nodes. On one
+    /// link (a tag and an anchor, as in single-link logs) per-node delays cannot be told from
+    /// the spline's constant, so the delays are zero and the spline takes it all.
     ///
-    /// Returns an error if fewer than three nodes are measured or a spline cannot be fitted.
+    /// Returns an error if the pairs name a node beyond `nodes`, span more than one link but
+    /// fewer than three nodes, or a spline cannot be fitted.
     pub fn fit(nodes: usize, train: &[PairMeasurement]) -> Result<Shalaby2023, FitError> {
         let err = |message: String| FitError::Data { method: Method::Shalaby2023, message };
+        if let Some(m) = train.iter().find(|m| m.i >= nodes || m.j >= nodes) {
+            return Err(err(format!("pair ({}, {}) names a node beyond {nodes}", m.i, m.j)));
+        }
+        let usable: Vec<&PairMeasurement> =
+            train.iter().filter(|m| (m.raw_range_m - m.true_range_m).is_finite()).collect();
+        if usable.iter().all(|m| (m.i, m.j) == (usable[0].i, usable[0].j)) {
+            return Self::fit_curves(vec![0.0; nodes], &usable);
+        }
         if nodes < 3 {
             return Err(err(format!("needs at least 3 nodes, got {nodes}")));
         }
-        let usable: Vec<&PairMeasurement> = train
-            .iter()
-            .filter(|m| (m.raw_range_m - m.true_range_m).is_finite() && m.i < nodes && m.j < nodes)
-            .collect();
         let pairs: Vec<(usize, usize, f64)> =
             usable.iter().map(|m| (m.i, m.j, m.raw_range_m - m.true_range_m)).collect();
         let delays_m = robust_delays(nodes, &pairs);
         Self::fit_curves(delays_m, &usable)
-    }
-
-    /// One link (a tag and an anchor, as in single-link logs): per-node delays cannot be told
-    /// from the spline's constant, so the delays are zero and the bias spline takes it all.
-    pub fn fit_single_link(train: &[PairMeasurement]) -> Result<Shalaby2023, FitError> {
-        let nodes = train.iter().map(|m| m.i.max(m.j) + 1).max().unwrap_or(0);
-        if let Some(m) = train.iter().find(|m| (m.i, m.j) != (train[0].i, train[0].j)) {
-            return Err(FitError::Data {
-                method: Method::Shalaby2023,
-                message: format!("single-link fit given pairs ({}, {}) and ({}, {})", train[0].i, train[0].j, m.i, m.j),
-            });
-        }
-        let usable: Vec<&PairMeasurement> =
-            train.iter().filter(|m| (m.raw_range_m - m.true_range_m).is_finite()).collect();
-        Self::fit_curves(vec![0.0; nodes], &usable)
     }
 
     /// Steps 2 and 3 after the delays.

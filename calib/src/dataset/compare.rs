@@ -403,6 +403,7 @@ mod tests {
             logged_rssi_dbm: -80.0,
             logged_rssi_fp_dbm: -81.0,
             features: [-80.0, -81.0],
+            stamps_ticks: [0; 4],
         };
         let (a, b) = (row(9.0), row(999.0));
         let s = cell_stats(&[&a, &b]);

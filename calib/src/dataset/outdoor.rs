@@ -78,6 +78,9 @@ pub struct OutdoorRow {
     pub logged_rssi_fp_dbm: f64,
     /// [P_R, P_F] (eqs. 4–5), by the same function as simulated frames.
     pub features: [f64; 2],
+    /// The SS-TWR stamps as logged (the low 32 bits of the DW1000's 40-bit counter, stored
+    /// signed), ticks: `poll_tx_ts`, `poll_rx_ts`, `resp_tx_ts`, `resp_rx_ts`.
+    pub stamps_ticks: [i64; 4],
 }
 
 impl OutdoorRow {
@@ -132,6 +135,8 @@ pub enum SkipReason {
     NonFinite,
     /// A register the features need is not positive (e.g. STD_NOISE = 0).
     BadRegister,
+    /// A timestamp is not a whole number of ticks within the 32 bits the logger keeps.
+    BadStamp,
 }
 
 impl SkipReason {
@@ -143,6 +148,7 @@ impl SkipReason {
             SkipReason::NotANumber => "not_a_number",
             SkipReason::NonFinite => "non_finite",
             SkipReason::BadRegister => "bad_register",
+            SkipReason::BadStamp => "bad_stamp",
         }
     }
 }
@@ -354,6 +360,7 @@ struct Columns {
     std_noise: usize,
     rssi: usize,
     rssi_fp: usize,
+    stamps: [usize; 4],
 }
 
 impl Columns {
@@ -378,6 +385,7 @@ impl Columns {
             std_noise: col("Standard Noise")?,
             rssi: col("RSSI(dBm)")?,
             rssi_fp: col("RSSI_fp(dBm)")?,
+            stamps: [col("poll_tx_ts")?, col("poll_rx_ts")?, col("resp_tx_ts")?, col("resp_rx_ts")?],
         })
     }
 
@@ -399,6 +407,10 @@ impl Columns {
         if !fp_level.is_finite() || [fp1, fp3, registers.max_noise].iter().any(|x| *x < 0.0) {
             return Err(SkipReason::BadRegister);
         }
+        let stamps = self.stamps.map(|k| v[k]);
+        if stamps.iter().any(|t| t.fract() != 0.0 || t.abs() >= 2f64.powi(32)) {
+            return Err(SkipReason::BadStamp);
+        }
         let (h, d) = (cell.anchor_height_m, cell.horizontal_m);
         Ok(OutdoorRow {
             file: cell.rel.to_string(),
@@ -414,6 +426,7 @@ impl Columns {
             logged_rssi_dbm: v[self.rssi],
             logged_rssi_fp_dbm: v[self.rssi_fp],
             features,
+            stamps_ticks: stamps.map(|t| t as i64),
         })
     }
 }

@@ -39,6 +39,7 @@
 
 mod csv;
 mod differences;
+mod groups;
 mod model_data;
 mod pairs;
 mod periods;
@@ -49,6 +50,7 @@ mod twr;
 mod warm;
 
 pub use differences::{LogDifferences, smnr_differences};
+pub use groups::{GroupKey, groups_of, read_group_column};
 pub use model_data::{WarmStartError, common_antennas, model_exchanges, model_pairs};
 pub use pairs::{LogPair, PairOptions, PairReport, SmnrPairs, smnr_pairs};
 pub use periods::PeriodRange;

@@ -39,8 +39,9 @@ impl LogFrameKind {
 /// One reception's DW1000 diagnostic registers, as logged.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LogRegisters {
-    /// FP_INDEX (10.6 fixed point, as the register holds it).
-    pub fp_index: f64,
+    /// FP_INDEX (10.6 fixed point, as the register holds it); `None` when the logger did not
+    /// keep it (no feature reads it).
+    pub fp_index: Option<f64>,
     /// FP_AMPL1.
     pub fp_ampl1: f64,
     /// FP_AMPL2.
@@ -354,7 +355,7 @@ impl Columns {
         Ok((row, prf))
     }
 
-    /// The diagnostics: all eight registers or none.
+    /// The diagnostics: the seven the features read, or none; `fp_index` beside them or empty.
     ///
     /// Returns an error naming the column of a register that is not a finite number, or of
     /// an empty one while others are given.
@@ -364,32 +365,35 @@ impl Columns {
         field: &dyn Fn(usize, String) -> LogError,
     ) -> Result<Option<LogRegisters>, LogError> {
         let regs = &self.registers;
-        let filled = regs.iter().filter(|&&k| !f[k].is_empty()).count();
+        let number = |k: usize| {
+            f[k].parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| field(k, format!("`{}` is not a finite number", f[k])))
+        };
+        let filled = regs[1..].iter().filter(|&&k| !f[k].is_empty()).count();
         match filled {
-            0 => Ok(None),
-            8 => {
-                let mut v = [0.0; 8];
-                for (slot, &k) in v.iter_mut().zip(regs) {
-                    *slot = f[k]
-                        .parse::<f64>()
-                        .ok()
-                        .filter(|x| x.is_finite())
-                        .ok_or_else(|| field(k, format!("`{}` is not a finite number", f[k])))?;
+            0 if f[regs[0]].is_empty() => Ok(None),
+            7 => {
+                let mut v = [0.0; 7];
+                for (slot, &k) in v.iter_mut().zip(&regs[1..]) {
+                    *slot = number(k)?;
                 }
+                let fp_index = if f[regs[0]].is_empty() { None } else { Some(number(regs[0])?) };
                 Ok(Some(LogRegisters {
-                    fp_index: v[0],
-                    fp_ampl1: v[1],
-                    fp_ampl2: v[2],
-                    fp_ampl3: v[3],
-                    std_noise: v[4],
-                    max_noise: v[5],
-                    cir_pwr: v[6],
-                    rxpacc: v[7],
+                    fp_index,
+                    fp_ampl1: v[0],
+                    fp_ampl2: v[1],
+                    fp_ampl3: v[2],
+                    std_noise: v[3],
+                    max_noise: v[4],
+                    cir_pwr: v[5],
+                    rxpacc: v[6],
                 }))
             }
             _ => {
-                let empty = regs.iter().find(|&&k| f[k].is_empty()).copied().unwrap_or(regs[0]);
-                Err(field(empty, format!("empty while {filled} of the 8 diagnostics are given")))
+                let empty = regs[1..].iter().find(|&&k| f[k].is_empty()).copied().unwrap_or(regs[1]);
+                Err(field(empty, format!("empty while {filled} of the 7 diagnostics the features read are given")))
             }
         }
     }

@@ -65,7 +65,16 @@ fn other_malformed_lines_are_refused() {
     );
     assert_eq!(
         err(&two_node_log().replacen(",400000,", ",,", 1)),
-        "bad.csv:3: column `cir_pwr`: empty while 7 of the 8 diagnostics are given"
+        "bad.csv:3: column `cir_pwr`: empty while 6 of the 7 diagnostics the features read are given"
+    );
+    // FP_INDEX may be left out (no feature reads it); alone it is half a group.
+    let log = parse_log(&two_node_log().replacen(",47680,", ",,", 1), "ok.csv").unwrap();
+    assert_eq!(log.rows[0].registers.map(|g| (g.fp_index, g.cir_pwr)), Some((None, 400000.0)));
+    assert_eq!(log.rows[1].registers.and_then(|g| g.fp_index), Some(47680.0));
+    let text = two_node_log().replacen(",9000,9500,8800,60,900,400000,1000\n", ",,,,,,,\n", 1);
+    assert_eq!(
+        err(&text),
+        "bad.csv:3: column `fp_ampl1`: empty while 0 of the 7 diagnostics the features read are given"
     );
     assert_eq!(
         err(&two_node_log().replacen(",400000,", ",inf,", 1)),

@@ -6,6 +6,7 @@
 use super::pairs::{Receptions, check_positions, toa};
 use super::{Log, LogError, LogFrameKind, LogRow, PairOptions, Positions};
 use crate::SPEED_OF_LIGHT_MPS;
+use crate::baselines::PairMeasurement;
 pub use crate::baselines::twr::TwrExchange;
 use crate::baselines::twr::{SsTwrMeasurement, TwrMeasurement, TwrReception};
 use crate::ranging::{DsTwrTimestamps, SsTwrTimestamps, ads_twr_tof_s, ss_twr_tof_s};
@@ -74,6 +75,33 @@ impl LogExchange {
                 final_: final_?,
                 true_range_m,
             }),
+        })
+    }
+}
+
+impl LogExchange {
+    /// The exchange as a pair when one side alone logged diagnostics (the initiator its
+    /// reception of the response, or the responder its receptions): that side's reception's
+    /// features and levels on both ToAs, a reciprocal channel assumed. `None` when both sides
+    /// or neither logged them.
+    pub fn one_sided_view(&self) -> Option<PairMeasurement> {
+        let [poll, response, final_] = &self.receptions;
+        let responder = poll.as_ref().or(final_.as_ref());
+        let logged = match (response, responder) {
+            (Some(r), None) | (None, Some(r)) => r,
+            _ => return None,
+        };
+        Some(PairMeasurement {
+            i: self.initiator.min(self.responder),
+            j: self.initiator.max(self.responder),
+            raw_range_m: self.raw_range_m,
+            features_a: logged.features.clone(),
+            features_c: logged.features.clone(),
+            fp_power_a_dbm: logged.fp_power_dbm,
+            fp_power_c_dbm: logged.fp_power_dbm,
+            rx_level_a_dbm: logged.rx_level_dbm,
+            rx_level_c_dbm: logged.rx_level_dbm,
+            true_range_m: self.true_range_m,
         })
     }
 }

@@ -3,7 +3,7 @@
 //! error-vs-level.png.
 
 use crate::plot::{PlotError, Series, line_chart};
-use calib::dataset::cv::{CvError, CvResult, METHODS, grouped_cv};
+use calib::dataset::cv::{CvData, CvError, CvResult, METHODS, grouped_cv};
 use calib::dataset::outdoor::{DatasetError, ImportReport, OutdoorRow, import_dir};
 use calib::features::FeatureSet;
 use serde::Serialize;
@@ -20,6 +20,9 @@ pub enum RealDataError {
     #[error(transparent)]
     /// The cross-validation failed.
     Cv(#[from] CvError),
+    #[error(transparent)]
+    /// A log or positions file cannot be used.
+    Log(#[from] calib::log::LogError),
     #[error(transparent)]
     /// A chart could not be drawn.
     Plot(#[from] PlotError),
@@ -85,7 +88,8 @@ fn is_paper(f: &FeatureSet) -> bool {
     *f == FeatureSet::Paper
 }
 
-const COLORS: [(u8, u8, u8); 4] = [(127, 127, 127), (148, 103, 189), (255, 127, 14), (31, 119, 180)];
+/// One per [`METHODS`] entry: raw, constant, per-node, shalaby2023, catoa.
+const COLORS: [(u8, u8, u8); 5] = [(127, 127, 127), (148, 103, 189), (44, 160, 44), (255, 127, 14), (31, 119, 180)];
 
 /// Evaluate `dir` into `out` (staged, renamed into place) with catoa on the `features` set.
 /// Returns the summary.
@@ -100,7 +104,8 @@ pub fn eval_to_dir(
     progress: impl FnMut(&str),
 ) -> Result<DatasetSummary, RealDataError> {
     let (rows, report) = import_for(dir, out)?;
-    let cv = grouped_cv(&rows, folds, &calib::dataset::cv::default_model_config(), features, progress)?;
+    let data = CvData::from_outdoor(&rows, features);
+    let cv = grouped_cv(&data, folds, &calib::dataset::cv::default_model_config(), progress)?;
     let pick = |f: &dyn Fn(&calib::dataset::cv::Score) -> Option<f64>| -> BTreeMap<String, f64> {
         cv.pooled.iter().filter_map(|s| f(s).map(|v| (s.method.to_string(), v))).collect()
     };
@@ -120,7 +125,7 @@ pub fn eval_to_dir(
     write_staged(out, &summary, |staging, write| {
         write("folds.csv", folds_csv(&cv))?;
         write("predictions.csv", predictions_csv(&rows, &cv))?;
-        plot_error_vs_level(&staging.join("error-vs-level.png"), &rows, &cv)?;
+        plot_error_vs_level(&staging.join("error-vs-level.png"), &data, &cv)?;
         Ok(())
     })?;
     Ok(summary)
@@ -161,10 +166,11 @@ fn opt(v: Option<f64>) -> String {
     v.map(|x| x.to_string()).unwrap_or_default()
 }
 
-fn folds_csv(cv: &CvResult) -> String {
+/// folds.csv: per fold and method, its test groups and scores.
+pub(crate) fn folds_csv(cv: &CvResult) -> String {
     let mut s = String::from("fold,test_heights_m,train_rows,test_rows,method,rmse_m,mean_error_m,nll,coverage_95\n");
     for f in &cv.folds {
-        let heights: Vec<String> = f.test_heights_m.iter().map(|h| h.to_string()).collect();
+        let heights = &f.test_groups;
         for sc in &f.scores {
             s.push_str(&format!(
                 "{},{},{},{},{},{},{},{},{}\n",
@@ -211,14 +217,17 @@ fn predictions_csv(rows: &[OutdoorRow], cv: &CvResult) -> String {
 }
 
 /// Raw error against the received level in 1 dB bins (mean per bin, markers), and each
-/// method's fitted bias (the mean correction of the test rows in the bin) with ±1.96 σ.
-fn plot_error_vs_level(path: &Path, rows: &[OutdoorRow], cv: &CvResult) -> Result<(), PlotError> {
+/// method's fitted bias (the mean correction of the test measurements in the bin) with
+/// ±1.96 σ; the level is the pair view's (its first ToA's).
+pub(crate) fn plot_error_vs_level(path: &Path, data: &CvData, cv: &CvResult) -> Result<(), PlotError> {
     use plotters::style::RGBColor;
     let bin = |level: f64| level.floor() as i64;
+    let level = |k: usize| data.samples[k].measurement.pair().rx_level_a_dbm;
     let mut raw: BTreeMap<i64, (f64, usize)> = BTreeMap::new();
-    for r in rows {
-        let e = raw.entry(bin(r.rx_level_dbm)).or_default();
-        e.0 += r.error_m();
+    for (k, s) in data.samples.iter().enumerate() {
+        let m = s.measurement.pair();
+        let e = raw.entry(bin(level(k))).or_default();
+        e.0 += m.raw_range_m - m.true_range_m;
         e.1 += 1;
     }
     // Bins with too few rows make noisy points; keep bins of 20 or more.
@@ -233,7 +242,7 @@ fn plot_error_vs_level(path: &Path, rows: &[OutdoorRow], cv: &CvResult) -> Resul
     for (k, &method) in METHODS.iter().enumerate().skip(1) {
         let mut acc: BTreeMap<i64, (f64, f64, usize)> = BTreeMap::new();
         for p in cv.predictions.iter().filter(|p| p.method == method.name()) {
-            let e = acc.entry(bin(rows[p.row].rx_level_dbm)).or_default();
+            let e = acc.entry(bin(level(p.row))).or_default();
             e.0 += p.correction_m;
             e.1 += p.sigma_m.unwrap_or(0.0);
             e.2 += 1;
@@ -318,7 +327,8 @@ pub fn select_features(
     let mut sets = Vec::new();
     let mut baselines_rmse_m = BTreeMap::new();
     for set in FeatureSet::ALL {
-        let cv = grouped_cv(&rows, folds, model, set, |line| progress(&format!("{set}: {line}")))?;
+        let cv =
+            grouped_cv(&CvData::from_outdoor(&rows, set), folds, model, |line| progress(&format!("{set}: {line}")))?;
         let catoa = |s: &&calib::dataset::cv::Score| s.method == "catoa";
         let Some(pooled) = cv.pooled.iter().find(catoa) else { continue };
         baselines_rmse_m =

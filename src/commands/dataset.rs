@@ -129,13 +129,7 @@ fn eval(dir: PathBuf, out: PathBuf, folds: usize, features: calib::features::Fea
         s.import.files,
         s.import.empty_files.len()
     );
-    for (m, rmse) in &s.ranging_rmse_m {
-        let extra = match (s.nll.get(m), s.coverage_95.get(m)) {
-            (Some(n), Some(c)) => format!(", NLL {n:.3}, 95 % coverage {:.3}", c),
-            _ => String::new(),
-        };
-        println!("  {m:12} ranging RMSE {rmse:.4} m{extra}");
-    }
+    super::print_scores(&s.scores);
     println!("-> {}", out.join("summary.json").display());
     Ok(())
 }

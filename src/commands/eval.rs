@@ -52,13 +52,7 @@ pub fn run(a: Args) -> Result<()> {
         r.without_reference
     );
     println!("{}", super::exchange_summary(&r.exchanges));
-    for (m, rmse) in &s.ranging_rmse_m {
-        let extra = match (s.nll.get(m), s.coverage_95.get(m)) {
-            (Some(n), Some(c)) => format!(", NLL {n:.3}, 95 % coverage {c:.3}"),
-            _ => String::new(),
-        };
-        println!("  {m:12} ranging RMSE {rmse:.4} m{extra}");
-    }
+    super::print_scores(&s.scores);
     println!("-> {}", a.out.join("summary.json").display());
     Ok(())
 }

@@ -37,6 +37,17 @@ pub fn write(path: &Path, bytes: &[u8]) -> Result<()> {
         .map_err(|(p, e)| anyhow::Error::new(e).context(format!("writing {}", p.display())))
 }
 
+/// A cross-validation's pooled scores, one line per method.
+pub fn print_scores(s: &scenarios::twin::real_data::PooledScores) {
+    for (m, rmse) in &s.ranging_rmse_m {
+        let extra = match (s.nll.get(m), s.coverage_95.get(m)) {
+            (Some(n), Some(c)) => format!(", NLL {n:.3}, 95 % coverage {c:.3}"),
+            _ => String::new(),
+        };
+        println!("  {m:12} ranging RMSE {rmse:.4} m{extra}");
+    }
+}
+
 /// One line on what became of a log's two-way exchanges.
 pub fn exchange_summary(x: &calib::log::TwrReport) -> String {
     format!(

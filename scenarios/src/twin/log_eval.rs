@@ -2,13 +2,12 @@
 //! positions, grouped by one of its columns; writes OUT: summary.json, folds.csv,
 //! predictions.csv and error-vs-level.png.
 
-use super::real_data::{RealDataError, folds_csv, plot_error_vs_level, write_staged};
+use super::real_data::{PooledScores, RealDataError, write_cv_dir};
 use calib::dataset::cv::{CvData, CvMeasurement, CvResult, grouped_cv};
 use calib::dataset::log_cv::LogCvReport;
 use calib::features::FeatureSet;
 use calib::log::{PairOptions, parse_log, parse_positions, read_group_column};
 use serde::Serialize;
-use std::collections::BTreeMap;
 use std::path::Path;
 
 /// What `catoa eval` evaluates.
@@ -53,14 +52,9 @@ pub struct LogEvalSummary {
     pub measurements: usize,
     /// What the log gave.
     pub report: LogCvReport,
-    /// Per method, m.
-    pub ranging_rmse_m: BTreeMap<String, f64>,
-    /// Per method, m.
-    pub ranging_mean_error_m: BTreeMap<String, f64>,
-    /// Methods with a variance only.
-    pub nll: BTreeMap<String, f64>,
-    /// Methods with a variance only.
-    pub coverage_95: BTreeMap<String, f64>,
+    /// Each method's pooled scores.
+    #[serde(flatten)]
+    pub scores: PooledScores,
 }
 
 /// Evaluate a log into `out` (staged, renamed into place). Returns the summary.
@@ -91,9 +85,6 @@ pub fn eval_log_to_dir(
         return Err(RealDataError::NoRows(e.log.to_path_buf(), format!("{report:?}")));
     }
     let cv = grouped_cv(&data, e.folds, &calib::dataset::cv::default_model_config(), progress)?;
-    let pick = |f: &dyn Fn(&calib::dataset::cv::Score) -> Option<f64>| -> BTreeMap<String, f64> {
-        cv.pooled.iter().filter_map(|s| f(s).map(|v| (s.method.to_string(), v))).collect()
-    };
     let summary = LogEvalSummary {
         log: source,
         positions: e.positions.display().to_string(),
@@ -103,17 +94,9 @@ pub fn eval_log_to_dir(
         groups: cv.folds.iter().map(|f| f.test_groups.len()).sum(),
         measurements: data.samples.len(),
         report,
-        ranging_rmse_m: pick(&|s| Some(s.rmse_m)),
-        ranging_mean_error_m: pick(&|s| Some(s.mean_error_m)),
-        nll: pick(&|s| s.nll),
-        coverage_95: pick(&|s| s.coverage_95),
+        scores: PooledScores::of(&cv),
     };
-    write_staged(out, &summary, |staging, write| {
-        write("folds.csv", folds_csv(&cv))?;
-        write("predictions.csv", predictions_csv(&data, &cv))?;
-        plot_error_vs_level(&staging.join("error-vs-level.png"), &data, &cv)?;
-        Ok(())
-    })?;
+    write_cv_dir(out, &summary, &data, &cv, predictions_csv(&data, &cv))?;
     Ok(summary)
 }
 

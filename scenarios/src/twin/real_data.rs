@@ -60,6 +60,14 @@ pub struct DatasetSummary {
     pub skipped: BTreeMap<String, usize>,
     /// The import report.
     pub import: ImportReport,
+    /// Each method's pooled scores.
+    #[serde(flatten)]
+    pub scores: PooledScores,
+}
+
+/// Each method's scores pooled over the folds, as summary.json records them.
+#[derive(Clone, Debug, Serialize)]
+pub struct PooledScores {
     /// Per method, m.
     pub ranging_rmse_m: BTreeMap<String, f64>,
     /// Per method, m.
@@ -68,6 +76,40 @@ pub struct DatasetSummary {
     pub nll: BTreeMap<String, f64>,
     /// Methods with a variance only.
     pub coverage_95: BTreeMap<String, f64>,
+}
+
+impl PooledScores {
+    /// The pooled scores of `cv`.
+    pub fn of(cv: &CvResult) -> Self {
+        let pick = |f: &dyn Fn(&calib::dataset::cv::Score) -> Option<f64>| -> BTreeMap<String, f64> {
+            cv.pooled.iter().filter_map(|s| f(s).map(|v| (s.method.to_string(), v))).collect()
+        };
+        PooledScores {
+            ranging_rmse_m: pick(&|s| Some(s.rmse_m)),
+            ranging_mean_error_m: pick(&|s| Some(s.mean_error_m)),
+            nll: pick(&|s| s.nll),
+            coverage_95: pick(&|s| s.coverage_95),
+        }
+    }
+}
+
+/// Write a cross-validation's directory `out` (staged): `summary`, folds.csv, `predictions`
+/// as predictions.csv, and error-vs-level.png.
+///
+/// Returns an error if a file cannot be written or the chart drawn.
+pub(crate) fn write_cv_dir<S: Serialize>(
+    out: &Path,
+    summary: &S,
+    data: &CvData,
+    cv: &CvResult,
+    predictions: String,
+) -> Result<(), RealDataError> {
+    write_staged(out, summary, |staging, write| {
+        write("folds.csv", folds_csv(cv))?;
+        write("predictions.csv", predictions)?;
+        plot_error_vs_level(&staging.join("error-vs-level.png"), data, cv)?;
+        Ok(())
+    })
 }
 
 /// The rows of `dir` for a result directory `out`.
@@ -106,9 +148,6 @@ pub fn eval_to_dir(
     let (rows, report) = import_for(dir, out)?;
     let data = CvData::from_outdoor(&rows, features);
     let cv = grouped_cv(&data, folds, &calib::dataset::cv::default_model_config(), progress)?;
-    let pick = |f: &dyn Fn(&calib::dataset::cv::Score) -> Option<f64>| -> BTreeMap<String, f64> {
-        cv.pooled.iter().filter_map(|s| f(s).map(|v| (s.method.to_string(), v))).collect()
-    };
     let summary = DatasetSummary {
         dataset: dir.display().to_string(),
         features,
@@ -117,17 +156,9 @@ pub fn eval_to_dir(
         rows: rows.len(),
         skipped: report.skipped.clone(),
         import: report,
-        ranging_rmse_m: pick(&|s| Some(s.rmse_m)),
-        ranging_mean_error_m: pick(&|s| Some(s.mean_error_m)),
-        nll: pick(&|s| s.nll),
-        coverage_95: pick(&|s| s.coverage_95),
+        scores: PooledScores::of(&cv),
     };
-    write_staged(out, &summary, |staging, write| {
-        write("folds.csv", folds_csv(&cv))?;
-        write("predictions.csv", predictions_csv(&rows, &cv))?;
-        plot_error_vs_level(&staging.join("error-vs-level.png"), &data, &cv)?;
-        Ok(())
-    })?;
+    write_cv_dir(out, &summary, &data, &cv, predictions_csv(&rows, &cv))?;
     Ok(summary)
 }
 
@@ -167,7 +198,7 @@ fn opt(v: Option<f64>) -> String {
 }
 
 /// folds.csv: per fold and method, its test groups and scores.
-pub(crate) fn folds_csv(cv: &CvResult) -> String {
+fn folds_csv(cv: &CvResult) -> String {
     let mut s = String::from("fold,test_heights_m,train_rows,test_rows,method,rmse_m,mean_error_m,nll,coverage_95\n");
     for f in &cv.folds {
         let heights = &f.test_groups;
@@ -219,7 +250,7 @@ fn predictions_csv(rows: &[OutdoorRow], cv: &CvResult) -> String {
 /// Raw error against the received level in 1 dB bins (mean per bin, markers), and each
 /// method's fitted bias (the mean correction of the test measurements in the bin) with
 /// ±1.96 σ; the level is the pair view's (its first ToA's).
-pub(crate) fn plot_error_vs_level(path: &Path, data: &CvData, cv: &CvResult) -> Result<(), PlotError> {
+fn plot_error_vs_level(path: &Path, data: &CvData, cv: &CvResult) -> Result<(), PlotError> {
     use plotters::style::RGBColor;
     let bin = |level: f64| level.floor() as i64;
     let level = |k: usize| data.samples[k].measurement.pair().rx_level_a_dbm;

@@ -88,14 +88,20 @@ fn catoa_on_ds_twr_is_ads_twr_on_the_on_node_calibrated_stamps() {
 /// scenarios/beyond/ds-twr-cold-start.toml at reduced size (warm start at 150 periods per
 /// rectangle, 200 DS-TWR test periods per topology), the default seed and another: the
 /// orderings catoa < shalaby2023 < raw in ranging and localization, with ζ trained on SM-NR
-/// only and o from 20 SM-NR periods of the new nodes.
+/// only and o from 20 periods of the new nodes: SM-NR periods, or (`experiment.train_by =
+/// "protocol"`) their own DS-TWR exchanges, each reception weighted.
 #[test]
 #[ignore = "long reproduction: the reproduction suite runs it (README, \"Tests\")"]
 fn a_ds_twr_cold_start_keeps_the_orderings_with_an_smnr_model() {
-    for seed in [101u64, 7] {
+    for (seed, train_by) in [(101u64, "smnr"), (7, "smnr"), (101, "protocol"), (7, "protocol")] {
         let s = load(
             "scenarios/beyond/ds-twr-cold-start.toml",
-            &[&format!("seed={seed}"), "periods=200", "experiment.warm_start_set=[\"periods=150\"]"],
+            &[
+                &format!("seed={seed}"),
+                "periods=200",
+                "experiment.warm_start_set=[\"periods=150\"]",
+                &format!("experiment.train_by=\"{train_by}\""),
+            ],
         );
         let res = scenarios::experiment::run_experiment(&s, &crate::common::scenario_path("scenarios/beyond"), |_| {})
             .unwrap();
@@ -105,13 +111,13 @@ fn a_ds_twr_cold_start_keeps_the_orderings_with_an_smnr_model() {
         let loc = |n: &str| res.localization.iter().find(|m| m.0 == n).map(|m| m.1).unwrap();
         let (raw, shalaby, catoa, oracle) = (rmse("raw"), rmse("shalaby2023"), rmse("catoa"), rmse("oracle"));
         println!(
-            "seed {seed}: DS-TWR ranging raw {raw:.4} shalaby2023 {shalaby:.4} catoa {catoa:.4} oracle {oracle:.4}; localization raw {:.4} shalaby2023 {:.4} catoa {:.4}",
+            "seed {seed}, trained by {train_by}: DS-TWR ranging raw {raw:.4} shalaby2023 {shalaby:.4} catoa {catoa:.4} oracle {oracle:.4}; localization raw {:.4} shalaby2023 {:.4} catoa {:.4}",
             loc("raw"),
             loc("shalaby2023"),
             loc("catoa")
         );
-        assert!(catoa < shalaby && shalaby < raw, "seed {seed}: ranging {catoa} / {shalaby} / {raw}");
-        assert!(loc("catoa") < loc("shalaby2023") && loc("shalaby2023") < loc("raw"), "seed {seed}: localization");
+        assert!(catoa < shalaby && shalaby < raw, "seed {seed}, {train_by}: ranging {catoa} / {shalaby} / {raw}");
+        assert!(loc("catoa") < loc("shalaby2023") && loc("shalaby2023") < loc("raw"), "seed {seed}, {train_by}");
     }
 }
 
@@ -129,6 +135,16 @@ fn ds_twr_experiments_refuse_what_they_cannot_do() {
         let m = err(&[&format!("experiment.methods=[\"raw\", \"{method}\"]")]);
         assert!(m.contains("experiment.methods[1]") && m.contains("warm starts only"), "{m}");
     }
+    // Trained by its own exchanges, a cold start has no SM-NR periods for catoa-antennas; a
+    // warm start and an SM-NR network have no training window to range otherwise.
+    let m = err(&["experiment.train_by=\"protocol\"", "experiment.methods=[\"raw\", \"catoa-antennas\"]"]);
+    assert!(m.contains("experiment.methods[1]") && m.contains("reads SM-NR periods"), "{m}");
+    let smnr = crate::common::scenario_path("scenarios/paper/cold-start.toml");
+    let o = [scenarios::Override::parse("experiment.train_by=\"protocol\"").unwrap()];
+    let m = scenarios::load(&smnr, &o).unwrap_err().to_string();
+    assert!(m.contains("experiment.train_by") && m.contains("cold starts of DS-TWR or SS-TWR networks"), "{m}");
+    let m = err(&["experiment.train_by=\"tomorrow\""]);
+    assert!(m.contains("train_by"), "{m}");
 }
 
 /// scenarios/beyond/twr-network.toml and its SS-TWR twin, warm start on 70 % of the exchanges,

@@ -76,7 +76,8 @@ pub(super) fn cold_start_once(
 ) -> Result<ExperimentResult, ExperimentError> {
     let robust = CalibrateOptions::with_cold_start(e.cold_start.clone().unwrap_or_default());
     let antennas = e.methods.contains(&Method::CatoaAntennas);
-    let (simulated, runs) = simulate(s, &warm.model, window, antennas, progress)?;
+    let by_protocol = e.train_by == crate::scenario::schema::TrainBy::Protocol;
+    let (simulated, runs) = simulate(s, &warm.model, window, (antennas, by_protocol), progress)?;
     let (train_pairs, test_pairs) = simulated.iter().fold((0, 0), |(a, b), t| (a + t.train.len(), b + t.test.len()));
     let layouts = layouts_offsets(s, e, &warm.model, &simulated, &robust)?;
     let mut pooled: Vec<Pooled> = Vec::new();
@@ -93,23 +94,30 @@ pub(super) fn cold_start_once(
     finish(pooled, extras, counts, window.localization, runs, warm)
 }
 
-/// Simulate every topology: its training window (SM-NR) and its test periods (SM-NR, or a
-/// DS-TWR run of the same nodes); with `collect_antennas`, every antenna's stamp differences.
+/// Simulate every topology: its training window (SM-NR, or with `by_protocol` the
+/// scenario's two-way exchanges) and its test periods (SM-NR, or a two-way run of the same
+/// nodes); with `collect_antennas`, every antenna's stamp differences.
 fn simulate(
     s: &Scenario,
     model: &calib::model::TrainedModel,
     window: Window,
-    collect_antennas: bool,
+    (collect_antennas, by_protocol): (bool, bool),
     progress: &mut dyn FnMut(&str),
 ) -> Result<(Vec<Simulated>, Vec<crate::simulate::summary::Summary>), ExperimentError> {
     let Window { training_periods: count, end, .. } = window;
-    let nodes = s.nodes.count as usize;
     let streams = RngStreams::new(s.seed);
     let topologies = build::topologies(s, &streams).len();
     let (mut simulated, mut runs) = (Vec::with_capacity(topologies), Vec::new());
     for t in 0..topologies {
         progress(&format!("cold start, topology {}/{topologies}", t + 1));
         let Some(mut one) = build::with_topology(s, &streams, t) else { break };
+        if by_protocol {
+            one.periods = end + s.periods;
+            let out = run_scenario(&one, RunOptions { features: model.feature_set(), ..Default::default() })?;
+            runs.push(out.summary.clone());
+            simulated.push(two_way_window(&out, s.nodes.count as usize, (count, end)));
+            continue;
+        }
         let twr = one.protocol.kind == crate::scenario::schema::ProtocolKind::DsTwr;
         let test_run = match twr {
             // The same nodes (hardware is drawn per node from the seed, whatever the protocol)
@@ -124,12 +132,6 @@ fn simulate(
         }
         // The all-antenna cold start reads every antenna's stamps of the training periods.
         let (out, antennas) = crate::simulate::run::run_collecting(&one, model.feature_set(), collect_antennas)?;
-        // Ranges are between reference antennas: those are the positions localization finds
-        // (a node's heading turns its antenna about the body origin).
-        let truth: Vec<Vec<f64>> = (0..nodes)
-            .map(|n| out.world.reference_in_world(n, sim_core::SimTime::ZERO))
-            .map(|p| vec![p.x, p.y])
-            .collect();
         // The test run first: the summary's protocol is the first run's.
         runs.extend(test_run.iter().map(|r| r.summary.clone()));
         runs.push(out.summary.clone());
@@ -146,9 +148,44 @@ fn simulate(
             None => smnr_test.iter().map(|(p, m)| (*p, TestMeasurement::Pair(m.clone()))).collect(),
         };
         let cold: Vec<ColdMeasurement> = train.iter().map(|(_, m)| ColdMeasurement::from(m)).collect();
+        let truth = reference_positions(&out, s.nodes.count as usize);
         simulated.push(Simulated { truth, train, smnr_test, test, cold, antennas });
     }
     Ok((simulated, runs))
+}
+
+/// The reference antennas' positions in the plane: ranges are between reference antennas, so
+/// those are the positions localization finds (a node's heading turns its antenna about the
+/// body origin).
+fn reference_positions(out: &crate::simulate::run::RunOutput, nodes: usize) -> Vec<Vec<f64>> {
+    (0..nodes).map(|n| out.world.reference_in_world(n, sim_core::SimTime::ZERO)).map(|p| vec![p.x, p.y]).collect()
+}
+
+/// A two-way run as a cold start takes it: the exchanges of periods `end − count .. end`
+/// train (eq. 9 on their ranges, each reception weighted: `ColdMeasurement::from_ds_twr` and
+/// `from_ss_twr`), those from `end` on are the test.
+fn two_way_window(out: &crate::simulate::run::RunOutput, nodes: usize, (count, end): (u64, u64)) -> Simulated {
+    let (mut train, mut test, mut cold) = (Vec::new(), Vec::new(), Vec::new());
+    for smp in &out.samples {
+        let Some(x) = smp.twr_exchange() else { continue };
+        if smp.period >= end {
+            test.extend(TestMeasurement::twr(x).map(|m| (smp.period, m)));
+            continue;
+        }
+        if smp.period + count < end {
+            continue;
+        }
+        let c = match &x {
+            calib::baselines::twr::TwrExchange::Single(m) => ColdMeasurement::from_ss_twr(m),
+            calib::baselines::twr::TwrExchange::Double(m) => ColdMeasurement::from_ds_twr(m),
+        };
+        if let (Some(c), Some(view)) = (c, x.pair_view()) {
+            cold.push(c);
+            train.push((smp.period, view));
+        }
+    }
+    let truth = reference_positions(out, nodes);
+    Simulated { truth, train, smnr_test: Vec::new(), test, cold, antennas: None }
 }
 
 /// catoa-layouts' offsets: one cold start over every topology's training window, when the

@@ -72,6 +72,11 @@ pub struct ExperimentSpec {
     /// Cold start: localize every test period with each method's ranges (2-D).
     #[serde(default = "yes")]
     pub localization: bool,
+    /// Cold start of a two-way network: what the training periods range by (`smnr`, the
+    /// default: every pair both ways, as eq. 9 was written; `protocol`: the scenario's own
+    /// DS-TWR or SS-TWR exchanges, a network that never runs SM-NR).
+    #[serde(default, skip_serializing_if = "TrainBy::is_smnr")]
+    pub train_by: TrainBy,
     /// Cold start: the estimator of `catoa`, `shalaby2023` and `catoa-online` (absent: the
     /// robust default of docs/cold-start.md; any key left out keeps its default).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -151,6 +156,24 @@ pub enum ExperimentKind {
 
 fn default_training_periods() -> u64 {
     20
+}
+
+/// What a cold start's training periods range by.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrainBy {
+    /// SM-NR periods of the same nodes before the test.
+    #[default]
+    Smnr,
+    /// The scenario's own protocol (the test's).
+    Protocol,
+}
+
+impl TrainBy {
+    /// The default.
+    pub fn is_smnr(&self) -> bool {
+        *self == TrainBy::Smnr
+    }
 }
 
 /// The CATOA model to train.

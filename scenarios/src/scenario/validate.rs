@@ -681,6 +681,8 @@ fn validate_experiment_radio(s: &Scenario, e: &crate::scenario::schema::Experime
         );
     }
     let cold = e.kind == ExperimentKind::ColdStart;
+    validate_train_by(s, e)?;
+    let by_protocol = e.train_by == crate::scenario::schema::TrainBy::Protocol;
     match s.protocol.kind {
         ProtocolKind::Smnr => {}
         ProtocolKind::DsTwr if cold => {
@@ -694,14 +696,33 @@ fn validate_experiment_radio(s: &Scenario, e: &crate::scenario::schema::Experime
         ProtocolKind::DsTwr | ProtocolKind::SsTwr if e.kind == ExperimentKind::Tracking => {
             return fail("protocol.kind", "tracking ranges by SM-NR");
         }
-        ProtocolKind::SsTwr if cold => {
+        ProtocolKind::SsTwr if cold && !by_protocol => {
             return fail(
                 "protocol.kind",
-                "a cold start trains on SM-NR and tests SM-NR or DS-TWR; SS-TWR is a warm start's",
+                "a cold start trains on SM-NR and tests SM-NR or DS-TWR; an SS-TWR cold start trains by its own exchanges (experiment.train_by = \"protocol\")",
             );
         }
         // A warm start trains on and tests either two-way form (docs/physics.md §2a).
         ProtocolKind::DsTwr | ProtocolKind::SsTwr => {}
+    }
+    Ok(())
+}
+
+/// `experiment.train_by = "protocol"`: a cold start of a two-way network, without the methods
+/// that read SM-NR training periods.
+fn validate_train_by(s: &Scenario, e: &crate::scenario::schema::ExperimentSpec) -> Result<(), ValidationError> {
+    use crate::scenario::schema::{ExperimentKind, TrainBy};
+    if e.train_by == TrainBy::Smnr {
+        return Ok(());
+    }
+    if e.kind != ExperimentKind::ColdStart || s.protocol.kind == ProtocolKind::Smnr {
+        return fail("experiment.train_by", "\"protocol\" applies to cold starts of DS-TWR or SS-TWR networks");
+    }
+    if let Some(k) = e.methods.iter().position(|m| matches!(m, Method::CatoaAntennas | Method::CatoaOnline)) {
+        return fail(
+            format!("experiment.methods[{k}]"),
+            format!("{} reads SM-NR periods; a cold start trained by two-way exchanges has none", e.methods[k]),
+        );
     }
     Ok(())
 }

@@ -77,9 +77,7 @@ impl LogExchange {
             }),
         })
     }
-}
 
-impl LogExchange {
     /// The exchange as a pair when one side alone logged diagnostics (the initiator its
     /// reception of the response, or the responder its receptions): that side's reception's
     /// features and levels on both ToAs, a reciprocal channel assumed. `None` when both sides

@@ -1,4 +1,4 @@
-//! The layouts that grow with the node count (grid, ring, scatter) against their definitions
+//! The layouts that grow with the node count (grid, ring, scatter, line, clusters, hull) against their definitions
 //! in scenarios/README.md, and their refusals.
 
 use crate::common::parse_str;
@@ -73,9 +73,58 @@ fn growing_layouts_refuse_bad_spacings_naming_the_key() {
         (r#"{ kind = "ring", spacing_m = -1.0 }"#, "nodes.placement.spacing_m"),
         (r#"{ kind = "scatter", spacing_m = 3.0, min_separation_m = 2.5 }"#, "nodes.placement.min_separation_m"),
         (r#"{ kind = "grid", spacing_m = 3.0, z_m = nan }"#, "nodes.placement.z_m"),
+        (r#"{ kind = "line", spacing_m = 3.0, width_m = 0.0 }"#, "nodes.placement.width_m"),
+        (r#"{ kind = "clusters", spacing_m = 3.0, clusters = 5 }"#, "nodes.placement.clusters"),
+        (r#"{ kind = "clusters", spacing_m = 3.0, clusters = 1 }"#, "nodes.placement.clusters"),
+        (r#"{ kind = "hull", spacing_m = 0.0 }"#, "nodes.placement.spacing_m"),
     ] {
         let text = format!("name = \"t\"\nperiods = 1\n\n[nodes]\ncount = 4\nplacement = {placement}\n");
         let m = parse_str(&text, &[]).expect_err(placement).to_string();
         assert!(m.contains(key), "{placement}: {m}");
+    }
+}
+
+#[test]
+fn a_line_zigzags_along_its_corridor() {
+    let p = placed(5, r#"{ kind = "line", spacing_m = 3.0, width_m = 2.0, z_m = 1.0 }"#, 0);
+    let want = [(0.0, 0.0), (3.0, 2.0), (6.0, 0.0), (9.0, 2.0), (12.0, 0.0)];
+    for (q, (x, y)) in p.iter().zip(want) {
+        assert_eq!((q.x, q.y, q.z), (x, y, 1.0));
+    }
+    // The width defaults to the spacing.
+    assert_eq!(placed(2, r#"{ kind = "line", spacing_m = 3.0 }"#, 0)[1], Vec3::new(3.0, 3.0, 0.0));
+}
+
+/// Node k of a cluster layout is in group k mod g, within its group's disc (one node per s²)
+/// about a centre on the ring of the same n; nodes keep half the spacing apart.
+#[test]
+fn clusters_hold_their_nodes_in_discs_about_the_rings_points() {
+    let (n, s, g) = (12usize, 3.0, 3usize);
+    let p = placed(n as u32, r#"{ kind = "clusters", spacing_m = 3.0 }"#, 4);
+    let centre_r = s * (n as f64 / std::f64::consts::PI).sqrt();
+    let disc_r = s * ((n / g) as f64 / std::f64::consts::PI).sqrt();
+    for (k, q) in p.iter().enumerate() {
+        let a = std::f64::consts::TAU * (k % g) as f64 / g as f64;
+        let d = ((q.x - centre_r * a.cos()).powi(2) + (q.y - centre_r * a.sin()).powi(2)).sqrt();
+        assert!(d <= disc_r + 1e-12, "node {k} is {d} m from its centre, disc {disc_r} m");
+    }
+    for (i, a) in p.iter().enumerate() {
+        assert!(p[..i].iter().all(|b| (a - b).norm() >= 0.5 * s), "node {i} too close");
+    }
+    assert_ne!(p, placed(n as u32, r#"{ kind = "clusters", spacing_m = 3.0 }"#, 5));
+}
+
+/// Three nodes in four of a hull layout lie within a tenth of the side of the square's edges.
+#[test]
+fn a_hull_layout_puts_three_in_four_nodes_at_the_edges() {
+    let (n, s) = (40usize, 3.0);
+    let p = placed(n as u32, r#"{ kind = "hull", spacing_m = 3.0 }"#, 2);
+    let side = s * (n as f64).sqrt();
+    let edge = |q: &Vec3| q.x.min(q.y).min(side - q.x).min(side - q.y);
+    for (k, q) in p.iter().enumerate() {
+        assert!((0.0..=side).contains(&q.x) && (0.0..=side).contains(&q.y), "node {k}: {q:?}");
+        if k % 4 != 3 {
+            assert!(edge(q) <= 0.1 * side, "node {k} is {} m from the edge", edge(q));
+        }
     }
 }

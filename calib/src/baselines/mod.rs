@@ -54,6 +54,18 @@ pub enum Method {
     /// periods: the same nodes in several layouts, one o each (cold starts with topologies).
     #[serde(rename = "catoa-layouts")]
     CatoaLayouts,
+    /// catoa with o from the robust cold start without its prior on o (cold starts).
+    #[serde(rename = "catoa-no-prior")]
+    CatoaNoPrior,
+    /// catoa with o from the robust cold start without its NLOS screen (cold starts).
+    #[serde(rename = "catoa-no-screen")]
+    CatoaNoScreen,
+    /// catoa with o from the robust cold start by least squares (cold starts).
+    #[serde(rename = "catoa-squared")]
+    CatoaSquared,
+    /// catoa with o from the robust cold start without its link term (cold starts).
+    #[serde(rename = "catoa-no-link")]
+    CatoaNoLink,
 }
 
 impl Method {
@@ -71,7 +83,29 @@ impl Method {
             Method::CatoaOnline => "catoa-online",
             Method::CatoaAntennas => "catoa-antennas",
             Method::CatoaLayouts => "catoa-layouts",
+            Method::CatoaNoPrior => "catoa-no-prior",
+            Method::CatoaNoScreen => "catoa-no-screen",
+            Method::CatoaSquared => "catoa-squared",
+            Method::CatoaNoLink => "catoa-no-link",
         }
+    }
+
+    /// The part of the robust cold start this method's o goes without, for the ablations.
+    pub fn ablation(self) -> Option<crate::cold_start::Ablation> {
+        use crate::cold_start::Ablation;
+        match self {
+            Method::CatoaNoPrior => Some(Ablation::NoPrior),
+            Method::CatoaNoScreen => Some(Ablation::NoScreen),
+            Method::CatoaSquared => Some(Ablation::Squared),
+            Method::CatoaNoLink => Some(Ablation::NoLinkTerm),
+            _ => None,
+        }
+    }
+
+    /// Whether the method estimates new nodes' o (cold starts only).
+    pub fn estimates_new_nodes(self) -> bool {
+        matches!(self, Method::CatoaEq9 | Method::CatoaOnline | Method::CatoaAntennas | Method::CatoaLayouts)
+            || self.ablation().is_some()
     }
 }
 

@@ -274,6 +274,39 @@ impl ColdStartConfig {
     }
 }
 
+/// One part of the robust cold start taken away (docs/cold-start.md, "What real links add"),
+/// to weigh each against the whole: the experiments' `catoa-no-prior`, `catoa-no-screen`,
+/// `catoa-squared` and `catoa-no-link`. All four away is eq. 9 as printed ([`ColdStartConfig::eq9`]
+/// in 2-D).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Ablation {
+    /// No population prior on o: maximum likelihood.
+    NoPrior,
+    /// No NLOS screen: every pair in the fit.
+    NoScreen,
+    /// Least squares instead of the robust loss.
+    Squared,
+    /// No link term: a link's own bias taken as 0.
+    NoLinkTerm,
+}
+
+impl Ablation {
+    /// Every ablation.
+    pub const ALL: [Ablation; 4] = [Ablation::NoPrior, Ablation::NoScreen, Ablation::Squared, Ablation::NoLinkTerm];
+
+    /// `cfg` without this part, every other setting kept.
+    pub fn apply(self, cfg: &ColdStartConfig) -> ColdStartConfig {
+        let mut out = cfg.clone();
+        match self {
+            Ablation::NoPrior => out.offset_prior_scale = None,
+            Ablation::NoScreen => out.nlos_gap_db = None,
+            Ablation::Squared => out.loss = Loss::Squared,
+            Ablation::NoLinkTerm => out.link_sigma_m = 0.0,
+        }
+        out
+    }
+}
+
 /// One pair's part in the fit.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LinkFit {

@@ -393,3 +393,30 @@ fn online_refinement_refuses_what_the_batch_fit_refuses() {
     assert!(matches!(online.update(&[bad]), Err(ColdStartError::Measurement { index: 0, .. })));
     assert_eq!(online.periods(), 1, "a refused period adds nothing");
 }
+
+/// Each ablation takes away its one part and keeps the rest; all four are eq. 9 as printed.
+#[test]
+fn each_ablation_removes_one_part_and_all_four_are_eq9() {
+    let robust = ColdStartConfig { dim: Dimension::Three, ..ColdStartConfig::default() };
+    let changed = |c: &ColdStartConfig| {
+        let mut f = Vec::new();
+        if c.offset_prior_scale != robust.offset_prior_scale {
+            f.push("prior");
+        }
+        if c.nlos_gap_db != robust.nlos_gap_db {
+            f.push("screen");
+        }
+        if c.loss != robust.loss {
+            f.push("loss");
+        }
+        if c.link_sigma_m != robust.link_sigma_m {
+            f.push("link");
+        }
+        f
+    };
+    let each: Vec<Vec<&str>> = Ablation::ALL.iter().map(|a| changed(&a.apply(&robust))).collect();
+    assert_eq!(each, [vec!["prior"], vec!["screen"], vec!["loss"], vec!["link"]]);
+    let all = Ablation::ALL.iter().fold(ColdStartConfig::default(), |c, a| a.apply(&c));
+    assert_eq!(all, ColdStartConfig::eq9());
+    assert_eq!(Ablation::NoLinkTerm.apply(&robust).dim, Dimension::Three, "the rest is kept");
+}

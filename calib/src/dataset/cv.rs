@@ -389,7 +389,11 @@ fn fit_methods(
             | Method::CatoaEq9
             | Method::CatoaOnline
             | Method::CatoaAntennas
-            | Method::CatoaLayouts => continue,
+            | Method::CatoaLayouts
+            | Method::CatoaNoPrior
+            | Method::CatoaNoScreen
+            | Method::CatoaSquared
+            | Method::CatoaNoLink => continue,
         });
     }
     Ok(methods)

@@ -236,6 +236,11 @@ fn fit_methods<'m>(
             o
         }
     };
+    // A variant's o: the cold start of the same window under another configuration.
+    let with_config = |cfg: ColdStartConfig| match t.cold.is_empty() {
+        true => Ok(none()),
+        false => fitted(&CalibrateOptions::with_cold_start(cfg), None),
+    };
     let test_only: Vec<PairMeasurement> = t.test.iter().map(|(_, m)| m.pair().clone()).collect();
     let mut methods: Vec<Scored> = Vec::new();
     for method in &e.methods {
@@ -252,15 +257,13 @@ fn fit_methods<'m>(
             }
             Method::Catoa => Scored::Fixed(Box::new(catoa(main.clone()))),
             Method::Oracle => Scored::Fixed(Box::new(Oracle { truth: TestMeanTruth::from_test(&test_only) })),
-            Method::CatoaEq9 => {
-                let o = match t.cold.is_empty() {
-                    true => none(),
-                    false => fitted(&CalibrateOptions::with_cold_start(ColdStartConfig::eq9()), None)?,
-                };
-                named(Method::CatoaEq9, o)
-            }
+            Method::CatoaEq9 => named(Method::CatoaEq9, with_config(ColdStartConfig::eq9())?),
             Method::CatoaAntennas => named(Method::CatoaAntennas, antennas_offsets(s, t, window, robust, &fitted)?),
             Method::CatoaLayouts => named(Method::CatoaLayouts, layouts.clone().unwrap_or_else(none)),
+            m @ (Method::CatoaNoPrior | Method::CatoaNoScreen | Method::CatoaSquared | Method::CatoaNoLink) => {
+                let Some(a) = m.ablation() else { continue };
+                named(*m, with_config(a.apply(&robust.cold_start))?)
+            }
             Method::CatoaOnline if t.cold.is_empty() => named(Method::CatoaOnline, none()),
             Method::CatoaOnline => {
                 let r = crate::experiment::online_refinement::refine(

@@ -244,7 +244,14 @@ fn warm_start(
                 r
             }
             // Validation refuses these: cold starts only.
-            Method::CatoaEq9 | Method::CatoaOnline | Method::CatoaAntennas | Method::CatoaLayouts => continue,
+            Method::CatoaEq9
+            | Method::CatoaOnline
+            | Method::CatoaAntennas
+            | Method::CatoaLayouts
+            | Method::CatoaNoPrior
+            | Method::CatoaNoScreen
+            | Method::CatoaSquared
+            | Method::CatoaNoLink => continue,
         };
         methods.push(result);
     }

@@ -111,6 +111,40 @@ pub fn placements(s: &Scenario, streams: &RngStreams) -> Vec<Vec3> {
         PlacementSpec::Scatter { spacing_m, min_separation_m, z_m } => {
             scatter(n, *spacing_m, min_separation_m.unwrap_or(0.5 * spacing_m), *z_m, streams)
         }
+        PlacementSpec::Line { spacing_m, width_m, z_m } => (0..n)
+            .map(|k| Vec3::new(k as f64 * spacing_m, (k % 2) as f64 * width_m.unwrap_or(*spacing_m), *z_m))
+            .collect(),
+        PlacementSpec::Clusters { spacing_m, clusters, z_m } => {
+            let groups = clusters.unwrap_or(3);
+            let centre_radius_m = spacing_m * (n as f64 / std::f64::consts::PI).sqrt();
+            // Each group's disc holds its share of the nodes at one per spacing².
+            let disc_m = spacing_m * ((n as f64 / groups as f64) / std::f64::consts::PI).sqrt();
+            let draw = |k: usize, rng: &mut sim_core::rng::StreamRng| {
+                let a = std::f64::consts::TAU * (k % groups) as f64 / groups as f64;
+                let (r, t) =
+                    (disc_m * rng.random_range(0.0f64..1.0).sqrt(), rng.random_range(0.0..std::f64::consts::TAU));
+                Vec3::new(centre_radius_m * a.cos() + r * t.cos(), centre_radius_m * a.sin() + r * t.sin(), *z_m)
+            };
+            separated(n, 0.5 * spacing_m, streams, draw)
+        }
+        PlacementSpec::Hull { spacing_m, z_m } => {
+            let side_m = spacing_m * (n as f64).sqrt();
+            let band_m = 0.1 * side_m;
+            let draw = |k: usize, rng: &mut sim_core::rng::StreamRng| {
+                let (u, v) = (rng.random_range(0.0..side_m), rng.random_range(0.0..band_m));
+                if k % 4 == 3 {
+                    return Vec3::new(u, rng.random_range(0.0..side_m), *z_m);
+                }
+                // One of the four edges' bands, then along it.
+                match rng.random_range(0..4u32) {
+                    0 => Vec3::new(u, v, *z_m),
+                    1 => Vec3::new(u, side_m - v, *z_m),
+                    2 => Vec3::new(v, u, *z_m),
+                    _ => Vec3::new(side_m - v, u, *z_m),
+                }
+            };
+            separated(n, 0.5 * spacing_m, streams, draw)
+        }
         PlacementSpec::RandomBox { min_m, max_m } => (0..n)
             .map(|node| {
                 let mut rng = streams.stream(&key!("placement", node));
@@ -132,12 +166,26 @@ const SCATTER_DRAWS: usize = 10_000;
 /// ("placement", k), redrawn until it is `min_separation_m` from every earlier node.
 fn scatter(n: usize, spacing_m: f64, min_separation_m: f64, z_m: f64, streams: &RngStreams) -> Vec<Vec3> {
     let side_m = spacing_m * (n as f64).sqrt();
+    separated(n, min_separation_m, streams, |_, rng| {
+        Vec3::new(rng.random_range(0.0..side_m), rng.random_range(0.0..side_m), z_m)
+    })
+}
+
+/// Node k drawn by `draw(k, rng)` from stream ("placement", k), redrawn until it is
+/// `min_separation_m` from every earlier node (after `SCATTER_DRAWS`, the draw farthest from
+/// them).
+fn separated(
+    n: usize,
+    min_separation_m: f64,
+    streams: &RngStreams,
+    draw: impl Fn(usize, &mut sim_core::rng::StreamRng) -> Vec3,
+) -> Vec<Vec3> {
     let mut placed: Vec<Vec3> = Vec::with_capacity(n);
     for node in 0..n {
         let mut rng = streams.stream(&key!("placement", node));
-        let mut best = (f64::NEG_INFINITY, Vec3::new(0.0, 0.0, z_m));
+        let mut best = (f64::NEG_INFINITY, Vec3::zeros());
         for _ in 0..SCATTER_DRAWS {
-            let p = Vec3::new(rng.random_range(0.0..side_m), rng.random_range(0.0..side_m), z_m);
+            let p = draw(node, &mut rng);
             let nearest_m = placed.iter().map(|q| (p - q).norm()).fold(f64::INFINITY, f64::min);
             if nearest_m > best.0 {
                 best = (nearest_m, p);

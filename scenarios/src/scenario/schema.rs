@@ -253,7 +253,7 @@ impl Default for ModelSpec {
 pub use calib::baselines::Method;
 
 /// The calibration methods an experiment can run.
-pub const METHODS: [Method; 11] = [
+pub const METHODS: [Method; 15] = [
     Method::Raw,
     Method::Constant,
     Method::PerNode,
@@ -265,6 +265,10 @@ pub const METHODS: [Method; 11] = [
     Method::CatoaOnline,
     Method::CatoaAntennas,
     Method::CatoaLayouts,
+    Method::CatoaNoPrior,
+    Method::CatoaNoScreen,
+    Method::CatoaSquared,
+    Method::CatoaNoLink,
 ];
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -381,6 +385,41 @@ pub enum PlacementSpec {
         spacing_m: f64,
         /// Least horizontal distance between two nodes, m (default: half the spacing).
         min_separation_m: Option<f64>,
+        #[serde(default)]
+        /// Height of all nodes, m.
+        z_m: f64,
+    },
+    /// A corridor: node k at x = k·`spacing_m`, on alternate sides of it (y = 0 for even k,
+    /// `width_m` for odd): a long, thin layout whose every node but the two ends is inside.
+    Line {
+        /// Distance along the corridor between consecutive nodes, m.
+        spacing_m: f64,
+        /// The corridor's width, m (default: the spacing).
+        width_m: Option<f64>,
+        #[serde(default)]
+        /// Height of all nodes, m.
+        z_m: f64,
+    },
+    /// `clusters` groups (default 3) at one node per `spacing_m`² each, their centres evenly
+    /// on the circle of a `ring` of the same n: node k in group k mod `clusters`, uniform in
+    /// its group's disc from stream ("placement", k), at least half the spacing from every
+    /// earlier node. Dense groups, sparse links between them.
+    Clusters {
+        /// Sets the density within a group (one node per spacing²), m.
+        spacing_m: f64,
+        /// Groups (2 or more, at most n).
+        clusters: Option<usize>,
+        #[serde(default)]
+        /// Height of all nodes, m.
+        z_m: f64,
+    },
+    /// A hull-heavy scatter: the square of a `scatter` of the same n, three nodes in four
+    /// (k mod 4 ≠ 3) uniform in the band within a tenth of its side from its edges, the rest
+    /// uniform in the square; node k from stream ("placement", k), at least half the spacing
+    /// from every earlier node. Most nodes at the hull, where one layout pins an o least.
+    Hull {
+        /// Sets the density (one node per spacing²), m.
+        spacing_m: f64,
         #[serde(default)]
         /// Height of all nodes, m.
         z_m: f64,

@@ -131,6 +131,26 @@ fn validate_placement(placement: &PlacementSpec, n: usize) -> Result<(), Validat
                 );
             }
         }
+        PlacementSpec::Line { spacing_m, width_m, z_m } => {
+            positive("nodes.placement.spacing_m", *spacing_m, "m")?;
+            if let Some(w) = width_m {
+                positive("nodes.placement.width_m", *w, "m")?;
+            }
+            finite_z(*z_m)?;
+        }
+        PlacementSpec::Clusters { spacing_m, clusters, z_m } => {
+            positive("nodes.placement.spacing_m", *spacing_m, "m")?;
+            if let Some(c) = clusters
+                && !(2..=n).contains(c)
+            {
+                return fail("nodes.placement.clusters", format!("must be 2 to nodes.count = {n}, got {c}"));
+            }
+            finite_z(*z_m)?;
+        }
+        PlacementSpec::Hull { spacing_m, z_m } => {
+            positive("nodes.placement.spacing_m", *spacing_m, "m")?;
+            finite_z(*z_m)?;
+        }
         PlacementSpec::RandomBox { min_m, max_m } => {
             finite3("nodes.placement.min_m", min_m)?;
             finite3("nodes.placement.max_m", max_m)?;
@@ -554,7 +574,7 @@ fn validate_tracking(s: &Scenario, e: &crate::scenario::schema::ExperimentSpec) 
                 | Method::CatoaLayouts
                 | Method::Constant
                 | Method::PerNode
-        )
+        ) || m.ablation().is_some()
     }) {
         return fail(format!("experiment.methods[{k}]"), format!("{} is not offered for tracking", e.methods[k]));
     }
@@ -650,9 +670,7 @@ fn validate_inheriting(s: &Scenario, e: &crate::scenario::schema::ExperimentSpec
 fn validate_warm_methods(e: &crate::scenario::schema::ExperimentSpec) -> Result<(), ValidationError> {
     if e.cold_start.is_some() {
         return fail("experiment.cold_start", "applies to cold-start experiments only");
-    } else if let Some(k) = e.methods.iter().position(|m| {
-        matches!(m, Method::CatoaEq9 | Method::CatoaOnline | Method::CatoaAntennas | Method::CatoaLayouts)
-    }) {
+    } else if let Some(k) = e.methods.iter().position(|m| m.estimates_new_nodes()) {
         return fail(
             format!("experiment.methods[{k}]"),
             format!("{} estimates new nodes' o: cold-start experiments only", e.methods[k]),

@@ -90,22 +90,19 @@ impl Method {
         }
     }
 
-    /// The part of the robust cold start this method's o goes without, for the ablations.
-    pub fn ablation(self) -> Option<crate::cold_start::Ablation> {
-        use crate::cold_start::Ablation;
-        match self {
-            Method::CatoaNoPrior => Some(Ablation::NoPrior),
-            Method::CatoaNoScreen => Some(Ablation::NoScreen),
-            Method::CatoaSquared => Some(Ablation::Squared),
-            Method::CatoaNoLink => Some(Ablation::NoLinkTerm),
-            _ => None,
-        }
-    }
-
     /// Whether the method estimates new nodes' o (cold starts only).
     pub fn estimates_new_nodes(self) -> bool {
-        matches!(self, Method::CatoaEq9 | Method::CatoaOnline | Method::CatoaAntennas | Method::CatoaLayouts)
-            || self.ablation().is_some()
+        matches!(
+            self,
+            Method::CatoaEq9
+                | Method::CatoaOnline
+                | Method::CatoaAntennas
+                | Method::CatoaLayouts
+                | Method::CatoaNoPrior
+                | Method::CatoaNoScreen
+                | Method::CatoaSquared
+                | Method::CatoaNoLink
+        )
     }
 }
 

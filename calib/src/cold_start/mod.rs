@@ -294,6 +294,19 @@ impl Ablation {
     /// Every ablation.
     pub const ALL: [Ablation; 4] = [Ablation::NoPrior, Ablation::NoScreen, Ablation::Squared, Ablation::NoLinkTerm];
 
+    /// The part `method`'s o goes without (`catoa-no-prior` … `catoa-no-link`); `None` for
+    /// every other method.
+    pub fn of(method: crate::baselines::Method) -> Option<Ablation> {
+        use crate::baselines::Method;
+        match method {
+            Method::CatoaNoPrior => Some(Ablation::NoPrior),
+            Method::CatoaNoScreen => Some(Ablation::NoScreen),
+            Method::CatoaSquared => Some(Ablation::Squared),
+            Method::CatoaNoLink => Some(Ablation::NoLinkTerm),
+            _ => None,
+        }
+    }
+
     /// `cfg` without this part, every other setting kept.
     pub fn apply(self, cfg: &ColdStartConfig) -> ColdStartConfig {
         let mut out = cfg.clone();

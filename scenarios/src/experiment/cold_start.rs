@@ -261,7 +261,7 @@ fn fit_methods<'m>(
             Method::CatoaAntennas => named(Method::CatoaAntennas, antennas_offsets(s, t, window, robust, &fitted)?),
             Method::CatoaLayouts => named(Method::CatoaLayouts, layouts.clone().unwrap_or_else(none)),
             m @ (Method::CatoaNoPrior | Method::CatoaNoScreen | Method::CatoaSquared | Method::CatoaNoLink) => {
-                let Some(a) = m.ablation() else { continue };
+                let Some(a) = calib::cold_start::Ablation::of(*m) else { continue };
                 named(*m, with_config(a.apply(&robust.cold_start))?)
             }
             Method::CatoaOnline if t.cold.is_empty() => named(Method::CatoaOnline, none()),

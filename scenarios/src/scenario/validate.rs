@@ -574,7 +574,7 @@ fn validate_tracking(s: &Scenario, e: &crate::scenario::schema::ExperimentSpec) 
                 | Method::CatoaLayouts
                 | Method::Constant
                 | Method::PerNode
-        ) || m.ablation().is_some()
+        ) || calib::cold_start::Ablation::of(*m).is_some()
     }) {
         return fail(format!("experiment.methods[{k}]"), format!("{} is not offered for tracking", e.methods[k]));
     }

@@ -243,8 +243,7 @@ fn warm_start(
                 model = Some(catoa.model);
                 r
             }
-            // Validation refuses these: cold starts only.
-            Method::CatoaEq9
+            Method::CatoaEq9 // validation refuses these: cold starts only
             | Method::CatoaOnline
             | Method::CatoaAntennas
             | Method::CatoaLayouts

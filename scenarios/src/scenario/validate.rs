@@ -113,7 +113,9 @@ fn validate_placement(placement: &PlacementSpec, n: usize) -> Result<(), Validat
         PlacementSpec::Cells { tag_m, anchor_heights_m, distances_m, mount_yaw_std_deg } => {
             validate_cells(n, tag_m, anchor_heights_m, distances_m, *mount_yaw_std_deg)?;
         }
-        PlacementSpec::Grid { spacing_m, z_m } | PlacementSpec::Ring { spacing_m, z_m } => {
+        PlacementSpec::Grid { spacing_m, z_m }
+        | PlacementSpec::Ring { spacing_m, z_m }
+        | PlacementSpec::Hull { spacing_m, z_m } => {
             positive("nodes.placement.spacing_m", *spacing_m, "m")?;
             finite_z(*z_m)?;
         }
@@ -133,9 +135,7 @@ fn validate_placement(placement: &PlacementSpec, n: usize) -> Result<(), Validat
         }
         PlacementSpec::Line { spacing_m, width_m, z_m } => {
             positive("nodes.placement.spacing_m", *spacing_m, "m")?;
-            if let Some(w) = width_m {
-                positive("nodes.placement.width_m", *w, "m")?;
-            }
+            width_m.map_or(Ok(()), |w| positive("nodes.placement.width_m", w, "m"))?;
             finite_z(*z_m)?;
         }
         PlacementSpec::Clusters { spacing_m, clusters, z_m } => {
@@ -145,10 +145,6 @@ fn validate_placement(placement: &PlacementSpec, n: usize) -> Result<(), Validat
             {
                 return fail("nodes.placement.clusters", format!("must be 2 to nodes.count = {n}, got {c}"));
             }
-            finite_z(*z_m)?;
-        }
-        PlacementSpec::Hull { spacing_m, z_m } => {
-            positive("nodes.placement.spacing_m", *spacing_m, "m")?;
             finite_z(*z_m)?;
         }
         PlacementSpec::RandomBox { min_m, max_m } => {

@@ -122,17 +122,21 @@ impl Calibration for Catoa {
         }
     }
     fn parameters(&self) -> usize {
-        // One o per node; ζ is shared, its size independent of the node count. Per GP: Z, m,
-        // the lower triangle of S and the kernel's hyperparameters; g also has its prior mean.
-        let kernel = |g: &crate::gp::svgp::Svgp| match self.model.kernel {
-            crate::model::KernelKind::Ard => g.dim() + 1,
-            crate::model::KernelKind::IsotropicUnit => 1,
-        };
-        let gp = |g: &crate::gp::svgp::Svgp| {
-            g.inducing() * (g.dim() + 1) + g.inducing() * (g.inducing() + 1) / 2 + kernel(g)
-        };
-        self.offsets_s.len() + gp(&self.model.gp.b) + gp(&self.model.gp.g) + 1
+        // One o per node; ζ is shared, its size independent of the node count.
+        self.offsets_s.len() + zeta_parameters(&self.model)
     }
+}
+
+/// ζ's parameters: per GP, Z, m, the lower triangle of S and the kernel's hyperparameters;
+/// g also has its prior mean.
+pub fn zeta_parameters(model: &TrainedModel) -> usize {
+    let kernel = |g: &crate::gp::svgp::Svgp| match model.kernel {
+        crate::model::KernelKind::Ard => g.dim() + 1,
+        crate::model::KernelKind::IsotropicUnit => 1,
+    };
+    let gp =
+        |g: &crate::gp::svgp::Svgp| g.inducing() * (g.dim() + 1) + g.inducing() * (g.inducing() + 1) / 2 + kernel(g);
+    gp(&model.gp.b) + gp(&model.gp.g) + 1
 }
 
 #[cfg(all(test, feature = "train"))]

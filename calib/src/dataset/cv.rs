@@ -140,10 +140,7 @@ impl Calibration for OneSidedCatoa {
         Err(Skip::NotForTwr(Method::Catoa))
     }
     fn parameters(&self) -> usize {
-        let gp = |g: &crate::gp::svgp::Svgp| {
-            g.inducing() * (g.dim() + 1) + g.inducing() * (g.inducing() + 1) / 2 + g.dim() + 1
-        };
-        self.links.len() + gp(&self.model.gp.b) + gp(&self.model.gp.g) + 1
+        self.links.len() + crate::baselines::catoa::zeta_parameters(&self.model)
     }
 }
 

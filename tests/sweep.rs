@@ -192,3 +192,54 @@ fn cold_starts_in_a_sweep_equal_fresh_runs() {
         assert_eq!(r["summary"], summary, "seed {seed}: the sweep's row differs from a fresh run");
     }
 }
+
+/// A layout on which a cold start cannot be made (node 7 is 3 km from the rest, so no one
+/// hears it) fails that fit, not the sweep: the methods that need its o are counted in
+/// `fit_failures` with the reason and left out of the row, the others are still scored.
+#[test]
+fn a_cold_start_that_fails_on_a_layout_is_counted_not_fatal() {
+    let dir = scratch_dir("sweep-fit-failure");
+    // The shipped swarm with its placement replaced (an override would merge the tables).
+    let swarm = std::fs::read_to_string(scenario_path("scenarios/cold-start-swarm.toml")).unwrap();
+    let far = "[[0, 0, 1], [3, 0, 1], [6, 0, 1], [0, 3, 1], [3, 3, 1], [6, 3, 1], [0, 6, 1], [3000, 6, 1]]";
+    let placement = swarm.lines().find(|l| l.starts_with("placement = ")).unwrap();
+    let warm = scenario_path("scenarios/paper/warm-start.toml");
+    let text = swarm
+        .replace(placement, &format!("placement = {{ kind = \"explicit\", positions_m = {far} }}"))
+        .replace("\"paper/warm-start.toml\"", &format!("{:?}", warm.to_str().unwrap()));
+    let scenario = dir.join("far-swarm.toml");
+    std::fs::write(&scenario, text).unwrap();
+    let set = "periods = 30\n\"nodes.count\" = 8\n\"experiment.warm_start_set\" = [\"periods=100\"]\n\
+               \"experiment.methods\" = [\"raw\", \"shalaby2023\", \"catoa\", \"catoa-eq9\", \"oracle\"]\n";
+    let file = dir.join("far.toml");
+    std::fs::write(
+        &file,
+        format!("name = \"far\"\nscenario = {:?}\nseeds = [4]\n[set]\n{set}", scenario.to_str().unwrap()),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let run = catoa().arg("sweep").arg(&file).arg("--out").arg(&out).output().unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(stdout.contains("catoa: fit failed in 1 runs"), "{stdout}");
+    let rows: Vec<serde_json::Value> = serde_json::from_slice(&std::fs::read(out.join("rows.json")).unwrap()).unwrap();
+    let summary = &rows[0]["summary"];
+    let failures = summary["experiment"]["fit_failures"].as_array().unwrap();
+    let failed: Vec<&str> = failures.iter().map(|f| f["method"].as_str().unwrap()).collect();
+    assert_eq!(failed, ["shalaby2023", "catoa", "catoa-eq9"]);
+    for f in failures {
+        assert_eq!(f["topologies"], 1);
+        assert!(f["error"].as_str().unwrap().contains("node 7 takes part in no measurement"), "{f}");
+    }
+    let scored: Vec<&String> = summary["ranging_rmse_m"].as_object().unwrap().keys().collect();
+    assert_eq!(scored, ["oracle", "raw"]);
+    // rows.csv: the count in its own column, no column for the failed method's RMSE.
+    let csv = std::fs::read_to_string(out.join("rows.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let row: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let cell = |name: &str| header.iter().position(|h| *h == name).map(|k| row[k]);
+    assert_eq!(cell("fit_failures.catoa"), Some("1"));
+    assert_eq!(cell("ranging_rmse_m.catoa"), None, "{csv}");
+    assert!(cell("ranging_rmse_m.raw").is_some_and(|v| v.parse::<f64>().is_ok()));
+}

@@ -68,5 +68,14 @@ pub fn run(a: Args) -> Result<()> {
         rmse,
         dir.join("summary.json").display()
     );
+    // Counted, not silent: a method whose cold start failed is absent from the scores there.
+    if let Some(e) = &summary.experiment {
+        for f in &e.fit_failures {
+            eprintln!(
+                "warning: {} not scored on {} of {} topologies: {}",
+                f.method, f.topologies, e.topologies, f.error
+            );
+        }
+    }
     Ok(())
 }

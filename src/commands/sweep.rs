@@ -53,6 +53,10 @@ fn print_aggregates(points: &[scenarios::sweep::aggregate::PointAggregate]) {
             })
             .collect();
         println!("{}: ranging RMSE m {}", if at.is_empty() { "all".into() } else { at.join(" ") }, cells.join(", "));
+        // A failed fit leaves its method out of that run's mean: say how often.
+        for (m, a) in p.metrics.iter().filter(|(m, _)| m.starts_with("fit_failures.")) {
+            println!("  {}: fit failed in {} runs, not scored there", &m["fit_failures.".len()..], a.n);
+        }
     }
 }
 

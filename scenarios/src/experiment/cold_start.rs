@@ -64,6 +64,21 @@ struct Extras {
     offsets_std_s: Vec<Vec<f64>>,
     online_checkpoints: Vec<Vec<(u64, f64, f64)>>,
     topology_rmse_m: BTreeMap<String, Vec<f64>>,
+    failures: Vec<crate::simulate::summary::FitFailure>,
+}
+
+impl Extras {
+    /// Count one topology on which `method`'s fit failed, keeping the first reason.
+    fn fail(&mut self, method: &str, error: String) {
+        match self.failures.iter_mut().find(|f| f.method == method) {
+            Some(f) => f.topologies += 1,
+            None => self.failures.push(crate::simulate::summary::FitFailure {
+                method: method.to_string(),
+                topologies: 1,
+                error,
+            }),
+        }
+    }
 }
 
 /// One cold start of every topology over one window of periods.
@@ -208,7 +223,11 @@ fn layouts_offsets(
     Ok(Some((f.offsets_s, f.offsets_std_s)))
 }
 
-/// Every method of the experiment, fitted on one topology's training window.
+/// Every method of the experiment, fitted on one topology's training window, and the methods
+/// whose cold start failed on it (a layout can leave an o undetermined: a node in no
+/// measurement, too few pairs); those are recorded in `extras.failures`, not scored.
+///
+/// Returns an error only for what no layout changes: a warm start that lacks a method.
 #[allow(clippy::too_many_arguments)]
 fn fit_methods<'m>(
     s: &Scenario,
@@ -221,69 +240,104 @@ fn fit_methods<'m>(
     extras: &mut Extras,
 ) -> Result<Vec<Scored<'m>>, ExperimentError> {
     let (model, nodes) = (&warm.model, s.nodes.count as usize);
-    let none = || (vec![0.0; nodes], None);
-    // Each cold start's o carries its standard errors into the ranges' σ.
-    let catoa = |(offsets_s, offsets_std_s): Offsets| Catoa { model: model.clone(), offsets_s, offsets_std_s };
     let fitted = |options: &CalibrateOptions, antennas: Option<AntennaData>| -> Result<Offsets, ExperimentError> {
         let f = calibrate_pairs(model, nodes, &t.cold, antennas, options)?;
         Ok((f.offsets_s, f.offsets_std_s))
     };
     let main = match t.cold.is_empty() {
-        true => none(),
-        false => {
-            let o = fitted(robust, None)?;
-            extras.offsets_std_s.push(o.1.clone().unwrap_or_default());
-            o
-        }
+        true => Ok((vec![0.0; nodes], None)),
+        false => fitted(robust, None).map_err(|e| super::error_chain(&e)),
     };
-    // A variant's o: the cold start of the same window under another configuration.
-    let with_config = |cfg: ColdStartConfig| match t.cold.is_empty() {
-        true => Ok(none()),
-        false => fitted(&CalibrateOptions::with_cold_start(cfg), None),
-    };
-    let test_only: Vec<PairMeasurement> = t.test.iter().map(|(_, m)| m.pair().clone()).collect();
+    if let Ok(o) = &main
+        && !t.cold.is_empty()
+    {
+        extras.offsets_std_s.push(o.1.clone().unwrap_or_default());
+    }
+    let fit = Fit { s, warm, t, layouts, window, robust, main: &main, fitted: &fitted };
     let mut methods: Vec<Scored> = Vec::new();
     for method in &e.methods {
-        let named = |m: Method, o: Offsets| Scored::Fixed(Box::new(Named(m, catoa(o))));
-        methods.push(match method {
-            Method::Raw => Scored::Fixed(Box::new(Raw)),
-            Method::Shalaby2023 => {
-                let Some(sp) = &warm.spline else {
-                    return Err(ExperimentError::WarmStartLacks(Method::Shalaby2023));
-                };
-                // Its delay model is a range bias ½(d_i + d_j); eq. (9)'s is c·½(o_i + o_j).
-                let delays_m = main.0.iter().map(|o| o * SPEED_OF_LIGHT_MPS).collect();
-                Scored::Fixed(Box::new(sp.with_delays(delays_m)))
-            }
-            Method::Catoa => Scored::Fixed(Box::new(catoa(main.clone()))),
-            Method::Oracle => Scored::Fixed(Box::new(Oracle { truth: TestMeanTruth::from_test(&test_only) })),
-            Method::CatoaEq9 => named(Method::CatoaEq9, with_config(ColdStartConfig::eq9())?),
-            Method::CatoaAntennas => named(Method::CatoaAntennas, antennas_offsets(s, t, window, robust, &fitted)?),
-            Method::CatoaLayouts => named(Method::CatoaLayouts, layouts.clone().unwrap_or_else(none)),
-            m @ (Method::CatoaNoPrior | Method::CatoaNoScreen | Method::CatoaSquared | Method::CatoaNoLink) => {
-                let Some(a) = calib::cold_start::Ablation::of(*m) else { continue };
-                named(*m, with_config(a.apply(&robust.cold_start))?)
-            }
-            Method::CatoaOnline if t.cold.is_empty() => named(Method::CatoaOnline, none()),
-            Method::CatoaOnline => {
-                let r = crate::experiment::online_refinement::refine(
-                    model,
-                    nodes,
-                    &robust.cold_start,
-                    &t.train,
-                    &t.smnr_test,
-                )?;
-                extras.online_checkpoints.push(r.checkpoints);
-                let parameters = calib::baselines::Calibration::parameters(&catoa((main.0.clone(), None)));
-                Scored::Online(r.per_period, parameters)
-            }
-            // Validation refuses both for a cold start.
-            Method::PerPair | Method::Constant | Method::PerNode => continue,
-        });
+        match fit.method(*method, extras) {
+            Ok(Some(scored)) => methods.push(scored),
+            Ok(None) => {}
+            Err(e @ ExperimentError::WarmStartLacks(_)) => return Err(e),
+            Err(e) => extras.fail(method.name(), super::error_chain(&e)),
+        }
     }
     Ok(methods)
 }
 
+/// What every method's fit on one topology reads.
+struct Fit<'a, 'm> {
+    s: &'a Scenario,
+    warm: &'m Inherited,
+    t: &'a Simulated,
+    layouts: &'a Option<Offsets>,
+    window: Window,
+    robust: &'a CalibrateOptions,
+    /// The default cold start's o, or why it failed.
+    main: &'a Result<Offsets, String>,
+    fitted: &'a FitOffsets<'a>,
+}
+
+impl<'m> Fit<'_, 'm> {
+    /// One method fitted (`None` for a method a cold start does not score).
+    ///
+    /// Returns an error if its cold start fails, or the default one it builds on failed.
+    fn method(&self, method: Method, extras: &mut Extras) -> Result<Option<Scored<'m>>, ExperimentError> {
+        let (model, nodes, t) = (&self.warm.model, self.s.nodes.count as usize, self.t);
+        let none = || (vec![0.0; nodes], None);
+        // Each cold start's o carries its standard errors into the ranges' σ.
+        let catoa = |(offsets_s, offsets_std_s): Offsets| Catoa { model: model.clone(), offsets_s, offsets_std_s };
+        let main = || self.main.clone().map_err(ExperimentError::DefaultColdStartFailed);
+        // A variant's o: the cold start of the same window under another configuration.
+        let with_config = |cfg: ColdStartConfig| match t.cold.is_empty() {
+            true => Ok(none()),
+            false => (self.fitted)(&CalibrateOptions::with_cold_start(cfg), None),
+        };
+        let named = |m: Method, o: Offsets| Scored::Fixed(Box::new(Named(m, catoa(o))));
+        Ok(Some(match method {
+            Method::Raw => Scored::Fixed(Box::new(Raw)),
+            Method::Shalaby2023 => {
+                let Some(sp) = &self.warm.spline else {
+                    return Err(ExperimentError::WarmStartLacks(Method::Shalaby2023));
+                };
+                // Its delay model is a range bias ½(d_i + d_j); eq. (9)'s is c·½(o_i + o_j).
+                let delays_m = main()?.0.iter().map(|o| o * SPEED_OF_LIGHT_MPS).collect();
+                Scored::Fixed(Box::new(sp.with_delays(delays_m)))
+            }
+            Method::Catoa => Scored::Fixed(Box::new(catoa(main()?))),
+            Method::Oracle => {
+                let test_only: Vec<PairMeasurement> = t.test.iter().map(|(_, m)| m.pair().clone()).collect();
+                Scored::Fixed(Box::new(Oracle { truth: TestMeanTruth::from_test(&test_only) }))
+            }
+            Method::CatoaEq9 => named(Method::CatoaEq9, with_config(ColdStartConfig::eq9())?),
+            Method::CatoaAntennas => {
+                named(Method::CatoaAntennas, antennas_offsets(self.s, t, self.window, self.robust, self.fitted)?)
+            }
+            Method::CatoaLayouts => named(Method::CatoaLayouts, self.layouts.clone().unwrap_or_else(none)),
+            m @ (Method::CatoaNoPrior | Method::CatoaNoScreen | Method::CatoaSquared | Method::CatoaNoLink) => {
+                let Some(a) = calib::cold_start::Ablation::of(m) else { return Ok(None) };
+                named(m, with_config(a.apply(&self.robust.cold_start))?)
+            }
+            Method::CatoaOnline if t.cold.is_empty() => named(Method::CatoaOnline, none()),
+            Method::CatoaOnline => {
+                let o = main()?;
+                let r = crate::experiment::online_refinement::refine(
+                    model,
+                    nodes,
+                    &self.robust.cold_start,
+                    &t.train,
+                    &t.smnr_test,
+                )?;
+                extras.online_checkpoints.push(r.checkpoints);
+                let parameters = calib::baselines::Calibration::parameters(&catoa((o.0, None)));
+                Scored::Online(r.per_period, parameters)
+            }
+            // Validation refuses both for a cold start.
+            Method::PerPair | Method::Constant | Method::PerNode => return Ok(None),
+        }))
+    }
+}
 /// catoa-antennas' offsets: the all-antenna cold start on the training window's stamp
 /// differences (zeros without a training window or differences).
 fn antennas_offsets(
@@ -427,6 +481,7 @@ fn finish(
         curve: None,
         offsets_std_s: extras.offsets_std_s,
         topology_rmse_m: extras.topology_rmse_m,
+        fit_failures: extras.failures,
         online: crate::simulate::summary::OnlineCurve::of(&extras.online_checkpoints),
         tracks: Vec::new(),
     })

@@ -58,6 +58,9 @@ pub enum ExperimentError {
     #[error(transparent)]
     /// The tracking experiment failed.
     Tracking(#[from] crate::experiment::tracking::TrackingError),
+    #[error("{0} (the default cold start, whose o this method takes)")]
+    /// The default cold start failed, and a method takes its o (catoa, shalaby2023, catoa-online).
+    DefaultColdStartFailed(String),
     #[error("{method}: no test period could be localized ({periods} failed)")]
     /// No test period could be localized.
     Localization {
@@ -101,6 +104,20 @@ pub struct ExperimentResult {
     pub online: Option<crate::simulate::summary::OnlineCurve>,
     /// Tracking: each method's track.
     pub tracks: Vec<crate::experiment::tracking::Track>,
+    /// Cold start: the methods whose fit failed on some topology (not scored there).
+    pub fit_failures: Vec<crate::simulate::summary::FitFailure>,
+}
+
+/// An error and its sources, one line: "outer: inner: innermost".
+pub(crate) fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut source = e.source();
+    while let Some(s) = source {
+        text.push_str(": ");
+        text.push_str(&s.to_string());
+        source = s.source();
+    }
+    text
 }
 
 fn model_config(e: &ExperimentSpec, seed: u64) -> ModelConfig {
@@ -221,8 +238,7 @@ fn warm_start(
     let test_views: Vec<PairMeasurement> = test.iter().map(|m| m.pair().clone()).collect();
     let nodes = s.nodes.count as usize;
     let mut methods = Vec::new();
-    let mut model = None;
-    let mut shalaby_fit = None;
+    let (mut model, mut shalaby_fit) = (None, None);
     for method in &e.methods {
         progress(&format!("fitting {method}"));
         let result = match method {
@@ -270,6 +286,7 @@ fn warm_start(
         topology_rmse_m: Default::default(),
         online: None,
         tracks: Vec::new(),
+        fit_failures: Vec::new(),
     })
 }
 
@@ -335,6 +352,7 @@ impl ExperimentResult {
             topology_rmse_m: self.topology_rmse_m.clone(),
             online: self.online.clone(),
             tracking: self.tracks.iter().map(|t| t.summary.clone()).collect(),
+            fit_failures: self.fit_failures.clone(),
         }
     }
 
@@ -432,6 +450,7 @@ fn tracking(
         topology_rmse_m: Default::default(),
         online: None,
         tracks: r.tracks,
+        fit_failures: Vec::new(),
     })
 }
 

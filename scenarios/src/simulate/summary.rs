@@ -58,6 +58,18 @@ pub struct Summary {
     pub experiment: Option<ExperimentSummary>,
 }
 
+/// A method whose cold start failed on some topologies: it is scored on the others only, and
+/// summary.json says so (a sweep's aggregate `n` counts the runs that scored it).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct FitFailure {
+    /// The method.
+    pub method: String,
+    /// Topologies on which it failed.
+    pub topologies: usize,
+    /// Why, on the first of them.
+    pub error: String,
+}
+
 /// summary.json's `curve`: ranging RMSE per method against the number of training periods.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct Curve {
@@ -116,6 +128,9 @@ pub struct ExperimentSummary {
     /// Tracking: per method, the track's position RMSE and its consistency.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub tracking: Vec<TrackSummary>,
+    /// Cold start: methods whose fit failed on some topology, and why (absent when none).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub fit_failures: Vec<FitFailure>,
 }
 
 #[derive(Clone, Debug, Serialize, PartialEq)]

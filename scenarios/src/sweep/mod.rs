@@ -339,11 +339,14 @@ pub struct SweepRow {
     pub summary: Summary,
 }
 
-/// The metrics a row reports: `ranging_rmse_m.<method>` and `localization_rmse_m.<method>`.
+/// The metrics a row reports: `ranging_rmse_m.<method>` and `localization_rmse_m.<method>`,
+/// and `fit_failures.<method>` (topologies on which its cold start failed, so not scored).
 fn metrics(s: &Summary) -> Vec<(String, f64)> {
     let mut out: Vec<(String, f64)> =
         s.ranging_rmse_m.iter().map(|(m, v)| (format!("ranging_rmse_m.{m}"), *v)).collect();
     out.extend(s.localization_rmse_m.iter().map(|(m, v)| (format!("localization_rmse_m.{m}"), *v)));
+    let failures = s.experiment.iter().flat_map(|e| &e.fit_failures);
+    out.extend(failures.map(|f| (format!("fit_failures.{}", f.method), f.topologies as f64)));
     out
 }
 

@@ -1,15 +1,17 @@
 //! A sweep's `[plot]`: each metric's mean over the seeds against one grid key, with its 95 %
-//! interval as a band, one line per method, one chart per value of an optional second key.
+//! interval as a band, one line per method, one chart per value of the optional other keys.
 //!
 //! ```toml
 //! [plot]
 //! x = "nodes.count"                # a grid key with numeric values
-//! series = "nodes.placement.kind"  # optional: one chart per value
+//! series = "nodes.placement.kind"  # optional: one chart per value (or a list of keys:
+//!                                  # one chart per combination of their values)
 //! metrics = ["ranging_rmse_m", "localization_rmse_m"]  # the default
+//! methods = ["catoa", "oracle"]    # optional: these lines only (default: every method)
 //! ```
 //!
-//! Charts are `<metric>.png`, or `<metric>-<series value>.png`, beside aggregate.csv; a
-//! metric that no run reports (localization outside cold starts) gets none.
+//! Charts are `<metric>.png`, or `<metric>-<series value>[-<value>...].png`, beside
+//! aggregate.csv; a metric that no run reports (localization outside cold starts) gets none.
 
 use crate::plot::{PlotError, Series, line_chart};
 use crate::sweep::aggregate::{Aggregate, PointAggregate};
@@ -20,8 +22,30 @@ use std::path::Path;
 /// The metrics charted when `metrics` is not given.
 const DEFAULT_METRICS: [&str; 2] = ["ranging_rmse_m", "localization_rmse_m"];
 
-/// Method colours, the experiment charts' (raw grey, then red, orange, blue, green).
-const COLORS: [(u8, u8, u8); 5] = [(127, 127, 127), (214, 39, 40), (255, 127, 14), (31, 119, 180), (44, 160, 44)];
+/// Method colours, the experiment charts' (raw grey, then red, orange, blue, green), then the
+/// rest of the Tableau 10 palette.
+const COLORS: [(u8, u8, u8); 10] = [
+    (127, 127, 127),
+    (214, 39, 40),
+    (255, 127, 14),
+    (31, 119, 180),
+    (44, 160, 44),
+    (148, 103, 189),
+    (140, 86, 75),
+    (227, 119, 194),
+    (188, 189, 34),
+    (23, 190, 207),
+];
+
+/// One grid key, or several.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum Keys {
+    /// One key.
+    One(String),
+    /// Several keys.
+    Many(Vec<String>),
+}
 
 /// `[plot]` as written in a sweep file.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
@@ -29,13 +53,24 @@ const COLORS: [(u8, u8, u8); 5] = [(127, 127, 127), (214, 39, 40), (255, 127, 14
 pub struct PlotSpec {
     /// The grid key on the x axis (numeric values).
     pub x: String,
-    /// A grid key whose values each get their own chart.
-    pub series: Option<String>,
+    /// Grid keys whose values (each combination of them) get their own chart.
+    pub series: Option<Keys>,
     /// Metric families (`ranging_rmse_m`, `localization_rmse_m`): one line per method.
     pub metrics: Option<Vec<String>>,
+    /// The methods drawn (every method when absent).
+    pub methods: Option<Vec<String>>,
 }
 
 impl PlotSpec {
+    /// The keys that split the charts, in order.
+    pub fn series(&self) -> Vec<&str> {
+        match &self.series {
+            None => Vec::new(),
+            Some(Keys::One(k)) => vec![k.as_str()],
+            Some(Keys::Many(ks)) => ks.iter().map(String::as_str).collect(),
+        }
+    }
+
     /// The metric families to chart.
     pub fn metrics(&self) -> Vec<String> {
         self.metrics.clone().unwrap_or_else(|| DEFAULT_METRICS.iter().map(|m| m.to_string()).collect())
@@ -51,15 +86,19 @@ impl PlotSpec {
         if let Some(bad) = xs.iter().find(|v| as_f64(v).is_none()) {
             return Some(("x", format!("`{}` has the non-numeric value {bad}", self.x)));
         }
-        if let Some(s) = &self.series
-            && (!keys.contains(&s.as_str()) || *s == self.x)
+        let series = self.series();
+        if let Some(s) =
+            series.iter().enumerate().find(|(k, s)| !keys.contains(s) || **s == self.x || series[..*k].contains(s))
         {
             return Some((
                 "series",
-                format!("`{s}` is not a grid key other than x (the grid has: {})", keys.join(", ")),
+                format!("`{}` is not a grid key other than x, named once (the grid has: {})", s.1, keys.join(", ")),
             ));
         }
-        if let Some(other) = keys.iter().find(|k| **k != self.x && Some(**k) != self.series.as_deref()) {
+        if self.methods.as_ref().is_some_and(Vec::is_empty) {
+            return Some(("methods", "name at least one method, or leave `methods` out".into()));
+        }
+        if let Some(other) = keys.iter().find(|k| **k != self.x && !series.contains(k)) {
             return Some((
                 "x",
                 format!("the grid key `{other}` is neither x nor series: a chart needs every other key fixed"),
@@ -101,25 +140,32 @@ pub fn spec_of(sweep_text: &str) -> Option<PlotSpec> {
 ///
 /// Returns an error if a chart cannot be drawn or written.
 pub fn draw(dir: &Path, name: &str, spec: &PlotSpec, points: &[PointAggregate]) -> Result<(), PlotError> {
-    let mut groups: Vec<Option<toml::Value>> = Vec::new();
+    let keys = spec.series();
+    let group_of =
+        |p: &PointAggregate| -> Vec<Option<toml::Value>> { keys.iter().map(|k| p.values.get(*k).cloned()).collect() };
+    let mut groups: Vec<Vec<Option<toml::Value>>> = Vec::new();
     for p in points {
-        let g = spec.series.as_ref().and_then(|s| p.values.get(s).cloned());
+        let g = group_of(p);
         if !groups.contains(&g) {
             groups.push(g);
         }
     }
+    let drawn = |m: &str| spec.methods.as_ref().is_none_or(|ms| ms.iter().any(|x| x == m));
     for metric in spec.metrics() {
         let prefix = format!("{metric}.");
         for g in &groups {
-            let mine: Vec<&PointAggregate> =
-                points.iter().filter(|p| spec.series.as_ref().and_then(|s| p.values.get(s)) == g.as_ref()).collect();
+            let mine: Vec<&PointAggregate> = points.iter().filter(|p| group_of(p) == *g).collect();
             let mut methods: Vec<&str> = Vec::new();
             for p in &mine {
-                for m in p.metrics.keys().filter_map(|k| k.strip_prefix(&prefix)) {
+                for m in p.metrics.keys().filter_map(|k| k.strip_prefix(&prefix)).filter(|m| drawn(m)) {
                     if !methods.contains(&m) {
                         methods.push(m);
                     }
                 }
+            }
+            // The order written in `methods` (its first line grey), else first seen.
+            if let Some(order) = &spec.methods {
+                methods.sort_by_key(|m| order.iter().position(|o| o == m));
             }
             if methods.is_empty() {
                 // No run reports this metric (localization RMSE outside cold starts).
@@ -152,17 +198,23 @@ pub fn draw(dir: &Path, name: &str, spec: &PlotSpec, points: &[PointAggregate]) 
                     }
                 })
                 .collect();
-            let (file, title) = match (g, &spec.series) {
-                (Some(v), Some(s)) => (
-                    format!("{metric}-{}.png", label(v)),
-                    format!("{name}: {metric}, {s} = {} (mean, 95 % interval)", label(v)),
-                ),
-                _ => (format!("{metric}.png"), format!("{name}: {metric} (mean, 95 % interval)")),
-            };
+            let (file, title) = chart_names(name, &metric, &keys, g);
             line_chart(&dir.join(file), &title, &spec.x, &metric, &series)?;
         }
     }
     Ok(())
+}
+
+/// A chart's file name and title: `<metric>-<value>-….png`, the series keys' values named.
+fn chart_names(name: &str, metric: &str, keys: &[&str], group: &[Option<toml::Value>]) -> (String, String) {
+    let values: Vec<String> = group.iter().map(|v| v.as_ref().map(label).unwrap_or_default()).collect();
+    if keys.is_empty() {
+        return (format!("{metric}.png"), format!("{name}: {metric} (mean, 95 % interval)"));
+    }
+    // With several keys, a key's last segment names it (`nodes.placement.kind` as `kind`).
+    let short = |k: &str| if keys.len() > 1 { k.rsplit('.').next().unwrap_or(k) } else { k }.to_string();
+    let at: Vec<String> = keys.iter().zip(&values).map(|(k, v)| format!("{} = {v}", short(k))).collect();
+    (format!("{metric}-{}.png", values.join("-")), format!("{name}: {metric}, {} (mean, 95 % interval)", at.join(", ")))
 }
 
 #[cfg(test)]
@@ -179,8 +231,9 @@ mod tests {
     fn spec(x: &str, series: Option<&str>, metrics: Option<Vec<&str>>) -> PlotSpec {
         PlotSpec {
             x: x.into(),
-            series: series.map(Into::into),
+            series: series.map(|s| Keys::One(s.into())),
             metrics: metrics.map(|m| m.into_iter().map(Into::into).collect()),
+            methods: None,
         }
     }
 
@@ -193,5 +246,27 @@ mod tests {
         assert_eq!(spec("nodes.count", Some("nodes.count"), None).check(&axes()).map(|e| e.0), Some("series"));
         let bad = spec("nodes.count", Some("nodes.placement.kind"), Some(vec!["rmse"])).check(&axes());
         assert_eq!(bad.map(|e| e.0), Some("metrics"));
+    }
+
+    #[test]
+    fn a_list_of_series_keys_splits_charts_by_every_combination() {
+        let mut axes = axes();
+        axes.push(("radio.channel.nlos_probability".into(), vec![0.0.into(), 0.1.into()]));
+        let two = |keys: &[&str]| PlotSpec {
+            series: Some(Keys::Many(keys.iter().map(|k| k.to_string()).collect())),
+            ..spec("nodes.count", None, None)
+        };
+        assert_eq!(two(&["nodes.placement.kind", "radio.channel.nlos_probability"]).check(&axes), None);
+        // One key left out, named twice, or x itself: refused.
+        assert_eq!(two(&["nodes.placement.kind"]).check(&axes).map(|e| e.0), Some("x"));
+        assert_eq!(two(&["nodes.placement.kind", "nodes.placement.kind"]).check(&axes).map(|e| e.0), Some("series"));
+        assert_eq!(two(&["nodes.count", "nodes.placement.kind"]).check(&axes).map(|e| e.0), Some("series"));
+        let g = [Some(toml::Value::from("ring")), Some(toml::Value::from(0.1))];
+        let (file, title) =
+            chart_names("s", "ranging_rmse_m", &["nodes.placement.kind", "radio.channel.nlos_probability"], &g);
+        assert_eq!(file, "ranging_rmse_m-ring-0.1.png");
+        assert!(title.contains("kind = ring, nlos_probability = 0.1"), "{title}");
+        let none = PlotSpec { methods: Some(Vec::new()), ..spec("nodes.count", Some("nodes.placement.kind"), None) };
+        assert_eq!(none.check(&axes[..2]).map(|e| e.0), Some("methods"));
     }
 }

@@ -225,6 +225,45 @@ fn two_logs_of_the_same_robots_in_two_layouts_calibrate_together() {
 }
 
 /// The paper's warm start at 100 periods per rectangle, trained by `catoa train` into `dir`.
+/// A corridor's end nodes see every other node within a narrow angle: one layout cannot pin
+/// their o. `catoa calibrate` on its log names them (and only nodes at the corridor's ends)
+/// and advises a second layout; the corridor and a ring of the same robots calibrated
+/// together pin them, and the advice is gone.
+#[test]
+fn calibrate_names_a_node_one_layout_cannot_pin_and_advises_a_second_layout() {
+    let dir = scratch_dir("logs-unpinned");
+    let model = warm_model(&dir);
+    let corridor: Vec<String> = (0..8).map(|k| format!("[{}.0, {}.0, 1.0]", 3 * k, 3 * (k % 2))).collect();
+    let ring: Vec<String> = (0..8)
+        .map(|k| {
+            let t = k as f64 * std::f64::consts::TAU / 8.0;
+            format!("[{:.3}, {:.3}, 1.0]", 10.0 + 7.0 * t.cos(), 6.0 + 5.0 * t.sin())
+        })
+        .collect();
+    let placement =
+        |p: &[String]| format!("nodes.placement={{ kind = \"explicit\", positions_m = [{}] }}", p.join(", "));
+    let (a, b) = (dir.join("corridor"), dir.join("ring"));
+    crate::common::los_robots(&a, 30, &["--set", &placement(&corridor)]);
+    crate::common::los_robots(&b, 30, &["--set", &placement(&ring)]);
+    let (ta, tb) = (a.join("trace.csv"), b.join("trace.csv"));
+    let one = dir.join("one.json");
+    let out = catoa().args(["calibrate", s(&model), "--log", s(&ta), "--out", s(&one)]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let warned = String::from_utf8_lossy(&out.stderr);
+    let unpinned = |file: &Path| -> Vec<u64> {
+        let o: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(file).unwrap()).unwrap();
+        let concerns = o["concerns"].as_array().unwrap();
+        concerns.iter().filter(|c| c["kind"] == "unpinned").map(|c| c["node"].as_u64().unwrap()).collect()
+    };
+    let named = unpinned(&one);
+    assert!(named.contains(&0) || named.contains(&7), "{named:?}\n{warned}");
+    assert!(named.iter().all(|n| [0, 1, 6, 7].contains(n)), "an inner node named: {named:?}");
+    assert!(warned.contains("this layout cannot pin its o") && warned.contains("--log A --log B"), "{warned}");
+    let both = dir.join("both.json");
+    run_ok(&["calibrate", s(&model), "--log", s(&ta), "--log", s(&tb), "--out", s(&both)]);
+    assert_eq!(unpinned(&both), Vec::<u64>::new(), "a second layout pins every o");
+}
+
 fn warm_model(dir: &Path) -> std::path::PathBuf {
     let model = dir.join("model.json");
     let warm = scenario_path("scenarios/paper/warm-start.toml");

@@ -15,12 +15,17 @@ pub struct ReviewConfig {
     /// A link is suspect when its residual exceeds this many of its σ (NLOS-screened links
     /// are reported by the fit, not here).
     pub residual_sigmas: f64,
+    /// An offset is not pinned when its standard error exceeds this, ns: 1 ns is ±15 cm on
+    /// each of the node's ranges. Over the defaults study's 5 727 fitted offsets the median
+    /// standard error is 0.11 ns and the 95th percentile 1.3 ns; a corridor's two end
+    /// nodes sit at 1.3–2.6 ns, its inner nodes at 0.03–0.4 (docs/cold-start.md).
+    pub unpinned_ns: f64,
 }
 
 impl Default for ReviewConfig {
     fn default() -> Self {
         // Four σ: under Gaussian errors about one link in 16 000 passes it by chance.
-        ReviewConfig { offset_sigmas: 4.0, residual_sigmas: 4.0 }
+        ReviewConfig { offset_sigmas: 4.0, residual_sigmas: 4.0, unpinned_ns: 1.0 }
     }
 }
 
@@ -38,6 +43,18 @@ pub enum Concern {
         population_mean_ns: f64,
         /// How many combined standard deviations away.
         sigmas: f64,
+    },
+    /// An offset the layout cannot pin: its standard error is large, typically a node at the
+    /// hull's far end, which sees every other node within a narrow angle and trades its o
+    /// against its distance. A second layout, with the node elsewhere, pins it.
+    Unpinned {
+        /// The node.
+        node: usize,
+        /// Its offset's standard error, ns.
+        std_ns: f64,
+        /// The smallest angle, seen from the node's fitted position, that holds every other
+        /// node, degrees (in the plane).
+        sector_deg: f64,
     },
     /// A link the fit does not explain.
     Link {
@@ -62,6 +79,11 @@ impl std::fmt::Display for Concern {
                 f,
                 "node {node}: o = {offset_ns:.3} ns lies {sigmas:.1} σ from the warm-start nodes' mean {population_mean_ns:.3} ns"
             ),
+            Concern::Unpinned { node, std_ns, sector_deg } => write!(
+                f,
+                "node {node}: o's standard error is {std_ns:.2} ns (±{:.0} cm on each of its ranges), and it sees every other node within {sector_deg:.0}°: this layout cannot pin its o; log a second layout with the nodes moved and calibrate both at once (catoa calibrate MODEL --log A --log B)",
+                0.5 * std_ns * 1e-9 * crate::SPEED_OF_LIGHT_MPS * 100.0
+            ),
             Concern::Link { i, j, residual_m, sigmas, layout } => write!(
                 f,
                 "link {i}–{j}{}: residual {residual_m:+.3} m is {sigmas:.1} σ (NLOS the level gap did not show, or a faulty link)",
@@ -74,6 +96,7 @@ impl std::fmt::Display for Concern {
 /// The concerns a cold start raises against the model it used.
 pub fn review(result: &ColdStartResult, model: &TrainedModel, cfg: &ReviewConfig) -> Vec<Concern> {
     let mut out = offset_concerns(&result.offsets_s, result.offsets_std_s.as_deref(), model, cfg);
+    out.extend(unpinned_concerns(result.offsets_std_s.as_deref(), std::slice::from_ref(&result.positions_m), cfg));
     out.extend(link_concerns(&result.links, None, cfg));
     out
 }
@@ -82,6 +105,7 @@ pub fn review(result: &ColdStartResult, model: &TrainedModel, cfg: &ReviewConfig
 /// layout's links, each naming its layout.
 pub fn review_layouts(result: &LayoutsColdStart, model: &TrainedModel, cfg: &ReviewConfig) -> Vec<Concern> {
     let mut out = offset_concerns(&result.offsets_s, result.offsets_std_s.as_deref(), model, cfg);
+    out.extend(unpinned_concerns(result.offsets_std_s.as_deref(), &result.positions_m, cfg));
     for (layout, links) in result.links.iter().enumerate() {
         out.extend(link_concerns(links, Some(layout), cfg));
     }
@@ -106,6 +130,38 @@ fn offset_concerns(
         }
     }
     out
+}
+
+/// The nodes whose o's standard error passes `cfg.unpinned_ns`, with the angle in which each
+/// sees the others (the widest over the layouts).
+fn unpinned_concerns(offsets_std_s: Option<&[f64]>, layouts: &[Vec<Vec<f64>>], cfg: &ReviewConfig) -> Vec<Concern> {
+    let Some(std_s) = offsets_std_s else { return Vec::new() };
+    let widest = |node: usize| layouts.iter().map(|p| sector_deg(p, node)).fold(f64::NAN, f64::max);
+    std_s
+        .iter()
+        .enumerate()
+        .filter(|(_, se)| **se * 1e9 > cfg.unpinned_ns)
+        .map(|(node, se)| Concern::Unpinned { node, std_ns: se * 1e9, sector_deg: widest(node) })
+        .collect()
+}
+
+/// The smallest angle at `node` that holds the directions to every other node, degrees: 360°
+/// less the widest gap between consecutive directions (in the x–y plane).
+pub fn sector_deg(positions_m: &[Vec<f64>], node: usize) -> f64 {
+    let Some(p) = positions_m.get(node).filter(|p| p.len() >= 2) else { return f64::NAN };
+    let mut angles: Vec<f64> = positions_m
+        .iter()
+        .enumerate()
+        .filter(|(k, q)| *k != node && q.len() >= 2 && (q[0] != p[0] || q[1] != p[1]))
+        .map(|(_, q)| (q[1] - p[1]).atan2(q[0] - p[0]).to_degrees())
+        .collect();
+    if angles.is_empty() {
+        return f64::NAN;
+    }
+    angles.sort_by(f64::total_cmp);
+    let wrap = angles[0] + 360.0 - angles[angles.len() - 1];
+    let widest = angles.windows(2).map(|w| w[1] - w[0]).fold(wrap, f64::max);
+    360.0 - widest
 }
 
 fn link_concerns(links: &[LinkFit], layout: Option<usize>, cfg: &ReviewConfig) -> Vec<Concern> {
@@ -185,5 +241,48 @@ mod tests {
         assert!(matches!(concerns[1], Concern::Link { i: 0, j: 1, layout: Some(0), .. }));
         assert!(matches!(concerns[2], Concern::Link { i: 0, j: 2, layout: Some(1), .. }));
         assert!(concerns[2].to_string().contains("link 0–2 of layout 1"), "{}", concerns[2]);
+    }
+
+    /// Closed forms: a line's end sees the rest within 0°, a square's corner within 90°, its
+    /// centre within 270° (directions 90° apart).
+    #[test]
+    fn the_sector_a_node_sees_the_others_within() {
+        let line: Vec<Vec<f64>> = (0..5).map(|k| vec![3.0 * k as f64, 0.0]).collect();
+        assert!(sector_deg(&line, 0).abs() < 1e-9);
+        assert!((sector_deg(&line, 2) - 180.0).abs() < 1e-9, "an inner node sees both ways");
+        let square = vec![vec![0.0, 0.0], vec![2.0, 0.0], vec![2.0, 2.0], vec![0.0, 2.0], vec![1.0, 1.0]];
+        assert!((sector_deg(&square, 0) - 90.0).abs() < 1e-9);
+        assert!((sector_deg(&square, 4) - 270.0).abs() < 1e-9);
+        assert!(sector_deg(&[vec![0.0, 0.0]], 0).is_nan(), "no other node");
+    }
+
+    /// A corridor's end node with a 1.5 ns standard error is named, with its ±22 cm and its 0°
+    /// sector, and the advice to log a second layout; 0.5 ns is not.
+    #[test]
+    fn flags_an_offset_the_layout_cannot_pin_and_advises_a_second_layout() {
+        let model = crate::calibrator::tests::small_model();
+        let positions_m: Vec<Vec<f64>> = (0..4).map(|k| vec![3.0 * k as f64, 0.0]).collect();
+        let result = ColdStartResult {
+            offsets_s: vec![0.0; 4],
+            positions_m,
+            dim: 2,
+            residuals: Vec::new(),
+            residuals_m: Vec::new(),
+            links: Vec::new(),
+            nlos_pairs: 0,
+            nlos_kept: 0,
+            iterations: 1,
+            cost: 0.0,
+            converged: true,
+            offsets_std_s: Some(vec![0.05e-9, 0.5e-9, 0.3e-9, 1.5e-9]),
+        };
+        let concerns = review(&result, &model, &ReviewConfig::default());
+        assert_eq!(concerns.len(), 1, "{concerns:?}");
+        let Concern::Unpinned { node: 3, std_ns, sector_deg } = concerns[0] else { panic!("{concerns:?}") };
+        assert!((std_ns - 1.5).abs() < 1e-9 && sector_deg.abs() < 1e-9);
+        let text = concerns[0].to_string();
+        // c · 1.5 ns / 2 = 22.5 cm on each of its ranges.
+        assert!(text.starts_with("node 3: o's standard error is 1.50 ns (±22 cm"), "{text}");
+        assert!(text.contains("--log A --log B"), "{text}");
     }
 }

@@ -9,9 +9,9 @@ and writes table.md beside it: per cell (layout family × node count × NLOS fra
 method's mean ranging and localization RMSE with its 95 % interval (Student t over the cell's
 seeds), each cold start's mean ratio to the oracle in the same run, failures, the rule's
 verdict (when the sweep holds candidates beside catoa and catoa-eq9) and the issue's bounds
-on catoa: at most 1.05 × catoa-eq9, and catoa < shalaby2023 < raw, in every cell. The same
-script reads scenarios/sweeps/cold-start-default-check.toml's result. Standard library only;
-it reports what the sweep computed.
+on catoa: at most 1.05 × catoa-eq9, and catoa < shalaby2023 < raw, in every cell. It reads
+any sweep of that grid with at least raw, shalaby2023, catoa, catoa-eq9 and the oracle.
+Standard library only; it reports what the sweep computed.
 """
 
 import csv

@@ -156,10 +156,9 @@ impl Dimension {
     }
 }
 
-/// Settings of the cold start. The default is the robust fit (Cauchy loss, NLOS screen,
-/// population prior on o; no link term), chosen by the study of `docs/cold-start.md`
-/// ("Defaults by evidence"); [`ColdStartConfig::eq9`] is eq. (9)'s least squares without the
-/// NLOS screen or the prior (pooled per pair with ζ's bias variance not averaging).
+/// Settings of the cold start. The default is the robust fit; [`ColdStartConfig::eq9`] is
+/// eq. (9)'s least squares without the link term, the NLOS screen or the prior (pooled per
+/// pair with ζ's bias variance not averaging: `docs/cold-start.md`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 #[non_exhaustive]
@@ -174,8 +173,7 @@ pub struct ColdStartConfig {
     /// weight.
     pub sigma_floor_m: f64,
     /// Standard deviation of a link's own bias, the part that ζ cannot predict and periods do
-    /// not average, m. 0 by default: over the defaults study a 3 cm term made the one-layout
-    /// fit worse than eq. 9 in 16 of 72 cell checks, and leaving it out in none.
+    /// not average, m.
     pub link_sigma_m: f64,
     /// The loss on the normalised pair residuals.
     pub loss: Loss,
@@ -203,7 +201,7 @@ impl Default for ColdStartConfig {
             max_iterations: 200,
             tolerance: 1e-12,
             sigma_floor_m: 0.01,
-            link_sigma_m: 0.0,
+            link_sigma_m: 0.03,
             loss: Loss::Cauchy,
             loss_scale: 2.385,
             robust_iterations: 20,
@@ -288,8 +286,7 @@ pub enum Ablation {
     NoScreen,
     /// Least squares instead of the robust loss.
     Squared,
-    /// No link term: a link's own bias taken as 0 (the default already has none: this is for
-    /// a configuration that sets `link_sigma_m`).
+    /// No link term: a link's own bias taken as 0.
     NoLinkTerm,
 }
 

@@ -16,9 +16,10 @@ pub struct ReviewConfig {
     /// are reported by the fit, not here).
     pub residual_sigmas: f64,
     /// An offset is not pinned when its standard error exceeds this, ns: 1 ns is ±15 cm on
-    /// each of the node's ranges. Over the defaults study's 5 727 fitted offsets the median
-    /// standard error is 0.11 ns and the 95th percentile 1.3 ns; a corridor's two end
-    /// nodes sit at 1.3–2.6 ns, its inner nodes at 0.03–0.4 (docs/cold-start.md).
+    /// each of the node's ranges, 4 × the oracle's ranging error. Over the defaults study's
+    /// 5 727 fitted offsets the median standard error is 0.23 ns and 8.6 % pass 1 ns; an
+    /// 8-node corridor's two end nodes sit at 0.7–1.8 ns, its inner nodes at 0.04–0.4
+    /// (docs/cold-start.md).
     pub unpinned_ns: f64,
 }
 

@@ -397,8 +397,7 @@ fn online_refinement_refuses_what_the_batch_fit_refuses() {
 /// Each ablation takes away its one part and keeps the rest; all four are eq. 9 as printed.
 #[test]
 fn each_ablation_removes_one_part_and_all_four_are_eq9() {
-    // Every part present: the default has no link term, so it is set here.
-    let robust = ColdStartConfig { dim: Dimension::Three, link_sigma_m: 0.03, ..ColdStartConfig::default() };
+    let robust = ColdStartConfig { dim: Dimension::Three, ..ColdStartConfig::default() };
     let changed = |c: &ColdStartConfig| {
         let mut f = Vec::new();
         if c.offset_prior_scale != robust.offset_prior_scale {

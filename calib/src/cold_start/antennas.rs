@@ -14,12 +14,12 @@
 //! spread draws them 1.2 ns apart, 36 cm), which a shared o per node cannot absorb. The
 //! differences carry Δ only, not the reference antenna's o: they help o through the positions.
 
+use super::covariance::Covariance;
 use super::fit::{self, PairTable, Prior};
 use super::{
     AntennaDifference, ColdMeasurement, ColdStartConfig, ColdStartError, ColdStartResult, Dimension, Loss,
     SPEED_OF_LIGHT_MPS,
 };
-use crate::gp::linalg::{product, symmetric_eigen};
 use crate::lm::{LmConfig, minimise};
 use crate::model::TrainedModel;
 use faer::Mat;
@@ -60,7 +60,10 @@ struct DifferenceTable {
     antenna: Vec<usize>,
     /// Mean ζ-corrected stamp difference, m.
     target_m: Vec<f64>,
+    /// σ the fit weighs by, m (`PairTable::sigma_m`).
     sigma_m: Vec<f64>,
+    /// σ with the link term, m (`PairTable::se_sigma_m`).
+    se_sigma_m: Vec<f64>,
 }
 
 /// Where the unknowns sit in x: positions (2 per node), c·o, headings, then c·Δ per node and
@@ -142,14 +145,14 @@ pub fn cold_start_antennas(
         (pair_fit.iterations + solved.iterations, solved.cost, solved.converged);
     let mut result = pair_fit.into_result(Some(&per), &table, &fit::Sites::single(nodes));
     let c = SPEED_OF_LIGHT_MPS;
-    result.offsets_std_s = std.as_ref().map(|s| (0..nodes).map(|n| s.offset(at.o(n), at.o(n)) / c).collect());
+    result.offsets_std_s = std.as_ref().map(|s| (0..nodes).map(|n| s.sd(&[(at.o(n), 1.0)]) / c).collect());
     let antenna_offset = |x: &[f64], n: usize, a: usize| match a == at.reference {
         true => x[at.o(n)],
         false => x[at.o(n)] + x[at.delta(n, a)],
     };
     Ok(AntennaColdStart {
         headings_rad: (0..nodes).map(|n| wrap(solved.x[at.heading(n)])).collect(),
-        headings_std_rad: std.as_ref().map(|s| (0..nodes).map(|n| s.offset(at.heading(n), at.heading(n))).collect()),
+        headings_std_rad: std.as_ref().map(|s| (0..nodes).map(|n| s.sd(&[(at.heading(n), 1.0)])).collect()),
         antenna_offsets_s: (0..nodes)
             .map(|n| (0..at.antennas).map(|a| antenna_offset(&solved.x, n, a) / c).collect())
             .collect(),
@@ -158,8 +161,8 @@ pub fn cold_start_antennas(
                 .map(|n| {
                     (0..at.antennas)
                         .map(|a| match a == at.reference {
-                            true => s.offset(at.o(n), at.o(n)) / c,
-                            false => s.offset(at.o(n), at.delta(n, a)) / c,
+                            true => s.sd(&[(at.o(n), 1.0)]) / c,
+                            false => s.sd(&[(at.o(n), 1.0), (at.delta(n, a), 1.0)]) / c,
                         })
                         .collect()
                 })
@@ -262,18 +265,18 @@ fn pool(
         bias_m2[r] += c * c * (a.bias_var_s2 + b.bias_var_s2);
         count[r] += 1;
     }
-    let link = cfg.link_sigma_m * cfg.link_sigma_m;
+    let sigma = |r: usize, link_m: f64| {
+        let m = count[r] as f64;
+        crate::metrics::link_variance_m2(noise_m2[r], bias_m2[r], m, link_m).sqrt().max(cfg.sigma_floor_m)
+    };
+    let weighed_link_m = if cfg.link_in_weights { cfg.link_sigma_m } else { 0.0 };
     Ok(DifferenceTable {
         rx: keys.iter().map(|k| k.0).collect(),
         tx: keys.iter().map(|k| k.1).collect(),
         antenna: keys.iter().map(|k| k.2).collect(),
         target_m: (0..n).map(|r| sum_m[r] / count[r] as f64).collect(),
-        sigma_m: (0..n)
-            .map(|r| {
-                let m = count[r] as f64;
-                (noise_m2[r] / m / m + bias_m2[r] / m + link).sqrt().max(cfg.sigma_floor_m)
-            })
-            .collect(),
+        sigma_m: (0..n).map(|r| sigma(r, weighed_link_m)).collect(),
+        se_sigma_m: (0..n).map(|r| sigma(r, cfg.link_sigma_m)).collect(),
     })
 }
 
@@ -387,28 +390,6 @@ struct Solved {
     converged: bool,
 }
 
-/// The joint covariance's pseudo-inverse, scaled.
-struct Covariance {
-    vals: Vec<f64>,
-    vecs: Mat<f64>,
-    s2: f64,
-}
-
-impl Covariance {
-    /// Standard deviation of x[a] + x[b] (a == b: of x[a] alone).
-    fn offset(&self, a: usize, b: usize) -> f64 {
-        let largest = self.vals.iter().copied().fold(0.0, f64::max);
-        let var: f64 = (0..self.vals.len())
-            .filter(|&k| self.vals[k] > 1e-9 * largest)
-            .map(|k| {
-                let v = if a == b { self.vecs[(a, k)] } else { self.vecs[(a, k)] + self.vecs[(b, k)] };
-                v * v / self.vals[k]
-            })
-            .sum();
-        (self.s2 * var).sqrt()
-    }
-}
-
 impl Problem<'_> {
     fn rows(&self) -> usize {
         self.pairs.len() + self.diffs.rx.len() + if self.prior.is_some() { self.at.nodes } else { 0 }
@@ -478,19 +459,23 @@ impl Problem<'_> {
         r
     }
 
-    /// The Gauss–Newton covariance s²(JᵀWJ)⁺ at the fit (the pseudo-inverse drops the rigid
-    /// motions: a translation and a rotation of positions and headings together); `None` when
-    /// no degree of freedom is left.
+    /// The covariance at the fit (`covariance`: the sandwich, each row's ratio (σ_se/σ)²; the
+    /// pseudo-inverse drops the rigid motions, a translation and a rotation of positions and
+    /// headings together); `None` when no degree of freedom is left.
     fn standard_errors(&self, f: &Solved) -> Option<Covariance> {
         let used = f.pair_weights.iter().chain(&f.diff_weights).filter(|w| **w > 0.0).count();
         let priors = if self.prior.is_some() { self.at.nodes } else { 0 };
         let dof = (used + priors).checked_sub(self.at.len() - 3).filter(|&d| d > 0)?;
         let mut jac = Mat::<f64>::zeros(self.rows(), self.at.len());
         let r = self.residuals(&f.x, &f.pair_weights, &f.diff_weights, Some(&mut jac));
-        let s2 = r.iter().map(|v| v * v).sum::<f64>() / dof as f64;
-        let jtj = product(jac.transpose(), jac.as_ref());
-        let (vals, vecs) = symmetric_eigen(jtj.as_ref())?;
-        Some(Covariance { vals, vecs, s2 })
+        let v: Vec<f64> = self.variance_ratios().chain(std::iter::repeat_n(1.0, priors)).collect();
+        Covariance::new(jac.as_ref(), &r, &v, dof)
+    }
+
+    /// Each pair's and then each difference row's (σ_se/σ)².
+    fn variance_ratios(&self) -> impl Iterator<Item = f64> + '_ {
+        let d = self.diffs;
+        fit::variance_ratios(self.pairs).chain(d.se_sigma_m.iter().zip(&d.sigma_m).map(|(se, s)| (se / s).powi(2)))
     }
 }
 
@@ -506,6 +491,7 @@ fn solve(p: &Problem, mut x: Vec<f64>, pair_base: &[f64], diff_base: &[f64], cfg
         let np = p.pairs.len();
         for _ in 0..cfg.robust_iterations {
             let u = p.residuals(&x, &vec![1.0; np], &vec![1.0; diff_base.len()], None);
+            let u = fit::in_se_sigmas(u, p.variance_ratios());
             let (up, ud) = (&u[..np], &u[np..np + diff_base.len()]);
             // Each kind's σ is the larger of its model's and what its own residuals show: where
             // the antennas' patterns add a bearing-dependent delay the differences' σ does not

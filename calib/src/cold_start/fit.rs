@@ -1,7 +1,7 @@
 //! The pair table, the (reweighted) Levenberg–Marquardt fit and its standard errors.
 
 use super::{ColdMeasurement, ColdStartConfig, ColdStartError, ColdStartResult, LinkFit, Loss, SPEED_OF_LIGHT_MPS};
-use crate::gp::linalg::{product, symmetric_eigen};
+use super::covariance::Covariance;
 use crate::lm::{LmConfig, minimise};
 use crate::model::TrainedModel;
 use faer::Mat;
@@ -88,7 +88,12 @@ pub(super) struct PairTable {
     pub target_m: Vec<f64>,
     /// Mean raw range (for the MDS start), m.
     pub raw_m: Vec<f64>,
+    /// σ of the mean's error the fit weighs by, m: ζ's, and the link term with
+    /// `link_in_weights`.
     pub sigma_m: Vec<f64>,
+    /// σ of the mean's error a per-node fit cannot explain, link term included, m: the
+    /// standard errors' and the review's.
+    pub se_sigma_m: Vec<f64>,
     pub gap_db: Vec<Option<f64>>,
     /// Over the NLOS threshold.
     pub flagged: Vec<bool>,
@@ -149,6 +154,7 @@ impl PairTable {
             target_m: vec![0.0; pairs],
             raw_m: vec![0.0; pairs],
             sigma_m: vec![0.0; pairs],
+            se_sigma_m: vec![0.0; pairs],
             gap_db: vec![None; pairs],
             flagged: vec![false; pairs],
         };
@@ -157,8 +163,11 @@ impl PairTable {
             (t.i[p], t.j[p], t.count[p]) = (*i, *j, s.count);
             t.target_m[p] = s.target_m / n;
             t.raw_m[p] = s.raw_m / n;
-            let var = crate::metrics::link_variance_m2(s.noise_var_m2, s.bias_var_m2, n, cfg.link_sigma_m);
-            t.sigma_m[p] = var.sqrt().max(cfg.sigma_floor_m);
+            let sigma = |link_m| {
+                crate::metrics::link_variance_m2(s.noise_var_m2, s.bias_var_m2, n, link_m).sqrt().max(cfg.sigma_floor_m)
+            };
+            t.se_sigma_m[p] = sigma(cfg.link_sigma_m);
+            t.sigma_m[p] = if cfg.link_in_weights { t.se_sigma_m[p] } else { sigma(0.0) };
             t.gap_db[p] = (s.gaps > 0).then(|| s.gap_db / s.gaps as f64);
             t.flagged[p] = match (cfg.nlos_gap_db, t.gap_db[p]) {
                 (Some(limit), Some(g)) => g > limit,
@@ -180,6 +189,7 @@ impl PairTable {
         self.target_m.extend_from_slice(&other.target_m);
         self.raw_m.extend_from_slice(&other.raw_m);
         self.sigma_m.extend_from_slice(&other.sigma_m);
+        self.se_sigma_m.extend_from_slice(&other.se_sigma_m);
         self.gap_db.extend_from_slice(&other.gap_db);
         self.flagged.extend_from_slice(&other.flagged);
     }
@@ -295,6 +305,13 @@ fn normalised(t: &PairTable, x: &[f64], sites: &Sites, dim: usize) -> Vec<f64> {
     residuals(t, &vec![1.0; t.len()], None, x, sites, dim, None)
 }
 
+/// Normalised residuals `u` (in the σ the fit weighs by) in the standard errors' σ, given each
+/// row's (σ_se/σ)²: the robust loss judges a residual against all the error a per-node fit
+/// cannot explain, link term included, so its scale's floor of 1 is that σ.
+pub(super) fn in_se_sigmas(u: Vec<f64>, ratios: impl Iterator<Item = f64>) -> Vec<f64> {
+    u.into_iter().zip(ratios).map(|(u, v)| u / v.sqrt()).collect()
+}
+
 /// A finished fit in one dimension.
 pub(super) struct Fit {
     pub x: Vec<f64>,
@@ -348,7 +365,7 @@ pub(super) fn fit(
     iterations += summary.iterations;
     if cfg.loss != Loss::Squared {
         for _ in 0..cfg.robust_iterations {
-            let u = normalised(t, &x, sites, dim);
+            let u = in_se_sigmas(normalised(t, &x, sites, dim), variance_ratios(t));
             let next = reweight(cfg, &u, &base);
             let change = next.iter().zip(&weights).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
             weights = next;
@@ -434,7 +451,7 @@ impl Fit {
                 j: t.j[k],
                 count: t.count[k],
                 residual_m: u[k] * t.sigma_m[k],
-                sigma_m: t.sigma_m[k],
+                sigma_m: t.se_sigma_m[k],
                 weight: self.weights[k],
                 level_gap_db: t.gap_db[k],
                 nlos: t.flagged[k] && self.weights[k] == 0.0,
@@ -457,27 +474,22 @@ impl Fit {
     }
 }
 
-/// Standard errors of o at the fit (see `ColdStartResult::offsets_std_s`), per node.
+/// Standard errors of o at the fit (see `ColdStartResult::offsets_std_s`), per node: the
+/// sandwich of `covariance`, each pair's ratio (σ_se/σ)².
 fn standard_errors(t: &PairTable, f: &Fit, sites: &Sites) -> Option<Vec<f64>> {
     let used = f.used_pairs();
-    let n = f.x.len();
     let nodes = sites.nodes;
     let priors = if f.prior.is_some() { nodes } else { 0 };
     let dof = (used + priors).checked_sub(sites.unknowns(f.dim)).filter(|&d| d > 0)?;
-    let mut jac = Mat::<f64>::zeros(rows(t, f.prior, sites), n);
+    let mut jac = Mat::<f64>::zeros(rows(t, f.prior, sites), f.x.len());
     let r = residuals(t, &f.weights, f.prior, &f.x, sites, f.dim, Some(&mut jac));
-    let s2 = r.iter().map(|v| v * v).sum::<f64>() / dof as f64;
-    let jtj = product(jac.transpose(), jac.as_ref());
-    let (vals, vecs) = symmetric_eigen(jtj.as_ref())?;
-    let largest = vals.iter().copied().fold(0.0, f64::max);
+    let v: Vec<f64> = variance_ratios(t).chain(std::iter::repeat_n(1.0, priors)).collect();
+    let cov = Covariance::new(jac.as_ref(), &r, &v, dof)?;
     let off = sites.len() * f.dim;
-    Some(
-        (0..nodes)
-            .map(|o| {
-                let var: f64 =
-                    (0..n).filter(|&k| vals[k] > 1e-9 * largest).map(|k| vecs[(off + o, k)].powi(2) / vals[k]).sum();
-                (s2 * var).sqrt() / SPEED_OF_LIGHT_MPS
-            })
-            .collect(),
-    )
+    Some((0..nodes).map(|o| cov.sd(&[(off + o, 1.0)]) / SPEED_OF_LIGHT_MPS).collect())
+}
+
+/// Each pair's (σ_se/σ)²: its error's variance over what its weight assumes.
+pub(super) fn variance_ratios(t: &PairTable) -> impl Iterator<Item = f64> + '_ {
+    t.se_sigma_m.iter().zip(&t.sigma_m).map(|(se, s)| (se / s).powi(2))
 }

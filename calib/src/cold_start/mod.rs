@@ -20,6 +20,7 @@
 //! start with o = 0.
 
 mod antennas;
+mod covariance;
 mod differences;
 mod fit;
 mod layouts;
@@ -173,8 +174,13 @@ pub struct ColdStartConfig {
     /// weight.
     pub sigma_floor_m: f64,
     /// Standard deviation of a link's own bias, the part that ζ cannot predict and periods do
-    /// not average, m.
+    /// not average, m. It is in o's standard errors, the review's σ of each link and, with
+    /// `link_in_weights`, the fit's weights.
     pub link_sigma_m: f64,
+    /// Weigh each pair by ζ's σ and the link term together (`false`: by ζ's σ alone, the
+    /// link term in the standard errors only, which the defaults study chose:
+    /// `docs/cold-start.md`, "Defaults by evidence").
+    pub link_in_weights: bool,
     /// The loss on the normalised pair residuals.
     pub loss: Loss,
     /// The loss's scale, in units of the normalised residual (Huber's 1.345 and Cauchy's 2.385
@@ -202,6 +208,7 @@ impl Default for ColdStartConfig {
             tolerance: 1e-12,
             sigma_floor_m: 0.01,
             link_sigma_m: 0.03,
+            link_in_weights: false,
             loss: Loss::Cauchy,
             loss_scale: 2.385,
             robust_iterations: 20,

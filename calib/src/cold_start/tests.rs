@@ -13,6 +13,7 @@ fn prepared(nodes: usize, seed: u64) -> (PairTable, Vec<f64>, Vec<f64>) {
         target_m: Vec::new(),
         raw_m: Vec::new(),
         sigma_m: Vec::new(),
+        se_sigma_m: Vec::new(),
         gap_db: Vec::new(),
         flagged: Vec::new(),
     };
@@ -25,6 +26,7 @@ fn prepared(nodes: usize, seed: u64) -> (PairTable, Vec<f64>, Vec<f64>) {
             t.target_m.push(target);
             t.raw_m.push(target);
             t.sigma_m.push(rng.random_range(0.02..0.1));
+            t.se_sigma_m.push(t.sigma_m[t.sigma_m.len() - 1]);
             t.gap_db.push(None);
             t.flagged.push(false);
         }

@@ -123,6 +123,9 @@ pub fn cold_start_antennas(
     super::determined(&table, nodes, 2)?;
     let prior = cfg.offset_prior_scale.and_then(|k| Prior::from_population(&model.node_offsets_s, k));
     let pairs = fit::fit(&table, prior, &fit::Sites::single(nodes), 2, cfg, None);
+    // The joint fit's pair rows keep the pair fit's link term (estimated, with
+    // `estimate_link_sigma`); the difference rows keep `link_sigma_m`.
+    let table = pairs.table.clone().unwrap_or(table);
     let diffs = pool(model, differences, cfg)?;
     // A difference row goes with its link: the pair fit's NLOS screen leaves both out.
     let links: Vec<(usize, usize)> = (0..table.len()).map(|k| (table.i[k], table.j[k])).collect();

@@ -14,11 +14,14 @@ use faer::{Mat, MatRef};
 
 /// The covariance of x at a fit, in x's units squared.
 pub(super) struct Covariance {
-    /// Eigenvectors of A whose eigenvalue is above 10⁻⁹ of the largest, each over its
-    /// eigenvalue: columns of A⁺'s square root, A⁺ = W Λ Wᵀ with W = V Λ⁻¹.
-    scaled: Mat<f64>,
-    /// s² · Vᵀ B V over the kept eigenvectors.
-    middle: Mat<f64>,
+    /// A's eigenvalues and eigenvectors, those above 10⁻⁹ of the largest kept.
+    vals: Vec<f64>,
+    vecs: Mat<f64>,
+    kept: Vec<usize>,
+    s2: f64,
+    /// Vᵀ B V over the kept eigenvectors; `None` when every ratio is 1, where it is Λ and
+    /// the covariance is the Gauss–Newton s²·A⁺, computed as such.
+    middle: Option<Mat<f64>>,
 }
 
 impl Covariance {
@@ -32,27 +35,29 @@ impl Covariance {
         let (vals, vecs) = symmetric_eigen(a.as_ref())?;
         let largest = vals.iter().copied().fold(0.0, f64::max);
         let kept: Vec<usize> = (0..vals.len()).filter(|&k| vals[k] > 1e-9 * largest).collect();
-        let n = jac.ncols();
-        let scaled = Mat::<f64>::from_fn(n, kept.len(), |c, a| vecs[(c, kept[a])] / vals[kept[a]]);
-        // J V over the kept eigenvectors, each row scaled by √v: (JV)ᵀ diag(v) (JV) = Vᵀ B V.
-        let jv = Mat::<f64>::from_fn(jac.nrows(), kept.len(), |row, a| {
-            v[row].sqrt() * (0..n).map(|c| jac[(row, c)] * vecs[(c, kept[a])]).sum::<f64>()
+        let middle = v.iter().any(|v| *v != 1.0).then(|| {
+            let n = jac.ncols();
+            // J V over the kept eigenvectors, each row scaled by √v: (JV)ᵀ(JV) = Vᵀ B V.
+            let jv = Mat::<f64>::from_fn(jac.nrows(), kept.len(), |row, a| {
+                v[row].sqrt() * (0..n).map(|c| jac[(row, c)] * vecs[(c, kept[a])]).sum::<f64>()
+            });
+            product(jv.transpose(), jv.as_ref())
         });
-        let mut middle = product(jv.transpose(), jv.as_ref());
-        for a in 0..kept.len() {
-            for b in 0..kept.len() {
-                middle[(a, b)] *= s2;
-            }
-        }
-        Some(Covariance { scaled, middle })
+        Some(Covariance { vals, vecs, kept, s2, middle })
     }
 
     /// Standard deviation of Σ coef·x[column] over the `(column, coef)` given.
     pub fn sd(&self, terms: &[(usize, f64)]) -> f64 {
-        let k = self.scaled.ncols();
-        let w: Vec<f64> = (0..k).map(|a| terms.iter().map(|&(c, f)| f * self.scaled[(c, a)]).sum()).collect();
-        let var: f64 = (0..k).map(|a| w[a] * (0..k).map(|b| self.middle[(a, b)] * w[b]).sum::<f64>()).sum();
-        var.max(0.0).sqrt()
+        let w: Vec<f64> =
+            self.kept.iter().map(|&k| terms.iter().map(|&(c, f)| f * self.vecs[(c, k)]).sum::<f64>()).collect();
+        let var: f64 = match &self.middle {
+            None => self.kept.iter().zip(&w).map(|(&k, w)| w * w / self.vals[k]).sum(),
+            Some(m) => {
+                let u: Vec<f64> = self.kept.iter().zip(&w).map(|(&k, w)| w / self.vals[k]).collect();
+                (0..u.len()).map(|a| u[a] * (0..u.len()).map(|b| m[(a, b)] * u[b]).sum::<f64>()).sum()
+            }
+        };
+        (self.s2 * var).max(0.0).sqrt()
     }
 }
 

@@ -1,7 +1,7 @@
 //! The pair table, the (reweighted) Levenberg–Marquardt fit and its standard errors.
 
-use super::{ColdMeasurement, ColdStartConfig, ColdStartError, ColdStartResult, LinkFit, Loss, SPEED_OF_LIGHT_MPS};
 use super::covariance::Covariance;
+use super::{ColdMeasurement, ColdStartConfig, ColdStartError, ColdStartResult, LinkFit, Loss, SPEED_OF_LIGHT_MPS};
 use crate::lm::{LmConfig, minimise};
 use crate::model::TrainedModel;
 use faer::Mat;
@@ -80,6 +80,7 @@ pub(super) fn prepare(
 }
 
 /// One row per distinct pair: its periods pooled.
+#[derive(Clone)]
 pub(super) struct PairTable {
     pub i: Vec<usize>,
     pub j: Vec<usize>,
@@ -94,6 +95,8 @@ pub(super) struct PairTable {
     /// σ of the mean's error a per-node fit cannot explain, link term included, m: the
     /// standard errors' and the review's.
     pub se_sigma_m: Vec<f64>,
+    /// ζ's part of the mean's variance, σ̄²_noise/n + σ̄²_b, m² (no floor, no link term).
+    pub zeta_var_m2: Vec<f64>,
     pub gap_db: Vec<Option<f64>>,
     /// Over the NLOS threshold.
     pub flagged: Vec<bool>,
@@ -155,6 +158,7 @@ impl PairTable {
             raw_m: vec![0.0; pairs],
             sigma_m: vec![0.0; pairs],
             se_sigma_m: vec![0.0; pairs],
+            zeta_var_m2: vec![0.0; pairs],
             gap_db: vec![None; pairs],
             flagged: vec![false; pairs],
         };
@@ -163,18 +167,25 @@ impl PairTable {
             (t.i[p], t.j[p], t.count[p]) = (*i, *j, s.count);
             t.target_m[p] = s.target_m / n;
             t.raw_m[p] = s.raw_m / n;
-            let sigma = |link_m| {
-                crate::metrics::link_variance_m2(s.noise_var_m2, s.bias_var_m2, n, link_m).sqrt().max(cfg.sigma_floor_m)
-            };
-            t.se_sigma_m[p] = sigma(cfg.link_sigma_m);
-            t.sigma_m[p] = if cfg.link_in_weights { t.se_sigma_m[p] } else { sigma(0.0) };
+            t.zeta_var_m2[p] = crate::metrics::link_variance_m2(s.noise_var_m2, s.bias_var_m2, n, 0.0);
             t.gap_db[p] = (s.gaps > 0).then(|| s.gap_db / s.gaps as f64);
             t.flagged[p] = match (cfg.nlos_gap_db, t.gap_db[p]) {
                 (Some(limit), Some(g)) => g > limit,
                 _ => false,
             };
         }
+        t.set_link(cfg.link_sigma_m, cfg);
         t
+    }
+
+    /// Every pair's σ with a link term of `link_m`: in `se_sigma_m`, and in `sigma_m` too
+    /// with `link_in_weights`; both floored at `sigma_floor_m`.
+    pub fn set_link(&mut self, link_m: f64, cfg: &ColdStartConfig) {
+        let weighed_m = if cfg.link_in_weights { link_m } else { 0.0 };
+        for (p, z) in self.zeta_var_m2.iter().enumerate() {
+            self.se_sigma_m[p] = (z + link_m * link_m).sqrt().max(cfg.sigma_floor_m);
+            self.sigma_m[p] = (z + weighed_m * weighed_m).sqrt().max(cfg.sigma_floor_m);
+        }
     }
 
     pub fn len(&self) -> usize {
@@ -190,6 +201,7 @@ impl PairTable {
         self.raw_m.extend_from_slice(&other.raw_m);
         self.sigma_m.extend_from_slice(&other.sigma_m);
         self.se_sigma_m.extend_from_slice(&other.se_sigma_m);
+        self.zeta_var_m2.extend_from_slice(&other.zeta_var_m2);
         self.gap_db.extend_from_slice(&other.gap_db);
         self.flagged.extend_from_slice(&other.flagged);
     }
@@ -323,11 +335,16 @@ pub(super) struct Fit {
     pub converged: bool,
     pub nlos_pairs: usize,
     pub nlos_kept: usize,
+    /// The link term the fit ended with, m (`link_sigma_m`, or estimated).
+    pub link_sigma_m: f64,
+    /// The pair table with that link term, when it was estimated (otherwise the caller's).
+    pub table: Option<PairTable>,
 }
 
 /// Fit the sites' positions in `dim` dimensions and the nodes' offsets: least squares from
 /// `start` (positions site-major, then c·o; `None`: the classical-MDS positions and o = 0,
-/// for a single layout), then iteratively reweighted by the robust loss.
+/// for a single layout), then iteratively reweighted by the robust loss, the link term
+/// re-estimated at each step when `estimate_link_sigma` asks for it.
 pub(super) fn fit(
     t: &PairTable,
     prior: Option<Prior>,
@@ -336,46 +353,35 @@ pub(super) fn fit(
     cfg: &ColdStartConfig,
     start: Option<&[f64]>,
 ) -> Fit {
-    let nodes = sites.len();
-    let mut x: Vec<f64> = match start {
-        Some(x) => x.to_vec(),
-        None => {
-            let raw: Vec<(usize, usize, f64)> = (0..t.len()).map(|k| (t.i[k], t.j[k], t.raw_m[k])).collect();
-            let mut x: Vec<f64> = super::classical_mds(nodes, &raw, dim).into_iter().flatten().collect();
-            x.extend(std::iter::repeat_n(0.0, sites.nodes));
-            x
-        }
-    };
-    // The NLOS screen leaves flagged pairs out only where the rest still determine the fit.
-    let flagged = t.flagged.iter().filter(|f| **f).count();
-    let mut covered = vec![false; nodes];
-    for k in (0..t.len()).filter(|&k| !t.flagged[k]) {
-        covered[t.i[k]] = true;
-        covered[t.j[k]] = true;
-    }
-    // Without a prior the pairs must fix positions and offsets; with one, the positions alone.
-    let needed = if prior.is_some() { sites.unknowns(dim) - sites.nodes } else { sites.unknowns(dim) };
-    let screen = flagged > 0 && t.len() - flagged > needed && covered.iter().all(|c| *c);
-    let base: Vec<f64> = t.flagged.iter().map(|f| if screen && *f { 0.0 } else { 1.0 }).collect();
+    let mut x = start.map_or_else(|| mds_start(t, sites, dim), <[f64]>::to_vec);
+    let (base, screened) = screen(t, prior, sites, dim);
     let lm = LmConfig { max_iterations: cfg.max_iterations, tolerance: cfg.tolerance };
     let free = vec![true; x.len()];
     let mut weights = base.clone();
-    let mut iterations = 0;
+    let mut link_m = cfg.link_sigma_m;
+    let mut table: Option<PairTable> = None;
     let mut summary = minimise(&mut x, &free, &lm, |x, jac| residuals(t, &weights, prior, x, sites, dim, jac));
-    iterations += summary.iterations;
-    if cfg.loss != Loss::Squared {
-        for _ in 0..cfg.robust_iterations {
-            let u = in_se_sigmas(normalised(t, &x, sites, dim), variance_ratios(t));
-            let next = reweight(cfg, &u, &base);
-            let change = next.iter().zip(&weights).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-            weights = next;
-            summary = minimise(&mut x, &free, &lm, |x, jac| residuals(t, &weights, prior, x, sites, dim, jac));
-            iterations += summary.iterations;
-            if change < 1e-4 {
-                break;
-            }
+    let mut iterations = summary.iterations;
+    let steps = if cfg.loss != Loss::Squared || cfg.estimate_link_sigma { cfg.robust_iterations } else { 0 };
+    for _ in 0..steps {
+        let before = link_m;
+        if cfg.estimate_link_sigma {
+            let current = table.as_ref().unwrap_or(t);
+            link_m = estimate_link_m(current, &weights, prior, (&x, sites, dim), cfg).unwrap_or(link_m);
+            table.get_or_insert_with(|| t.clone()).set_link(link_m, cfg);
+        }
+        let tt = table.as_ref().unwrap_or(t);
+        let u = in_se_sigmas(normalised(tt, &x, sites, dim), variance_ratios(tt));
+        let next = if cfg.loss == Loss::Squared { base.clone() } else { reweight(cfg, &u, &base) };
+        let change = next.iter().zip(&weights).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        weights = next;
+        summary = minimise(&mut x, &free, &lm, |x, jac| residuals(tt, &weights, prior, x, sites, dim, jac));
+        iterations += summary.iterations;
+        if change < 1e-4 && (link_m - before).abs() <= 1e-4 * before.max(1e-3) {
+            break;
         }
     }
+    let flagged = t.flagged.iter().filter(|f| **f).count();
     Fit {
         x,
         prior,
@@ -384,9 +390,78 @@ pub(super) fn fit(
         iterations,
         cost: summary.cost,
         converged: summary.converged,
-        nlos_pairs: if screen { flagged } else { 0 },
-        nlos_kept: if screen { 0 } else { flagged },
+        nlos_pairs: if screened { flagged } else { 0 },
+        nlos_kept: if screened { 0 } else { flagged },
+        link_sigma_m: link_m,
+        table,
     }
+}
+
+/// The classical-MDS positions of a single layout's raw ranges, and o = 0.
+fn mds_start(t: &PairTable, sites: &Sites, dim: usize) -> Vec<f64> {
+    let raw: Vec<(usize, usize, f64)> = (0..t.len()).map(|k| (t.i[k], t.j[k], t.raw_m[k])).collect();
+    let mut x: Vec<f64> = super::classical_mds(sites.len(), &raw, dim).into_iter().flatten().collect();
+    x.extend(std::iter::repeat_n(0.0, sites.nodes));
+    x
+}
+
+/// Each pair's base weight (0: left out by the NLOS screen) and whether the screen acts: it
+/// leaves flagged pairs out only where the rest still determine the fit and reach every site.
+fn screen(t: &PairTable, prior: Option<Prior>, sites: &Sites, dim: usize) -> (Vec<f64>, bool) {
+    let flagged = t.flagged.iter().filter(|f| **f).count();
+    let mut covered = vec![false; sites.len()];
+    for k in (0..t.len()).filter(|&k| !t.flagged[k]) {
+        covered[t.i[k]] = true;
+        covered[t.j[k]] = true;
+    }
+    // Without a prior the pairs must fix positions and offsets; with one, the positions alone.
+    let needed = if prior.is_some() { sites.unknowns(dim) - sites.nodes } else { sites.unknowns(dim) };
+    let screened = flagged > 0 && t.len() - flagged > needed && covered.iter().all(|c| *c);
+    (t.flagged.iter().map(|f| if screened && *f { 0.0 } else { 1.0 }).collect(), screened)
+}
+
+/// The link term σ_link (m) at which the weighted residuals match their degrees of freedom,
+/// a method-of-moments (REML-like) estimate (`docs/cold-start.md`, "The link term from the
+/// data"): Σ w e²/(σ²_ζ + σ²_link) + Σ prior rows² = dof · (mean weight in use), each pair's
+/// σ floored at `sigma_floor_m` as in the fit. The mean weight takes out what the robust
+/// loss's down-weighting alone removes. 0 when ζ's σ already explains the residuals; at most
+/// 10 m. `None` when no degree of freedom is left.
+fn estimate_link_m(
+    t: &PairTable,
+    weights: &[f64],
+    prior: Option<Prior>,
+    (x, sites, dim): (&[f64], &Sites, usize),
+    cfg: &ColdStartConfig,
+) -> Option<f64> {
+    let used: Vec<usize> = (0..t.len()).filter(|&k| weights[k] > 0.0).collect();
+    let priors = if prior.is_some() { sites.nodes } else { 0 };
+    let dof = (used.len() + priors).checked_sub(sites.unknowns(dim)).filter(|&d| d > 0)?;
+    let u = normalised(t, x, sites, dim);
+    let e2: Vec<f64> = used.iter().map(|&k| (u[k] * t.sigma_m[k]).powi(2)).collect();
+    let off = sites.len() * dim;
+    let prior_part: f64 =
+        prior.map_or(0.0, |p| (0..sites.nodes).map(|n| ((x[off + n] - p.mean_m) / p.sigma_m).powi(2)).sum());
+    let mean_weight = used.iter().map(|&k| weights[k]).sum::<f64>() / used.len() as f64;
+    let target = dof as f64 * mean_weight;
+    let floor2 = cfg.sigma_floor_m * cfg.sigma_floor_m;
+    let excess = |link_m: f64| {
+        let l2 = link_m * link_m;
+        used.iter().zip(&e2).map(|(&k, e2)| weights[k] * e2 / (t.zeta_var_m2[k] + l2).max(floor2)).sum::<f64>()
+            + prior_part
+            - target
+    };
+    if excess(0.0) <= 0.0 {
+        return Some(0.0);
+    }
+    let (mut lo, mut hi) = (0.0, 10.0);
+    if excess(hi) > 0.0 {
+        return Some(hi);
+    }
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if excess(mid) > 0.0 { lo = mid } else { hi = mid }
+    }
+    Some(0.5 * (lo + hi))
 }
 
 /// The IRLS weights of normalised residuals `u`: `base` (0 leaves a row out) × the loss's
@@ -437,7 +512,9 @@ impl Fit {
 
     /// The result (positions per site, offsets per node); per-measurement residuals where the
     /// measurements are given (`per`).
-    pub fn into_result(self, per: Option<&PerMeasurement>, t: &PairTable, sites: &Sites) -> ColdStartResult {
+    pub fn into_result(mut self, per: Option<&PerMeasurement>, t: &PairTable, sites: &Sites) -> ColdStartResult {
+        let own = self.table.take();
+        let t = own.as_ref().unwrap_or(t);
         let (dim, nodes) = (self.dim, sites.len());
         let off = nodes * dim;
         let u = normalised(t, &self.x, sites, dim);
@@ -459,6 +536,7 @@ impl Fit {
             .collect();
         ColdStartResult {
             offsets_std_s: standard_errors(t, &self, sites),
+            link_sigma_m: self.link_sigma_m,
             offsets_s: self.x[off..].iter().map(|o| o / SPEED_OF_LIGHT_MPS).collect(),
             positions_m: (0..nodes).map(|i| self.x[i * dim..(i + 1) * dim].to_vec()).collect(),
             dim,

@@ -178,9 +178,15 @@ pub struct ColdStartConfig {
     /// `link_in_weights`, the fit's weights.
     pub link_sigma_m: f64,
     /// Weigh each pair by ζ's σ and the link term together (`false`: by ζ's σ alone, the
-    /// link term in the standard errors only, which the defaults study chose:
-    /// `docs/cold-start.md`, "Defaults by evidence").
+    /// link term in the standard errors and the robust loss's scale only: what the defaults
+    /// study's round 2 chose on its grid, and not the default because it makes the hall's
+    /// networks worse, `docs/cold-start.md`, "Defaults by evidence").
     pub link_in_weights: bool,
+    /// Estimate the link term from the fit's own residuals, `link_sigma_m` its start: the σ
+    /// at which the weighted residuals match their degrees of freedom, re-estimated at each
+    /// reweighting (`docs/cold-start.md`, "The link term from the data"). The result reports
+    /// it (`ColdStartResult::link_sigma_m`).
+    pub estimate_link_sigma: bool,
     /// The loss on the normalised pair residuals.
     pub loss: Loss,
     /// The loss's scale, in units of the normalised residual (Huber's 1.345 and Cauchy's 2.385
@@ -208,7 +214,8 @@ impl Default for ColdStartConfig {
             tolerance: 1e-12,
             sigma_floor_m: 0.01,
             link_sigma_m: 0.03,
-            link_in_weights: false,
+            link_in_weights: true,
+            estimate_link_sigma: false,
             loss: Loss::Cauchy,
             loss_scale: 2.385,
             robust_iterations: 20,
@@ -374,11 +381,15 @@ pub struct ColdStartResult {
     pub cost: f64,
     /// Whether the last solve converged.
     pub converged: bool,
-    /// Standard error of each o, s: the Gauss–Newton covariance s²(JᵀWJ)⁺ of the pair fit
-    /// (the pseudo-inverse drops the rigid-motion directions, which leave every o unchanged),
-    /// s² from the weighted residuals over pairs − unknowns degrees of freedom. `None` when no
-    /// degree of freedom is left.
+    /// Standard error of each o, s: the covariance of the pair fit, the Gauss–Newton
+    /// s²(JᵀWJ)⁺ or, when the weights leave the link term out, its sandwich (the
+    /// pseudo-inverse drops the rigid-motion directions, which leave every o unchanged; s²
+    /// from the residuals over pairs − unknowns degrees of freedom: `docs/cold-start.md`,
+    /// "Standard errors"). `None` when no degree of freedom is left.
     pub offsets_std_s: Option<Vec<f64>>,
+    /// The link term the fit used, m: `link_sigma_m`, or its estimate from the residuals
+    /// with `estimate_link_sigma`.
+    pub link_sigma_m: f64,
 }
 
 /// Why a cold start cannot be made.

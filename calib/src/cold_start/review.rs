@@ -210,6 +210,7 @@ mod tests {
             cost: 0.0,
             converged: true,
             offsets_std_s: Some(vec![0.1e-9, 0.1e-9]),
+            link_sigma_m: 0.03,
         };
         let concerns = review(&result, &model, &ReviewConfig::default());
         assert_eq!(concerns.len(), 2, "{concerns:?}");
@@ -276,6 +277,7 @@ mod tests {
             cost: 0.0,
             converged: true,
             offsets_std_s: Some(vec![0.05e-9, 0.5e-9, 0.3e-9, 1.5e-9]),
+            link_sigma_m: 0.03,
         };
         let concerns = review(&result, &model, &ReviewConfig::default());
         assert_eq!(concerns.len(), 1, "{concerns:?}");

@@ -14,6 +14,7 @@ fn prepared(nodes: usize, seed: u64) -> (PairTable, Vec<f64>, Vec<f64>) {
         raw_m: Vec::new(),
         sigma_m: Vec::new(),
         se_sigma_m: Vec::new(),
+        zeta_var_m2: Vec::new(),
         gap_db: Vec::new(),
         flagged: Vec::new(),
     };
@@ -27,6 +28,7 @@ fn prepared(nodes: usize, seed: u64) -> (PairTable, Vec<f64>, Vec<f64>) {
             t.raw_m.push(target);
             t.sigma_m.push(rng.random_range(0.02..0.1));
             t.se_sigma_m.push(t.sigma_m[t.sigma_m.len() - 1]);
+            t.zeta_var_m2.push(t.sigma_m[t.sigma_m.len() - 1].powi(2));
             t.gap_db.push(None);
             t.flagged.push(false);
         }
@@ -181,6 +183,37 @@ fn cold_start_recovers_offsets_of_eight_nodes_from_ten_periods() {
 /// (a corner sees every other node within 90°: moving it outwards mimics a larger o).
 #[test]
 fn offset_standard_errors_match_monte_carlo_and_show_the_corner_weakness() {
+    standard_errors_against_monte_carlo(&ColdStartConfig::default(), 0.03);
+}
+
+/// Weighed by ζ's σ alone, the link term still in the standard errors (the sandwich) and the
+/// robust loss's scale: the same check holds.
+#[test]
+fn standard_errors_hold_with_the_link_term_out_of_the_weights() {
+    standard_errors_against_monte_carlo(
+        &ColdStartConfig { link_in_weights: false, ..ColdStartConfig::default() },
+        0.03,
+    );
+}
+
+/// The link term estimated from the residuals: links whose own biases have σ = 8 cm (more
+/// than the fixed 3 cm) and none at all. Its mean square over the draws is the true σ²
+/// (within the spread of a 7-degree-of-freedom estimate, 300 draws: ±10 %), and the
+/// standard errors that carry it still match the Monte Carlo.
+#[test]
+fn the_link_term_estimated_from_residuals_recovers_the_links_own_bias() {
+    let cfg = ColdStartConfig { estimate_link_sigma: true, ..ColdStartConfig::default() };
+    let l2 = standard_errors_against_monte_carlo(&cfg, 0.08);
+    println!("link σ estimated {:.4} m (true 0.08)", l2.sqrt());
+    assert!((0.9..1.1).contains(&(l2.sqrt() / 0.08)), "estimated link σ {:.4} m against 0.08", l2.sqrt());
+    let l2 = standard_errors_against_monte_carlo(&cfg, 0.0);
+    println!("link σ estimated {:.4} m (true 0)", l2.sqrt());
+    assert!(l2.sqrt() < 0.01, "estimated link σ {:.4} m against none", l2.sqrt());
+}
+
+/// Monte Carlo of the offsets' errors against their standard errors, links biased by
+/// N(0, bias_sigma_m²); returns the mean square of the fitted link term, m².
+fn standard_errors_against_monte_carlo(cfg: &ColdStartConfig, bias_sigma_m: f64) -> f64 {
     let model = true_zeta();
     let nodes = 8;
     let pos: [[f64; 2]; 8] =
@@ -189,10 +222,11 @@ fn offset_standard_errors_match_monte_carlo_and_show_the_corner_weakness() {
     let mut rng = rand_chacha::ChaCha12Rng::seed_from_u64(5);
     let draws = 300;
     let (mut err2, mut predicted) = (vec![0.0; nodes], vec![0.0; nodes]);
+    let mut link2 = 0.0;
     for _ in 0..draws {
         let mut data = Vec::new();
         let bias: Vec<f64> =
-            (0..nodes * nodes).map(|_| 0.03 * Distribution::<f64>::sample(&StandardNormal, &mut rng)).collect();
+            (0..nodes * nodes).map(|_| bias_sigma_m * Distribution::<f64>::sample(&StandardNormal, &mut rng)).collect();
         for _period in 0..5 {
             for i in 0..nodes {
                 for j in i + 1..nodes {
@@ -213,7 +247,8 @@ fn offset_standard_errors_match_monte_carlo_and_show_the_corner_weakness() {
                 }
             }
         }
-        let res = cold_start(&model, nodes, &data, &ColdStartConfig::default()).unwrap();
+        let res = cold_start(&model, nodes, &data, cfg).unwrap();
+        link2 += res.link_sigma_m.powi(2) / draws as f64;
         let std = res.offsets_std_s.unwrap();
         for k in 0..nodes {
             err2[k] += (res.offsets_s[k] - o_true[k]).powi(2);
@@ -233,6 +268,7 @@ fn offset_standard_errors_match_monte_carlo_and_show_the_corner_weakness() {
     let corners = (empirical[0] + empirical[2] + empirical[4] + empirical[6]) / 4.0;
     let edges = (empirical[1] + empirical[3] + empirical[5] + empirical[7]) / 4.0;
     assert!(corners > 2.5 * edges, "corners {corners:e} vs edges {edges:e}");
+    link2
 }
 
 #[test]

@@ -178,14 +178,16 @@ pub struct ColdStartConfig {
     /// `link_in_weights`, the fit's weights.
     pub link_sigma_m: f64,
     /// Weigh each pair by ζ's σ and the link term together (`false`: by ζ's σ alone, the
-    /// link term in the standard errors and the robust loss's scale only: what the defaults
-    /// study's round 2 chose on its grid, and not the default because it makes the hall's
-    /// networks worse, `docs/cold-start.md`, "Defaults by evidence").
+    /// link term in the standard errors and the robust loss's scale only, which the defaults
+    /// study's round 2 found worse than raw in the hall's networks: `docs/cold-start.md`,
+    /// "Defaults by evidence").
     pub link_in_weights: bool,
     /// Estimate the link term from the fit's own residuals, `link_sigma_m` its start: the σ
     /// at which the weighted residuals match their degrees of freedom, re-estimated at each
     /// reweighting (`docs/cold-start.md`, "The link term from the data"). The result reports
-    /// it (`ColdStartResult::link_sigma_m`).
+    /// it (`ColdStartResult::link_sigma_m`). Not the default: the defaults study's round 3
+    /// found it more accurate, but its standard errors cover too little on the paper's cold
+    /// start (`false` keeps `link_sigma_m` fixed).
     pub estimate_link_sigma: bool,
     /// The loss on the normalised pair residuals.
     pub loss: Loss,
@@ -280,6 +282,7 @@ impl ColdStartConfig {
     pub fn eq9() -> Self {
         ColdStartConfig {
             link_sigma_m: 0.0,
+            estimate_link_sigma: false,
             loss: Loss::Squared,
             nlos_gap_db: None,
             offset_prior_scale: None,
@@ -328,7 +331,7 @@ impl Ablation {
             Ablation::NoPrior => out.offset_prior_scale = None,
             Ablation::NoScreen => out.nlos_gap_db = None,
             Ablation::Squared => out.loss = Loss::Squared,
-            Ablation::NoLinkTerm => out.link_sigma_m = 0.0,
+            Ablation::NoLinkTerm => (out.link_sigma_m, out.estimate_link_sigma) = (0.0, false),
         }
         out
     }

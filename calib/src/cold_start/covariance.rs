@@ -46,6 +46,12 @@ impl Covariance {
         Some(Covariance { vals, vecs, kept, s2, middle })
     }
 
+    /// A⁺'s diagonal at `column`: the variance of x[column] in the weights' own units, before
+    /// s² scales it (what a prior row of weight 1/σ² alone would put at σ²).
+    pub fn unscaled_var(&self, column: usize) -> f64 {
+        self.kept.iter().map(|&k| self.vecs[(column, k)].powi(2) / self.vals[k]).sum()
+    }
+
     /// Standard deviation of Σ coef·x[column] over the `(column, coef)` given.
     pub fn sd(&self, terms: &[(usize, f64)]) -> f64 {
         let w: Vec<f64> =

@@ -515,6 +515,7 @@ impl Fit {
     pub fn into_result(mut self, per: Option<&PerMeasurement>, t: &PairTable, sites: &Sites) -> ColdStartResult {
         let own = self.table.take();
         let t = own.as_ref().unwrap_or(t);
+        let errors = standard_errors(t, &self, sites);
         let (dim, nodes) = (self.dim, sites.len());
         let off = nodes * dim;
         let u = normalised(t, &self.x, sites, dim);
@@ -535,7 +536,8 @@ impl Fit {
             })
             .collect();
         ColdStartResult {
-            offsets_std_s: standard_errors(t, &self, sites),
+            offsets_std_s: errors.as_ref().map(|e| e.0.clone()),
+            offsets_prior_share: errors.and_then(|e| e.1),
             link_sigma_m: self.link_sigma_m,
             offsets_s: self.x[off..].iter().map(|o| o / SPEED_OF_LIGHT_MPS).collect(),
             positions_m: (0..nodes).map(|i| self.x[i * dim..(i + 1) * dim].to_vec()).collect(),
@@ -553,8 +555,9 @@ impl Fit {
 }
 
 /// Standard errors of o at the fit (see `ColdStartResult::offsets_std_s`), per node: the
-/// sandwich of `covariance`, each pair's ratio (σ_se/σ)².
-fn standard_errors(t: &PairTable, f: &Fit, sites: &Sites) -> Option<Vec<f64>> {
+/// sandwich of `covariance`, each pair's ratio (σ_se/σ)²; and with a prior, the share of each
+/// o's variance the prior holds (`ColdStartResult::offsets_prior_share`).
+fn standard_errors(t: &PairTable, f: &Fit, sites: &Sites) -> Option<(Vec<f64>, Option<Vec<f64>>)> {
     let used = f.used_pairs();
     let nodes = sites.nodes;
     let priors = if f.prior.is_some() { nodes } else { 0 };
@@ -564,7 +567,10 @@ fn standard_errors(t: &PairTable, f: &Fit, sites: &Sites) -> Option<Vec<f64>> {
     let v: Vec<f64> = variance_ratios(t).chain(std::iter::repeat_n(1.0, priors)).collect();
     let cov = Covariance::new(jac.as_ref(), &r, &v, dof)?;
     let off = sites.len() * f.dim;
-    Some((0..nodes).map(|o| cov.sd(&[(off + o, 1.0)]) / SPEED_OF_LIGHT_MPS).collect())
+    let std = (0..nodes).map(|o| cov.sd(&[(off + o, 1.0)]) / SPEED_OF_LIGHT_MPS).collect();
+    // The prior's row alone puts σ²_prior at o; A⁺ over it is the part the pairs leave.
+    let share = f.prior.map(|p| (0..nodes).map(|o| cov.unscaled_var(off + o) / (p.sigma_m * p.sigma_m)).collect());
+    Some((std, share))
 }
 
 /// Each pair's (σ_se/σ)²: its error's variance over what its weight assumes.

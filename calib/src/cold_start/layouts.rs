@@ -26,6 +26,9 @@ pub struct LayoutsColdStart {
     /// Standard error of each o, s, as in [`super::ColdStartResult::offsets_std_s`], over
     /// every layout's pairs; `None` when no degree of freedom is left.
     pub offsets_std_s: Option<Vec<f64>>,
+    /// The share of each o's variance the prior holds, as in
+    /// [`super::ColdStartResult::offsets_prior_share`], over every layout's pairs.
+    pub offsets_prior_share: Option<Vec<f64>>,
     /// Per layout, per place, the position in that layout's own frame, m.
     pub positions_m: Vec<Vec<Vec<f64>>>,
     /// Per layout, its pairs' part in the fit (`i`, `j` index the layout's places).
@@ -128,6 +131,7 @@ pub fn cold_start_layouts(
     Ok(LayoutsColdStart {
         offsets_s: result.offsets_s,
         offsets_std_s: result.offsets_std_s,
+        offsets_prior_share: result.offsets_prior_share,
         positions_m,
         links,
         dim,

@@ -390,6 +390,11 @@ pub struct ColdStartResult {
     /// from the residuals over pairs − unknowns degrees of freedom: `docs/cold-start.md`,
     /// "Standard errors"). `None` when no degree of freedom is left.
     pub offsets_std_s: Option<Vec<f64>>,
+    /// Per node, the share of o's variance that the population prior holds: the fit's
+    /// unscaled variance of o over the prior's σ² (near 1: the pairs say almost nothing about
+    /// o, the prior holds it; near 0: the pairs pin it). `None` without a prior. The review's
+    /// `unpinned_prior_share` reads it.
+    pub offsets_prior_share: Option<Vec<f64>>,
     /// The link term the fit used, m: `link_sigma_m`, or its estimate from the residuals
     /// with `estimate_link_sigma`.
     pub link_sigma_m: f64,

@@ -21,12 +21,19 @@ pub struct ReviewConfig {
     /// 8-node corridor's two end nodes sit at 0.7–1.8 ns, its inner nodes at 0.04–0.4
     /// (docs/cold-start.md).
     pub unpinned_ns: f64,
+    /// An offset is not pinned either when the population prior holds more than this share of
+    /// its variance (`ColdStartResult::offsets_prior_share`): the layout's pairs do not halve
+    /// what the prior alone says. o's standard error scales the prior's variance by the
+    /// residuals' s² with the pairs', so where links fit better than their 3 cm term it
+    /// understates an o the prior holds (0.8 ns at a 7-node corridor's ends, whose pairs
+    /// leave nearly all of the prior's 2.5 ns); the share does not depend on s².
+    pub unpinned_prior_share: f64,
 }
 
 impl Default for ReviewConfig {
     fn default() -> Self {
         // Four σ: under Gaussian errors about one link in 16 000 passes it by chance.
-        ReviewConfig { offset_sigmas: 4.0, residual_sigmas: 4.0, unpinned_ns: 1.0 }
+        ReviewConfig { offset_sigmas: 4.0, residual_sigmas: 4.0, unpinned_ns: 1.0, unpinned_prior_share: 0.5 }
     }
 }
 
@@ -97,7 +104,8 @@ impl std::fmt::Display for Concern {
 /// The concerns a cold start raises against the model it used.
 pub fn review(result: &ColdStartResult, model: &TrainedModel, cfg: &ReviewConfig) -> Vec<Concern> {
     let mut out = offset_concerns(&result.offsets_s, result.offsets_std_s.as_deref(), model, cfg);
-    out.extend(unpinned_concerns(result.offsets_std_s.as_deref(), std::slice::from_ref(&result.positions_m), cfg));
+    let (std, share) = (result.offsets_std_s.as_deref(), result.offsets_prior_share.as_deref());
+    out.extend(unpinned_concerns(std, share, std::slice::from_ref(&result.positions_m), cfg));
     out.extend(link_concerns(&result.links, None, cfg));
     out
 }
@@ -106,7 +114,8 @@ pub fn review(result: &ColdStartResult, model: &TrainedModel, cfg: &ReviewConfig
 /// layout's links, each naming its layout.
 pub fn review_layouts(result: &LayoutsColdStart, model: &TrainedModel, cfg: &ReviewConfig) -> Vec<Concern> {
     let mut out = offset_concerns(&result.offsets_s, result.offsets_std_s.as_deref(), model, cfg);
-    out.extend(unpinned_concerns(result.offsets_std_s.as_deref(), &result.positions_m, cfg));
+    let (std, share) = (result.offsets_std_s.as_deref(), result.offsets_prior_share.as_deref());
+    out.extend(unpinned_concerns(std, share, &result.positions_m, cfg));
     for (layout, links) in result.links.iter().enumerate() {
         out.extend(link_concerns(links, Some(layout), cfg));
     }
@@ -133,15 +142,22 @@ fn offset_concerns(
     out
 }
 
-/// The nodes whose o's standard error passes `cfg.unpinned_ns`, with the angle in which each
-/// sees the others (the widest over the layouts).
-fn unpinned_concerns(offsets_std_s: Option<&[f64]>, layouts: &[Vec<Vec<f64>>], cfg: &ReviewConfig) -> Vec<Concern> {
+/// The nodes whose o's standard error passes `cfg.unpinned_ns`, or whose variance the prior
+/// holds more than `cfg.unpinned_prior_share` of, with the angle in which each sees the
+/// others (the widest over the layouts).
+fn unpinned_concerns(
+    offsets_std_s: Option<&[f64]>,
+    prior_share: Option<&[f64]>,
+    layouts: &[Vec<Vec<f64>>],
+    cfg: &ReviewConfig,
+) -> Vec<Concern> {
     let Some(std_s) = offsets_std_s else { return Vec::new() };
     let widest = |node: usize| layouts.iter().map(|p| sector_deg(p, node)).fold(f64::NAN, f64::max);
+    let held = |node: usize| prior_share.and_then(|s| s.get(node)).is_some_and(|s| *s > cfg.unpinned_prior_share);
     std_s
         .iter()
         .enumerate()
-        .filter(|(_, se)| **se * 1e9 > cfg.unpinned_ns)
+        .filter(|(node, se)| **se * 1e9 > cfg.unpinned_ns || held(*node))
         .map(|(node, se)| Concern::Unpinned { node, std_ns: se * 1e9, sector_deg: widest(node) })
         .collect()
 }
@@ -210,6 +226,7 @@ mod tests {
             cost: 0.0,
             converged: true,
             offsets_std_s: Some(vec![0.1e-9, 0.1e-9]),
+            offsets_prior_share: None,
             link_sigma_m: 0.03,
         };
         let concerns = review(&result, &model, &ReviewConfig::default());
@@ -230,6 +247,7 @@ mod tests {
         let layouts = LayoutsColdStart {
             offsets_s: result.offsets_s.clone(),
             offsets_std_s: result.offsets_std_s.clone(),
+            offsets_prior_share: None,
             positions_m: vec![result.positions_m.clone(); 2],
             links: vec![result.links.clone(), vec![link(0, 2, 0.2, false), link(1, 2, 0.05, false)]],
             dim: 2,
@@ -260,6 +278,18 @@ mod tests {
 
     /// A corridor's end node with a 1.5 ns standard error is named, with its ±22 cm and its 0°
     /// sector, and the advice to log a second layout; 0.5 ns is not.
+    /// An o the prior holds 0.9 of is not pinned, whatever its standard error (0.4 ns here,
+    /// under 1 ns); one the prior holds 0.3 of, or 0.5 exactly, is.
+    #[test]
+    fn an_offset_the_prior_holds_is_not_pinned() {
+        let positions_m: Vec<Vec<f64>> = (0..3).map(|k| vec![3.0 * k as f64, (k % 2) as f64]).collect();
+        let (std, share) = ([0.4e-9, 0.4e-9, 0.4e-9], [0.9, 0.3, 0.5]);
+        let concerns = unpinned_concerns(Some(&std), Some(&share), &[positions_m], &ReviewConfig::default());
+        let named: Vec<usize> =
+            concerns.iter().map(|c| if let Concern::Unpinned { node, .. } = c { *node } else { 99 }).collect();
+        assert_eq!(named, [0], "{concerns:?}");
+    }
+
     #[test]
     fn flags_an_offset_the_layout_cannot_pin_and_advises_a_second_layout() {
         let model = crate::calibrator::tests::small_model();
@@ -277,6 +307,7 @@ mod tests {
             cost: 0.0,
             converged: true,
             offsets_std_s: Some(vec![0.05e-9, 0.5e-9, 0.3e-9, 1.5e-9]),
+            offsets_prior_share: None,
             link_sigma_m: 0.03,
         };
         let concerns = review(&result, &model, &ReviewConfig::default());

@@ -115,12 +115,13 @@ def main():
              "|---|---|---|---|---|---|---|"]  # fmt: skip
     for label in labels:
         a, b = cells[FITS[0]][label], cells[FITS[1]].get(label)
-        fmt = lambda v, k=100: "–" if v is None else f"{k * v:.1f}" if k == 100 else f"{v:.2f}"
+        cm = lambda v: "–" if v is None else f"{100 * v:.1f}"
+        ratio = lambda v: "–" if v is None else f"{v:.2f}"
         lines.append(
-            f"| {label} | {fmt(a.mean('ranging_rmse_m', 'catoa'))} | "
-            f"{fmt(b.mean('ranging_rmse_m', 'catoa') if b else None)} | "
-            f"{fmt(a.mean('ranging_rmse_m', 'catoa-eq9'))} | {fmt(a.mean('ranging_rmse_m', 'raw'))} | "
-            f"{fmt(a.m_v(), 1)} | {fmt(b.m_v() if b else None, 1)} |"
+            f"| {label} | {cm(a.mean('ranging_rmse_m', 'catoa'))} | "
+            f"{cm(b.mean('ranging_rmse_m', 'catoa') if b else None)} | "
+            f"{cm(a.mean('ranging_rmse_m', 'catoa-eq9'))} | {cm(a.mean('ranging_rmse_m', 'raw'))} | "
+            f"{ratio(a.m_v())} | {ratio(b.m_v() if b else None)} |"
         )
     lines += ["", "## The rule", ""]
     scores = {}

@@ -354,7 +354,7 @@ pub(super) fn fit(
     start: Option<&[f64]>,
 ) -> Fit {
     let mut x = start.map_or_else(|| mds_start(t, sites, dim), <[f64]>::to_vec);
-    let (base, screened) = screen(t, prior, sites, dim);
+    let (base, screened, flagged) = screen(t, prior, sites, dim);
     let lm = LmConfig { max_iterations: cfg.max_iterations, tolerance: cfg.tolerance };
     let free = vec![true; x.len()];
     let mut weights = base.clone();
@@ -381,7 +381,6 @@ pub(super) fn fit(
             break;
         }
     }
-    let flagged = t.flagged.iter().filter(|f| **f).count();
     Fit {
         x,
         prior,
@@ -405,9 +404,10 @@ fn mds_start(t: &PairTable, sites: &Sites, dim: usize) -> Vec<f64> {
     x
 }
 
-/// Each pair's base weight (0: left out by the NLOS screen) and whether the screen acts: it
-/// leaves flagged pairs out only where the rest still determine the fit and reach every site.
-fn screen(t: &PairTable, prior: Option<Prior>, sites: &Sites, dim: usize) -> (Vec<f64>, bool) {
+/// Each pair's base weight (0: left out by the NLOS screen), whether the screen acts, and how
+/// many pairs it flags: it leaves flagged pairs out only where the rest still determine the
+/// fit and reach every site.
+fn screen(t: &PairTable, prior: Option<Prior>, sites: &Sites, dim: usize) -> (Vec<f64>, bool, usize) {
     let flagged = t.flagged.iter().filter(|f| **f).count();
     let mut covered = vec![false; sites.len()];
     for k in (0..t.len()).filter(|&k| !t.flagged[k]) {
@@ -417,7 +417,7 @@ fn screen(t: &PairTable, prior: Option<Prior>, sites: &Sites, dim: usize) -> (Ve
     // Without a prior the pairs must fix positions and offsets; with one, the positions alone.
     let needed = if prior.is_some() { sites.unknowns(dim) - sites.nodes } else { sites.unknowns(dim) };
     let screened = flagged > 0 && t.len() - flagged > needed && covered.iter().all(|c| *c);
-    (t.flagged.iter().map(|f| if screened && *f { 0.0 } else { 1.0 }).collect(), screened)
+    (t.flagged.iter().map(|f| if screened && *f { 0.0 } else { 1.0 }).collect(), screened, flagged)
 }
 
 /// The link term σ_link (m) at which the weighted residuals match their degrees of freedom,
